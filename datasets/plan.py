@@ -1,0 +1,100 @@
+"""Survey plans: the nominal pose of every stop, taken column by column.
+
+The thesis (Section 4.1) drives the robot down column 1 stop by stop, then
+column 2, and so on. Columns run along floor +y; successive columns step along
+floor +x. Frame ``k`` of a survey is column ``k // stops``, stop ``k % stops``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import UserError
+from .session import Pose, Session
+
+
+@dataclass(frozen=True)
+class SurveyPlan:
+    """A grid of ``columns`` × ``stops`` survey stops.
+
+    Attributes
+    ----------
+    columns, stops : int
+        Grid size (the thesis: 9 × 17).
+    column_step_mm, stop_step_mm : float
+        Spacing between columns (along x) and between stops (along y); the
+        thesis used 280 mm and 140 mm.
+    origin_x_m, origin_y_m : float
+        Floor position of the first stop's image centre.
+    """
+
+    columns: int = 9
+    stops: int = 17
+    column_step_mm: float = 280.0
+    stop_step_mm: float = 140.0
+    origin_x_m: float = 0.0
+    origin_y_m: float = 0.0
+
+    def __post_init__(self):
+        if self.columns < 1 or self.stops < 1:
+            raise UserError(f"survey plan: columns and stops must be >= 1, got {self.columns}×{self.stops}")
+        if self.column_step_mm <= 0 or self.stop_step_mm <= 0:
+            raise UserError("survey plan: column_step_mm and stop_step_mm must be > 0")
+
+    def __len__(self) -> int:
+        return self.columns * self.stops
+
+    def grid_position(self, k: int) -> tuple[int, int]:
+        """Return ``(column, stop)`` of the k-th frame of the survey."""
+        return divmod(k, self.stops)
+
+    def nominal_pose(self, k: int) -> Pose:
+        """Nominal (commanded) pose of the k-th stop."""
+        col, stop = self.grid_position(k)
+        return Pose(self.origin_x_m + col * self.column_step_mm / 1000.0,
+                    self.origin_y_m + stop * self.stop_step_mm / 1000.0, 0.0)
+
+    def column_centres_m(self) -> np.ndarray:
+        """Floor x (m) of every column's centre line."""
+        return self.origin_x_m + np.arange(self.columns) * self.column_step_mm / 1000.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "SurveyPlan":
+        known = set(cls.__dataclass_fields__)
+        unknown = set(data) - known
+        if unknown:
+            raise UserError(f"survey plan: unknown field(s) {sorted(unknown)}; known: {sorted(known)}")
+        return cls(**data)
+
+
+def plan_of(session: Session) -> SurveyPlan:
+    """The survey plan of a session: from its metadata, else inferred from its poses.
+
+    Inference clusters the recorded x positions into columns (a gap larger
+    than half the median in-column step starts a new column), so sessions
+    this project did not write work too, provided they were taken column by
+    column.
+    """
+    if "plan" in session.meta and session.meta["plan"]:
+        return SurveyPlan.from_dict(dict(session.meta["plan"]))
+    poses = session.poses_array()
+    if len(poses) == 0 or np.isnan(poses[:, :2]).any():
+        raise UserError("survey has no plan in its metadata and not every frame has a pose; "
+                        "record it with a plan or with poses")
+    xs = poses[:, 0]
+    column_starts = [0] + [k for k in range(1, len(xs)) if abs(xs[k] - xs[k - 1]) > 0.05]
+    stops = column_starts[1] - column_starts[0] if len(column_starts) > 1 else len(xs)
+    columns = len(xs) // stops
+    if columns * stops != len(xs):
+        raise UserError(f"survey of {len(xs)} frames is not a regular grid of columns "
+                        f"(first column has {stops} stops); give a plan")
+    grid = poses[:, :2].reshape(columns, stops, 2)
+    col_step = float(np.median(np.diff(grid[:, 0, 0]))) * 1000 if columns > 1 else 280.0
+    stop_step = float(np.median(np.diff(grid[0, :, 1]))) * 1000 if stops > 1 else 140.0
+    return SurveyPlan(columns, stops, abs(col_step), abs(stop_step),
+                      float(grid[0, 0, 0]), float(grid[0, 0, 1]))
