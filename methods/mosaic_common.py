@@ -1,0 +1,152 @@
+"""What every mosaicing strategy shares: the result type and composing frames onto a canvas.
+
+Strategies (sequential as in the thesis, global over the pair graph) only
+decide *where* each frame goes; :func:`compose` paints the frames there,
+either juxtaposed (each map pixel from one frame, as the thesis did) or
+feathered (overlaps blended with weights falling off towards frame borders).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+
+@dataclass
+class MosaicResult:
+    """Placements of every frame and the composed mosaics.
+
+    Attributes
+    ----------
+    placements : ndarray, shape (N, 3)
+        Map-pixel position of each frame centre and its yaw (radians); NaN
+        rows for frames the strategy left out (e.g. every other stop).
+    features : ndarray
+        The feature mosaic (float32 or complex64).
+    gray : ndarray
+        uint8 gray mosaic for people.
+    report : dict
+        JSON-serialisable diagnostics (pair scores, residuals, ...).
+    """
+
+    placements: np.ndarray
+    features: np.ndarray
+    gray: np.ndarray
+    report: dict = field(default_factory=dict)
+
+
+def frame_transform(placement: np.ndarray, frame_size: tuple[int, int]) -> np.ndarray:
+    """2×3 affine taking frame pixel (u, v) to map pixel for a placement ``(x, y, yaw)``."""
+    h, w = frame_size
+    x, y, yaw = placement
+    c, s = np.cos(yaw), np.sin(yaw)
+    cu, cv_ = (w - 1) / 2.0, (h - 1) / 2.0
+    return np.array([[c, -s, x - (c * cu - s * cv_)],
+                     [s, c, y - (s * cu + c * cv_)]])
+
+
+def shift_to_canvas(placements: np.ndarray, frame_size: tuple[int, int], margin: int = 0) -> tuple[np.ndarray, tuple[int, int]]:
+    """Translate placements so every frame lies inside a canvas starting at (0, 0).
+
+    Returns
+    -------
+    placements : ndarray
+        Shifted copy.
+    shape : (int, int)
+        ``(height, width)`` of the canvas that holds all frames plus ``margin``.
+    """
+    h, w = frame_size
+    ok = ~np.isnan(placements[:, 0])
+    corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]], float)
+    pts = np.vstack([corners @ frame_transform(p, frame_size)[:, :2].T + frame_transform(p, frame_size)[:, 2]
+                     for p in placements[ok]])
+    lo = np.floor(pts.min(axis=0)) - margin
+    hi = np.ceil(pts.max(axis=0)) + margin
+    out = placements.copy()
+    out[ok, 0] -= lo[0]
+    out[ok, 1] -= lo[1]
+    return out, (int(hi[1] - lo[1]) + 1, int(hi[0] - lo[0]) + 1)
+
+
+def _feather_weight(frame_size: tuple[int, int]) -> np.ndarray:
+    """Weight rising linearly from the frame border to its middle (distance to the nearest edge)."""
+    h, w = frame_size
+    ys = np.minimum(np.arange(h), np.arange(h)[::-1]) + 1.0
+    xs = np.minimum(np.arange(w), np.arange(w)[::-1]) + 1.0
+    return np.minimum.outer(ys, xs).astype(np.float32)
+
+
+def _warp(image: np.ndarray, m: np.ndarray, shape: tuple[int, int], interpolation: int) -> np.ndarray:
+    if np.iscomplexobj(image):
+        re = cv2.warpAffine(np.ascontiguousarray(image.real), m, shape[::-1], flags=interpolation)
+        im = cv2.warpAffine(np.ascontiguousarray(image.imag), m, shape[::-1], flags=interpolation)
+        return (re + 1j * im).astype(np.complex64)
+    return cv2.warpAffine(image, m, shape[::-1], flags=interpolation)
+
+
+def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, int], *,
+            mode: str = "juxtapose") -> tuple[np.ndarray, np.ndarray]:
+    """Paint frames onto a canvas at their placements.
+
+    Parameters
+    ----------
+    images : list of ndarray
+        One H×W array per frame (float32 or complex64), all the same size.
+    placements : ndarray, shape (N, 3)
+        Where each frame centre goes (NaN rows are skipped).
+    shape : (int, int)
+        Canvas ``(height, width)``.
+    mode : {"juxtapose", "feather"}
+        ``juxtapose``: each canvas pixel comes from the last frame covering it
+        (the thesis's mosaics). ``feather``: overlaps are averaged with
+        weights that fall to zero at frame borders, so seams carry no false
+        texture.
+
+    Returns
+    -------
+    mosaic : ndarray
+        The canvas, dtype of the images; 0 where no frame covers it.
+    coverage : ndarray
+        float32 canvas of summed weights (juxtapose: 1 where covered).
+    """
+    if mode not in ("juxtapose", "feather"):
+        raise ValueError(f"compose mode must be 'juxtapose' or 'feather', not {mode!r}")
+    dtype = np.complex64 if any(np.iscomplexobj(im) for im in images) else np.float32
+    acc = np.zeros(shape, dtype)
+    weight_sum = np.zeros(shape, np.float32)
+    frame_size = images[0].shape[:2]
+    base_weight = _feather_weight(frame_size) if mode == "feather" else np.ones(frame_size, np.float32)
+    for image, placement in zip(images, placements):
+        if np.isnan(placement[0]):
+            continue
+        m = frame_transform(placement, frame_size)
+        exact = abs(placement[2]) < 1e-9 and np.allclose(m[:, 2], np.round(m[:, 2]))
+        interp = cv2.INTER_NEAREST if exact else cv2.INTER_LINEAR
+        weight = cv2.warpAffine(base_weight, m, shape[::-1], flags=interp)
+        warped = _warp(image.astype(dtype, copy=False), m, shape, interp)
+        if mode == "juxtapose":
+            inside = weight > 0.5
+            acc[inside] = warped[inside]
+            weight_sum[inside] = 1.0
+        else:
+            acc += warped * weight
+            weight_sum += weight
+    if mode == "feather":
+        covered = weight_sum > 0
+        acc[covered] /= weight_sum[covered]
+    return acc, weight_sum
+
+
+def to_uint8(image: np.ndarray, coverage: np.ndarray | None = None) -> np.ndarray:
+    """Stretch a real image to uint8 for people (1st–99th percentile of covered pixels)."""
+    values = np.abs(image) if np.iscomplexobj(image) else image
+    mask = coverage > 0 if coverage is not None else np.ones(values.shape, bool)
+    if not mask.any():
+        return np.zeros(values.shape, np.uint8)
+    lo, hi = np.percentile(values[mask], [1, 99])
+    scaled = (values - lo) / (hi - lo) * 255.0 if hi > lo else np.zeros_like(values)
+    out = np.clip(scaled, 0, 255).astype(np.uint8)
+    out[~mask] = 0
+    return out
