@@ -1,0 +1,98 @@
+"""``groundmap bench`` and ``groundmap compare``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from datasets.errors import UserError
+
+
+def _names(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list")
+    return names
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number >= 1")
+    return value
+
+
+def register(subparsers) -> None:
+    """Add the ``bench`` and ``compare`` sub-commands."""
+    p = subparsers.add_parser(
+        "bench", help="run every method over the benchmark matrix and write the thesis's tables",
+        description="Build each method's map once per dataset, locate every query crop and part in it, "
+                    "and write DIR/trials.csv, DIR/tables.md (Tables 5.1-5.4 beside the thesis's), "
+                    "DIR/summary.json and DIR/figures/. Finished (dataset, method) groups are kept "
+                    "unless --force. Defaults come from the matrix file (see docs/benchmark.md).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--matrix", type=Path, default=None,
+                   help="matrix TOML file with the defaults and datasets (default: the packaged "
+                        "bench/matrix.toml)")
+    p.add_argument("--survey", type=Path, help="survey session (MCAP or rosbag2 folder); with --queries "
+                   "replaces the matrix's datasets (default: data/default/, recorded when missing)")
+    p.add_argument("--queries", type=Path, help="query session with true poses")
+    p.add_argument("--offmap", type=Path, help="off-map query session for false-location rates "
+                   "(default: the matrix dataset's, data/default/offmap.mcap)")
+    p.add_argument("--datasets", type=_names, help="comma-separated matrix dataset names to run")
+    p.add_argument("--methods", type=_names, help="comma-separated registered methods (default: the matrix's)")
+    p.add_argument("--crops", type=_names, help="comma-separated HxW crops, e.g. 200x300,120x160,60x120")
+    p.add_argument("--parts", type=_names, help="comma-separated parts: full,top,middle,bottom")
+    p.add_argument("--mm-per-px", type=float, help="scale of sessions that do not record it")
+    p.add_argument("--tolerance-mm", type=float, help="a location is correct within this distance (matrix: 10)")
+    p.add_argument("--out", type=Path, default=Path("results/default"), help="output folder DIR")
+    p.add_argument("--workers", type=_positive_int, help="local worker processes (default: CPU count)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a Dask cluster, e.g. tcp://HOST:PORT (workers must see the same paths)")
+    p.add_argument("--force", action="store_true", help="redo finished groups and rebuild their maps")
+    p.add_argument("--no-figures", action="store_true", help="skip the pictures")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=bench_command)
+
+    c = subparsers.add_parser(
+        "compare", help="per-cell differences between two benchmark runs",
+        description="Print markdown tables of RUN_A -> RUN_B (+/- percentage points) for Tables 5.1-5.4, "
+                    "the median error and the off-map false-location rate, from each run's summary.json.")
+    c.add_argument("run_a", type=Path, metavar="RUN_A", help="first run folder (e.g. results/default)")
+    c.add_argument("run_b", type=Path, metavar="RUN_B", help="second run folder")
+    c.set_defaults(func=compare_command)
+
+
+def bench_command(args) -> int:
+    from .matrix import load_matrix, with_overrides
+    from .plots import write_figures
+    from .runner import run_matrix
+    from .tables import write_tables
+
+    matrix = with_overrides(load_matrix(args.matrix), methods=args.methods, crops=args.crops,
+                            parts=args.parts, tolerance_mm=args.tolerance_mm, datasets=args.datasets,
+                            survey=args.survey, queries=args.queries, offmap=args.offmap,
+                            mm_per_px=args.mm_per_px)
+    for run, trials in run_matrix(matrix, args.out, workers=args.workers, scheduler=args.scheduler,
+                                  force=args.force, progress=not args.quiet):
+        summary = write_tables(run.folder, trials, matrix.tolerance_mm)
+        if not args.no_figures:
+            write_figures(run.folder, trials, summary, {g.method.label: run.map_file(g) for g in matrix.groups()
+                                                        if g.dataset.name == run.spec.name})
+        print(f"{run.spec.name}: {len(trials)} trials -> {run.folder}/tables.md, trials.csv, summary.json"
+              f"{'' if args.no_figures else ', figures/'}", file=sys.stderr)
+    return 0
+
+
+def compare_command(args) -> int:
+    from .compare import compare_runs
+
+    for run in (args.run_a, args.run_b):
+        if not run.is_dir():
+            raise UserError(f"{run}: no such run folder")
+    print(compare_runs(args.run_a, args.run_b))
+    return 0

@@ -1,0 +1,272 @@
+"""Run the matrix: build each group's map once, locate every trial, store raw rows per group.
+
+The parent reads each dataset once (counts, poses, splits), expands the
+groups into trials and hands frozen definitions to workers: first one task
+per pending group to build its map (saved to ``<folder>/maps/<label>.gmap``),
+then the trials in chunks. When a group's last chunk returns, its rows are
+joined with the truth and written atomically to
+``<folder>/groups/<dataset>__<label>.csv`` with an identity file beside it;
+a later run skips every group whose identity is unchanged, unless forced.
+``trials.csv`` is then re-assembled atomically from the group files, so a
+killed run loses only unfinished groups and never leaves a torn table.
+Metrics and tables are computed afterwards from ``trials.csv``
+(:mod:`bench.tables`), never here.
+
+Execution: joblib's loky process pool locally, or the same tasks on a Dask
+cluster through joblib's ``dask`` backend with a ``distributed.Client``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import sys
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import joblib
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from datasets.atomic import atomic_path
+from datasets.errors import UserError
+from datasets.session import Session
+
+from . import worker
+from .crops import Cut, cuts_for
+from .lock import run_lock
+from .matrix import OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup
+from .trials import read_table, trial_table, with_correct, write_table
+from .truth import query_splits, survey_true_poses
+
+
+@dataclass
+class DatasetRun:
+    """One dataset as the parent sees it: its sessions, splits, cuts and output folder."""
+
+    spec: DatasetSpec
+    folder: Path
+    survey: Session
+    sets: dict
+    splits: np.ndarray
+    survey_poses: np.ndarray
+    poses_source: str
+    full: tuple[Cut, ...]
+    partial: tuple[Cut, ...]
+
+    def group_file(self, group: RunGroup) -> Path:
+        return self.folder / "groups" / f"{group.name}.csv"
+
+    def map_file(self, group: RunGroup) -> Path:
+        return self.folder / "maps" / f"{group.method.label}.gmap"
+
+    def trials_file(self) -> Path:
+        return self.folder / "trials.csv"
+
+
+def output_folder(out: Path, spec: DatasetSpec, matrix: Matrix) -> Path:
+    """``out`` for a one-dataset matrix, else ``out/<dataset>``."""
+    return out if len(matrix.datasets) == 1 else out / spec.name
+
+
+def ensure_recorded(spec: DatasetSpec) -> None:
+    """Record a synthetic dataset whose files are missing (with the matrix's recipe)."""
+    missing = [p for p in spec.paths() if not p.exists()]
+    if not missing:
+        return
+    recipe = spec.recipe()
+    if not recipe:
+        raise UserError(f"{missing[0]}: no such file (dataset {spec.name!r}); record it or fix the path")
+    out_dir = Path(spec.survey).parent
+    options = ", ".join(f"{k}={v!r}" for k, v in recipe.items())
+    print(f"groundmap: recording the synthetic dataset {spec.name!r} into {out_dir}/ ({options}); "
+          "this is done once", file=sys.stderr)
+    try:
+        from datasets.synthetic.dataset import record_dataset
+    except ImportError as exc:
+        raise UserError(f"cannot record dataset {spec.name!r}: the synthetic generator is not available "
+                        f"({exc}); give --survey and --queries") from exc
+    record_dataset(out_dir, **recipe)
+    still = [str(p) for p in spec.paths() if not p.exists()]
+    if still:
+        raise UserError(f"dataset {spec.name!r}: recording did not write {still}; fix the paths in the matrix")
+
+
+def _check_images(session: Session, path: str, size: tuple[int, int] | None = None) -> tuple[int, int]:
+    if len(session) == 0:
+        raise UserError(f"{path}: the session holds no frames")
+    size = size or session.frames[0].image.shape[:2]
+    for frame in session.frames:
+        if frame.image.shape[:2] != size:
+            raise UserError(f"{path}: frame {frame.index} is {frame.image.shape[1]}x{frame.image.shape[0]} px, "
+                            f"others {size[1]}x{size[0]}; all query images must have one size")
+    return size
+
+
+def prepare(spec: DatasetSpec, folder: Path, matrix: Matrix) -> DatasetRun:
+    """Read the dataset's sessions once and derive what every group of it needs."""
+    survey = worker.load_session(spec.survey, spec.mm_per_px)
+    if survey.mm_per_px is None:
+        raise UserError(f"{spec.survey}: the session does not give its scale; "
+                        "give --mm-per-px or mm_per_px in the matrix")
+    queries = worker.load_session(spec.queries, spec.mm_per_px)
+    size = _check_images(queries, spec.queries)
+    poses = queries.poses_array()
+    if np.isnan(poses).any():
+        bad = int(np.flatnonzero(np.isnan(poses).any(axis=1))[0])
+        raise UserError(f"{spec.queries}: query {bad} has no pose; the benchmark needs the true pose of "
+                        "every query")
+    sets = {QUERIES: queries}
+    if spec.offmap:
+        sets[OFFMAP_SET] = worker.load_session(spec.offmap, spec.mm_per_px)
+        _check_images(sets[OFFMAP_SET], spec.offmap, size)
+    survey_poses, source = survey_true_poses(survey)
+    full, partial = cuts_for(matrix.crops, matrix.parts, size)
+    return DatasetRun(spec, folder, survey, sets, query_splits(survey, poses), survey_poses, source,
+                      full, partial)
+
+
+def group_trials(run: DatasetRun, group: RunGroup):
+    n_offmap = len(run.sets[OFFMAP_SET]) if OFFMAP_SET in run.sets else 0
+    return group.trials(run.splits, n_offmap, run.full, run.partial)
+
+
+def _identity_file(run: DatasetRun, group: RunGroup) -> Path:
+    return run.group_file(group).with_suffix(".json")
+
+
+def is_finished(run: DatasetRun, group: RunGroup) -> bool:
+    """Whether the group's rows are stored for exactly this definition and these files."""
+    try:
+        stored = json.loads(_identity_file(run, group).read_text())
+    except (OSError, ValueError):
+        return False
+    return run.group_file(group).exists() and stored.get("identity") == group.identity()
+
+
+def _finish_group(run: DatasetRun, group: RunGroup, rows: list[tuple], build_s: float) -> None:
+    gmap = worker.load_map(str(run.map_file(group)))
+    table = trial_table(group_trials(run, group), rows, dataset=run.spec.name, method=group.method.label,
+                        sets=run.sets, splits=run.splits, survey_poses=run.survey_poses, gmap=gmap,
+                        build_s=build_s)
+    write_table(table, run.group_file(group))
+    with atomic_path(_identity_file(run, group)) as tmp:
+        tmp.write_text(json.dumps({"identity": group.identity(), "rows": len(table)}))
+
+
+@contextlib.contextmanager
+def parallel_backend(workers: int | None, scheduler: str | None):
+    """Yield ``(n_jobs, threads_per_worker)`` with joblib set up for local processes or Dask."""
+    if scheduler:
+        try:
+            from distributed import Client
+
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise UserError(f"--scheduler {scheduler}: cannot connect ({exc}); start the scheduler "
+                            "or check the address (tcp://HOST:PORT)") from exc
+        with client, joblib.parallel_config(backend="dask"):
+            yield -1, None
+        return
+    cores = joblib.cpu_count()
+    n_jobs = workers or cores
+    if n_jobs < 1:
+        raise UserError(f"--workers {workers}: must be >= 1")
+    yield n_jobs, (max(1, cores // n_jobs) if n_jobs > 1 else None)
+
+
+def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, force, progress) -> None:
+    with parallel_backend(workers, scheduler) as (n_jobs, threads):
+        parallel = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")
+        with tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr,
+                  disable=not progress) as bar:
+            build_tasks = (joblib.delayed(_build_named)(g, str(r.map_file(g)), not force, threads)
+                           for r, g in pending)
+            build_s = {}
+            for name, seconds in parallel(build_tasks):
+                build_s[name] = seconds
+                bar.update()
+        width = joblib.effective_n_jobs(n_jobs) if scheduler is None else max(1, _cluster_width())
+        chunks, remaining, by_name = [], {}, {}
+        for run, group in pending:
+            indexed = tuple(enumerate(group_trials(run, group)))
+            size = max(4, math.ceil(len(indexed) / (4 * width)))
+            parts = [indexed[i:i + size] for i in range(0, len(indexed), size)]
+            chunks += [(run, group, part) for part in parts]
+            remaining[group.name], by_name[group.name] = len(parts), (run, group)
+        collected = defaultdict(list)
+        for name, (run, group) in by_name.items():
+            if remaining[name] == 0:
+                _finish_group(run, group, [], build_s[name])
+        total = sum(len(c[2]) for c in chunks)
+        with tqdm(total=total, desc="locating", unit="trial", file=sys.stderr, disable=not progress) as bar:
+            tasks = (joblib.delayed(worker.locate_chunk)(g, str(r.map_file(g)), part, threads)
+                     for r, g, part in chunks)
+            for name, rows in parallel(tasks):
+                collected[name] += rows
+                bar.update(len(rows))
+                remaining[name] -= 1
+                if remaining[name] == 0:
+                    run, group = by_name[name]
+                    _finish_group(run, group, collected.pop(name), build_s[name])
+
+
+def _build_named(group: RunGroup, map_path: str, reuse: bool, threads):
+    return group.name, worker.build_map(group, map_path, reuse=reuse, threads=threads)
+
+
+def _cluster_width() -> int:
+    from distributed import get_client
+
+    return sum(w.get("nthreads", 1) for w in get_client().scheduler_info()["workers"].values())
+
+
+def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:
+    """Re-assemble ``trials.csv`` of one dataset from its group files, atomically."""
+    tables = [read_table(run.group_file(g)) for g in groups]
+    table = with_correct(pd.concat(tables, ignore_index=True), tolerance_mm)
+    write_table(table, run.trials_file())
+    return table
+
+
+def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: str | None = None,
+               force: bool = False, progress: bool = True) -> list[tuple[DatasetRun, pd.DataFrame]]:
+    """Run every group of ``matrix`` into ``out``; return each dataset's run and trial table.
+
+    Parameters
+    ----------
+    matrix : Matrix
+        What to run (see :mod:`bench.matrix`).
+    out : path-like
+        Output folder; one dataset writes into it, several into ``out/<dataset>``.
+    workers : int, optional
+        Local worker processes (default: the CPU count). Ignored with ``scheduler``.
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://HOST:PORT``); its workers must see the same paths.
+    force : bool
+        Redo finished groups (and rebuild their maps).
+    progress : bool
+        Show progress bars on stderr.
+    """
+    out = Path(out)
+    with run_lock(out):
+        for spec in matrix.datasets:
+            ensure_recorded(spec)
+        for spec in matrix.methods:
+            spec.instantiate()  # unknown names and config keys fail before any work
+        runs = [prepare(spec, output_folder(out, spec, matrix), matrix) for spec in matrix.datasets]
+        by_dataset = {run.spec.name: run for run in runs}
+        groups = matrix.groups()
+        pending = [(by_dataset[g.dataset.name], g) for g in groups
+                   if force or not is_finished(by_dataset[g.dataset.name], g)]
+        skipped = [g.name for g in groups if all(g is not p[1] for p in pending)]
+        if skipped:
+            print(f"groundmap: {len(skipped)} finished group(s) kept (--force redoes them): "
+                  f"{', '.join(skipped)}", file=sys.stderr)
+        if pending:
+            _execute(pending, workers=workers, scheduler=scheduler, force=force, progress=progress)
+        return [(run, assemble(run, [g for g in groups if g.dataset.name == run.spec.name],
+                               matrix.tolerance_mm)) for run in runs]

@@ -1,0 +1,115 @@
+"""The work that runs in worker processes (loky or Dask): build a map, locate a chunk of trials.
+
+Tasks receive frozen definitions and file paths, never live objects, so the
+same tasks run on a local process pool and on a Dask cluster (whose workers
+must see the same paths). Each process keeps the sessions, maps and method
+instances it has loaded, so a map is read (and its per-process precomputations
+made) once per worker, not once per query.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import time
+
+from methods.groundmap import GroundMap
+
+from .matrix import OFFMAP_SET, QUERIES, MethodSpec, RunGroup, Trial
+
+
+def _stamp(path: str) -> tuple[int, int]:
+    stat = os.stat(path)
+    return stat.st_size, stat.st_mtime_ns
+
+
+@functools.lru_cache(maxsize=6)
+def _cached_session(path: str, mm_per_px: float | None, stamp: tuple[int, int]):
+    from datasets import read_session
+
+    return read_session(path, mm_per_px=mm_per_px)
+
+
+def load_session(path: str, mm_per_px: float | None = None):
+    """Read a session once per process (again only when the file changed)."""
+    return _cached_session(str(path), mm_per_px, _stamp(str(path)))
+
+
+@functools.lru_cache(maxsize=2)
+def _cached_map(path: str, stamp: tuple[int, int]) -> GroundMap:
+    return GroundMap.load(path)
+
+
+def load_map(path: str) -> GroundMap:
+    """Load a map once per process; keeps the two most recent (a group's chunks arrive together)."""
+    return _cached_map(str(path), _stamp(str(path)))
+
+
+@functools.lru_cache(maxsize=32)
+def _method(spec: MethodSpec):
+    return spec.instantiate()
+
+
+def identity_digest(group: RunGroup) -> str:
+    """Short hash of :meth:`RunGroup.identity`, stored in the map to recognise it on resume."""
+    return hashlib.sha1(group.identity().encode()).hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=1)
+def _limit_threads(threads: int | None) -> None:
+    """Give each worker its share of the cores, so parallel workers do not oversubscribe them."""
+    if threads is not None:
+        import cv2
+
+        cv2.setNumThreads(threads)
+
+
+def build_map(group: RunGroup, map_path: str, *, reuse: bool = True, threads: int | None = None) -> float:
+    """Build the group's map and save it to ``map_path``; return the build seconds.
+
+    With ``reuse``, a map already at ``map_path`` built for the same group
+    identity (an interrupted run) is kept and its recorded build time returned.
+    """
+    _limit_threads(threads)
+    digest = identity_digest(group)
+    if reuse and os.path.exists(map_path):
+        try:
+            bench_meta = GroundMap.load(map_path).meta.get("bench", {})
+        except Exception:  # a damaged leftover is simply rebuilt
+            bench_meta = {}
+        if bench_meta.get("identity") == digest:
+            return float(bench_meta["build_s"])
+    survey = load_session(group.dataset.survey, group.dataset.mm_per_px)
+    start = time.perf_counter()
+    gmap = _method(group.method).build_map(survey)
+    build_s = time.perf_counter() - start
+    gmap.meta = {**gmap.meta, "bench": {"identity": digest, "build_s": build_s}}
+    gmap.save(map_path)
+    return build_s
+
+
+def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial], ...],
+                 threads: int | None = None) -> tuple[str, list[tuple]]:
+    """Locate every ``(index, trial)`` of a chunk; return the group name and one row per trial.
+
+    A row is ``(index, x_px, y_px, yaw, score, confidence, located, locate_ms)``;
+    ``locate_ms`` times ``Method.locate`` alone.
+    """
+    _limit_threads(threads)
+    method = _method(group.method)
+    gmap = load_map(map_path)
+    paths = {QUERIES: group.dataset.queries, OFFMAP_SET: group.dataset.offmap}
+    rows = []
+    for index, trial in trials:
+        image = trial.cut.apply(load_session(paths[trial.set], group.dataset.mm_per_px).frames[trial.query].image)
+        start = time.perf_counter()
+        try:
+            est = method.locate(gmap, image)
+        except Exception as exc:
+            exc.add_note(f"while locating {trial.set} query {trial.query} ({trial.cut.crop} {trial.cut.part}) "
+                         f"with {group.method.label} on {group.dataset.name}")
+            raise
+        ms = (time.perf_counter() - start) * 1000.0
+        rows.append((index, est.x_px, est.y_px, est.yaw, est.score, est.confidence, bool(est.located), ms))
+    return group.name, rows

@@ -1,0 +1,315 @@
+"""``groundmap record``, ``info``, ``doctor`` and ``recover``: the session commands."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import json
+import math
+import sys
+import warnings
+from pathlib import Path
+
+from .errors import UserError
+from .plan import SurveyPlan
+
+_SYNTHETIC_CLI = "datasets.synthetic.cli"
+
+
+@contextlib.contextmanager
+def plain_warnings():
+    """Print warnings as ``groundmap: warning: ...`` lines instead of Python's file:line form."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"groundmap: warning: {message}", file=file or sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        yield
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
+
+
+def _add_topic_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mm-per-px", type=_positive, default=None,
+                        help="scale of the images (overrides the file's metadata)")
+    parser.add_argument("--image-topic", default=None,
+                        help="image topic to use when the bag has several")
+    parser.add_argument("--pose-topic", default=None,
+                        help="pose topic to use when the bag has several")
+
+
+def register(subparsers) -> None:
+    """Add ``record``, ``info``, ``doctor`` and ``recover`` to the ``groundmap`` parser."""
+    _register_record(subparsers)
+    _register_info(subparsers)
+    _register_doctor(subparsers)
+    _register_recover(subparsers)
+
+
+# ---------------------------------------------------------------- record
+
+def _add_recording_options(parser: argparse.ArgumentParser) -> None:
+    out = parser.add_argument_group("output")
+    out.add_argument("--out", required=True, type=Path, help="MCAP file to write")
+    out.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    out.add_argument("--role", choices=("survey", "queries"), default="survey",
+                     help="what the session is for (default: survey)")
+    out.add_argument("--mm-per-px", type=_positive, default=1.25,
+                     help="ground sampling distance of the camera (default: 1.25, the thesis's)")
+    out.add_argument("--format", choices=("jpeg", "png"), default="jpeg", dest="image_format",
+                     help="image compression in the file (default: jpeg)")
+    out.add_argument("--jpeg-quality", type=int, default=95, help="JPEG quality 1-100 (default: 95)")
+    out.add_argument("--floor", default=None, help="name of the floor, stored in the metadata")
+    out.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    plan = parser.add_argument_group("survey plan (nominal pose of each stop, taken column by column)")
+    defaults = SurveyPlan()
+    plan.add_argument("--columns", type=_count, default=defaults.columns,
+                      help=f"columns of the grid (default: {defaults.columns})")
+    plan.add_argument("--stops", type=_count, default=defaults.stops,
+                      help=f"stops per column (default: {defaults.stops})")
+    plan.add_argument("--column-step-mm", type=_positive, default=defaults.column_step_mm,
+                      help=f"spacing of columns along x (default: {defaults.column_step_mm:g})")
+    plan.add_argument("--stop-step-mm", type=_positive, default=defaults.stop_step_mm,
+                      help=f"spacing of stops along y (default: {defaults.stop_step_mm:g})")
+
+    when = parser.add_argument_group("trigger")
+    when.add_argument("--trigger", choices=("enter", "interval", "every-frame"), default="enter",
+                      help="take a frame on Enter at each stop, every --every seconds, or every frame the "
+                           "source gives (default: enter for a camera, every-frame for images and video)")
+    when.add_argument("--every", type=_positive, default=1.0, metavar="SECONDS",
+                      help="seconds between frames for --trigger interval (default: 1)")
+    when.add_argument("--frames", type=_count, default=None,
+                      help="stop after this many frames (default: the plan's columns × stops)")
+
+
+def _register_record(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "record", help="record a session into an MCAP file",
+        description="Record a session (images + poses) into an MCAP file that ROS 2 tools, Foxglove "
+                    "and rosbags read. Frames are written as they come: a killed recording keeps "
+                    "what was flushed, Ctrl-C finishes the file.")
+    sources = parser.add_subparsers(dest="source", metavar="SOURCE", required=True)
+
+    camera = sources.add_parser("camera", help="a V4L2/USB camera",
+                                description="Record from a camera through OpenCV (V4L2 on Linux).")
+    camera.add_argument("device", nargs="?", default="0",
+                        help="device index (0), path (/dev/video2) or, with --api images, "
+                             "an image-sequence pattern such as frames_%%04d.png (default: 0)")
+    camera.add_argument("--api", choices=("auto", "v4l2", "any", "images"), default="auto",
+                        help="OpenCV capture back end (default: auto = V4L2 on Linux)")
+    camera.add_argument("--width", type=_count, default=320, help="width to ask for (default: 320)")
+    camera.add_argument("--height", type=_count, default=240, help="height to ask for (default: 240)")
+    _add_recording_options(camera)
+    camera.set_defaults(func=_record_handler)
+
+    images = sources.add_parser("images", help="a folder or glob of image files",
+                                description="Record from image files, in natural order.")
+    images.add_argument("path", help="folder of images or a glob such as 'shots/*.png'")
+    images.add_argument("--poses", type=Path, default=None,
+                        help="CSV with columns file,x_m,y_m[,yaw][,stamp_ns] giving each image's pose "
+                             "(default: the plan's nominal poses)")
+    _add_recording_options(images)
+    images.set_defaults(func=_record_handler, trigger="every-frame")
+
+    video = sources.add_parser("video", help="a video file", description="Record from a video file.")
+    video.add_argument("path", type=Path, help="video file (anything OpenCV's FFMPEG reads)")
+    _add_recording_options(video)
+    video.set_defaults(func=_record_handler, trigger="every-frame")
+
+    _register_synthetic(sources)
+
+
+def _register_synthetic(sources) -> None:
+    """``record synthetic``: engineer B's simulated robot, if its module is there."""
+    try:
+        synthetic = importlib.import_module(_SYNTHETIC_CLI)
+    except ModuleNotFoundError as exc:
+        if exc.name != _SYNTHETIC_CLI:
+            raise
+        return
+    parser = sources.add_parser("synthetic", help="the simulated robot on a synthetic floor",
+                                description="Simulate the thesis's survey and query sessions "
+                                            "on a synthetic floor.")
+    synthetic.add_arguments(parser)
+    parser.set_defaults(func=synthetic.run)
+
+
+def _source_for(args):
+    from .sources import CameraSource, ImageFolderSource, VideoSource, parse_device
+
+    if args.source == "camera":
+        return CameraSource(parse_device(args.device), api=args.api, width=args.width, height=args.height)
+    if args.source == "images":
+        return ImageFolderSource(args.path, args.poses)
+    return VideoSource(args.path)
+
+
+def _record_handler(args) -> int:
+    from .recorder import Trigger, record
+
+    if args.out.exists() and not args.force:
+        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
+    if args.out.is_dir():
+        raise UserError(f"{args.out}: is a folder; give a file name such as survey.mcap")
+    plan = SurveyPlan(args.columns, args.stops, args.column_step_mm, args.stop_step_mm)
+    trigger = Trigger(args.trigger, args.every)
+    meta = {"floor": args.floor} if args.floor else {}
+    with _source_for(args) as source:
+        print(f"groundmap: recording from {source.description} into {args.out}", file=sys.stderr)
+        result = record(source, args.out, plan=plan, trigger=trigger, role=args.role,
+                        mm_per_px=args.mm_per_px, max_frames=args.frames, image_format=args.image_format,
+                        jpeg_quality=args.jpeg_quality, meta=meta, progress=not args.no_progress)
+    why = {"plan": "plan complete", "source": "the source ran out", "input": "input ended",
+           "interrupt": "stopped by Ctrl-C"}[result.stopped_by]
+    print(f"groundmap: wrote {result.frames}/{result.planned} frames to {args.out} ({why})", file=sys.stderr)
+    return 0
+
+
+# ---------------------------------------------------------------- info
+
+def _register_info(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "info", help="describe a session file or rosbag2 folder",
+        description="Topics, types, frame count, image size, scale, role and pose extent of a session.")
+    parser.add_argument("path", type=Path, help=".mcap file or rosbag2 folder")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_topic_options(parser)
+    parser.set_defaults(func=_info_handler)
+
+
+def session_summary(bag, session, report) -> dict:
+    """The facts ``groundmap info`` shows, as a JSON-ready dict."""
+    import numpy as np
+
+    first = session.frames[0].image
+    poses = session.poses_array()
+    posed = poses[~np.isnan(poses[:, 0])]
+    extent = None
+    if len(posed):
+        extent = {"x_min_m": float(posed[:, 0].min()), "x_max_m": float(posed[:, 0].max()),
+                  "y_min_m": float(posed[:, 1].min()), "y_max_m": float(posed[:, 1].max()),
+                  "yaw_min_deg": float(np.degrees(posed[:, 2].min())),
+                  "yaw_max_deg": float(np.degrees(posed[:, 2].max()))}
+    return {
+        "path": str(bag.path), "files": [str(f) for f in bag.files], "profile": bag.profile,
+        "complete": bag.complete, "lost_bytes": bag.lost_bytes,
+        "topics": [t.to_dict() for t in sorted(bag.topics.values(), key=lambda t: t.topic)],
+        "image_topic": report.image_topic, "pose_topic": report.pose_topic,
+        "frames": len(session), "frames_with_pose": int(len(posed)),
+        "skipped_images": len(report.bad_images),
+        "width": int(first.shape[1]), "height": int(first.shape[0]),
+        "channels": 1 if first.ndim == 2 else int(first.shape[2]),
+        "mm_per_px": session.mm_per_px, "mm_per_px_source": report.mm_per_px_source,
+        "role": session.role, "pose_extent": extent,
+        "meta": session.meta,
+    }
+
+
+def _print_summary(s: dict) -> None:
+    print(s["path"])
+    state = "complete" if s["complete"] else "NOT finished by its writer"
+    if s["lost_bytes"]:
+        state += f", {s['lost_bytes']} bytes unreadable"
+    print(f"  file:    {', '.join(s['files'])} ({s['profile'] or 'no'} profile, {state})")
+    print("  topics:")
+    for t in s["topics"]:
+        mark = {"image": "  <- images" if t["topic"] == s["image_topic"] else "",
+                "pose": "  <- poses" if t["topic"] == s["pose_topic"] else ""}.get(t["kind"], "")
+        print(f"    {t['topic']}  {t['type'] or '(no schema)'} [{t['encoding']}]  {t['count']} msgs{mark}")
+    print(f"  frames:  {s['frames']} ({s['frames_with_pose']} with a pose"
+          + (f", {s['skipped_images']} undecodable skipped" if s["skipped_images"] else "") + ")")
+    print(f"  image:   {s['width']}×{s['height']}, {'gray' if s['channels'] == 1 else 'colour'}")
+    scale = f"{s['mm_per_px']:g} mm/px (from {s['mm_per_px_source']})" if s["mm_per_px"] else \
+        "unknown (pass --mm-per-px)"
+    print(f"  scale:   {scale}")
+    print(f"  role:    {s['role'] or 'unknown'}")
+    e = s["pose_extent"]
+    if e:
+        print(f"  poses:   x {e['x_min_m']:.3f}..{e['x_max_m']:.3f} m, y {e['y_min_m']:.3f}..{e['y_max_m']:.3f} m, "
+              f"yaw {e['yaw_min_deg']:.2f}..{e['yaw_max_deg']:.2f}°")
+    for key in ("floor", "seed", "plan"):
+        if key in s["meta"]:
+            print(f"  {key}:{' ' * (7 - len(key))}{s['meta'][key]}")
+
+
+def _info_handler(args) -> int:
+    from .mcap_io import load_bag, session_from_bag, warn_about
+
+    with plain_warnings():
+        bag = load_bag(args.path)
+        session, report = session_from_bag(bag, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
+                                           pose_topic=args.pose_topic, require_poses=False)
+        warn_about(bag, report)
+    summary = session_summary(bag, session, report)
+    if args.json:
+        print(json.dumps(summary, default=str))
+    else:
+        _print_summary(summary)
+    return 0
+
+
+# ---------------------------------------------------------------- doctor / recover
+
+def _register_doctor(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "doctor", help="check a session for problems",
+        description="Validate a session: schemas, decodable images, poses present and paired, stamps "
+                    "increasing, scale known. Exit 0 when sound, 1 when problems were found, 2 when "
+                    "the file cannot be read.")
+    parser.add_argument("path", type=Path, help=".mcap file or rosbag2 folder")
+    parser.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    _add_topic_options(parser)
+    parser.set_defaults(func=_doctor_handler)
+
+
+def _doctor_handler(args) -> int:
+    from .doctor import diagnose
+
+    report = diagnose(args.path, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
+                      pose_topic=args.pose_topic)
+    print(json.dumps(report.to_dict()) if args.json else report.render())
+    return 0 if report.sound else 1
+
+
+def _register_recover(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "recover", help="rewrite the intact part of a damaged MCAP file",
+        description="Copy every intact record of a truncated or damaged MCAP file into a sound one. "
+                    "Chunks are checked by CRC; a damaged chunk costs only its own messages.")
+    parser.add_argument("path", type=Path, help="damaged .mcap file")
+    parser.add_argument("--out", required=True, type=Path, help="sound .mcap file to write")
+    parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    parser.set_defaults(func=_recover_handler)
+
+
+def _recover_handler(args) -> int:
+    from .recover import recover
+
+    if args.out.exists() and not args.force:
+        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
+    if args.out.resolve() == args.path.resolve():
+        raise UserError(f"{args.out}: is the damaged file itself; write the recovered copy elsewhere")
+    result = recover(args.path, args.out)
+    print(result.render())
+    return 0

@@ -1,0 +1,637 @@
+"""Sessions in MCAP: write groundmap's ROS 2 files, read anyone's bags.
+
+Writing (:class:`SessionWriter`, :func:`write_session`) produces a ``ros2``
+profile file that ROS 2 tools, Foxglove and ``rosbags`` read:
+``sensor_msgs/msg/CompressedImage`` on ``/camera/image/compressed`` and
+``geometry_msgs/msg/PoseStamped`` on ``/robot/pose``, in small zstd chunks
+flushed as they fill, with the ``groundmap`` metadata record written first so
+that a recording killed half-way still says what it is.
+
+Reading (:func:`load_bag`, :func:`read_session`) walks the file with the
+damage-tolerant :class:`datasets.mcap_scan.McapScan`, picks the image and pose
+topics by schema name, decodes them (:mod:`datasets.message_decoding`) and
+pairs each image with the pose nearest in header stamp.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import os
+import re
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from mcap.records import Channel, Header, Message, Metadata, Schema
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+
+from . import ros_messages
+from .atomic import atomic_path
+from .errors import UserError
+from .mcap_scan import Damage, McapScan
+from .message_decoding import (DecodedImage, MessageError, decoder_for, kind_of, typestore,
+                               unsupported_encoding)
+from .plan import SurveyPlan
+from .session import Frame, Pose, Session, yaw_to_quaternion
+
+IMAGE_TOPIC = "/camera/image/compressed"
+POSE_TOPIC = "/robot/pose"
+IMAGE_FRAME_ID = "camera"
+POSE_FRAME_ID = "floor"
+METADATA_NAME = "groundmap"
+ATTACHMENT_NAME = "groundmap-session.json"
+#: Images and poses whose header stamps differ by more than this are not paired.
+PAIR_TOLERANCE_NS = 20_000_000
+ROLES = ("survey", "queries", "")
+DEFAULT_CHUNK_SIZE = 64 * 1024
+
+
+class SessionWarning(UserWarning):
+    """Something in a session was skipped or lost; the rest was read."""
+
+
+def _library() -> str:
+    try:
+        from importlib.metadata import version
+
+        ours = version("groundmap")
+    except Exception:  # noqa: BLE001 - not installed as a distribution (running from a checkout)
+        ours = "dev"
+    return f"groundmap/{ours} {LIBRARY_IDENTIFIER}"
+
+
+# ====================================================================== writing
+
+def _metadata_strings(role: str, mm_per_px: float | None, meta: dict) -> dict[str, str]:
+    """The ``groundmap`` record: role, mm_per_px, floor and seed as text, everything else as JSON."""
+    out = {"role": role}
+    if mm_per_px is not None:
+        out["mm_per_px"] = repr(float(mm_per_px))
+    for key, value in meta.items():
+        if isinstance(value, SurveyPlan):
+            value = value.to_dict()
+        if key in ("floor", "seed") and isinstance(value, (str, int)):
+            out[key] = str(value)
+        else:
+            out[key] = json.dumps(value, sort_keys=True)
+    return out
+
+
+def _parse_metadata(strings: dict[str, str], path) -> tuple[str, float | None, dict]:
+    """Invert :func:`_metadata_strings`; values that are not JSON stay strings."""
+    role = strings.get("role", "")
+    mm_per_px = None
+    if strings.get("mm_per_px"):
+        try:
+            mm_per_px = float(strings["mm_per_px"])
+        except ValueError:
+            raise UserError(f"{path}: metadata record {METADATA_NAME!r} has mm_per_px="
+                            f"{strings['mm_per_px']!r}, not a number; pass --mm-per-px") from None
+    meta: dict = {}
+    for key, text in strings.items():
+        if key in ("role", "mm_per_px"):
+            continue
+        if key == "floor":
+            meta[key] = text
+            continue
+        try:
+            meta[key] = json.loads(text)
+        except ValueError:
+            meta[key] = text
+    return role, mm_per_px, meta
+
+
+class _FlushingFile:
+    """A file whose every write reaches the operating system at once.
+
+    The MCAP writer writes a chunk when it fills; passing each write straight
+    on means a SIGKILL loses only the chunk being filled.
+    """
+
+    def __init__(self, path: Path, fsync: bool):
+        self._file = open(path, "wb")
+        self._fsync = fsync
+
+    def write(self, data) -> int:
+        n = self._file.write(data)
+        self._file.flush()
+        if self._fsync:
+            os.fsync(self._file.fileno())
+        return n
+
+    def tell(self) -> int:
+        return self._file.tell()
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+class SessionWriter:
+    """Write frames to an MCAP session file as they come.
+
+    Parameters
+    ----------
+    path : path-like
+        Output ``.mcap`` file (written in place; see :func:`write_session` for
+        an atomic write of a finished session).
+    role : {"survey", "queries", ""}
+    mm_per_px : float or None
+        Scale, stored in the metadata record.
+    meta : dict, optional
+        More metadata: ``floor``, ``seed``, ``plan`` (a SurveyPlan or its dict)
+        and anything JSON-serialisable.
+    image_format : {"jpeg", "png"}
+        PNG is lossless; JPEG is what a robot would record.
+    jpeg_quality : int
+        1–100.
+    chunk_size : int
+        Bytes per zstd chunk. Small chunks bound what a crash can lose.
+    fsync : bool
+        Also ``fsync`` each write (survives a power cut, not just a killed process).
+
+    Use as a context manager; the file is finished (footer and summary
+    written) on leaving the block, also after an exception or Ctrl-C.
+    """
+
+    def __init__(self, path, *, role: str, mm_per_px: float | None, meta: dict | None = None,
+                 image_format: str = "jpeg", jpeg_quality: int = 95,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, fsync: bool = False):
+        if role not in ROLES:
+            raise UserError(f"role {role!r}: must be one of survey, queries")
+        if image_format not in ("jpeg", "png"):
+            raise UserError(f"image format {image_format!r}: must be jpeg or png")
+        if not 1 <= int(jpeg_quality) <= 100:
+            raise UserError(f"JPEG quality {jpeg_quality}: must be 1..100")
+        if mm_per_px is not None and not (np.isfinite(mm_per_px) and mm_per_px > 0):
+            raise UserError(f"mm_per_px {mm_per_px}: must be a positive number")
+        self.path = Path(path)
+        self.image_format = image_format
+        self._encode_params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)] if image_format == "jpeg" else []
+        self._last_stamp: int | None = None
+        self.frames_written = 0
+        try:
+            self._file = _FlushingFile(self.path, fsync)
+        except OSError as exc:
+            raise UserError(f"{self.path}: cannot write ({exc.strerror})") from exc
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library=_library())
+        strings = _metadata_strings(role, mm_per_px, dict(meta or {}))
+        self._writer.add_metadata(METADATA_NAME, strings)
+        # pymcap-cli's doctor (and some tools) want an attachment; this one repeats the metadata.
+        now = time.time_ns()
+        self._writer.add_attachment(now, now, ATTACHMENT_NAME, "application/json",
+                                    json.dumps(strings, indent=1, sort_keys=True).encode())
+        self._codec = _Ros2Encoder()
+        self._image_channel = self._register(IMAGE_TOPIC, ros_messages.COMPRESSED_IMAGE)
+        self._pose_channel = self._register(POSE_TOPIC, ros_messages.POSE_STAMPED)
+        self._closed = False
+
+    def _register(self, topic: str, type_name: str) -> int:
+        schema_id = self._writer.register_schema(type_name, "ros2msg", ros_messages.definition(type_name))
+        return self._writer.register_channel(topic, "cdr", schema_id)
+
+    def add(self, frame: Frame) -> None:
+        """Append one frame: its pose (if any) first, then its image, both stamped ``frame.stamp_ns``.
+
+        The pose goes first so that a chunk boundary between the two never
+        leaves an image whose pose is in a chunk that a crash lost.
+        """
+        image = frame.image
+        if image.dtype != np.uint8 or image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
+            raise UserError(f"frame {frame.index}: image must be uint8 H×W or H×W×3, "
+                            f"got {image.dtype} {image.shape}")
+        stamp = int(frame.stamp_ns)
+        if self._last_stamp is not None and stamp <= self._last_stamp:
+            raise UserError(f"frame {frame.index}: stamp {stamp} ns is not after the previous frame's "
+                            f"{self._last_stamp} ns; stamps must increase (images pair with poses by stamp)")
+        ok, encoded = cv2.imencode(".jpg" if self.image_format == "jpeg" else ".png", image, self._encode_params)
+        if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
+            raise UserError(f"frame {frame.index}: OpenCV could not encode the image")
+        if frame.pose is not None:
+            data = self._codec.pose_stamped(stamp, frame.pose)
+            self._writer.add_message(self._pose_channel, stamp, data, stamp, self.frames_written)
+        data = self._codec.compressed_image(stamp, self.image_format, encoded)
+        self._writer.add_message(self._image_channel, stamp, data, stamp, self.frames_written)
+        self._last_stamp = stamp
+        self.frames_written += 1
+
+    def flush(self) -> None:
+        """Close the current chunk and push it to disk now (slow triggers call this per frame)."""
+        self._writer.flush()
+
+    def close(self) -> None:
+        """Finish the file (summary, footer); safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> "SessionWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class _Ros2Encoder:
+    """CDR bytes of the two message types groundmap writes (via the rosbags type store)."""
+
+    def __init__(self):
+        self._store = typestore()
+        types = self._store.types
+        self._Time = types["builtin_interfaces/msg/Time"]
+        self._Header = types["std_msgs/msg/Header"]
+        self._CompressedImage = types[ros_messages.COMPRESSED_IMAGE]
+        self._PoseStamped = types[ros_messages.POSE_STAMPED]
+        self._PoseMsg = types["geometry_msgs/msg/Pose"]
+        self._Point = types["geometry_msgs/msg/Point"]
+        self._Quaternion = types["geometry_msgs/msg/Quaternion"]
+
+    def _header(self, stamp_ns: int, frame_id: str):
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        return self._Header(stamp=self._Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
+
+    def compressed_image(self, stamp_ns: int, image_format: str, encoded: np.ndarray) -> bytes:
+        msg = self._CompressedImage(header=self._header(stamp_ns, IMAGE_FRAME_ID), format=image_format,
+                                    data=np.ascontiguousarray(encoded.reshape(-1), dtype=np.uint8))
+        return bytes(self._store.serialize_cdr(msg, ros_messages.COMPRESSED_IMAGE))
+
+    def pose_stamped(self, stamp_ns: int, pose: Pose) -> bytes:
+        qx, qy, qz, qw = yaw_to_quaternion(pose.yaw)
+        msg = self._PoseStamped(
+            header=self._header(stamp_ns, POSE_FRAME_ID),
+            pose=self._PoseMsg(position=self._Point(x=float(pose.x_m), y=float(pose.y_m), z=0.0),
+                               orientation=self._Quaternion(x=qx, y=qy, z=qz, w=qw)))
+        return bytes(self._store.serialize_cdr(msg, ros_messages.POSE_STAMPED))
+
+
+def write_session(session: Session, path, **options) -> Path:
+    """Write a whole session to ``path`` atomically (temporary file, then rename).
+
+    Parameters
+    ----------
+    session : Session
+    path : path-like
+    **options
+        Passed to :class:`SessionWriter` (``image_format``, ``jpeg_quality``,
+        ``chunk_size``, ``fsync``).
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+    """
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with SessionWriter(tmp, role=session.role, mm_per_px=session.mm_per_px, meta=session.meta,
+                           **options) as writer:
+            for frame in session.frames:
+                writer.add(frame)
+    return path
+
+
+# ====================================================================== reading
+
+@dataclass
+class TopicInfo:
+    """One channel of a bag: topic, schema, encoding, message count and what groundmap makes of it."""
+
+    topic: str
+    schema_name: str
+    message_encoding: str
+    count: int = 0
+    kind: str | None = None  # "image", "pose" or None
+
+    def to_dict(self) -> dict:
+        return {"topic": self.topic, "type": self.schema_name, "encoding": self.message_encoding,
+                "count": self.count, "kind": self.kind}
+
+
+@dataclass
+class RawMessage:
+    topic: str
+    log_time: int
+    data: bytes
+
+
+@dataclass
+class Bag:
+    """What a walk over a bag found, before any message is decoded.
+
+    Attributes
+    ----------
+    path : Path
+        The file or rosbag2 folder given.
+    files : list of Path
+        The ``.mcap`` files read, in order.
+    profile : str
+        The MCAP header's profile (``"ros2"`` for ROS 2 bags).
+    topics : dict of str to TopicInfo
+    metadata : dict of str to dict
+        Metadata records by name.
+    messages : list of RawMessage
+        Messages of the image and pose topics, in file order.
+    damage : list of (Path, Damage)
+        Unreadable stretches.
+    complete : bool
+        Every file was finished by its writer (footer present).
+    """
+
+    path: Path
+    files: list[Path]
+    profile: str = ""
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+    metadata: dict[str, dict] = field(default_factory=dict)
+    messages: list[RawMessage] = field(default_factory=list)
+    damage: list[tuple[Path, Damage]] = field(default_factory=list)
+    complete: bool = True
+    orphans: int = 0  # messages whose channel record was lost
+
+    @property
+    def lost_bytes(self) -> int:
+        return sum(d.length for _, d in self.damage)
+
+
+def _natural_key(path: Path):
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", path.name)]
+
+
+def bag_files(path) -> list[Path]:
+    """The ``.mcap`` files of a session: the file itself, or those of a rosbag2 folder."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.mcap"), key=_natural_key)
+        if not files:
+            other = sorted(p.name for p in path.iterdir() if p.suffix in (".db3", ".zstd", ".bag"))
+            hint = (f" (found {', '.join(other)}: convert the bag to MCAP storage, e.g. "
+                    "`rosbags-convert` or `ros2 bag convert`)") if other else ""
+            raise UserError(f"{path}: folder holds no .mcap file{hint}")
+        return files
+    if not path.exists():
+        raise UserError(f"{path}: no such file or folder")
+    return [path]
+
+
+def load_bag(path) -> Bag:
+    """Walk every record of a bag and keep what a session needs.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.mcap`` file or rosbag2 folder.
+
+    Raises
+    ------
+    UserError
+        File missing, empty or not MCAP.
+    """
+    bag = Bag(Path(path), bag_files(path))
+    for file in bag.files:
+        _walk_file(bag, file)
+    return bag
+
+
+def _walk_file(bag: Bag, file: Path) -> None:
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    kinds: dict[int, str | None] = {}
+    with McapScan(file) as scan:
+        for record in scan.records():
+            if isinstance(record, Message):
+                channel = channels.get(record.channel_id)
+                if channel is None:
+                    bag.orphans += 1
+                    continue
+                bag.topics[channel.topic].count += 1
+                if kinds[record.channel_id]:
+                    bag.messages.append(RawMessage(channel.topic, record.log_time, bytes(record.data)))
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                if record.id in channels:
+                    continue
+                schema = schemas.get(record.schema_id)
+                name = schema.name if schema is not None else ""
+                channels[record.id] = record
+                kinds[record.id] = kind_of(name)
+                bag.topics.setdefault(record.topic, TopicInfo(record.topic, name, record.message_encoding,
+                                                              kind=kind_of(name)))
+            elif isinstance(record, Metadata):
+                bag.metadata.setdefault(record.name, dict(record.metadata))
+            elif isinstance(record, Header):
+                bag.profile = bag.profile or record.profile
+        bag.damage.extend((file, d) for d in scan.damage)
+        bag.complete = bag.complete and scan.complete
+
+
+@dataclass
+class ReadReport:
+    """How a session was read out of a bag: what was skipped and why."""
+
+    image_topic: str | None = None
+    pose_topic: str | None = None
+    images: int = 0
+    bad_images: list[str] = field(default_factory=list)
+    poses: int = 0
+    bad_poses: list[str] = field(default_factory=list)
+    unpaired: int = 0
+    mm_per_px_source: str = "none"  # "argument", "metadata" or "none"
+
+
+def _choose_topic(bag: Bag, kind: str, wanted: str | None, option: str) -> str | None:
+    """The topic of ``kind``: the one asked for, else the only one there is."""
+    label = "image" if kind == "image" else "pose"
+    if wanted is not None:
+        info = bag.topics.get(wanted)
+        if info is None:
+            raise UserError(f"{bag.path}: no topic {wanted!r}; topics: "
+                            f"{', '.join(sorted(bag.topics)) or 'none'}")
+        if info.kind != kind:
+            raise UserError(f"{bag.path}: topic {wanted!r} has type {info.schema_name or '(no schema)'}, "
+                            f"not a supported {label} type")
+        return wanted
+    found = sorted(t for t, info in bag.topics.items() if info.kind == kind)
+    if len(found) > 1:
+        raise UserError(f"{bag.path}: several {label} topics ({', '.join(found)}); "
+                        f"pass {option} to choose one")
+    return found[0] if found else None
+
+
+def _check_encoding(bag: Bag, topic: str) -> None:
+    info = bag.topics[topic]
+    why = unsupported_encoding(info.schema_name, info.message_encoding)
+    if why:
+        raise UserError(f"{bag.path}: topic {topic}: {why}")
+
+
+def _describe_topics(bag: Bag) -> str:
+    return ", ".join(f"{t} ({i.schema_name or 'no schema'})" for t, i in sorted(bag.topics.items())) or "none"
+
+
+def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: str | None = None,
+                     pose_topic: str | None = None, require_poses: bool = True) -> tuple[Session, ReadReport]:
+    """Decode a walked bag into a :class:`Session` and a report of what was skipped.
+
+    See :func:`read_session` for the parameters. Nothing is warned here; the
+    caller decides how to tell the user (``read_session`` warns,
+    ``groundmap doctor`` reports).
+    """
+    report = ReadReport()
+    report.image_topic = _choose_topic(bag, "image", image_topic, "--image-topic")
+    if report.image_topic is None:
+        raise UserError(f"{bag.path}: no image topic of a supported type "
+                        f"(sensor_msgs/msg/CompressedImage, sensor_msgs/msg/Image, foxglove.CompressedImage, "
+                        f"foxglove.RawImage); topics: {_describe_topics(bag)}")
+    report.pose_topic = _choose_topic(bag, "pose", pose_topic, "--pose-topic")
+    if report.pose_topic is None and require_poses:
+        raise UserError(f"{bag.path}: images on {report.image_topic} but no pose topic of a supported type "
+                        f"(geometry_msgs/msg/PoseStamped, nav_msgs/msg/Odometry, foxglove.PoseInFrame); "
+                        f"topics: {_describe_topics(bag)}")
+    _check_encoding(bag, report.image_topic)
+    if report.pose_topic:
+        _check_encoding(bag, report.pose_topic)
+
+    role, meta_scale, meta = "", None, {}
+    if METADATA_NAME in bag.metadata:
+        role, meta_scale, meta = _parse_metadata(bag.metadata[METADATA_NAME], bag.path)
+    if mm_per_px is not None:
+        if not (np.isfinite(mm_per_px) and mm_per_px > 0):
+            raise UserError(f"--mm-per-px {mm_per_px}: must be a positive number")
+        report.mm_per_px_source = "argument"
+    elif meta_scale is not None:
+        mm_per_px, report.mm_per_px_source = meta_scale, "metadata"
+
+    images = _decode_topic(bag, report.image_topic, report.bad_images)
+    poses = _decode_topic(bag, report.pose_topic, report.bad_poses) if report.pose_topic else []
+    report.images, report.poses = len(images), len(poses)
+    if not images:
+        raise UserError(f"{bag.path}: topic {report.image_topic} holds no readable image"
+                        + (f" ({report.bad_images[0]})" if report.bad_images else ""))
+    if require_poses and not poses:
+        raise UserError(f"{bag.path}: topic {report.pose_topic} holds no readable pose"
+                        + (f" ({report.bad_poses[0]})" if report.bad_poses else ""))
+
+    pair = _pairing(poses)
+    frames = []
+    for index, (stamp, image) in enumerate(images):
+        pose = pair(stamp)
+        report.unpaired += pose is None
+        frames.append(Frame(index=index, stamp_ns=stamp, image=image, pose=pose))
+    if require_poses and report.unpaired == len(frames):
+        raise UserError(f"{bag.path}: no image on {report.image_topic} has a pose on {report.pose_topic} "
+                        f"within {PAIR_TOLERANCE_NS / 1e6:g} ms of its header stamp; "
+                        "check the stamps or pass other topics")
+    return Session(frames=frames, mm_per_px=mm_per_px, role=role, meta=meta), report
+
+
+def _decode_topic(bag: Bag, topic: str, bad: list[str]) -> list[tuple[int, object]]:
+    """Decode one topic's messages in log-time order (stable: file order breaks ties).
+
+    Returns ``(stamp_ns, image or Pose)`` pairs; the stamp is the header
+    stamp, or the log time where a writer left the header stamp at zero.
+    """
+    info = bag.topics[topic]
+    decode = decoder_for(info.schema_name, info.message_encoding)
+    messages = sorted((m for m in bag.messages if m.topic == topic), key=lambda m: m.log_time)
+    out = []
+    for position, message in enumerate(messages):
+        try:
+            decoded = decode(message.data)
+        except MessageError as exc:
+            bad.append(f"{topic} message {position} (log time {message.log_time} ns): {exc}")
+            continue
+        stamp = decoded.stamp_ns or message.log_time
+        out.append((stamp, decoded.image if isinstance(decoded, DecodedImage) else decoded.pose))
+    return out
+
+
+def _pairing(poses: list[tuple[int, Pose]]):
+    """A function mapping an image stamp to the pose nearest in stamp, or None beyond the tolerance."""
+    ordered = sorted(poses, key=lambda sp: sp[0])
+    stamps = [s for s, _ in ordered]
+
+    def pose_at(stamp: int) -> Pose | None:
+        i = bisect.bisect_left(stamps, stamp)
+        best = None
+        for j in (i - 1, i):
+            if 0 <= j < len(stamps) and abs(stamps[j] - stamp) <= PAIR_TOLERANCE_NS:
+                if best is None or abs(stamps[j] - stamp) < abs(stamps[best] - stamp):
+                    best = j
+        return ordered[best][1] if best is not None else None
+
+    return pose_at
+
+
+def warn_about(bag: Bag, report: ReadReport) -> None:
+    """Tell the user (``warnings.warn``) what reading this bag lost or skipped."""
+    if bag.damage:
+        first = bag.damage[0][1]
+        warnings.warn(f"{bag.path}: {len(bag.damage)} damaged or missing part(s), {bag.lost_bytes} bytes "
+                      f"unreadable ({first.describe()}); read {report.images} image(s) from what is intact",
+                      SessionWarning, stacklevel=3)
+    elif not bag.complete:
+        warnings.warn(f"{bag.path}: the writer did not finish the file (no footer: killed or crashed?); "
+                      f"read {report.images} image(s); frames still in its unwritten last chunk are lost "
+                      "(`groundmap recover` makes a finished copy)", SessionWarning, stacklevel=3)
+    if bag.orphans:
+        warnings.warn(f"{bag.path}: {bag.orphans} message(s) skipped: their channel record was lost",
+                      SessionWarning, stacklevel=3)
+    for bad, what in ((report.bad_images, "image"), (report.bad_poses, "pose")):
+        if bad:
+            warnings.warn(f"{bag.path}: skipped {len(bad)} undecodable {what} message(s); first: {bad[0]}",
+                          SessionWarning, stacklevel=3)
+    if report.pose_topic and report.unpaired:
+        warnings.warn(f"{bag.path}: {report.unpaired} image(s) have no pose on {report.pose_topic} within "
+                      f"{PAIR_TOLERANCE_NS / 1e6:g} ms; their pose is None", SessionWarning, stacklevel=3)
+
+
+def read_session(path, *, mm_per_px: float | None = None, image_topic: str | None = None,
+                 pose_topic: str | None = None, require_poses: bool = True) -> Session:
+    """Read a session from an MCAP file or a rosbag2 folder, whoever wrote it.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.mcap`` file or rosbag2 folder (``metadata.yaml`` + ``.mcap`` files).
+    mm_per_px : float, optional
+        Scale; overrides the file's ``groundmap`` metadata. None when neither
+        says.
+    image_topic, pose_topic : str, optional
+        Topics to use; by default the only image topic and the only pose
+        topic of a supported type.
+    require_poses : bool
+        When True (the default) a bag without any usable pose is an error.
+
+    Returns
+    -------
+    Session
+        Frames in log-time (file) order with ``index`` = position; images that
+        have no pose within :data:`PAIR_TOLERANCE_NS` get ``pose=None``.
+
+    Raises
+    ------
+    UserError
+        Missing, empty or non-MCAP file; no or ambiguous topics; unsupported
+        encoding; no readable image; no poses when required.
+
+    Warns
+    -----
+    SessionWarning
+        A truncated or damaged file (what is intact is read), undecodable
+        messages (skipped), images without a pose.
+    """
+    bag = load_bag(path)
+    session, report = session_from_bag(bag, mm_per_px=mm_per_px, image_topic=image_topic,
+                                       pose_topic=pose_topic, require_poses=require_poses)
+    warn_about(bag, report)
+    return session

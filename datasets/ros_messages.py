@@ -1,0 +1,79 @@
+"""ROS 2 message definitions (``ros2msg`` schema text) that groundmap writes.
+
+MCAP files carry each message type's definition as text so that any reader
+can decode it. The text follows the ROS 2 convention that ``ros2 bag record``
+and Foxglove use: the type's own fields, then every dependency after a line of
+80 ``=`` and a ``MSG: pkg/Type`` header. The header stamp is spelled
+``builtin_interfaces/Time stamp`` (ROS 1's ``time stamp`` is refused by
+``mcap_ros2``). Comments and constants are left out; they do not change the
+wire format.
+"""
+
+from __future__ import annotations
+
+SEPARATOR = "=" * 80
+
+_TIME = "int32 sec\nuint32 nanosec\n"
+_HEADER = "builtin_interfaces/Time stamp\nstring frame_id\n"
+_POINT = "float64 x\nfloat64 y\nfloat64 z\n"
+_QUATERNION = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"
+_VECTOR3 = "float64 x\nfloat64 y\nfloat64 z\n"
+_POSE = "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"
+
+# Short names of every message a definition below may depend on.
+_DEPENDENCIES = {
+    "builtin_interfaces/Time": _TIME,
+    "std_msgs/Header": _HEADER,
+    "geometry_msgs/Point": _POINT,
+    "geometry_msgs/Quaternion": _QUATERNION,
+    "geometry_msgs/Vector3": _VECTOR3,
+    "geometry_msgs/Pose": _POSE,
+    "geometry_msgs/PoseWithCovariance": "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
+    "geometry_msgs/Twist": "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n",
+    "geometry_msgs/TwistWithCovariance": "geometry_msgs/Twist twist\nfloat64[36] covariance\n",
+}
+
+
+def _definition(body: str, dependencies: list[str]) -> str:
+    parts = [body]
+    for name in dependencies:
+        parts.append(f"{SEPARATOR}\nMSG: {name}\n{_DEPENDENCIES[name]}")
+    return "".join(parts)
+
+
+COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+IMAGE = "sensor_msgs/msg/Image"
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+ODOMETRY = "nav_msgs/msg/Odometry"
+
+#: ``ros2msg`` schema text of every ROS 2 type groundmap can write, by full type name.
+DEFINITIONS: dict[str, str] = {
+    COMPRESSED_IMAGE: _definition(
+        "std_msgs/Header header\nstring format\nuint8[] data\n",
+        ["std_msgs/Header", "builtin_interfaces/Time"]),
+    IMAGE: _definition(
+        "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n"
+        "uint8 is_bigendian\nuint32 step\nuint8[] data\n",
+        ["std_msgs/Header", "builtin_interfaces/Time"]),
+    POSE_STAMPED: _definition(
+        "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
+        ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose",
+         "geometry_msgs/Point", "geometry_msgs/Quaternion"]),
+    ODOMETRY: _definition(
+        "std_msgs/Header header\nstring child_frame_id\n"
+        "geometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
+        ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/PoseWithCovariance",
+         "geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion",
+         "geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist", "geometry_msgs/Vector3"]),
+}
+
+
+def definition(type_name: str) -> bytes:
+    """Schema data (UTF-8 ``ros2msg`` text) of a ROS 2 message type.
+
+    Parameters
+    ----------
+    type_name : str
+        Full type name such as ``"sensor_msgs/msg/CompressedImage"``.
+    """
+    return DEFINITIONS[type_name].encode()

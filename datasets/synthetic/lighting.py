@@ -1,0 +1,116 @@
+"""The light on the floor, as it differs from one day (or sitting) to the next.
+
+The thesis (Sections 3.1, 4.1 and 5.2) took its survey over several days
+and its test images on yet another, in a living room lit through windows,
+and names the result as a main cause of mismatches: changes that are not a
+single multiplication of the image. :class:`DayLight` is the light of one
+sitting; :class:`LightingModel` draws one at random. All quantities act on
+linear light (before the camera's gamma), where light physically adds and
+multiplies.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class DayLight:
+    """The light during one sitting of the robot.
+
+    Attributes
+    ----------
+    gain : float
+        Daylight level × exposure, relative to a reference day (linear).
+    flare : float
+        Light added everywhere, as a fraction of full scale: veiling glare
+        in the lens and ambient skylight on the floor.
+    gradient : float
+        Fractional change of illumination across the camera's footprint (from
+        one edge of the image to the other, along ``gradient_angle``): window
+        light grazes the floor and the robot's own body shades one side.
+        It moves with the robot, so every frame of a sitting carries it.
+    gradient_angle : float
+        Direction, in image axes (radians, from +u towards +v), in which the
+        light grows.
+    room_gradient : float
+        Fractional change of illumination across ``room_size_m`` of floor,
+        fixed to the floor: farther from the window it is darker.
+    room_angle : float
+        Direction of growth in floor axes (radians).
+    room_centre_m : (float, float)
+        Where the room field equals 1.
+    room_size_m : float
+    white_balance : (float, float, float)
+        BGR channel gains: daylight is bluer than lamplight, and the camera's
+        auto white balance settles differently each time.
+    flicker : float
+        Standard deviation of a frame-to-frame gain (mains-powered lamps
+        beating with the exposure, auto exposure hunting).
+    """
+
+    gain: float = 1.0
+    flare: float = 0.0
+    gradient: float = 0.0
+    gradient_angle: float = 0.0
+    room_gradient: float = 0.0
+    room_angle: float = 0.0
+    room_centre_m: tuple[float, float] = (0.0, 0.0)
+    room_size_m: float = 2.5
+    white_balance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    flicker: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class LightingModel:
+    """How much the light of a sitting varies, and a way to draw one.
+
+    The defaults are physical magnitudes for a room lit by a window (see
+    ``docs/synthetic-data.md``): day-to-day exposure ±25% (one standard
+    deviation of the log), 0–3% flare, a 15–40% gradient across the
+    footprint, a 10–30% fall-off across the room, ±4% white balance and 1.5%
+    flicker. Set a field to 0 (or a range to ``(0, 0)``) to switch a nuisance off.
+    """
+
+    gain_log_sigma: float = 0.25
+    flare: tuple[float, float] = (0.0, 0.03)
+    gradient: tuple[float, float] = (0.15, 0.40)
+    room_gradient: tuple[float, float] = (0.10, 0.30)
+    white_balance_sigma: float = 0.04
+    flicker: float = 0.015
+
+    def draw(self, rng: np.random.Generator, *, room_centre_m: tuple[float, float] = (0.0, 0.0),
+             room_size_m: float = 2.5) -> DayLight:
+        """Draw the light of one sitting.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+        room_centre_m, room_size_m
+            Where the room's fall-off is 1, and over how far it changes by
+            ``room_gradient`` (the survey area).
+
+        Returns
+        -------
+        DayLight
+        """
+        gain = math.exp(float(np.clip(rng.normal(0.0, self.gain_log_sigma), -2.5 * self.gain_log_sigma,
+                                      2.5 * self.gain_log_sigma))) if self.gain_log_sigma else 1.0
+        balance = np.exp(np.clip(rng.normal(0.0, self.white_balance_sigma, 3), -0.15, 0.15))
+        return DayLight(
+            gain=gain,
+            flare=float(rng.uniform(*self.flare)),
+            gradient=float(rng.uniform(*self.gradient)),
+            gradient_angle=float(rng.uniform(-math.pi, math.pi)),
+            room_gradient=float(rng.uniform(*self.room_gradient)),
+            room_angle=float(rng.uniform(-math.pi, math.pi)),
+            room_centre_m=(float(room_centre_m[0]), float(room_centre_m[1])),
+            room_size_m=float(room_size_m),
+            white_balance=tuple(float(b / balance.mean()) for b in balance),
+            flicker=float(self.flicker))

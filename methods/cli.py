@@ -1,0 +1,209 @@
+"""``groundmap methods``, ``map build`` and ``locate``: the method commands."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from datasets.errors import UserError
+
+from .registry import DEFAULT_METHOD, available, get
+
+_TRUE, _FALSE = {"1", "true", "yes", "on"}, {"0", "false", "no", "off"}
+
+
+def register(subparsers) -> None:
+    """Add ``methods``, ``map build`` and ``locate`` to the ``groundmap`` parser."""
+    listing = subparsers.add_parser(
+        "methods", help="list the localization methods and their options",
+        description="List every registered method (built-in and plugins) with a one-line description "
+                    "and its config fields with their defaults.")
+    listing.add_argument("--json", action="store_true", help="print one JSON object")
+    listing.set_defaults(func=_methods_handler)
+
+    map_parser = subparsers.add_parser("map", help="build ground maps",
+                                       description="Build a ground map from a survey session.")
+    map_commands = map_parser.add_subparsers(dest="map_command", metavar="COMMAND", required=True)
+    build = map_commands.add_parser(
+        "build", help="mosaic a survey into a map file (and a preview picture)",
+        description="Mosaic a survey session into a ground map with one method, write it to --out and a "
+                    "preview picture beside it (--out with the suffix .png).")
+    build.add_argument("--method", default=DEFAULT_METHOD,
+                       help=f"method name, see `groundmap methods` (default: {DEFAULT_METHOD})")
+    build.add_argument("--survey", required=True, type=Path, help="survey session: .mcap file or rosbag2 folder")
+    build.add_argument("--mm-per-px", type=float, default=None,
+                       help="scale of the survey images (overrides the file's metadata)")
+    build.add_argument("--image-topic", default=None, help="image topic when the bag has several")
+    build.add_argument("--pose-topic", default=None, help="pose topic when the bag has several")
+    build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
+                       help="override a config field of the method (repeatable), e.g. --set stop_search_px=24")
+    build.add_argument("--out", required=True, type=Path, help="map file to write, e.g. floor.gmap")
+    build.set_defaults(func=_build_handler)
+
+    locate = subparsers.add_parser(
+        "locate", help="locate images in a map",
+        description="Where does each image's centre lie in the map? Prints map pixels, floor metres, "
+                    "yaw, score, confidence and whether the method claims a place.")
+    locate.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `map build`")
+    locate.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="picture(s) of the floor")
+    locate.add_argument("--near", nargs=2, type=float, default=None, metavar=("X_PX", "Y_PX"),
+                        help="search only near this map position (tracking); needs --radius-px")
+    locate.add_argument("--radius-px", type=float, default=None, help="radius of the --near window")
+    locate.add_argument("--json", action="store_true", help="print one JSON object")
+    locate.set_defaults(func=_locate_handler)
+
+
+# ---------------------------------------------------------------- methods
+
+def _config_defaults(cls) -> dict:
+    return {f.name: getattr(cls.Config(), f.name) for f in dataclasses.fields(cls.Config)}
+
+
+def _methods_handler(args) -> int:
+    classes = available()
+    if args.json:
+        listing = [{"name": name, "description": cls.description, "config": _config_defaults(cls)}
+                   for name, cls in classes.items()]
+        print(json.dumps({"methods": listing, "default": DEFAULT_METHOD}, indent=1))
+        return 0
+    for name, cls in classes.items():
+        mark = "  (default)" if name == DEFAULT_METHOD else ""
+        print(f"{name}{mark}\n    {cls.description}")
+        fields = ", ".join(f"{k}={v!r}" for k, v in _config_defaults(cls).items())
+        print(f"    config: {fields or 'none'}")
+    return 0
+
+
+# ---------------------------------------------------------------- map build
+
+def _parse_value(key: str, text: str, default):
+    """``text`` as the type of the field's default (bool, int, float or str)."""
+    try:
+        if isinstance(default, bool):
+            if text.lower() in _TRUE | _FALSE:
+                return text.lower() in _TRUE
+            raise ValueError("expected true or false")
+        if isinstance(default, int):
+            return int(text)
+        if isinstance(default, float):
+            value = float(text)
+            if not math.isfinite(value):
+                raise ValueError("expected a finite number")
+            return value
+    except ValueError as exc:
+        raise UserError(f"--set {key}={text}: {exc}; the default is {default!r}") from None
+    return text
+
+
+def parse_settings(method: str, settings: list[str]) -> dict:
+    """``["key=value", ...]`` as config overrides of ``method``, typed like the config's defaults."""
+    classes = available()
+    if method not in classes:
+        raise UserError(f"unknown method {method!r}; known: {', '.join(classes)}")
+    defaults = _config_defaults(classes[method])
+    overrides = {}
+    for item in settings:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise UserError(f"--set {item!r}: write KEY=VALUE, e.g. --set stop_search_px=24")
+        if key not in defaults:
+            raise UserError(f"--set {key}: method {method!r} has no config field {key!r}; "
+                            f"known: {', '.join(defaults) or 'none'}")
+        overrides[key] = _parse_value(key, text.strip(), defaults[key])
+    return overrides
+
+
+def preview_path(map_path: Path) -> Path:
+    """Where ``map build`` puts the preview picture of ``map_path``."""
+    preview = map_path.with_suffix(".png")
+    return preview if preview != map_path else map_path.with_name(map_path.name + ".png")
+
+
+def _build_handler(args) -> int:
+    from datasets import read_session
+    from datasets.cli import plain_warnings
+
+    from .preview import save_preview
+
+    if args.mm_per_px is not None and not (math.isfinite(args.mm_per_px) and args.mm_per_px > 0):
+        raise UserError(f"--mm-per-px {args.mm_per_px}: must be a positive number")
+    method = get(args.method, **parse_settings(args.method, args.settings))
+    with plain_warnings():
+        survey = read_session(args.survey, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
+                              pose_topic=args.pose_topic)
+    start = time.perf_counter()
+    gmap = method.build_map(survey)
+    seconds = time.perf_counter() - start
+    gmap.save(args.out)
+    preview = save_preview(gmap, preview_path(args.out))
+    placed = int((~np.isnan(gmap.placements[:, 0])).sum())
+    report = gmap.meta.get("mosaic", {})
+    print(f"built {method.name} map of {gmap.shape[0]}×{gmap.shape[1]} px from {placed}/{len(survey)} frames "
+          f"in {seconds:.1f} s")
+    if report.get("at_edge"):
+        print(f"warning: {report['at_edge']} pair match(es) hit the edge of the search; "
+              "consider --set stop_search_px=... / column_search_px=...", file=sys.stderr)
+    print(f"map: {args.out}\npreview: {preview}")
+    return 0
+
+
+# ---------------------------------------------------------------- locate
+
+def read_image(path: Path) -> np.ndarray:
+    """A picture file as uint8 gray or BGR (alpha dropped)."""
+    if not path.is_file():
+        raise UserError(f"{path}: no such image file")
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise UserError(f"{path}: not a picture OpenCV can read (PNG, JPEG, ...)")
+    if image.ndim == 3 and image.shape[2] == 4:
+        image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+    return image
+
+
+def _floor(gmap, x_px: float, y_px: float):
+    try:
+        return gmap.to_floor(x_px, y_px)
+    except UserError:
+        return None
+
+
+def _locate_handler(args) -> int:
+    from .groundmap import GroundMap
+
+    if (args.near is None) != (args.radius_px is None):
+        raise UserError("--near and --radius-px go together; give both or neither")
+    gmap = GroundMap.load(args.map_file)
+    method = get(gmap.method, **gmap.config)
+    images = [(path, read_image(path)) for path in args.images]
+    results = []
+    for path, image in images:
+        start = time.perf_counter()
+        est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px)
+        seconds = time.perf_counter() - start
+        floor = _floor(gmap, est.x_px, est.y_px) if est.located else None
+        results.append({"image": str(path), "x_px": est.x_px, "y_px": est.y_px,
+                        "x_m": floor[0] if floor else None, "y_m": floor[1] if floor else None,
+                        "yaw": est.yaw, "score": est.score, "confidence": est.confidence,
+                        "located": est.located, "seconds": round(seconds, 4)})
+    if args.json:
+        print(json.dumps({"map": str(args.map_file), "method": gmap.method, "results": results}, indent=1))
+        return 0
+    for r in results:
+        if not r["located"]:
+            print(f"{r['image']}: not located (score {r['score']:.4f})")
+            continue
+        where = f"x_m={r['x_m']:.4f} y_m={r['y_m']:.4f} " if r["x_m"] is not None else ""
+        print(f"{r['image']}: x_px={r['x_px']:.2f} y_px={r['y_px']:.2f} {where}"
+              f"yaw_deg={math.degrees(r['yaw']):.2f} score={r['score']:.4f} "
+              f"confidence={r['confidence']:.3f} located=yes")
+    return 0

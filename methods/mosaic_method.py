@@ -1,0 +1,181 @@
+"""What every method whose map is a mosaic of the survey shares.
+
+The thesis's map types differ only in the feature image of a frame (thesis
+Section 4.3): the map is that feature of every survey frame, mosaiced, and a
+query gets the same preprocessing before it is matched (Section 5.1). So a
+method here declares ``features(gray)`` and how it matches; building the map,
+the query's preprocessing, the tracking window and the answer's shape are
+common.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+import time
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from datasets.errors import UserError
+from datasets.plan import plan_of
+from datasets.session import Session
+
+from .base import Method
+from .estimate import Estimate
+from .features import to_gray
+from .groundmap import GroundMap
+from .mosaic_common import MosaicResult
+from .mosaic_sequential import mosaic_sequential
+from .similarity import Peak
+
+#: Mosaicing strategies a config may name; the global pair-graph one joins when it exists.
+MOSAICS = ("sequential",)
+
+
+@dataclass(frozen=True)
+class MosaicConfig:
+    """Options shared by every mosaic-based method.
+
+    Attributes
+    ----------
+    mosaic : str
+        Mosaicing strategy: ``"sequential"`` (the thesis's column by column).
+    stop_search_px : int
+        Half-width (px) of the search around the nominal stop step when
+        matching successive stops of a column.
+    column_search_px : int
+        Half-width (px) of the search around the nominal column step when
+        merging neighbouring columns.
+    min_overlap : float
+        Smallest common area a pair match may use, as a fraction of the
+        nominal overlap (a tiny common area scores high by chance).
+    """
+
+    mosaic: str = "sequential"
+    stop_search_px: int = 16
+    column_search_px: int = 24
+    min_overlap: float = 0.5
+
+    def __post_init__(self):
+        if self.mosaic not in MOSAICS:
+            later = " (the global pair-graph mosaic is not available yet)" if self.mosaic == "global" else ""
+            raise UserError(f"mosaic={self.mosaic!r}: unknown mosaicing strategy{later}; "
+                            f"choose one of {', '.join(MOSAICS)}")
+        for name in ("stop_search_px", "column_search_px"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise UserError(f"{name}={value!r}: need a whole number of pixels >= 0")
+        if not 0.0 < self.min_overlap <= 1.0:
+            raise UserError(f"min_overlap={self.min_overlap!r}: need a fraction in (0, 1]")
+
+
+def tracking_prior(near, radius_px) -> tuple[float, float, float] | None:
+    """``(x_px, y_px, radius_px)`` of a tracking prior, or None to search the whole map.
+
+    Both ``near`` and ``radius_px`` are needed to restrict a search.
+    """
+    if near is None or radius_px is None:
+        return None
+    try:
+        cx, cy, radius = float(near[0]), float(near[1]), float(radius_px)
+    except (TypeError, ValueError, IndexError) as exc:
+        raise UserError(f"near={near!r}, radius_px={radius_px!r}: need (x_px, y_px) and a radius") from exc
+    if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(radius) and radius >= 0):
+        raise UserError(f"near={near}, radius_px={radius_px}: need a finite map position and radius >= 0")
+    return cx, cy, radius
+
+
+def search_window(map_shape: tuple[int, int], query_shape: tuple[int, int],
+                  near: tuple[float, float] | None, radius_px: float | None):
+    """Top-left placements to search: ``(x0, y0, x1, y1)`` inclusive, or None when none fit.
+
+    Without a tracking prior every placement of the query inside the map;
+    with one, placements whose centre lies within ``radius_px`` (per axis)
+    of ``near``.
+    """
+    (big_h, big_w), (h, w) = map_shape, query_shape
+    x_max, y_max = big_w - w, big_h - h
+    if x_max < 0 or y_max < 0:
+        return None
+    prior = tracking_prior(near, radius_px)
+    if prior is None:
+        return 0, 0, x_max, y_max
+    cx, cy, radius = prior
+    left, top = cx - (w - 1) / 2.0, cy - (h - 1) / 2.0
+    x0, x1 = max(0, math.floor(left - radius)), min(x_max, math.ceil(left + radius))
+    y0, y1 = max(0, math.floor(top - radius)), min(y_max, math.ceil(top + radius))
+    if x0 > x1 or y0 > y1:
+        return None
+    return x0, y0, x1, y1
+
+
+def estimate_from_peak(peak: Peak, query_shape: tuple[int, int]) -> Estimate:
+    """The Estimate of a top-left placement: the centre, yaw 0, score and peak margin.
+
+    ``confidence = 1 − second/best`` (clipped to [0, 1]): 0 when another
+    place matches as well, 1 when nothing else matches at all.
+    """
+    h, w = query_shape
+    x, y, score = peak.x + (w - 1) / 2.0, peak.y + (h - 1) / 2.0, float(peak.score)
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(score)) or score <= 0.0:
+        return Estimate.not_located(score)
+    confidence = float(np.clip(1.0 - peak.second / score, 0.0, 1.0))
+    return Estimate(x, y, 0.0, score, confidence, True)
+
+
+class MosaicMethod(Method):
+    """A method whose map is the survey mosaiced in the method's own features.
+
+    Subclasses set ``every_other`` (9 instead of 17 boundaries per column) and
+    ``pair_score`` (how the mosaic scores pair offsets), and implement
+    :meth:`features` and :meth:`locate`.
+    """
+
+    Config: ClassVar[type] = MosaicConfig
+    every_other: ClassVar[bool] = False
+    pair_score: ClassVar[str] = "schwartz"
+
+    def __init__(self, config=None, **overrides):
+        super().__init__(config, **overrides)
+        # Surface a bad feature parameter (e.g. an even LoG size) now, not after a long build.
+        self.features(np.zeros((32, 32), np.float32))
+
+    @abc.abstractmethod
+    def features(self, gray: np.ndarray) -> np.ndarray:
+        """The feature image of one float32 gray frame (map frames and queries alike)."""
+
+    def mosaic(self, survey: Session) -> MosaicResult:
+        """Mosaic the survey with the configured strategy in this method's features."""
+        c = self.config
+        return mosaic_sequential(survey, self.features, plan=plan_of(survey), every_other=self.every_other,
+                                 stop_search_px=c.stop_search_px, column_search_px=c.column_search_px,
+                                 min_overlap=c.min_overlap, score=self.pair_score)
+
+    def map_extras(self, result: MosaicResult, frame_size: tuple[int, int]) -> dict:
+        """Method-specific arrays saved with the map (none by default)."""
+        return {}
+
+    def build_map(self, survey: Session) -> GroundMap:
+        """Mosaic the survey; the map records placements, poses, plan and the mosaic report."""
+        if survey.mm_per_px is None or not survey.mm_per_px > 0:
+            raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
+        if len(survey) == 0:
+            raise UserError("survey has no frames; record or choose a survey with pictures")
+        start = time.perf_counter()
+        result = self.mosaic(survey)
+        frame_size = next(tuple(int(v) for v in survey.frames[i].image.shape[:2]) for i in range(len(survey))
+                          if not np.isnan(result.placements[i, 0]))
+        extras = self.map_extras(result, frame_size)
+        meta = {"build_s": round(time.perf_counter() - start, 3), "plan": plan_of(survey).to_dict(),
+                "frames": len(survey), "mosaic": result.report}
+        return GroundMap(features=result.features, gray=result.gray, placements=result.placements,
+                         frame_poses=survey.poses_array(), frame_size=frame_size,
+                         mm_per_px=float(survey.mm_per_px), method=self.name, config=self.config_dict(),
+                         extras=extras, meta=meta)
+
+    def query_gray(self, image: np.ndarray) -> np.ndarray | None:
+        """The query's gray values, or None when it has no texture to match (constant)."""
+        gray = to_gray(image)
+        return None if float(gray.max()) <= float(gray.min()) else gray

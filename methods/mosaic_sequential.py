@@ -1,0 +1,242 @@
+"""Sequential mosaicing, the thesis's procedure (Section 4.3).
+
+Named stages, each a function:
+
+1. ``frames_in_use`` — which stops of every column go into the map ("17
+   boundaries": all; "9 boundaries": stops 0, 2, 4, …);
+2. ``chain_column`` — each stop matched to the previous one in their overlap,
+   the search bounded around the nominal stop step of the survey plan;
+3. ``compose_column`` — the column's frames juxtaposed at whole pixels;
+4. ``merge_columns`` — the right strip of column k matched to the left strip
+   of column k+1 around the nominal column step, left to right;
+5. the map: every frame at its column's offset plus its place in the column,
+   features and gray values juxtaposed with the same placements.
+
+Frames are placed at whole pixels so that juxtaposing copies pixels without
+resampling them (as the thesis pasted images); the chain itself runs in
+sub-pixel offsets, so rounding does not accumulate along a column. Errors do
+accumulate along the chain, as the thesis observed (Section 5.2.1); the
+global pair-graph strategy exists for that.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from tqdm import tqdm
+
+from datasets.errors import UserError
+from datasets.plan import SurveyPlan, plan_of
+from datasets.session import Session
+
+from .features import to_gray
+from .mosaic_common import MosaicResult, compose, shift_to_canvas
+from .pair_registration import register_pair
+
+FeatureFn = Callable[[np.ndarray], np.ndarray]
+
+
+def frames_in_use(plan: SurveyPlan, every_other: bool) -> list[list[int]]:
+    """Survey indices of the frames that go into each column of the map.
+
+    Parameters
+    ----------
+    plan : SurveyPlan
+        The survey grid (frame ``k`` is column ``k // stops``, stop ``k % stops``).
+    every_other : bool
+        Use stops 0, 2, 4, … only (the thesis's "9 boundaries" of a
+        17-stop column) instead of every stop ("17 boundaries").
+    """
+    stride = 2 if every_other else 1
+    return [[col * plan.stops + stop for stop in range(0, plan.stops, stride)]
+            for col in range(plan.columns)]
+
+
+def _centre_offset(frame_size: tuple[int, int]) -> np.ndarray:
+    h, w = frame_size
+    return np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+
+
+def _placements(tops: np.ndarray, frame_size: tuple[int, int]) -> np.ndarray:
+    """``(x, y, yaw=0)`` of frame centres from top-left pixel positions."""
+    return np.column_stack([tops + _centre_offset(frame_size), np.zeros(len(tops))])
+
+
+def chain_column(feats: list[np.ndarray], step_px: float, search_px: int, *, score: str,
+                 min_overlap: float) -> tuple[np.ndarray, list]:
+    """Top-left positions of a column's frames, each matched to the one before.
+
+    Parameters
+    ----------
+    feats : list of ndarray
+        Feature images of the column's frames, first stop first.
+    step_px : float
+        Nominal step between successive frames along +y (map pixels).
+    search_px : int
+        Half-width of the search around the nominal step, in x and y.
+    score, min_overlap
+        See :func:`methods.pair_registration.register_pair`.
+
+    Returns
+    -------
+    tops : ndarray, shape (n, 2)
+        Sub-pixel top-left positions relative to the first frame's.
+    matches : list of PairMatch
+        One per successive pair.
+    """
+    tops = np.zeros((len(feats), 2))
+    matches = []
+    for i in range(1, len(feats)):
+        match = register_pair(feats[i - 1], feats[i], (0.0, step_px), search_px, score=score,
+                              min_overlap=min_overlap)
+        tops[i] = tops[i - 1] + (match.dx, match.dy)
+        matches.append(match)
+    return tops, matches
+
+
+def compose_column(feats: list[np.ndarray], tops: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Juxtapose a column's frames at whole-pixel top-left positions.
+
+    Returns
+    -------
+    mosaic : ndarray
+        The column's feature mosaic.
+    covered : ndarray of bool
+        Pixels some frame covers.
+    origin : ndarray, shape (2,)
+        Position of the mosaic's pixel (0, 0) in the column's frame (where
+        the first frame's top-left is (0, 0)).
+    """
+    frame_size = feats[0].shape
+    placements = _placements(tops, frame_size)
+    shifted, shape = shift_to_canvas(placements, frame_size)
+    mosaic, coverage = compose(feats, shifted, shape, mode="juxtapose")
+    return mosaic, coverage > 0, placements[0, :2] - shifted[0, :2]
+
+
+def merge_columns(columns: list[tuple[np.ndarray, np.ndarray, np.ndarray]], step_px: float,
+                  search_px: int, *, score: str, min_overlap: float) -> tuple[np.ndarray, list]:
+    """Offsets of every column's first frame, each column matched to the one on its left.
+
+    Parameters
+    ----------
+    columns : list of (mosaic, covered, origin)
+        Output of :func:`compose_column` per column, left to right.
+    step_px : float
+        Nominal column step along +x (map pixels).
+    search_px : int
+        Half-width of the search around the nominal step, in x and y.
+
+    Returns
+    -------
+    offsets : ndarray, shape (columns, 2)
+        Sub-pixel top-left position of each column's first frame relative to
+        the first column's first frame.
+    matches : list of PairMatch
+        One per neighbouring column pair (offsets between the column mosaics).
+    """
+    offsets = np.zeros((len(columns), 2))
+    matches = []
+    for k in range(1, len(columns)):
+        (left, left_cov, left_origin), (right, right_cov, right_origin) = columns[k - 1], columns[k]
+        nominal = np.array([step_px, 0.0]) + right_origin - left_origin
+        match = register_pair(left, right, nominal, search_px, score=score, mask_a=left_cov,
+                              mask_b=right_cov, min_overlap=min_overlap)
+        offsets[k] = offsets[k - 1] + (match.dx, match.dy) - right_origin + left_origin
+        matches.append(match)
+    return offsets, matches
+
+
+def _frame_size(survey: Session, indices: list[int]) -> tuple[int, int]:
+    sizes = {survey.frames[i].image.shape[:2] for i in indices}
+    if len(sizes) != 1:
+        raise UserError(f"survey frames differ in size ({sorted(sizes)}); a map needs frames of one size")
+    return sizes.pop()
+
+
+def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan | None = None,
+                      every_other: bool = False, stop_search_px: int = 16, column_search_px: int = 24,
+                      min_overlap: float = 0.5, score: str = "schwartz") -> MosaicResult:
+    """Mosaic a survey column by column, then merge the columns left to right.
+
+    Parameters
+    ----------
+    survey : Session
+        Frames taken column by column; needs ``mm_per_px``.
+    features : callable
+        ``features(gray) -> ndarray``: the map type's feature image of one
+        float32 gray frame (real or complex). Frames are matched and the
+        feature mosaic is composed in these features.
+    plan : SurveyPlan, optional
+        The survey grid; default :func:`datasets.plan.plan_of`.
+    every_other : bool, optional
+        "9 boundaries" (stops 0, 2, …; the others get NaN placements)
+        instead of "17 boundaries" (every stop).
+    stop_search_px, column_search_px : int, optional
+        Half-width (px) of the searches around the nominal stop and column
+        steps.
+    min_overlap : float, optional
+        Smallest common area considered when matching a pair, as a fraction
+        of the nominal one.
+    score : {"schwartz", "phase"}, optional
+        How a pair's offsets are scored.
+
+    Returns
+    -------
+    MosaicResult
+        Placements in map pixels of every survey frame (NaN rows for unused
+        ones), the feature mosaic, the uint8 gray mosaic composed with the
+        same placements, and a report of every pair's offset and score.
+    """
+    if survey.mm_per_px is None or not survey.mm_per_px > 0:
+        raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
+    plan = plan if plan is not None else plan_of(survey)
+    if len(plan) != len(survey):
+        raise UserError(f"survey has {len(survey)} frames but its plan is {plan.columns} columns × "
+                        f"{plan.stops} stops = {len(plan)}; fix the plan or the survey")
+    columns = frames_in_use(plan, every_other)
+    used = [i for col in columns for i in col]
+    frame_size = _frame_size(survey, used)
+    stride = 2 if every_other else 1
+    stop_step_px = stride * plan.stop_step_mm / survey.mm_per_px
+    column_step_px = plan.column_step_mm / survey.mm_per_px
+
+    grays, feats = {}, {}
+    for i in tqdm(used, desc="features", unit="frame", leave=False, disable=None):
+        grays[i] = to_gray(survey.frames[i].image)
+        feats[i] = features(grays[i])
+
+    tops_in_column, stop_matches, composed = [], [], []
+    for col in tqdm(columns, desc="columns", unit="column", leave=False, disable=None):
+        col_feats = [feats[i] for i in col]
+        tops, matches = chain_column(col_feats, stop_step_px, stop_search_px, score=score,
+                                     min_overlap=min_overlap)
+        tops = np.rint(tops)
+        tops_in_column.append(tops)
+        stop_matches.append(matches)
+        composed.append(compose_column(col_feats, tops))
+    offsets, column_matches = merge_columns(composed, column_step_px, column_search_px, score=score,
+                                            min_overlap=min_overlap)
+    del composed
+
+    placements = np.full((len(survey), 3), np.nan)
+    for col, tops, offset in zip(columns, tops_in_column, offsets):
+        placements[col] = _placements(tops + np.rint(offset), frame_size)
+    placements, shape = shift_to_canvas(placements, frame_size)
+    feature_mosaic, _ = compose([feats[i] for i in used], placements[used], shape, mode="juxtapose")
+    gray_mosaic, _ = compose([grays[i] for i in used], placements[used], shape, mode="juxtapose")
+
+    report = {
+        "strategy": "sequential", "score": score, "every_other": every_other,
+        "stop_search_px": stop_search_px, "column_search_px": column_search_px,
+        "stop_step_px": stop_step_px, "column_step_px": column_step_px,
+        "stops": [{"a": col[j], "b": col[j + 1], **m.to_dict()}
+                  for col, matches in zip(columns, stop_matches) for j, m in enumerate(matches)],
+        "columns": [{"a": k, "b": k + 1, **m.to_dict()} for k, m in enumerate(column_matches)],
+    }
+    all_matches = [m for ms in stop_matches for m in ms] + column_matches
+    report["unmatched"] = sum(m.score <= 0 for m in all_matches)
+    report["at_edge"] = sum(m.at_edge for m in all_matches)
+    return MosaicResult(placements=placements, features=feature_mosaic,
+                        gray=np.clip(np.rint(gray_mosaic), 0, 255).astype(np.uint8), report=report)

@@ -1,0 +1,251 @@
+"""Small rotations and scale changes between a query and the map (thesis Section 5.2.2).
+
+The thesis's matching assumes the query is taken with the survey's axes and
+scale; a robot that drifts off its line turns by a degree or two, and a
+tilted camera changes the scale by a few percent. Two tools handle that:
+
+- the orientation tensor turns with the image: if a query is turned by θ
+  relative to the map, its ``arg I20`` (twice the local gradient direction)
+  is the map's minus 2θ at corresponding pixels, so
+  ``θ = ½·arg Σ I20_map · conj(I20_query)`` over a matching window — one
+  complex sum, no search (:func:`estimate_yaw`), repeated on the turned-back
+  query until it settles (:func:`refine_yaw`);
+- for any feature, a small search over yaws (and scales) of a score such as
+  the Schwartz score, refined to sub-step by a parabola
+  (:func:`rotation_search`).
+
+:func:`warp_view` turns and scales a picture about its centre the way a
+camera at the same place would see the floor, so searching with
+``warp_view(query, -yaw, 1 / scale)`` brings the query back to map axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import cv2
+import numpy as np
+
+from datasets.errors import UserError
+
+from .features import orientation_tensor
+
+
+def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0) -> np.ndarray:
+    """What a camera at the same centre sees when turned by ``yaw`` and ``scale`` times farther.
+
+    Pixel ``q`` of the output shows the point ``c + scale·R(yaw)·(q − c)`` of
+    the input (``c`` the image centre, x = column, y = row, angles from +x
+    towards +y as everywhere in groundmap). Borders are reflected. Lanczos
+    interpolation: bilinear blurs by an amount that varies with the sub-pixel
+    phase, anisotropically, which turned the orientation of a weakly oriented
+    floor by up to 0.25° in our tests.
+
+    Parameters
+    ----------
+    image : ndarray
+        Real H×W (or H×W×C) picture.
+    yaw : float
+        Rotation in radians.
+    scale : float
+        Floor size of an output pixel relative to an input pixel (> 0);
+        above 1 the content appears smaller.
+
+    Returns
+    -------
+    ndarray
+        Same shape and dtype as ``image``.
+    """
+    if not (np.isfinite(scale) and scale > 0):
+        raise UserError(f"warp_view: scale={scale}; need a positive finite factor")
+    if np.iscomplexobj(image):
+        raise UserError("warp_view: turn the gray picture, then compute complex features from it")
+    h, w = image.shape[:2]
+    c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    cos, sin = np.cos(yaw) * scale, np.sin(yaw) * scale
+    lin = np.array([[cos, -sin], [sin, cos]])
+    m = np.hstack([lin, (c - lin @ c)[:, None]])
+    return cv2.warpAffine(image, m, (w, h), flags=cv2.INTER_LANCZOS4 | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_REFLECT_101)
+
+
+def rotate_image(image: np.ndarray, angle_rad: float) -> np.ndarray:
+    """:func:`warp_view` with a turn only: the view of a camera turned by ``angle_rad``."""
+    return warp_view(image, angle_rad, 1.0)
+
+
+def scale_image(image: np.ndarray, factor: float) -> np.ndarray:
+    """:func:`warp_view` with a scale only: each output pixel covers ``factor`` input pixels."""
+    return warp_view(image, 0.0, factor)
+
+
+def dominant_orientation(i20: np.ndarray, weights: np.ndarray | None = None) -> tuple[float, float]:
+    """Dominant gradient direction of an image and how strongly it dominates.
+
+    Parameters
+    ----------
+    i20 : ndarray of complex
+        Orientation tensor (see :func:`methods.features.orientation_tensor`).
+    weights : ndarray, optional
+        Per-pixel weights (e.g. a centre-weighted window).
+
+    Returns
+    -------
+    angle : float
+        ``½·arg Σ I20`` in (−π/2, π/2].
+    coherence : float
+        ``|Σ I20| / Σ |I20|`` in [0, 1]: 1 when every neighbourhood has the
+        same orientation, near 0 for isotropic texture (then the angle says
+        nothing).
+    """
+    z = np.asarray(i20, np.complex128)
+    w = 1.0 if weights is None else np.asarray(weights, float)
+    total = complex((z * w).sum())
+    mass = float((np.abs(z) * w).sum())
+    return 0.5 * float(np.angle(total)), (abs(total) / mass if mass > 0 else 0.0)
+
+
+def estimate_yaw(query_i20: np.ndarray, reference_i20: np.ndarray, *,
+                 weights: np.ndarray | None = None) -> float:
+    """Yaw of a query relative to the map window it shows, from the orientation tensors.
+
+    Every pixel votes with the orientation difference between map and query,
+    ``I20_ref · conj(I20_query)`` (angle 2θ, weight |I20_ref|·|I20_query|):
+    strongly oriented, agreeing neighbourhoods dominate. This needs the map
+    window at the query's place (a coarse position, e.g. from an unrotated
+    search); pixels far from the centre are displaced by the turn, so a
+    window that falls off towards the border (``weights``) helps on fine
+    texture.
+
+    Parameters
+    ----------
+    query_i20, reference_i20 : ndarray of complex, same shape
+        Orientation tensors of the query and of the map window centred on it.
+    weights : ndarray, optional
+        Per-pixel weights of the same shape.
+
+    Returns
+    -------
+    float
+        Yaw θ in radians, in (−π/2, π/2]: the query is the map window seen by
+        a camera turned by θ (:func:`rotate_image`).
+    """
+    q = np.asarray(query_i20)
+    r = np.asarray(reference_i20)
+    if q.shape != r.shape:
+        raise UserError(f"estimate_yaw: query I20 {q.shape} and map window {r.shape} differ; "
+                        "cut the map window at the query's size")
+    votes = r.astype(np.complex128) * np.conj(q.astype(np.complex128))
+    if weights is not None:
+        votes = votes * np.asarray(weights, float)
+    return 0.5 * float(np.angle(votes.sum()))
+
+
+def refine_yaw(query_gray: np.ndarray, reference_gray: np.ndarray, *, initial: float = 0.0,
+               iterations: int = 4, tol: float = np.radians(0.01), sigma1: float = 1.0,
+               sigma2: float = 2.5) -> float:
+    """Yaw of a gray query relative to its map window, by repeated :func:`estimate_yaw`.
+
+    A single estimate compares pixels the turn has displaced by up to
+    ``θ·r`` (10 px at 3° in a 240×320 frame), which blurs the votes on
+    weakly oriented floors. Turning the query back by the current estimate
+    and estimating what is left converges in a few steps.
+
+    Parameters
+    ----------
+    query_gray, reference_gray : ndarray
+        The query and the map's gray window at the query's place, same shape.
+    initial : float
+        Starting yaw (radians).
+    iterations : int
+        Most refinement steps.
+    tol : float
+        Stop when a step changes the yaw by less than this (radians).
+    sigma1, sigma2 : float
+        Orientation-tensor scales (see :func:`methods.features.orientation_tensor`).
+
+    Returns
+    -------
+    float
+        Yaw in radians (see :func:`estimate_yaw`).
+    """
+    ref20, _ = orientation_tensor(reference_gray, sigma1=sigma1, sigma2=sigma2)
+    weights = centre_weights(ref20.shape)
+    yaw = float(initial)
+    for _ in range(iterations):
+        back = warp_view(np.asarray(query_gray, np.float32), -yaw)
+        step = estimate_yaw(orientation_tensor(back, sigma1=sigma1, sigma2=sigma2)[0], ref20,
+                            weights=weights)
+        yaw += step
+        if abs(step) < tol:
+            break
+    return yaw
+
+
+def centre_weights(shape: tuple[int, int]) -> np.ndarray:
+    """Separable Hann window: weight 1 at the centre falling to 0 at the border."""
+    return np.outer(np.hanning(shape[0] + 2)[1:-1], np.hanning(shape[1] + 2)[1:-1])
+
+
+def _parabola_vertex(values: Sequence[float], k: int) -> float:
+    """Sub-step offset of the maximum at index ``k`` from its two neighbours (0 at the ends)."""
+    if k == 0 or k == len(values) - 1:
+        return 0.0
+    lo, mid, hi = values[k - 1], values[k], values[k + 1]
+    curvature = lo - 2.0 * mid + hi
+    return float(np.clip(0.5 * (lo - hi) / curvature, -0.5, 0.5)) if curvature < 0 else 0.0
+
+
+@dataclass(frozen=True)
+class RotationSearch:
+    """Best yaw and scale of a grid search.
+
+    Attributes
+    ----------
+    yaw, scale : float
+        Refined best yaw (radians) and scale.
+    score : float
+        Score at the best grid point.
+    scores : ndarray, shape (len(angles), len(scales))
+        Every evaluated score.
+    """
+
+    yaw: float
+    scale: float
+    score: float
+    scores: np.ndarray
+
+
+def rotation_search(score_fn: Callable[[float, float], float], angles: Sequence[float], *,
+                    scales: Sequence[float] = (1.0,)) -> RotationSearch:
+    """Evaluate a score over a grid of yaws (and scales) and refine the best by parabolas.
+
+    Parameters
+    ----------
+    score_fn : callable ``(yaw, scale) -> float``
+        Higher is better, e.g. the best Schwartz score of the query turned
+        back by ``yaw`` and scaled by ``1 / scale`` near its coarse place.
+    angles : sequence of float
+        Evenly spaced yaws in radians, increasing (e.g. −3°…3° in 0.5°).
+    scales : sequence of float, optional
+        Evenly spaced scales, increasing (e.g. 0.97, 0.985, 1, 1.015, 1.03).
+
+    Returns
+    -------
+    RotationSearch
+        Refinement along each axis uses the best point's two neighbours,
+        so the result is within half a step of the best grid point.
+    """
+    angles, scales = np.asarray(angles, float), np.asarray(scales, float)
+    for name, grid in (("angles", angles), ("scales", scales)):
+        if grid.ndim != 1 or len(grid) == 0 or (len(grid) > 1 and not (np.diff(grid) > 0).all()):
+            raise UserError(f"rotation_search: {name} must be a non-empty increasing sequence")
+    scores = np.array([[float(score_fn(float(a), float(s))) for s in scales] for a in angles])
+    ia, js = np.unravel_index(int(np.argmax(scores)), scores.shape)
+    yaw, scale = float(angles[ia]), float(scales[js])
+    if len(angles) > 1:
+        yaw += _parabola_vertex(scores[:, js], ia) * float(angles[1] - angles[0])
+    if len(scales) > 1:
+        scale += _parabola_vertex(scores[ia, :], js) * float(scales[1] - scales[0])
+    return RotationSearch(yaw, scale, float(scores[ia, js]), scores)

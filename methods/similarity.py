@@ -1,0 +1,441 @@
+"""Match scores of a template at every placement over a map (thesis Section 4.2.1).
+
+The Schwartz score (eq. 4.11) of template ``t`` at the top-left placement
+(r, c) of map ``I`` is ``|Σ conj(t)·I[r:r+h, c:c+w]| / (‖t‖·‖I window‖)``: the
+cosine of the angle between the two patches seen as vectors, 1 exactly when
+the window is a (complex) multiple of the template. All placements come from
+one FFT cross-correlation and the running sums of the map's energy, in
+float32/complex64. Phase correlation (Kuglin–Hines) is here too, as the
+classic alternative.
+
+The building blocks (:func:`fft_shape`, :func:`energy_integral`,
+:func:`window_energy`, :func:`inverse_norms`, :func:`spectrum`,
+:func:`correlate`, :func:`normalize_scores`) are importable so
+:mod:`methods.search` can reuse a map's spectrum and energy across queries.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import scipy.fft as sfft
+
+from datasets.errors import UserError
+
+from .features import as_feature
+
+__all__ = ["Peak", "find_peak", "phase_correlation", "phase_correlation_surface", "schwartz_scores"]
+
+#: FFTs with at least this many points use every core; smaller ones run faster on one thread.
+_PARALLEL_FFT_POINTS = 1 << 17
+
+#: A window whose energy is below this fraction of the map's mean window energy scores 0: its
+#: score would be float32 rounding noise divided by a near-zero norm (e.g. empty mosaic canvas).
+ENERGY_FLOOR = 1e-4
+
+
+def _workers(shape) -> int:
+    return -1 if int(np.prod(shape)) >= _PARALLEL_FFT_POINTS else 1
+
+
+def fft_shape(shape) -> tuple[int, int]:
+    """A fast FFT size at least ``shape`` in each axis (``scipy.fft.next_fast_len``)."""
+    return tuple(sfft.next_fast_len(int(n), real=True) for n in shape)
+
+
+def spectrum(image: np.ndarray, shape) -> np.ndarray:
+    """2-D spectrum of ``image`` zero-padded to ``shape``.
+
+    Real float32 input gives the half spectrum (``rfft2``), complex64 the full
+    one. A small image (a template) is transformed row by row first, so the
+    zero rows it is padded with cost nothing.
+    """
+    workers = _workers(shape)
+    real = image.dtype.kind == "f"
+    if 2 * image.shape[0] > shape[0]:
+        transform = sfft.rfft2 if real else sfft.fft2
+        return transform(image, s=shape, workers=workers)
+    rows = (sfft.rfft if real else sfft.fft)(image, n=shape[1], axis=1, workers=workers)
+    return sfft.fft(rows, n=shape[0], axis=0, workers=workers, overwrite_x=True)
+
+
+def correlate(map_spectrum: np.ndarray, template_spectrum: np.ndarray, shape, out_shape, *,
+              real: bool) -> np.ndarray:
+    """Cross-correlation ``Σ conj(t)·I[r+i, c+j]`` for placements ``[0:out_shape]``.
+
+    Parameters
+    ----------
+    map_spectrum, template_spectrum : ndarray
+        :func:`spectrum` of the map and of the template at ``shape``.
+    shape : (int, int)
+        The FFT size; at least the map's size so valid placements do not wrap.
+    out_shape : (int, int)
+        How many placements to return (rows, columns).
+    real : bool
+        Both inputs were real (half spectra).
+
+    Returns
+    -------
+    ndarray
+        float32 when ``real``, complex64 otherwise.
+    """
+    product = np.conjugate(template_spectrum)
+    product *= map_spectrum
+    workers = _workers(shape)
+    if real:
+        corr = sfft.irfft2(product, s=shape, workers=workers, overwrite_x=True)
+    else:
+        corr = sfft.ifft2(product, workers=workers, overwrite_x=True)
+    return corr[:out_shape[0], :out_shape[1]]
+
+
+def energy_integral(image: np.ndarray) -> np.ndarray:
+    """Integral image (H+1)×(W+1), float64, of ``|image|²``: window energies in four look-ups."""
+    energy = image.real * image.real
+    if image.dtype.kind == "c":
+        energy += image.imag * image.imag
+    return cv2.integral(np.ascontiguousarray(energy, dtype=np.float32), sdepth=cv2.CV_64F)
+
+
+def window_energy(integral: np.ndarray, size, origin=(0, 0), count=None) -> np.ndarray:
+    """Energy ``Σ|I|²`` of every h×w window with top-left in a block of placements.
+
+    Parameters
+    ----------
+    integral : ndarray
+        :func:`energy_integral` of the map.
+    size : (int, int)
+        Window ``(h, w)``.
+    origin : (int, int), optional
+        First placement ``(row, column)``.
+    count : (int, int), optional
+        Number of placements ``(rows, columns)``; default all valid ones from ``origin``.
+
+    Returns
+    -------
+    ndarray of float64, shape ``count``
+    """
+    h, w = size
+    y0, x0 = origin
+    if count is None:
+        count = (integral.shape[0] - h - y0, integral.shape[1] - w - x0)
+    ny, nx = count
+    s = integral
+    out = s[y0 + h:y0 + h + ny, x0 + w:x0 + w + nx] - s[y0:y0 + ny, x0 + w:x0 + w + nx]
+    out -= s[y0 + h:y0 + h + ny, x0:x0 + nx]
+    out += s[y0:y0 + ny, x0:x0 + nx]
+    return out
+
+
+def inverse_norms(window_energies: np.ndarray, floor: float) -> np.ndarray:
+    """``1/‖I window‖`` as float32, 0 for windows with energy ≤ ``floor``.
+
+    The floor keeps empty windows (e.g. uncovered mosaic canvas) at score 0
+    instead of NaN or float32 rounding noise divided by a near-zero norm.
+    """
+    out = np.zeros(window_energies.shape, np.float32)
+    valid = window_energies > floor
+    out[valid] = 1.0 / np.sqrt(window_energies[valid])
+    return out
+
+
+def normalize_scores(corr: np.ndarray, template_energy: float, inv_norms: np.ndarray) -> np.ndarray:
+    """Schwartz scores ``|corr| / (‖t‖·‖I window‖)`` as float32 clipped to [0, 1].
+
+    ``inv_norms`` comes from :func:`inverse_norms`; a zero template scores 0
+    everywhere.
+    """
+    if template_energy <= 0.0:
+        return np.zeros(corr.shape, np.float32)
+    out = np.abs(corr).astype(np.float32, copy=False)
+    out *= inv_norms
+    out *= np.float32(1.0 / np.sqrt(template_energy))
+    return np.clip(out, 0.0, 1.0, out=out)
+
+
+def template_energy(template: np.ndarray) -> float:
+    """``‖t‖²`` in float64."""
+    return float(np.vdot(template, template).real)
+
+
+def check_template(image: np.ndarray, template: np.ndarray) -> None:
+    """Refuse a template that does not fit inside the map."""
+    (big_h, big_w), (h, w) = image.shape, template.shape
+    if h > big_h or w > big_w:
+        raise UserError(f"template: {h}×{w} px is larger than the map ({big_h}×{big_w} px); "
+                        "crop the template or search a larger map")
+
+
+def energy_floor(integral: np.ndarray, size) -> float:
+    """Window energy below which a placement scores 0 (see :data:`ENERGY_FLOOR`)."""
+    mean_pixel_energy = integral[-1, -1] / ((integral.shape[0] - 1) * (integral.shape[1] - 1))
+    return float(ENERGY_FLOOR * mean_pixel_energy * size[0] * size[1])
+
+
+def schwartz_scores(image, template) -> np.ndarray:
+    """Schwartz matching score (eq. 4.11) of ``template`` at every placement in ``image``.
+
+    Parameters
+    ----------
+    image : (H, W) ndarray
+        Map feature image, real or complex.
+    template : (h, w) ndarray
+        Template of the same kind of feature, ``h ≤ H`` and ``w ≤ W``. If
+        either input is complex both are treated as complex; the template is
+        the conjugated side of the scalar product (eq. 4.10).
+
+    Returns
+    -------
+    ndarray of float32, shape (H − h + 1, W − w + 1)
+        Score of the top-left placement (row, column), in [0, 1]. Windows
+        without energy and a zero template score 0.
+
+    Raises
+    ------
+    UserError
+        Invalid arrays (see :func:`methods.features.as_feature`) or a template
+        larger than the image.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> image = rng.standard_normal((40, 50)).astype(np.float32)
+    >>> q = schwartz_scores(image, 3 * image[10:20, 5:25])
+    >>> np.unravel_index(q.argmax(), q.shape), round(float(q.max()), 4)
+    ((np.int64(10), np.int64(5)), 1.0)
+    """
+    image = as_feature(image, name="map")
+    template = as_feature(template, name="template")
+    check_template(image, template)
+    if image.dtype.kind == "c" or template.dtype.kind == "c":
+        image, template = image.astype(np.complex64, copy=False), template.astype(np.complex64, copy=False)
+    size = template.shape
+    out_shape = (image.shape[0] - size[0] + 1, image.shape[1] - size[1] + 1)
+    shape = fft_shape(image.shape)
+    corr = correlate(spectrum(image, shape), spectrum(template, shape), shape, out_shape,
+                     real=template.dtype.kind == "f")
+    integral = energy_integral(image)
+    norms = inverse_norms(window_energy(integral, size), energy_floor(integral, size))
+    return normalize_scores(corr, template_energy(template), norms)
+
+
+@dataclass(frozen=True)
+class Peak:
+    """The best placement of a template in a score surface.
+
+    Attributes
+    ----------
+    x, y : float
+        Sub-pixel top-left placement (x = column, y = row).
+    score : float
+        Score at the integer maximum; 0 when nothing matched.
+    second : float
+        Score of the next distinct peak (highest local maximum farther than
+        the exclusion radius); 0 if there is none.
+    ix, iy : int
+        Integer placement of the maximum.
+    """
+
+    x: float
+    y: float
+    score: float
+    second: float
+    ix: int
+    iy: int
+
+    @classmethod
+    def none(cls) -> "Peak":
+        """The answer when nothing matched (score 0)."""
+        return cls(0.0, 0.0, 0.0, 0.0, 0, 0)
+
+    def shifted(self, dx: int, dy: int) -> "Peak":
+        """The same peak with its placement offset by whole pixels."""
+        return Peak(self.x + dx, self.y + dy, self.score, self.second, self.ix + dx, self.iy + dy)
+
+
+def _parabola(lo: float, mid: float, hi: float) -> float:
+    """Vertex offset of the parabola through three samples, clamped to ±0.5 (0 if not a maximum)."""
+    curvature = lo - 2.0 * mid + hi
+    if curvature >= 0.0:
+        return 0.0
+    return float(np.clip(0.5 * (lo - hi) / curvature, -0.5, 0.5))
+
+
+def subpixel_peak(scores: np.ndarray, iy: int, ix: int) -> tuple[float, float]:
+    """Separable parabola fit on the 3×3 neighbourhood; no offset along an axis at the border."""
+    mid = float(scores[iy, ix])
+    dy = _parabola(float(scores[iy - 1, ix]), mid, float(scores[iy + 1, ix])) \
+        if 0 < iy < scores.shape[0] - 1 else 0.0
+    dx = _parabola(float(scores[iy, ix - 1]), mid, float(scores[iy, ix + 1])) \
+        if 0 < ix < scores.shape[1] - 1 else 0.0
+    return ix + dx, iy + dy
+
+
+def local_maxima(scores: np.ndarray) -> np.ndarray:
+    """Boolean mask of pixels not smaller than any of their 8 neighbours."""
+    return scores >= cv2.dilate(scores, np.ones((3, 3), np.uint8))
+
+
+def _second(scores: np.ndarray, iy: int, ix: int, exclusion_px: float) -> float:
+    """Highest local maximum farther than ``exclusion_px`` (Chebyshev) from (iy, ix)."""
+    r = int(np.ceil(exclusion_px))
+    peaks = np.where(local_maxima(scores), scores, 0.0)
+    peaks[max(iy - r, 0):iy + r + 1, max(ix - r, 0):ix + r + 1] = 0.0
+    return float(peaks.max())
+
+
+def peak_in(scores: np.ndarray, region=None, *, exclusion_px: float = 8.0) -> Peak:
+    """:func:`find_peak` restricted to ``region = (y0, y1, x0, x1)`` (half-open) of ``scores``.
+
+    The rows and columns around the region still serve the sub-pixel fit, so
+    a caller can compute one pixel of margin and keep the fit exact.
+    """
+    y0, y1, x0, x1 = region if region is not None else (0, scores.shape[0], 0, scores.shape[1])
+    inner = scores[y0:y1, x0:x1]
+    if inner.size == 0:
+        return Peak.none()
+    iy, ix = np.unravel_index(int(np.argmax(inner)), inner.shape)
+    best = float(inner[iy, ix])
+    if not best > 0.0:
+        return Peak.none()
+    x, y = subpixel_peak(scores, y0 + iy, x0 + ix)
+    second = _second(inner, iy, ix, exclusion_px)
+    return Peak(float(x - x0), float(y - y0), best, second, int(ix), int(iy))
+
+
+def find_peak(scores, *, exclusion_px: float | None = None) -> Peak:
+    """Best placement in a score surface, sub-pixel, and the next distinct peak.
+
+    Parameters
+    ----------
+    scores : (M, N) ndarray
+        Score per top-left placement, e.g. from :func:`schwartz_scores`.
+    exclusion_px : float, optional
+        Radius (Chebyshev, px) around the best peak inside which no second
+        peak is looked for; default 8 px. Pass a fraction of the template
+        size when peaks are broad.
+
+    Returns
+    -------
+    Peak
+        ``Peak.none()`` (score 0) when the surface is empty or has no positive value.
+    """
+    exclusion_px = 8.0 if exclusion_px is None else float(exclusion_px)
+    if not (np.isfinite(exclusion_px) and exclusion_px >= 0):
+        raise UserError(f"find_peak: exclusion_px={exclusion_px}; need a finite radius ≥ 0 px")
+    if not isinstance(scores, np.ndarray) or scores.ndim != 2:
+        raise UserError("find_peak: scores must be a 2-D ndarray (e.g. from schwartz_scores)")
+    if scores.size == 0:
+        return Peak.none()
+    surface = as_feature(scores, name="scores", allow_complex=False)
+    return peak_in(surface, exclusion_px=exclusion_px)
+
+
+def _hann(shape) -> np.ndarray:
+    return np.outer(np.hanning(shape[0]), np.hanning(shape[1])).astype(np.float32)
+
+
+def _whiten(product: np.ndarray) -> np.ndarray:
+    """Keep only the phase of a cross-power spectrum; DC and empty bins become 0."""
+    magnitude = np.abs(product)
+    tiny = np.float32(1e-6) * np.float32(magnitude.max() if magnitude.size else 0.0)
+    np.divide(product, magnitude, out=product, where=magnitude > tiny)
+    product[magnitude <= tiny] = 0
+    product[0, 0] = 0
+    return product
+
+
+def _gaussian_offset(lo: float, mid: float, hi: float) -> float:
+    """Vertex of the parabola through the logarithms of three samples (a Gaussian peak), ±0.5."""
+    if min(lo, mid, hi) <= 0.0:
+        return _parabola(lo, mid, hi)
+    return _parabola(math.log(lo), math.log(mid), math.log(hi))
+
+
+def phase_correlation(a, b) -> tuple[float, float, float]:
+    """Translation between two same-size images by phase correlation (Kuglin–Hines).
+
+    Both images lose their mean and are Hann-windowed (suppressing the
+    wrap-around edges), the cross-power spectrum keeps only its phase, and
+    the peak of its inverse transform gives the shift, refined to sub-pixel
+    with the sinc-peak estimator of Foroosh et al.
+
+    Parameters
+    ----------
+    a, b : (H, W) ndarray
+        Real or complex images of the same shape, at least 4×4.
+
+    Returns
+    -------
+    dx, dy : float
+        Shift such that ``b(x, y) ≈ a(x − dx, y − dy)`` (x = column, y = row),
+        in (−W/2, W/2] and (−H/2, H/2].
+    peak : float
+        Height of the correlation peak in [0, 1]; near 1 for a pure shift of
+        the same content, near 0 for unrelated images.
+    """
+    a = as_feature(a, name="first image")
+    b = as_feature(b, name="second image")
+    if a.shape != b.shape:
+        raise UserError(f"phase_correlation: images have different shapes {a.shape} and {b.shape}; "
+                        "crop both to the same size")
+    if min(a.shape) < 4:
+        raise UserError(f"phase_correlation: images of {a.shape} px are too small; need at least 4×4")
+    if a.dtype.kind == "c" or b.dtype.kind == "c":
+        a, b = a.astype(np.complex64, copy=False), b.astype(np.complex64, copy=False)
+    window = _hann(a.shape)
+    shape = a.shape
+    fa = spectrum((a - a.mean()) * window, shape)
+    fb = spectrum((b - b.mean()) * window, shape)
+    product = _whiten(fb * np.conj(fa))
+    if a.dtype.kind == "f":
+        surface = sfft.irfft2(product, s=shape, workers=_workers(shape))
+    else:
+        surface = sfft.ifft2(product, workers=_workers(shape)).real
+    iy, ix = np.unravel_index(int(np.argmax(surface)), shape)
+    h, w = shape
+    dy = _gaussian_offset(surface[(iy - 1) % h, ix], surface[iy, ix], surface[(iy + 1) % h, ix])
+    dx = _gaussian_offset(surface[iy, (ix - 1) % w], surface[iy, ix], surface[iy, (ix + 1) % w])
+    sy = iy - h if iy > h // 2 else iy
+    sx = ix - w if ix > w // 2 else ix
+    return float(sx + dx), float(sy + dy), float(np.clip(surface[iy, ix], 0.0, 1.0))
+
+
+def phase_correlation_surface(image, template) -> np.ndarray:
+    """Phase-correlation surface of a small template over a map, per top-left placement.
+
+    The map and the zero-padded, mean-free template are transformed at one
+    fast size; their cross-power spectrum keeps only its phase, so every
+    frequency votes equally and the true placement shows as a sharp peak.
+
+    Parameters
+    ----------
+    image : (H, W) ndarray
+        Map feature image, real or complex.
+    template : (h, w) ndarray
+        Template, ``h ≤ H`` and ``w ≤ W``.
+
+    Returns
+    -------
+    ndarray of float32, shape (H − h + 1, W − w + 1)
+        Real part of the inverse transform, clipped at 0; its peak height is
+        far below 1 when the template is much smaller than the map, so
+        compare peaks by their ratio rather than by an absolute threshold.
+    """
+    image = as_feature(image, name="map")
+    template = as_feature(template, name="template")
+    check_template(image, template)
+    if image.dtype.kind == "c" or template.dtype.kind == "c":
+        image, template = image.astype(np.complex64, copy=False), template.astype(np.complex64, copy=False)
+    shape = fft_shape(image.shape)
+    out_shape = (image.shape[0] - template.shape[0] + 1, image.shape[1] - template.shape[1] + 1)
+    fi, ft = spectrum(image, shape), spectrum(template - template.mean(), shape)
+    product = _whiten(fi * np.conj(ft))
+    if image.dtype.kind == "f":
+        surface = sfft.irfft2(product, s=shape, workers=_workers(shape))
+    else:
+        surface = sfft.ifft2(product, workers=_workers(shape)).real
+    return np.maximum(surface[:out_shape[0], :out_shape[1]], 0.0).astype(np.float32)

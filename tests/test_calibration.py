@@ -1,0 +1,66 @@
+"""Thresholds from planted null distributions keep the false-positive rate they promise."""
+
+import numpy as np
+import pytest
+
+from datasets.errors import UserError
+from methods.calibration import (Calibration, calibrate, exceedance_rate, min_null_samples,
+                                 mirrored_crops, threshold_at_rate)
+
+
+@pytest.mark.parametrize("rate", [0.01, 0.05])
+def test_threshold_keeps_the_rate_on_fresh_null_samples(rate):
+    rng = np.random.default_rng(0)
+    null = rng.normal(0.30, 0.05, 5000)
+    t = threshold_at_rate(null, rate)
+    # the normal quantile (z = 2.326 at 1 %, 1.645 at 5 %)
+    z = {0.01: 2.326, 0.05: 1.645}[rate]
+    assert t == pytest.approx(0.30 + z * 0.05, abs=0.01)
+    assert exceedance_rate(null, t) <= rate
+    fresh = rng.normal(0.30, 0.05, 20000)
+    assert exceedance_rate(fresh, t) == pytest.approx(rate, abs=0.4 * rate)
+    true_matches = rng.normal(0.70, 0.05, 1000)
+    assert exceedance_rate(true_matches, t) == 1.0
+
+
+def test_threshold_is_an_order_statistic():
+    null = np.arange(1.0, 101.0)            # 100 samples, 1 % → one may lie above
+    assert threshold_at_rate(null, 0.01) == 99.0
+    assert threshold_at_rate(null, 0.02) == 98.0
+    assert threshold_at_rate(np.append(null, [np.nan, np.inf]), 0.01) == 99.0
+
+
+def test_too_few_samples_or_bad_rate_is_a_clear_error():
+    assert min_null_samples(0.01) == 100
+    with pytest.raises(UserError, match="only 50 null samples.*at least 100"):
+        threshold_at_rate(np.zeros(50), 0.01)
+    assert threshold_at_rate(np.arange(50.0), 0.01, min_samples=20) == 49.0
+    with pytest.raises(UserError, match="rate"):
+        threshold_at_rate(np.zeros(500), 0.0)
+
+
+def test_calibration_summary_round_trips():
+    rng = np.random.default_rng(1)
+    cal = calibrate(rng.uniform(0, 1, 400), 0.01)
+    assert cal.samples == 400 and 0.0 < cal.null_median < cal.threshold <= cal.null_max
+    assert Calibration.from_dict(cal.to_dict()) == cal
+    assert cal.passes(cal.threshold + 1e-9) and not cal.passes(cal.threshold)
+
+
+def test_mirrored_crops_are_mirrors_of_survey_windows():
+    rng = np.random.default_rng(2)
+    images = [rng.integers(0, 255, (40, 50), dtype=np.uint8) for _ in range(3)]
+    crops = mirrored_crops(images, (10, 20), 6, seed=3)
+    assert len(crops) == 6 and all(c.shape == (10, 20) and c.dtype == np.uint8 for c in crops)
+    for k, crop in enumerate(crops):
+        unmirrored = crop[:, ::-1] if k % 2 == 0 else crop[::-1, :]
+        found = any((np.lib.stride_tricks.sliding_window_view(im, (10, 20)) == unmirrored).all(axis=(2, 3)).any()
+                    for im in images)
+        assert found
+        # and the mirrored crop itself is nowhere in the survey (random texture has no mirror symmetry)
+        assert not any((np.lib.stride_tricks.sliding_window_view(im, (10, 20)) == crop).all(axis=(2, 3)).any()
+                       for im in images)
+    again = mirrored_crops(images, (10, 20), 6, seed=3)
+    assert all((a == b).all() for a, b in zip(crops, again))
+    with pytest.raises(UserError, match="at least"):
+        mirrored_crops(images, (60, 20), 1)

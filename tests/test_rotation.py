@@ -1,0 +1,113 @@
+"""Yaw (and scale) of a query relative to the map: planted turns are recovered."""
+
+import cv2
+import numpy as np
+import pytest
+
+from methods.features import orientation_tensor
+from methods.rotation import (centre_weights, dominant_orientation, estimate_yaw, refine_yaw,
+                              rotate_image, rotation_search, scale_image, warp_view)
+from methods.similarity import find_peak, schwartz_scores
+
+H, W = 240, 320
+
+
+def _wood(seed: int, size: int = 640, grain_deg: float = 25.0, isotropic: float = 0.3) -> np.ndarray:
+    """Oriented grain (noise smeared along one direction) plus some isotropic detail."""
+    rng = np.random.default_rng(seed)
+    noise = cv2.GaussianBlur(rng.standard_normal((size, size)).astype(np.float32), (0, 0), 1.0)
+    k = np.zeros((31, 31), np.float32)
+    k[15, :] = np.hanning(31)
+    rot = cv2.getRotationMatrix2D((15, 15), -grain_deg, 1.0)  # cv2 angles turn the other way
+    kernel = cv2.warpAffine(k, rot, (31, 31))
+    grain = cv2.filter2D(noise, -1, kernel / kernel.sum())
+    detail = cv2.GaussianBlur(rng.standard_normal((size, size)).astype(np.float32), (0, 0), 1.5)
+    img = grain / grain.std() + isotropic * detail / detail.std()
+    return (128 + 40 * img).astype(np.float32)
+
+
+def _centre_crop(image, h=H, w=W):
+    y0, x0 = (image.shape[0] - h) // 2, (image.shape[1] - w) // 2
+    return image[y0:y0 + h, x0:x0 + w]
+
+
+def _query(big, yaw, scale=1.0):
+    """The map window at the big image's centre seen by a camera turned by ``yaw``."""
+    return _centre_crop(warp_view(big, yaw, scale))
+
+
+@pytest.mark.parametrize("yaw_deg", [0.7, -2.3, 3.0, 0.0])
+def test_estimate_yaw_recovers_planted_turn(yaw_deg):
+    big = _wood(seed=1)
+    ref, query = _centre_crop(big), _query(big, np.radians(yaw_deg))
+    q20, _ = orientation_tensor(query)
+    r20, _ = orientation_tensor(ref)
+    est = estimate_yaw(q20, r20, weights=centre_weights(query.shape))
+    assert np.degrees(est) == pytest.approx(yaw_deg, abs=0.2)
+
+
+@pytest.mark.parametrize("seed", [0, 2, 4])
+@pytest.mark.parametrize("yaw_deg", [0.7, -2.3, 3.0])
+def test_refine_yaw_on_weakly_oriented_texture(seed, yaw_deg):
+    """Pixel-wise votes, repeated on the turned-back query, work without a dominant orientation."""
+    big = _wood(seed=seed, isotropic=3.0)
+    ref, query = _centre_crop(big), _query(big, np.radians(yaw_deg))
+    assert dominant_orientation(orientation_tensor(ref)[0])[1] < 0.5
+    assert np.degrees(refine_yaw(query, ref)) == pytest.approx(yaw_deg, abs=0.2)
+
+
+def test_dominant_orientation_follows_the_turn():
+    big = _wood(seed=2, grain_deg=25.0)
+    ref, query = _centre_crop(big), _query(big, np.radians(3.0))
+    angle_ref, coherence = dominant_orientation(orientation_tensor(ref)[0])
+    angle_q, _ = dominant_orientation(orientation_tensor(query)[0])
+    assert coherence > 0.5
+    # grain along 25° → gradients across it at 115° ≡ −65°; the turned camera sees it 3° less
+    assert np.degrees(angle_ref) == pytest.approx(-65.0, abs=3.0)
+    assert np.degrees(angle_ref - angle_q) == pytest.approx(3.0, abs=0.3)
+
+
+def test_estimate_yaw_refuses_mismatched_windows():
+    from datasets.errors import UserError
+    with pytest.raises(UserError, match="differ"):
+        estimate_yaw(np.ones((4, 5), complex), np.ones((5, 4), complex))
+
+
+def test_rotation_search_recovers_yaw_and_scale_with_schwartz_score():
+    big = _wood(seed=3)
+    yaw, scale = np.radians(-2.3), 1.02
+    query = _query(big, yaw, scale)
+    margin = 6
+    window = _centre_crop(big, H + 2 * margin, W + 2 * margin)
+    inner = (slice(30, H - 30), slice(40, W - 40))  # away from the reflected corners
+
+    def score(a, s):
+        back = warp_view(query, -a, 1.0 / s)[inner]
+        return find_peak(schwartz_scores(window - window.mean(), back - back.mean())).score
+
+    found = rotation_search(score, np.radians(np.arange(-3.0, 3.01, 0.5)), scales=[0.97, 0.985, 1.0, 1.015, 1.03])
+    assert np.degrees(found.yaw) == pytest.approx(-2.3, abs=0.2)
+    assert found.scale == pytest.approx(1.02, abs=0.005)
+    assert found.scores.shape == (13, 5)
+    assert found.score > 0.9
+
+
+def test_warp_view_round_trip_and_helpers():
+    big = _wood(seed=5, size=400)
+    there = warp_view(big, np.radians(2.0), 1.03)
+    back = warp_view(there, np.radians(-2.0), 1 / 1.03)
+    core = (slice(60, 340), slice(60, 340))
+    # only the two interpolations differ (control: the turned image itself is far off)
+    assert np.abs(back[core] - big[core]).mean() < 0.15 * np.abs(there[core] - big[core]).mean()
+    np.testing.assert_array_equal(rotate_image(big, 0.0), big)
+    np.testing.assert_array_equal(scale_image(big, 1.0), big)
+    # a quarter turn about the centre: output pixel (u, v) shows input c + R(90°)(q − c)
+    square = np.arange(25, dtype=np.float32).reshape(5, 5)
+    turned = rotate_image(square, np.pi / 2)
+    assert turned[2, 4] == square[4, 2]   # q − c = (+2, 0) → input offset (0, +2)
+
+
+def test_rotation_search_rejects_unordered_grid():
+    from datasets.errors import UserError
+    with pytest.raises(UserError, match="increasing"):
+        rotation_search(lambda a, s: 0.0, [0.1, 0.0])
