@@ -27,7 +27,7 @@ from . import thesis  # noqa: E402
 from .crops import FULL  # noqa: E402
 from .matrix import QUERIES  # noqa: E402
 
-MAX_MAP_PX = 1200
+MAX_MAP_PX = 800
 
 
 def _save(fig, path: Path) -> None:
@@ -44,7 +44,8 @@ def plot_map(gray: np.ndarray, rows: pd.DataFrame, title: str, path: Path) -> No
     """The gray mosaic with true (dot) and estimated (line end) positions of ``rows``."""
     step = max(1, int(np.ceil(max(gray.shape) / MAX_MAP_PX)))
     shown = gray[::step, ::step]
-    fig, ax = plt.subplots(figsize=(shown.shape[1] / 100 + 0.4, shown.shape[0] / 100 + 0.6))
+    fig, ax = plt.subplots(figsize=(shown.shape[1] / 100, shown.shape[0] / 100 + 0.3))
+    fig.subplots_adjust(left=0, right=1, bottom=0, top=1 - 0.3 / (shown.shape[0] / 100 + 0.3))
     ax.imshow(shown, cmap="gray", extent=(-0.5, gray.shape[1] - 0.5, gray.shape[0] - 0.5, -0.5))
     for correct, colour in ((True, "limegreen"), (False, "red")):
         sel = rows[rows["located"] & (rows["correct"] == correct)]

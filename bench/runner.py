@@ -33,6 +33,7 @@ from tqdm import tqdm
 
 from datasets.atomic import atomic_path
 from datasets.errors import UserError
+from datasets.plan import SurveyPlan
 from datasets.session import Session
 
 from . import worker
@@ -41,6 +42,8 @@ from .lock import run_lock
 from .matrix import OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup
 from .trials import read_table, trial_table, with_correct, write_table
 from .truth import query_splits, survey_true_poses
+
+SCHEDULER_TIMEOUT = "10s"   # how long to try reaching a Dask scheduler
 
 
 @dataclass
@@ -72,7 +75,7 @@ def output_folder(out: Path, spec: DatasetSpec, matrix: Matrix) -> Path:
     return out if len(matrix.datasets) == 1 else out / spec.name
 
 
-def ensure_recorded(spec: DatasetSpec) -> None:
+def ensure_recorded(spec: DatasetSpec, *, progress: bool = True) -> None:
     """Record a synthetic dataset whose files are missing (with the matrix's recipe)."""
     missing = [p for p in spec.paths() if not p.exists()]
     if not missing:
@@ -85,11 +88,13 @@ def ensure_recorded(spec: DatasetSpec) -> None:
     print(f"groundmap: recording the synthetic dataset {spec.name!r} into {out_dir}/ ({options}); "
           "this is done once", file=sys.stderr)
     try:
-        from datasets.synthetic.dataset import record_dataset
+        from datasets.synthetic.dataset import planned_frames, record_dataset
     except ImportError as exc:
         raise UserError(f"cannot record dataset {spec.name!r}: the synthetic generator is not available "
                         f"({exc}); give --survey and --queries") from exc
-    record_dataset(out_dir, **recipe)
+    total = planned_frames(SurveyPlan(), offmap=int(recipe.get("offmap", 100)))
+    with tqdm(total=total, desc="recording", unit="frame", file=sys.stderr, disable=not progress) as bar:
+        record_dataset(out_dir, progress=bar.update, **recipe)
     still = [str(p) for p in spec.paths() if not p.exists()]
     if still:
         raise UserError(f"dataset {spec.name!r}: recording did not write {still}; fix the paths in the matrix")
@@ -129,6 +134,14 @@ def prepare(spec: DatasetSpec, folder: Path, matrix: Matrix) -> DatasetRun:
                       full, partial)
 
 
+def make_scratch_folder(folder: Path) -> None:
+    """Create a folder of rebuildable files (maps, group rows) that git should not track."""
+    ignore = folder / ".gitignore"
+    if not ignore.exists():
+        with atomic_path(ignore) as tmp:
+            tmp.write_text("# written by groundmap bench: rebuilt on demand, not committed\n*\n")
+
+
 def group_trials(run: DatasetRun, group: RunGroup):
     n_offmap = len(run.sets[OFFMAP_SET]) if OFFMAP_SET in run.sets else 0
     return group.trials(run.splits, n_offmap, run.full, run.partial)
@@ -164,7 +177,7 @@ def parallel_backend(workers: int | None, scheduler: str | None):
         try:
             from distributed import Client
 
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as exc:
             raise UserError(f"--scheduler {scheduler}: cannot connect ({exc}); start the scheduler "
                             "or check the address (tcp://HOST:PORT)") from exc
@@ -254,11 +267,14 @@ def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: st
     out = Path(out)
     with run_lock(out):
         for spec in matrix.datasets:
-            ensure_recorded(spec)
+            ensure_recorded(spec, progress=progress)
         for spec in matrix.methods:
             spec.instantiate()  # unknown names and config keys fail before any work
         runs = [prepare(spec, output_folder(out, spec, matrix), matrix) for spec in matrix.datasets]
         by_dataset = {run.spec.name: run for run in runs}
+        for run in runs:
+            make_scratch_folder(run.folder / "maps")
+            make_scratch_folder(run.folder / "groups")
         groups = matrix.groups()
         pending = [(by_dataset[g.dataset.name], g) for g in groups
                    if force or not is_finished(by_dataset[g.dataset.name], g)]

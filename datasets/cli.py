@@ -168,10 +168,10 @@ def _source_for(args):
 def _record_handler(args) -> int:
     from .recorder import Trigger, record
 
-    if args.out.exists() and not args.force:
-        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
     if args.out.is_dir():
         raise UserError(f"{args.out}: is a folder; give a file name such as survey.mcap")
+    if args.out.exists() and not args.force:
+        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
     plan = SurveyPlan(args.columns, args.stops, args.column_step_mm, args.stop_step_mm)
     trigger = Trigger(args.trigger, args.every)
     meta = {"floor": args.floor} if args.floor else {}

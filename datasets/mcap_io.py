@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import bisect
 import json
+import math
 import os
 import re
 import time
@@ -74,23 +75,39 @@ def _metadata_strings(role: str, mm_per_px: float | None, meta: dict) -> dict[st
     for key, value in meta.items():
         if isinstance(value, SurveyPlan):
             value = value.to_dict()
-        if key in ("floor", "seed") and isinstance(value, (str, int)):
+        if key in ("floor", "seed") and isinstance(value, (str, int, np.integer)):
             out[key] = str(value)
-        else:
-            out[key] = json.dumps(value, sort_keys=True)
+            continue
+        try:
+            out[key] = json.dumps(value, sort_keys=True, default=_json_default)
+        except (TypeError, ValueError) as exc:
+            raise UserError(f"session metadata {key!r}: cannot be stored as JSON ({exc})") from None
     return out
 
 
-def _parse_metadata(strings: dict[str, str], path) -> tuple[str, float | None, dict]:
-    """Invert :func:`_metadata_strings`; values that are not JSON stay strings."""
+def _json_default(value):
+    """NumPy scalars and arrays in metadata become plain JSON numbers and lists."""
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
+
+
+def _parse_metadata(strings: dict[str, str], path, *, scale_given: bool) -> tuple[str, float | None, dict]:
+    """Invert :func:`_metadata_strings`; values that are not JSON stay strings.
+
+    A scale that is not a positive number is an error unless the caller
+    gives one (``scale_given``), which then replaces it.
+    """
     role = strings.get("role", "")
     mm_per_px = None
-    if strings.get("mm_per_px"):
+    if strings.get("mm_per_px") and not scale_given:
         try:
             mm_per_px = float(strings["mm_per_px"])
         except ValueError:
+            mm_per_px = math.nan
+        if not (math.isfinite(mm_per_px) and mm_per_px > 0):
             raise UserError(f"{path}: metadata record {METADATA_NAME!r} has mm_per_px="
-                            f"{strings['mm_per_px']!r}, not a number; pass --mm-per-px") from None
+                            f"{strings['mm_per_px']!r}, not a positive number; pass --mm-per-px")
     meta: dict = {}
     for key, text in strings.items():
         if key in ("role", "mm_per_px"):
@@ -177,6 +194,7 @@ class SessionWriter:
         self._last_stamp: int | None = None
         self.frames_written = 0
         try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = _FlushingFile(self.path, fsync)
         except OSError as exc:
             raise UserError(f"{self.path}: cannot write ({exc.strerror})") from exc
@@ -405,16 +423,22 @@ def _walk_file(bag: Bag, file: Path) -> None:
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     kinds: dict[int, str | None] = {}
+    # Messages met before their channel (whose chunk was damaged) wait for the summary's copy of it.
+    waiting: list[Message] = []
+
+    def keep(message: Message) -> None:
+        channel = channels[message.channel_id]
+        bag.topics[channel.topic].count += 1
+        if kinds[message.channel_id]:
+            bag.messages.append(RawMessage(channel.topic, message.log_time, bytes(message.data)))
+
     with McapScan(file) as scan:
         for record in scan.records():
             if isinstance(record, Message):
-                channel = channels.get(record.channel_id)
-                if channel is None:
-                    bag.orphans += 1
-                    continue
-                bag.topics[channel.topic].count += 1
-                if kinds[record.channel_id]:
-                    bag.messages.append(RawMessage(channel.topic, record.log_time, bytes(record.data)))
+                if record.channel_id in channels:
+                    keep(record)
+                else:
+                    waiting.append(record)
             elif isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
@@ -432,6 +456,11 @@ def _walk_file(bag: Bag, file: Path) -> None:
                 bag.profile = bag.profile or record.profile
         bag.damage.extend((file, d) for d in scan.damage)
         bag.complete = bag.complete and scan.complete
+    for message in waiting:
+        if message.channel_id in channels:
+            keep(message)
+        else:
+            bag.orphans += 1
 
 
 @dataclass
@@ -445,6 +474,7 @@ class ReadReport:
     poses: int = 0
     bad_poses: list[str] = field(default_factory=list)
     unpaired: int = 0
+    pose_stamps: list[int] = field(default_factory=list)  # in log-time order
     mm_per_px_source: str = "none"  # "argument", "metadata" or "none"
 
 
@@ -503,7 +533,8 @@ def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: s
 
     role, meta_scale, meta = "", None, {}
     if METADATA_NAME in bag.metadata:
-        role, meta_scale, meta = _parse_metadata(bag.metadata[METADATA_NAME], bag.path)
+        role, meta_scale, meta = _parse_metadata(bag.metadata[METADATA_NAME], bag.path,
+                                                 scale_given=mm_per_px is not None)
     if mm_per_px is not None:
         if not (np.isfinite(mm_per_px) and mm_per_px > 0):
             raise UserError(f"--mm-per-px {mm_per_px}: must be a positive number")
@@ -514,6 +545,7 @@ def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: s
     images = _decode_topic(bag, report.image_topic, report.bad_images)
     poses = _decode_topic(bag, report.pose_topic, report.bad_poses) if report.pose_topic else []
     report.images, report.poses = len(images), len(poses)
+    report.pose_stamps = [stamp for stamp, _ in poses]
     if not images:
         raise UserError(f"{bag.path}: topic {report.image_topic} holds no readable image"
                         + (f" ({report.bad_images[0]})" if report.bad_images else ""))

@@ -239,6 +239,20 @@ class McapScan:
                 return None, pos, "attachment CRC mismatch"
         return record, end, ""
 
+    def _plausible_chunk(self, body: int, length: int) -> bool:
+        """Cheap test of a chunk header at ``body`` before anything is copied or decompressed."""
+        fixed = 8 + 8 + 8 + 4 + 4  # start/end time, uncompressed size, CRC, compression length
+        if length < fixed + 8 or body + fixed > self.size:
+            return False
+        start, end, uncompressed, _crc, name_len = struct.unpack_from("<QQQII", self._data, body)
+        if start > end or uncompressed > _MAX_CHUNK_BYTES or name_len > 4:
+            return False
+        name = self._data[body + fixed:body + fixed + name_len]
+        if name not in (b"", b"zstd", b"lz4") or body + fixed + name_len + 8 > self.size:
+            return False
+        (records,) = struct.unpack_from("<Q", self._data, body + fixed + name_len)
+        return records <= length - fixed - name_len - 8
+
     def _next_chunk(self, start: int) -> int | None:
         """Offset of the next chunk record at or after ``start`` that decodes and checks out."""
         data, size, pos = self._data, self.size, start
@@ -247,7 +261,7 @@ class McapScan:
             if pos < 0 or pos + _PREFIX > size:
                 return None
             (length,) = struct.unpack_from("<Q", data, pos + 1)
-            if pos + _PREFIX + length <= size:
+            if pos + _PREFIX + length <= size and self._plausible_chunk(pos + _PREFIX, length):
                 try:
                     _chunk_records(_decompress(_parse(Opcode.CHUNK, data[pos + _PREFIX:pos + _PREFIX + length])))
                     return pos

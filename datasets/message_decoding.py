@@ -11,6 +11,7 @@ skip that message and keep the rest.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 from dataclasses import dataclass
 from functools import lru_cache
@@ -120,12 +121,24 @@ def decode_compressed(data: bytes | np.ndarray) -> np.ndarray:
         # libjpeg decodes a cut-off JPEG into a part-grey picture; that is no picture of the floor.
         raise MessageError("JPEG is cut short (no end-of-image marker)")
     try:
-        image = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+        with _opencv_quiet():
+            image = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
     except cv2.error as exc:
         raise MessageError(f"image does not decode ({exc.err})") from exc
     if image is None:
         raise MessageError("image data does not decode (not a JPEG/PNG, or corrupt)")
     return to_uint8_bgr(image)
+
+
+@contextlib.contextmanager
+def _opencv_quiet():
+    """Silence OpenCV's own complaints about a corrupt image: the caller reports it once, clearly."""
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        cv2.utils.logging.setLogLevel(level)
 
 
 def _has_jpeg_end(buf: np.ndarray) -> bool:

@@ -251,6 +251,7 @@ def orientation_tensor(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> tup
     """
     _check_sigmas(sigma1, sigma2)
     g = as_feature(gray, name="gray", allow_complex=False)
+    g = g - np.float32(g.mean(dtype=np.float64))  # derivatives ignore the mean; less float32 rounding
     g1, d1 = _gaussian_kernels(sigma1)
     g2, _ = _gaussian_kernels(sigma2)
     border = cv2.BORDER_REFLECT
@@ -290,7 +291,8 @@ def i20_ratio(gray, *, sigma1: float = 1.0, sigma2: float = 2.5, eps: float = 1e
     ``I20 / (I11 + eps·mean(I11))``: its magnitude is in [0, 1] (1 for a
     perfectly oriented patch), independent of the picture's contrast; the
     relative ``eps`` sends flat, noise-only areas to 0 instead of amplifying
-    them, and avoids dividing by zero.
+    them. A floor at float32 rounding level of the picture's contrast keeps
+    perfectly flat areas at 0 even with ``eps = 0``.
 
     Parameters
     ----------
@@ -308,11 +310,10 @@ def i20_ratio(gray, *, sigma1: float = 1.0, sigma2: float = 2.5, eps: float = 1e
     """
     if not (np.isfinite(eps) and eps >= 0):
         raise UserError(f"i20_ratio: eps={eps}; need a finite number ≥ 0")
-    i20, i11 = orientation_tensor(gray, sigma1=sigma1, sigma2=sigma2)
-    mean = float(i11.mean(dtype=np.float64))
-    if mean <= 0.0:
-        return np.zeros(i20.shape, np.complex64)
-    denom = i11 + np.float32(eps * mean)
-    # Pixels with no gradient at all (eps = 0 on a flat patch) have I20 = 0 too: keep them 0.
-    np.maximum(denom, np.float32(np.finfo(np.float32).tiny), out=denom)
+    g = as_feature(gray, name="gray", allow_complex=False)
+    contrast = float(g.max()) - float(g.min())
+    if contrast <= 0.0:
+        return np.zeros(g.shape, np.complex64)
+    i20, i11 = orientation_tensor(g, sigma1=sigma1, sigma2=sigma2)
+    denom = i11 + np.float32(eps * float(i11.mean(dtype=np.float64)) + (1e-5 * contrast) ** 2)
     return (i20 / denom).astype(np.complex64, copy=False)

@@ -86,6 +86,20 @@ def _warp(image: np.ndarray, m: np.ndarray, shape: tuple[int, int], interpolatio
     return cv2.warpAffine(image, m, shape[::-1], flags=interpolation)
 
 
+def _frame_roi(m: np.ndarray, frame_size: tuple[int, int], shape: tuple[int, int]):
+    """Canvas slices covering a warped frame (one pixel of margin) and the warp relative to them."""
+    h, w = frame_size
+    corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]], float) @ m[:, :2].T + m[:, 2]
+    x0, y0 = np.maximum(np.floor(corners.min(axis=0)).astype(int) - 1, 0)
+    x1 = min(int(np.ceil(corners[:, 0].max())) + 2, shape[1])
+    y1 = min(int(np.ceil(corners[:, 1].max())) + 2, shape[0])
+    if x1 <= x0 or y1 <= y0:
+        return None, None
+    m_roi = m.copy()
+    m_roi[:, 2] -= (x0, y0)
+    return (slice(y0, y1), slice(x0, x1)), m_roi
+
+
 def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, int], *,
             mode: str = "juxtapose") -> tuple[np.ndarray, np.ndarray]:
     """Paint frames onto a canvas at their placements.
@@ -124,15 +138,20 @@ def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, 
         m = frame_transform(placement, frame_size)
         exact = abs(placement[2]) < 1e-9 and np.allclose(m[:, 2], np.round(m[:, 2]))
         interp = cv2.INTER_NEAREST if exact else cv2.INTER_LINEAR
-        weight = cv2.warpAffine(base_weight, m, shape[::-1], flags=interp)
-        warped = _warp(image.astype(dtype, copy=False), m, shape, interp)
+        # Warp into the frame's bounding box only: the cost stays per frame, not per canvas.
+        roi, m_roi = _frame_roi(m, frame_size, shape)
+        if roi is None:
+            continue
+        roi_shape = (roi[0].stop - roi[0].start, roi[1].stop - roi[1].start)
+        weight = cv2.warpAffine(base_weight, m_roi, roi_shape[::-1], flags=interp)
+        warped = _warp(image.astype(dtype, copy=False), m_roi, roi_shape, interp)
         if mode == "juxtapose":
             inside = weight > 0.5
-            acc[inside] = warped[inside]
-            weight_sum[inside] = 1.0
+            acc[roi][inside] = warped[inside]
+            weight_sum[roi][inside] = 1.0
         else:
-            acc += warped * weight
-            weight_sum += weight
+            acc[roi] += warped * weight
+            weight_sum[roi] += weight
     if mode == "feather":
         covered = weight_sum > 0
         acc[covered] /= weight_sum[covered]

@@ -5,7 +5,7 @@ a column and between columns. Here, as in ASHLAR's tile aligner, the mosaic
 is built in named stages:
 
 1. ``overlapping_pairs`` — every pair of frames whose nominal footprints
-   overlap: along columns, across columns and diagonally;
+   overlap well: along columns, across columns and diagonally;
 2. ``null_pairs`` + ``calibrate`` — frames known NOT to overlap, registered
    at a real neighbour's nominal offset, give the score a false match
    reaches; the pair threshold sits at a chosen false-match rate;
@@ -98,14 +98,20 @@ def _kind(plan: SurveyPlan, a: int, b: int) -> str:
     return "stop" if ca == cb else ("column" if sa == sb else "diagonal")
 
 
-def overlapping_pairs(centres: np.ndarray, used: list[int], plan: SurveyPlan, frame_size: tuple[int, int], *,
-                      min_pair_overlap: float, stop_search_px: int, column_search_px: int) -> list[Pair]:
-    """Every pair of used frames whose nominal footprints share at least ``min_pair_overlap`` of a frame."""
+def overlapping_pairs(centres: np.ndarray, columns: list[list[int]], plan: SurveyPlan,
+                      frame_size: tuple[int, int], *, min_pair_overlap: float, stop_search_px: int,
+                      column_search_px: int) -> list[Pair]:
+    """The pairs to register: successive stops of a column (the thesis's seams, however narrow)
+    and every other pair of used frames whose nominal footprints share at least
+    ``min_pair_overlap`` of a frame (more stops down a column, across columns, diagonals)."""
+    successive = {(a, b) for col in columns for a, b in zip(col, col[1:])}
+    used = [i for col in columns for i in col]
     pairs = []
     for k, a in enumerate(used):
         for b in used[k + 1:]:
             offset = centres[b] - centres[a]
-            if _overlap_fraction(offset, frame_size) >= min_pair_overlap:
+            share = _overlap_fraction(offset, frame_size)
+            if share >= min_pair_overlap or ((a, b) in successive and share > 0):
                 kind = _kind(plan, a, b)
                 pairs.append(Pair(a, b, kind, (float(offset[0]), float(offset[1])),
                                   stop_search_px if kind == "stop" else column_search_px))
@@ -147,10 +153,28 @@ def null_pairs(centres: np.ndarray, used: list[int], neighbours: list[Pair], pla
     return out
 
 
-def register_pairs(pairs: list[Pair], feats: dict, register, *, score: str, min_overlap: float,
-                   desc: str) -> list:
-    """``register(feat_a, feat_b, nominal, search_px, score=, min_overlap=)`` for every pair."""
-    return [register(feats[p.a], feats[p.b], p.nominal, p.search_px, score=score, min_overlap=min_overlap)
+def interior_mask(frame_size: tuple[int, int], border_px: int) -> np.ndarray:
+    """Frame pixels at least ``border_px`` from the border.
+
+    Filtered features (orientation tensor, LoG) are distorted near the frame
+    border, where the filters reach past it; seams lie exactly there, and
+    matching the distorted band biased pair offsets by 0.2 px per seam
+    (1 px and more on narrow seams) in our tests. Masking a few pixels
+    removes the bias.
+    """
+    h, w = frame_size
+    if not 0 <= 2 * border_px < min(h, w):
+        raise UserError(f"border_px={border_px}: need 0 <= border < half the frame size {frame_size}")
+    mask = np.zeros(frame_size, bool)
+    mask[border_px:h - border_px, border_px:w - border_px] = True
+    return mask
+
+
+def register_pairs(pairs: list[Pair], feats: dict, register, *, mask: np.ndarray, score: str,
+                   min_overlap: float, desc: str) -> list:
+    """``register(feat_a, feat_b, nominal, search_px, score=, mask_a=, mask_b=, min_overlap=)`` per pair."""
+    return [register(feats[p.a], feats[p.b], p.nominal, p.search_px, score=score, mask_a=mask, mask_b=mask,
+                     min_overlap=min_overlap)
             for p in tqdm(pairs, desc=desc, unit="pair", leave=False, disable=None)]
 
 
@@ -192,10 +216,11 @@ def placement_error(placements: np.ndarray, reference: np.ndarray, mm_per_px: fl
 
 def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | None = None,
                   every_other: bool = False, stop_search_px: int = 16, column_search_px: int = 24,
-                  min_overlap: float = 0.5, score: str = "schwartz", min_pair_overlap: float = 0.05,
+                  min_overlap: float = 0.5, score: str = "schwartz", min_pair_overlap: float = 0.1,
                   false_match_rate: float = 0.01, null_samples: int = 200, max_deviation: float = 0.75,
-                  rotation: bool = False, loss: str = "huber", prior_weight: float = 1e-3,
-                  seed: int = 0, register: Callable = register_pair) -> MosaicResult:
+                  border_px: int = 4, rotation: bool = True, loss: str = "huber",
+                  prior_weight: float = 1e-3, seed: int = 0,
+                  register: Callable = register_pair) -> MosaicResult:
     """Mosaic a survey by registering every overlapping pair and solving all placements at once.
 
     Parameters
@@ -216,8 +241,9 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
     score : str
         Pair score passed to ``register`` (``"schwartz"`` or ``"phase"``).
     min_pair_overlap : float
-        Frames whose nominal footprints share at least this fraction of a
-        frame are registered (0.05 includes the thesis's 9-boundary seams).
+        Besides successive stops, frames whose nominal footprints share at
+        least this fraction of a frame are registered; narrower seams match
+        poorly (see :func:`overlapping_pairs`).
     false_match_rate : float
         Fraction of non-overlapping pairs allowed to pass the score threshold.
     null_samples : int
@@ -225,6 +251,9 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
     max_deviation : float
         A pair is rejected when its offset lies farther than this fraction of
         its search half-width from the nominal offset.
+    border_px : int
+        Band at each frame border left out of pair matching
+        (:func:`interior_mask`).
     rotation : bool
         Also solve a small yaw per frame from the pair offsets.
     loss : {"huber", "cauchy"}
@@ -249,7 +278,8 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
     if len(plan) != len(survey):
         raise UserError(f"survey has {len(survey)} frames but its plan is {plan.columns} columns × "
                         f"{plan.stops} stops = {len(plan)}; fix the plan or the survey")
-    used = [i for col in frames_in_use(plan, every_other) for i in col]
+    columns = frames_in_use(plan, every_other)
+    used = [i for col in columns for i in col]
     sizes = {survey.frames[i].image.shape[:2] for i in used}
     if len(sizes) != 1:
         raise UserError(f"survey frames differ in size ({sorted(sizes)}); a map needs frames of one size")
@@ -261,16 +291,19 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
         grays[i] = to_gray(survey.frames[i].image)
         feats[i] = features(grays[i])
 
-    pairs = overlapping_pairs(centres, used, plan, frame_size, min_pair_overlap=min_pair_overlap,
+    pairs = overlapping_pairs(centres, columns, plan, frame_size, min_pair_overlap=min_pair_overlap,
                               stop_search_px=stop_search_px, column_search_px=column_search_px)
     nulls = null_pairs(centres, used, pairs, plan, frame_size, null_samples, seed=seed)
-    null_matches = register_pairs(nulls, feats, register, score=score, min_overlap=min_overlap, desc="null pairs")
+    mask = interior_mask(frame_size, border_px)
+    null_matches = register_pairs(nulls, feats, register, mask=mask, score=score, min_overlap=min_overlap,
+                                  desc="null pairs")
     try:
         pair_threshold = calibrate([m.score for m in null_matches], false_match_rate)
     except UserError as exc:
         raise UserError(f"global mosaic: survey too small to calibrate the pair threshold ({exc}); "
                         "use mosaic='sequential' for it") from exc
-    matches = register_pairs(pairs, feats, register, score=score, min_overlap=min_overlap, desc="pairs")
+    matches = register_pairs(pairs, feats, register, mask=mask, score=score, min_overlap=min_overlap,
+                             desc="pairs")
     verdicts = [accept(p, m, pair_threshold.threshold, max_deviation) for p, m in zip(pairs, matches)]
 
     index = {frame: k for k, frame in enumerate(used)}
@@ -291,7 +324,7 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
                      survey.mm_per_px)
     report.update({"strategy": "global", "score": score, "every_other": every_other,
                    "nominal_source": nominal_source, "stop_search_px": stop_search_px,
-                   "column_search_px": column_search_px, "pair_threshold": pair_threshold.to_dict(),
+                   "column_search_px": column_search_px, "border_px": border_px, "pair_threshold": pair_threshold.to_dict(),
                    "solver": solved.report})
     return MosaicResult(placements=placements, features=feature_mosaic,
                         gray=np.clip(np.rint(gray_mosaic), 0, 255).astype(np.uint8), report=report)

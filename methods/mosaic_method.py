@@ -30,8 +30,10 @@ from .mosaic_common import MosaicResult
 from .mosaic_sequential import mosaic_sequential
 from .similarity import Peak
 
-#: Mosaicing strategies a config may name; the global pair-graph one joins when it exists.
-MOSAICS = ("sequential",)
+#: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, every_other,
+#: stop_search_px, column_search_px, min_overlap, score) -> MosaicResult``. The global
+#: pair-graph strategy joins when it is wired in.
+MOSAICS = {"sequential": mosaic_sequential}
 
 
 @dataclass(frozen=True)
@@ -149,7 +151,7 @@ class MosaicMethod(Method):
     def mosaic(self, survey: Session) -> MosaicResult:
         """Mosaic the survey with the configured strategy in this method's features."""
         c = self.config
-        return mosaic_sequential(survey, self.features, plan=plan_of(survey), every_other=self.every_other,
+        return MOSAICS[c.mosaic](survey, self.features, plan=plan_of(survey), every_other=self.every_other,
                                  stop_search_px=c.stop_search_px, column_search_px=c.column_search_px,
                                  min_overlap=c.min_overlap, score=self.pair_score)
 

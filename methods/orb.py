@@ -178,6 +178,9 @@ class Orb(MosaicMethod):
         if abs(scale - 1.0) > c.max_scale_change:
             return Estimate.not_located(score)
         x, y = transform @ np.array([(w - 1) / 2.0, (h - 1) / 2.0, 1.0])
+        prior = tracking_prior(near, radius_px)
+        if prior is not None and max(abs(x - prior[0]), abs(y - prior[1])) > prior[2]:
+            return Estimate.not_located(score)  # the query is elsewhere, outside the tracking window
         yaw = math.atan2(transform[1, 0], transform[0, 0])
         confidence = count / (count + c.min_inliers)
         return Estimate(float(x), float(y), yaw, score, confidence, True)

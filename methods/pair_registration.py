@@ -24,12 +24,11 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import signal
 
 from datasets.errors import UserError
 
 from .features import as_feature
-from .similarity import find_peak, phase_correlation_surface
+from .similarity import correlate, fft_shape, find_peak, phase_correlation_surface, spectrum
 
 SCORES = ("schwartz", "phase")
 
@@ -87,19 +86,36 @@ def _padded_crop(image: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.nd
     return out
 
 
-def _correlate(image: np.ndarray, template: np.ndarray) -> np.ndarray:
-    """``Σ image[v+i, u+j] · conj(template[v, u])`` for every placement (i, j) of the template."""
-    return signal.correlate(image, template, mode="valid", method="fft")
+class _Correlator:
+    """Cross-correlations of one canvas and one template at every placement, by FFT at the canvas size.
+
+    ``correlate(x, y)`` is ``Σ x[v+i, u+j] · conj(y[v, u])`` for every placement
+    (i, j) of the template inside the canvas; circular FFTs at (at least) the
+    canvas size do not wrap for those placements. Float64 throughout: the
+    scores of positive-valued features (normalized gray) differ only in the
+    fourth decimal.
+    """
+
+    def __init__(self, canvas_shape: tuple[int, int], template_shape: tuple[int, int]):
+        self.shape = fft_shape(canvas_shape)
+        self.out = (canvas_shape[0] - template_shape[0] + 1, canvas_shape[1] - template_shape[1] + 1)
+
+    def spectrum(self, image: np.ndarray) -> np.ndarray:
+        return spectrum(image, self.shape)
+
+    def __call__(self, canvas_spectrum: np.ndarray, template_spectrum: np.ndarray, *, real: bool) -> np.ndarray:
+        return correlate(canvas_spectrum, template_spectrum, self.shape, self.out, real=real)
 
 
-def _masked_schwartz(canvas: np.ndarray, cmask: np.ndarray, template: np.ndarray,
+def _masked_schwartz(corr: _Correlator, canvas: np.ndarray, cmask_spectrum: np.ndarray,
+                     cmask: np.ndarray, template: np.ndarray, tmask_spectrum: np.ndarray,
                      tmask: np.ndarray) -> np.ndarray:
     """Eq. 4.11 over the common area of every placement: ``|<a,b>| / (‖a‖ ‖b‖)``."""
-    a = canvas.astype(np.complex128 if np.iscomplexobj(canvas) else np.float64) * cmask
-    b = template.astype(np.complex128 if np.iscomplexobj(template) else np.float64) * tmask
-    num = np.abs(_correlate(a, b))
-    energy_a = _correlate(np.abs(a) ** 2, tmask)
-    energy_b = _correlate(cmask, np.abs(b) ** 2)
+    kind = np.complex128 if np.iscomplexobj(canvas) or np.iscomplexobj(template) else np.float64
+    a, b = canvas.astype(kind) * cmask, template.astype(kind) * tmask
+    num = np.abs(corr(corr.spectrum(a), corr.spectrum(b), real=kind is np.float64))
+    energy_a = corr(corr.spectrum(np.abs(a) ** 2), tmask_spectrum, real=True)
+    energy_b = corr(cmask_spectrum, corr.spectrum(np.abs(b) ** 2), real=True)
     den = np.sqrt(np.maximum(energy_a, 0.0) * np.maximum(energy_b, 0.0))
     out = np.zeros(num.shape)
     # FFT round-off leaves ~1e-12 relative noise where the true energy is 0.
@@ -132,7 +148,8 @@ def _phase_surface(canvas: np.ndarray, cmask: np.ndarray, template: np.ndarray,
             centred[inside] = values[inside] - values[inside].mean()
         return centred * _taper(mask, PHASE_TAPER_PX)
 
-    return phase_correlation_surface(prepare(canvas, cmask), prepare(template, tmask)).astype(np.float64)
+    return phase_correlation_surface(prepare(canvas, cmask), prepare(template, tmask),
+                                     taper=False).astype(np.float64)
 
 
 def register_pair(feat_a: np.ndarray, feat_b: np.ndarray, nominal_offset_px: tuple[float, float],
@@ -198,11 +215,13 @@ def register_pair(feat_a: np.ndarray, feat_b: np.ndarray, nominal_offset_px: tup
     canvas, cmask = _padded_crop(a, *box), _padded_crop(ma, *box)
 
     # Grid index (i, j) is the offset (ndx - sx + j, ndy - sy + i).
-    overlap = np.rint(_correlate(cmask, tmask)).astype(np.int64)
+    corr = _Correlator(canvas.shape, template.shape)
+    cmask_spectrum, tmask_spectrum = corr.spectrum(cmask), corr.spectrum(tmask)
+    overlap = np.rint(corr(cmask_spectrum, tmask_spectrum, real=True)).astype(np.int64)
     nominal_overlap = overlap[sy, sx]
     usable = (overlap > 0) & (overlap >= min_overlap * nominal_overlap)
     if score == "schwartz":
-        grid = _masked_schwartz(canvas, cmask, template, tmask)
+        grid = _masked_schwartz(corr, canvas, cmask_spectrum, cmask, template, tmask_spectrum, tmask)
     else:
         grid = _phase_surface(canvas, cmask, template, tmask)
     if not usable.any() or not np.isfinite(grid[usable]).any() or grid[usable].max() <= 0:

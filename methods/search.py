@@ -300,7 +300,11 @@ class MapSearcher:
         ccols = (-(-cols[0] // factor), min((cols[1] - 1) // factor + 1, coarse_cols))
         if crows[1] <= crows[0] or ccols[1] <= ccols[0]:
             return self._block_peak(t, rows, cols, {}, exclusion)
-        surface = self._coarse.block_scores(small, crows, ccols, {})
+        if 4 * (crows[1] - crows[0]) * (ccols[1] - ccols[0]) >= coarse_rows * coarse_cols:
+            # a large window: slicing the surface from the cached coarse spectrum is cheaper
+            surface = self._coarse.scores(small)[crows[0]:crows[1], ccols[0]:ccols[1]]
+        else:
+            surface = self._coarse.block_scores(small, crows, ccols, {})
         spectra: dict = {}
         refined = [self._climb(t, factor * (crows[0] + y), factor * (ccols[0] + x), rows, cols,
                                factor + 2, spectra, exclusion)

@@ -92,12 +92,17 @@ def correlate(map_spectrum: np.ndarray, template_spectrum: np.ndarray, shape, ou
     return corr[:out_shape[0], :out_shape[1]]
 
 
-def energy_integral(image: np.ndarray) -> np.ndarray:
-    """Integral image (H+1)×(W+1), float64, of ``|image|²``: window energies in four look-ups."""
+def _energy(image: np.ndarray) -> np.ndarray:
+    """``|image|²`` per pixel, float32."""
     energy = image.real * image.real
     if image.dtype.kind == "c":
         energy += image.imag * image.imag
-    return cv2.integral(np.ascontiguousarray(energy, dtype=np.float32), sdepth=cv2.CV_64F)
+    return np.ascontiguousarray(energy, dtype=np.float32)
+
+
+def energy_integral(image: np.ndarray) -> np.ndarray:
+    """Integral image (H+1)×(W+1), float64, of ``|image|²``: window energies in four look-ups."""
+    return cv2.integral(_energy(image), sdepth=cv2.CV_64F)
 
 
 def window_energy(integral: np.ndarray, size, origin=(0, 0), count=None) -> np.ndarray:
@@ -157,8 +162,8 @@ def normalize_scores(corr: np.ndarray, template_energy: float, inv_norms: np.nda
 
 
 def template_energy(template: np.ndarray) -> float:
-    """``‖t‖²`` in float64."""
-    return float(np.vdot(template, template).real)
+    """``‖t‖²``, summed in float64 like the map's window energies."""
+    return float(_energy(template).sum(dtype=np.float64))
 
 
 def check_template(image: np.ndarray, template: np.ndarray) -> None:
@@ -374,8 +379,9 @@ def phase_correlation(a, b) -> tuple[float, float, float]:
         Shift such that ``b(x, y) ≈ a(x − dx, y − dy)`` (x = column, y = row),
         in (−W/2, W/2] and (−H/2, H/2].
     peak : float
-        Height of the correlation peak in [0, 1]; near 1 for a pure shift of
-        the same content, near 0 for unrelated images.
+        Height of the correlation peak in [0, 1]: for a pure shift, the
+        share of frequencies that carry signal (near 1 for a detailed
+        texture); near 0 for unrelated images.
     """
     a = as_feature(a, name="first image")
     b = as_feature(b, name="second image")
@@ -404,12 +410,15 @@ def phase_correlation(a, b) -> tuple[float, float, float]:
     return float(sx + dx), float(sy + dy), float(np.clip(surface[iy, ix], 0.0, 1.0))
 
 
-def phase_correlation_surface(image, template) -> np.ndarray:
+def phase_correlation_surface(image, template, *, taper: bool = True) -> np.ndarray:
     """Phase-correlation surface of a small template over a map, per top-left placement.
 
     The map and the zero-padded, mean-free template are transformed at one
     fast size; their cross-power spectrum keeps only its phase, so every
     frequency votes equally and the true placement shows as a sharp peak.
+    Whitening also amplifies the template's cut edges; the Hann ``taper``
+    fades the template to 0 at its border so those edges do not outvote a
+    smooth texture (without it, small crops of smooth textures are lost).
 
     Parameters
     ----------
@@ -417,6 +426,9 @@ def phase_correlation_surface(image, template) -> np.ndarray:
         Map feature image, real or complex.
     template : (h, w) ndarray
         Template, ``h ≤ H`` and ``w ≤ W``.
+    taper : bool, optional
+        Hann-window the mean-free template (default). Turn it off when the
+        caller has already tapered the template.
 
     Returns
     -------
@@ -432,8 +444,10 @@ def phase_correlation_surface(image, template) -> np.ndarray:
         image, template = image.astype(np.complex64, copy=False), template.astype(np.complex64, copy=False)
     shape = fft_shape(image.shape)
     out_shape = (image.shape[0] - template.shape[0] + 1, image.shape[1] - template.shape[1] + 1)
-    fi, ft = spectrum(image, shape), spectrum(template - template.mean(), shape)
-    product = _whiten(fi * np.conj(ft))
+    centred = template - template.mean()
+    if taper:
+        centred *= _hann(template.shape)
+    product = _whiten(spectrum(image, shape) * np.conj(spectrum(centred, shape)))
     if image.dtype.kind == "f":
         surface = sfft.irfft2(product, s=shape, workers=_workers(shape))
     else:

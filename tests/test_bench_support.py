@@ -129,5 +129,35 @@ def groundmap(argv: list[str]) -> int:
     return main(argv)
 
 
-def python() -> str:
-    return sys.executable
+def register_test_methods() -> None:
+    """Register ``example_broken`` (fails on every locate) and ``example_slow`` (sleeps
+    ``BENCH_TEST_SLEEP_S`` seconds per locate) beside the example plugin."""
+    import time
+
+    from example_plugin import MeanMosaicNCC
+
+    from methods import available, register
+
+    class Broken(MeanMosaicNCC):
+        name = "example_broken"
+
+        def locate(self, gmap, image, **kw):
+            raise RuntimeError("planted failure")
+
+    class Slow(MeanMosaicNCC):
+        name = "example_slow"
+
+        def locate(self, gmap, image, **kw):
+            time.sleep(float(os.environ.get("BENCH_TEST_SLEEP_S", "0")))
+            return super().locate(gmap, image, **kw)
+
+    for cls in (Broken, Slow):
+        if cls.name not in available():
+            register(cls)
+
+
+def child_command(argv: list[str]) -> list[str]:
+    """A ``python -c`` command line running ``groundmap argv`` with the test methods registered."""
+    script = ("import sys, test_bench_support as s; s.register_test_methods(); "
+              f"sys.exit(s.groundmap({argv!r}))")
+    return [sys.executable, "-c", script]

@@ -327,6 +327,31 @@ def test_scale_comes_from_argument_then_metadata_then_nothing(tmp_path):
     assert read_session(tmp_path / "two.mcap", image_topic="/down").mm_per_px is None
     with pytest.raises(UserError, match="positive"):
         read_session(tmp_path / "s.mcap", mm_per_px=-1)
+    rng = np.random.default_rng(0)
+    stamp = T0
+    write_bag(tmp_path / "m.mcap", {"/cam": "sensor_msgs/msg/CompressedImage", "/pose": "geometry_msgs/msg/PoseStamped"},
+              [("/cam", stamp, cdr("sensor_msgs/msg/CompressedImage", ros_compressed_image(stamp, jpeg(texture(rng, 8, 8))))),
+               ("/pose", stamp, cdr("geometry_msgs/msg/PoseStamped", ros_pose_stamped(stamp, Pose(0, 0))))],
+              metadata={"mm_per_px": "one point two", "role": "survey"})
+    with pytest.raises(UserError, match=r"m.mcap: metadata record 'groundmap' has mm_per_px='one point two'"):
+        read_session(tmp_path / "m.mcap")
+    assert read_session(tmp_path / "m.mcap", mm_per_px=1.5).mm_per_px == 1.5
+
+
+def test_protobuf_foxglove_files_are_refused_clearly(tmp_path):
+    from mcap.writer import Writer
+
+    with open(tmp_path / "pb.mcap", "wb") as f:
+        writer = Writer(f)
+        writer.start(profile="", library="test")
+        for topic, name in (("/cam", "foxglove.CompressedImage"), ("/pose", "foxglove.PoseInFrame")):
+            sid = writer.register_schema(name, "protobuf", b"\x00")
+            cid = writer.register_channel(topic, "protobuf", sid)
+            writer.add_message(cid, T0, b"\x08\x01", T0)
+        writer.finish()
+    with pytest.raises(UserError, match=r"pb.mcap: topic /cam: foxglove.CompressedImage in 'protobuf' encoding "
+                                        r"is not supported"):
+        read_session(tmp_path / "pb.mcap")
 
 
 # ---------------------------------------------------------------- bad input

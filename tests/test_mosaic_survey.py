@@ -29,11 +29,18 @@ class Survey:
     texture: np.ndarray          # uint8 floor picture the frames were cut from
     tops: np.ndarray             # (N, 2) true top-left pixel of every frame in the texture
     plan: SurveyPlan
+    origin: np.ndarray           # texture pixel of the plan's first stop's top-left (floor origin)
 
     def true_centres(self) -> np.ndarray:
         """True centre of every frame in texture pixels."""
         h, w = FRAME
         return self.tops + ((w - 1) / 2.0, (h - 1) / 2.0)
+
+    def floor_of(self, u: float, v: float) -> tuple[float, float]:
+        """True floor position (m) of texture pixel (u, v) (the plan's first stop centre is (0, 0))."""
+        h, w = FRAME
+        du, dv = np.array([u, v]) - self.origin - ((w - 1) / 2.0, (h - 1) / 2.0)
+        return float(du * MM_PER_PX / 1000), float(dv * MM_PER_PX / 1000)
 
     def crop(self, x: int, y: int, h: int, w: int) -> np.ndarray:
         """The texture's h×w picture with top-left (x, y): a query with known truth."""
@@ -75,7 +82,7 @@ def make_survey(*, columns: int = 3, stops: int = 5, error_px: int = 3, seed: in
                             pose=Pose(nominal.x_m, nominal.y_m, 0.0)))
         tops.append(top)
     session = Session(frames, mm_per_px=MM_PER_PX, role="survey", meta={"plan": plan.to_dict()})
-    return Survey(session, texture, np.array(tops, float), plan)
+    return Survey(session, texture, np.array(tops, float), plan, np.array([margin, margin], float))
 
 
 def test_frames_are_cut_at_the_planted_positions():

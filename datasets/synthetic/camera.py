@@ -52,7 +52,7 @@ class Camera:
     height: int = 240
     width: int = 320
     mm_per_px: float = 1.25
-    corner_illumination: float = 0.6
+    corner_illumination: float = 0.4
     blur_px: float = 0.5
     electrons_at_white: float = 2500.0
     read_noise_electrons: float = 8.0

@@ -46,7 +46,8 @@ class DayLight:
     room_size_m : float
     white_balance : (float, float, float)
         BGR channel gains: daylight is bluer than lamplight, and the camera's
-        auto white balance settles differently each time.
+        auto white balance settles differently each time (mostly along the
+        blue–amber axis of colour temperature, a little along green–magenta).
     flicker : float
         Standard deviation of a frame-to-frame gain (mains-powered lamps
         beating with the exposure, auto exposure hunting).
@@ -73,16 +74,17 @@ class LightingModel:
 
     The defaults are physical magnitudes for a room lit by a window (see
     ``docs/synthetic-data.md``): day-to-day exposure ±25% (one standard
-    deviation of the log), 0–3% flare, a 15–40% gradient across the
-    footprint, a 10–30% fall-off across the room, ±4% white balance and 1.5%
-    flicker. Set a field to 0 (or a range to ``(0, 0)``) to switch a nuisance off.
+    deviation of the log, clipped at 2σ), 0–3% flare, a 15–40% gradient
+    across the footprint, a 10–30% fall-off across the room, ±5% colour
+    temperature and ±1.5% tint of the white balance and 1.5% flicker. Set a field to 0 (or a range to ``(0, 0)``) to switch a nuisance off.
     """
 
-    gain_log_sigma: float = 0.25
-    flare: tuple[float, float] = (0.0, 0.03)
-    gradient: tuple[float, float] = (0.15, 0.40)
+    gain_log_sigma: float = 0.4
+    flare: tuple[float, float] = (0.0, 0.04)
+    gradient: tuple[float, float] = (0.3, 0.8)
     room_gradient: tuple[float, float] = (0.10, 0.30)
-    white_balance_sigma: float = 0.04
+    temperature_sigma: float = 0.05
+    tint_sigma: float = 0.015
     flicker: float = 0.015
 
     def draw(self, rng: np.random.Generator, *, room_centre_m: tuple[float, float] = (0.0, 0.0),
@@ -100,11 +102,12 @@ class LightingModel:
         -------
         DayLight
         """
-        gain = math.exp(float(np.clip(rng.normal(0.0, self.gain_log_sigma), -2.5 * self.gain_log_sigma,
-                                      2.5 * self.gain_log_sigma))) if self.gain_log_sigma else 1.0
-        balance = np.exp(np.clip(rng.normal(0.0, self.white_balance_sigma, 3), -0.15, 0.15))
+        log_gain, temperature, tint = (float(np.clip(rng.normal(0.0, sigma), -2 * sigma, 2 * sigma))
+                                       for sigma in (self.gain_log_sigma, self.temperature_sigma,
+                                                     self.tint_sigma))
+        balance = np.exp([temperature, tint, -temperature])      # B, G, R
         return DayLight(
-            gain=gain,
+            gain=math.exp(log_gain),
             flare=float(rng.uniform(*self.flare)),
             gradient=float(rng.uniform(*self.gradient)),
             gradient_angle=float(rng.uniform(-math.pi, math.pi)),

@@ -1,0 +1,85 @@
+"""Speed of the numeric kernels (issue 6), with cv2.matchTemplate as the baseline.
+
+``make test`` runs these once each with ``--benchmark-disable`` (a quick smoke
+test that they still find the planted crop); ``make speed`` times them:
+
+    .venv/bin/pytest -q tests/benchmarks --benchmark-enable
+
+The map is the thesis's size (2112 × 2032 px) of a smooth random texture, its
+features are I20/I11 (the default method's), the query a 120×160 crop.
+"""
+
+import cv2
+import numpy as np
+import pytest
+
+from methods.features import i20_ratio, log_enhance, orientation_tensor
+from methods.search import MapSearcher
+from methods.similarity import find_peak, schwartz_scores
+
+MAP_SHAPE = (2112, 2032)
+CROP = (120, 160)
+FRAME = (240, 320)
+TRUTH = (1013, 877)  # top-left (x, y) of the query crop
+
+
+@pytest.fixture(scope="module")
+def floor():
+    """Gray map, its I20/I11 feature map, and a query crop's features (built once per module)."""
+    rng = np.random.default_rng(0)
+    noise = rng.standard_normal(MAP_SHAPE).astype(np.float32)
+    gray = cv2.GaussianBlur(noise, (0, 0), 1.5) * 40 + cv2.GaussianBlur(noise, (0, 0), 6) * 200 + 128
+    x, y = TRUTH
+    crop = gray[y:y + CROP[0], x:x + CROP[1]] + rng.normal(0, 2, CROP).astype(np.float32)
+    return gray, i20_ratio(gray), i20_ratio(crop)
+
+
+@pytest.fixture(scope="module")
+def searcher(floor):
+    return MapSearcher(floor[1])
+
+
+def test_orientation_tensor_frame(benchmark):
+    frame = np.random.default_rng(1).uniform(0, 255, FRAME).astype(np.float32)
+    i20, i11 = benchmark(orientation_tensor, frame)
+    assert i20.shape == i11.shape == FRAME
+
+
+def test_log_enhance_frame(benchmark):
+    frame = np.random.default_rng(2).uniform(0, 255, FRAME).astype(np.float32)
+    assert benchmark(log_enhance, frame).shape == FRAME
+
+
+def test_schwartz_scores_full_map(benchmark, floor):
+    _, features, query = floor
+    peak = find_peak(benchmark(schwartz_scores, features, query))
+    assert (peak.ix, peak.iy) == TRUTH
+
+
+def test_searcher_build(benchmark, floor):
+    benchmark(MapSearcher, floor[1])
+
+
+def test_locate_global_coarse_to_fine(benchmark, searcher, floor):
+    peak = benchmark(searcher.locate, floor[2])
+    assert (peak.ix, peak.iy) == TRUTH
+
+
+def test_locate_global_exhaustive(benchmark, searcher, floor):
+    peak = benchmark(searcher.locate, floor[2], coarse=False)
+    assert (peak.ix, peak.iy) == TRUTH
+
+
+def test_locate_tracking_window_r20(benchmark, searcher, floor):
+    x, y = TRUTH[0] + 6, TRUTH[1] - 4  # the prior is a few px off
+    peak = benchmark(searcher.locate, floor[2], window=(x - 20, y - 20, x + 20, y + 20))
+    assert (peak.ix, peak.iy) == TRUTH
+
+
+@pytest.mark.parametrize("size", [CROP, FRAME], ids=["120x160", "240x320"])
+def test_baseline_match_template_ccorr_normed(benchmark, floor, size):
+    gray = floor[0]
+    x, y = TRUTH
+    template = np.ascontiguousarray(gray[y:y + size[0], x:x + size[1]])
+    scores = benchmark(cv2.matchTemplate, gray, template, cv2.TM_CCORR_NORMED)
+    assert np.unravel_index(int(np.argmax(scores)), scores.shape) == (y, x)

@@ -1,0 +1,39 @@
+"""A third-party method, installed through the `groundmap.methods` entry point, benchmarked."""
+
+from pathlib import Path
+
+import pandas as pd
+
+from test_bench_support import PLUGIN_DIR, TINY_ARGS, dataset_args, groundmap, make_dataset, use_plugin
+
+DOC = Path(__file__).parents[1] / "docs" / "adding-a-method.md"
+
+
+def test_installed_plugin_is_discovered_and_benchmarked(tmp_path, monkeypatch, capsys):
+    use_plugin(monkeypatch, tmp_path)
+    import methods
+
+    cls = methods.available()["example_mean"]
+    assert cls.__module__ == "example_plugin" and cls.name == "example_mean"
+    paths = make_dataset(tmp_path / "data")
+    out = tmp_path / "out"
+    assert groundmap(["bench", *dataset_args(paths), *TINY_ARGS, "--methods", "example_mean",
+                      "--workers", "1", "--out", str(out), "--quiet", "--no-figures"]) == 0
+    trials = pd.read_csv(out / "trials.csv")
+    assert set(trials["method"]) == {"example_mean"} and len(trials) == 30
+    assert trials.loc[trials["split"] == "within", "correct"].all()
+    assert "| example_mean |" in (out / "tables.md").read_text()
+
+
+def test_unknown_method_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
+    use_plugin(monkeypatch, tmp_path)
+    paths = make_dataset(tmp_path / "data")
+    assert groundmap(["bench", *dataset_args(paths), "--methods", "example_mena", "--out",
+                      str(tmp_path / "out"), "--quiet"]) == 2
+    assert "unknown method 'example_mena'" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "groups").exists()
+
+
+def test_the_documented_example_is_the_tested_package():
+    assert (PLUGIN_DIR / "example_plugin.py").read_text() in DOC.read_text()
+    assert 'example_mean = "example_plugin:MeanMosaicNCC"' in (PLUGIN_DIR / "pyproject.toml").read_text()

@@ -1,0 +1,137 @@
+"""`groundmap bench` end to end on a tiny dataset: rows, drift, resume, failures, locks, kills."""
+
+import os
+import signal
+import subprocess
+import time
+
+import pandas as pd
+import pytest
+
+from bench.lock import LOCK_NAME
+from bench.trials import COLUMNS
+from test_bench_support import (TINY_ARGS, child_command, dataset_args, groundmap, make_dataset,
+                                register_test_methods, use_plugin)
+
+N_TRIALS = 6 * 2 + 4 * 3 + 3 * 2          # queries × crops + within × parts + off-map × crops
+
+
+@pytest.fixture
+def tiny(tmp_path, monkeypatch):
+    use_plugin(monkeypatch, tmp_path)
+    register_test_methods()
+    return make_dataset(tmp_path / "data", column_shift_px=(0.0, 4.0))
+
+
+def bench(paths, out, *extra, methods="example_mean"):
+    return groundmap(["bench", *dataset_args(paths), *TINY_ARGS, "--methods", methods, "--workers", "1",
+                      "--out", str(out), "--quiet", *extra])
+
+
+def test_plugin_method_runs_through_the_whole_harness(tiny, tmp_path):
+    out = tmp_path / "out"
+    assert bench(tiny, out) == 0
+    trials = pd.read_csv(out / "trials.csv")
+    assert list(trials.columns) == COLUMNS and len(trials) == N_TRIALS
+    assert set(trials["method"]) == {"example_mean"} and set(trials["set"]) == {"queries", "offmap"}
+    assert set(trials["crop"]) == {"24x32", "12x16", "16x32"}
+    assert sorted(trials.loc[trials["crop"] == "16x32", "part"].unique()) == ["bottom", "middle", "top"]
+    within = trials[trials["split"] == "within"]
+    assert within["correct"].all()
+    offmap = trials[trials["set"] == "offmap"]
+    assert offmap["true_x_px"].isna().all() and not offmap["correct"].any()
+    for name in ("tables.md", "summary.json", "maps/example_mean.gmap", "figures/map_example_mean.png",
+                 "figures/error_cdf.png", "figures/table_5_1.png", "groups/data__example_mean.csv"):
+        assert (out / name).exists(), name
+    assert not (out / LOCK_NAME).exists()
+
+
+def test_mosaic_drift_does_not_count_but_shows_in_the_floor_error(tiny, tmp_path):
+    """Column 1's recorded x is 4 px off, so the mosaic paints it 4 px away from column 0's frame."""
+    bench(tiny, tmp_path / "out", "--no-figures")
+    trials = pd.read_csv(tmp_path / "out" / "trials.csv")
+    within = trials[(trials["split"] == "within") & (trials["part"] == "full")]
+    column1 = within["true_x_m"] > 0.2
+    assert within["error_mm"].max() < 0.01
+    assert within.loc[column1, "floor_error_mm"].min() == pytest.approx(5.0, abs=0.01)   # 4 px × 1.25 mm
+    assert within.loc[~column1, "floor_error_mm"].max() < 0.01
+
+
+def test_without_true_survey_poses_truth_falls_back_to_recorded_poses(tmp_path, monkeypatch):
+    use_plugin(monkeypatch, tmp_path)
+    paths = make_dataset(tmp_path / "data", column_shift_px=(0.0, 4.0), true_poses=False)
+    bench(paths, tmp_path / "out", "--no-figures")
+    trials = pd.read_csv(tmp_path / "out" / "trials.csv")
+    within = trials[(trials["split"] == "within") & (trials["part"] == "full")]
+    column1 = within["true_x_m"] > 0.2
+    assert within.loc[column1, "error_mm"].min() == pytest.approx(5.0, abs=0.01)
+    assert within.loc[~column1, "error_mm"].max() < 0.01
+
+
+def test_resume_keeps_finished_groups_and_force_redoes_them(tiny, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert bench(tiny, out, "--no-figures") == 0
+    group = out / "groups" / "data__example_mean.csv"
+    first = group.stat().st_mtime_ns, (out / "trials.csv").read_bytes()
+    capsys.readouterr()
+    assert bench(tiny, out, "--no-figures") == 0
+    assert "1 finished group(s) kept" in capsys.readouterr().err
+    assert group.stat().st_mtime_ns == first[0] and (out / "trials.csv").read_bytes() == first[1]
+    assert bench(tiny, out, "--no-figures", "--tolerance-mm", "0.001") == 0     # metrics only: no re-run
+    assert "kept" in capsys.readouterr().err
+    assert not pd.read_csv(out / "trials.csv")["correct"].all()
+    assert bench(tiny, out, "--no-figures", "--force") == 0
+    assert "kept" not in capsys.readouterr().err
+    assert group.stat().st_mtime_ns != first[0]
+
+
+def test_failing_group_keeps_finished_work_and_the_old_trials_table(tiny, tmp_path):
+    out = tmp_path / "out"
+    assert bench(tiny, out, "--no-figures") == 0
+    before = (out / "trials.csv").read_bytes()
+    with pytest.raises(RuntimeError, match="planted failure"):
+        bench(tiny, out, "--no-figures", "--force", methods="example_mean,example_broken")
+    assert (out / "trials.csv").read_bytes() == before
+    assert (out / "groups" / "data__example_mean.csv").exists()
+    assert not (out / "groups" / "data__example_broken.csv").exists()
+    assert not list(out.rglob("*.tmp")) and not (out / LOCK_NAME).exists()
+
+
+def test_lock_refuses_a_concurrent_run_and_takes_over_a_stale_one(tiny, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    holder = subprocess.Popen(["sleep", "30"])
+    try:
+        (out / LOCK_NAME).write_text(f"{holder.pid} {os.uname().nodename}\n")
+        assert bench(tiny, out) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and f"another groundmap bench (pid {holder.pid}" in err
+    finally:
+        holder.kill()
+        holder.wait()
+    assert bench(tiny, out, "--no-figures") == 0
+    assert f"taking over the stale lock of pid {holder.pid}" in capsys.readouterr().err
+    assert not (out / LOCK_NAME).exists()
+
+
+def test_sigkill_mid_run_leaves_no_torn_table_and_resumes(tiny, tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["bench", *dataset_args(tiny), *TINY_ARGS, "--methods", "example_mean,example_slow",
+            "--workers", "1", "--out", str(out), "--quiet", "--no-figures"]
+    env = {**os.environ, "BENCH_TEST_SLEEP_S": "0.5"}
+    child = subprocess.Popen(child_command(argv), env=env, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "groups" / "data__example_mean.json").exists():
+            assert child.poll() is None and time.monotonic() < deadline, child.stderr.read().decode()
+            time.sleep(0.05)
+    finally:
+        os.killpg(child.pid, signal.SIGKILL)
+        child.wait()
+        child.stderr.close()
+    assert not (out / "trials.csv").exists() and (out / LOCK_NAME).exists()
+    assert groundmap(argv) == 0
+    err = capsys.readouterr().err
+    assert "taking over the stale lock" in err and "1 finished group(s) kept" in err
+    trials = pd.read_csv(out / "trials.csv")
+    assert len(trials) == 2 * N_TRIALS and set(trials["method"]) == {"example_mean", "example_slow"}

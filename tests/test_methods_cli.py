@@ -1,0 +1,109 @@
+"""``groundmap methods``, ``map build`` and ``locate`` end to end, on a tiny survey in an MCAP file."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+from test_mosaic_survey import make_survey
+
+from bench.main import main
+from datasets import write_session
+
+
+@pytest.fixture(scope="module")
+def survey():
+    return make_survey(columns=2, stops=4, error_px=3, seed=5)
+
+
+@pytest.fixture(scope="module")
+def survey_file(survey, tmp_path_factory):
+    path = tmp_path_factory.mktemp("cli") / "survey.mcap"
+    write_session(survey.session, path, image_format="png")
+    return path
+
+
+@pytest.fixture(scope="module")
+def built_map(survey_file):
+    out = survey_file.parent / "floor.gmap"
+    assert main(["map", "build", "--survey", str(survey_file), "--out", str(out)]) == 0
+    return out
+
+
+def test_methods_json_lists_every_method_with_config_defaults(capsys):
+    assert main(["methods", "--json"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    assert listing["default"] == "i20_ratio"
+    by_name = {m["name"]: m for m in listing["methods"]}
+    assert {"gray9", "gray17", "log", "i20_angle", "i20_ratio", "phase_corr", "orb"} <= set(by_name)
+    assert by_name["log"]["config"]["log_sigma"] == 0.25 and by_name["log"]["config"]["log_size"] == 5
+    assert by_name["orb"]["config"]["ratio"] == 0.8
+    assert all(m["description"] for m in listing["methods"])
+
+
+def test_methods_text_marks_the_default(capsys):
+    assert main(["methods"]) == 0
+    out = capsys.readouterr().out
+    assert "i20_ratio  (default)" in out and "config: " in out
+
+
+def test_map_build_writes_map_and_preview(built_map, capsys):
+    assert built_map.is_file() and built_map.with_suffix(".png").is_file()
+    preview = cv2.imread(str(built_map.with_suffix(".png")))
+    assert preview is not None and preview.shape[1] > preview.shape[0]   # gray | features
+
+
+def test_locate_finds_crops_at_their_floor_position(survey, built_map, tmp_path, capsys):
+    places = [(30, 40, 120, 160), (250, 200, 200, 300)]
+    paths = []
+    for k, (x, y, h, w) in enumerate(places):
+        paths.append(tmp_path / f"q{k}.png")
+        cv2.imwrite(str(paths[-1]), survey.crop(x, y, h, w))
+    capsys.readouterr()
+    assert main(["locate", "--map", str(built_map), *map(str, paths), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["method"] == "i20_ratio" and len(report["results"]) == 2
+    for (x, y, h, w), r in zip(places, report["results"]):
+        assert r["located"] and 0 <= r["confidence"] <= 1
+        truth_m = survey.floor_of(x + (w - 1) / 2, y + (h - 1) / 2)
+        # Survey poses are nominal and frames a few px off, so the floor fit is good to a few mm.
+        assert np.hypot(r["x_m"] - truth_m[0], r["y_m"] - truth_m[1]) < 0.008
+    assert main(["locate", "--map", str(built_map), str(paths[0])]) == 0
+    assert "located=yes" in capsys.readouterr().out
+
+
+def test_map_build_with_settings(survey_file, tmp_path, capsys):
+    out = tmp_path / "gray.gmap"
+    assert main(["map", "build", "--method", "gray9", "--survey", str(survey_file),
+                 "--set", "stop_search_px=12", "--set", "norm_std=40", "--out", str(out)]) == 0
+    assert "built gray9 map" in capsys.readouterr().out
+    from methods import GroundMap
+    gmap = GroundMap.load(out)
+    assert gmap.config["stop_search_px"] == 12 and gmap.config["norm_std"] == 40.0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["map", "build", "--method", "sift"], "unknown method 'sift'"),
+    (["map", "build", "--set", "colour=red"], "no config field 'colour'"),
+    (["map", "build", "--set", "stop_search_px=wide"], "stop_search_px=wide"),
+    (["map", "build", "--set", "mosaic=global"], "not available yet"),
+    (["map", "build", "--mm-per-px", "-1"], "--mm-per-px"),
+])
+def test_map_build_mistakes_are_one_line_errors(survey_file, tmp_path, capsys, argv, message):
+    argv = argv[:2] + ["--survey", str(survey_file), "--out", str(tmp_path / "x.gmap")] + argv[2:]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "x.gmap").exists()
+
+
+def test_missing_and_corrupt_files_are_one_line_errors(built_map, tmp_path, capsys):
+    assert main(["map", "build", "--survey", str(tmp_path / "none.mcap"), "--out", str(tmp_path / "m")]) == 2
+    assert main(["locate", "--map", str(built_map), str(tmp_path / "none.png")]) == 2
+    (tmp_path / "bad.gmap").write_bytes(b"not a map")
+    (tmp_path / "q.png").write_bytes(b"not a png")
+    assert main(["locate", "--map", str(tmp_path / "bad.gmap"), str(tmp_path / "q.png")]) == 2
+    assert main(["locate", "--map", str(built_map), str(tmp_path / "q.png")]) == 2
+    assert main(["locate", "--map", str(built_map), "--near", "1", "2", str(tmp_path / "q.png")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 5 and all(line.startswith("groundmap: error:") for line in lines)
