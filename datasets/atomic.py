@@ -15,6 +15,13 @@ from pathlib import Path
 from .errors import UserError
 
 
+def _umask() -> int:
+    """The process umask (mkstemp creates 0600 files; the final file should get the usual mode)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike):
     """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
@@ -39,6 +46,7 @@ def atomic_path(path: str | os.PathLike):
         raise UserError(f"{path}: cannot write here ({exc.strerror}); choose a writable folder") from exc
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except OSError as exc:
         with contextlib.suppress(OSError):

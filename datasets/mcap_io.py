@@ -5,7 +5,9 @@ profile file that ROS 2 tools, Foxglove and ``rosbags`` read:
 ``sensor_msgs/msg/CompressedImage`` on ``/camera/image/compressed`` and
 ``geometry_msgs/msg/PoseStamped`` on ``/robot/pose``, in small zstd chunks
 flushed as they fill, with the ``groundmap`` metadata record written first so
-that a recording killed half-way still says what it is.
+that a recording killed half-way still says what it is. Its base
+:class:`Ros2Writer` writes the same way on any topics (``groundmap track``'s
+poses over the map).
 
 Reading (:func:`load_bag`, :func:`read_session`) walks the file with the
 damage-tolerant :class:`datasets.mcap_scan.McapScan`, picks the image and pose
@@ -47,7 +49,7 @@ METADATA_NAME = "groundmap"
 ATTACHMENT_NAME = "groundmap-session.json"
 #: Images and poses whose header stamps differ by more than this are not paired.
 PAIR_TOLERANCE_NS = 20_000_000
-ROLES = ("survey", "queries", "")
+ROLES = ("survey", "queries", "track", "")
 DEFAULT_CHUNK_SIZE = 64 * 1024
 
 
@@ -150,22 +152,28 @@ class _FlushingFile:
         self._file.close()
 
 
-class SessionWriter:
-    """Write frames to an MCAP session file as they come.
+class Ros2Writer:
+    """An MCAP file of ROS 2 messages (``ros2`` profile, CDR), written as they come.
+
+    The base of :class:`SessionWriter`, and of any other file groundmap
+    writes for ROS 2 tools and Foxglove (e.g. the poses of ``groundmap
+    track``): the ``groundmap`` metadata record first, then messages on
+    topics registered when first used, in small zstd chunks flushed as they
+    fill.
 
     Parameters
     ----------
     path : path-like
-        Output ``.mcap`` file (written in place; see :func:`write_session` for
-        an atomic write of a finished session).
-    role : {"survey", "queries", ""}
+        Output ``.mcap`` file (written in place).
+    role : {"survey", "queries", "track", ""}
     mm_per_px : float or None
         Scale, stored in the metadata record.
     meta : dict, optional
         More metadata: ``floor``, ``seed``, ``plan`` (a SurveyPlan or its dict)
         and anything JSON-serialisable.
     image_format : {"jpeg", "png"}
-        PNG is lossless; JPEG is what a robot would record.
+        How :meth:`add_image` encodes by default. PNG is lossless; JPEG is
+        what a robot would record.
     jpeg_quality : int
         1–100.
     chunk_size : int
@@ -181,18 +189,15 @@ class SessionWriter:
                  image_format: str = "jpeg", jpeg_quality: int = 95,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, fsync: bool = False):
         if role not in ROLES:
-            raise UserError(f"role {role!r}: must be one of survey, queries")
-        if image_format not in ("jpeg", "png"):
-            raise UserError(f"image format {image_format!r}: must be jpeg or png")
+            raise UserError(f"role {role!r}: must be one of {', '.join(r for r in ROLES if r)}")
+        _check_image_format(image_format)
         if not 1 <= int(jpeg_quality) <= 100:
             raise UserError(f"JPEG quality {jpeg_quality}: must be 1..100")
         if mm_per_px is not None and not (np.isfinite(mm_per_px) and mm_per_px > 0):
             raise UserError(f"mm_per_px {mm_per_px}: must be a positive number")
         self.path = Path(path)
         self.image_format = image_format
-        self._encode_params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)] if image_format == "jpeg" else []
-        self._last_stamp: int | None = None
-        self.frames_written = 0
+        self._jpeg_quality = int(jpeg_quality)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = _FlushingFile(self.path, fsync)
@@ -207,38 +212,69 @@ class SessionWriter:
         self._writer.add_attachment(now, now, ATTACHMENT_NAME, "application/json",
                                     json.dumps(strings, indent=1, sort_keys=True).encode())
         self._codec = _Ros2Encoder()
-        self._image_channel = self._register(IMAGE_TOPIC, ros_messages.COMPRESSED_IMAGE)
-        self._pose_channel = self._register(POSE_TOPIC, ros_messages.POSE_STAMPED)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, tuple[int, str]] = {}
+        self._sequence: dict[str, int] = {}
         self._closed = False
 
-    def _register(self, topic: str, type_name: str) -> int:
-        schema_id = self._writer.register_schema(type_name, "ros2msg", ros_messages.definition(type_name))
-        return self._writer.register_channel(topic, "cdr", schema_id)
+    def channel(self, topic: str, type_name: str) -> int:
+        """The id of ``topic``'s channel, registered (with its type's schema) on first use.
 
-    def add(self, frame: Frame) -> None:
-        """Append one frame: its pose (if any) first, then its image, both stamped ``frame.stamp_ns``.
-
-        The pose goes first so that a chunk boundary between the two never
-        leaves an image whose pose is in a chunk that a crash lost.
+        Raises
+        ------
+        UserError
+            When the topic was registered with another type.
         """
-        image = frame.image
+        if topic in self._channels:
+            channel_id, known = self._channels[topic]
+            if known != type_name:
+                raise UserError(f"{self.path}: topic {topic} carries {known}, not {type_name}")
+            return channel_id
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                type_name, "ros2msg", ros_messages.definition(type_name))
+        channel_id = self._writer.register_channel(topic, "cdr", self._schemas[type_name])
+        self._channels[topic] = (channel_id, type_name)
+        self._sequence[topic] = 0
+        return channel_id
+
+    def _write(self, topic: str, type_name: str, stamp_ns: int, data: bytes) -> None:
+        channel_id = self.channel(topic, type_name)
+        self._writer.add_message(channel_id, stamp_ns, data, stamp_ns, self._sequence[topic])
+        self._sequence[topic] += 1
+
+    def add_pose(self, topic: str, stamp_ns: int, pose: Pose, *, frame_id: str = POSE_FRAME_ID) -> None:
+        """Write ``pose`` as a ``geometry_msgs/msg/PoseStamped`` (yaw as a quaternion about +z)."""
+        stamp = int(stamp_ns)
+        self._write(topic, ros_messages.POSE_STAMPED, stamp, self._codec.pose_stamped(stamp, pose, frame_id))
+
+    def add_image(self, topic: str, stamp_ns: int, image: np.ndarray, *, frame_id: str = IMAGE_FRAME_ID,
+                  image_format: str | None = None, what: str = "image") -> None:
+        """Encode ``image`` (uint8 H×W or H×W×3) and write it as a ``sensor_msgs/msg/CompressedImage``.
+
+        ``image_format`` overrides the writer's format for this image;
+        ``what`` names the image in error messages.
+        """
+        image_format = image_format or self.image_format
+        _check_image_format(image_format)
         if image.dtype != np.uint8 or image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
-            raise UserError(f"frame {frame.index}: image must be uint8 H×W or H×W×3, "
-                            f"got {image.dtype} {image.shape}")
-        stamp = int(frame.stamp_ns)
-        if self._last_stamp is not None and stamp <= self._last_stamp:
-            raise UserError(f"frame {frame.index}: stamp {stamp} ns is not after the previous frame's "
-                            f"{self._last_stamp} ns; stamps must increase (images pair with poses by stamp)")
-        ok, encoded = cv2.imencode(".jpg" if self.image_format == "jpeg" else ".png", image, self._encode_params)
+            raise UserError(f"{what}: image must be uint8 H×W or H×W×3, got {image.dtype} {image.shape}")
+        params = [cv2.IMWRITE_JPEG_QUALITY, self._jpeg_quality] if image_format == "jpeg" else []
+        ok, encoded = cv2.imencode(".jpg" if image_format == "jpeg" else ".png", image, params)
         if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
-            raise UserError(f"frame {frame.index}: OpenCV could not encode the image")
-        if frame.pose is not None:
-            data = self._codec.pose_stamped(stamp, frame.pose)
-            self._writer.add_message(self._pose_channel, stamp, data, stamp, self.frames_written)
-        data = self._codec.compressed_image(stamp, self.image_format, encoded)
-        self._writer.add_message(self._image_channel, stamp, data, stamp, self.frames_written)
-        self._last_stamp = stamp
-        self.frames_written += 1
+            raise UserError(f"{what}: OpenCV could not encode the image")
+        stamp = int(stamp_ns)
+        self._write(topic, ros_messages.COMPRESSED_IMAGE, stamp,
+                    self._codec.compressed_image(stamp, image_format, encoded, frame_id))
+
+    def add_message(self, topic: str, type_name: str, stamp_ns: int, message) -> None:
+        """Write a message object of the ``rosbags`` type store (see :meth:`message_type`)."""
+        self._write(topic, type_name, int(stamp_ns), self._codec.serialize(message, type_name))
+
+    def message_type(self, type_name: str):
+        """The ``rosbags`` class of a type of :data:`datasets.ros_messages.DEFINITIONS` (or of one of
+        their dependencies, e.g. ``foxglove_msgs/msg/Point2``), to build messages with."""
+        return self._codec.message_type(type_name)
 
     def flush(self) -> None:
         """Close the current chunk and push it to disk now (slow triggers call this per frame)."""
@@ -254,18 +290,74 @@ class SessionWriter:
         finally:
             self._file.close()
 
-    def __enter__(self) -> "SessionWriter":
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
 
 
+def _check_image_format(image_format: str) -> None:
+    if image_format not in ("jpeg", "png"):
+        raise UserError(f"image format {image_format!r}: must be jpeg or png")
+
+
+class SessionWriter(Ros2Writer):
+    """Write frames to an MCAP session file as they come.
+
+    Images go to ``sensor_msgs/msg/CompressedImage`` on :data:`IMAGE_TOPIC`,
+    poses to ``geometry_msgs/msg/PoseStamped`` on :data:`POSE_TOPIC`. The
+    parameters are those of :class:`Ros2Writer` (``path``, ``role``,
+    ``mm_per_px``, ``meta``, ``image_format``, ``jpeg_quality``,
+    ``chunk_size``, ``fsync``); see :func:`write_session` for an atomic write
+    of a finished session.
+    """
+
+    def __init__(self, path, **options):
+        super().__init__(path, **options)
+        self._last_stamp: int | None = None
+        self.frames_written = 0
+        self.channel(IMAGE_TOPIC, ros_messages.COMPRESSED_IMAGE)
+        self.channel(POSE_TOPIC, ros_messages.POSE_STAMPED)
+
+    def add(self, frame: Frame) -> None:
+        """Append one frame: its pose (if any) first, then its image, both stamped ``frame.stamp_ns``.
+
+        The pose goes first so that a chunk boundary between the two never
+        leaves an image whose pose is in a chunk that a crash lost.
+        """
+        stamp = int(frame.stamp_ns)
+        if self._last_stamp is not None and stamp <= self._last_stamp:
+            raise UserError(f"frame {frame.index}: stamp {stamp} ns is not after the previous frame's "
+                            f"{self._last_stamp} ns; stamps must increase (images pair with poses by stamp)")
+        image = frame.image
+        if image.dtype != np.uint8 or image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
+            raise UserError(f"frame {frame.index}: image must be uint8 H×W or H×W×3, "
+                            f"got {image.dtype} {image.shape}")
+        if frame.pose is not None:
+            self.add_pose(POSE_TOPIC, stamp, frame.pose)
+        self.add_image(IMAGE_TOPIC, stamp, image, what=f"frame {frame.index}")
+        self._last_stamp = stamp
+        self.frames_written += 1
+
+    def __enter__(self) -> "SessionWriter":
+        return self
+
+
 class _Ros2Encoder:
-    """CDR bytes of the two message types groundmap writes (via the rosbags type store)."""
+    """CDR bytes of the messages groundmap writes (via the rosbags type store).
+
+    Types of :data:`datasets.ros_messages.DEFINITIONS` that the store lacks
+    (Foxglove's annotations) are added to it from their definitions.
+    """
 
     def __init__(self):
+        from rosbags.typesys import get_types_from_msg
+
         self._store = typestore()
+        missing = [t for t in ros_messages.DEFINITIONS if t not in self._store.types]
+        for type_name in missing:
+            self._store.register(get_types_from_msg(ros_messages.DEFINITIONS[type_name], type_name))
         types = self._store.types
         self._Time = types["builtin_interfaces/msg/Time"]
         self._Header = types["std_msgs/msg/Header"]
@@ -275,22 +367,33 @@ class _Ros2Encoder:
         self._Point = types["geometry_msgs/msg/Point"]
         self._Quaternion = types["geometry_msgs/msg/Quaternion"]
 
+    def message_type(self, type_name: str):
+        try:
+            return self._store.types[type_name]
+        except KeyError:
+            raise KeyError(f"{type_name} is neither in datasets.ros_messages.DEFINITIONS nor a dependency "
+                           "of one") from None
+
+    def serialize(self, message, type_name: str) -> bytes:
+        return bytes(self._store.serialize_cdr(message, type_name))
+
     def _header(self, stamp_ns: int, frame_id: str):
         sec, nanosec = divmod(stamp_ns, 1_000_000_000)
         return self._Header(stamp=self._Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
 
-    def compressed_image(self, stamp_ns: int, image_format: str, encoded: np.ndarray) -> bytes:
-        msg = self._CompressedImage(header=self._header(stamp_ns, IMAGE_FRAME_ID), format=image_format,
+    def compressed_image(self, stamp_ns: int, image_format: str, encoded: np.ndarray,
+                         frame_id: str = IMAGE_FRAME_ID) -> bytes:
+        msg = self._CompressedImage(header=self._header(stamp_ns, frame_id), format=image_format,
                                     data=np.ascontiguousarray(encoded.reshape(-1), dtype=np.uint8))
-        return bytes(self._store.serialize_cdr(msg, ros_messages.COMPRESSED_IMAGE))
+        return self.serialize(msg, ros_messages.COMPRESSED_IMAGE)
 
-    def pose_stamped(self, stamp_ns: int, pose: Pose) -> bytes:
+    def pose_stamped(self, stamp_ns: int, pose: Pose, frame_id: str = POSE_FRAME_ID) -> bytes:
         qx, qy, qz, qw = yaw_to_quaternion(pose.yaw)
         msg = self._PoseStamped(
-            header=self._header(stamp_ns, POSE_FRAME_ID),
+            header=self._header(stamp_ns, frame_id),
             pose=self._PoseMsg(position=self._Point(x=float(pose.x_m), y=float(pose.y_m), z=0.0),
                                orientation=self._Quaternion(x=qx, y=qy, z=qz, w=qw)))
-        return bytes(self._store.serialize_cdr(msg, ros_messages.POSE_STAMPED))
+        return self.serialize(msg, ros_messages.POSE_STAMPED)
 
 
 def write_session(session: Session, path, **options) -> Path:

@@ -53,7 +53,7 @@ class RecordResult:
 
 
 @contextlib.contextmanager
-def _interrupts_deferred():
+def interrupts_deferred():
     """Hold Ctrl-C while a frame is being written, so it never lands half-way through a record."""
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -144,7 +144,7 @@ def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan, trigger: T
                 last_taken = capture.stamp_ns
                 last_stamp = max(capture.stamp_ns, last_stamp + 1)
                 frame = _frame(k, last_stamp, capture, plan)
-                with _interrupts_deferred():
+                with interrupts_deferred():
                     writer.add(frame)
                     if flush_each:
                         writer.flush()

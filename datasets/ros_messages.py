@@ -31,6 +31,18 @@ _DEPENDENCIES = {
     "geometry_msgs/PoseWithCovariance": "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
     "geometry_msgs/Twist": "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n",
     "geometry_msgs/TwistWithCovariance": "geometry_msgs/Twist twist\nfloat64[36] covariance\n",
+    "foxglove_msgs/Point2": "float64 x\nfloat64 y\n",
+    "foxglove_msgs/Color": "float64 r\nfloat64 g\nfloat64 b\nfloat64 a\n",
+    "foxglove_msgs/CircleAnnotation": (
+        "builtin_interfaces/Time timestamp\nfoxglove_msgs/Point2 position\nfloat64 diameter\n"
+        "float64 thickness\nfoxglove_msgs/Color fill_color\nfoxglove_msgs/Color outline_color\n"),
+    "foxglove_msgs/PointsAnnotation": (
+        "builtin_interfaces/Time timestamp\nuint8 type\nfoxglove_msgs/Point2[] points\n"
+        "foxglove_msgs/Color outline_color\nfoxglove_msgs/Color[] outline_colors\n"
+        "foxglove_msgs/Color fill_color\nfloat64 thickness\n"),
+    "foxglove_msgs/TextAnnotation": (
+        "builtin_interfaces/Time timestamp\nfoxglove_msgs/Point2 position\nstring text\n"
+        "float64 font_size\nfoxglove_msgs/Color text_color\nfoxglove_msgs/Color background_color\n"),
 }
 
 
@@ -45,6 +57,11 @@ COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
 IMAGE = "sensor_msgs/msg/Image"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 ODOMETRY = "nav_msgs/msg/Odometry"
+#: Foxglove's drawing on an image (its Image panel overlays it): circles, lines and labels in
+#: image pixels whose origin is the top-left CORNER of the top-left pixel.
+IMAGE_ANNOTATIONS = "foxglove_msgs/msg/ImageAnnotations"
+#: ``PointsAnnotation.type`` of a connected line (``0-1, 1-2, ...``).
+LINE_STRIP = 3
 
 #: ``ros2msg`` schema text of every ROS 2 type groundmap can write, by full type name.
 DEFINITIONS: dict[str, str] = {
@@ -65,6 +82,11 @@ DEFINITIONS: dict[str, str] = {
         ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/PoseWithCovariance",
          "geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion",
          "geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist", "geometry_msgs/Vector3"]),
+    IMAGE_ANNOTATIONS: _definition(
+        "foxglove_msgs/CircleAnnotation[] circles\nfoxglove_msgs/PointsAnnotation[] points\n"
+        "foxglove_msgs/TextAnnotation[] texts\n",
+        ["foxglove_msgs/CircleAnnotation", "builtin_interfaces/Time", "foxglove_msgs/Point2",
+         "foxglove_msgs/Color", "foxglove_msgs/PointsAnnotation", "foxglove_msgs/TextAnnotation"]),
 }
 
 

@@ -15,13 +15,16 @@ of those wrong answers would pass:
   motion of the floor, so no place in the map truly matches it. (A half
   turn would be, for a rotation-robust search, which is why both mirrors
   are used but never together.) This costs no extra recording and no map
-  rebuild, and it is never the bench's off-map test set.
+  rebuild, and it is never the bench's off-map test set. A map file keeps
+  no survey frames, so :func:`calibrate_located` cuts them from the map's
+  own gray mosaic, under the frames' placements (:func:`frame_windows`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -166,3 +169,49 @@ def mirrored_crops(images, crop_shape: tuple[int, int], count: int, *, seed: int
         crop = image[y0:y0 + h, x0:x0 + w]
         out.append(np.ascontiguousarray(crop[:, ::-1] if k % 2 == 0 else crop[::-1, :]))
     return out
+
+
+def frame_windows(gray_map: np.ndarray, placements: np.ndarray, frame_size: tuple[int, int]) -> list[np.ndarray]:
+    """The map's gray under each placed survey frame (the axis-aligned box around its centre, inside the map)."""
+    h, w = frame_size
+    out = []
+    for x, y in placements[~np.isnan(placements[:, 0]), :2]:
+        x0, y0 = int(round(x - (w - 1) / 2.0)), int(round(y - (h - 1) / 2.0))
+        x0, y0 = min(max(x0, 0), gray_map.shape[1] - w), min(max(y0, 0), gray_map.shape[0] - h)
+        if x0 >= 0 and y0 >= 0:
+            out.append(gray_map[y0:y0 + h, x0:x0 + w])
+    return out
+
+
+def calibrate_located(score_of: Callable[[np.ndarray], float], gray_map: np.ndarray, placements: np.ndarray,
+                      frame_size: tuple[int, int], crop_shape: tuple[int, int], *, rate: float = 0.01,
+                      count: int | None = None, seed: int = 0) -> Calibration:
+    """The score a query must beat to be called located, from off-map queries of its size.
+
+    Parameters
+    ----------
+    score_of : callable
+        ``score_of(gray_query) -> float``: the method's final score for a
+        query (0 when it finds nothing), exactly as ``locate`` computes it.
+    gray_map : ndarray
+        The map's gray mosaic.
+    placements : ndarray, shape (N, 3)
+        The survey frames' placements in the map.
+    frame_size : (int, int)
+        The survey frames' ``(height, width)``.
+    crop_shape : (int, int)
+        The queries' ``(height, width)``.
+    rate : float
+        Accepted false-location rate.
+    count : int, optional
+        Number of off-map queries; default :func:`min_null_samples` of ``rate``.
+    seed : int
+        Seed of the crops.
+
+    Returns
+    -------
+    Calibration
+    """
+    count = min_null_samples(rate) if count is None else int(count)
+    crops = mirrored_crops(frame_windows(gray_map, placements, frame_size), crop_shape, count, seed=seed)
+    return calibrate([float(score_of(np.asarray(c, np.float32))) for c in crops], rate)

@@ -19,7 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from datasets.errors import UserError
-from datasets.plan import plan_of
+from datasets.plan import SurveyPlan, plan_of
 from datasets.session import Session
 
 from .base import Method
@@ -148,10 +148,10 @@ class MosaicMethod(Method):
     def features(self, gray: np.ndarray) -> np.ndarray:
         """The feature image of one float32 gray frame (map frames and queries alike)."""
 
-    def mosaic(self, survey: Session) -> MosaicResult:
+    def mosaic(self, survey: Session, plan: SurveyPlan) -> MosaicResult:
         """Mosaic the survey with the configured strategy in this method's features."""
         c = self.config
-        return MOSAICS[c.mosaic](survey, self.features, plan=plan_of(survey), every_other=self.every_other,
+        return MOSAICS[c.mosaic](survey, self.features, plan=plan, every_other=self.every_other,
                                  stop_search_px=c.stop_search_px, column_search_px=c.column_search_px,
                                  min_overlap=c.min_overlap, score=self.pair_score)
 
@@ -161,16 +161,15 @@ class MosaicMethod(Method):
 
     def build_map(self, survey: Session) -> GroundMap:
         """Mosaic the survey; the map records placements, poses, plan and the mosaic report."""
-        if survey.mm_per_px is None or not survey.mm_per_px > 0:
-            raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
         if len(survey) == 0:
             raise UserError("survey has no frames; record or choose a survey with pictures")
         start = time.perf_counter()
-        result = self.mosaic(survey)
+        plan = plan_of(survey)
+        result = self.mosaic(survey, plan)
         frame_size = next(tuple(int(v) for v in survey.frames[i].image.shape[:2]) for i in range(len(survey))
                           if not np.isnan(result.placements[i, 0]))
         extras = self.map_extras(result, frame_size)
-        meta = {"build_s": round(time.perf_counter() - start, 3), "plan": plan_of(survey).to_dict(),
+        meta = {"build_s": round(time.perf_counter() - start, 3), "plan": plan.to_dict(),
                 "frames": len(survey), "mosaic": result.report}
         return GroundMap(features=result.features, gray=result.gray, placements=result.placements,
                          frame_poses=survey.poses_array(), frame_size=frame_size,

@@ -218,7 +218,6 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
         composed.append(compose_column(col_feats, tops))
     offsets, column_matches = merge_columns(composed, column_step_px, column_search_px, score=score,
                                             min_overlap=min_overlap)
-    del composed
 
     placements = np.full((len(survey), 3), np.nan)
     for col, tops, offset in zip(columns, tops_in_column, offsets):

@@ -249,3 +249,94 @@ def rotation_search(score_fn: Callable[[float, float], float], angles: Sequence[
     if len(scales) > 1:
         scale += _parabola_vertex(scores[ia, :], js) * float(scales[1] - scales[0])
     return RotationSearch(yaw, scale, float(scores[ia, js]), scores)
+
+
+@dataclass(frozen=True)
+class TurnedMatch:
+    """Where a turned and scaled query lies in the map.
+
+    Attributes
+    ----------
+    x_px, y_px : float
+        Map position of the query's centre.
+    yaw, scale : float
+        The query's yaw relative to the map (radians) and its scale (floor
+        size of a query pixel in map pixels).
+    score : float
+        Schwartz score of the turned-back query at its place.
+    second : float
+        Score of the next distinct place in the first (unturned) search.
+    """
+
+    x_px: float
+    y_px: float
+    yaw: float
+    scale: float
+    score: float
+    second: float
+
+
+def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: np.ndarray, *,
+                  map_gray: np.ndarray, window=None, coarse: bool = True, candidates: int = 4,
+                  scales: Sequence[float] = (0.97, 0.985, 1.0, 1.015, 1.03), radius_px: int = 4,
+                  max_yaw: float = np.radians(6.0)) -> TurnedMatch | None:
+    """Locate a query that may be turned by a few degrees and scaled by a few percent.
+
+    1. search the map with the query as it is (a few degrees still leave
+       the centre of the query matching);
+    2. estimate its yaw against the map's gray window there (:func:`refine_yaw`);
+    3. turn the query back, try each scale, and search a small window
+       around the first place with the inner part of the query (the turned
+       corners would be reflected border); the best scale is refined by a
+       parabola and searched once more.
+
+    Parameters
+    ----------
+    searcher : methods.search.MapSearcher
+        Searcher of the map's feature image.
+    features : callable
+        The method's ``features(gray)``.
+    gray : ndarray
+        float32 gray query.
+    map_gray : ndarray
+        The map's gray mosaic (same pixel grid as the features).
+    window : (x0, y0, x1, y1), optional
+        Top-left placements of the first search (tracking); default all.
+    coarse, candidates
+        Options of the first search (see ``MapSearcher.locate``).
+    scales : sequence of float
+        Evenly spaced scales tried, increasing.
+    radius_px : int
+        Half-width of the window around the first place searched with the
+        turned-back query.
+    max_yaw : float
+        Largest yaw believed (radians); estimates beyond it are clipped.
+
+    Returns
+    -------
+    TurnedMatch or None
+        None when nothing matched at all (zero score).
+    """
+    h, w = gray.shape
+    first = searcher.locate(features(gray), window=window, coarse=coarse, candidates=candidates)
+    if first.score <= 0.0:
+        return None
+    ref = np.asarray(map_gray[first.iy:first.iy + h, first.ix:first.ix + w], np.float32)
+    yaw = float(np.clip(refine_yaw(gray, ref), -max_yaw, max_yaw)) if ref.shape == gray.shape else 0.0
+    spread = abs(yaw) + max(abs(float(s) - 1.0) for s in scales)
+    margin = min(int(np.ceil(0.5 * max(h, w) * spread)) + 1, (min(h, w) - 8) // 2)
+    inner = (slice(margin, h - margin), slice(margin, w - margin))
+    x0, y0 = first.ix + margin, first.iy + margin
+    near = (x0 - radius_px, y0 - radius_px, x0 + radius_px, y0 + radius_px)
+
+    def peak_at(scale: float):
+        turned_back = warp_view(gray, -yaw, 1.0 / scale)
+        return searcher.locate(features(turned_back)[inner], window=near, coarse=False)
+
+    best = rotation_search(lambda _yaw, s: peak_at(s).score, [yaw], scales=scales)
+    peak = peak_at(best.scale)
+    if peak.score <= 0.0:
+        return None
+    th, tw = h - 2 * margin, w - 2 * margin
+    return TurnedMatch(peak.x + (tw - 1) / 2.0, peak.y + (th - 1) / 2.0, yaw, best.scale, float(peak.score),
+                       float(first.second))

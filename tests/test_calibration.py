@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from datasets.errors import UserError
-from methods.calibration import (Calibration, calibrate, exceedance_rate, min_null_samples,
-                                 mirrored_crops, threshold_at_rate)
+from methods.calibration import (Calibration, calibrate, calibrate_located, exceedance_rate,
+                                 frame_windows, min_null_samples, mirrored_crops, threshold_at_rate)
 
 
 @pytest.mark.parametrize("rate", [0.01, 0.05])
@@ -64,3 +64,29 @@ def test_mirrored_crops_are_mirrors_of_survey_windows():
     assert all((a == b).all() for a, b in zip(crops, again))
     with pytest.raises(UserError, match="at least"):
         mirrored_crops(images, (60, 20), 1)
+
+
+def test_located_threshold_separates_off_map_from_map_queries():
+    """Schwartz scores of mirrored map crops set a threshold that real crops pass and unseen floor does not."""
+    import cv2
+
+    from methods.search import MapSearcher
+
+    rng = np.random.default_rng(4)
+    floor = cv2.GaussianBlur(rng.standard_normal((400, 900)).astype(np.float32), (0, 0), 1.5)
+    floor = 128 + 40 * floor / floor.std()
+    gray_map = floor[:, :600]                 # the surveyed part; floor[:, 600:] was never mapped
+    features = lambda g: g - g.mean()         # noqa: E731 - zero-mean gray, a simple feature
+    searcher = MapSearcher(features(gray_map))
+
+    def score_of(gray):
+        return searcher.locate(features(gray) - features(gray).mean()).score
+
+    placements = np.array([[x, y, 0.0] for x in (80.0, 300.0, 520.0) for y in (60.0, 200.0, 340.0)])
+    assert all(w.shape == (120, 160) for w in frame_windows(gray_map, placements, (120, 160)))
+    cal = calibrate_located(score_of, gray_map, placements, (120, 160), (60, 80), rate=0.05, count=60, seed=1)
+    assert cal.samples == 60
+    on_map = [score_of(gray_map[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [520, 340], (20, 2))]
+    off_map = [score_of(floor[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [220, 340], (200, 2)) + [600, 0]]
+    assert min(on_map) > cal.threshold
+    assert exceedance_rate(off_map, cal.threshold) <= 0.1

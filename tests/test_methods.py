@@ -125,9 +125,10 @@ def test_bad_queries_fail_clearly(maps, name):
                   np.random.default_rng(0).integers(0, 255, (gmap.shape[0] + 5, gmap.shape[1] + 5), np.uint8)):
         est = method.locate(gmap, image)
         assert isinstance(est, Estimate) and not est.located
+    textured = np.random.default_rng(1).integers(0, 255, (60, 120), np.uint8)
     with pytest.raises(UserError):
-        method.locate(gmap, np.random.default_rng(1).integers(0, 255, (60, 120), np.uint8),
-                      near=(float("nan"), 3.0), radius_px=5)
+        method.locate(gmap, textured, near=(float("nan"), 3.0), radius_px=5)
+    assert not method.locate(gmap, textured, near=(-1000.0, -1000.0), radius_px=5).located
 
 
 def test_map_of_another_method_is_refused(maps, survey):

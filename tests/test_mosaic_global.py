@@ -8,7 +8,7 @@ import pytest
 
 from datasets.errors import UserError
 from datasets.plan import SurveyPlan
-from datasets.session import Frame, Pose, Session
+from datasets.session import Frame, Session
 from methods.features import i20_ratio
 from methods.mosaic_global import mosaic_global, save_pair_graph
 from methods.pair_registration import register_pair

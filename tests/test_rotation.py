@@ -111,3 +111,32 @@ def test_rotation_search_rejects_unordered_grid():
     from datasets.errors import UserError
     with pytest.raises(UserError, match="increasing"):
         rotation_search(lambda a, s: 0.0, [0.1, 0.0])
+
+
+def _view_at(big, centre, yaw, scale, shape=(H, W)):
+    """What a camera centred on map point ``centre`` sees when turned by ``yaw`` and scaled."""
+    h, w = shape
+    c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    lin = scale * np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+    m = np.hstack([lin, (np.asarray(centre) - lin @ c)[:, None]])
+    return cv2.warpAffine(big, m, (w, h), flags=cv2.INTER_LANCZOS4 | cv2.WARP_INVERSE_MAP)
+
+
+@pytest.mark.parametrize("yaw_deg, scale", [(2.5, 1.02), (-3.0, 0.975), (0.0, 1.0)])
+def test_locate_turned_recovers_place_yaw_and_scale(yaw_deg, scale):
+    from methods.features import i20_ratio
+    from methods.rotation import locate_turned
+    from methods.search import MapSearcher
+
+    big = _wood(seed=6, size=700)
+    searcher = MapSearcher(i20_ratio(big))
+    centre = (402.3, 297.6)
+    query = _view_at(big, centre, np.radians(yaw_deg), scale)
+    found = locate_turned(searcher, i20_ratio, query, map_gray=big)
+    assert found.x_px == pytest.approx(centre[0], abs=0.5)
+    assert found.y_px == pytest.approx(centre[1], abs=0.5)
+    assert np.degrees(found.yaw) == pytest.approx(yaw_deg, abs=0.2)
+    assert found.scale == pytest.approx(scale, abs=0.01)
+    plain = searcher.locate(i20_ratio(query))
+    if yaw_deg:
+        assert found.score > plain.score + 0.05   # turning back matches clearly better

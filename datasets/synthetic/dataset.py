@@ -18,12 +18,17 @@ from .lighting import LightingModel
 from .picture import floor_picture
 from .survey import make_offmap_queries, make_queries, make_survey
 
-BETWEEN_QUERIES = 36
+BETWEEN_QUERIES = 36     # the thesis's test images between columns
 
 
-def planned_frames(plan: SurveyPlan, *, offmap: int = 100, between: int = BETWEEN_QUERIES) -> int:
+def between_queries(plan: SurveyPlan) -> int:
+    """Queries between columns: the thesis's 36, none when the plan has a single column."""
+    return BETWEEN_QUERIES if plan.columns > 1 else 0
+
+
+def planned_frames(plan: SurveyPlan, *, offmap: int = 100) -> int:
     """How many frames :func:`record_dataset` renders (for a progress bar)."""
-    return len(plan) + len(plan) + between + offmap
+    return len(plan) + len(plan) + between_queries(plan) + offmap
 
 
 def dataset_floor(plan: SurveyPlan, camera: Camera, *, floor: str = "parquet", seed: int = 0) -> Floor:
@@ -72,13 +77,15 @@ def record_dataset(out_dir, *, floor: str = "parquet", seed: int = 0, query_rota
         raise UserError(f"--offmap {offmap}: must be 0 or more")
     if query_rotation_deg < 0 or query_scale_pct < 0:
         raise UserError("--query-rotation-deg and --query-scale-pct must be >= 0")
+    if sittings < 1:
+        raise UserError(f"--sittings {sittings}: must be 1 or more")
     plan = plan or SurveyPlan()
     out = pathlib.Path(out_dir)
     truth = dataset_floor(plan, camera, floor=floor, seed=seed)
     survey = make_survey(truth, plan, seed=seed, camera=camera, lighting=lighting, sittings=sittings,
                          progress=progress)
     queries = make_queries(truth, plan, seed=seed, rotation_deg=query_rotation_deg,
-                           scale_pct=query_scale_pct, between=BETWEEN_QUERIES, camera=camera,
+                           scale_pct=query_scale_pct, between=between_queries(plan), camera=camera,
                            lighting=lighting, progress=progress)
     sessions = {"survey": survey, "queries": queries}
     if offmap:

@@ -71,8 +71,9 @@ class Floor:
         Floor position (m) of the centre of pixel (0, 0).
     kind : str
     seed : int
-    layout : PlankLayout
-        The planks in image millimetres (for tests and pictures).
+    layout : PlankLayout or None
+        The planks in image millimetres (for tests and pictures); None for a
+        floor made by hand (a flat test card).
     """
 
     image: np.ndarray
@@ -81,7 +82,7 @@ class Floor:
     y0_m: float
     kind: str
     seed: int
-    layout: PlankLayout = field(repr=False)
+    layout: PlankLayout | None = field(default=None, repr=False)
 
     @property
     def width_mm(self) -> float:

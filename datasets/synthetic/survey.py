@@ -90,7 +90,7 @@ def make_survey(floor: Floor, plan: SurveyPlan, *, seed: int, camera: Camera = C
         True stop = nominal stop + error; the recorded pose stays nominal.
     sittings : int
         The columns are split into this many runs of neighbouring columns,
-        each on its own day.
+        each on its own day (at most one per column).
     progress : callable, optional
         Called with 1 after every frame.
 
@@ -101,8 +101,9 @@ def make_survey(floor: Floor, plan: SurveyPlan, *, seed: int, camera: Camera = C
         frame; ``meta["lighting"]`` the light of each sitting and
         ``meta["sitting_of_column"]`` which sitting took each column.
     """
-    if not 1 <= sittings <= plan.columns:
-        raise UserError(f"sittings={sittings}: must be between 1 and the plan's {plan.columns} columns")
+    if sittings < 1:
+        raise UserError(f"sittings={sittings}: must be 1 or more")
+    sittings = min(sittings, plan.columns)
     rng = np.random.default_rng([seed, _SURVEY])
     room = _room(plan, camera)
     days = [lighting.draw(rng, **room) for _ in range(sittings)]

@@ -1,0 +1,75 @@
+"""``groundmap record synthetic``: the simulated robot's options and handler.
+
+``datasets.cli`` adds the sub-command and calls :func:`add_arguments` and
+:func:`run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..plan import SurveyPlan
+from .dataset import planned_frames, record_dataset
+from .floors import FLOOR_KINDS
+
+
+def _non_negative(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from None
+        if not (math.isfinite(value) and value >= 0):
+            raise argparse.ArgumentTypeError(f"{text!r} must be 0 or more")
+        return value
+    return parse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``record synthetic`` to ``parser``."""
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
+                        help="folder for survey.mcap, queries.mcap, offmap.mcap and floor.png")
+    parser.add_argument("--floor", choices=FLOOR_KINDS, default="parquet",
+                        help="floor family: herringbone oak parquet (default) or low-contrast, "
+                             "repeating laminate")
+    parser.add_argument("--seed", type=int, default=0, help="seeds the floor and every session (default 0)")
+    parser.add_argument("--query-rotation-deg", type=_non_negative(float), default=1.0, metavar="DEG",
+                        help="standard deviation of the queries' yaw in degrees (default 1)")
+    parser.add_argument("--query-scale-pct", type=_non_negative(float), default=1.0, metavar="PCT",
+                        help="standard deviation of the queries' scale change in percent, as from "
+                             "camera tilt (default 1)")
+    parser.add_argument("--offmap", type=_non_negative(int), default=100, metavar="N",
+                        help="number of off-map queries, on floor the survey did not see (default 100; "
+                             "0 writes no offmap.mcap)")
+    parser.add_argument("--format", dest="image_format", choices=("jpeg", "png"), default="jpeg",
+                        help="image encoding in the MCAP files (default jpeg)")
+    parser.add_argument("--jpeg-quality", type=int, default=90, metavar="Q",
+                        help="JPEG quality 1-100 (default 90, about a webcam's MJPEG stream)")
+    parser.add_argument("--columns", type=int, default=9, help="survey columns (default 9, the thesis's)")
+    parser.add_argument("--stops", type=int, default=17, help="stops per column (default 17, the thesis's)")
+    parser.add_argument("--sittings", type=int, default=3,
+                        help="the survey is taken in this many sittings, each with its own light (default 3)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Record the synthetic dataset; print what was written. Returns the exit status."""
+    plan = SurveyPlan(columns=args.columns, stops=args.stops)
+    total = planned_frames(plan, offmap=args.offmap)
+    started = time.perf_counter()
+    print(f"rendering the {args.floor} floor (seed {args.seed}) and {total} frames", file=sys.stderr)
+    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False) as bar:
+        written = record_dataset(args.out, floor=args.floor, seed=args.seed,
+                                 query_rotation_deg=args.query_rotation_deg,
+                                 query_scale_pct=args.query_scale_pct, offmap=args.offmap,
+                                 image_format=args.image_format, jpeg_quality=args.jpeg_quality, plan=plan,
+                                 sittings=args.sittings, progress=bar.update)
+    for name, path in written.items():
+        print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
+    print(f"recorded in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+    return 0
