@@ -11,7 +11,7 @@ from datasets.errors import UserError
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
-CLI_MODULES = ["datasets.cli", "methods.cli", "bench.cli"]
+CLI_MODULES = ["datasets.cli", "methods.cli", "bench.cli", "bench.realtime_cli"]
 
 
 def build_parser() -> argparse.ArgumentParser:

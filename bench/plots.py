@@ -7,7 +7,8 @@ Written into ``<folder>/figures/``:
   correct, red when wrong; grey crosses where the method claimed no place.
 - ``error_cdf.png``: per crop, the share of on-map queries located within a
   given map-relative error, one line per method.
-- ``table_5_1.png``: Table 5.1 as bars, with the thesis's numbers as markers.
+- ``table_5_1.png``: Table 5.1 as bars, with the thesis's numbers as markers
+  (a down-pointing triangle at 50 for its "lower than 50%").
 """
 
 from __future__ import annotations
@@ -98,16 +99,18 @@ def plot_table_5_1(summary: dict, path: Path) -> None:
     for i, crop in enumerate(crops):
         x = np.arange(len(methods)) + (i - (len(crops) - 1) / 2) * width
         ax.bar(x, [cells[m][crop] or 0.0 for m in methods], width, label=crop)
-        marks = [(xi, thesis.thesis_value("5.1", m, crop)) for xi, m in zip(x, methods)]
-        marks = [(xi, float(v)) for xi, v in marks if v and not v.startswith("<")]
-        if marks:
-            ax.scatter(*zip(*marks), marker="_", s=120, color="black", zorder=3,
-                       label="thesis" if i == 0 else None)
+        theirs = [(xi, thesis.thesis_value("5.1", m, crop)) for xi, m in zip(x, methods)]
+        for below, marker, label in ((False, "_", "thesis"), (True, "v", "thesis <50")):
+            marks = [(xi, 50.0 if below else float(v)) for xi, v in theirs if v and v.startswith("<") == below]
+            if marks:
+                ax.scatter(*zip(*marks), marker=marker, s=60 if below else 120, color="black", zorder=3,
+                           label=label if i == 0 else None)
     ax.set_xticks(np.arange(len(methods)), methods, rotation=20)
     ax.set_ylabel("% correct")
-    ax.set_ylim(0, 105)
+    ax.set_ylim(0, 122)
+    ax.set_yticks(range(0, 101, 20))
     ax.set_title(f"Table 5.1: all {summary['counts']['queries']} queries")
-    ax.legend(fontsize=7, ncols=len(crops) + 1, loc="upper left")
+    ax.legend(fontsize=7, ncols=len(crops) + 2, loc="upper center")
     fig.tight_layout()
     _save(fig, path)
 

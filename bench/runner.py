@@ -52,11 +52,9 @@ class DatasetRun:
 
     spec: DatasetSpec
     folder: Path
-    survey: Session
     sets: dict
     splits: np.ndarray
     survey_poses: np.ndarray
-    poses_source: str
     full: tuple[Cut, ...]
     partial: tuple[Cut, ...]
 
@@ -129,9 +127,11 @@ def prepare(spec: DatasetSpec, folder: Path, matrix: Matrix) -> DatasetRun:
         sets[OFFMAP_SET] = worker.load_session(spec.offmap, spec.mm_per_px)
         _check_images(sets[OFFMAP_SET], spec.offmap, size)
     survey_poses, source = survey_true_poses(survey)
+    if source == "recorded":
+        print(f"groundmap: {spec.survey} has no true_poses; the map-relative truth uses its recorded "
+              "poses, so their odometry error counts as localization error", file=sys.stderr)
     full, partial = cuts_for(matrix.crops, matrix.parts, size)
-    return DatasetRun(spec, folder, survey, sets, query_splits(survey, poses), survey_poses, source,
-                      full, partial)
+    return DatasetRun(spec, folder, sets, query_splits(survey, poses), survey_poses, full, partial)
 
 
 def make_scratch_folder(folder: Path) -> None:
@@ -202,7 +202,7 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
             for name, seconds in parallel(build_tasks):
                 build_s[name] = seconds
                 bar.update()
-        width = joblib.effective_n_jobs(n_jobs) if scheduler is None else max(1, _cluster_width())
+        width = joblib.effective_n_jobs(n_jobs)
         chunks, remaining, by_name = [], {}, {}
         for run, group in pending:
             indexed = tuple(enumerate(group_trials(run, group)))
@@ -229,12 +229,6 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
 
 def _build_named(group: RunGroup, map_path: str, reuse: bool, threads):
     return group.name, worker.build_map(group, map_path, reuse=reuse, threads=threads)
-
-
-def _cluster_width() -> int:
-    from distributed import get_client
-
-    return sum(w.get("nthreads", 1) for w in get_client().scheduler_info()["workers"].values())
 
 
 def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:

@@ -178,12 +178,186 @@ class TrackWriter(Ros2Writer):
         self.poses_written = 0
         self._map_written = False
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
-        self._Annotations = self.message_type(ros_messages.IMAGE_ANNOTATIONS)
-        types = self._codec.message_type
-        self._Circle = types("foxglove_msgs/msg/CircleAnnotation") if False else None  # noqa: set below
-        self._types = {name: self._codec_type(name) for name in
-                       ("Time", "Point2", "Color", "CircleAnnotation", "PointsAnnotation", "TextAnnotation")}
 
-    def _codec_type(self, short: str):
-        package = "builtin_interfaces" if short == "Time" else "foxglove_msgs"
-        return self._codec._store.types[f"{package}/msg/{short}"]
+    def add(self, stamp_ns: int, step: Step, image_size: tuple[int, int]) -> None:
+        """Write one frame's answer, stamped like the frame (the map first, once).
+
+        A located answer gives a pose on :data:`POSE_TOPIC` and
+        :data:`POSE_PX_TOPIC`; every frame gets a drawing on
+        :data:`ANNOTATIONS_TOPIC` (the footprint only when located).
+        """
+        if not self._map_written:
+            self.write_map(stamp_ns)
+        estimate = step.estimate
+        if estimate.located:
+            self.add_pose(POSE_TOPIC, stamp_ns, floor_pose(self.gmap, estimate), frame_id=FLOOR_FRAME_ID)
+            self.add_pose(POSE_PX_TOPIC, stamp_ns, Pose(estimate.x_px, estimate.y_px, estimate.yaw),
+                          frame_id=MAP_FRAME_ID)
+            self._trail.append((estimate.x_px, estimate.y_px))
+            self.poses_written += 1
+        self.add_message(ANNOTATIONS_TOPIC, ros_messages.IMAGE_ANNOTATIONS, stamp_ns,
+                         self._drawing(stamp_ns, step, image_size))
+
+    def write_map(self, stamp_ns: int) -> None:
+        """Write the map's gray mosaic on :data:`MAP_TOPIC` (done by the first :meth:`add`)."""
+        self.add_image(MAP_TOPIC, stamp_ns, self.gmap.gray, frame_id=MAP_FRAME_ID, what="map mosaic")
+        self._map_written = True
+
+    def close(self) -> None:
+        if not self._closed and not self._map_written:
+            self.write_map(0)   # no frame came: the file still shows the map
+        super().close()
+
+    def _drawing(self, stamp_ns: int, step: Step, image_size: tuple[int, int]):
+        """Foxglove ``ImageAnnotations`` over the map: footprint, centre, trail and a label."""
+        t = self.message_type
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        stamp = t("builtin_interfaces/msg/Time")(sec=sec, nanosec=nanosec)
+        Point2, Color = t("foxglove_msgs/msg/Point2"), t("foxglove_msgs/msg/Color")
+        Points = t("foxglove_msgs/msg/PointsAnnotation")
+
+        def point(x_px: float, y_px: float):
+            # Annotation pixels start at the top-left corner of pixel (0, 0); map pixels at its centre.
+            return Point2(x=float(x_px) + 0.5, y=float(y_px) + 0.5)
+
+        def lines(kind: int, points, rgba):
+            return Points(timestamp=stamp, type=kind, points=points, outline_color=Color(*rgba),
+                          outline_colors=[], fill_color=Color(0.0, 0.0, 0.0, 0.0), thickness=3.0)
+
+        estimate = step.estimate
+        colour = (0.1, 0.9, 0.2, 1.0) if step.mode == TRACK else (1.0, 0.6, 0.0, 1.0)
+        shapes = [lines(ros_messages.LINE_STRIP, [point(x, y) for x, y in self._trail], (0.2, 0.5, 1.0, 0.8))]
+        circles, label = [], f"{step.mode} {estimate.confidence:.2f}"
+        if estimate.located:
+            corners = footprint(estimate, image_size)
+            shapes.append(lines(ros_messages.LINE_LOOP, [point(x, y) for x, y in corners], colour))
+            circles.append(t("foxglove_msgs/msg/CircleAnnotation")(
+                timestamp=stamp, position=point(estimate.x_px, estimate.y_px), diameter=12.0, thickness=3.0,
+                fill_color=Color(*colour), outline_color=Color(*colour)))
+            where = point(*corners[0])
+        else:
+            label = "not located"
+            where = point(*(self._trail[-1] if self._trail else (0.0, 0.0)))
+        text = t("foxglove_msgs/msg/TextAnnotation")(
+            timestamp=stamp, position=where, text=label, font_size=28.0,
+            text_color=Color(1.0, 1.0, 1.0, 1.0), background_color=Color(0.0, 0.0, 0.0, 0.6))
+        return t(ros_messages.IMAGE_ANNOTATIONS)(circles=circles, points=shapes, texts=[text])
+
+
+def footprint(estimate: Estimate, image_size: tuple[int, int]) -> list[tuple[float, float]]:
+    """Map-pixel corners of the located image (top-left, top-right, bottom-right, bottom-left)."""
+    height, width = image_size
+    c, s = math.cos(estimate.yaw), math.sin(estimate.yaw)
+    corners = [(-width / 2, -height / 2), (width / 2, -height / 2), (width / 2, height / 2),
+               (-width / 2, height / 2)]
+    return [(estimate.x_px + c * u - s * v, estimate.y_px + s * u + c * v) for u, v in corners]
+
+
+@dataclass
+class TrackSummary:
+    """What a tracking run did: counts, time, and the error against the frames' own poses.
+
+    ``seconds`` is the wall time of the loop (locating and writing, not
+    reading a recorded session beforehand); ``errors_mm`` holds, for every
+    located frame that came with a pose, the distance between that pose and
+    the estimate in floor metres (:func:`floor_pose`).
+    """
+
+    frames: int = 0
+    located: int = 0
+    tracked: int = 0
+    global_searches: int = 0
+    fallbacks: int = 0
+    seconds: float = 0.0
+    stopped_by: str = "end"   # "end" of the input or "interrupt" (Ctrl-C)
+    steps: list[Step] = field(default_factory=list, repr=False)
+    errors_mm: list[float] = field(default_factory=list, repr=False)
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.seconds if self.seconds > 0 else 0.0
+
+    @property
+    def median_error_mm(self) -> float | None:
+        return float(np.median(self.errors_mm)) if self.errors_mm else None
+
+    def median_locate_ms(self, mode: str) -> float | None:
+        """Median time per frame of the frames answered by ``mode`` ("track" or "global")."""
+        times = [s.seconds for s in self.steps if s.mode == mode]
+        return float(np.median(times)) * 1e3 if times else None
+
+    def to_dict(self) -> dict:
+        def rounded(value, digits):
+            return None if value is None else round(value, digits)
+
+        return {"frames": self.frames, "located": self.located, "tracked": self.tracked,
+                "global_searches": self.global_searches, "fallbacks": self.fallbacks,
+                "seconds": round(self.seconds, 3), "fps": round(self.fps, 1),
+                "track_locate_ms": rounded(self.median_locate_ms(TRACK), 3),
+                "global_locate_ms": rounded(self.median_locate_ms(GLOBAL), 3),
+                "median_error_mm": rounded(self.median_error_mm, 3), "poses_with_truth": len(self.errors_mm),
+                "stopped_by": self.stopped_by}
+
+    def add(self, step: Step, error_mm: float | None) -> None:
+        self.frames += 1
+        self.located += step.estimate.located
+        self.tracked += step.mode == TRACK
+        self.global_searches += step.mode == GLOBAL
+        self.fallbacks += step.fallback
+        self.steps.append(step)
+        if error_mm is not None:
+            self.errors_mm.append(error_mm)
+
+
+def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter | None = None,
+              total: int | None = None, progress: bool = True) -> TrackSummary:
+    """Track ``frames`` in order; write each answer with ``writer``; Ctrl-C ends the run cleanly.
+
+    Parameters
+    ----------
+    frames : iterable of Frame
+        A recorded session's frames, or :func:`source_frames` of a camera.
+    tracker : Tracker
+    writer : TrackWriter, optional
+        Where the poses go (a Ctrl-C never lands half-way through a frame's messages).
+    total : int, optional
+        Number of frames, for the progress bar.
+    progress : bool
+        Show a progress bar (stderr).
+
+    Returns
+    -------
+    TrackSummary
+    """
+    summary = TrackSummary()
+    start = time.perf_counter()
+    with tqdm(total=total, unit="frame", desc="tracking", file=sys.stderr, disable=not progress,
+              dynamic_ncols=True) as bar:
+        try:
+            for frame in frames:
+                step = tracker.step(frame.image, frame.stamp_ns)
+                if writer is not None:
+                    with interrupts_deferred():
+                        writer.add(frame.stamp_ns, step, frame.image.shape[:2])
+                summary.add(step, _error_mm(tracker.gmap, step.estimate, frame.pose))
+                bar.update(1)
+        except KeyboardInterrupt:
+            summary.stopped_by = "interrupt"
+    summary.seconds = time.perf_counter() - start
+    return summary
+
+
+def _error_mm(gmap: GroundMap, estimate: Estimate, truth: Pose | None) -> float | None:
+    if truth is None or not estimate.located:
+        return None
+    pose = floor_pose(gmap, estimate)
+    return math.hypot(pose.x_m - truth.x_m, pose.y_m - truth.y_m) * 1000.0
+
+
+def source_frames(source: FrameSource) -> Iterator[Frame]:
+    """The frames of a live (or any) source until it has no more, with strictly increasing stamps."""
+    index, last = 0, -1
+    while (capture := source.next_frame()) is not None:
+        last = max(int(capture.stamp_ns), last + 1)
+        yield Frame(index=index, stamp_ns=last, image=capture.image, pose=capture.pose)
+        index += 1

@@ -75,7 +75,7 @@ def build_map(group: RunGroup, map_path: str, *, reuse: bool = True, threads: in
     digest = identity_digest(group)
     if reuse and os.path.exists(map_path):
         try:
-            bench_meta = GroundMap.load(map_path).meta.get("bench", {})
+            bench_meta = load_map(map_path).meta.get("bench", {})
         except Exception:  # a damaged leftover is simply rebuilt
             bench_meta = {}
         if bench_meta.get("identity") == digest:

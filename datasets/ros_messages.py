@@ -60,8 +60,8 @@ ODOMETRY = "nav_msgs/msg/Odometry"
 #: Foxglove's drawing on an image (its Image panel overlays it): circles, lines and labels in
 #: image pixels whose origin is the top-left CORNER of the top-left pixel.
 IMAGE_ANNOTATIONS = "foxglove_msgs/msg/ImageAnnotations"
-#: ``PointsAnnotation.type`` of a connected line (``0-1, 1-2, ...``).
-LINE_STRIP = 3
+#: ``PointsAnnotation.type`` of a closed polygon (``0-1, ..., n-0``) and of a connected line (``0-1, 1-2, ...``).
+LINE_LOOP, LINE_STRIP = 2, 3
 
 #: ``ros2msg`` schema text of every ROS 2 type groundmap can write, by full type name.
 DEFINITIONS: dict[str, str] = {

@@ -135,3 +135,54 @@ def test_sigkill_mid_run_leaves_no_torn_table_and_resumes(tiny, tmp_path, capsys
     assert "taking over the stale lock" in err and "1 finished group(s) kept" in err
     trials = pd.read_csv(out / "trials.csv")
     assert len(trials) == 2 * N_TRIALS and set(trials["method"]) == {"example_mean", "example_slow"}
+
+
+def test_missing_default_dataset_is_recorded_first(tmp_path, monkeypatch, capsys):
+    use_plugin(monkeypatch, tmp_path)
+    calls = []
+
+    def fake_record(out_dir, *, progress=None, **recipe):
+        calls.append((out_dir, recipe))
+        return make_dataset(out_dir)
+
+    monkeypatch.setattr("datasets.synthetic.dataset.record_dataset", fake_record)
+    folder = tmp_path / "data" / "default"
+    matrix = tmp_path / "matrix.toml"
+    matrix.write_text(f"""
+tolerance_mm = 3
+crops = ["24x32"]
+parts = ["full"]
+methods = ["example_mean"]
+[datasets.default]
+survey = "{folder / 'survey.mcap'}"
+queries = "{folder / 'queries.mcap'}"
+offmap = "{folder / 'offmap.mcap'}"
+synthetic = {{ floor = "strips", seed = 3 }}
+""")
+    out = tmp_path / "out"
+    argv = ["bench", "--matrix", str(matrix), "--workers", "1", "--out", str(out), "--quiet", "--no-figures"]
+    assert groundmap(argv) == 0
+    assert calls == [(folder, {"floor": "strips", "seed": 3})]
+    assert "recording the synthetic dataset 'default'" in capsys.readouterr().err
+    assert len(pd.read_csv(out / "trials.csv")) == 6 + 3
+    assert groundmap(argv) == 0 and len(calls) == 1
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--crops", "24by32"], "HxW"),
+    (["--parts", "left"], "choose one or more"),
+    (["--out", "/proc/forbidden"], "cannot write"),
+    (["--tolerance-mm", "0"], "must be > 0"),
+])
+def test_bad_arguments_are_one_line_errors(tiny, tmp_path, capsys, extra, message):
+    argv = ["bench", *dataset_args(tiny), "--methods", "example_mean", "--out", str(tmp_path / "o"), *extra]
+    assert groundmap(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and err.startswith("groundmap: error:")
+
+
+def test_missing_session_file_is_a_one_line_error(tmp_path, capsys):
+    argv = ["bench", "--survey", str(tmp_path / "nope.mcap"), "--queries", str(tmp_path / "q.mcap"),
+            "--out", str(tmp_path / "o")]
+    assert groundmap(argv) == 2
+    assert "nope.mcap: no such file" in capsys.readouterr().err

@@ -131,7 +131,8 @@ def render_floor(kind: str = "parquet", *, width_mm: float, height_mm: float, mm
         raise UserError(f"floor size {width_mm}×{height_mm} mm at {mm_per_px} mm/px: all must be > 0")
     spec = KINDS[kind]
     rng = np.random.default_rng([seed, FLOOR_KINDS.index(kind)])
-    shape = (math.ceil(height_mm / mm_per_px), math.ceil(width_mm / mm_per_px))
+    # (the 1e-6: a float error in the size must not add a column of pixels)
+    shape = (math.ceil(height_mm / mm_per_px - 1e-6), math.ceil(width_mm / mm_per_px - 1e-6))
 
     if spec.layout == "herringbone":
         layout = herringbone(width_mm, height_mm, plank_length_mm=spec.plank_length_mm,

@@ -1,0 +1,244 @@
+"""``groundmap track`` and ``groundmap speed``: real-time localization and its measurement."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from datasets.errors import UserError
+
+CAMERA_PREFIX = "camera:"
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+    return value
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must lie in [0, 1]")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
+    return value
+
+
+def _names(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list")
+    return names
+
+
+def register(subparsers) -> None:
+    """Add the ``track`` and ``speed`` sub-commands."""
+    from .speed import DEFAULT_REPEAT, TRACKING_RADIUS_PX
+    from .track import (ANNOTATIONS_TOPIC, DEFAULT_MIN_CONFIDENCE, DEFAULT_RADIUS_PX, MAP_TOPIC, POSE_PX_TOPIC,
+                        POSE_TOPIC)
+
+    t = subparsers.add_parser(
+        "track", help="follow a recorded session or a live camera through a map",
+        description="Locate frame after frame, each in a window around the previous estimate "
+                    "(moved on by the last velocity), with a whole-map search when the windowed answer "
+                    "is not located, below --min-confidence or on the window's edge. Writes --out as "
+                    f"frames come: {POSE_TOPIC} (geometry_msgs/msg/PoseStamped, frame 'floor', metres), "
+                    f"{POSE_PX_TOPIC} (the same in map pixels, frame 'map'), {MAP_TOPIC} (the map's gray "
+                    f"mosaic, once) and {ANNOTATIONS_TOPIC} (foxglove_msgs/msg/ImageAnnotations: footprint "
+                    f"and trail to lay over {MAP_TOPIC} in Foxglove's Image panel), all stamped like the "
+                    "input frames. Prints frames/s, global searches and, when the frames have poses, the "
+                    "median error.")
+    t.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `groundmap map build`")
+    t.add_argument("--method", default=None,
+                   help="method to locate with (default: the one that built the map; another is refused)")
+    t.add_argument("source", metavar="SOURCE",
+                   help="session to follow (.mcap file or rosbag2 folder), or camera:DEVICE for a live "
+                        "camera (camera:0, camera:/dev/video2); Ctrl-C ends a live run and finishes --out")
+    t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
+    t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    t.add_argument("--radius-px", type=_positive, default=DEFAULT_RADIUS_PX,
+                   help=f"half-size of the tracking window in map pixels (default: {DEFAULT_RADIUS_PX:g})")
+    t.add_argument("--min-confidence", type=_fraction, default=DEFAULT_MIN_CONFIDENCE,
+                   help="a windowed answer less confident than this falls back to a whole-map search "
+                        f"(default: {DEFAULT_MIN_CONFIDENCE:g}, suited to the default method)")
+    t.add_argument("--no-predict", action="store_true",
+                   help="centre the window on the previous estimate instead of moving it on by the last "
+                        "velocity")
+    t.add_argument("--image-topic", default=None, help="image topic when the session has several")
+    t.add_argument("--pose-topic", default=None, help="pose topic (the truth for the error) when there are several")
+    t.add_argument("--camera-api", choices=("auto", "v4l2", "any", "images"), default="auto",
+                   help="OpenCV capture back end for camera:DEVICE; 'images' reads a pattern such as "
+                        "frames_%%04d.png as if it were a camera (default: auto)")
+    t.add_argument("--width", type=_count, default=320, help="camera width to ask for (default: 320)")
+    t.add_argument("--height", type=_count, default=240, help="camera height to ask for (default: 240)")
+    t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=track_command)
+
+    s = subparsers.add_parser(
+        "speed", help="time map building, global and tracking locates against cv2.matchTemplate",
+        description="For each method and crop: median ms per whole-map locate and per tracking locate "
+                    f"(window of {TRACKING_RADIUS_PX:g} px around the true place moved by a few px), map "
+                    "build seconds, and in the same run, on the same map and crops, "
+                    "cv2.matchTemplate(TM_CCORR_NORMED) of the gray crop on the gray map as the baseline, "
+                    "with the ratio method/baseline and how often each answer is correct; then the "
+                    "frames/s of `groundmap track` with the first method over the queries replayed as a "
+                    "serpentine path; peak memory (ru_maxrss). See docs/performance.md.")
+    s.add_argument("--survey", type=Path, default=None,
+                   help="survey session (default: the bench's data/default/, recorded when missing)")
+    s.add_argument("--queries", type=Path, default=None,
+                   help="query session with true poses (default: queries.mcap beside --survey)")
+    s.add_argument("--methods", type=_names, default=None,
+                   help="comma-separated methods (default: the default method, then all others)")
+    s.add_argument("--crops", type=_names, default=None,
+                   help="comma-separated HxW crops (default: the bench matrix's, 200x300,120x160,60x120)")
+    s.add_argument("--repeat", type=_count, default=DEFAULT_REPEAT,
+                   help=f"query crops timed per method and crop; medians are reported (default: {DEFAULT_REPEAT})")
+    s.add_argument("--no-track", action="store_true", help="skip the tracking-throughput run")
+    s.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=speed_command)
+
+
+# ---------------------------------------------------------------- track
+
+def _frames_of(args):
+    """``(frames, total, description, closer)`` of the SOURCE argument."""
+    if args.source.startswith(CAMERA_PREFIX):
+        from datasets.sources import CameraSource, parse_device
+
+        from .track import source_frames
+
+        device = args.source[len(CAMERA_PREFIX):]
+        if not device:
+            raise UserError("SOURCE camera: needs a device, e.g. camera:0 or camera:/dev/video2")
+        camera = CameraSource(parse_device(device), api=args.camera_api, width=args.width, height=args.height)
+        return source_frames(camera), None, camera.description, camera.close
+    from datasets.cli import plain_warnings
+    from datasets.mcap_io import read_session
+
+    with plain_warnings():
+        session = read_session(args.source, image_topic=args.image_topic, pose_topic=args.pose_topic,
+                               require_poses=False)
+    return session.frames, len(session), f"session {args.source} ({len(session)} frames)", lambda: None
+
+
+def track_command(args) -> int:
+    import methods
+    from methods import GroundMap
+
+    from .track import Tracker, TrackWriter, run_track
+
+    if args.out.is_dir():
+        raise UserError(f"{args.out}: is a folder; give a file name such as track.mcap")
+    if args.out.exists() and not args.force:
+        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
+    gmap = GroundMap.load(args.map_file)
+    if args.method is not None and args.method != gmap.method:
+        methods.get(args.method)   # an unknown name is reported as such
+        raise UserError(f"--method {args.method}: {args.map_file} was built by {gmap.method!r}; track with "
+                        f"--method {gmap.method} or build a {args.method} map")
+    method = methods.get(gmap.method, **gmap.config)
+    tracker = Tracker(method, gmap, radius_px=args.radius_px, min_confidence=args.min_confidence,
+                      predict=not args.no_predict)
+    frames, total, description, close = _frames_of(args)
+    meta = {"source": description, "map": str(args.map_file), "radius_px": args.radius_px,
+            "min_confidence": args.min_confidence, "predict": not args.no_predict}
+    try:
+        if not args.json:
+            print(f"groundmap: tracking {description} in {args.map_file} ({gmap.method}) into {args.out}",
+                  file=sys.stderr)
+        with TrackWriter(args.out, gmap, meta=meta) as writer:
+            summary = run_track(frames, tracker, writer=writer, total=total, progress=not args.quiet)
+    finally:
+        close()
+    report = {"source": args.source, "map": str(args.map_file), "method": gmap.method, "out": str(args.out),
+              "poses_written": writer.poses_written, **summary.to_dict()}
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return 0
+    print(format_track(report))
+    return 0
+
+
+def format_track(report: dict) -> str:
+    """The summary of a tracking run as a few lines of text."""
+    def ms(value):
+        return "-" if value is None else f"{value:.2f} ms"
+
+    lines = [f"{report['frames']} frames in {report['seconds']:.2f} s: {report['fps']:.1f} frames/s"
+             + (" (stopped by Ctrl-C)" if report.get("stopped_by") == "interrupt" else ""),
+             f"located {report['located']}/{report['frames']}; tracked {report['tracked']}, "
+             f"global searches {report['global_searches']} (fallbacks from tracking: {report['fallbacks']})",
+             f"median locate: tracking {ms(report['track_locate_ms'])}, global {ms(report['global_locate_ms'])}"]
+    if report["median_error_mm"] is not None:
+        lines.append(f"median error {report['median_error_mm']:.2f} mm over {report['poses_with_truth']} frames "
+                     "with a pose (floor metres through the map's floor transform)")
+    if "out" in report:
+        lines.append(f"wrote {report['poses_written']} poses to {report['out']}")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- speed
+
+def speed_command(args) -> int:
+    from .matrix import load_matrix
+    from .speed import default_dataset_paths, default_methods, measure_speed
+
+    if args.queries is not None and args.survey is None:
+        raise UserError("--queries needs --survey (the map is built from the survey)")
+    if args.survey is None:
+        survey, queries = default_dataset_paths(progress=not args.quiet)
+    else:
+        survey = args.survey
+        queries = args.queries or (survey if survey.is_dir() else survey.parent) / "queries.mcap"
+        if not Path(queries).exists():
+            raise UserError(f"{queries}: no query session; give --queries (a session with true poses)")
+    matrix = load_matrix()
+    report = measure_speed(survey, queries, method_names=args.methods or default_methods(),
+                           crops=args.crops or list(matrix.crops), repeat=args.repeat,
+                           tolerance_mm=matrix.tolerance_mm, track=not args.no_track, progress=not args.quiet)
+    print(json.dumps(report, indent=1) if args.json else format_speed(report))
+    return 0
+
+
+def format_speed(report: dict) -> str:
+    """The speed report as a markdown table and a few lines."""
+    head = ("| method | crop | map build s | global ms | first global ms | tracking ms | cv2 ms | "
+            "global / cv2 | correct: global | tracking | cv2 |")
+    lines = [head, "|" + " --- |" * (head.count("|") - 1)]
+    for r in report["results"]:
+        lines.append(f"| {r['method']} | {r['crop']} | {r['map_build_s']:.2f} | {r['global_ms']:.2f} | "
+                     f"{r['first_global_ms']:.1f} | {r['tracking_ms']:.2f} | {r['baseline_ms']:.2f} | "
+                     f"{r['ratio']:.3f} | {r['global_correct']:.2f} | {r['tracking_correct']:.2f} | "
+                     f"{r['baseline_correct']:.2f} |")
+    m = report["machine"]
+    lines += ["", f"{report['repeat']} query crops per row (medians); tracking window ±{report['tracking_radius_px']:g} px; "
+                  f"correct = within {report['tolerance_mm']:g} mm of the map-relative truth",
+              f"machine: {m['cpus']} CPUs, {m['platform']}, Python {m['python']}, NumPy {m['numpy']}, "
+              f"OpenCV {m['opencv']}"]
+    if report["track"]:
+        tr = report["track"]
+        lines += ["", f"track ({tr['method']}, queries replayed as a serpentine path, radius {tr['radius_px']:g} px):",
+                  format_track(tr)]
+    lines += ["", f"peak memory (ru_maxrss): {report['peak_rss_mb']:.0f} MB; total {report['seconds']:.0f} s"]
+    return "\n".join(lines)

@@ -1,0 +1,269 @@
+"""``groundmap speed``: how fast each method builds and locates, against OpenCV in the same run (issue 6).
+
+For every method the survey is mosaiced once (timed: ``map_build_s``);
+then, for every crop, the same ``repeat`` query crops are located
+
+* over the whole map (``global_ms``; the first call, which also builds the
+  method's per-map caches such as spectra, is timed apart as
+  ``first_global_ms``),
+* in a tracking window of ``radius_px`` around the true place moved by up
+  to :data:`PRIOR_JITTER_PX` px (``tracking_ms``),
+* and by the baseline ``cv2.matchTemplate(TM_CCORR_NORMED)`` of the gray
+  crop on the same map's gray mosaic (``baseline_ms``), so that
+  ``ratio = global_ms / baseline_ms`` compares like with like on this machine.
+
+Each answer is also judged against the map-relative truth of the bench
+(:mod:`bench.truth`), so a fast method that got worse shows. Finally the
+default method tracks the query frames replayed as a path (a serpentine
+through the columns) with :func:`bench.track.run_track`, writing its MCAP as
+``groundmap track`` does, for a frames-per-second figure.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+import methods
+from datasets.errors import UserError
+from datasets.mcap_io import read_session
+from datasets.plan import plan_of
+from datasets.session import Frame, Session
+from methods.features import to_gray
+
+from .crops import centred_crop, parse_crop
+from .matrix import load_matrix
+from .track import DEFAULT_MIN_CONFIDENCE, DEFAULT_RADIUS_PX, Tracker, TrackWriter, run_track
+from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
+
+DEFAULT_REPEAT = 10
+#: Half-size of the tracking window timed per crop.
+TRACKING_RADIUS_PX = 24.0
+#: The tracking prior is the true place moved by a whole number of px up to this, per axis.
+PRIOR_JITTER_PX = 3
+SEED = 0
+#: Frame interval of the replayed path (30 Hz): only the constant-velocity prediction reads it.
+REPLAY_INTERVAL_NS = 33_333_333
+REPLAY_START_NS = 1_700_000_000_000_000_000
+
+
+def default_methods() -> list[str]:
+    """The default method first, then every other registered method."""
+    names = list(methods.available())
+    return [methods.DEFAULT_METHOD] + [n for n in names if n != methods.DEFAULT_METHOD]
+
+
+def default_dataset_paths(*, progress: bool = True) -> tuple[Path, Path]:
+    """Survey and queries of the bench's default dataset (``data/default``), recorded when missing."""
+    from .runner import ensure_recorded   # the bench's runner (pandas, joblib): only when needed
+
+    matrix = load_matrix()
+    spec = next((d for d in matrix.datasets if d.name == "default"), matrix.datasets[0])
+    ensure_recorded(spec, progress=progress)
+    return Path(spec.survey), Path(spec.queries)
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process so far (``ru_maxrss``, KiB on Linux), in MB."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def sample_indices(count: int, repeat: int) -> np.ndarray:
+    """``repeat`` query indices spread evenly over ``count`` queries (all of them when fewer)."""
+    return np.unique(np.linspace(0, count - 1, min(repeat, count)).round().astype(int))
+
+
+def baseline_locate(gray_map: np.ndarray, crop: np.ndarray) -> tuple[float, float]:
+    """Map-pixel centre of the best ``cv2.matchTemplate(TM_CCORR_NORMED)`` placement of a gray crop.
+
+    Parameters
+    ----------
+    gray_map : ndarray of float32
+        The map's gray mosaic.
+    crop : ndarray
+        uint8 gray or BGR crop.
+    """
+    template = to_gray(crop)
+    scores = cv2.matchTemplate(gray_map, template, cv2.TM_CCORR_NORMED)
+    _, _, _, (x, y) = cv2.minMaxLoc(scores)
+    h, w = template.shape
+    return x + (w - 1) / 2.0, y + (h - 1) / 2.0
+
+
+def _timed(call):
+    start = time.perf_counter()
+    result = call()
+    return result, (time.perf_counter() - start) * 1e3
+
+
+def _median(values) -> float:
+    return round(float(np.median(values)), 3)
+
+
+def _share_within(points: list[tuple[float, float]], truth: np.ndarray, tolerance_px: float) -> float:
+    errors = np.hypot(*(np.asarray(points, float) - truth).T)
+    return round(float(np.mean(errors <= tolerance_px)), 3)
+
+
+def measure_crop(method, gmap, queries: Session, truth_px: np.ndarray, indices: np.ndarray, crop: str, *,
+                 tolerance_px: float, radius_px: float, rng: np.random.Generator) -> dict:
+    """Median times and correct shares of one method on one crop size (see the module docstring)."""
+    cut = centred_crop(*parse_crop(crop), queries.frames[0].image.shape[:2])
+    images = [cut.apply(queries.frames[i].image) for i in indices]
+    truth = truth_px[indices]
+    priors = truth + rng.integers(-PRIOR_JITTER_PX, PRIOR_JITTER_PX + 1, truth.shape)
+    gray_map = gmap.gray.astype(np.float32)
+    _, first_ms = _timed(lambda: method.locate(gmap, images[0]))
+    method.locate(gmap, images[0], near=tuple(priors[0]), radius_px=radius_px)   # warm the window caches
+    found, track_found, base_found = [], [], []
+    times = {"global": [], "tracking": [], "baseline": []}
+    for image, prior in zip(images, priors):
+        est, ms = _timed(lambda: method.locate(gmap, image))
+        found.append((est.x_px, est.y_px) if est.located else (np.nan, np.nan))
+        times["global"].append(ms)
+        est, ms = _timed(lambda: method.locate(gmap, image, near=tuple(prior), radius_px=radius_px))
+        track_found.append((est.x_px, est.y_px) if est.located else (np.nan, np.nan))
+        times["tracking"].append(ms)
+        where, ms = _timed(lambda: baseline_locate(gray_map, image))
+        base_found.append(where)
+        times["baseline"].append(ms)
+    global_ms, baseline_ms = _median(times["global"]), _median(times["baseline"])
+    return {"method": method.name, "crop": crop, "queries": len(images), "first_global_ms": round(first_ms, 3),
+            "global_ms": global_ms, "tracking_ms": _median(times["tracking"]), "baseline_ms": baseline_ms,
+            "ratio": round(global_ms / baseline_ms, 4) if baseline_ms > 0 else None,
+            "global_correct": _share_within(found, truth, tolerance_px),
+            "tracking_correct": _share_within(track_found, truth, tolerance_px),
+            "baseline_correct": _share_within(base_found, truth, tolerance_px)}
+
+
+def serpentine_order(poses: np.ndarray, survey: Session) -> np.ndarray:
+    """Query indices along a serpentine: lane by lane in x, down one lane and up the next.
+
+    Lanes are the survey's columns and the midlines between them (half a
+    column step apart); within a lane the path runs along +y, then −y in the
+    next lane, as a robot driving the survey's columns would.
+    """
+    plan = plan_of(survey)
+    half_step = plan.column_step_mm / 2000.0
+    lanes = np.round((poses[:, 0] - plan.origin_x_m) / half_step).astype(int)
+    order = []
+    for rank, lane in enumerate(np.unique(lanes)):
+        members = np.flatnonzero(lanes == lane)
+        members = members[np.argsort(poses[members, 1], kind="stable")]
+        order.extend(members if rank % 2 == 0 else members[::-1])
+    return np.asarray(order, int)
+
+
+def replay_frames(queries: Session, order: np.ndarray) -> list[Frame]:
+    """The queries in ``order`` as one recording at 30 Hz (new stamps, the queries' true poses)."""
+    return [Frame(index=k, stamp_ns=REPLAY_START_NS + k * REPLAY_INTERVAL_NS, image=queries.frames[i].image,
+                  pose=queries.frames[i].pose) for k, i in enumerate(order)]
+
+
+def track_throughput(method, gmap, survey: Session, queries: Session, *, radius_px: float = DEFAULT_RADIUS_PX,
+                     min_confidence: float = DEFAULT_MIN_CONFIDENCE) -> dict:
+    """Frames per second of ``groundmap track`` (locating and writing its MCAP) over the replayed path."""
+    poses = queries.poses_array()
+    if np.isnan(poses[:, :2]).any():
+        raise UserError("queries: every query needs a pose to be replayed as a path")
+    frames = replay_frames(queries, serpentine_order(poses, survey))
+    tracker = Tracker(method, gmap, radius_px=radius_px, min_confidence=min_confidence)
+    with tempfile.TemporaryDirectory(prefix="groundmap-speed-") as folder:
+        with TrackWriter(Path(folder) / "track.mcap", gmap) as writer:
+            summary = run_track(frames, tracker, writer=writer, progress=False)
+    return {"method": method.name, "radius_px": radius_px, "min_confidence": min_confidence,
+            **summary.to_dict()}
+
+
+def machine() -> dict:
+    """What the numbers were measured on."""
+    return {"cpus": os.cpu_count(), "platform": platform.platform(), "processor": platform.processor(),
+            "python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__}
+
+
+def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: list[str],
+                  repeat: int = DEFAULT_REPEAT, tolerance_mm: float = 10.0,
+                  radius_px: float = TRACKING_RADIUS_PX, track: bool = True, progress: bool = True) -> dict:
+    """Run the whole measurement; the JSON report of ``groundmap speed --json``.
+
+    Parameters
+    ----------
+    survey_path, queries_path : path-like
+        Survey to build the maps from; queries (with true poses) to crop.
+    method_names : list of str
+        Registered methods; the first one also tracks the replayed path.
+    crops : list of str
+        ``HxW`` crops centred on the query images.
+    repeat : int
+        Query crops timed per method and crop (medians are reported).
+    tolerance_mm : float
+        An answer within this distance of the truth counts as correct.
+    radius_px : float
+        Tracking window of the per-crop tracking locates.
+    track : bool
+        Also measure the tracking throughput on the replayed path.
+    progress : bool
+        Progress bar on stderr.
+
+    Returns
+    -------
+    dict
+        ``machine``, ``survey``, ``queries``, ``repeat``, ``tolerance_mm``,
+        ``tracking_radius_px``, ``results`` (one row per method and crop:
+        ``method, crop, queries, map_build_s, first_global_ms, global_ms,
+        tracking_ms, baseline_ms, ratio, global_correct, tracking_correct,
+        baseline_correct, peak_rss_mb``), ``track`` (or None), ``peak_rss_mb``
+        and ``seconds``.
+    """
+    if repeat < 1:
+        raise UserError(f"--repeat {repeat}: must be at least 1")
+    for crop in crops:
+        parse_crop(crop)
+    instances = [methods.get(name) for name in method_names]
+    start = time.perf_counter()
+    survey = read_session(survey_path)
+    queries = read_session(queries_path)
+    if survey.mm_per_px is None:
+        raise UserError(f"{survey_path}: the survey does not record its scale (mm_per_px)")
+    poses = queries.poses_array()
+    if np.isnan(poses).any():
+        raise UserError(f"{queries_path}: every query needs its true pose to judge the answers")
+    survey_poses, _ = survey_true_poses(survey)
+    indices = sample_indices(len(queries), repeat)
+    tolerance_px = tolerance_mm / survey.mm_per_px
+    rows, track_report = [], None
+    with tqdm(total=len(instances) * (1 + len(crops)) + int(track), unit="step", desc="speed",
+              file=sys.stderr, disable=not progress, dynamic_ncols=True) as bar:
+        for position, method in enumerate(instances):
+            bar.set_postfix_str(f"{method.name}: map")
+            gmap, build_s = _timed(lambda: method.build_map(survey))
+            bar.update(1)
+            for crop_index, crop in enumerate(crops):
+                bar.set_postfix_str(f"{method.name}: {crop}")
+                cut = centred_crop(*parse_crop(crop), queries.frames[0].image.shape[:2])
+                centres = cut_centres_floor(poses, cut.centre_offset(queries.frames[0].image.shape[:2]),
+                                            queries.mm_per_px or survey.mm_per_px)
+                truth = map_relative_truth(centres, survey_poses, gmap.placements, gmap.frame_size,
+                                           gmap.mm_per_px)
+                row = measure_crop(method, gmap, queries, truth, indices, crop, tolerance_px=tolerance_px,
+                                   radius_px=radius_px, rng=np.random.default_rng([SEED, crop_index]))
+                rows.append({**row, "map_build_s": round(build_s / 1e3, 3), "peak_rss_mb": round(peak_rss_mb(), 1)})
+                bar.update(1)
+            if track and position == 0:
+                bar.set_postfix_str(f"{method.name}: track")
+                track_report = track_throughput(method, gmap, survey, queries)
+                bar.update(1)
+            del gmap
+    return {"machine": machine(), "survey": str(survey_path), "queries": str(queries_path), "repeat": len(indices),
+            "tolerance_mm": tolerance_mm, "tracking_radius_px": radius_px, "results": rows,
+            "track": track_report, "peak_rss_mb": round(peak_rss_mb(), 1),
+            "seconds": round(time.perf_counter() - start, 1)}
