@@ -33,24 +33,27 @@ def register(subparsers) -> None:
         description="Build each method's map once per dataset, locate every query crop and part in it, "
                     "and write DIR/trials.csv, DIR/tables.md (Tables 5.1-5.4 beside the thesis's), "
                     "DIR/summary.json and DIR/figures/. Finished (dataset, method) groups are kept "
-                    "unless --force. Defaults come from the matrix file (see docs/benchmark.md).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--matrix", type=Path, default=None,
+                    "unless --force. Defaults come from the matrix file (see docs/benchmark.md).")
+    p.add_argument("--matrix", type=Path, metavar="FILE",
                    help="matrix TOML file with the defaults and datasets (default: the packaged "
                         "bench/matrix.toml)")
-    p.add_argument("--survey", type=Path, help="survey session (MCAP or rosbag2 folder); with --queries "
+    p.add_argument("--survey", type=Path, metavar="PATH", help="survey session (MCAP or rosbag2 folder); with --queries "
                    "replaces the matrix's datasets (default: data/default/, recorded when missing)")
-    p.add_argument("--queries", type=Path, help="query session with true poses")
-    p.add_argument("--offmap", type=Path, help="off-map query session for false-location rates "
+    p.add_argument("--queries", type=Path, metavar="PATH", help="query session with true poses")
+    p.add_argument("--offmap", type=Path, metavar="PATH", help="off-map query session for false-location rates "
                    "(default: the matrix dataset's, data/default/offmap.mcap)")
-    p.add_argument("--datasets", type=_names, help="comma-separated matrix dataset names to run")
-    p.add_argument("--methods", type=_names, help="comma-separated registered methods (default: the matrix's)")
-    p.add_argument("--crops", type=_names, help="comma-separated HxW crops, e.g. 200x300,120x160,60x120")
-    p.add_argument("--parts", type=_names, help="comma-separated parts: full,top,middle,bottom")
-    p.add_argument("--mm-per-px", type=float, help="scale of sessions that do not record it")
-    p.add_argument("--tolerance-mm", type=float, help="a location is correct within this distance (matrix: 10)")
-    p.add_argument("--out", type=Path, default=Path("results/default"), help="output folder DIR")
-    p.add_argument("--workers", type=_positive_int, help="local worker processes (default: CPU count)")
+    p.add_argument("--datasets", type=_names, metavar="A,B", help="only these matrix datasets (default: all)")
+    p.add_argument("--methods", type=_names, metavar="A,B", help="comma-separated registered methods (default: the matrix's)")
+    p.add_argument("--crops", type=_names, metavar="HxW,...",
+                   help="centred test areas (default: the matrix's 200x300,120x160,60x120)")
+    p.add_argument("--parts", type=_names, metavar="P,...",
+                   help="any of full,top,middle,bottom; full runs the crops (default: all four)")
+    p.add_argument("--mm-per-px", type=float, metavar="X", help="scale of sessions that do not record it")
+    p.add_argument("--tolerance-mm", type=float, metavar="MM",
+                   help="a location is correct within this map-relative distance (default: the matrix's 10)")
+    p.add_argument("--out", type=Path, default=Path("results/default"), metavar="DIR",
+                   help="output folder (default: results/default)")
+    p.add_argument("--workers", type=_positive_int, metavar="N", help="local worker processes (default: CPU count)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask cluster, e.g. tcp://HOST:PORT (workers must see the same paths)")
     p.add_argument("--force", action="store_true", help="redo finished groups and rebuild their maps")

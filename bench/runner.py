@@ -81,15 +81,15 @@ def ensure_recorded(spec: DatasetSpec, *, progress: bool = True) -> None:
     recipe = spec.recipe()
     if not recipe:
         raise UserError(f"{missing[0]}: no such file (dataset {spec.name!r}); record it or fix the path")
-    out_dir = Path(spec.survey).parent
-    options = ", ".join(f"{k}={v!r}" for k, v in recipe.items())
-    print(f"groundmap: recording the synthetic dataset {spec.name!r} into {out_dir}/ ({options}); "
-          "this is done once", file=sys.stderr)
     try:
         from datasets.synthetic.dataset import planned_frames, record_dataset
     except ImportError as exc:
         raise UserError(f"cannot record dataset {spec.name!r}: the synthetic generator is not available "
                         f"({exc}); give --survey and --queries") from exc
+    out_dir = Path(spec.survey).parent
+    options = ", ".join(f"{k}={v!r}" for k, v in recipe.items())
+    print(f"groundmap: recording the synthetic dataset {spec.name!r} into {out_dir}/ ({options}); "
+          "this is done once", file=sys.stderr)
     total = planned_frames(SurveyPlan(), offmap=int(recipe.get("offmap", 100)))
     with tqdm(total=total, desc="recording", unit="frame", file=sys.stderr, disable=not progress) as bar:
         record_dataset(out_dir, progress=bar.update, **recipe)
@@ -160,11 +160,10 @@ def is_finished(run: DatasetRun, group: RunGroup) -> bool:
     return run.group_file(group).exists() and stored.get("identity") == group.identity()
 
 
-def _finish_group(run: DatasetRun, group: RunGroup, rows: list[tuple], build_s: float) -> None:
+def _finish_group(run: DatasetRun, group: RunGroup, trials, rows: list[tuple], build_s: float) -> None:
     gmap = worker.load_map(str(run.map_file(group)))
-    table = trial_table(group_trials(run, group), rows, dataset=run.spec.name, method=group.method.label,
-                        sets=run.sets, splits=run.splits, survey_poses=run.survey_poses, gmap=gmap,
-                        build_s=build_s)
+    table = trial_table(trials, rows, dataset=run.spec.name, method=group.method.label, sets=run.sets,
+                        splits=run.splits, survey_poses=run.survey_poses, gmap=gmap, build_s=build_s)
     write_table(table, run.group_file(group))
     with atomic_path(_identity_file(run, group)) as tmp:
         tmp.write_text(json.dumps({"identity": group.identity(), "rows": len(table)}))
@@ -186,49 +185,53 @@ def parallel_backend(workers: int | None, scheduler: str | None):
         return
     cores = joblib.cpu_count()
     n_jobs = workers or cores
-    if n_jobs < 1:
-        raise UserError(f"--workers {workers}: must be >= 1")
     yield n_jobs, (max(1, cores // n_jobs) if n_jobs > 1 else None)
+
+
+def _build_maps(parallel, pending, *, reuse: bool, threads, progress: bool) -> dict[str, float]:
+    """Build (or reuse) every pending group's map, one task per group; build seconds by group name."""
+    tasks = (joblib.delayed(worker.build_map)(g, str(r.map_file(g)), reuse=reuse, threads=threads)
+             for r, g in pending)
+    build_s = {}
+    with tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr,
+              disable=not progress) as bar:
+        for name, seconds in parallel(tasks):
+            build_s[name] = seconds
+            bar.update()
+    return build_s
+
+
+def _locate_all(parallel, pending, build_s: dict[str, float], *, width: int, threads, progress: bool) -> None:
+    """Run every pending group's trials in chunks; finish each group as its last chunk returns."""
+    chunks, remaining, groups = [], {}, {}
+    for run, group in pending:
+        trials = group_trials(run, group)
+        indexed = tuple(enumerate(trials))
+        size = max(4, math.ceil(len(indexed) / (4 * width)))
+        parts = [indexed[i:i + size] for i in range(0, len(indexed), size)]
+        chunks += [(run, group, part) for part in parts]
+        remaining[group.name], groups[group.name] = len(parts), (run, group, trials)
+        if not parts:
+            _finish_group(run, group, trials, [], build_s[group.name])
+    collected = defaultdict(list)
+    tasks = (joblib.delayed(worker.locate_chunk)(g, str(r.map_file(g)), part, threads) for r, g, part in chunks)
+    with tqdm(total=sum(len(c[2]) for c in chunks), desc="locating", unit="trial", file=sys.stderr,
+              disable=not progress) as bar:
+        for name, rows in parallel(tasks):
+            collected[name] += rows
+            bar.update(len(rows))
+            remaining[name] -= 1
+            if remaining[name] == 0:
+                run, group, trials = groups[name]
+                _finish_group(run, group, trials, collected.pop(name), build_s[name])
 
 
 def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, force, progress) -> None:
     with parallel_backend(workers, scheduler) as (n_jobs, threads):
         parallel = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")
-        with tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr,
-                  disable=not progress) as bar:
-            build_tasks = (joblib.delayed(_build_named)(g, str(r.map_file(g)), not force, threads)
-                           for r, g in pending)
-            build_s = {}
-            for name, seconds in parallel(build_tasks):
-                build_s[name] = seconds
-                bar.update()
-        width = joblib.effective_n_jobs(n_jobs)
-        chunks, remaining, by_name = [], {}, {}
-        for run, group in pending:
-            indexed = tuple(enumerate(group_trials(run, group)))
-            size = max(4, math.ceil(len(indexed) / (4 * width)))
-            parts = [indexed[i:i + size] for i in range(0, len(indexed), size)]
-            chunks += [(run, group, part) for part in parts]
-            remaining[group.name], by_name[group.name] = len(parts), (run, group)
-        collected = defaultdict(list)
-        for name, (run, group) in by_name.items():
-            if remaining[name] == 0:
-                _finish_group(run, group, [], build_s[name])
-        total = sum(len(c[2]) for c in chunks)
-        with tqdm(total=total, desc="locating", unit="trial", file=sys.stderr, disable=not progress) as bar:
-            tasks = (joblib.delayed(worker.locate_chunk)(g, str(r.map_file(g)), part, threads)
-                     for r, g, part in chunks)
-            for name, rows in parallel(tasks):
-                collected[name] += rows
-                bar.update(len(rows))
-                remaining[name] -= 1
-                if remaining[name] == 0:
-                    run, group = by_name[name]
-                    _finish_group(run, group, collected.pop(name), build_s[name])
-
-
-def _build_named(group: RunGroup, map_path: str, reuse: bool, threads):
-    return group.name, worker.build_map(group, map_path, reuse=reuse, threads=threads)
+        build_s = _build_maps(parallel, pending, reuse=not force, threads=threads, progress=progress)
+        _locate_all(parallel, pending, build_s, width=joblib.effective_n_jobs(n_jobs), threads=threads,
+                    progress=progress)
 
 
 def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:

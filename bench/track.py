@@ -140,8 +140,9 @@ class Tracker:
             if self.trusted(windowed, prior):
                 estimate, mode = windowed, TRACK
         if estimate is None:
+            # The velocity stays: after a jump it is wrong for one frame (one more global search),
+            # but fast motion that outran the window is caught on the next frame.
             estimate = self.method.locate(self.gmap, image)
-            self._history.clear()   # a jump: the last velocity no longer holds
         if estimate.located:
             self._history.append((int(stamp_ns), estimate.x_px, estimate.y_px))
         else:

@@ -14,6 +14,7 @@ import hashlib
 import os
 import time
 
+from datasets.errors import UserError
 from methods.groundmap import GroundMap
 
 from .matrix import OFFMAP_SET, QUERIES, MethodSpec, RunGroup, Trial
@@ -65,8 +66,9 @@ def _limit_threads(threads: int | None) -> None:
         cv2.setNumThreads(threads)
 
 
-def build_map(group: RunGroup, map_path: str, *, reuse: bool = True, threads: int | None = None) -> float:
-    """Build the group's map and save it to ``map_path``; return the build seconds.
+def build_map(group: RunGroup, map_path: str, *, reuse: bool = True,
+              threads: int | None = None) -> tuple[str, float]:
+    """Build the group's map and save it to ``map_path``; return the group name and the build seconds.
 
     With ``reuse``, a map already at ``map_path`` built for the same group
     identity (an interrupted run) is kept and its recorded build time returned.
@@ -76,17 +78,17 @@ def build_map(group: RunGroup, map_path: str, *, reuse: bool = True, threads: in
     if reuse and os.path.exists(map_path):
         try:
             bench_meta = load_map(map_path).meta.get("bench", {})
-        except Exception:  # a damaged leftover is simply rebuilt
+        except UserError:  # a damaged leftover is simply rebuilt
             bench_meta = {}
         if bench_meta.get("identity") == digest:
-            return float(bench_meta["build_s"])
+            return group.name, float(bench_meta["build_s"])
     survey = load_session(group.dataset.survey, group.dataset.mm_per_px)
     start = time.perf_counter()
     gmap = _method(group.method).build_map(survey)
     build_s = time.perf_counter() - start
     gmap.meta = {**gmap.meta, "bench": {"identity": digest, "build_s": build_s}}
     gmap.save(map_path)
-    return build_s
+    return group.name, build_s
 
 
 def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial], ...],

@@ -57,6 +57,22 @@ def reduce(image: np.ndarray, levels: int) -> np.ndarray:
     return image
 
 
+class _Query:
+    """A template with what its searches reuse: its energy and its spectrum per FFT size."""
+
+    def __init__(self, template: np.ndarray):
+        self.template = template
+        self.shape = template.shape
+        self.real = template.dtype.kind == "f"
+        self.energy = template_energy(template)
+        self._spectra: dict[tuple[int, int], np.ndarray] = {}
+
+    def spectrum(self, shape) -> np.ndarray:
+        if shape not in self._spectra:
+            self._spectra[shape] = spectrum(self.template, shape)
+        return self._spectra[shape]
+
+
 class _Level:
     """One resolution of the map: spectrum, energy integral and window norms per template shape."""
 
@@ -84,36 +100,33 @@ class _Level:
                                               energy_floor(self.integral, size))
         return self._norms[size]
 
-    def scores(self, template: np.ndarray) -> np.ndarray:
-        corr = correlate(self.spectrum, spectrum(template, self.fft_shape), self.fft_shape,
-                         self.valid(template.shape), real=template.dtype.kind == "f")
-        return normalize_scores(corr, template_energy(template), self.norms(template.shape))
+    def scores(self, query: _Query) -> np.ndarray:
+        """Scores of every valid placement, from the cached map spectrum."""
+        corr = correlate(self.spectrum, query.spectrum(self.fft_shape), self.fft_shape,
+                         self.valid(query.shape), real=query.real)
+        return normalize_scores(corr, query.energy, self.norms(query.shape))
 
-    def block_scores(self, template: np.ndarray, rows: tuple[int, int], cols: tuple[int, int],
-                     spectra: dict) -> np.ndarray:
+    def block_scores(self, query: _Query, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray:
         """Scores of placements ``rows × cols`` (half-open, inside the valid range).
 
         The whole range reuses the map spectrum; a smaller block is computed
-        from the sub-image it covers. ``spectra`` caches the template
-        spectrum per FFT size across the calls of one query.
+        from the sub-image it covers.
         """
         (y0, y1), (x0, x1) = rows, cols
-        if (y0, x0) == (0, 0) and (y1, x1) == self.valid(template.shape):
-            return self.scores(template)
-        h, w = template.shape
+        if (y0, x0) == (0, 0) and (y1, x1) == self.valid(query.shape):
+            return self.scores(query)
+        h, w = query.shape
         sub = self.image[y0:y1 + h - 1, x0:x1 + w - 1]
         shape = fft_shape(sub.shape)
-        if shape not in spectra:
-            spectra[shape] = spectrum(template, shape)
-        corr = correlate(spectrum(sub, shape), spectra[shape], shape, (y1 - y0, x1 - x0),
-                         real=template.dtype.kind == "f")
+        corr = correlate(spectrum(sub, shape), query.spectrum(shape), shape, (y1 - y0, x1 - x0),
+                         real=query.real)
         energies = window_energy(self.integral, (h, w), origin=(y0, x0), count=(y1 - y0, x1 - x0))
         norms = inverse_norms(energies, energy_floor(self.integral, (h, w)))
-        return normalize_scores(corr, template_energy(template), norms)
+        return normalize_scores(corr, query.energy, norms)
 
 
 def _candidates(scores: np.ndarray, count: int, radius: int) -> list[tuple[float, float]]:
-    """Sub-pixel positions ``(y, x)`` of the ``count`` highest local maxima, pairwise farther than ``radius``."""
+    """Sub-pixel ``(y, x)`` of the ``count`` highest local maxima, pairwise farther than ``radius``."""
     mask = local_maxima(scores) & (scores > 0)
     flat = np.flatnonzero(mask)
     if flat.size == 0:
@@ -243,7 +256,7 @@ class MapSearcher:
         (wx0, wy0, wx1, wy1), ((y0, y1), (x0, x1)) = self._window(window, t.shape)
         out = np.zeros((wy1 - wy0 + 1, wx1 - wx0 + 1), np.float32)
         if y1 > y0 and x1 > x0:
-            out[y0 - wy0:y1 - wy0, x0 - wx0:x1 - wx0] = self._full.block_scores(t, (y0, y1), (x0, x1), {})
+            out[y0 - wy0:y1 - wy0, x0 - wx0:x1 - wx0] = self._full.block_scores(_Query(t), (y0, y1), (x0, x1))
         return out
 
     def locate(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
@@ -282,32 +295,32 @@ class MapSearcher:
         if isinstance(candidates, bool) or not isinstance(candidates, (int, np.integer)) or candidates < 1:
             raise UserError(f"candidates={candidates!r}; need an integer ≥ 1")
         _, (rows, cols) = self._window(window, t.shape)
-        if rows[1] <= rows[0] or cols[1] <= cols[0] or template_energy(t) <= 0.0:
+        query = _Query(t)
+        if rows[1] <= rows[0] or cols[1] <= cols[0] or query.energy <= 0.0:
             return Peak.none()
         factor = 2 ** self.levels
         exhaustive = (not coarse or self._coarse is None or min(t.shape) < MIN_COARSE_SIDE * factor
                       or (rows[1] - rows[0]) * (cols[1] - cols[0]) <= EXHAUSTIVE_PLACEMENTS)
         if exhaustive:
-            return self._block_peak(t, rows, cols, {}, exclusion)
-        return self._coarse_to_fine(t, rows, cols, int(candidates), exclusion)
+            return self._block_peak(query, rows, cols, exclusion)
+        return self._coarse_to_fine(query, rows, cols, int(candidates), exclusion)
 
-    def _coarse_to_fine(self, t: np.ndarray, rows, cols, count: int, exclusion: float) -> Peak:
+    def _coarse_to_fine(self, query: _Query, rows, cols, count: int, exclusion: float) -> Peak:
         factor = 2 ** self.levels
-        small = reduce(t, self.levels)
+        small = _Query(reduce(query.template, self.levels))
         coarse_rows, coarse_cols = self._coarse.valid(small.shape)
         # Coarse placements whose full-resolution equivalent lies in the window.
         crows = (-(-rows[0] // factor), min((rows[1] - 1) // factor + 1, coarse_rows))
         ccols = (-(-cols[0] // factor), min((cols[1] - 1) // factor + 1, coarse_cols))
         if crows[1] <= crows[0] or ccols[1] <= ccols[0]:
-            return self._block_peak(t, rows, cols, {}, exclusion)
+            return self._block_peak(query, rows, cols, exclusion)
         if 4 * (crows[1] - crows[0]) * (ccols[1] - ccols[0]) >= coarse_rows * coarse_cols:
             # a large window: slicing the surface from the cached coarse spectrum is cheaper
             surface = self._coarse.scores(small)[crows[0]:crows[1], ccols[0]:ccols[1]]
         else:
-            surface = self._coarse.block_scores(small, crows, ccols, {})
-        spectra: dict = {}
-        refined = [self._climb(t, factor * (crows[0] + y), factor * (ccols[0] + x), rows, cols,
-                               factor + 2, spectra, exclusion)
+            surface = self._coarse.block_scores(small, crows, ccols)
+        refined = [self._climb(query, factor * (crows[0] + y), factor * (ccols[0] + x), rows, cols,
+                               factor + 2, exclusion)
                    for y, x in _candidates(surface, count, max(2, math.ceil(exclusion / factor)))]
         if not refined:
             return Peak.none()
@@ -315,18 +328,18 @@ class MapSearcher:
         others = [p.score for p in refined if max(abs(p.ix - best.ix), abs(p.iy - best.iy)) > exclusion]
         return Peak(best.x, best.y, best.score, max([best.second, *others]), best.ix, best.iy)
 
-    def _block_peak(self, t: np.ndarray, rows, cols, spectra: dict, exclusion: float) -> Peak:
+    def _block_peak(self, query: _Query, rows, cols, exclusion: float) -> Peak:
         """Peak among placements ``rows × cols``, with one pixel of margin for the sub-pixel fit."""
         (y0, y1), (x0, x1) = rows, cols
-        valid_rows, valid_cols = self._full.valid(t.shape)
+        valid_rows, valid_cols = self._full.valid(query.shape)
         my0, mx0 = max(y0 - 1, 0), max(x0 - 1, 0)
         my1, mx1 = min(y1 + 1, valid_rows), min(x1 + 1, valid_cols)
-        block = self._full.block_scores(t, (my0, my1), (mx0, mx1), spectra)
+        block = self._full.block_scores(query, (my0, my1), (mx0, mx1))
         peak = peak_in(block, (y0 - my0, y1 - my0, x0 - mx0, x1 - mx0), exclusion_px=exclusion)
         return peak.shifted(x0, y0) if peak.score > 0 else peak
 
-    def _climb(self, t: np.ndarray, y: float, x: float, rows, cols, margin: int, spectra: dict,
-               exclusion: float, steps: int = 4) -> Peak:
+    def _climb(self, query: _Query, y: float, x: float, rows, cols, margin: int, exclusion: float,
+               steps: int = 4) -> Peak:
         """Refine a coarse guess in a (2·margin+1)² box inside ``rows × cols``.
 
         The box moves to the maximum while that lies on a border the window
@@ -339,7 +352,7 @@ class MapSearcher:
             box_cols = (max(cx - margin, cols[0]), min(cx + margin + 1, cols[1]))
             if box_rows[1] <= box_rows[0] or box_cols[1] <= box_cols[0]:
                 return peak
-            peak = self._block_peak(t, box_rows, box_cols, spectra, exclusion)
+            peak = self._block_peak(query, box_rows, box_cols, exclusion)
             at_edge = ((peak.iy == box_rows[0] > rows[0]) or (peak.iy == box_rows[1] - 1 < rows[1] - 1)
                        or (peak.ix == box_cols[0] > cols[0]) or (peak.ix == box_cols[1] - 1 < cols[1] - 1))
             if peak.score <= 0 or not at_edge:

@@ -141,3 +141,58 @@ def write_bag(path, topics: dict[str, str], messages: list[tuple[str, int, bytes
 
 def jpeg(image: np.ndarray) -> bytes:
     return cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes()
+
+
+# ---------------------------------------------------------------- a planted floor to track on
+
+class PlantedFloor:
+    """A random floor texture, a 2 × 3 survey cut from it at exact plan positions, and query frames.
+
+    Frames are ``FRAME`` (120×160) px at 2.5 mm/px, so the plan's 280 / 140 mm
+    steps are 112 / 56 px. Positions are image centres in texture pixels;
+    :meth:`to_map` carries them into the map built from :attr:`survey`
+    through survey frame 0, whose placement the mosaic fixes.
+    """
+
+    FRAME = (120, 160)
+    MM_PER_PX = 2.5
+    MARGIN = 20
+
+    def __init__(self, seed: int = 0):
+        self.plan = SurveyPlan(columns=2, stops=3)
+        h, w = self.FRAME
+        col_px = self.plan.column_step_mm / self.MM_PER_PX
+        stop_px = self.plan.stop_step_mm / self.MM_PER_PX
+        size = (int(2 * self.MARGIN + h + 2 * stop_px), int(2 * self.MARGIN + w + col_px))
+        self.texture = texture(np.random.default_rng(seed), *size, gray=True)
+        self.origin = (self.MARGIN + (w - 1) / 2, self.MARGIN + (h - 1) / 2)   # centre of survey frame 0
+        frames = []
+        for k in range(len(self.plan)):
+            col, stop = self.plan.grid_position(k)
+            centre = (self.origin[0] + col * col_px, self.origin[1] + stop * stop_px)
+            frames.append(Frame(k, T0 + k * STEP, self.cut(centre), self.pose(centre)))
+        self.survey = Session(frames, self.MM_PER_PX, "survey", {"plan": self.plan.to_dict()})
+        # Centres whose frame lies inside the area the survey covers.
+        self.x_range = (self.MARGIN + (w - 1) / 2, self.MARGIN + col_px + (w - 1) / 2)
+        self.y_range = (self.MARGIN + (h - 1) / 2, self.MARGIN + 2 * stop_px + (h - 1) / 2)
+
+    def cut(self, centre) -> np.ndarray:
+        """The frame centred on ``centre`` (texture px; centres are whole numbers + 0.5 here)."""
+        h, w = self.FRAME
+        x0, y0 = int(round(centre[0] - (w - 1) / 2)), int(round(centre[1] - (h - 1) / 2))
+        assert 0 <= x0 and 0 <= y0 and x0 + w <= self.texture.shape[1] and y0 + h <= self.texture.shape[0]
+        return self.texture[y0:y0 + h, x0:x0 + w].copy()
+
+    def pose(self, centre) -> Pose:
+        """Floor pose of a frame centred on ``centre``: floor +x, +y = texture columns, rows."""
+        s = self.MM_PER_PX / 1000.0
+        return Pose((centre[0] - self.origin[0]) * s, (centre[1] - self.origin[1]) * s, 0.0)
+
+    def to_map(self, gmap, centre) -> tuple[float, float]:
+        """Map pixels of a texture position, through survey frame 0's placement."""
+        return (centre[0] - self.origin[0] + gmap.placements[0, 0],
+                centre[1] - self.origin[1] + gmap.placements[0, 1])
+
+    def path(self, centres) -> list[Frame]:
+        """Query frames at ``centres`` (texture px), stamped ``STEP`` apart, with their true poses."""
+        return [Frame(k, T0 + k * STEP, self.cut(c), self.pose(c)) for k, c in enumerate(centres)]

@@ -130,7 +130,10 @@ def test_sigkill_mid_run_leaves_no_torn_table_and_resumes(tiny, tmp_path, capsys
         child.wait()
         child.stderr.close()
     assert not (out / "trials.csv").exists() and (out / LOCK_NAME).exists()
+    slow_map = out / "maps" / "example_slow.gmap"
+    built = slow_map.stat().st_mtime_ns
     assert groundmap(argv) == 0
+    assert slow_map.stat().st_mtime_ns == built          # the interrupted group's map is reused
     err = capsys.readouterr().err
     assert "taking over the stale lock" in err and "1 finished group(s) kept" in err
     trials = pd.read_csv(out / "trials.csv")

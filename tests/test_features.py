@@ -24,7 +24,8 @@ def _texture(shape=(96, 128), seed=0, sigma=1.5):
 def _stripes(theta, shape=(96, 96), period=7.0):
     """cos(k·x) with k pointing along θ (x = column, y = row): linearly symmetric."""
     y, x = np.mgrid[:shape[0], :shape[1]].astype(np.float64)
-    return (128 + 60 * np.cos(2 * np.pi / period * (x * math.cos(theta) + y * math.sin(theta)))).astype(np.float32)
+    phase = 2 * np.pi / period * (x * math.cos(theta) + y * math.sin(theta))
+    return (128 + 60 * np.cos(phase)).astype(np.float32)
 
 
 # --- to_gray -----------------------------------------------------------------------------------
