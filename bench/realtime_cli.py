@@ -53,14 +53,15 @@ def _names(text: str) -> list[str]:
 def register(subparsers) -> None:
     """Add the ``track`` and ``speed`` sub-commands."""
     from .speed import DEFAULT_REPEAT, TRACKING_RADIUS_PX
-    from .track import (ANNOTATIONS_TOPIC, DEFAULT_MIN_CONFIDENCE, DEFAULT_RADIUS_PX, MAP_TOPIC, POSE_PX_TOPIC,
-                        POSE_TOPIC)
+    from .track import (ANNOTATIONS_TOPIC, DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
+                        MAP_TOPIC, POSE_PX_TOPIC, POSE_TOPIC)
 
     t = subparsers.add_parser(
         "track", help="follow a recorded session or a live camera through a map",
         description="Locate frame after frame, each in a window around the previous estimate "
                     "(moved on by the last velocity), with a whole-map search when the windowed answer "
-                    "is not located, below --min-confidence or on the window's edge. Writes --out as "
+                    "is not located, below --min-confidence, scores below --min-score-ratio times the "
+                    "previous answer or lies on the window's edge. Writes --out as "
                     f"frames come: {POSE_TOPIC} (geometry_msgs/msg/PoseStamped, frame 'floor', metres), "
                     f"{POSE_PX_TOPIC} (the same in map pixels, frame 'map'), {MAP_TOPIC} (the map's gray "
                     f"mosaic, once) and {ANNOTATIONS_TOPIC} (foxglove_msgs/msg/ImageAnnotations: footprint "
@@ -79,7 +80,11 @@ def register(subparsers) -> None:
                    help=f"half-size of the tracking window in map pixels (default: {DEFAULT_RADIUS_PX:g})")
     t.add_argument("--min-confidence", type=_fraction, default=DEFAULT_MIN_CONFIDENCE,
                    help="a windowed answer less confident than this falls back to a whole-map search "
-                        f"(default: {DEFAULT_MIN_CONFIDENCE:g}, suited to the default method)")
+                        f"(default: {DEFAULT_MIN_CONFIDENCE:g}, suited to the default method; the gray "
+                        "methods' confidences are lower, try 0.02)")
+    t.add_argument("--min-score-ratio", type=_fraction, default=DEFAULT_MIN_SCORE_RATIO,
+                   help="a windowed answer scoring below this share of the previous answer's score falls "
+                        f"back to a whole-map search (default: {DEFAULT_MIN_SCORE_RATIO:g})")
     t.add_argument("--no-predict", action="store_true",
                    help="centre the window on the previous estimate instead of moving it on by the last "
                         "velocity")
@@ -159,10 +164,11 @@ def track_command(args) -> int:
                         f"--method {gmap.method} or build a {args.method} map")
     method = methods.get(gmap.method, **gmap.config)
     tracker = Tracker(method, gmap, radius_px=args.radius_px, min_confidence=args.min_confidence,
-                      predict=not args.no_predict)
+                      min_score_ratio=args.min_score_ratio, predict=not args.no_predict)
     frames, total, description, close = _frames_of(args)
     meta = {"source": description, "map": str(args.map_file), "radius_px": args.radius_px,
-            "min_confidence": args.min_confidence, "predict": not args.no_predict}
+            "min_confidence": args.min_confidence, "min_score_ratio": args.min_score_ratio,
+            "predict": not args.no_predict}
     try:
         if not args.json:
             print(f"groundmap: tracking {description} in {args.map_file} ({gmap.method}) into {args.out}",
@@ -210,7 +216,7 @@ def speed_command(args) -> int:
         survey, queries = default_dataset_paths(progress=not args.quiet)
     else:
         survey = args.survey
-        queries = args.queries or (survey if survey.is_dir() else survey.parent) / "queries.mcap"
+        queries = args.queries or survey.parent / "queries.mcap"
         if not Path(queries).exists():
             raise UserError(f"{queries}: no query session; give --queries (a session with true poses)")
     matrix = load_matrix()

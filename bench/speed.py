@@ -42,7 +42,8 @@ from methods.features import to_gray
 
 from .crops import centred_crop, parse_crop
 from .matrix import load_matrix
-from .track import DEFAULT_MIN_CONFIDENCE, DEFAULT_RADIUS_PX, Tracker, TrackWriter, run_track
+from .track import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX, Tracker, TrackWriter,
+                    run_track)
 from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
 
 DEFAULT_REPEAT = 10
@@ -72,9 +73,35 @@ def default_dataset_paths(*, progress: bool = True) -> tuple[Path, Path]:
     return Path(spec.survey), Path(spec.queries)
 
 
-def peak_rss_mb() -> float:
-    """Peak resident memory of this process so far (``ru_maxrss``, KiB on Linux), in MB."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+class PeakMemory:
+    """Peak resident memory (``ru_maxrss``) per phase of the run, and over the whole run.
+
+    Linux lets a process restart its high-water mark (``/proc/self/clear_refs``,
+    value 5), so each method's peak is its own; elsewhere a phase's peak is the
+    process's peak so far.
+    """
+
+    def __init__(self):
+        self.overall_mb = 0.0
+        self.restart()
+
+    @staticmethod
+    def _now_mb() -> float:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # KiB on Linux
+
+    def restart(self) -> None:
+        """Begin a new phase (the peak so far counts towards :attr:`overall_mb`)."""
+        self.peak_mb()
+        try:
+            Path("/proc/self/clear_refs").write_text("5")
+        except OSError:
+            pass
+
+    def peak_mb(self) -> float:
+        """Peak of the current phase, MB."""
+        value = self._now_mb()
+        self.overall_mb = max(self.overall_mb, value)
+        return value
 
 
 def sample_indices(count: int, repeat: int) -> np.ndarray:
@@ -170,18 +197,20 @@ def replay_frames(queries: Session, order: np.ndarray) -> list[Frame]:
 
 
 def track_throughput(method, gmap, survey: Session, queries: Session, *, radius_px: float = DEFAULT_RADIUS_PX,
-                     min_confidence: float = DEFAULT_MIN_CONFIDENCE) -> dict:
+                     min_confidence: float = DEFAULT_MIN_CONFIDENCE,
+                     min_score_ratio: float = DEFAULT_MIN_SCORE_RATIO) -> dict:
     """Frames per second of ``groundmap track`` (locating and writing its MCAP) over the replayed path."""
     poses = queries.poses_array()
     if np.isnan(poses[:, :2]).any():
         raise UserError("queries: every query needs a pose to be replayed as a path")
     frames = replay_frames(queries, serpentine_order(poses, survey))
-    tracker = Tracker(method, gmap, radius_px=radius_px, min_confidence=min_confidence)
+    tracker = Tracker(method, gmap, radius_px=radius_px, min_confidence=min_confidence,
+                      min_score_ratio=min_score_ratio)
     with tempfile.TemporaryDirectory(prefix="groundmap-speed-") as folder:
         with TrackWriter(Path(folder) / "track.mcap", gmap) as writer:
             summary = run_track(frames, tracker, writer=writer, progress=False)
     return {"method": method.name, "radius_px": radius_px, "min_confidence": min_confidence,
-            **summary.to_dict()}
+            "min_score_ratio": min_score_ratio, **summary.to_dict()}
 
 
 def machine() -> dict:
@@ -221,15 +250,17 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
         ``tracking_radius_px``, ``results`` (one row per method and crop:
         ``method, crop, queries, map_build_s, first_global_ms, global_ms,
         tracking_ms, baseline_ms, ratio, global_correct, tracking_correct,
-        baseline_correct, peak_rss_mb``), ``track`` (or None), ``peak_rss_mb``
-        and ``seconds``.
+        baseline_correct, peak_rss_mb`` — the last is the peak while that
+        method ran, sessions included), ``track`` (or None), ``peak_rss_mb``
+        (of the whole run, not of recording a missing default dataset) and
+        ``seconds``.
     """
     if repeat < 1:
         raise UserError(f"--repeat {repeat}: must be at least 1")
     for crop in crops:
         parse_crop(crop)
     instances = [methods.get(name) for name in method_names]
-    start = time.perf_counter()
+    start, memory = time.perf_counter(), PeakMemory()
     survey = read_session(survey_path)
     queries = read_session(queries_path)
     if survey.mm_per_px is None:
@@ -244,6 +275,7 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
     with tqdm(total=len(instances) * (1 + len(crops)) + int(track), unit="step", desc="speed",
               file=sys.stderr, disable=not progress, dynamic_ncols=True) as bar:
         for position, method in enumerate(instances):
+            memory.restart()
             bar.set_postfix_str(f"{method.name}: map")
             gmap, build_s = _timed(lambda: method.build_map(survey))
             bar.update(1)
@@ -256,14 +288,17 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
                                            gmap.mm_per_px)
                 row = measure_crop(method, gmap, queries, truth, indices, crop, tolerance_px=tolerance_px,
                                    radius_px=radius_px, rng=np.random.default_rng([SEED, crop_index]))
-                rows.append({**row, "map_build_s": round(build_s / 1e3, 3), "peak_rss_mb": round(peak_rss_mb(), 1)})
+                rows.append({**row, "map_build_s": round(build_s / 1e3, 3)})
                 bar.update(1)
             if track and position == 0:
                 bar.set_postfix_str(f"{method.name}: track")
                 track_report = track_throughput(method, gmap, survey, queries)
                 bar.update(1)
             del gmap
+            method_peak = round(memory.peak_mb(), 1)
+            for row in rows[-len(crops):]:
+                row["peak_rss_mb"] = method_peak
     return {"machine": machine(), "survey": str(survey_path), "queries": str(queries_path), "repeat": len(indices),
             "tolerance_mm": tolerance_mm, "tracking_radius_px": radius_px, "results": rows,
-            "track": track_report, "peak_rss_mb": round(peak_rss_mb(), 1),
+            "track": track_report, "peak_rss_mb": round(memory.overall_mb, 1),
             "seconds": round(time.perf_counter() - start, 1)}

@@ -4,8 +4,12 @@ A robot that knows where it was a frame ago need not search the whole map:
 :class:`Tracker` asks the method to search a window of ``radius_px`` around
 the previous estimate (moved on by the last velocity when ``predict``), and
 falls back to a whole-map search when the windowed answer is not to be
-trusted — no place claimed, a confidence below ``min_confidence``, or a best
-match on the window's edge (then the true place most likely lies outside it).
+trusted: no place claimed, a confidence below ``min_confidence``, a best
+match on the window's edge (the true place most likely lies beyond it), or a
+score below ``min_score_ratio`` times the previous answer's. The last test
+matters because a window that misses the true place still has a best peak,
+and among a few thousand placements that peak can stand out from the next
+one (a fair confidence) while scoring far below a true match.
 
 :func:`run_track` drives a tracker over frames and, with a
 :class:`TrackWriter`, writes what Foxglove and ROS 2 tools show: the pose in
@@ -39,6 +43,10 @@ DEFAULT_RADIUS_PX = 48.0
 #: Suits the default method on the default dataset: windows holding the true place gave
 #: confidences above 0.14 (5th percentile), windows missing it below 0.06 (95th percentile).
 DEFAULT_MIN_CONFIDENCE = 0.1
+#: A windowed answer scoring below this share of the previous answer's score is a miss: on the
+#: default dataset true matches of the default method score ~0.95, the best of a window
+#: missing the true place ~0.55 (0.70 at the 95th percentile).
+DEFAULT_MIN_SCORE_RATIO = 0.8
 #: An answer this close (px) to the window's edge is taken for a match that lies beyond it.
 EDGE_PX = 1.0
 
@@ -91,21 +99,28 @@ class Tracker:
         Half-size of the search window around the prior, map pixels.
     min_confidence : float
         A windowed answer below this confidence triggers a global search.
+    min_score_ratio : float
+        So does a windowed answer scoring below this share of the previous
+        answer's score.
     predict : bool
         Move the prior on by the last velocity (map px per ns of stamp) when
         the two previous frames were both located.
     """
 
     def __init__(self, method: Method, gmap: GroundMap, *, radius_px: float = DEFAULT_RADIUS_PX,
-                 min_confidence: float = DEFAULT_MIN_CONFIDENCE, predict: bool = True):
+                 min_confidence: float = DEFAULT_MIN_CONFIDENCE,
+                 min_score_ratio: float = DEFAULT_MIN_SCORE_RATIO, predict: bool = True):
         if not (math.isfinite(radius_px) and radius_px >= 2 * EDGE_PX):
             raise UserError(f"--radius-px {radius_px}: need a search radius of at least {2 * EDGE_PX:g} px")
-        if not (math.isfinite(min_confidence) and 0.0 <= min_confidence <= 1.0):
-            raise UserError(f"--min-confidence {min_confidence}: need a number in [0, 1]")
+        for option, value in (("--min-confidence", min_confidence), ("--min-score-ratio", min_score_ratio)):
+            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+                raise UserError(f"{option} {value}: need a number in [0, 1]")
         method.check_map(gmap)
         self.method, self.gmap = method, gmap
-        self.radius_px, self.min_confidence, self.predict = float(radius_px), float(min_confidence), predict
+        self.radius_px, self.predict = float(radius_px), predict
+        self.min_confidence, self.min_score_ratio = float(min_confidence), float(min_score_ratio)
         self._history: deque[tuple[int, float, float]] = deque(maxlen=2)   # (stamp_ns, x_px, y_px)
+        self._last_score: float | None = None
 
     def prior(self, stamp_ns: int) -> tuple[float, float] | None:
         """Where to search first for a frame stamped ``stamp_ns``; None means the whole map."""
@@ -120,12 +135,14 @@ class Tracker:
         return x1, y1
 
     def trusted(self, estimate: Estimate, prior: tuple[float, float]) -> bool:
-        """Whether a windowed answer stands: located, confident, and not on the window's edge.
+        """Whether a windowed answer stands: located, confident, scoring like the last, not on the edge.
 
         Where the map's border clips the window the answer may lie on that
         border; it is then inside ``radius_px − EDGE_PX`` of the prior and stands.
         """
         if not estimate.located or estimate.confidence < self.min_confidence:
+            return False
+        if self._last_score is not None and estimate.score < self.min_score_ratio * self._last_score:
             return False
         reach = max(abs(estimate.x_px - prior[0]), abs(estimate.y_px - prior[1]))
         return reach < self.radius_px - EDGE_PX
@@ -145,8 +162,10 @@ class Tracker:
             estimate = self.method.locate(self.gmap, image)
         if estimate.located:
             self._history.append((int(stamp_ns), estimate.x_px, estimate.y_px))
+            self._last_score = estimate.score
         else:
             self._history.clear()
+            self._last_score = None
         return Step(estimate, mode, prior is not None and mode == GLOBAL, prior, time.perf_counter() - start)
 
 

@@ -37,7 +37,7 @@ def min_null_samples(rate: float) -> int:
 
 
 def threshold_at_rate(null_scores, rate: float, *, min_samples: int | None = None) -> float:
-    """The score that at most ``rate`` of the null samples exceed.
+    """The score that a wrong answer exceeds with probability at most ``rate``.
 
     Parameters
     ----------
@@ -52,8 +52,11 @@ def threshold_at_rate(null_scores, rate: float, *, min_samples: int | None = Non
     Returns
     -------
     float
-        Threshold ``t`` with ``#(null > t) ≤ ⌊rate · n⌋``: a score must be
-        strictly greater than ``t`` to pass.
+        The ``(k+1)``-th highest null sample with ``k = ⌊rate·(n+1)⌋ − 1``:
+        a score must be strictly greater to pass. A fresh null sample then
+        exceeds it with probability ``(k+1)/(n+1) ≤ rate`` (order statistics
+        of a continuous distribution), so the promised rate holds on new
+        data and not only on the samples.
 
     Raises
     ------
@@ -68,7 +71,7 @@ def threshold_at_rate(null_scores, rate: float, *, min_samples: int | None = Non
     if len(scores) < max(needed, 1):
         raise UserError(f"only {len(scores)} null samples for a false-positive rate of {rate:g}; "
                         f"need at least {needed}: raise the rate or give more null samples")
-    allowed_above = int(math.floor(rate * len(scores) + 1e-9))
+    allowed_above = max(int(math.floor(rate * (len(scores) + 1) + 1e-9)) - 1, 0)
     return float(scores[len(scores) - 1 - allowed_above])
 
 

@@ -8,7 +8,8 @@ template shape — and answers three kinds of question:
 * ``locate(t)``: global search, coarse-to-fine by default: the template and
   the map are reduced 2**levels times (``cv2.pyrDown``, real and imaginary
   parts apart), the best few distinct coarse peaks are refined at full
-  resolution in small windows that climb to the local maximum;
+  resolution in small windows that climb to the local maximum. Features too
+  sharp to survive the reduction (LoG) are searched exhaustively instead;
 * ``locate(t, window=...)``: only the placements in a window, computed on the
   sub-image alone (tracking).
 
@@ -30,10 +31,17 @@ from .similarity import (Peak, check_template, correlate, energy_floor, energy_i
                          inverse_norms, local_maxima, normalize_scores, peak_in, spectrum,
                          subpixel_peak, template_energy, window_energy)
 
-__all__ = ["MapSearcher", "reduce"]
+__all__ = ["MapSearcher", "auto_levels", "phase_robustness", "reduce"]
 
 #: Coarse search needs templates at least this many coarse pixels on each side; else full search.
 MIN_COARSE_SIDE = 8
+
+#: The most the automatic choice of ``levels`` reduces the map (2 → 4× smaller).
+AUTO_LEVELS = 2
+
+#: A coarse level is used automatically only if crops cut at the worst sampling phase still score
+#: at least this much against the reduced map at their place (see :func:`phase_robustness`).
+MIN_PHASE_ROBUSTNESS = 0.8
 
 #: Windows with at most this many placements (radius ≤ 64 px) are searched exhaustively: one FFT
 #: of the sub-image is then cheaper than the coarse level plus the refinement of its candidates.
@@ -55,6 +63,56 @@ def reduce(image: np.ndarray, levels: int) -> np.ndarray:
     for _ in range(levels):
         image = cv2.pyrDown(image)
     return image
+
+
+def phase_robustness(image: np.ndarray, levels: int, *, samples: int = 8, seed: int = 0) -> float:
+    """How well a coarse search at ``levels`` can see a template that does not sit on the coarse grid.
+
+    Crops of the map cut half a coarse pixel off the grid are reduced like a
+    query and scored (Schwartz) against the reduced map at their place. Smooth
+    features (I20, gray) keep scores near 1; sharp ones (LoG-enhanced gray)
+    lose most of their energy to the sampling phase, and a coarse search
+    would then miss the true place.
+
+    Returns
+    -------
+    float
+        Mean score over the crops with energy; 0 if the map is too small or
+        empty for the test.
+    """
+    factor = 2 ** levels
+    big_h, big_w = image.shape
+    h, w = (min(n // 3, side) // factor * factor for n, side in zip(image.shape, (128, 160)))
+    if min(h, w) < MIN_COARSE_SIDE * factor:
+        return 0.0
+    coarse = reduce(image, levels)
+    rng = np.random.default_rng(seed)
+    scores = []
+    for _ in range(samples):
+        i = int(rng.integers(0, (big_h - h) // factor))
+        j = int(rng.integers(0, (big_w - w) // factor))
+        y, x = i * factor + factor // 2, j * factor + factor // 2
+        small = reduce(np.ascontiguousarray(image[y:y + h, x:x + w]), levels)
+        energy = template_energy(small)
+        if energy <= 0.0:
+            continue
+        best = 0.0
+        for cy in (i, i + 1):
+            for cx in (j, j + 1):
+                window = coarse[cy:cy + small.shape[0], cx:cx + small.shape[1]]
+                if window.shape == small.shape and template_energy(window) > 0.0:
+                    cosine = abs(np.vdot(small, window)) / math.sqrt(energy * template_energy(window))
+                    best = max(best, float(cosine))
+        scores.append(best)
+    return float(np.mean(scores)) if scores else 0.0
+
+
+def auto_levels(image: np.ndarray) -> int:
+    """The most reduction (≤ :data:`AUTO_LEVELS`) whose :func:`phase_robustness` is good enough; 0 if none."""
+    for levels in range(AUTO_LEVELS, 0, -1):
+        if phase_robustness(image, levels) >= MIN_PHASE_ROBUSTNESS:
+            return levels
+    return 0
 
 
 class _Query:
@@ -155,15 +213,18 @@ class MapSearcher:
         Map feature image, float32 or complex64 (other real dtypes are converted).
     levels : int, optional
         How many times the coarse level halves the map (0–4; 0 disables the
-        coarse-to-fine search). The default 2 (4× smaller) suits features
-        with a few pixels of smoothness such as I20; use 1 for very sharp
-        features if the coarse search disagrees with the full one.
+        coarse-to-fine search). By default the searcher picks the most
+        reduction up to 2 (4× smaller) that the features survive
+        (:func:`auto_levels`): 2 for smooth features such as I20 or
+        normalized gray, 0 for sharp ones such as LoG-enhanced gray, whose
+        coarse image depends on the sampling phase and would mislead the
+        search. The chosen value is the ``levels`` attribute.
 
     Notes
     -----
-    Building costs one FFT of the reduced map and the integral image of the
-    full map's energy; the full-resolution spectrum is computed on the first
-    exhaustive global search. Pickling keeps only the image and the options;
+    Building costs the choice of ``levels`` (a few reduced crops), one FFT of
+    the reduced map and the integral image of the full map's energy; the
+    full-resolution spectrum is computed on the first exhaustive search. Pickling keeps only the image and the options;
     the caches are rebuilt on unpickling (the bench ships maps to worker
     processes).
 
@@ -177,11 +238,13 @@ class MapSearcher:
     (220, 100, 1.0)
     """
 
-    def __init__(self, image, *, levels: int = 2):
-        if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not 0 <= levels <= 4:
-            raise UserError(f"MapSearcher: levels={levels!r}; need an integer 0–4 (0 = no coarse level)")
+    def __init__(self, image, *, levels: int | None = None):
+        if levels is not None and (isinstance(levels, bool) or not isinstance(levels, (int, np.integer))
+                                   or not 0 <= levels <= 4):
+            raise UserError(f"MapSearcher: levels={levels!r}; need an integer 0–4 (0 = no coarse level) "
+                            "or None to choose from the features")
         self.image = as_feature(image, name="map")
-        self.levels = int(levels)
+        self._requested_levels = None if levels is None else int(levels)
         self._build()
 
     def _build(self) -> None:
@@ -189,13 +252,15 @@ class MapSearcher:
         if self._full.integral[-1, -1] <= 0.0:
             raise UserError(f"map: the {self.image.shape[0]}×{self.image.shape[1]} feature image is zero "
                             "everywhere, so nothing can match; rebuild the map from a survey with texture")
+        requested = self._requested_levels
+        self.levels = auto_levels(self.image) if requested is None else requested
         self._coarse = _Level(reduce(self.image, self.levels), eager=True) if self.levels else None
 
     def __getstate__(self) -> dict:
-        return {"image": self.image, "levels": self.levels}
+        return {"image": self.image, "levels": self._requested_levels}
 
     def __setstate__(self, state: dict) -> None:
-        self.image, self.levels = state["image"], state["levels"]
+        self.image, self._requested_levels = state["image"], state["levels"]
         self._build()
 
     @property

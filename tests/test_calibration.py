@@ -23,11 +23,12 @@ def test_threshold_keeps_the_rate_on_fresh_null_samples(rate):
     assert exceedance_rate(true_matches, t) == 1.0
 
 
-def test_threshold_is_an_order_statistic():
-    null = np.arange(1.0, 101.0)            # 100 samples, 1 % → one may lie above
-    assert threshold_at_rate(null, 0.01) == 99.0
-    assert threshold_at_rate(null, 0.02) == 98.0
-    assert threshold_at_rate(np.append(null, [np.nan, np.inf]), 0.01) == 99.0
+def test_threshold_is_an_unbiased_order_statistic():
+    null = np.arange(1.0, 101.0)            # 100 samples: a new one beats the k-th highest w.p. k/101
+    assert threshold_at_rate(null, 0.01) == 100.0
+    assert threshold_at_rate(null, 0.02) == 99.0
+    assert threshold_at_rate(np.arange(1.0, 300.0), 0.01) == 297.0   # n = 299: 3/300 = 1 %
+    assert threshold_at_rate(np.append(null, [np.nan, np.inf]), 0.01) == 100.0
 
 
 def test_too_few_samples_or_bad_rate_is_a_clear_error():
@@ -35,6 +36,7 @@ def test_too_few_samples_or_bad_rate_is_a_clear_error():
     with pytest.raises(UserError, match="only 50 null samples.*at least 100"):
         threshold_at_rate(np.zeros(50), 0.01)
     assert threshold_at_rate(np.arange(50.0), 0.01, min_samples=20) == 49.0
+    assert threshold_at_rate(np.arange(50.0), 0.1) == 45.0   # k = ⌊0.1·51⌋ − 1 = 4 lie above
     with pytest.raises(UserError, match="rate"):
         threshold_at_rate(np.zeros(500), 0.0)
 

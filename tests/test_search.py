@@ -8,7 +8,7 @@ import pytest
 
 from datasets import UserError
 from methods.features import i20_ratio, log_enhance, normalize_gray
-from methods.search import MapSearcher, reduce
+from methods.search import MapSearcher, phase_robustness, reduce
 from methods.similarity import Peak, find_peak, schwartz_scores
 
 CROPS = [(60, 120), (120, 160), (200, 300)]
@@ -35,7 +35,9 @@ def planted(request):
         y, x = int(rng.integers(0, MAP_SHAPE[0] - h)), int(rng.integers(0, MAP_SHAPE[1] - w))
         noise = _texture((h, w), 3, complex_=request.param, sigma=0.7) * 0.05
         crops.append(((x, y), 1.7 * image[y:y + h, x:x + w] + noise))
-    return image, MapSearcher(image), crops
+    searcher = MapSearcher(image)
+    assert searcher.levels == 2      # so the default locate really goes coarse-to-fine
+    return image, searcher, crops
 
 
 def _same_peak(a: Peak, b: Peak, *, second=True):
@@ -133,6 +135,27 @@ def test_coarse_to_fine_agrees_on_thesis_features(feature, levels):
         _same_peak(coarse, exhaustive, second=False)
 
 
+def test_automatic_levels_follow_the_smoothness_of_the_features():
+    gray = _texture((360, 440), 12, sigma=1.0) * 40 + 128
+    sharp, smooth = log_enhance(gray), i20_ratio(gray)
+    assert phase_robustness(sharp, 2) < 0.6 < 0.8 < phase_robustness(smooth, 2)
+    assert MapSearcher(sharp).levels == 0           # LoG: the coarse image depends on the sampling phase
+    assert MapSearcher(smooth).levels == 2
+    assert MapSearcher(normalize_gray(gray)).levels == 2
+    assert MapSearcher(sharp, levels=1).levels == 1  # an explicit choice is kept
+
+
+def test_sharp_features_are_still_located_by_default():
+    gray = _texture((360, 440), 13, sigma=0.7) * 40 + 128
+    searcher = MapSearcher(log_enhance(gray))
+    rng = np.random.default_rng(14)
+    for _ in range(3):
+        y, x = int(rng.integers(0, 240)), int(rng.integers(0, 280))
+        crop = gray[y:y + 120, x:x + 160] + rng.normal(0, 2, (120, 160)).astype(np.float32)
+        peak = searcher.locate(log_enhance(crop))
+        assert (peak.ix, peak.iy) == (x, y)
+
+
 def test_reduce_keeps_placements_aligned():
     image = _texture((256, 320), 7, complex_=True)
     small = reduce(image, 2)
@@ -150,6 +173,7 @@ def test_searcher_pickles_without_its_caches():
     assert len(data) < image.nbytes * 1.05
     clone = pickle.loads(data)
     assert clone.levels == 1
+    assert pickle.loads(pickle.dumps(MapSearcher(image))).levels == MapSearcher(image).levels == 2
     _same_peak(clone.locate(template, coarse=False), before)
 
 
