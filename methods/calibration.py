@@ -9,15 +9,17 @@ of those wrong answers would pass:
 - pair registration: pairs of survey frames known NOT to overlap (far apart
   in the plan), registered at a real neighbour's nominal offset; a pair
   passes at a false-match rate of e.g. 1 %;
-- localization: queries known NOT to be in the map. :func:`mirrored_crops`
-  cuts them from the survey itself, mirrored: the same floor, camera and
-  light, so the same score statistics, but a mirror image is never a rigid
-  motion of the floor, so no place in the map truly matches it. (A half
-  turn would be, for a rotation-robust search, which is why both mirrors
-  are used but never together.) This costs no extra recording and no map
-  rebuild, and it is never the bench's off-map test set. A map file keeps
-  no survey frames, so :func:`calibrate_located` cuts them from the map's
-  own gray mosaic, under the frames' placements (:func:`frame_windows`).
+- localization: a query's best match *away from its true place*. Crops of
+  the map's own gray mosaic (inside the survey frames, so fully covered)
+  are located with every placement overlapping their true place ignored;
+  the best score that remains is what a wrong location scores on this
+  floor, with this method. On a floor whose texture repeats (laminate
+  prints) that includes the repeated copies, which is exactly what an
+  off-map query on such a floor matches. It costs no extra recording and
+  no map rebuild (a map file is enough), and it never uses the bench's
+  off-map test set. (Mirrored crops, never a rigid motion of the floor,
+  are cheaper but only model unique texture: on the laminate floor a
+  threshold from them let 41–54 % of off-map queries through.)
 """
 
 from __future__ import annotations
@@ -138,76 +140,71 @@ def calibrate(null_scores, rate: float, *, min_samples: int | None = None) -> Ca
                        float(scores.max()))
 
 
-def mirrored_crops(images, crop_shape: tuple[int, int], count: int, *, seed: int = 0) -> list[np.ndarray]:
-    """Off-map queries cut from survey pictures: random crops, each mirrored left–right or up–down.
+def map_crops(gray_map: np.ndarray, placements: np.ndarray, frame_size: tuple[int, int],
+              crop_shape: tuple[int, int], count: int, *, seed: int = 0) -> list[tuple[np.ndarray, tuple[float, float]]]:
+    """Random crops of a map's gray mosaic inside its placed survey frames, with their centres.
 
     Parameters
     ----------
-    images : sequence of ndarray
-        Survey pictures (gray or BGR), each at least ``crop_shape``.
-    crop_shape : (int, int)
-        ``(height, width)`` of the queries to imitate.
-    count : int
-        Number of crops.
-    seed : int
-        Seed of the random frames, positions and mirror axes.
-
-    Returns
-    -------
-    list of ndarray
-        ``count`` contiguous crops of the images' dtype; even-numbered ones
-        mirrored left–right, odd-numbered ones up–down.
-    """
-    h, w = (int(v) for v in crop_shape)
-    usable = [im for im in images if im.shape[0] >= h and im.shape[1] >= w]
-    if not usable:
-        raise UserError(f"no survey picture is at least {h}×{w} px; off-map queries of that size "
-                        "cannot be cut from it")
-    rng = np.random.default_rng(seed)
-    out = []
-    for k in range(int(count)):
-        image = usable[int(rng.integers(len(usable)))]
-        y0 = int(rng.integers(image.shape[0] - h + 1))
-        x0 = int(rng.integers(image.shape[1] - w + 1))
-        crop = image[y0:y0 + h, x0:x0 + w]
-        out.append(np.ascontiguousarray(crop[:, ::-1] if k % 2 == 0 else crop[::-1, :]))
-    return out
-
-
-def frame_windows(gray_map: np.ndarray, placements: np.ndarray, frame_size: tuple[int, int]) -> list[np.ndarray]:
-    """The map's gray under each placed survey frame (the axis-aligned box around its centre, inside the map)."""
-    h, w = frame_size
-    out = []
-    for x, y in placements[~np.isnan(placements[:, 0]), :2]:
-        x0, y0 = int(round(x - (w - 1) / 2.0)), int(round(y - (h - 1) / 2.0))
-        x0, y0 = min(max(x0, 0), gray_map.shape[1] - w), min(max(y0, 0), gray_map.shape[0] - h)
-        if x0 >= 0 and y0 >= 0:
-            out.append(gray_map[y0:y0 + h, x0:x0 + w])
-    return out
-
-
-def calibrate_located(score_of: Callable[[np.ndarray], float], gray_map: np.ndarray, placements: np.ndarray,
-                      frame_size: tuple[int, int], crop_shape: tuple[int, int], *, rate: float = 0.01,
-                      count: int | None = None, seed: int = 0) -> Calibration:
-    """The score a query must beat to be called located, from off-map queries of its size.
-
-    Parameters
-    ----------
-    score_of : callable
-        ``score_of(gray_query) -> float``: the method's final score for a
-        query (0 when it finds nothing), exactly as ``locate`` computes it.
     gray_map : ndarray
         The map's gray mosaic.
     placements : ndarray, shape (N, 3)
-        The survey frames' placements in the map.
+        The survey frames' placements in the map (NaN rows skipped).
     frame_size : (int, int)
         The survey frames' ``(height, width)``.
     crop_shape : (int, int)
-        The queries' ``(height, width)``.
+        ``(height, width)`` of the crops (the queries to imitate).
+    count : int
+        Number of crops.
+    seed : int
+        Seed of the frames and positions drawn.
+
+    Returns
+    -------
+    list of (ndarray, (float, float))
+        Each crop (float32) and the map position of its centre.
+    """
+    (fh, fw), (h, w) = frame_size, (int(crop_shape[0]), int(crop_shape[1]))
+    if h > fh or w > fw:
+        raise UserError(f"crops of {h}×{w} px do not fit in the survey frames ({fh}×{fw} px); "
+                        "off-map queries of that size cannot be cut from the map")
+    boxes = []
+    for x, y in placements[~np.isnan(placements[:, 0]), :2]:
+        x0, y0 = int(round(x - (fw - 1) / 2.0)), int(round(y - (fh - 1) / 2.0))
+        if x0 >= 0 and y0 >= 0 and x0 + fw <= gray_map.shape[1] and y0 + fh <= gray_map.shape[0]:
+            boxes.append((x0, y0))
+    if not boxes:
+        raise UserError("the map has no survey frame inside its gray mosaic to cut crops from")
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(int(count)):
+        bx, by = boxes[int(rng.integers(len(boxes)))]
+        x0, y0 = bx + int(rng.integers(fw - w + 1)), by + int(rng.integers(fh - h + 1))
+        crop = np.asarray(gray_map[y0:y0 + h, x0:x0 + w], np.float32)
+        out.append((crop, (x0 + (w - 1) / 2.0, y0 + (h - 1) / 2.0)))
+    return out
+
+
+def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]], float], gray_map: np.ndarray,
+                      placements: np.ndarray, frame_size: tuple[int, int], crop_shape: tuple[int, int], *,
+                      rate: float = 0.01, count: int | None = None, seed: int = 0) -> Calibration:
+    """The score a query must beat to be called located, from false places of map crops of its size.
+
+    Parameters
+    ----------
+    score_elsewhere : callable
+        ``score_elsewhere(gray_crop, (x_px, y_px)) -> float``: the method's
+        final score for the crop at its best place among those that do not
+        overlap its true centre ``(x_px, y_px)`` (0 when it finds nothing),
+        computed exactly as ``locate`` computes its score.
+    gray_map, placements, frame_size
+        The map's gray mosaic, frame placements and frame size (see :func:`map_crops`).
+    crop_shape : (int, int)
+        The queries' ``(height, width)``: the threshold depends on it.
     rate : float
         Accepted false-location rate.
     count : int, optional
-        Number of off-map queries; default :func:`min_null_samples` of ``rate``.
+        Number of null crops; default twice :func:`min_null_samples` of ``rate``.
     seed : int
         Seed of the crops.
 
@@ -215,6 +212,6 @@ def calibrate_located(score_of: Callable[[np.ndarray], float], gray_map: np.ndar
     -------
     Calibration
     """
-    count = min_null_samples(rate) if count is None else int(count)
-    crops = mirrored_crops(frame_windows(gray_map, placements, frame_size), crop_shape, count, seed=seed)
-    return calibrate([float(score_of(np.asarray(c, np.float32))) for c in crops], rate)
+    count = 2 * min_null_samples(rate) if count is None else int(count)
+    crops = map_crops(gray_map, placements, frame_size, crop_shape, count, seed=seed)
+    return calibrate([float(score_elsewhere(crop, centre)) for crop, centre in crops], rate)

@@ -30,6 +30,7 @@ import numpy as np
 from datasets.errors import UserError
 
 from .features import orientation_tensor
+from .similarity import Peak, find_peak
 
 
 def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0) -> np.ndarray:
@@ -276,18 +277,56 @@ class TurnedMatch:
     second: float
 
 
+def _margin(shape: tuple[int, int], spread: float) -> int:
+    """Border (px) to drop from a query turned/scaled by ``spread`` (radians or relative scale) so
+    no reflected pixel remains, keeping at least 8 px of template."""
+    h, w = shape
+    return max(0, min(int(np.ceil(0.5 * max(h, w) * spread)) + 1, (min(h, w) - 8) // 2))
+
+
+def _peak_away_from(scores: np.ndarray, centre: tuple[float, float], template_shape: tuple[int, int]) -> Peak:
+    """Best placement whose window does not overlap the window centred on ``centre``."""
+    th, tw = template_shape
+    x0, y0 = centre[0] - (tw - 1) / 2.0, centre[1] - (th - 1) / 2.0
+    cols, rows = np.arange(scores.shape[1]), np.arange(scores.shape[0])
+    masked = scores.copy()
+    masked[np.ix_(np.abs(rows - y0) < th, np.abs(cols - x0) < tw)] = 0.0
+    return find_peak(masked)
+
+
+def _first_place(searcher, features, gray: np.ndarray, yaws: Sequence[float], *, window, coarse: bool,
+                 candidates: int, away_from) -> tuple[Peak, float]:
+    """Best top-left place of the query turned back by each of a few yaws, and that yaw."""
+    h, w = gray.shape
+    best, best_yaw = Peak.none(), 0.0
+    for yaw in yaws:
+        m = _margin((h, w), abs(yaw))
+        template = features(warp_view(gray, -yaw) if yaw else gray)[m:h - m, m:w - m]
+        if away_from is not None:
+            peak = _peak_away_from(searcher.scores(template), away_from, template.shape)
+        else:
+            shifted = None if window is None else tuple(v + m for v in window)
+            peak = searcher.locate(template, window=shifted, coarse=coarse, candidates=candidates)
+        if peak.score > best.score:
+            best, best_yaw = peak.shifted(-m, -m), float(yaw)
+    return best, best_yaw
+
+
 def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: np.ndarray, *,
                   map_gray: np.ndarray, window=None, coarse: bool = True, candidates: int = 4,
+                  first_yaws: Sequence[float] = tuple(np.radians((-2.0, 0.0, 2.0))),
                   scales: Sequence[float] = (0.97, 0.985, 1.0, 1.015, 1.03), radius_px: int = 4,
-                  max_yaw: float = np.radians(6.0)) -> TurnedMatch | None:
+                  max_yaw: float = np.radians(6.0),
+                  away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
     """Locate a query that may be turned by a few degrees and scaled by a few percent.
 
-    1. search the map with the query as it is (a few degrees still leave
-       the centre of the query matching);
-    2. estimate its yaw against the map's gray window there (:func:`refine_yaw`);
-    3. turn the query back, try each scale, and search a small window
-       around the first place with the inner part of the query (the turned
-       corners would be reflected border); the best scale is refined by a
+    1. search the map with the query turned back by each of ``first_yaws``
+       (inner part only: the turned corners are reflected border); a
+       residual turn of a degree still leaves the query matching;
+    2. estimate its yaw against the map's gray window at the best place
+       (:func:`refine_yaw`, starting from that place's yaw);
+    3. turn the query back by that yaw, try each scale, and search a small
+       window around the first place; the best scale is refined by a
        parabola and searched once more.
 
     Parameters
@@ -301,9 +340,12 @@ def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     map_gray : ndarray
         The map's gray mosaic (same pixel grid as the features).
     window : (x0, y0, x1, y1), optional
-        Top-left placements of the first search (tracking); default all.
+        Top-left placements of the query for the first search (tracking);
+        default all.
     coarse, candidates
         Options of the first search (see ``MapSearcher.locate``).
+    first_yaws : sequence of float
+        Yaws (radians) tried in the first search.
     scales : sequence of float
         Evenly spaced scales tried, increasing.
     radius_px : int
@@ -311,6 +353,10 @@ def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
         turned-back query.
     max_yaw : float
         Largest yaw believed (radians); estimates beyond it are clipped.
+    away_from : (float, float), optional
+        Map position of the query's true centre: the first search then
+        ignores every placement overlapping it, giving the best *false*
+        place (a null sample for :func:`methods.calibration.calibrate_located`).
 
     Returns
     -------
@@ -318,18 +364,20 @@ def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
         None when nothing matched at all (zero score).
     """
     h, w = gray.shape
-    first = searcher.locate(features(gray), window=window, coarse=coarse, candidates=candidates)
+    first, first_yaw = _first_place(searcher, features, gray, first_yaws, window=window, coarse=coarse,
+                                    candidates=candidates, away_from=away_from)
     if first.score <= 0.0:
         return None
     ref = np.asarray(map_gray[first.iy:first.iy + h, first.ix:first.ix + w], np.float32)
-    yaw = float(np.clip(refine_yaw(gray, ref), -max_yaw, max_yaw)) if ref.shape == gray.shape else 0.0
-    spread = abs(yaw) + max(abs(float(s) - 1.0) for s in scales)
-    margin = min(int(np.ceil(0.5 * max(h, w) * spread)) + 1, (min(h, w) - 8) // 2)
+    yaw = first_yaw
+    if ref.shape == gray.shape:
+        yaw = float(np.clip(refine_yaw(gray, ref, initial=first_yaw), -max_yaw, max_yaw))
+    margin = _margin((h, w), abs(yaw) + max(abs(float(s) - 1.0) for s in scales))
     inner = (slice(margin, h - margin), slice(margin, w - margin))
     x0, y0 = first.ix + margin, first.iy + margin
     near = (x0 - radius_px, y0 - radius_px, x0 + radius_px, y0 + radius_px)
 
-    def peak_at(scale: float):
+    def peak_at(scale: float) -> Peak:
         turned_back = warp_view(gray, -yaw, 1.0 / scale)
         return searcher.locate(features(turned_back)[inner], window=near, coarse=False)
 

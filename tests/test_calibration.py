@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from datasets.errors import UserError
-from methods.calibration import (Calibration, calibrate, calibrate_located, exceedance_rate,
-                                 frame_windows, min_null_samples, mirrored_crops, threshold_at_rate)
+from methods.calibration import (Calibration, calibrate, calibrate_located, exceedance_rate, map_crops,
+                                 min_null_samples, threshold_at_rate)
 
 
 @pytest.mark.parametrize("rate", [0.01, 0.05])
@@ -49,46 +49,57 @@ def test_calibration_summary_round_trips():
     assert cal.passes(cal.threshold + 1e-9) and not cal.passes(cal.threshold)
 
 
-def test_mirrored_crops_are_mirrors_of_survey_windows():
+def test_map_crops_lie_inside_placed_frames_and_know_their_centres():
     rng = np.random.default_rng(2)
-    images = [rng.integers(0, 255, (40, 50), dtype=np.uint8) for _ in range(3)]
-    crops = mirrored_crops(images, (10, 20), 6, seed=3)
-    assert len(crops) == 6 and all(c.shape == (10, 20) and c.dtype == np.uint8 for c in crops)
-    for k, crop in enumerate(crops):
-        unmirrored = crop[:, ::-1] if k % 2 == 0 else crop[::-1, :]
-        found = any((np.lib.stride_tricks.sliding_window_view(im, (10, 20)) == unmirrored).all(axis=(2, 3)).any()
-                    for im in images)
-        assert found
-        # and the mirrored crop itself is nowhere in the survey (random texture has no mirror symmetry)
-        assert not any((np.lib.stride_tricks.sliding_window_view(im, (10, 20)) == crop).all(axis=(2, 3)).any()
-                       for im in images)
-    again = mirrored_crops(images, (10, 20), 6, seed=3)
-    assert all((a == b).all() for a, b in zip(crops, again))
-    with pytest.raises(UserError, match="at least"):
-        mirrored_crops(images, (60, 20), 1)
+    gray_map = rng.uniform(0, 255, (300, 400)).astype(np.float32)
+    placements = np.array([[100.0, 80.0, 0.0], [250.5, 150.0, 0.0], [np.nan, np.nan, np.nan],
+                           [390.0, 290.0, 0.0]])          # the last frame leaves the mosaic: skipped
+    crops = map_crops(gray_map, placements, (100, 120), (30, 40), 50, seed=3)
+    assert len(crops) == 50
+    for crop, (cx, cy) in crops:
+        x0, y0 = int(cx - 19.5), int(cy - 14.5)
+        np.testing.assert_array_equal(crop, gray_map[y0:y0 + 30, x0:x0 + 40])
+        assert any(abs(cx - px) <= 40.5 and abs(cy - py) <= 35.5 for px, py in placements[:2, :2])  # ± rounding
+    again = map_crops(gray_map, placements, (100, 120), (30, 40), 50, seed=3)
+    assert all((a[0] == b[0]).all() and a[1] == b[1] for a, b in zip(crops, again))
+    with pytest.raises(UserError, match="do not fit"):
+        map_crops(gray_map, placements, (100, 120), (130, 40), 1)
 
 
-def test_located_threshold_separates_off_map_from_map_queries():
-    """Schwartz scores of mirrored map crops set a threshold that real crops pass and unseen floor does not."""
+def _tiled_floor(rng, rows: int, cols: int, prints: int | None, tile: int = 100) -> np.ndarray:
+    """A laminate-like floor: tiles drawn from a few prints (None: every tile unique), each with its own wear."""
     import cv2
 
+    blur = lambda a: cv2.GaussianBlur(a.astype(np.float32), (0, 0), 1.5)  # noqa: E731
+    designs = [blur(rng.standard_normal((tile, tile))) for _ in range(prints or rows * cols)]
+    pick = (lambda k: designs[int(rng.integers(prints))]) if prints else (lambda k: designs[k])
+    floor = np.block([[pick(r * cols + c) for c in range(cols)] for r in range(rows)])
+    floor = floor + 0.5 * blur(rng.standard_normal(floor.shape))
+    return (128 + 40 * floor / floor.std()).astype(np.float32)
+
+
+@pytest.mark.parametrize("prints", [None, 4])
+def test_located_threshold_from_false_places_holds_on_unmapped_floor(prints):
+    """Map crops matched away from their true place set a threshold that unmapped floor rarely beats,
+    also when the floor repeats a few prints (which mirrored crops would not model)."""
+    from methods.rotation import locate_turned
     from methods.search import MapSearcher
 
     rng = np.random.default_rng(4)
-    floor = cv2.GaussianBlur(rng.standard_normal((400, 900)).astype(np.float32), (0, 0), 1.5)
-    floor = 128 + 40 * floor / floor.std()
+    floor = _tiled_floor(rng, 4, 10, prints)
     gray_map = floor[:, :600]                 # the surveyed part; floor[:, 600:] was never mapped
     features = lambda g: g - g.mean()         # noqa: E731 - zero-mean gray, a simple feature
     searcher = MapSearcher(features(gray_map))
 
-    def score_of(gray):
-        return searcher.locate(features(gray) - features(gray).mean()).score
+    def score(gray, away_from=None):
+        found = locate_turned(searcher, features, gray, map_gray=gray_map, first_yaws=(0.0,), scales=(1.0,),
+                              away_from=away_from)
+        return 0.0 if found is None else found.score
 
     placements = np.array([[x, y, 0.0] for x in (80.0, 300.0, 520.0) for y in (60.0, 200.0, 340.0)])
-    assert all(w.shape == (120, 160) for w in frame_windows(gray_map, placements, (120, 160)))
-    cal = calibrate_located(score_of, gray_map, placements, (120, 160), (60, 80), rate=0.05, count=60, seed=1)
-    assert cal.samples == 60
-    on_map = [score_of(gray_map[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [520, 340], (20, 2))]
-    off_map = [score_of(floor[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [220, 340], (200, 2)) + [600, 0]]
+    cal = calibrate_located(score, gray_map, placements, (120, 160), (60, 80), rate=0.05, count=100, seed=1)
+    assert cal.samples == 100
+    on_map = [score(gray_map[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [520, 340], (20, 2))]
+    off_map = [score(floor[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [320, 340], (100, 2)) + [600, 0]]
     assert min(on_map) > cal.threshold
-    assert exceedance_rate(off_map, cal.threshold) <= 0.1
+    assert exceedance_rate(off_map, cal.threshold) <= 0.12
