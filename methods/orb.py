@@ -3,17 +3,29 @@
 Map: the survey mosaiced as the ``gray17`` map is (gray values normalized,
 every stop, Schwartz-score pair matching, frames juxtaposed), and ORB
 keypoints detected on the resulting uint8 gray mosaic; their positions,
-angles, sizes and descriptors are saved with the map. The gray-normalized
-mosaic is chosen because its pair matching is the most robust of the thesis's
-at small overlaps, and ORB then sees the raw gray values a query has.
+angles, sizes, pyramid levels and descriptors are saved with the map. The
+gray-normalized mosaic is chosen because its pair matching is the most
+robust of the thesis's at small overlaps, and ORB then sees the raw gray
+values a query has. The map keeps every keypoint ORB finds: a small query's
+keypoints are few and mostly weak, and a query keypoint can only match if
+the map kept the same one, so thinning the map loses matches.
 
-Locate: ORB keypoints of the query (its border reflected so keypoints near
-the edge still get a descriptor), each matched to its two nearest map
-descriptors by Hamming distance, kept when the nearest is clearly nearer
-(Lowe's ratio test), and a similarity (rotation, uniform scale, translation)
-fitted by RANSAC. The query's centre goes through that similarity; its
-rotation is the yaw. Too few inliers, or a scale far from 1 (the camera's
-height is fixed), means no place is claimed.
+Locate, in two stages (Lowe's recipe: nearest neighbours, ratio test, Hough
+vote, geometric fit):
+
+1. *Where* (skipped with a tracking prior): the query's ORB keypoints (its
+   border reflected so keypoints near the edge still get a descriptor) are
+   matched to the map's in a FLANN LSH index per pyramid level, kept by
+   Lowe's ratio test, and each match votes for the map position of the query
+   centre through the rotation between the two keypoints' angles. The best
+   few vote peaks become tracking windows.
+2. *Fit*, in a window: each query keypoint is matched by brute-force Hamming
+   distance to the map keypoints of its own pyramid level that the query can
+   cover there (the camera height is fixed, so a feature keeps its scale),
+   kept by the ratio test, and a similarity (rotation, uniform scale,
+   translation) is fitted by RANSAC. The query's centre goes through it; its
+   rotation is the yaw. Too few inliers, a scale far from 1 or a centre
+   outside the window means no place there.
 """
 
 from __future__ import annotations
@@ -33,15 +45,24 @@ from .mosaic_common import MosaicResult, frame_transform
 from .mosaic_method import MosaicConfig, MosaicMethod, tracking_prior
 from .registry import register
 
+#: OpenCV's id of the LSH index in FLANN (``cvflann::FLANN_INDEX_LSH``).
+FLANN_INDEX_LSH = 6
+
+#: Smallest vote bin (px): the keypoints of the coarsest pyramid levels are this uncertain.
+MIN_VOTE_BIN_PX = 8.0
+
 
 @dataclass(frozen=True)
 class OrbConfig(MosaicConfig):
-    """ORB detection, matching and the similarity fit.
+    """ORB detection, matching, the vote and the similarity fit.
 
     Attributes
     ----------
     map_keypoints, query_keypoints : int
-        Most keypoints kept on the map and on a query (strongest first).
+        Most keypoints kept on the map and on a query (strongest first). The
+        map's bound is far above what a map holds (~140 000 on the default
+        2112×2032 map) so it keeps every one; a query's 500 strongest give a
+        large crop ample inliers while bounding the matching cost.
     scale_factor : float
         Pyramid scale step of the ORB detector.
     levels : int
@@ -54,6 +75,22 @@ class OrbConfig(MosaicConfig):
     ratio : float
         Lowe's ratio test: keep a match when its Hamming distance is below
         ``ratio`` times the second nearest.
+    lsh_tables, lsh_key_bits : int
+        FLANN LSH index of the vote: hash tables and bits per key. 16-bit
+        keys give 65 536 buckets per table, more than a pyramid level's
+        keypoints, so a lookup returns a handful of candidates; 16 tables let
+        a true match (typically ~40 of 256 bits apart) share a key in at
+        least one of them about two times in three.
+    angle_error_deg : float
+        Largest error of ORB's keypoint orientation (intensity centroid; ~15°
+        at the 99th percentile on floor textures). A vote's error is this
+        angle times its lever arm, up to half the query's diagonal, which
+        sets the vote bin.
+    vote_peaks : int
+        How many vote peaks are tried as windows, best first, until one fits.
+    min_votes : int
+        Fewest votes a peak needs (two random votes share a bin far more
+        often than three).
     ransac_px : float
         RANSAC inlier threshold (map px).
     min_inliers : int
@@ -61,16 +98,22 @@ class OrbConfig(MosaicConfig):
     max_scale_change : float
         Largest accepted ``|scale − 1|`` of the fitted similarity.
     seed : int
-        Seed of OpenCV's random generator for RANSAC (deterministic answers).
+        Seed of OpenCV's random generator for the LSH index and RANSAC
+        (deterministic answers).
     """
 
-    map_keypoints: int = 20000
-    query_keypoints: int = 2000
+    map_keypoints: int = 1_000_000
+    query_keypoints: int = 500
     scale_factor: float = 1.2
     levels: int = 8
     patch_size: int = 31
     fast_threshold: int = 10
     ratio: float = 0.8
+    lsh_tables: int = 16
+    lsh_key_bits: int = 16
+    angle_error_deg: float = 15.0
+    vote_peaks: int = 3
+    min_votes: int = 3
     ransac_px: float = 3.0
     min_inliers: int = 8
     max_scale_change: float = 0.2
@@ -78,18 +121,36 @@ class OrbConfig(MosaicConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        for name in ("map_keypoints", "query_keypoints", "levels", "patch_size", "min_inliers"):
+        for name in ("map_keypoints", "query_keypoints", "levels", "patch_size", "min_inliers", "lsh_tables",
+                     "vote_peaks", "min_votes"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise UserError(f"{name}={value!r}: need a whole number >= 1")
         if self.min_inliers < 3:
             raise UserError(f"min_inliers={self.min_inliers}: a similarity needs at least 3 inliers")
+        if isinstance(self.lsh_key_bits, bool) or self.lsh_key_bits not in range(1, 33):
+            raise UserError(f"lsh_key_bits={self.lsh_key_bits!r}: need a whole number of bits in 1..32")
         if not self.scale_factor > 1.0:
             raise UserError(f"scale_factor={self.scale_factor}: need a pyramid step > 1")
         if not 0.0 < self.ratio <= 1.0:
             raise UserError(f"ratio={self.ratio}: need a ratio-test threshold in (0, 1]")
+        if not 0.0 <= self.angle_error_deg < 90.0:
+            raise UserError(f"angle_error_deg={self.angle_error_deg}: need an angle in [0, 90) degrees")
         if not (self.ransac_px > 0 and self.max_scale_change > 0):
             raise UserError("ransac_px and max_scale_change must be > 0")
+
+
+@dataclass(frozen=True)
+class Keypoints:
+    """ORB keypoints: positions ``xy`` (px), angles (degrees), pyramid levels and descriptors."""
+
+    xy: np.ndarray
+    angle: np.ndarray
+    octave: np.ndarray
+    descriptors: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.xy)
 
 
 def _covered(placements: np.ndarray, frame_size: tuple[int, int], shape: tuple[int, int]) -> np.ndarray:
@@ -102,10 +163,139 @@ def _covered(placements: np.ndarray, frame_size: tuple[int, int], shape: tuple[i
     return mask
 
 
+def _ratio_pairs(pairs, ratio: float) -> list[tuple[int, int]]:
+    """``(query, train)`` indices of the k=2 matches that pass Lowe's ratio test."""
+    return [(m.queryIdx, m.trainIdx) for m, n in (p for p in pairs if len(p) == 2) if m.distance < ratio * n.distance]
+
+
+def vote_centres(query_xy, query_angle, map_xy, map_angle, query_shape) -> np.ndarray:
+    """Map position of the query centre that each keypoint match implies, ``(N, 2)``.
+
+    A match ties a query keypoint to a map keypoint; the difference of their
+    ORB angles (degrees, from +x towards +y) is the query's rotation, and the
+    query centre lies at the keypoint's offset from it turned by that rotation.
+
+    Parameters
+    ----------
+    query_xy, map_xy : (N, 2) ndarray
+        Matched keypoint positions (px) in the query and in the map.
+    query_angle, map_angle : (N,) ndarray
+        Their ORB angles, degrees.
+    query_shape : (int, int)
+        ``(h, w)`` of the query.
+    """
+    h, w = query_shape
+    theta = np.deg2rad(np.asarray(map_angle, np.float64) - np.asarray(query_angle, np.float64))
+    cos, sin = np.cos(theta), np.sin(theta)
+    arm = np.array([(w - 1) / 2.0, (h - 1) / 2.0]) - np.asarray(query_xy, np.float64)
+    map_xy = np.asarray(map_xy, np.float64)
+    return np.column_stack([map_xy[:, 0] + cos * arm[:, 0] - sin * arm[:, 1],
+                            map_xy[:, 1] + sin * arm[:, 0] + cos * arm[:, 1]])
+
+
+def vote_peaks(centres: np.ndarray, bin_px: float, *, peaks: int, min_votes: int) -> list[tuple[float, float, float]]:
+    """The densest places among vote ``centres``: windows ``(x, y, radius)``, most votes first.
+
+    Votes fall into square bins of ``bin_px``; a peak is the 2×2 block of
+    bins with the most votes (so a cluster split by a bin edge still counts
+    whole), its window centred on the mean of those votes with radius
+    ``bin_px``. Blocks overlapping a chosen one are not chosen again; blocks
+    with fewer than ``min_votes`` votes are not peaks.
+    """
+    centres = np.asarray(centres, np.float64).reshape(-1, 2)
+    # Bins start one bin before 0 (a centre may lie just off the map); votes further off are dropped.
+    bins = np.floor(centres / bin_px).astype(np.int64) + 1
+    keep = (bins >= 0).all(axis=1)
+    centres, bins = centres[keep], bins[keep]
+    if len(centres) < min_votes:
+        return []
+    cols, rows = int(bins[:, 0].max()) + 2, int(bins[:, 1].max()) + 2
+    votes = np.bincount(bins[:, 1] * cols + bins[:, 0], minlength=rows * cols).reshape(rows, cols)
+    blocks = votes[:-1, :-1] + votes[1:, :-1] + votes[:-1, 1:] + votes[1:, 1:]
+    windows = []
+    for _ in range(peaks):
+        iy, ix = np.unravel_index(int(np.argmax(blocks)), blocks.shape)
+        if blocks[iy, ix] < min_votes:
+            break
+        inside = ((bins[:, 0] - ix) // 2 == 0) & ((bins[:, 1] - iy) // 2 == 0)
+        x, y = centres[inside].mean(axis=0)
+        windows.append((float(x), float(y), float(bin_px)))
+        blocks[max(iy - 1, 0):iy + 2, max(ix - 1, 0):ix + 2] = 0
+    return windows
+
+
+class OrbIndex:
+    """The map's keypoints arranged for matching: an LSH index and a row order per pyramid level.
+
+    Parameters
+    ----------
+    keypoints : Keypoints
+        The map's keypoints.
+    tables, key_bits : int
+        FLANN LSH hash tables and bits per key.
+    seed : int
+        Seed of OpenCV's random generator, which picks the hashed bits.
+
+    Notes
+    -----
+    Pickling keeps the keypoints and the options; the LSH indexes (OpenCV
+    objects) are rebuilt on unpickling.
+    """
+
+    def __init__(self, keypoints: Keypoints, *, tables: int, key_bits: int, seed: int):
+        self.keypoints, self.tables, self.key_bits, self.seed = keypoints, tables, key_bits, seed
+        self._build()
+
+    def _build(self) -> None:
+        kp = self.keypoints
+        cv2.setRNGSeed(self.seed)
+        self._levels = {}
+        for octave in np.unique(kp.octave):
+            members = np.flatnonzero(kp.octave == octave)
+            members = members[np.argsort(kp.xy[members, 1], kind="stable")]  # by row, for windows
+            lsh = None
+            if len(members) >= 2:
+                lsh = cv2.FlannBasedMatcher(dict(algorithm=FLANN_INDEX_LSH, table_number=self.tables,
+                                                 key_size=self.key_bits, multi_probe_level=0), {})
+                lsh.add([kp.descriptors[members]])
+                lsh.train()
+            self._levels[int(octave)] = (members, kp.xy[members, 1].copy(), lsh)
+
+    def __getstate__(self) -> dict:
+        return {"keypoints": self.keypoints, "tables": self.tables, "key_bits": self.key_bits, "seed": self.seed}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._build()
+
+    def nearest(self, query: Keypoints, ratio: float) -> tuple[np.ndarray, np.ndarray]:
+        """Approximate ratio-test matches ``(query indices, map indices)`` over the whole map, level by level."""
+        found_q, found_m = [], []
+        for octave in np.unique(query.octave):
+            members, _, lsh = self._levels.get(int(octave), (None, None, None))
+            if lsh is None:
+                continue
+            rows = np.flatnonzero(query.octave == octave)
+            pairs = _ratio_pairs(lsh.knnMatch(query.descriptors[rows], k=2), ratio)
+            found_q += [rows[q] for q, _ in pairs]
+            found_m += [members[m] for _, m in pairs]
+        return np.array(found_q, np.int64), np.array(found_m, np.int64)
+
+    def in_window(self, octave: int, window) -> np.ndarray:
+        """Map keypoints of one pyramid level inside ``window = (x0, y0, x1, y1)``."""
+        if int(octave) not in self._levels:
+            return np.zeros(0, np.int64)
+        members, rows, _ = self._levels[int(octave)]
+        x0, y0, x1, y1 = window
+        band = members[np.searchsorted(rows, y0, "left"):np.searchsorted(rows, y1, "right")]
+        x = self.keypoints.xy[band, 0]
+        return band[(x >= x0) & (x <= x1)]
+
+
 @register
 class Orb(MosaicMethod):
     name = "orb"
-    description = "ORB keypoints of the gray mosaic; Hamming ratio-test matches, RANSAC similarity"
+    description = "ORB keypoints of the gray mosaic; LSH vote, windowed Hamming ratio-test matches, RANSAC similarity"
     Config = OrbConfig
 
     def features(self, gray):
@@ -117,81 +307,105 @@ class Orb(MosaicMethod):
                               edgeThreshold=c.patch_size, patchSize=c.patch_size,
                               fastThreshold=c.fast_threshold)
 
-    def _detect(self, image: np.ndarray, mask: np.ndarray, keypoints: int):
-        """Keypoints ``(xy, angle, size)`` and descriptors, the image's border reflected beforehand."""
+    def _detect(self, image: np.ndarray, mask: np.ndarray, keypoints: int) -> tuple[Keypoints, np.ndarray]:
+        """Keypoints (the image's border reflected beforehand) and their sizes."""
         pad = self.config.patch_size
         padded = cv2.copyMakeBorder(image, pad, pad, pad, pad, cv2.BORDER_REFLECT)
         padded_mask = cv2.copyMakeBorder(mask, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
         found, descriptors = self._detector(keypoints).detectAndCompute(padded, padded_mask)
         if descriptors is None or not found:
-            return np.zeros((0, 2), np.float32), np.zeros(0, np.float32), np.zeros(0, np.float32), \
-                np.zeros((0, 32), np.uint8)
-        xy = np.array([k.pt for k in found], np.float32) - pad
-        angle = np.array([k.angle for k in found], np.float32)
-        size = np.array([k.size for k in found], np.float32)
-        return xy, angle, size, descriptors
+            found, descriptors = (), np.zeros((0, 32), np.uint8)
+        kp = Keypoints(xy=np.array([k.pt for k in found], np.float32).reshape(-1, 2) - pad,
+                       angle=np.array([k.angle for k in found], np.float32),
+                       octave=np.array([k.octave for k in found], np.int16),
+                       descriptors=descriptors)
+        return kp, np.array([k.size for k in found], np.float32)
 
     def map_extras(self, result: MosaicResult, frame_size: tuple[int, int]) -> dict:
         mask = _covered(result.placements, frame_size, result.gray.shape)
-        xy, angle, size, descriptors = self._detect(result.gray, mask, self.config.map_keypoints)
-        return {"orb_xy": xy, "orb_angle": angle, "orb_size": size, "orb_descriptors": descriptors}
+        kp, size = self._detect(result.gray, mask, self.config.map_keypoints)
+        return {"orb_xy": kp.xy, "orb_angle": kp.angle, "orb_size": size, "orb_octave": kp.octave,
+                "orb_descriptors": kp.descriptors}
 
-    def _map_keypoints(self, gmap: GroundMap, window):
-        """Map keypoint positions and descriptors, those inside ``window = (x0, y0, x1, y1)`` if given."""
-        xy, descriptors = gmap.extras["orb_xy"], gmap.extras["orb_descriptors"]
-        if window is None:
-            return xy, descriptors
-        x0, y0, x1, y1 = window
-        inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
-        return xy[inside], descriptors[inside]
+    def index(self, gmap: GroundMap) -> OrbIndex:
+        """The map's keypoint index, built on first use and kept in ``gmap.cache``."""
+        c = self.config
+        key = ("orb_index", c.lsh_tables, c.lsh_key_bits, c.seed)
+        if key not in gmap.cache:
+            missing = {"orb_xy", "orb_angle", "orb_octave", "orb_descriptors"} - set(gmap.extras)
+            if missing:
+                raise UserError(f"map has no ORB keypoint {', '.join(sorted(missing))}; rebuild it with "
+                                "`groundmap map build --method orb`")
+            e = gmap.extras
+            keypoints = Keypoints(e["orb_xy"], e["orb_angle"], e["orb_octave"], e["orb_descriptors"])
+            gmap.cache[key] = OrbIndex(keypoints, tables=c.lsh_tables, key_bits=c.lsh_key_bits, seed=c.seed)
+        return gmap.cache[key]
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
         self.check_map(gmap)
-        if "orb_descriptors" not in gmap.extras:
-            raise UserError("map has no ORB keypoints; rebuild it with `groundmap map build --method orb`")
+        index = self.index(gmap)
         gray = self.query_gray(image)
         if gray is None or gray.shape[0] > gmap.shape[0] or gray.shape[1] > gmap.shape[1]:
             return Estimate.not_located()
-        h, w = gray.shape
+        query_image = np.clip(np.rint(gray), 0, 255).astype(np.uint8)
+        query, _ = self._detect(query_image, np.full(query_image.shape, 255, np.uint8), self.config.query_keypoints)
+        if len(query) < self.config.min_inliers:
+            return Estimate.not_located()
+        prior = tracking_prior(near, radius_px)
+        windows = [prior] if prior is not None else self._vote(index, query, gray.shape)
+        best = Estimate.not_located()
+        for window in windows:
+            est = self._fit_in_window(index, query, gray.shape, window)
+            if est.located:
+                return est
+            best = max(best, est, key=lambda e: e.score)
+        return best
+
+    def _vote(self, index: OrbIndex, query: Keypoints, shape) -> list[tuple[float, float, float]]:
+        """Windows ``(x_px, y_px, radius_px)`` around the best vote peaks for the query centre, best first."""
         c = self.config
-        window = _footprint_window(near, radius_px, (h, w))
-        map_xy, map_descriptors = self._map_keypoints(gmap, window)
-        query = np.clip(np.rint(gray), 0, 255).astype(np.uint8)
-        xy, _, _, descriptors = self._detect(query, np.full(query.shape, 255, np.uint8), c.query_keypoints)
-        if len(descriptors) < c.min_inliers or len(map_descriptors) < 2:
+        q, m = index.nearest(query, c.ratio)
+        if len(q) < c.min_votes:
+            return []
+        centres = vote_centres(query.xy[q], query.angle[q], index.keypoints.xy[m], index.keypoints.angle[m], shape)
+        h, w = shape
+        bin_px = max(MIN_VOTE_BIN_PX, math.hypot(h, w) / 2.0 * math.sin(math.radians(c.angle_error_deg)))
+        return vote_peaks(centres, bin_px, peaks=c.vote_peaks, min_votes=c.min_votes)
+
+    def _fit_in_window(self, index: OrbIndex, query: Keypoints, shape, window) -> Estimate:
+        """Match the query within the map area it covers when centred within ``window``; fit a similarity."""
+        c = self.config
+        cx, cy, radius = window
+        h, w = shape
+        reach = radius + math.hypot(w, h) / 2.0
+        area = (cx - reach, cy - reach, cx + reach, cy + reach)
+        matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
+        src, dst = [], []
+        for octave in np.unique(query.octave):
+            candidates = index.in_window(octave, area)
+            if len(candidates) < 2:
+                continue
+            rows = np.flatnonzero(query.octave == octave)
+            for q, m in _ratio_pairs(matcher.knnMatch(query.descriptors[rows], index.keypoints.descriptors[candidates],
+                                                      k=2), c.ratio):
+                src.append(rows[q])
+                dst.append(candidates[m])
+        if len(src) < c.min_inliers:
             return Estimate.not_located()
-        pairs = cv2.BFMatcher(cv2.NORM_HAMMING).knnMatch(descriptors, map_descriptors, k=2)
-        good = [m for m, n in (p for p in pairs if len(p) == 2) if m.distance < c.ratio * n.distance]
-        if len(good) < c.min_inliers:
-            return Estimate.not_located()
-        src = xy[[m.queryIdx for m in good]]
-        dst = map_xy[[m.trainIdx for m in good]]
         cv2.setRNGSeed(c.seed)
-        transform, inliers = cv2.estimateAffinePartial2D(src, dst, method=cv2.RANSAC,
+        transform, inliers = cv2.estimateAffinePartial2D(query.xy[src], index.keypoints.xy[dst], method=cv2.RANSAC,
                                                          ransacReprojThreshold=c.ransac_px,
                                                          maxIters=2000, confidence=0.995)
         count = int(inliers.sum()) if inliers is not None else 0
-        score = count / len(good)
+        score = count / len(src)
         if transform is None or count < c.min_inliers:
             return Estimate.not_located(score)
         scale = math.hypot(transform[0, 0], transform[1, 0])
         if abs(scale - 1.0) > c.max_scale_change:
             return Estimate.not_located(score)
         x, y = transform @ np.array([(w - 1) / 2.0, (h - 1) / 2.0, 1.0])
-        prior = tracking_prior(near, radius_px)
-        if prior is not None and max(abs(x - prior[0]), abs(y - prior[1])) > prior[2]:
-            return Estimate.not_located(score)  # the query is elsewhere, outside the tracking window
+        if max(abs(x - cx), abs(y - cy)) > radius:
+            return Estimate.not_located(score)  # the query is elsewhere, outside the window
         yaw = math.atan2(transform[1, 0], transform[0, 0])
         confidence = count / (count + c.min_inliers)
         return Estimate(float(x), float(y), yaw, score, confidence, True)
-
-
-def _footprint_window(near, radius_px, query_shape):
-    """Map area ``(x0, y0, x1, y1)`` a query centred within ``radius_px`` of ``near`` can cover."""
-    prior = tracking_prior(near, radius_px)
-    if prior is None:
-        return None
-    cx, cy, radius = prior
-    h, w = query_shape
-    reach = radius + math.hypot(w, h) / 2.0
-    return cx - reach, cy - reach, cx + reach, cy + reach

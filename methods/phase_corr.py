@@ -8,10 +8,9 @@ floor and does not correlate with every query.
 
 A query, normalized the same way, is located at the peak of the
 phase-correlation surface: the cross-power spectrum keeps only its phase, so
-every frequency votes equally. Because ``|M·conj(T)| = |M|·|T|``, the
-whitened cross-power spectrum is the product of the map's and the query's
-own phase spectra, so the map's half is computed once per map
-(:class:`PhaseSearcher`, kept in ``gmap.cache``). The whole-map search runs
+every frequency votes equally. The map's spectrum is computed once per map
+(:class:`PhaseSearcher`, kept in ``gmap.cache``), so a query costs its own
+spectrum and one inverse transform. The whole-map search runs
 coarse-to-fine: phase correlation on the map halved ``coarse_levels`` times
 picks the best few distinct peaks, each refined at full resolution by phase
 correlation of the query with the small map window around it. A tracking
@@ -57,7 +56,7 @@ class PhaseCorrConfig(SchwartzConfig):
 
 
 class PhaseSearcher:
-    """Phase correlation of queries over one map, with the map's coarse phase spectrum precomputed.
+    """Phase correlation of queries over one map, with the map's coarse spectrum precomputed.
 
     Parameters
     ----------
@@ -82,7 +81,7 @@ class PhaseSearcher:
         self._coarse = reduce(self.image, self.levels) if self.levels else None
         if self._coarse is not None:
             self._fft_shape = fft_shape(self._coarse.shape)
-            self._phase = _whiten(spectrum(self._coarse, self._fft_shape))
+            self._spectrum = spectrum(self._coarse, self._fft_shape)
 
     def __getstate__(self) -> dict:
         return {"image": self.image, "levels": self.levels}
@@ -95,13 +94,13 @@ class PhaseSearcher:
         """Phase-correlation surface of ``template`` (full resolution) over the coarse map.
 
         The same values as ``phase_correlation_surface(coarse map, reduced
-        template)``, from the cached map phase spectrum.
+        template)``, from the cached map spectrum.
         """
         small = reduce(template, self.levels)
         centred = (small - small.mean()) * _hann(small.shape)
-        product = _whiten(spectrum(centred.astype(np.float32, copy=False), self._fft_shape))
+        product = spectrum(centred.astype(np.float32, copy=False), self._fft_shape)
         np.conjugate(product, out=product)
-        product *= self._phase
+        product = _whiten(np.multiply(product, self._spectrum, out=product))
         surface = sfft.irfft2(product, s=self._fft_shape, workers=_workers(self._fft_shape))
         rows, cols = self._coarse.shape[0] - small.shape[0] + 1, self._coarse.shape[1] - small.shape[1] + 1
         return np.maximum(surface[:rows, :cols], 0.0)
@@ -131,6 +130,8 @@ class PhaseSearcher:
         # Coarse placements whose full-resolution equivalent lies in the window.
         cx0, cy0 = -(-x0 // factor), -(-y0 // factor)
         surface = self.coarse_surface(template)[cy0:y1 // factor + 1, cx0:x1 // factor + 1]
+        if surface.size == 0:  # a window thinner than a coarse pixel
+            return self.window_peak(template, window)
         margin = factor + 2  # a coarse peak is within a coarse pixel of the full-resolution one
         refined = []
         for cy, cx in _candidates(surface, candidates, max(2, math.ceil(EXCLUSION_PX / factor))):
