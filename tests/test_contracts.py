@@ -83,3 +83,28 @@ def test_map_load_refuses_foreign_or_truncated(tmp_path, content):
         path.write_bytes(content)
     with pytest.raises(UserError, match="bad.gmap"):
         GroundMap.load(path)
+
+
+def test_full_disk_keeps_old_map_whole(tmp_path, monkeypatch):
+    import errno
+    import zipfile
+
+    path = tmp_path / "m.gmap"
+    _tiny_map().save(path)
+    before = path.read_bytes()
+
+    def no_space(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(zipfile.ZipFile, "writestr", no_space)
+    with pytest.raises(UserError, match="disk is full"):
+        _tiny_map().save(path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["m.gmap"]
+
+
+def test_unwritable_folder_is_a_user_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(UserError, match="cannot write"):
+        _tiny_map().save(blocker / "sub" / "m.gmap")
