@@ -10,16 +10,19 @@ of those wrong answers would pass:
   in the plan), registered at a real neighbour's nominal offset; a pair
   passes at a false-match rate of e.g. 1 %;
 - localization: a query's best match *away from its true place*. Crops of
-  the map's own gray mosaic (inside the survey frames, so fully covered)
-  are located with every placement overlapping their true place ignored;
-  the best score that remains is what a wrong location scores on this
-  floor, with this method. On a floor whose texture repeats (laminate
-  prints) that includes the repeated copies, which is exactly what an
-  off-map query on such a floor matches. It costs no extra recording and
-  no map rebuild (a map file is enough), and it never uses the bench's
-  off-map test set. (Mirrored crops, never a rigid motion of the floor,
-  are cheaper but only model unique texture: on the laminate floor a
-  threshold from them let 41–54 % of off-map queries through.)
+  survey frames are located with every placement overlapping their true
+  place in the map ignored; the best score that remains is what a wrong
+  location scores on this floor, with this method. On a floor whose texture
+  repeats (laminate prints) that includes the repeated copies, which is
+  exactly what an off-map query on such a floor matches. The crops must
+  come from camera frames, not from the map's gray mosaic: blended mosaic
+  pixels are smoother than a camera picture and scored lower everywhere
+  (on the laminate floor the mosaic null's 99th percentile was 0.992
+  against 0.996 for frame crops and 0.998 for real off-map queries). It
+  costs no extra recording and no map rebuild, and never uses the bench's
+  off-map test set. (Mirrored crops, never a rigid motion of the floor, are
+  cheaper but only model unique texture: on the laminate floor a threshold
+  from them let 41–54 % of off-map queries through.)
 """
 
 from __future__ import annotations
@@ -140,18 +143,17 @@ def calibrate(null_scores, rate: float, *, min_samples: int | None = None) -> Ca
                        float(scores.max()))
 
 
-def map_crops(gray_map: np.ndarray, placements: np.ndarray, frame_size: tuple[int, int],
-              crop_shape: tuple[int, int], count: int, *, seed: int = 0) -> list[tuple[np.ndarray, tuple[float, float]]]:
-    """Random crops of a map's gray mosaic inside its placed survey frames, with their centres.
+def frame_crops(frames, placements: np.ndarray, crop_shape: tuple[int, int], count: int, *,
+                seed: int = 0) -> list[tuple[np.ndarray, tuple[float, float]]]:
+    """Random crops of survey frames, with the map position of each crop's centre.
 
     Parameters
     ----------
-    gray_map : ndarray
-        The map's gray mosaic.
-    placements : ndarray, shape (N, 3)
-        The survey frames' placements in the map (NaN rows skipped).
-    frame_size : (int, int)
-        The survey frames' ``(height, width)``.
+    frames : sequence of ndarray
+        Gray survey frames (all one size).
+    placements : ndarray, shape (len(frames), 3)
+        Each frame's placement ``(x_px, y_px, yaw)`` in the map; frames with
+        a NaN placement are skipped.
     crop_shape : (int, int)
         ``(height, width)`` of the crops (the queries to imitate).
     count : int
@@ -164,31 +166,30 @@ def map_crops(gray_map: np.ndarray, placements: np.ndarray, frame_size: tuple[in
     list of (ndarray, (float, float))
         Each crop (float32) and the map position of its centre.
     """
-    (fh, fw), (h, w) = frame_size, (int(crop_shape[0]), int(crop_shape[1]))
+    usable = [k for k in range(len(frames)) if not np.isnan(placements[k, 0])]
+    h, w = int(crop_shape[0]), int(crop_shape[1])
+    if not usable:
+        raise UserError("no placed survey frame to cut off-map null queries from")
+    fh, fw = frames[usable[0]].shape[:2]
     if h > fh or w > fw:
         raise UserError(f"crops of {h}×{w} px do not fit in the survey frames ({fh}×{fw} px); "
-                        "off-map queries of that size cannot be cut from the map")
-    boxes = []
-    for x, y in placements[~np.isnan(placements[:, 0]), :2]:
-        x0, y0 = int(round(x - (fw - 1) / 2.0)), int(round(y - (fh - 1) / 2.0))
-        if x0 >= 0 and y0 >= 0 and x0 + fw <= gray_map.shape[1] and y0 + fh <= gray_map.shape[0]:
-            boxes.append((x0, y0))
-    if not boxes:
-        raise UserError("the map has no survey frame inside its gray mosaic to cut crops from")
+                        "null queries of that size cannot be cut from them")
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(int(count)):
-        bx, by = boxes[int(rng.integers(len(boxes)))]
-        x0, y0 = bx + int(rng.integers(fw - w + 1)), by + int(rng.integers(fh - h + 1))
-        crop = np.asarray(gray_map[y0:y0 + h, x0:x0 + w], np.float32)
-        out.append((crop, (x0 + (w - 1) / 2.0, y0 + (h - 1) / 2.0)))
+        k = usable[int(rng.integers(len(usable)))]
+        y0, x0 = int(rng.integers(fh - h + 1)), int(rng.integers(fw - w + 1))
+        du, dv = x0 + (w - 1) / 2.0 - (fw - 1) / 2.0, y0 + (h - 1) / 2.0 - (fh - 1) / 2.0
+        x, y, yaw = placements[k]
+        centre = (float(x + np.cos(yaw) * du - np.sin(yaw) * dv), float(y + np.sin(yaw) * du + np.cos(yaw) * dv))
+        out.append((np.asarray(frames[k][y0:y0 + h, x0:x0 + w], np.float32), centre))
     return out
 
 
-def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]], float], gray_map: np.ndarray,
-                      placements: np.ndarray, frame_size: tuple[int, int], crop_shape: tuple[int, int], *,
-                      rate: float = 0.01, count: int | None = None, seed: int = 0) -> Calibration:
-    """The score a query must beat to be called located, from false places of map crops of its size.
+def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]], float], frames,
+                      placements: np.ndarray, crop_shape: tuple[int, int], *, rate: float = 0.01,
+                      count: int | None = None, seed: int = 0) -> Calibration:
+    """The score a query must beat to be called located, from false places of survey crops of its size.
 
     Parameters
     ----------
@@ -197,8 +198,8 @@ def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]
         final score for the crop at its best place among those that do not
         overlap its true centre ``(x_px, y_px)`` (0 when it finds nothing),
         computed exactly as ``locate`` computes its score.
-    gray_map, placements, frame_size
-        The map's gray mosaic, frame placements and frame size (see :func:`map_crops`).
+    frames, placements
+        Gray survey frames and their placements in the map (see :func:`frame_crops`).
     crop_shape : (int, int)
         The queries' ``(height, width)``: the threshold depends on it.
     rate : float
@@ -213,5 +214,5 @@ def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]
     Calibration
     """
     count = 2 * min_null_samples(rate) if count is None else int(count)
-    crops = map_crops(gray_map, placements, frame_size, crop_shape, count, seed=seed)
+    crops = frame_crops(frames, placements, crop_shape, count, seed=seed)
     return calibrate([float(score_elsewhere(crop, centre)) for crop, centre in crops], rate)

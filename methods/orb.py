@@ -140,7 +140,7 @@ class OrbConfig(MosaicConfig):
             raise UserError("ransac_px and max_scale_change must be > 0")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Keypoints:
     """ORB keypoints: positions ``xy`` (px), angles (degrees), pyramid levels and descriptors."""
 

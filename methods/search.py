@@ -20,6 +20,7 @@ The thesis shrank its ~2000×2000 map to make the search bearable
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -27,8 +28,8 @@ import numpy as np
 from datasets.errors import UserError
 
 from .features import as_feature
-from .similarity import (Peak, check_template, correlate, energy_floor, energy_integral, fft_shape,
-                         inverse_norms, local_maxima, normalize_scores, peak_in, spectrum,
+from .similarity import (Peak, box_energies, check_template, correlate, energy_floor, energy_integral,
+                         fft_shape, inverse_norms, local_maxima, normalize_scores, peak_in, spectrum,
                          subpixel_peak, template_energy, window_energy)
 
 __all__ = ["MapSearcher", "auto_levels", "phase_robustness", "reduce"]
@@ -42,6 +43,13 @@ AUTO_LEVELS = 2
 #: A coarse level is used automatically only if crops cut at the worst sampling phase still score
 #: at least this much against the reduced map at their place (see :func:`phase_robustness`).
 MIN_PHASE_ROBUSTNESS = 0.8
+
+#: The most halvings of the map: ``levels`` ≤ 4 (the candidate level then is the coarse level itself).
+MAX_LEVELS = 4
+
+#: The candidate level, one halving below ``levels``, hands this many times ``candidates`` peaks to
+#: the verification at ``levels``: each of its placements stands for 2 × 2 placements there.
+SEEDS_PER_CANDIDATE = 4
 
 #: Windows with at most this many placements (radius ≤ 64 px) are searched exhaustively: one FFT
 #: of the sub-image is then cheaper than the coarse level plus the refinement of its candidates.
@@ -65,7 +73,8 @@ def reduce(image: np.ndarray, levels: int) -> np.ndarray:
     return image
 
 
-def phase_robustness(image: np.ndarray, levels: int, *, samples: int = 8, seed: int = 0) -> float:
+def phase_robustness(image: np.ndarray, levels: int, *, samples: int = 8, seed: int = 0,
+                     coarse: np.ndarray | None = None) -> float:
     """How well a coarse search at ``levels`` can see a template that does not sit on the coarse grid.
 
     Crops of the map cut half a coarse pixel off the grid are reduced like a
@@ -73,6 +82,8 @@ def phase_robustness(image: np.ndarray, levels: int, *, samples: int = 8, seed: 
     features (I20, gray) keep scores near 1; sharp ones (LoG-enhanced gray)
     lose most of their energy to the sampling phase, and a coarse search
     would then miss the true place.
+
+    ``coarse``, if given, is ``reduce(image, levels)`` already computed.
 
     Returns
     -------
@@ -85,7 +96,7 @@ def phase_robustness(image: np.ndarray, levels: int, *, samples: int = 8, seed: 
     h, w = (min(n // 3, side) // factor * factor for n, side in zip(image.shape, (128, 160)))
     if min(h, w) < MIN_COARSE_SIDE * factor:
         return 0.0
-    coarse = reduce(image, levels)
+    coarse = reduce(image, levels) if coarse is None else coarse
     rng = np.random.default_rng(seed)
     scores = []
     for _ in range(samples):
@@ -116,7 +127,7 @@ def auto_levels(image: np.ndarray) -> int:
 
 
 class _Query:
-    """A template with what its searches reuse: its energy and its spectrum per FFT size."""
+    """A template with what its searches reuse: energy, spectrum per FFT size, reduced versions."""
 
     def __init__(self, template: np.ndarray):
         self.template = template
@@ -124,11 +135,18 @@ class _Query:
         self.real = template.dtype.kind == "f"
         self.energy = template_energy(template)
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
+        self._reduced: dict[int, _Query] = {0: self}
 
     def spectrum(self, shape) -> np.ndarray:
         if shape not in self._spectra:
             self._spectra[shape] = spectrum(self.template, shape)
         return self._spectra[shape]
+
+    def reduced(self, levels: int) -> "_Query":
+        """The template halved ``levels`` times (each level from the one above it)."""
+        if levels not in self._reduced:
+            self._reduced[levels] = _Query(reduce(self.reduced(levels - 1).template, 1))
+        return self._reduced[levels]
 
 
 class _Level:
@@ -182,26 +200,108 @@ class _Level:
         norms = inverse_norms(energies, energy_floor(self.integral, (h, w)))
         return normalize_scores(corr, query.energy, norms)
 
+    def window_scores(self, query: _Query, rows, cols) -> np.ndarray:
+        """:meth:`block_scores`, sliced from the whole surface when the block covers much of it."""
+        valid_rows, valid_cols = self.valid(query.shape)
+        if 4 * (rows[1] - rows[0]) * (cols[1] - cols[0]) >= valid_rows * valid_cols:
+            return self.scores(query)[rows[0]:rows[1], cols[0]:cols[1]]
+        return self.block_scores(query, rows, cols)
 
-def _candidates(scores: np.ndarray, count: int, radius: int) -> list[tuple[float, float]]:
-    """Sub-pixel ``(y, x)`` of the ``count`` highest local maxima, pairwise farther than ``radius``."""
+    def boxes(self, query: _Query, centres: np.ndarray, margin: int, rows, cols) -> "_Boxes":
+        """Scores of the placements within ``margin`` of each centre, all boxes in one FFT batch.
+
+        ``centres`` are (row, column) placements of this level; a box is
+        clipped to the window ``rows × cols`` and computed with one more
+        placement on each side where the map has one (for the sub-pixel fit).
+        """
+        valid_rows, valid_cols = self.valid(query.shape)
+        centres = np.column_stack([np.clip(centres[:, 0], rows[0], rows[1] - 1),
+                                   np.clip(centres[:, 1], cols[0], cols[1] - 1)]).astype(np.intp)
+        count = (min(2 * margin + 3, valid_rows), min(2 * margin + 3, valid_cols))
+        origins = np.column_stack([np.clip(centres[:, 0] - margin - 1, 0, valid_rows - count[0]),
+                                   np.clip(centres[:, 1] - margin - 1, 0, valid_cols - count[1])])
+        inner = np.column_stack([np.maximum(centres[:, 0] - margin, rows[0]) - origins[:, 0],
+                                 np.minimum(centres[:, 0] + margin + 1, rows[1]) - origins[:, 0],
+                                 np.maximum(centres[:, 1] - margin, cols[0]) - origins[:, 1],
+                                 np.minimum(centres[:, 1] + margin + 1, cols[1]) - origins[:, 1]])
+        h, w = query.shape
+        sub_h, sub_w = count[0] + h - 1, count[1] + w - 1
+        subs = np.stack([self.image[y:y + sub_h, x:x + sub_w] for y, x in origins])
+        shape = fft_shape((sub_h, sub_w))
+        corr = correlate(spectrum(subs, shape), query.spectrum(shape), shape, count, real=query.real)
+        norms = inverse_norms(box_energies(self.integral, (h, w), origins, count),
+                              energy_floor(self.integral, (h, w)))
+        return _Boxes(normalize_scores(corr, query.energy, norms), origins, inner)
+
+
+@dataclass
+class _Boxes:
+    """Score boxes around candidates: ``scores`` (K, bh, bw), their top-left ``origins`` (K, 2) in
+    placements of the level, and the ``inner`` (y0, y1, x0, x1) region of each box, relative to its
+    origin, where the candidate's answer may lie (the rest only serves the sub-pixel fit)."""
+
+    scores: np.ndarray
+    origins: np.ndarray
+    inner: np.ndarray
+
+    def maxima(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Best inner placement of every box: rows, columns (of the level) and scores."""
+        k, bh, bw = self.scores.shape
+        ys, xs = np.arange(bh), np.arange(bw)
+        inside = (((ys >= self.inner[:, 0, None]) & (ys < self.inner[:, 1, None]))[:, :, None]
+                  & ((xs >= self.inner[:, 2, None]) & (xs < self.inner[:, 3, None]))[:, None, :])
+        flat = np.where(inside, self.scores, -1.0).reshape(k, -1)
+        best = flat.argmax(axis=1)
+        iy, ix = np.divmod(best, bw)
+        return iy + self.origins[:, 0], ix + self.origins[:, 1], flat[np.arange(k), best]
+
+    def peak(self, index: int, exclusion: float) -> Peak:
+        """The :class:`Peak` of box ``index`` in placements of the level (sub-pixel, local second)."""
+        y0, y1, x0, x1 = (int(v) for v in self.inner[index])
+        peak = peak_in(self.scores[index], (y0, y1, x0, x1), exclusion_px=exclusion)
+        if peak.score <= 0:
+            return peak
+        return peak.shifted(int(self.origins[index, 1]) + x0, int(self.origins[index, 0]) + y0)
+
+    def subpixel(self, index: int, iy: int, ix: int) -> tuple[float, float]:
+        """Sub-pixel ``(y, x)`` of the level placement (iy, ix), which lies in box ``index``."""
+        oy, ox = self.origins[index]
+        x, y = subpixel_peak(self.scores[index], int(iy - oy), int(ix - ox))
+        return y + oy, x + ox
+
+
+def _peaks(scores: np.ndarray, count: int, radius: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``count`` highest local maxima, pairwise farther than ``radius`` (Chebyshev), best first.
+
+    Returns their integer ``(row, column)`` placements (K, 2) and scores (K,).
+    """
     mask = local_maxima(scores) & (scores > 0)
     flat = np.flatnonzero(mask)
-    if flat.size == 0:
-        return []
     values = scores.ravel()[flat]
     if flat.size > 32 * count:  # only the top few need sorting
         keep = np.argpartition(values, flat.size - 32 * count)[-32 * count:]
         flat, values = flat[keep], values[keep]
-    order = flat[np.argsort(values)[::-1]]
-    chosen: list[tuple[int, int]] = []
-    for index in order:
-        iy, ix = divmod(int(index), scores.shape[1])
-        if all(max(abs(iy - y), abs(ix - x)) > radius for y, x in chosen):
-            chosen.append((iy, ix))
-            if len(chosen) == count:
-                break
-    return [subpixel_peak(scores, iy, ix)[::-1] for iy, ix in chosen]
+    order = np.argsort(values, kind="stable")[::-1]
+    ys, xs = np.divmod(flat[order], scores.shape[1])
+    values = values[order]
+    alive = np.ones(len(order), bool)
+    chosen: list[int] = []
+    while len(chosen) < count and alive.any():
+        first = int(np.argmax(alive))
+        chosen.append(first)
+        alive &= np.maximum(np.abs(ys - ys[first]), np.abs(xs - xs[first])) > radius
+    return np.column_stack([ys[chosen], xs[chosen]]).astype(np.intp), values[chosen].astype(np.float64)
+
+
+def _candidates(scores: np.ndarray, count: int, radius: int) -> list[tuple[float, float]]:
+    """Sub-pixel ``(y, x)`` of the ``count`` highest local maxima, pairwise farther than ``radius``."""
+    places, _ = _peaks(scores, count, radius)
+    return [subpixel_peak(scores, iy, ix)[::-1] for iy, ix in places]
+
+
+def _level_range(bounds: tuple[int, int], factor: int, limit: int) -> tuple[int, int]:
+    """Placements of a level ``factor`` times coarser whose full-resolution equivalent lies in ``bounds``."""
+    return -(-bounds[0] // factor), min((bounds[1] - 1) // factor + 1, limit)
 
 
 class MapSearcher:
@@ -222,11 +322,19 @@ class MapSearcher:
 
     Notes
     -----
-    Building costs the choice of ``levels`` (a few reduced crops), one FFT of
-    the reduced map and the integral image of the full map's energy; the
-    full-resolution spectrum is computed on the first exhaustive search. Pickling keeps only the image and the options;
-    the caches are rebuilt on unpickling (the bench ships maps to worker
-    processes).
+    A global search of a template large enough (at least
+    :data:`MIN_COARSE_SIDE` pixels a side once halved ``levels + 1`` times)
+    starts one level coarser still: its best :data:`SEEDS_PER_CANDIDATE` ×
+    ``candidates`` peaks are verified at ``levels`` in small boxes, and the
+    verified answer is taken only if no other peak of that *candidate level*
+    could beat it (:meth:`locate`); otherwise the search starts at ``levels``.
+
+    Building costs the choice of ``levels`` (a few reduced crops), the FFTs
+    of the two reduced maps, the phase robustness of the candidate level and
+    the integral image of the full map's energy; the full-resolution
+    spectrum is computed on the first exhaustive search. Pickling keeps only
+    the image and the options; the caches are rebuilt on unpickling (the
+    bench ships maps to worker processes).
 
     Examples
     --------
@@ -255,6 +363,14 @@ class MapSearcher:
         requested = self._requested_levels
         self.levels = auto_levels(self.image) if requested is None else requested
         self._coarse = _Level(reduce(self.image, self.levels), eager=True) if self.levels else None
+        self._coarse_robustness = (phase_robustness(self.image, self.levels, coarse=self._coarse.image)
+                                   if self.levels else 1.0)
+        self._seed_level, self._seed_robustness = None, 0.0
+        if 1 <= self.levels < MAX_LEVELS:
+            seeds = reduce(self._coarse.image, 1)
+            robustness = phase_robustness(self.image, self.levels + 1, coarse=seeds)
+            if robustness > 0.0:
+                self._seed_level, self._seed_robustness = _Level(seeds, eager=True), robustness
 
     def __getstate__(self) -> dict:
         return {"image": self.image, "levels": self._requested_levels}
@@ -341,7 +457,9 @@ class MapSearcher:
             placements (a radius up to 64 px) are always searched exhaustively,
             which is faster there.
         candidates : int, optional
-            How many distinct coarse peaks are refined at full resolution.
+            How many distinct coarse peaks may be refined at full resolution:
+            the best one, and those of the others whose coarse score could
+            still beat it.
         exclusion_px : float, optional
             Radius (px, Chebyshev) that separates distinct peaks; default 8.
 
@@ -371,27 +489,121 @@ class MapSearcher:
         return self._coarse_to_fine(query, rows, cols, int(candidates), exclusion)
 
     def _coarse_to_fine(self, query: _Query, rows, cols, count: int, exclusion: float) -> Peak:
-        factor = 2 ** self.levels
-        small = _Query(reduce(query.template, self.levels))
-        coarse_rows, coarse_cols = self._coarse.valid(small.shape)
-        # Coarse placements whose full-resolution equivalent lies in the window.
-        crows = (-(-rows[0] // factor), min((rows[1] - 1) // factor + 1, coarse_rows))
-        ccols = (-(-cols[0] // factor), min((cols[1] - 1) // factor + 1, coarse_cols))
-        if crows[1] <= crows[0] or ccols[1] <= ccols[0]:
+        seeds = self._verified_seeds(query, rows, cols, count, exclusion)
+        if seeds is None:
+            seeds = self._level_seeds(query, rows, cols, count, exclusion)
+        if seeds is None:   # no placement of the coarse level lies in the window
             return self._block_peak(query, rows, cols, exclusion)
-        if 4 * (crows[1] - crows[0]) * (ccols[1] - ccols[0]) >= coarse_rows * coarse_cols:
-            # a large window: slicing the surface from the cached coarse spectrum is cheaper
-            surface = self._coarse.scores(small)[crows[0]:crows[1], ccols[0]:ccols[1]]
-        else:
-            surface = self._coarse.block_scores(small, crows, ccols)
-        refined = [self._climb(query, factor * (crows[0] + y), factor * (ccols[0] + x), rows, cols,
-                               factor + 2, exclusion)
-                   for y, x in _candidates(surface, count, max(2, math.ceil(exclusion / factor)))]
-        if not refined:
-            return Peak.none()
+        return self._refine(query, *seeds, rows, cols, exclusion)
+
+    def _level_seeds(self, query: _Query, rows, cols, count: int, exclusion: float):
+        """Sub-pixel ``(y, x)`` placements at ``levels`` of the ``count`` best coarse peaks in the window,
+        and their scores (best first); None when the window holds no coarse placement."""
+        factor = 2 ** self.levels
+        small = query.reduced(self.levels)
+        valid_rows, valid_cols = self._coarse.valid(small.shape)
+        crows, ccols = _level_range(rows, factor, valid_rows), _level_range(cols, factor, valid_cols)
+        if crows[1] <= crows[0] or ccols[1] <= ccols[0]:
+            return None
+        surface = self._coarse.window_scores(small, crows, ccols)
+        places, values = _peaks(surface, count, max(2, math.ceil(exclusion / factor)))
+        if len(places) == 0:
+            return None
+        seeds = np.array([subpixel_peak(surface, iy, ix)[::-1] for iy, ix in places]) + (crows[0], ccols[0])
+        return seeds, values
+
+    def _verified_seeds(self, query: _Query, rows, cols, count: int, exclusion: float):
+        """Seeds at ``levels`` (as :meth:`_level_seeds`) from the candidate level one halving coarser,
+        or None to start at ``levels``.
+
+        The best ``SEEDS_PER_CANDIDATE × count`` peaks of the candidate level
+        are scored at ``levels`` in small boxes. Reducing a template sharpens
+        nothing: a place scores at a finer level at most about its coarse score
+        divided by the phase robustness ρ of the candidate level (a true match
+        cut off the coarse grid loses a factor ρ there). So when the best
+        verified score is at least the first unverified peak's score / ρ, no
+        peak left out could have won, and the verified best ``count`` are the
+        seeds. Otherwise (flat coarse surfaces: features that differ between
+        query and map at low frequencies, such as gray values under other
+        light) the candidate level cannot decide, and the search starts at
+        ``levels`` as if it did not exist.
+        """
+        upper = self._seed_level
+        factor = 2 ** (self.levels + 1)
+        if upper is None or min(query.shape) < MIN_COARSE_SIDE * factor:
+            return None
+        small = query.reduced(self.levels + 1)
+        valid_rows, valid_cols = upper.valid(small.shape)
+        srows, scols = _level_range(rows, factor, valid_rows), _level_range(cols, factor, valid_cols)
+        if srows[1] <= srows[0] or scols[1] <= scols[0]:
+            return None
+        surface = upper.window_scores(small, srows, scols)
+        wanted = SEEDS_PER_CANDIDATE * count
+        places, values = _peaks(surface, wanted + 1, max(2, math.ceil(exclusion / factor)))
+        if len(places) == 0:
+            return None
+        bound = float(values[wanted]) if len(values) > wanted else 0.0
+        coarse = np.array([subpixel_peak(surface, iy, ix)[::-1] for iy, ix in places[:wanted]])
+        centres = np.rint(2.0 * (coarse + (srows[0], scols[0]))).astype(np.intp)
+        middle = query.reduced(self.levels)
+        valid_rows, valid_cols = self._coarse.valid(middle.shape)
+        lrows = _level_range(rows, factor // 2, valid_rows)
+        lcols = _level_range(cols, factor // 2, valid_cols)
+        if lrows[1] <= lrows[0] or lcols[1] <= lcols[0]:
+            return None
+        boxes = self._coarse.boxes(middle, centres, 2 + 2, lrows, lcols)
+        iy, ix, scores = boxes.maxima()
+        if not scores.max() > 0.0 or bound > self._seed_robustness * float(scores.max()):
+            return None
+        radius = max(2, math.ceil(exclusion / (factor // 2)))
+        chosen: list[int] = []
+        for k in np.argsort(-scores, kind="stable"):
+            if scores[k] > 0 and all(max(abs(iy[k] - iy[j]), abs(ix[k] - ix[j])) > radius for j in chosen):
+                chosen.append(int(k))
+                if len(chosen) == count:
+                    break
+        return np.array([boxes.subpixel(k, iy[k], ix[k]) for k in chosen]), scores[chosen]
+
+    def _refine(self, query: _Query, seeds: np.ndarray, seed_scores: np.ndarray, rows, cols,
+                exclusion: float) -> Peak:
+        """Best full-resolution peak near the seeds (placements at ``levels``, best first).
+
+        The two best seeds are refined first (the runner-up gives ``second``,
+        from which the answer's confidence comes); the others only if their
+        coarse score could still beat the best (above ρ × its full-resolution
+        score, ρ the phase robustness of ``levels``, as in
+        :meth:`_verified_seeds`), in one batch.
+        """
+        refined = self._refine_boxes(query, seeds[:2], rows, cols, exclusion)
+        bar = self._coarse_robustness * max(p.score for p in refined)
+        rest = [k for k in range(2, len(seeds)) if seed_scores[k] > bar]
+        if rest:
+            refined += self._refine_boxes(query, seeds[rest], rows, cols, exclusion)
         best = max(refined, key=lambda p: p.score)
+        if best.score <= 0:
+            return Peak.none()
         others = [p.score for p in refined if max(abs(p.ix - best.ix), abs(p.iy - best.iy)) > exclusion]
         return Peak(best.x, best.y, best.score, max([best.second, *others]), best.ix, best.iy)
+
+    def _refine_boxes(self, query: _Query, seeds: np.ndarray, rows, cols, exclusion: float) -> list[Peak]:
+        """Full-resolution peak of a box around each seed, all boxes in one FFT batch.
+
+        A box whose best placement lies on an edge the window lets it cross
+        climbs on (:meth:`_climb`), so a seed a few pixels off still finds its peak.
+        """
+        factor = 2 ** self.levels
+        margin = factor + 2
+        boxes = self._full.boxes(query, np.rint(factor * seeds).astype(np.intp), margin, rows, cols)
+        refined = []
+        for k in range(len(seeds)):
+            peak = boxes.peak(k, exclusion)
+            (oy, ox), (y0, y1, x0, x1) = boxes.origins[k], boxes.inner[k]
+            at_edge = ((peak.iy == oy + y0 > rows[0]) or (peak.iy == oy + y1 - 1 < rows[1] - 1)
+                       or (peak.ix == ox + x0 > cols[0]) or (peak.ix == ox + x1 - 1 < cols[1] - 1))
+            if peak.score > 0 and at_edge:
+                peak = self._climb(query, peak.iy, peak.ix, rows, cols, margin, exclusion)
+            refined.append(peak)
+        return refined
 
     def _block_peak(self, query: _Query, rows, cols, exclusion: float) -> Peak:
         """Peak among placements ``rows × cols``, with one pixel of margin for the sub-pixel fit."""

@@ -47,19 +47,20 @@ def fft_shape(shape) -> tuple[int, int]:
 
 
 def spectrum(image: np.ndarray, shape) -> np.ndarray:
-    """2-D spectrum of ``image`` zero-padded to ``shape``.
+    """2-D spectrum of ``image`` zero-padded to ``shape``, over the last two axes.
 
     Real float32 input gives the half spectrum (``rfft2``), complex64 the full
     one. A small image (a template) is transformed row by row first, so the
-    zero rows it is padded with cost nothing.
+    zero rows it is padded with cost nothing. A stack ``(K, h, w)`` of
+    equal-size blocks is transformed in one call (one spectrum per block).
     """
     workers = _workers(shape)
     real = image.dtype.kind == "f"
-    if 2 * image.shape[0] > shape[0]:
+    if 2 * image.shape[-2] > shape[0]:
         transform = sfft.rfft2 if real else sfft.fft2
-        return transform(image, s=shape, workers=workers)
-    rows = (sfft.rfft if real else sfft.fft)(image, n=shape[1], axis=1, workers=workers)
-    return sfft.fft(rows, n=shape[0], axis=0, workers=workers, overwrite_x=True)
+        return transform(image, s=shape, axes=(-2, -1), workers=workers)
+    rows = (sfft.rfft if real else sfft.fft)(image, n=shape[1], axis=-1, workers=workers)
+    return sfft.fft(rows, n=shape[0], axis=-2, workers=workers, overwrite_x=True)
 
 
 def correlate(map_spectrum: np.ndarray, template_spectrum: np.ndarray, shape, out_shape, *,
@@ -69,7 +70,8 @@ def correlate(map_spectrum: np.ndarray, template_spectrum: np.ndarray, shape, ou
     Parameters
     ----------
     map_spectrum, template_spectrum : ndarray
-        :func:`spectrum` of the map and of the template at ``shape``.
+        :func:`spectrum` of the map (or of a stack of map blocks, one
+        correlation per block) and of the template at ``shape``.
     shape : (int, int)
         The FFT size; at least the map's size so valid placements do not wrap.
     out_shape : (int, int)
@@ -80,16 +82,19 @@ def correlate(map_spectrum: np.ndarray, template_spectrum: np.ndarray, shape, ou
     Returns
     -------
     ndarray
-        float32 when ``real``, complex64 otherwise.
+        float32 when ``real``, complex64 otherwise; a stack for a stack.
     """
     product = np.conjugate(template_spectrum)
-    product *= map_spectrum
+    if product.shape == map_spectrum.shape:
+        product *= map_spectrum
+    else:   # a stack of blocks against one template
+        product = np.multiply(product, map_spectrum)
     workers = _workers(shape)
     if real:
         corr = sfft.irfft2(product, s=shape, workers=workers, overwrite_x=True)
     else:
         corr = sfft.ifft2(product, workers=workers, overwrite_x=True)
-    return corr[:out_shape[0], :out_shape[1]]
+    return corr[..., :out_shape[0], :out_shape[1]]
 
 
 def _energy(image: np.ndarray) -> np.ndarray:
@@ -133,6 +138,33 @@ def window_energy(integral: np.ndarray, size, origin=(0, 0), count=None) -> np.n
     out -= s[y0 + h:y0 + h + ny, x0:x0 + nx]
     out += s[y0:y0 + ny, x0:x0 + nx]
     return out
+
+
+def box_energies(integral: np.ndarray, size, origins: np.ndarray, count) -> np.ndarray:
+    """:func:`window_energy` of several equal blocks of placements at once.
+
+    Parameters
+    ----------
+    integral : ndarray
+        :func:`energy_integral` of the map.
+    size : (int, int)
+        Window ``(h, w)``.
+    origins : (K, 2) int array
+        First placement ``(row, column)`` of each block.
+    count : (int, int)
+        Placements per block ``(rows, columns)``.
+
+    Returns
+    -------
+    ndarray of float64, shape ``(K, *count)``
+    """
+    h, w = size
+    ys = origins[:, 0, None] + np.arange(count[0])   # (K, rows)
+    xs = origins[:, 1, None] + np.arange(count[1])   # (K, columns)
+    top, bottom = ys[:, :, None], ys[:, :, None] + h
+    left, right = xs[:, None, :], xs[:, None, :] + w
+    s = integral
+    return s[bottom, right] - s[top, right] - s[bottom, left] + s[top, left]
 
 
 def inverse_norms(window_energies: np.ndarray, floor: float) -> np.ndarray:
@@ -266,7 +298,7 @@ def _parabola(lo: float, mid: float, hi: float) -> float:
     curvature = lo - 2.0 * mid + hi
     if curvature >= 0.0:
         return 0.0
-    return float(np.clip(0.5 * (lo - hi) / curvature, -0.5, 0.5))
+    return min(0.5, max(-0.5, 0.5 * (lo - hi) / curvature))   # scalars: no numpy call
 
 
 def subpixel_peak(scores: np.ndarray, iy: int, ix: int) -> tuple[float, float]:

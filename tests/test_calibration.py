@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from datasets.errors import UserError
-from methods.calibration import (Calibration, calibrate, calibrate_located, exceedance_rate, map_crops,
+from methods.calibration import (Calibration, calibrate, calibrate_located, exceedance_rate, frame_crops,
                                  min_null_samples, threshold_at_rate)
 
 
@@ -49,21 +49,23 @@ def test_calibration_summary_round_trips():
     assert cal.passes(cal.threshold + 1e-9) and not cal.passes(cal.threshold)
 
 
-def test_map_crops_lie_inside_placed_frames_and_know_their_centres():
+def test_frame_crops_know_where_their_centres_lie_in_the_map():
     rng = np.random.default_rng(2)
     gray_map = rng.uniform(0, 255, (300, 400)).astype(np.float32)
-    placements = np.array([[100.0, 80.0, 0.0], [250.5, 150.0, 0.0], [np.nan, np.nan, np.nan],
-                           [390.0, 290.0, 0.0]])          # the last frame leaves the mosaic: skipped
-    crops = map_crops(gray_map, placements, (100, 120), (30, 40), 50, seed=3)
-    assert len(crops) == 50
+    placements = np.array([[99.5, 79.5, 0.0], [249.5, 149.5, np.pi / 2], [np.nan, np.nan, np.nan]])
+    frames = [gray_map[30:130, 40:160], np.rot90(gray_map[90:210, 200:300], k=1), np.zeros((100, 120))]
+    # frame 1 is turned a quarter: its pixel (u, v) shows map (249.5 − (v − 49.5), 149.5 + (u − 59.5))
+    crops = frame_crops(frames, placements, (30, 40), 60, seed=3)
+    assert len(crops) == 60
     for crop, (cx, cy) in crops:
-        x0, y0 = int(cx - 19.5), int(cy - 14.5)
-        np.testing.assert_array_equal(crop, gray_map[y0:y0 + 30, x0:x0 + 40])
-        assert any(abs(cx - px) <= 40.5 and abs(cy - py) <= 35.5 for px, py in placements[:2, :2])  # ± rounding
-    again = map_crops(gray_map, placements, (100, 120), (30, 40), 50, seed=3)
+        x0, y0 = round(cx - 19.5), round(cy - 14.5)
+        turned = round(cx - 14.5), round(cy - 19.5)
+        assert ((crop == gray_map[y0:y0 + 30, x0:x0 + 40]).all()
+                or (np.rot90(crop, k=-1) == gray_map[turned[1]:turned[1] + 40, turned[0]:turned[0] + 30]).all())
+    again = frame_crops(frames, placements, (30, 40), 60, seed=3)
     assert all((a[0] == b[0]).all() and a[1] == b[1] for a, b in zip(crops, again))
     with pytest.raises(UserError, match="do not fit"):
-        map_crops(gray_map, placements, (100, 120), (130, 40), 1)
+        frame_crops(frames, placements, (130, 40), 1)
 
 
 def _tiled_floor(rng, rows: int, cols: int, prints: int | None, tile: int = 100) -> np.ndarray:
@@ -97,7 +99,9 @@ def test_located_threshold_from_false_places_holds_on_unmapped_floor(prints):
         return 0.0 if found is None else found.score
 
     placements = np.array([[x, y, 0.0] for x in (80.0, 300.0, 520.0) for y in (60.0, 200.0, 340.0)])
-    cal = calibrate_located(score, gray_map, placements, (120, 160), (60, 80), rate=0.05, count=100, seed=1)
+    frames = [gray_map[int(y) - 60:int(y) + 60, int(x) - 80:int(x) + 80] for x, y, _ in placements]
+    placements[:, :2] -= 0.5                   # those windows' centres
+    cal = calibrate_located(score, frames, placements, (60, 80), rate=0.05, count=100, seed=1)
     assert cal.samples == 100
     on_map = [score(gray_map[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [520, 340], (20, 2))]
     off_map = [score(floor[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [320, 340], (100, 2)) + [600, 0]]
