@@ -1,15 +1,23 @@
 """Follow a sequence of frames through a map, searching near the last answer (issue 6).
 
-A robot that knows where it was a frame ago need not search the whole map:
-:class:`Tracker` asks the method to search a window of ``radius_px`` around
-the previous estimate (moved on by the last velocity when ``predict``), and
-falls back to a whole-map search when the windowed answer is not to be
-trusted: no place claimed, a confidence below ``min_confidence``, a best
-match on the window's edge (the true place most likely lies beyond it), or a
-score below ``min_score_ratio`` times the previous answer's. The last test
-matters because a window that misses the true place still has a best peak,
-and among a few thousand placements that peak can stand out from the next
-one (a fair confidence) while scoring far below a true match.
+A robot that knows where it was a frame ago need not search the whole map.
+:class:`Tracker` predicts where the frame lies (the last estimate moved on by
+the last velocity when ``predict``) and searches, in this order,
+
+1. a *tracking window* around the prediction, sized from the motion: twice
+   the largest recent prediction error plus a margin (at most ``radius_px``;
+   skipped when the recent motion needs more),
+2. a *wide window* of ``wide_radius_px``, searched coarse-to-fine, for a
+   jump larger than the tracking window,
+3. the whole map,
+
+and takes the first answer to be trusted: a place claimed, a confidence of
+at least ``min_confidence``, not on the window's edge (the true place most
+likely lies beyond it), and a score of at least ``min_score_ratio`` times the
+previous answer's. The last test matters because a window that misses the
+true place still has a best peak, and among a few thousand placements that
+peak can stand out from the next one (a fair confidence) while scoring far
+below a true match.
 
 :func:`run_track` drives a tracker over frames and, with a
 :class:`TrackWriter`, writes what Foxglove and ROS 2 tools show: the pose in
@@ -39,7 +47,19 @@ from datasets.session import Frame, Pose
 from datasets.sources import FrameSource
 from methods import Estimate, GroundMap, Method
 
+#: The largest tracking window (half-size, map px); larger motion goes to the wide window.
 DEFAULT_RADIUS_PX = 48.0
+#: The wide window: 320 mm at 1.25 mm/px, several frames of a fast robot or a few dropped frames.
+DEFAULT_WIDE_RADIUS_PX = 256.0
+#: The tracking window is this many times the largest recent prediction error (the error of a
+#: constant-velocity prediction can double from one frame to the next: a robot brakes or turns)...
+MOTION_GROWTH = 2.0
+#: ... plus this margin (px): sub-pixel jitter, and room for the answer off the window's edge.
+MOTION_MARGIN_PX = 4.0
+#: The smallest tracking window (half-size, px).
+MIN_RADIUS_PX = 8.0
+#: How many recent prediction errors size the tracking window.
+MOTION_MEMORY = 4
 #: Suits the default method on the default dataset: windows holding the true place gave
 #: confidences above 0.14 (5th percentile), windows missing it below 0.06 (95th percentile).
 DEFAULT_MIN_CONFIDENCE = 0.1
@@ -59,7 +79,9 @@ MAP_FRAME_ID = "map"
 #: How many past positions the drawn trail keeps.
 TRAIL_LENGTH = 300
 
-TRACK, GLOBAL = "track", "global"
+TRACK, WIDE, GLOBAL = "track", "wide", "global"
+#: Footprint colour (RGBA) per mode: green tracked, yellow found in the wide window, orange global.
+MODE_COLOURS = {TRACK: (0.1, 0.9, 0.2, 1.0), WIDE: (1.0, 0.9, 0.1, 1.0), GLOBAL: (1.0, 0.6, 0.0, 1.0)}
 
 
 @dataclass(frozen=True)
@@ -69,15 +91,18 @@ class Step:
     Attributes
     ----------
     estimate : Estimate
-        The answer used (the windowed one, or the global one after a fallback).
-    mode : {"track", "global"}
-        Which search gave ``estimate``.
+        The answer used.
+    mode : {"track", "wide", "global"}
+        Which search gave ``estimate``: the tracking window, the wide window
+        or the whole map.
     fallback : bool
-        A windowed search was tried and rejected before the global one.
+        A window was searched and its answer rejected before this one.
     prior : (float, float) or None
-        Centre of the window searched first, map pixels.
+        The predicted place (centre of the windows), map pixels.
     seconds : float
         Time spent in ``locate`` for this frame.
+    radius_px : float or None
+        Half-size of the first window searched (None: the whole map first).
     """
 
     estimate: Estimate
@@ -85,10 +110,11 @@ class Step:
     fallback: bool
     prior: tuple[float, float] | None
     seconds: float
+    radius_px: float | None = None
 
 
 class Tracker:
-    """Locate frame after frame, each near the last answer, with a global search to fall back on.
+    """Locate frame after frame near a prediction, widening the search only when it must.
 
     Parameters
     ----------
@@ -96,77 +122,124 @@ class Tracker:
         The method that built ``gmap``.
     gmap : GroundMap
     radius_px : float
-        Half-size of the search window around the prior, map pixels.
+        Largest half-size of the tracking window, map pixels. The window is
+        sized from the motion (:meth:`window_radius`); until two frames have
+        been located in a row it is this size.
     min_confidence : float
-        A windowed answer below this confidence triggers a global search.
+        A windowed answer below this confidence is rejected.
     min_score_ratio : float
-        So does a windowed answer scoring below this share of the previous
+        So is a windowed answer scoring below this share of the previous
         answer's score.
     predict : bool
         Move the prior on by the last velocity (map px per ns of stamp) when
         the two previous frames were both located.
+    wide_radius_px : float
+        Half-size of the wide window searched when the tracking window is
+        rejected or too small for the recent motion; 0 goes straight to the
+        whole map.
     """
 
     def __init__(self, method: Method, gmap: GroundMap, *, radius_px: float = DEFAULT_RADIUS_PX,
                  min_confidence: float = DEFAULT_MIN_CONFIDENCE,
-                 min_score_ratio: float = DEFAULT_MIN_SCORE_RATIO, predict: bool = True):
+                 min_score_ratio: float = DEFAULT_MIN_SCORE_RATIO, predict: bool = True,
+                 wide_radius_px: float = DEFAULT_WIDE_RADIUS_PX):
         if not (math.isfinite(radius_px) and radius_px >= 2 * EDGE_PX):
             raise UserError(f"--radius-px {radius_px}: need a search radius of at least {2 * EDGE_PX:g} px")
+        if not (math.isfinite(wide_radius_px) and (wide_radius_px == 0 or wide_radius_px > radius_px)):
+            raise UserError(f"--wide-radius-px {wide_radius_px}: need 0 (no wide window) or more than "
+                            f"--radius-px ({radius_px:g})")
         for option, value in (("--min-confidence", min_confidence), ("--min-score-ratio", min_score_ratio)):
             if not (math.isfinite(value) and 0.0 <= value <= 1.0):
                 raise UserError(f"{option} {value}: need a number in [0, 1]")
         method.check_map(gmap)
         self.method, self.gmap = method, gmap
-        self.radius_px, self.predict = float(radius_px), predict
+        self.radius_px, self.wide_radius_px, self.predict = float(radius_px), float(wide_radius_px), predict
         self.min_confidence, self.min_score_ratio = float(min_confidence), float(min_score_ratio)
         self._history: deque[tuple[int, float, float]] = deque(maxlen=2)   # (stamp_ns, x_px, y_px)
+        self._errors: deque[float] = deque(maxlen=MOTION_MEMORY)           # recent prediction errors, px
         self._last_score: float | None = None
+        self._modelled = False   # the last prior came from the model that predicts the next one
 
     def prior(self, stamp_ns: int) -> tuple[float, float] | None:
         """Where to search first for a frame stamped ``stamp_ns``; None means the whole map."""
+        self._modelled = not self.predict
         if not self._history:
             return None
         t1, x1, y1 = self._history[-1]
         if self.predict and len(self._history) == 2:
             t0, x0, y0 = self._history[0]
             if t1 > t0:
+                self._modelled = True
                 ahead = (stamp_ns - t1) / (t1 - t0)
                 return x1 + (x1 - x0) * ahead, y1 + (y1 - y0) * ahead
         return x1, y1
 
-    def trusted(self, estimate: Estimate, prior: tuple[float, float]) -> bool:
+    @staticmethod
+    def radius_for(error_px: float) -> float:
+        """The tracking window for a largest recent prediction error (px): growth × error + margin."""
+        return max(MIN_RADIUS_PX, MOTION_GROWTH * float(error_px) + MOTION_MARGIN_PX)
+
+    def window_radius(self) -> float:
+        """Half-size the motion asks of the tracking window: :meth:`radius_for` the largest of the
+        last :data:`MOTION_MEMORY` prediction errors, or ``radius_px`` while the motion is unknown.
+        More than ``radius_px`` means the tracking window is skipped.
+
+        Only errors of the prediction in use count: with ``predict``, those of
+        constant-velocity priors (a frame predicted without a velocity, just
+        after a global search, measures the motion, not the prediction).
+        """
+        return self.radius_for(max(self._errors)) if self._errors else self.radius_px
+
+    def trusted(self, estimate: Estimate, prior: tuple[float, float], radius_px: float | None = None) -> bool:
         """Whether a windowed answer stands: located, confident, scoring like the last, not on the edge.
 
         Where the map's border clips the window the answer may lie on that
-        border; it is then inside ``radius_px − EDGE_PX`` of the prior and stands.
+        border; it is then inside ``radius_px − EDGE_PX`` of the prior and
+        stands. ``radius_px`` is the window's (default: the largest tracking window).
         """
+        radius = self.radius_px if radius_px is None else radius_px
         if not estimate.located or estimate.confidence < self.min_confidence:
             return False
         if self._last_score is not None and estimate.score < self.min_score_ratio * self._last_score:
             return False
         reach = max(abs(estimate.x_px - prior[0]), abs(estimate.y_px - prior[1]))
-        return reach < self.radius_px - EDGE_PX
+        return reach < radius - EDGE_PX
+
+    def windows(self) -> list[tuple[str, float]]:
+        """The windows to try before the whole map, ``(mode, radius_px)`` in order."""
+        need = self.window_radius()
+        out = [(TRACK, need)] if need <= self.radius_px else []
+        if self.wide_radius_px > 0:
+            out.append((WIDE, self.wide_radius_px))
+        return out
 
     def step(self, image: np.ndarray, stamp_ns: int) -> Step:
-        """Locate one frame: in the window around the prior, else (or without a prior) in the whole map."""
+        """Locate one frame: in the windows around the prediction, else (or without one) in the whole map."""
         start = time.perf_counter()
         prior = self.prior(stamp_ns)
-        estimate, mode = None, GLOBAL
-        if prior is not None:
-            windowed = self.method.locate(self.gmap, image, near=prior, radius_px=self.radius_px)
-            if self.trusted(windowed, prior):
-                estimate, mode = windowed, TRACK
+        estimate, mode, tried = None, GLOBAL, False
+        windows = self.windows() if prior is not None else []
+        for name, radius in windows:
+            windowed = self.method.locate(self.gmap, image, near=prior, radius_px=radius)
+            if self.trusted(windowed, prior, radius):
+                estimate, mode = windowed, name
+                break
+            tried = True
         if estimate is None:
-            # The velocity stays: after a jump it is wrong for one frame (one more global search),
+            # The velocity stays: after a jump it is wrong for one frame (one more wide search),
             # but fast motion that outran the window is caught on the next frame.
             estimate = self.method.locate(self.gmap, image)
         if estimate.located:
+            if prior is not None and self._modelled:
+                self._errors.append(max(abs(estimate.x_px - prior[0]), abs(estimate.y_px - prior[1])))
             self._history.append((int(stamp_ns), estimate.x_px, estimate.y_px))
             self._last_score = estimate.score
         else:
             self._history.clear()
+            self._errors.clear()
             self._last_score = None
-        return Step(estimate, mode, prior is not None and mode == GLOBAL, prior, time.perf_counter() - start)
+        return Step(estimate, mode, tried, prior, time.perf_counter() - start,
+                    windows[0][1] if windows else None)
 
 
 def floor_pose(gmap: GroundMap, estimate: Estimate) -> Pose:
@@ -245,7 +318,7 @@ class TrackWriter(Ros2Writer):
                           outline_colors=[], fill_color=Color(0.0, 0.0, 0.0, 0.0), thickness=3.0)
 
         estimate = step.estimate
-        colour = (0.1, 0.9, 0.2, 1.0) if step.mode == TRACK else (1.0, 0.6, 0.0, 1.0)
+        colour = MODE_COLOURS[step.mode]
         shapes = [lines(ros_messages.LINE_STRIP, [point(x, y) for x, y in self._trail], (0.2, 0.5, 1.0, 0.8))]
         circles, label = [], f"{step.mode} {estimate.confidence:.2f}"
         if estimate.located:
@@ -286,6 +359,7 @@ class TrackSummary:
     frames: int = 0
     located: int = 0
     tracked: int = 0
+    widened: int = 0
     global_searches: int = 0
     fallbacks: int = 0
     seconds: float = 0.0
@@ -302,18 +376,26 @@ class TrackSummary:
         return float(np.median(self.errors_mm)) if self.errors_mm else None
 
     def median_locate_ms(self, mode: str) -> float | None:
-        """Median time per frame of the frames answered by ``mode`` ("track" or "global")."""
+        """Median time per frame of the frames answered by ``mode`` ("track", "wide" or "global")."""
         times = [s.seconds for s in self.steps if s.mode == mode]
         return float(np.median(times)) * 1e3 if times else None
+
+    @property
+    def median_track_radius_px(self) -> float | None:
+        """Median half-size of the tracking window of the tracked frames (None if there were none)."""
+        radii = [s.radius_px for s in self.steps if s.mode == TRACK]
+        return float(np.median(radii)) if radii else None
 
     def to_dict(self) -> dict:
         def rounded(value, digits):
             return None if value is None else round(value, digits)
 
-        return {"frames": self.frames, "located": self.located, "tracked": self.tracked,
+        return {"frames": self.frames, "located": self.located, "tracked": self.tracked, "widened": self.widened,
                 "global_searches": self.global_searches, "fallbacks": self.fallbacks,
                 "seconds": round(self.seconds, 3), "fps": round(self.fps, 1),
                 "track_locate_ms": rounded(self.median_locate_ms(TRACK), 3),
+                "track_radius_px": rounded(self.median_track_radius_px, 1),
+                "wide_locate_ms": rounded(self.median_locate_ms(WIDE), 3),
                 "global_locate_ms": rounded(self.median_locate_ms(GLOBAL), 3),
                 "median_error_mm": rounded(self.median_error_mm, 3), "poses_with_truth": len(self.errors_mm),
                 "stopped_by": self.stopped_by}
@@ -322,6 +404,7 @@ class TrackSummary:
         self.frames += 1
         self.located += step.estimate.located
         self.tracked += step.mode == TRACK
+        self.widened += step.mode == WIDE
         self.global_searches += step.mode == GLOBAL
         self.fallbacks += step.fallback
         self.steps.append(step)

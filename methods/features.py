@@ -14,6 +14,8 @@ measured from +x towards +y.
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 
@@ -201,21 +203,48 @@ def log_enhance(gray, *, sigma: float = 0.25, size: int = 5) -> np.ndarray:
                         borderType=cv2.BORDER_REFLECT)
 
 
+@functools.lru_cache(maxsize=16)
 def _gaussian_kernels(sigma: float) -> tuple[np.ndarray, np.ndarray]:
-    """1-D Gaussian (unit sum) and its derivative (unit response to a unit ramp), radius ⌈3σ⌉."""
+    """1-D Gaussian (unit sum) and its derivative (unit response to a unit ramp), radius ⌈3σ⌉.
+
+    Cached: every frame of a run uses the same scales (the arrays are read-only).
+    """
     radius = max(1, int(np.ceil(3.0 * sigma)))
     x = np.arange(-radius, radius + 1, dtype=np.float64)
     g = np.exp(-x ** 2 / (2.0 * sigma ** 2))
     g /= g.sum()
     d = x * g
     d /= (x * d).sum()  # cv2 filters correlate: Σ d(j)·f(x+j) = slope of a ramp f
-    return g.astype(np.float32), d.astype(np.float32)
+    g, d = g.astype(np.float32), d.astype(np.float32)
+    g.flags.writeable = d.flags.writeable = False
+    return g, d
 
 
 def _check_sigmas(sigma1: float, sigma2: float) -> None:
     if not (np.isfinite(sigma1) and np.isfinite(sigma2) and 0 < sigma1 < sigma2):
         raise UserError(f"orientation tensor: sigma1={sigma1}, sigma2={sigma2}; need 0 < sigma1 < sigma2 "
                         "(derivative scale below averaging scale, thesis eq. 4.21)")
+
+
+def _tensor_planes(g: np.ndarray, sigma1: float, sigma2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Re I20, Im I20 and I11 of a checked float32 gray image, as three float32 planes.
+
+    Five separable float32 filters and a few products, nothing else: a
+    tracked frame's features are most of its cost.
+    """
+    g = g - np.float32(g.mean(dtype=np.float64))  # derivatives ignore the mean; less float32 rounding
+    g1, d1 = _gaussian_kernels(float(sigma1))
+    g2, _ = _gaussian_kernels(float(sigma2))
+    border = cv2.BORDER_REFLECT
+    fx = cv2.sepFilter2D(g, cv2.CV_32F, d1, g1, borderType=border)
+    fy = cv2.sepFilter2D(g, cv2.CV_32F, g1, d1, borderType=border)
+    fxx, fyy = fx * fx, fy * fy
+    fx *= fy   # fx·fy; the factor 2 of Im I20 goes into the (exactly doubled) kernel below
+    re = cv2.sepFilter2D(fxx - fyy, cv2.CV_32F, g2, g2, borderType=border)
+    im = cv2.sepFilter2D(fx, cv2.CV_32F, g2 * np.float32(2.0), g2, borderType=border)
+    fxx += fyy
+    i11 = cv2.sepFilter2D(fxx, cv2.CV_32F, g2, g2, borderType=border)
+    return re, im, np.maximum(i11, 0.0, out=i11)
 
 
 def orientation_tensor(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> tuple[np.ndarray, np.ndarray]:
@@ -250,20 +279,10 @@ def orientation_tensor(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> tup
         Non-negative.
     """
     _check_sigmas(sigma1, sigma2)
-    g = as_feature(gray, name="gray", allow_complex=False)
-    g = g - np.float32(g.mean(dtype=np.float64))  # derivatives ignore the mean; less float32 rounding
-    g1, d1 = _gaussian_kernels(sigma1)
-    g2, _ = _gaussian_kernels(sigma2)
-    border = cv2.BORDER_REFLECT
-    fx = cv2.sepFilter2D(g, cv2.CV_32F, d1, g1, borderType=border)
-    fy = cv2.sepFilter2D(g, cv2.CV_32F, g1, d1, borderType=border)
-    fxx, fyy, fxy = fx * fx, fy * fy, fx * fy
-    re = cv2.sepFilter2D(fxx - fyy, cv2.CV_32F, g2, g2, borderType=border)
-    im = cv2.sepFilter2D(2.0 * fxy, cv2.CV_32F, g2, g2, borderType=border)
-    i11 = cv2.sepFilter2D(fxx + fyy, cv2.CV_32F, g2, g2, borderType=border)
-    i20 = np.empty(g.shape, np.complex64)
+    re, im, i11 = _tensor_planes(as_feature(gray, name="gray", allow_complex=False), sigma1, sigma2)
+    i20 = np.empty(re.shape, np.complex64)
     i20.real, i20.imag = re, im
-    return i20, np.maximum(i11, 0.0, out=i11)
+    return i20, i11
 
 
 def i20_angle(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> np.ndarray:
@@ -281,8 +300,9 @@ def i20_angle(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> np.ndarray:
     ndarray of float32
         Twice the local gradient direction; 0 where I20 is 0 (flat areas).
     """
-    i20, _ = orientation_tensor(gray, sigma1=sigma1, sigma2=sigma2)
-    return np.angle(i20).astype(np.float32, copy=False)
+    _check_sigmas(sigma1, sigma2)
+    re, im, _ = _tensor_planes(as_feature(gray, name="gray", allow_complex=False), sigma1, sigma2)
+    return np.arctan2(im, re)   # = np.angle(I20), without building the complex image
 
 
 def i20_ratio(gray, *, sigma1: float = 1.0, sigma2: float = 2.5, eps: float = 1e-3) -> np.ndarray:
@@ -310,10 +330,15 @@ def i20_ratio(gray, *, sigma1: float = 1.0, sigma2: float = 2.5, eps: float = 1e
     """
     if not (np.isfinite(eps) and eps >= 0):
         raise UserError(f"i20_ratio: eps={eps}; need a finite number ≥ 0")
+    _check_sigmas(sigma1, sigma2)
     g = as_feature(gray, name="gray", allow_complex=False)
-    contrast = float(g.max()) - float(g.min())
+    low, high, _, _ = cv2.minMaxLoc(g)
+    contrast = high - low
     if contrast <= 0.0:
         return np.zeros(g.shape, np.complex64)
-    i20, i11 = orientation_tensor(g, sigma1=sigma1, sigma2=sigma2)
-    denom = i11 + np.float32(eps * float(i11.mean(dtype=np.float64)) + (1e-5 * contrast) ** 2)
-    return (i20 / denom).astype(np.complex64, copy=False)
+    re, im, i11 = _tensor_planes(g, sigma1, sigma2)
+    i11 += np.float32(eps * float(i11.mean(dtype=np.float64)) + (1e-5 * contrast) ** 2)   # the denominator
+    out = np.empty(g.shape, np.complex64)
+    out.real = np.divide(re, i11, out=re)   # the same values as complex I20 / real denominator
+    out.imag = np.divide(im, i11, out=im)
+    return out

@@ -63,14 +63,14 @@ def reduce(image: np.ndarray, levels: int) -> np.ndarray:
     of the input, for maps and templates alike, so a coarse placement times
     2**levels is a full-resolution placement.
     """
-    if image.dtype.kind == "c":
-        real, imag = reduce(image.real.copy(), levels), reduce(image.imag.copy(), levels)
-        out = np.empty(real.shape, np.complex64)
-        out.real, out.imag = real, imag
-        return out
+    if levels == 0:
+        return image
+    complex_ = image.dtype.kind == "c"
+    if complex_:   # real and imaginary parts as the two channels of one float32 image, no copy
+        image = np.ascontiguousarray(image, np.complex64).view(np.float32).reshape(*image.shape, 2)
     for _ in range(levels):
         image = cv2.pyrDown(image)
-    return image
+    return image.view(np.complex64)[..., 0] if complex_ else image
 
 
 def phase_robustness(image: np.ndarray, levels: int, *, samples: int = 8, seed: int = 0,
@@ -208,30 +208,42 @@ class _Level:
         return self.block_scores(query, rows, cols)
 
     def boxes(self, query: _Query, centres: np.ndarray, margin: int, rows, cols) -> "_Boxes":
-        """Scores of the placements within ``margin`` of each centre, all boxes in one FFT batch.
+        """Scores of the placements around each centre, all boxes in one FFT batch.
 
-        ``centres`` are (row, column) placements of this level; a box is
-        clipped to the window ``rows × cols`` and computed with one more
-        placement on each side where the map has one (for the sub-pixel fit).
+        ``centres`` are (row, column) placements of this level, moved into the
+        window ``rows × cols``. A box holds at least ``margin`` placements on
+        each side of its centre and one more for the sub-pixel fit, and as
+        many more as the fast FFT size it needs anyway holds; its answer may
+        lie anywhere in it but that outer ring (where the map goes on) and
+        outside the window.
         """
         valid_rows, valid_cols = self.valid(query.shape)
-        centres = np.column_stack([np.clip(centres[:, 0], rows[0], rows[1] - 1),
-                                   np.clip(centres[:, 1], cols[0], cols[1] - 1)]).astype(np.intp)
-        count = (min(2 * margin + 3, valid_rows), min(2 * margin + 3, valid_cols))
-        origins = np.column_stack([np.clip(centres[:, 0] - margin - 1, 0, valid_rows - count[0]),
-                                   np.clip(centres[:, 1] - margin - 1, 0, valid_cols - count[1])])
-        inner = np.column_stack([np.maximum(centres[:, 0] - margin, rows[0]) - origins[:, 0],
-                                 np.minimum(centres[:, 0] + margin + 1, rows[1]) - origins[:, 0],
-                                 np.maximum(centres[:, 1] - margin, cols[0]) - origins[:, 1],
-                                 np.minimum(centres[:, 1] + margin + 1, cols[1]) - origins[:, 1]])
         h, w = query.shape
+        shape = fft_shape((2 * margin + 3 + h - 1, 2 * margin + 3 + w - 1))
+        count = (min(shape[0] - h + 1, valid_rows), min(shape[1] - w + 1, valid_cols))
+        cy = np.clip(centres[:, 0], rows[0], rows[1] - 1).astype(np.intp)
+        cx = np.clip(centres[:, 1], cols[0], cols[1] - 1).astype(np.intp)
+        oy = np.clip(cy - (count[0] - 1) // 2, 0, valid_rows - count[0])
+        ox = np.clip(cx - (count[1] - 1) // 2, 0, valid_cols - count[1])
+        inner = np.column_stack([np.maximum(oy + (oy > 0), rows[0]) - oy,
+                                 np.minimum(oy + count[0] - (oy + count[0] < valid_rows), rows[1]) - oy,
+                                 np.maximum(ox + (ox > 0), cols[0]) - ox,
+                                 np.minimum(ox + count[1] - (ox + count[1] < valid_cols), cols[1]) - ox])
         sub_h, sub_w = count[0] + h - 1, count[1] + w - 1
-        subs = np.stack([self.image[y:y + sub_h, x:x + sub_w] for y, x in origins])
-        shape = fft_shape((sub_h, sub_w))
+        subs = np.stack([self.image[y:y + sub_h, x:x + sub_w] for y, x in zip(oy, ox)])
+        origins = np.column_stack([oy, ox])
         corr = correlate(spectrum(subs, shape), query.spectrum(shape), shape, count, real=query.real)
         norms = inverse_norms(box_energies(self.integral, (h, w), origins, count),
                               energy_floor(self.integral, (h, w)))
         return _Boxes(normalize_scores(corr, query.energy, norms), origins, inner)
+
+    def point_scores(self, query: _Query, places: np.ndarray) -> np.ndarray:
+        """Scores of a few placements (rows, columns), each by one scalar product: no FFT."""
+        h, w = query.shape
+        t = query.template
+        corr = np.array([np.vdot(t, np.ascontiguousarray(self.image[y:y + h, x:x + w])) for y, x in places])
+        energies = box_energies(self.integral, (h, w), np.asarray(places, np.intp), (1, 1))[:, 0, 0]
+        return normalize_scores(corr, query.energy, inverse_norms(energies, energy_floor(self.integral, (h, w))))
 
 
 @dataclass
@@ -542,7 +554,6 @@ class MapSearcher:
         places, values = _peaks(surface, wanted + 1, max(2, math.ceil(exclusion / factor)))
         if len(places) == 0:
             return None
-        bound = float(values[wanted]) if len(values) > wanted else 0.0
         coarse = np.array([subpixel_peak(surface, iy, ix)[::-1] for iy, ix in places[:wanted]])
         centres = np.rint(2.0 * (coarse + (srows[0], scols[0]))).astype(np.intp)
         middle = query.reduced(self.levels)
@@ -551,39 +562,59 @@ class MapSearcher:
         lcols = _level_range(cols, factor // 2, valid_cols)
         if lrows[1] <= lrows[0] or lcols[1] <= lcols[0]:
             return None
-        boxes = self._coarse.boxes(middle, centres, 2 + 2, lrows, lcols)
-        iy, ix, scores = boxes.maxima()
-        if not scores.max() > 0.0 or bound > self._seed_robustness * float(scores.max()):
+        # Verify best first, ``count`` at a time, until no unverified peak could win.
+        found: list[tuple[float, int, int, float, float]] = []   # (score, row, column, y, x) at ``levels``
+        for start in range(0, len(centres), count):
+            boxes = self._coarse.boxes(middle, centres[start:start + count], 2 + 2, lrows, lcols)
+            iy, ix, scores = boxes.maxima()
+            found += [(float(scores[k]), int(iy[k]), int(ix[k]), *boxes.subpixel(k, iy[k], ix[k]))
+                      for k in range(len(scores)) if scores[k] > 0]
+            following = start + count
+            bound = float(values[following]) if following < len(values) else 0.0
+            if found and bound <= self._seed_robustness * max(f[0] for f in found):
+                break
+        else:
             return None
         radius = max(2, math.ceil(exclusion / (factor // 2)))
-        chosen: list[int] = []
-        for k in np.argsort(-scores, kind="stable"):
-            if scores[k] > 0 and all(max(abs(iy[k] - iy[j]), abs(ix[k] - ix[j])) > radius for j in chosen):
-                chosen.append(int(k))
+        chosen: list[tuple[float, int, int, float, float]] = []
+        for item in sorted(found, key=lambda f: -f[0]):
+            if all(max(abs(item[1] - c[1]), abs(item[2] - c[2])) > radius for c in chosen):
+                chosen.append(item)
                 if len(chosen) == count:
                     break
-        return np.array([boxes.subpixel(k, iy[k], ix[k]) for k in chosen]), scores[chosen]
+        return np.array([(c[3], c[4]) for c in chosen]), np.array([c[0] for c in chosen])
 
     def _refine(self, query: _Query, seeds: np.ndarray, seed_scores: np.ndarray, rows, cols,
                 exclusion: float) -> Peak:
         """Best full-resolution peak near the seeds (placements at ``levels``, best first).
 
-        The two best seeds are refined first (the runner-up gives ``second``,
-        from which the answer's confidence comes); the others only if their
-        coarse score could still beat the best (above ρ × its full-resolution
-        score, ρ the phase robustness of ``levels``, as in
-        :meth:`_verified_seeds`), in one batch.
+        The best seed is refined first; the others only if their coarse score
+        could still beat it (above ρ × its full-resolution score, ρ the phase
+        robustness of ``levels``, as in :meth:`_verified_seeds`), in one batch.
+        ``second`` is the best refined other peak, or else the score of the
+        runner-up seed at its place (a few scalar products): either is a lower
+        bound of the exhaustive second.
         """
-        refined = self._refine_boxes(query, seeds[:2], rows, cols, exclusion)
-        bar = self._coarse_robustness * max(p.score for p in refined)
-        rest = [k for k in range(2, len(seeds)) if seed_scores[k] > bar]
+        refined = self._refine_boxes(query, seeds[:1], rows, cols, exclusion)
+        bar = self._coarse_robustness * refined[0].score
+        rest = [k for k in range(1, len(seeds)) if seed_scores[k] > bar]
         if rest:
             refined += self._refine_boxes(query, seeds[rest], rows, cols, exclusion)
         best = max(refined, key=lambda p: p.score)
         if best.score <= 0:
             return Peak.none()
         others = [p.score for p in refined if max(abs(p.ix - best.ix), abs(p.iy - best.iy)) > exclusion]
+        if len(seeds) > 1 and not rest:
+            others.append(self._runner_up(query, 2 ** self.levels * seeds[1], best, rows, cols, exclusion))
         return Peak(best.x, best.y, best.score, max([best.second, *others]), best.ix, best.iy)
+
+    def _runner_up(self, query: _Query, seed: np.ndarray, best: Peak, rows, cols, exclusion: float) -> float:
+        """Best score of the 3 × 3 placements at a full-resolution seed, if it is distinct from ``best``."""
+        cy, cx = (int(round(v)) for v in seed)
+        places = [(y, x) for y in range(max(cy - 1, rows[0]), min(cy + 2, rows[1]))
+                  for x in range(max(cx - 1, cols[0]), min(cx + 2, cols[1]))
+                  if max(abs(y - best.iy), abs(x - best.ix)) > exclusion]
+        return float(self._full.point_scores(query, np.array(places)).max()) if places else 0.0
 
     def _refine_boxes(self, query: _Query, seeds: np.ndarray, rows, cols, exclusion: float) -> list[Peak]:
         """Full-resolution peak of a box around each seed, all boxes in one FFT batch.

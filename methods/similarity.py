@@ -38,7 +38,7 @@ ENERGY_FLOOR = 1e-4
 
 
 def _workers(shape) -> int:
-    return -1 if int(np.prod(shape)) >= _PARALLEL_FFT_POINTS else 1
+    return -1 if shape[0] * shape[1] >= _PARALLEL_FFT_POINTS else 1
 
 
 def fft_shape(shape) -> tuple[int, int]:
@@ -173,9 +173,10 @@ def inverse_norms(window_energies: np.ndarray, floor: float) -> np.ndarray:
     The floor keeps empty windows (e.g. uncovered mosaic canvas) at score 0
     instead of NaN or float32 rounding noise divided by a near-zero norm.
     """
-    out = np.zeros(window_energies.shape, np.float32)
     valid = window_energies > floor
-    out[valid] = 1.0 / np.sqrt(window_energies[valid])
+    out = np.sqrt(np.maximum(window_energies, floor), dtype=np.float32)
+    np.divide(np.float32(1.0), out, out=out, where=valid)
+    out[~valid] = 0.0
     return out
 
 
@@ -190,7 +191,7 @@ def normalize_scores(corr: np.ndarray, template_energy: float, inv_norms: np.nda
     out = np.abs(corr).astype(np.float32, copy=False)
     out *= inv_norms
     out *= np.float32(1.0 / np.sqrt(template_energy))
-    return np.clip(out, 0.0, 1.0, out=out)
+    return np.minimum(out, 1.0, out=out)   # both factors are ≥ 0: only rounding can pass 1
 
 
 def template_energy(template: np.ndarray) -> float:

@@ -8,7 +8,7 @@ import pytest
 
 from datasets import UserError
 from methods.features import i20_ratio, log_enhance, normalize_gray
-from methods.search import MapSearcher, phase_robustness, reduce
+from methods.search import EXHAUSTIVE_PLACEMENTS, MapSearcher, phase_robustness, reduce
 from methods.similarity import Peak, find_peak, schwartz_scores
 
 CROPS = [(60, 120), (120, 160), (200, 300)]
@@ -81,7 +81,10 @@ def test_windowed_locate_agrees_with_window_of_exhaustive_scores(planted, crop):
         block = full[y0:window[3] + 1, x0:window[2] + 1]
         expected = find_peak(block)
         assert peak.score == pytest.approx(expected.score, abs=1e-5)
-        assert peak.second == pytest.approx(expected.second, abs=1e-5)
+        if (2 * radius + 1) ** 2 <= EXHAUSTIVE_PLACEMENTS:   # searched exhaustively: the same second
+            assert peak.second == pytest.approx(expected.second, abs=1e-5)
+        else:   # coarse-to-fine: the refined runner-up, a lower bound of the window's second
+            assert 0.0 < peak.second <= expected.second + 1e-6
 
 
 def test_window_scores_match_and_are_zero_outside_the_map(planted):
