@@ -5,11 +5,11 @@ A robot that knows where it was a frame ago need not search the whole map.
 the last velocity when ``predict``) and searches, in this order,
 
 1. a *tracking window* around the prediction, sized from the motion: twice
-   the largest recent prediction error plus a margin (at most ``radius_px``;
-   skipped when the recent motion needs more),
-2. a *wide window* of ``wide_radius_px``, searched coarse-to-fine, for a
-   jump larger than the tracking window,
-3. the whole map,
+   the largest recent prediction error plus a margin (at most ``radius_px``),
+2. a *wide window*, searched coarse-to-fine: ``wide_radius_px`` after a
+   jump out of the tracking window, or the size the motion asks when that
+   is more than ``radius_px`` (then instead of the tracking window),
+3. the whole map (at once when the motion asks more than ``wide_radius_px``),
 
 and takes the first answer to be trusted: a place claimed, a confidence of
 at least ``min_confidence``, not on the window's edge (the true place most
@@ -206,12 +206,17 @@ class Tracker:
         return reach < radius - EDGE_PX
 
     def windows(self) -> list[tuple[str, float]]:
-        """The windows to try before the whole map, ``(mode, radius_px)`` in order."""
+        """The windows to try before the whole map, ``(mode, radius_px)`` in order.
+
+        Motion a tracking window can hold: that window, then the wide one.
+        More motion: one coarse-to-fine window of the size it asks, if that is
+        within ``wide_radius_px``. More still: none (the whole map at once,
+        rather than a window nearly as costly that would likely miss).
+        """
         need = self.window_radius()
-        out = [(TRACK, need)] if need <= self.radius_px else []
-        if self.wide_radius_px > 0:
-            out.append((WIDE, self.wide_radius_px))
-        return out
+        if need <= self.radius_px:
+            return [(TRACK, need)] + ([(WIDE, self.wide_radius_px)] if self.wide_radius_px > 0 else [])
+        return [(WIDE, need)] if need <= self.wide_radius_px else []
 
     def step(self, image: np.ndarray, stamp_ns: int) -> Step:
         """Locate one frame: in the windows around the prediction, else (or without one) in the whole map."""

@@ -32,7 +32,7 @@ from .similarity import (Peak, box_energies, check_template, correlate, energy_f
                          fft_shape, inverse_norms, local_maxima, normalize_scores, peak_in, spectrum,
                          subpixel_peak, template_energy, window_energy)
 
-__all__ = ["MapSearcher", "auto_levels", "phase_robustness", "reduce"]
+__all__ = ["MapSearcher", "auto_levels", "phase_robustness", "reduce", "shift_robustness"]
 
 #: Coarse search needs templates at least this many coarse pixels on each side; else full search.
 MIN_COARSE_SIDE = 8
@@ -43,6 +43,11 @@ AUTO_LEVELS = 2
 #: A coarse level is used automatically only if crops cut at the worst sampling phase still score
 #: at least this much against the reduced map at their place (see :func:`phase_robustness`).
 MIN_PHASE_ROBUSTNESS = 0.8
+
+#: The full-resolution answer climbs from its seed by single scalar products (no FFT box) when a
+#: shift as large as a seed's error (half a coarse pixel) keeps at least this share of a match's
+#: score contrast (:func:`shift_robustness`).
+MIN_SHIFT_ROBUSTNESS = 0.9
 
 #: The most halvings of the map: ``levels`` ≤ 4 (the candidate level then is the coarse level itself).
 MAX_LEVELS = 4
@@ -124,6 +129,43 @@ def auto_levels(image: np.ndarray) -> int:
         if phase_robustness(image, levels) >= MIN_PHASE_ROBUSTNESS:
             return levels
     return 0
+
+
+def shift_robustness(image: np.ndarray, shift: int, *, samples: int = 8, seed: int = 0) -> float:
+    """How much of a match's score contrast survives a shift of ``shift`` px (diagonally), in [0, 1].
+
+    Map crops are scored against the map ``shift`` pixels off and against
+    unrelated places; the result is ``(shifted − unrelated) / (1 − unrelated)``,
+    so a large constant part of the features (gray values) that makes every
+    placement score high does not pass for smoothness. Near 1: the score
+    surface rises steadily to a true peak over that distance, and a climb from
+    a seed that far off reaches the top. Sharp features (LoG-enhanced gray)
+    fall to a fraction a pixel away, between side lobes a climb could end on.
+    0 if the map is too small for the test.
+    """
+    big_h, big_w = image.shape
+    h, w = (min(n // 3, side) for n, side in zip(image.shape, (128, 160)))
+    if min(h, w) < MIN_COARSE_SIDE or big_h < h + shift + 1 or big_w < w + shift + 1:
+        return 0.0
+    rng = np.random.default_rng(seed)
+
+    def cosine(a: np.ndarray, b: np.ndarray) -> float | None:
+        energy = template_energy(a) * template_energy(b)
+        return abs(np.vdot(a, np.ascontiguousarray(b))) / math.sqrt(energy) if energy > 0.0 else None
+
+    shifted, unrelated = [], []
+    for _ in range(samples):
+        y, x = int(rng.integers(0, big_h - h - shift)), int(rng.integers(0, big_w - w - shift))
+        far_y, far_x = int(rng.integers(0, big_h - h)), int(rng.integers(0, big_w - w))
+        crop = np.ascontiguousarray(image[y:y + h, x:x + w])
+        near = cosine(crop, image[y + shift:y + h + shift, x + shift:x + w + shift])
+        far = cosine(crop, image[far_y:far_y + h, far_x:far_x + w])
+        if near is not None and far is not None:
+            shifted.append(near)
+            unrelated.append(far)
+    if not shifted or np.mean(unrelated) >= 1.0:
+        return 0.0
+    return float((np.mean(shifted) - np.mean(unrelated)) / (1.0 - np.mean(unrelated)))
 
 
 class _Query:
@@ -377,6 +419,8 @@ class MapSearcher:
         self._coarse = _Level(reduce(self.image, self.levels), eager=True) if self.levels else None
         self._coarse_robustness = (phase_robustness(self.image, self.levels, coarse=self._coarse.image)
                                    if self.levels else 1.0)
+        self._climbable = (self.levels > 0 and shift_robustness(self.image, max(1, 2 ** (self.levels - 1)))
+                           >= MIN_SHIFT_ROBUSTNESS)
         self._seed_level, self._seed_robustness = None, 0.0
         if 1 <= self.levels < MAX_LEVELS:
             seeds = reduce(self._coarse.image, 1)
@@ -592,14 +636,15 @@ class MapSearcher:
         could still beat it (above ρ × its full-resolution score, ρ the phase
         robustness of ``levels``, as in :meth:`_verified_seeds`), in one batch.
         ``second`` is the best refined other peak, or else the score of the
-        runner-up seed at its place (a few scalar products): either is a lower
+        runner-up seed at its place (one scalar product): either is a lower
         bound of the exhaustive second.
         """
-        refined = self._refine_boxes(query, seeds[:1], rows, cols, exclusion)
+        refine = self._climb_seeds if self._climbable else self._refine_boxes
+        refined = refine(query, seeds[:1], rows, cols, exclusion)
         bar = self._coarse_robustness * refined[0].score
         rest = [k for k in range(1, len(seeds)) if seed_scores[k] > bar]
         if rest:
-            refined += self._refine_boxes(query, seeds[rest], rows, cols, exclusion)
+            refined += refine(query, seeds[rest], rows, cols, exclusion)
         best = max(refined, key=lambda p: p.score)
         if best.score <= 0:
             return Peak.none()
@@ -609,12 +654,59 @@ class MapSearcher:
         return Peak(best.x, best.y, best.score, max([best.second, *others]), best.ix, best.iy)
 
     def _runner_up(self, query: _Query, seed: np.ndarray, best: Peak, rows, cols, exclusion: float) -> float:
-        """Best score of the 3 × 3 placements at a full-resolution seed, if it is distinct from ``best``."""
-        cy, cx = (int(round(v)) for v in seed)
-        places = [(y, x) for y in range(max(cy - 1, rows[0]), min(cy + 2, rows[1]))
-                  for x in range(max(cx - 1, cols[0]), min(cx + 2, cols[1]))
-                  if max(abs(y - best.iy), abs(x - best.ix)) > exclusion]
-        return float(self._full.point_scores(query, np.array(places)).max()) if places else 0.0
+        """Score at the placement nearest a full-resolution seed (inside the window), if distinct from ``best``."""
+        y = min(max(int(round(seed[0])), rows[0]), rows[1] - 1)
+        x = min(max(int(round(seed[1])), cols[0]), cols[1] - 1)
+        if max(abs(y - best.iy), abs(x - best.ix)) <= exclusion:
+            return 0.0
+        return float(self._full.point_scores(query, np.array([(y, x)]))[0])
+
+    def _climb_seeds(self, query: _Query, seeds: np.ndarray, rows, cols, exclusion: float) -> list[Peak]:
+        """Full-resolution peak near each seed by hill climbing on single scores (smooth features).
+
+        From the placement nearest the seed, move to the best of its 3 × 3
+        neighbourhood (inside the window) until the centre is best, at most
+        as far as a refinement box would reach. Each score is one scalar
+        product, far cheaper than the FFT of a box of a large template.
+        ``second`` is left 0 (no box to look for other peaks in).
+        """
+        factor = 2 ** self.levels
+        valid_rows, valid_cols = self._full.valid(query.shape)
+        known: dict[tuple[int, int], float] = {}
+
+        def score(places) -> None:
+            new = [p for p in dict.fromkeys(places) if p not in known]
+            if new:
+                known.update(zip(new, self._full.point_scores(query, np.array(new)).tolist()))
+
+        peaks = []
+        for sy, sx in factor * seeds:
+            cy = min(max(int(round(sy)), rows[0]), rows[1] - 1)
+            cx = min(max(int(round(sx)), cols[0]), cols[1] - 1)
+            for _ in range(factor + 2):
+                ring = [(y, x) for y in range(max(cy - 1, rows[0]), min(cy + 2, rows[1]))
+                        for x in range(max(cx - 1, cols[0]), min(cx + 2, cols[1]))]
+                score(ring)
+                top = max(ring, key=lambda p: (known[p], p == (cy, cx)))
+                if top == (cy, cx):
+                    break
+                cy, cx = top
+            # The sub-pixel fit uses the neighbours the map has (outside the window too), as a box would.
+            ys = [y for y in (cy - 1, cy, cy + 1) if 0 <= y < valid_rows]
+            xs = [x for x in (cx - 1, cx, cx + 1) if 0 <= x < valid_cols]
+            score([(y, cx) for y in ys] + [(cy, x) for x in xs])
+            grid = np.zeros((len(ys), len(xs)), np.float32)
+            for i, y in enumerate(ys):
+                grid[i, xs.index(cx)] = known[(y, cx)]
+            for j, x in enumerate(xs):
+                grid[ys.index(cy), j] = known[(cy, x)]
+            best = known[(cy, cx)]
+            if best <= 0.0:
+                peaks.append(Peak.none())
+                continue
+            x, y = subpixel_peak(grid, ys.index(cy), xs.index(cx))
+            peaks.append(Peak(x - xs.index(cx) + cx, y - ys.index(cy) + cy, best, 0.0, cx, cy))
+        return peaks
 
     def _refine_boxes(self, query: _Query, seeds: np.ndarray, rows, cols, exclusion: float) -> list[Peak]:
         """Full-resolution peak of a box around each seed, all boxes in one FFT batch.
