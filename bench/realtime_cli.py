@@ -23,6 +23,16 @@ def _positive(text: str) -> float:
     return value
 
 
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number >= 0")
+    return value
+
+
 def _fraction(text: str) -> float:
     try:
         value = float(text)
@@ -52,16 +62,18 @@ def _names(text: str) -> list[str]:
 
 def register(subparsers) -> None:
     """Add the ``track`` and ``speed`` sub-commands."""
-    from .speed import DEFAULT_REPEAT, TRACKING_RADIUS_PX
+    from .speed import DEFAULT_REPEAT, PRIOR_JITTER_PX, TRACKING_RADIUS_PX
     from .track import (ANNOTATIONS_TOPIC, DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
-                        MAP_TOPIC, POSE_PX_TOPIC, POSE_TOPIC)
+                        DEFAULT_WIDE_RADIUS_PX, MAP_TOPIC, POSE_PX_TOPIC, POSE_TOPIC)
 
     t = subparsers.add_parser(
         "track", help="follow a recorded session or a live camera through a map",
-        description="Locate frame after frame, each in a window around the previous estimate "
-                    "(moved on by the last velocity), with a whole-map search when the windowed answer "
-                    "is not located, below --min-confidence, scores below --min-score-ratio times the "
-                    "previous answer or lies on the window's edge. Writes --out as "
+        description="Locate frame after frame, each in a window around the previous estimate moved on "
+                    "by the last velocity, sized from the motion (twice the recent prediction error, at most "
+                    "--radius-px); after a jump out of it, in a wide window (--wide-radius-px, coarse-to-fine); "
+                    "then in the whole map. A windowed answer is rejected when it is not located, below "
+                    "--min-confidence, scores below --min-score-ratio times the previous answer or lies on "
+                    "the window's edge. Writes --out as "
                     f"frames come: {POSE_TOPIC} (geometry_msgs/msg/PoseStamped, frame 'floor', metres), "
                     f"{POSE_PX_TOPIC} (the same in map pixels, frame 'map'), {MAP_TOPIC} (the map's gray "
                     f"mosaic, once) and {ANNOTATIONS_TOPIC} (foxglove_msgs/msg/ImageAnnotations: footprint "
@@ -77,7 +89,11 @@ def register(subparsers) -> None:
     t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
     t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     t.add_argument("--radius-px", type=_positive, default=DEFAULT_RADIUS_PX,
-                   help=f"half-size of the tracking window in map pixels (default: {DEFAULT_RADIUS_PX:g})")
+                   help="largest half-size of the tracking window in map pixels; the window is sized from the "
+                        f"motion below that (default: {DEFAULT_RADIUS_PX:g})")
+    t.add_argument("--wide-radius-px", type=_non_negative, default=DEFAULT_WIDE_RADIUS_PX,
+                   help="half-size of the wide window searched after a jump out of the tracking window, "
+                        f"before the whole map; 0 = none (default: {DEFAULT_WIDE_RADIUS_PX:g})")
     t.add_argument("--min-confidence", type=_fraction, default=DEFAULT_MIN_CONFIDENCE,
                    help="a windowed answer less confident than this falls back to a whole-map search "
                         f"(default: {DEFAULT_MIN_CONFIDENCE:g}, suited to the default method; the gray "
@@ -102,12 +118,14 @@ def register(subparsers) -> None:
     s = subparsers.add_parser(
         "speed", help="time map building, global and tracking locates against cv2.matchTemplate",
         description="For each method and crop: median ms per whole-map locate and per tracking locate "
-                    f"(window of {TRACKING_RADIUS_PX:g} px around the true place moved by a few px), map "
-                    "build seconds, and in the same run, on the same map and crops, "
-                    "cv2.matchTemplate(TM_CCORR_NORMED) of the gray crop on the gray map as the baseline, "
-                    "with the ratio method/baseline and how often each answer is correct; then the "
+                    f"(window of ±{TRACKING_RADIUS_PX:g} px, the tracker's for a prediction {PRIOR_JITTER_PX} px "
+                    "off, around the true place moved by up to that), map build seconds, and in the same "
+                    "run, on the same map and crops, cv2.matchTemplate(TM_CCORR_NORMED) of the gray crop on "
+                    "the gray map as the baseline, with the ratio method/baseline and how often each answer "
+                    "is correct (and, for the first method, the same as its exhaustive search); then the "
                     "frames/s of `groundmap track` with the first method over the queries replayed as a "
-                    "serpentine path; peak memory (ru_maxrss). See docs/performance.md.")
+                    "serpentine path; peak memory (ru_maxrss); the machine (CPU model, cores, load); and "
+                    "issue 6's targets read against it. See docs/performance.md.")
     s.add_argument("--survey", type=Path, default=None,
                    help="survey session (default: the bench's data/default/, recorded when missing)")
     s.add_argument("--queries", type=Path, default=None,
@@ -163,11 +181,12 @@ def track_command(args) -> int:
         raise UserError(f"--method {args.method}: {args.map_file} was built by {gmap.method!r}; track with "
                         f"--method {gmap.method} or build a {args.method} map")
     method = methods.get(gmap.method, **gmap.config)
-    tracker = Tracker(method, gmap, radius_px=args.radius_px, min_confidence=args.min_confidence,
-                      min_score_ratio=args.min_score_ratio, predict=not args.no_predict)
+    tracker = Tracker(method, gmap, radius_px=args.radius_px, wide_radius_px=args.wide_radius_px,
+                      min_confidence=args.min_confidence, min_score_ratio=args.min_score_ratio,
+                      predict=not args.no_predict)
     frames, total, description, close = _frames_of(args)
     meta = {"source": description, "map": str(args.map_file), "radius_px": args.radius_px,
-            "min_confidence": args.min_confidence, "min_score_ratio": args.min_score_ratio,
+            "wide_radius_px": args.wide_radius_px, "min_confidence": args.min_confidence, "min_score_ratio": args.min_score_ratio,
             "predict": not args.no_predict}
     try:
         if not args.json:
@@ -193,9 +212,12 @@ def format_track(report: dict) -> str:
 
     lines = [f"{report['frames']} frames in {report['seconds']:.2f} s: {report['fps']:.1f} frames/s"
              + (" (stopped by Ctrl-C)" if report.get("stopped_by") == "interrupt" else ""),
-             f"located {report['located']}/{report['frames']}; tracked {report['tracked']}, "
-             f"global searches {report['global_searches']} (fallbacks from tracking: {report['fallbacks']})",
-             f"median locate: tracking {ms(report['track_locate_ms'])}, global {ms(report['global_locate_ms'])}"]
+             f"located {report['located']}/{report['frames']}; tracked {report['tracked']}, wide window "
+             f"{report['widened']}, global searches {report['global_searches']} (after a rejected window: "
+             f"{report['fallbacks']})",
+             f"median locate: tracking {ms(report['track_locate_ms'])} (window ±"
+             + ("-" if report["track_radius_px"] is None else f"{report['track_radius_px']:g}")
+             + f" px), wide {ms(report['wide_locate_ms'])}, global {ms(report['global_locate_ms'])}"]
     if report["median_error_mm"] is not None:
         lines.append(f"median error {report['median_error_mm']:.2f} mm over {report['poses_with_truth']} frames "
                      "with a pose (floor metres through the map's floor transform)")
@@ -228,23 +250,30 @@ def speed_command(args) -> int:
 
 
 def format_speed(report: dict) -> str:
-    """The speed report as a markdown table and a few lines."""
+    """The speed report as a markdown table and a few lines, the targets last."""
     head = ("| method | crop | map build s | global ms | first global ms | tracking ms | cv2 ms | "
-            "global / cv2 | correct: global | tracking | cv2 |")
+            "global / cv2 | correct: global | tracking | cv2 | = exhaustive |")
     lines = [head, "|" + " --- |" * (head.count("|") - 1)]
     for r in report["results"]:
+        agreement = "-" if r["exhaustive_agreement"] is None else f"{r['exhaustive_agreement']:.2f}"
         lines.append(f"| {r['method']} | {r['crop']} | {r['map_build_s']:.2f} | {r['global_ms']:.2f} | "
                      f"{r['first_global_ms']:.1f} | {r['tracking_ms']:.2f} | {r['baseline_ms']:.2f} | "
                      f"{r['ratio']:.3f} | {r['global_correct']:.2f} | {r['tracking_correct']:.2f} | "
-                     f"{r['baseline_correct']:.2f} |")
+                     f"{r['baseline_correct']:.2f} | {agreement} |")
     m = report["machine"]
     lines += ["", f"{report['repeat']} query crops per row (medians); tracking window ±{report['tracking_radius_px']:g} px; "
-                  f"correct = within {report['tolerance_mm']:g} mm of the map-relative truth",
-              f"machine: {m['cpus']} CPUs, {m['platform']}, Python {m['python']}, NumPy {m['numpy']}, "
-              f"OpenCV {m['opencv']}"]
+                  f"correct = within {report['tolerance_mm']:g} mm of the map-relative truth; "
+                  "= exhaustive: share of global answers where the exhaustive search puts them",
+              f"machine: {m['cpu_model']}, {m['cpus']} CPUs ({m['usable_cpus']} usable), load average "
+              f"{m['load_average']:g} at the start and {report['load_average_end']:g} at the end; "
+              f"{m['platform']}, Python {m['python']}, NumPy {m['numpy']}, SciPy {m['scipy']}, OpenCV {m['opencv']}"]
     if report["track"]:
         tr = report["track"]
-        lines += ["", f"track ({tr['method']}, queries replayed as a serpentine path, radius {tr['radius_px']:g} px):",
-                  format_track(tr)]
+        lines += ["", f"track ({tr['method']}, queries replayed as a serpentine path, tracking window up to "
+                      f"±{tr['radius_px']:g} px, wide window ±{tr['wide_radius_px']:g} px):", format_track(tr)]
     lines += ["", f"peak memory (ru_maxrss): {report['peak_rss_mb']:.0f} MB; total {report['seconds']:.0f} s"]
+    if report["targets"]:
+        lines += ["", "targets (issue 6):"]
+        lines += [f"- {t['target']}: {t['measured']} (target {t['limit']}): {'met' if t['met'] else 'NOT met'}"
+                  for t in report["targets"]]
     return "\n".join(lines)

@@ -6,17 +6,22 @@ then, for every crop, the same ``repeat`` query crops are located
 * over the whole map (``global_ms``; the first call, which also builds the
   method's per-map caches such as spectra, is timed apart as
   ``first_global_ms``),
-* in a tracking window of ``radius_px`` around the true place moved by up
-  to :data:`PRIOR_JITTER_PX` px (``tracking_ms``),
+* in a tracking window around the true place moved by up to
+  :data:`PRIOR_JITTER_PX` px (``tracking_ms``), of the size
+  :class:`bench.track.Tracker` opens when its predictions are off by that
+  much (``Tracker.radius_for``),
 * and by the baseline ``cv2.matchTemplate(TM_CCORR_NORMED)`` of the gray
   crop on the same map's gray mosaic (``baseline_ms``), so that
   ``ratio = global_ms / baseline_ms`` compares like with like on this machine.
 
 Each answer is also judged against the map-relative truth of the bench
-(:mod:`bench.truth`), so a fast method that got worse shows. Finally the
-default method tracks the query frames replayed as a path (a serpentine
-through the columns) with :func:`bench.track.run_track`, writing its MCAP as
-``groundmap track`` does, for a frames-per-second figure.
+(:mod:`bench.truth`), so a fast method that got worse shows, and the first
+method's global answers are compared with its exhaustive search (the same
+config with ``coarse_levels = 0``). Finally the first method tracks the
+query frames replayed as a path (a serpentine through the columns) with
+:func:`bench.track.run_track`, writing its MCAP as ``groundmap track`` does,
+for a frames-per-second figure. :func:`check_targets` reads the report
+against the targets of issue 6.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import scipy
 from tqdm import tqdm
 
 import methods
@@ -42,15 +48,25 @@ from methods.features import to_gray
 
 from .crops import centred_crop, parse_crop
 from .matrix import load_matrix
-from .track import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX, Tracker, TrackWriter,
-                    run_track)
+from .track import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX, DEFAULT_WIDE_RADIUS_PX,
+                    Tracker, TrackWriter, run_track)
 from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
 
 DEFAULT_REPEAT = 10
-#: Half-size of the tracking window timed per crop.
-TRACKING_RADIUS_PX = 24.0
-#: The tracking prior is the true place moved by a whole number of px up to this, per axis.
+#: The tracking prior is the true place moved by a whole number of px up to this, per axis
+#: (a constant-velocity prediction at 30 Hz of a robot that brakes or turns gently).
 PRIOR_JITTER_PX = 3
+#: Half-size of the tracking window timed per crop: the one the tracker opens for that error.
+TRACKING_RADIUS_PX = Tracker.radius_for(PRIOR_JITTER_PX)
+#: An answer within this distance (px) of the exhaustive search's agrees with it.
+AGREEMENT_PX = 0.5
+#: Issue 6's targets, for the first method on this crop.
+TARGET_CROP = "120x160"
+TARGET_RATIO = 0.1
+TARGET_TRACKING_MS = 1.0
+TARGET_FPS = 200.0
+TARGET_BUILD_S = 5.0
+TARGET_PEAK_MB = 2048.0
 SEED = 0
 #: Frame interval of the replayed path (30 Hz): only the constant-velocity prediction reads it.
 REPLAY_INTERVAL_NS = 33_333_333
@@ -141,9 +157,21 @@ def _share_within(points: list[tuple[float, float]], truth: np.ndarray, toleranc
     return round(float(np.mean(errors <= tolerance_px)), 3)
 
 
+def exhaustive_twin(method):
+    """The same method searching every placement at full resolution, or None if it has no coarse search."""
+    config = method.config_dict()
+    if "coarse_levels" not in config:
+        return None
+    return methods.get(method.name, **{**config, "coarse_levels": 0})
+
+
 def measure_crop(method, gmap, queries: Session, truth_px: np.ndarray, indices: np.ndarray, crop: str, *,
-                 tolerance_px: float, radius_px: float, rng: np.random.Generator) -> dict:
-    """Median times and correct shares of one method on one crop size (see the module docstring)."""
+                 tolerance_px: float, radius_px: float, rng: np.random.Generator, exhaustive=None) -> dict:
+    """Median times and correct shares of one method on one crop size (see the module docstring).
+
+    With ``exhaustive`` (from :func:`exhaustive_twin`), also the share of
+    global answers within :data:`AGREEMENT_PX` of its answers (untimed).
+    """
     cut = centred_crop(*parse_crop(crop), queries.frames[0].image.shape[:2])
     images = [cut.apply(queries.frames[i].image) for i in indices]
     truth = truth_px[indices]
@@ -164,12 +192,17 @@ def measure_crop(method, gmap, queries: Session, truth_px: np.ndarray, indices: 
         base_found.append(where)
         times["baseline"].append(ms)
     global_ms, baseline_ms = _median(times["global"]), _median(times["baseline"])
+    agreement = None
+    if exhaustive is not None:
+        full = [exhaustive.locate(gmap, image) for image in images]
+        agreement = _share_within(found, np.array([(e.x_px, e.y_px) if e.located else (np.nan, np.nan)
+                                                   for e in full]), AGREEMENT_PX)
     return {"method": method.name, "crop": crop, "queries": len(images), "first_global_ms": round(first_ms, 3),
             "global_ms": global_ms, "tracking_ms": _median(times["tracking"]), "baseline_ms": baseline_ms,
             "ratio": round(global_ms / baseline_ms, 4) if baseline_ms > 0 else None,
             "global_correct": _share_within(found, truth, tolerance_px),
             "tracking_correct": _share_within(track_found, truth, tolerance_px),
-            "baseline_correct": _share_within(base_found, truth, tolerance_px)}
+            "baseline_correct": _share_within(base_found, truth, tolerance_px), "exhaustive_agreement": agreement}
 
 
 def serpentine_order(poses: np.ndarray, survey: Session) -> np.ndarray:
@@ -197,6 +230,7 @@ def replay_frames(queries: Session, order: np.ndarray) -> list[Frame]:
 
 
 def track_throughput(method, gmap, survey: Session, queries: Session, *, radius_px: float = DEFAULT_RADIUS_PX,
+                     wide_radius_px: float = DEFAULT_WIDE_RADIUS_PX,
                      min_confidence: float = DEFAULT_MIN_CONFIDENCE,
                      min_score_ratio: float = DEFAULT_MIN_SCORE_RATIO) -> dict:
     """Frames per second of ``groundmap track`` (locating and writing its MCAP) over the replayed path."""
@@ -204,19 +238,67 @@ def track_throughput(method, gmap, survey: Session, queries: Session, *, radius_
     if np.isnan(poses[:, :2]).any():
         raise UserError("queries: every query needs a pose to be replayed as a path")
     frames = replay_frames(queries, serpentine_order(poses, survey))
-    tracker = Tracker(method, gmap, radius_px=radius_px, min_confidence=min_confidence,
-                      min_score_ratio=min_score_ratio)
+    tracker = Tracker(method, gmap, radius_px=radius_px, wide_radius_px=wide_radius_px,
+                      min_confidence=min_confidence, min_score_ratio=min_score_ratio)
     with tempfile.TemporaryDirectory(prefix="groundmap-speed-") as folder:
         with TrackWriter(Path(folder) / "track.mcap", gmap) as writer:
             summary = run_track(frames, tracker, writer=writer, progress=False)
-    return {"method": method.name, "radius_px": radius_px, "min_confidence": min_confidence,
-            "min_score_ratio": min_score_ratio, **summary.to_dict()}
+    return {"method": method.name, "radius_px": radius_px, "wide_radius_px": wide_radius_px,
+            "min_confidence": min_confidence, "min_score_ratio": min_score_ratio, **summary.to_dict()}
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux), else what :mod:`platform` knows."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def machine() -> dict:
-    """What the numbers were measured on."""
-    return {"cpus": os.cpu_count(), "platform": platform.platform(), "processor": platform.processor(),
-            "python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__}
+    """What the numbers were measured on, and how busy it was (1-minute load average at the start)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:   # not on Linux
+        cores = os.cpu_count()
+    return {"cpus": os.cpu_count(), "usable_cpus": cores, "cpu_model": cpu_model(),
+            "load_average": round(os.getloadavg()[0], 2), "platform": platform.platform(),
+            "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+            "opencv": cv2.__version__}
+
+
+def check_targets(report: dict) -> list[dict]:
+    """Issue 6's targets read against a report: ``{"target", "limit", "measured", "met"}`` each.
+
+    The per-crop targets use the first method's :data:`TARGET_CROP` row (absent
+    when that crop was not measured); "same answers as the exhaustive search"
+    needs that row's ``exhaustive_agreement``.
+    """
+    rows = [r for r in report["results"] if r["method"] == report["results"][0]["method"]] if report["results"] else []
+    row = next((r for r in rows if r["crop"] == TARGET_CROP), None)
+    out = []
+
+    def add(target: str, limit: str, measured, met: bool) -> None:
+        out.append({"target": target, "limit": limit, "measured": measured, "met": bool(met)})
+
+    if row is not None:
+        add(f"global locate / cv2 ({row['method']}, {TARGET_CROP})", f"<= {TARGET_RATIO:g}", row["ratio"],
+            row["ratio"] is not None and row["ratio"] <= TARGET_RATIO)
+        if row["exhaustive_agreement"] is not None:
+            add("global answers = exhaustive search", "1.0", row["exhaustive_agreement"],
+                row["exhaustive_agreement"] >= 1.0)
+        add(f"tracking locate ms ({TARGET_CROP})", f"<= {TARGET_TRACKING_MS:g}", row["tracking_ms"],
+            row["tracking_ms"] <= TARGET_TRACKING_MS)
+    if rows:
+        add("map build s", f"<= {TARGET_BUILD_S:g}", rows[0]["map_build_s"], rows[0]["map_build_s"] <= TARGET_BUILD_S)
+    if report["track"]:
+        add("groundmap track frames/s", f">= {TARGET_FPS:g}", report["track"]["fps"],
+            report["track"]["fps"] >= TARGET_FPS)
+    add("peak memory MB", f"<= {TARGET_PEAK_MB:g}", report["peak_rss_mb"], report["peak_rss_mb"] <= TARGET_PEAK_MB)
+    return out
 
 
 def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: list[str],
@@ -237,7 +319,8 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
     tolerance_mm : float
         An answer within this distance of the truth counts as correct.
     radius_px : float
-        Tracking window of the per-crop tracking locates.
+        Tracking window of the per-crop tracking locates (default: the
+        tracker's window for a :data:`PRIOR_JITTER_PX` prediction error).
     track : bool
         Also measure the tracking throughput on the replayed path.
     progress : bool
@@ -250,16 +333,19 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
         ``tracking_radius_px``, ``results`` (one row per method and crop:
         ``method, crop, queries, map_build_s, first_global_ms, global_ms,
         tracking_ms, baseline_ms, ratio, global_correct, tracking_correct,
-        baseline_correct, peak_rss_mb`` — the last is the peak while that
-        method ran, sessions included), ``track`` (or None), ``peak_rss_mb``
-        (of the whole run, not of recording a missing default dataset) and
-        ``seconds``.
+        baseline_correct, exhaustive_agreement, peak_rss_mb`` — the
+        agreement only for the first method, the peak while that method ran,
+        sessions included), ``track`` (or None), ``peak_rss_mb`` (of the whole
+        run, not of recording a missing default dataset),
+        ``load_average_end``, ``seconds`` and ``targets``
+        (:func:`check_targets`).
     """
     if repeat < 1:
         raise UserError(f"--repeat {repeat}: must be at least 1")
     for crop in crops:
         parse_crop(crop)
     instances = [methods.get(name) for name in method_names]
+    machine_info = machine()   # before the run loads the machine
     start, memory = time.perf_counter(), PeakMemory()
     survey = read_session(survey_path)
     queries = read_session(queries_path)
@@ -287,7 +373,8 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
                 truth = map_relative_truth(centres, survey_poses, gmap.placements, gmap.frame_size,
                                            gmap.mm_per_px)
                 row = measure_crop(method, gmap, queries, truth, indices, crop, tolerance_px=tolerance_px,
-                                   radius_px=radius_px, rng=np.random.default_rng([SEED, crop_index]))
+                                   radius_px=radius_px, rng=np.random.default_rng([SEED, crop_index]),
+                                   exhaustive=exhaustive_twin(method) if position == 0 else None)
                 rows.append({**row, "map_build_s": round(build_s / 1e3, 3)})
                 bar.update(1)
             if track and position == 0:
@@ -298,7 +385,9 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
             method_peak = round(memory.peak_mb(), 1)
             for row in rows[-len(crops):]:
                 row["peak_rss_mb"] = method_peak
-    return {"machine": machine(), "survey": str(survey_path), "queries": str(queries_path), "repeat": len(indices),
-            "tolerance_mm": tolerance_mm, "tracking_radius_px": radius_px, "results": rows,
-            "track": track_report, "peak_rss_mb": round(memory.overall_mb, 1),
-            "seconds": round(time.perf_counter() - start, 1)}
+    report = {"machine": machine_info, "survey": str(survey_path), "queries": str(queries_path),
+              "repeat": len(indices), "tolerance_mm": tolerance_mm, "tracking_radius_px": radius_px,
+              "results": rows, "track": track_report, "peak_rss_mb": round(memory.overall_mb, 1),
+              "load_average_end": round(os.getloadavg()[0], 2), "seconds": round(time.perf_counter() - start, 1)}
+    report["targets"] = check_targets(report)
+    return report

@@ -5,11 +5,11 @@ A robot that knows where it was a frame ago need not search the whole map.
 the last velocity when ``predict``) and searches, in this order,
 
 1. a *tracking window* around the prediction, sized from the motion: twice
-   the largest recent prediction error plus a margin (at most ``radius_px``),
-2. a *wide window*, searched coarse-to-fine: ``wide_radius_px`` after a
-   jump out of the tracking window, or the size the motion asks when that
-   is more than ``radius_px`` (then instead of the tracking window),
-3. the whole map (at once when the motion asks more than ``wide_radius_px``),
+   the largest recent prediction error plus a margin, at most ``radius_px``
+   (when the motion asks more, straight to 3),
+2. a *wide window* of ``wide_radius_px``, searched coarse-to-fine, for a
+   jump out of the tracking window,
+3. the whole map,
 
 and takes the first answer to be trusted: a place claimed, a confidence of
 at least ``min_confidence``, not on the window's edge (the true place most
@@ -134,9 +134,8 @@ class Tracker:
         Move the prior on by the last velocity (map px per ns of stamp) when
         the two previous frames were both located.
     wide_radius_px : float
-        Half-size of the wide window searched when the tracking window is
-        rejected or too small for the recent motion; 0 goes straight to the
-        whole map.
+        Half-size of the wide window searched when the tracking window's
+        answer is rejected; 0 goes straight to the whole map.
     """
 
     def __init__(self, method: Method, gmap: GroundMap, *, radius_px: float = DEFAULT_RADIUS_PX,
@@ -208,15 +207,17 @@ class Tracker:
     def windows(self) -> list[tuple[str, float]]:
         """The windows to try before the whole map, ``(mode, radius_px)`` in order.
 
-        Motion a tracking window can hold: that window, then the wide one.
-        More motion: one coarse-to-fine window of the size it asks, if that is
-        within ``wide_radius_px``. More still: none (the whole map at once,
-        rather than a window nearly as costly that would likely miss).
+        While the motion is predictable (:meth:`window_radius` within
+        ``radius_px``): the tracking window, then the wide window for a
+        sudden jump. Otherwise none: when recent frames jumped by more than a
+        tracking window holds, a window wide enough costs about what the
+        whole map does (the reduced-map stage of the search is a small part
+        of it) and would often need the whole-map search after it anyway.
         """
         need = self.window_radius()
-        if need <= self.radius_px:
-            return [(TRACK, need)] + ([(WIDE, self.wide_radius_px)] if self.wide_radius_px > 0 else [])
-        return [(WIDE, need)] if need <= self.wide_radius_px else []
+        if need > self.radius_px:
+            return []
+        return [(TRACK, need)] + ([(WIDE, self.wide_radius_px)] if self.wide_radius_px > 0 else [])
 
     def step(self, image: np.ndarray, stamp_ns: int) -> Step:
         """Locate one frame: in the windows around the prediction, else (or without one) in the whole map."""

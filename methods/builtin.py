@@ -1,7 +1,8 @@
 """Imports every built-in method module so that each registers itself.
 
 The order is the listing order of ``groundmap methods``: the thesis's five
-map types first, then the two baselines.
+map types first, then their beyond-the-thesis variants (``*_global``, also in
+``schwartz_methods``), then the two baselines.
 """
 
 from . import schwartz_methods  # noqa: F401  isort: skip

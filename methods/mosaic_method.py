@@ -27,13 +27,14 @@ from .estimate import Estimate
 from .features import to_gray
 from .groundmap import GroundMap
 from .mosaic_common import MosaicResult
+from .mosaic_global import mosaic_global
 from .mosaic_sequential import mosaic_sequential
 from .similarity import Peak
 
 #: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, every_other,
-#: stop_search_px, column_search_px, min_overlap, score) -> MosaicResult``. The global
-#: pair-graph strategy joins when it is wired in.
-MOSAICS = {"sequential": mosaic_sequential}
+#: stop_search_px, column_search_px, min_overlap, score) -> MosaicResult``: the thesis's
+#: column-by-column chain, or every overlapping pair solved at once (:mod:`.mosaic_global`).
+MOSAICS = {"sequential": mosaic_sequential, "global": mosaic_global}
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,8 @@ class MosaicConfig:
     Attributes
     ----------
     mosaic : str
-        Mosaicing strategy: ``"sequential"`` (the thesis's column by column).
+        Mosaicing strategy: ``"sequential"`` (the thesis's column by column) or
+        ``"global"`` (every overlapping pair registered, all placements solved at once).
     stop_search_px : int
         Half-width (px) of the search around the nominal stop step when
         matching successive stops of a column.
@@ -62,8 +64,7 @@ class MosaicConfig:
 
     def __post_init__(self):
         if self.mosaic not in MOSAICS:
-            later = " (the global pair-graph mosaic is not available yet)" if self.mosaic == "global" else ""
-            raise UserError(f"mosaic={self.mosaic!r}: unknown mosaicing strategy{later}; "
+            raise UserError(f"mosaic={self.mosaic!r}: unknown mosaicing strategy; "
                             f"choose one of {', '.join(MOSAICS)}")
         for name in ("stop_search_px", "column_search_px"):
             value = getattr(self, name)

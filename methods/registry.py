@@ -17,7 +17,7 @@ from .base import Method
 ENTRY_POINT_GROUP = "groundmap.methods"
 _REGISTRY: dict[str, type[Method]] = {}
 _plugins_loaded = False
-DEFAULT_METHOD = "i20_ratio"
+DEFAULT_METHOD = "i20_ratio_global"
 
 
 def register(cls: type[Method]) -> type[Method]:

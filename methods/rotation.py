@@ -21,6 +21,8 @@ camera at the same place would see the floor, so searching with
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -33,7 +35,8 @@ from .features import orientation_tensor
 from .similarity import Peak, find_peak
 
 
-def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0) -> np.ndarray:
+def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0, *,
+              interpolation: int = cv2.INTER_LANCZOS4) -> np.ndarray:
     """What a camera at the same centre sees when turned by ``yaw`` and ``scale`` times farther.
 
     Pixel ``q`` of the output shows the point ``c + scale·R(yaw)·(q − c)`` of
@@ -52,6 +55,9 @@ def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0) -> np.ndarray:
     scale : float
         Floor size of an output pixel relative to an input pixel (> 0);
         above 1 the content appears smaller.
+    interpolation : int
+        OpenCV interpolation flag; bicubic is 4× cheaper and good enough
+        where only a match score is wanted (:func:`locate_robust`).
 
     Returns
     -------
@@ -67,7 +73,7 @@ def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0) -> np.ndarray:
     cos, sin = np.cos(yaw) * scale, np.sin(yaw) * scale
     lin = np.array([[cos, -sin], [sin, cos]])
     m = np.hstack([lin, (c - lin @ c)[:, None]])
-    return cv2.warpAffine(image, m, (w, h), flags=cv2.INTER_LANCZOS4 | cv2.WARP_INVERSE_MAP,
+    return cv2.warpAffine(image, m, (w, h), flags=interpolation | cv2.WARP_INVERSE_MAP,
                           borderMode=cv2.BORDER_REFLECT_101)
 
 
@@ -388,3 +394,153 @@ def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     th, tw = h - 2 * margin, w - 2 * margin
     return TurnedMatch(peak.x + (tw - 1) / 2.0, peak.y + (th - 1) / 2.0, yaw, best.scale, float(peak.score),
                        float(first.second))
+
+
+def away_windows(centre: tuple[float, float], template_shape: tuple[int, int],
+                 map_shape: tuple[int, int]) -> list[tuple[int, int, int, int]]:
+    """Windows of top-left placements (inclusive) that cover every placement NOT overlapping ``centre``.
+
+    The placements whose window overlaps the one centred on ``centre`` form
+    a rectangle; what is left of the map is at most four strips (left,
+    right, and above and below the rectangle), each searched as a window.
+    That keeps a null sample as cheap as a global search instead of an
+    exhaustive score surface.
+    """
+    (th, tw), (big_h, big_w) = template_shape, map_shape
+    x_max, y_max = big_w - tw, big_h - th
+    x0, y0 = centre[0] - (tw - 1) / 2.0, centre[1] - (th - 1) / 2.0
+    left, right = math.floor(x0 - tw), math.ceil(x0 + tw)
+    top, bottom = math.floor(y0 - th), math.ceil(y0 + th)
+    strips = [(0, 0, left, y_max), (right, 0, x_max, y_max),
+              (left + 1, 0, right - 1, top), (left + 1, bottom, right - 1, y_max)]
+    out = []
+    for a, b, c, d in strips:
+        a, b, c, d = max(a, 0), max(b, 0), min(c, x_max), min(d, y_max)
+        if a <= c and b <= d:
+            out.append((a, b, c, d))
+    return out
+
+
+def _best_place(searcher, template: np.ndarray, *, window, coarse: bool, candidates: int,
+                away_from) -> Peak:
+    """Best top-left place of ``template`` in ``window``, or away from ``away_from`` (a null sample)."""
+    if away_from is None:
+        return searcher.locate(template, window=window, coarse=coarse, candidates=candidates)
+    peaks = [searcher.locate(template, window=part, coarse=coarse, candidates=candidates)
+             for part in away_windows(away_from, template.shape, searcher.shape)]
+    return max(peaks, key=lambda p: p.score, default=Peak.none())
+
+
+def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: np.ndarray, *,
+                  window=None, coarse: bool = True, candidates: int = 4,
+                  yaws: Sequence[float] = tuple(np.radians((-2.0, 0.0, 2.0))),
+                  scales: Sequence[float] = (0.98, 1.0, 1.02), radius_px: int = 6,
+                  fallback_yaws: Sequence[float] = tuple(np.radians((-3.0, 3.0))),
+                  threshold: float | None = None,
+                  away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
+    """Locate a query that may be turned by a few degrees, at the cost of about one global search.
+
+    1. one unturned global (or tracking-window) search gives the place;
+    2. around it (± ``radius_px``) the query is turned back by each of
+       ``yaws`` and searched in that tiny window (each well under a
+       millisecond); the best yaw is refined by a parabola, then climbed
+       at half the step until it is the best of three and refined by their
+       parabola, then the scale the same way over
+       ``scales`` (at the evaluated yaw), and the query searched once more
+       at the refined yaw and scale;
+    3. only when that score does not pass ``threshold`` (or when
+       ``threshold`` is None, as for null samples) the global search is
+       repeated with the query turned back by each of ``fallback_yaws``
+       (bigger turns), each refined as in 2, and the best kept.
+
+    A null sample (``away_from`` set, ``threshold`` None) therefore scores
+    the maximum over every stage, so ``score > threshold`` of a real query
+    is exactly as likely as for a null sample: a calibrated threshold keeps
+    its false-location rate.
+
+    Parameters
+    ----------
+    searcher : methods.search.MapSearcher
+        Searcher of the map's feature image.
+    features : callable
+        The method's ``features(gray)``.
+    gray : ndarray
+        float32 gray query.
+    window : (x0, y0, x1, y1), optional
+        Top-left placements of the unturned query to search (tracking); default all.
+    coarse, candidates
+        Options of the global searches (see ``MapSearcher.locate``).
+    yaws : sequence of float
+        Evenly spaced yaw offsets (radians, increasing) tried around each first place.
+    scales : sequence of float
+        Evenly spaced scales tried (increasing).
+    radius_px : int
+        Half-width of the window searched around a first place.
+    fallback_yaws : sequence of float
+        Yaws (radians) of the extra global searches.
+    threshold : float, optional
+        Score above which step 3 is skipped.
+    away_from : (float, float), optional
+        True map position of the query's centre: every placement
+        overlapping it is ignored (a null sample of a false location).
+
+    Returns
+    -------
+    TurnedMatch or None
+        None when nothing matched at all (zero score).
+    """
+    h, w = gray.shape
+    spread = max(abs(float(v)) for v in yaws) + max(abs(float(s) - 1.0) for s in scales)
+    step = 0.5 * (float(yaws[1]) - float(yaws[0])) if len(yaws) > 1 else 0.0
+
+    def refine(first: Peak, first_w: int, first_h: int, seed_yaw: float) -> TurnedMatch | None:
+        margin = _margin((h, w), abs(seed_yaw) + spread)
+        th, tw = h - 2 * margin, w - 2 * margin
+        cx, cy = first.x + (first_w - 1) / 2.0, first.y + (first_h - 1) / 2.0
+        x0, y0 = cx - (tw - 1) / 2.0, cy - (th - 1) / 2.0
+        near = (x0 - radius_px, y0 - radius_px, x0 + radius_px, y0 + radius_px)
+
+        @functools.lru_cache(maxsize=None)
+        def peak_at(yaw: float, scale: float) -> Peak:
+            turned_back = (warp_view(gray, -yaw, 1.0 / scale, interpolation=cv2.INTER_CUBIC)
+                           if (yaw or scale != 1.0) else gray)
+            return searcher.locate(features(turned_back)[margin:h - margin, margin:w - margin],
+                                   window=near, coarse=False)
+
+        yaw = rotation_search(lambda a, _s: peak_at(a, 1.0).score, [seed_yaw + float(v) for v in yaws]).yaw
+        centre = yaw
+        for _ in range(3 if step else 0):
+            # a parabola over the coarse grid is biased near its ends: climb at half the step until
+            # the middle of three yaws is the best, then refine by their parabola
+            fine = rotation_search(lambda a, _s: peak_at(a, 1.0).score, [centre - step, centre, centre + step])
+            yaw, best = fine.yaw, int(np.argmax(fine.scores[:, 0]))
+            if best == 1:
+                break
+            centre += (best - 1) * step
+        # scales at the evaluated centre yaw (its scale-1 score is cached), then one search at the refined pair
+        scale = rotation_search(lambda _a, s: peak_at(centre, s).score, [centre], scales=scales).scale
+        peak = peak_at(yaw, scale)
+        if peak.score <= 0.0:
+            return None
+        return TurnedMatch(peak.x + (tw - 1) / 2.0, peak.y + (th - 1) / 2.0, yaw, scale, float(peak.score),
+                           float(first.second))
+
+    best = None
+    first = _best_place(searcher, features(gray), window=window, coarse=coarse, candidates=candidates,
+                        away_from=away_from)
+    if first.score > 0.0:
+        best = refine(first, w, h, 0.0)
+    if best is not None and threshold is not None and best.score > threshold:
+        return best
+    for seed_yaw in fallback_yaws:
+        m = _margin((h, w), abs(float(seed_yaw)))
+        template = features(warp_view(gray, -float(seed_yaw)))[m:h - m, m:w - m]
+        shifted = None if window is None else tuple(v + m for v in window)
+        first = _best_place(searcher, template, window=shifted, coarse=coarse, candidates=candidates,
+                            away_from=away_from)
+        if first.score <= 0.0:
+            continue
+        match = refine(first, w - 2 * m, h - 2 * m, float(seed_yaw))
+        if match is not None and (best is None or match.score > best.score):
+            best = match
+    return best

@@ -11,22 +11,41 @@
 Each map is mosaiced in its own features (pairs placed by the best Schwartz
 score of the common area), and a query is located by the best Schwartz score
 of its features over the whole map or over a tracking window.
+
+Beyond the thesis (``docs/beyond-the-thesis.md``), the variants
+``i20_ratio_global``, ``log_global`` and ``gray17_global`` are the same
+features with the global pair-graph mosaic and the robust locate
+(``robust=True``): a small yaw/scale refinement around the first place, a
+sub-pixel answer with its yaw, and ``located`` decided by a threshold set
+from a null distribution of survey-frame crops at ``false_location_rate``.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from datasets.errors import UserError
+from datasets.session import Session
 
+from .calibration import Calibration, calibrate_located
 from .estimate import Estimate
-from .features import i20_angle, i20_ratio, log_enhance, normalize_gray
+from .features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
 from .groundmap import GroundMap
 from .mosaic_method import MosaicConfig, MosaicMethod, estimate_from_peak, search_window
 from .registry import register
+from .rotation import TurnedMatch, locate_robust
 from .search import MapSearcher
+
+#: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
+CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
+
+
+def shape_label(shape) -> str:
+    """``"HxW"``: the key of a located threshold in the map's metadata."""
+    return f"{int(shape[0])}x{int(shape[1])}"
 
 
 @dataclass(frozen=True)
@@ -42,17 +61,81 @@ class SchwartzConfig(MosaicConfig):
         resolution); 0 scores every placement at full resolution.
     candidates : int
         How many coarse peaks are refined.
+    robust : bool
+        Locate beyond the thesis (:func:`methods.rotation.locate_robust`):
+        refine yaw and scale around the first place, try turned global
+        searches when the score does not pass the located threshold, and
+        set ``located`` from that threshold. False: the thesis's locate.
+    false_location_rate : float
+        Robust only: accepted fraction of false locations; the located
+        threshold is set at it from a null distribution of survey-frame
+        crops located away from their true place.
+    null_queries : int
+        Robust only: null samples per query shape. At least ⌈1/rate⌉ (100
+        at 1 %); with exactly that many the threshold is the null's maximum,
+        which a fresh false location exceeds with probability 1/(n+1) ≤ rate.
+    calibrate_shapes : tuple of (int, int)
+        Robust only: query shapes whose threshold ``build_map`` computes and
+        saves with the map; other shapes are calibrated on first use.
+    null_frame_step : int
+        Robust only: every how-many-th survey frame the map keeps (uint8
+        gray) to cut null crops from.
+    turn_degrees : tuple of float
+        Robust only: evenly spaced yaw offsets tried around the first place.
+    scales : tuple of float
+        Robust only: evenly spaced scales tried there.
+    refine_radius_px : int
+        Robust only: half-width of the window searched around the first place.
+    fallback_degrees : tuple of float
+        Robust only: yaws of the turned global searches tried below the threshold.
     """
 
     coarse_levels: int = 2
     candidates: int = 4
+    robust: bool = False
+    false_location_rate: float = 0.01
+    null_queries: int = 100
+    calibrate_shapes: tuple = CALIBRATE_SHAPES
+    null_frame_step: int = 5
+    turn_degrees: tuple = (-2.0, 0.0, 2.0)
+    scales: tuple = (0.98, 1.0, 1.02)
+    refine_radius_px: int = 6
+    fallback_degrees: tuple = (-3.0, 3.0)
 
     def __post_init__(self):
         super().__post_init__()
-        for name, low, high in (("coarse_levels", 0, 4), ("candidates", 1, 1000)):
+        for name, low, high in (("coarse_levels", 0, 4), ("candidates", 1, 1000), ("null_frame_step", 1, 1000),
+                                ("refine_radius_px", 0, 64)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
                 raise UserError(f"{name}={value!r}: need a whole number in {low}..{high}")
+        if not isinstance(self.robust, bool):
+            raise UserError(f"robust={self.robust!r}: need true or false")
+        if not 0.0 < self.false_location_rate < 1.0:
+            raise UserError(f"false_location_rate={self.false_location_rate!r}: need a fraction in (0, 1)")
+        fewest = int(np.ceil(1.0 / self.false_location_rate - 1e-9))
+        if isinstance(self.null_queries, bool) or not isinstance(self.null_queries, int) \
+                or self.null_queries < fewest:
+            raise UserError(f"null_queries={self.null_queries!r}: need at least {fewest} to show a "
+                            f"false-location rate of {self.false_location_rate}")
+        try:   # JSON (a saved map's config) turns tuples into lists: normalise back
+            shapes = tuple((int(h), int(w)) for h, w in self.calibrate_shapes)
+            grids = {name: tuple(float(v) for v in getattr(self, name))
+                     for name in ("turn_degrees", "scales", "fallback_degrees")}
+        except (TypeError, ValueError) as exc:
+            raise UserError(f"calibrate_shapes/turn_degrees/scales/fallback_degrees: {exc}; need "
+                            "[[H, W], ...] and lists of numbers") from exc
+        if any(h < 8 or w < 8 for h, w in shapes):
+            raise UserError(f"calibrate_shapes={shapes}: every shape needs at least 8×8 px")
+        for name in ("turn_degrees", "scales"):
+            grid = grids[name]
+            if not grid or any(b <= a for a, b in zip(grid, grid[1:])):
+                raise UserError(f"{name}={grid}: need a non-empty increasing list")
+        if min(grids["scales"]) <= 0:
+            raise UserError(f"scales={grids['scales']}: need positive factors")
+        object.__setattr__(self, "calibrate_shapes", shapes)
+        for name, grid in grids.items():
+            object.__setattr__(self, name, grid)
 
 
 @dataclass(frozen=True)
@@ -102,6 +185,22 @@ class SchwartzMethod(MosaicMethod):
             gmap.cache[key] = MapSearcher(gmap.features, levels=self.config.coarse_levels)
         return gmap.cache[key]
 
+    def build_map(self, survey: Session) -> GroundMap:
+        """The mosaic map; robust methods also keep null frames and the located thresholds."""
+        gmap = super().build_map(survey)
+        if self.config.robust:
+            start = time.perf_counter()
+            kept = [k for k in range(0, len(survey), self.config.null_frame_step)
+                    if not np.isnan(gmap.placements[k, 0])]
+            gmap.extras["null_frames"] = np.stack([
+                np.clip(np.rint(to_gray(survey.frames[k].image)), 0, 255).astype(np.uint8) for k in kept])
+            gmap.extras["null_frame_index"] = np.asarray(kept, np.int64)
+            fits = [s for s in self.config.calibrate_shapes
+                    if s[0] <= gmap.frame_size[0] and s[1] <= gmap.frame_size[1]]
+            gmap.meta["located_thresholds"] = {shape_label(s): self.calibrate(gmap, s).to_dict() for s in fits}
+            gmap.meta["calibrate_s"] = round(time.perf_counter() - start, 3)
+        return gmap
+
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
         self.check_map(gmap)
         gray = self.query_gray(image)
@@ -110,10 +209,58 @@ class SchwartzMethod(MosaicMethod):
         window = search_window(gmap.shape, gray.shape, near, radius_px)
         if window is None:
             return Estimate.not_located()
+        if self.config.robust:
+            return self._locate_robust(gmap, gray, window)
         peak = self.searcher(gmap).locate(self.features(gray), window=window,
                                           coarse=self.config.coarse_levels > 0,
                                           candidates=self.config.candidates)
         return estimate_from_peak(peak, gray.shape)
+
+    def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, threshold: float | None = None,
+              away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
+        """The robust procedure (:func:`methods.rotation.locate_robust`) with this config's grids."""
+        c = self.config
+        return locate_robust(self.searcher(gmap), self.features, gray, window=window,
+                             coarse=c.coarse_levels > 0, candidates=c.candidates,
+                             yaws=np.radians(c.turn_degrees), scales=c.scales, radius_px=c.refine_radius_px,
+                             fallback_yaws=np.radians(c.fallback_degrees), threshold=threshold,
+                             away_from=away_from)
+
+    def calibrate(self, gmap: GroundMap, shape: tuple[int, int]) -> Calibration:
+        """Located threshold for queries of ``shape``: null crops of the kept survey frames, each
+        located by :meth:`match` with its true neighbourhood excluded (never evaluation queries)."""
+        if "null_frames" not in gmap.extras:
+            raise UserError(f"map built by {gmap.method!r} keeps no survey frames to calibrate `located` "
+                            "with; rebuild it with robust=true")
+        index = np.asarray(gmap.extras["null_frame_index"], np.int64)
+
+        def score_elsewhere(crop, centre):
+            found = self.match(gmap, to_gray(crop), away_from=centre)
+            return 0.0 if found is None else found.score
+
+        return calibrate_located(score_elsewhere, list(gmap.extras["null_frames"]), gmap.placements[index],
+                                 tuple(shape), rate=self.config.false_location_rate,
+                                 count=self.config.null_queries, seed=0)
+
+    def located_threshold(self, gmap: GroundMap, shape: tuple[int, int]) -> float:
+        """The threshold for ``shape``: saved with the map, else calibrated once per process."""
+        c = self.config
+        key = ("located_threshold", tuple(shape), c.false_location_rate, c.null_queries)
+        if key not in gmap.cache:
+            saved = gmap.meta.get("located_thresholds", {}).get(shape_label(shape))
+            if saved and saved["rate"] == c.false_location_rate and saved["samples"] == c.null_queries:
+                gmap.cache[key] = float(saved["threshold"])
+            else:
+                gmap.cache[key] = self.calibrate(gmap, shape).threshold
+        return gmap.cache[key]
+
+    def _locate_robust(self, gmap: GroundMap, gray: np.ndarray, window) -> Estimate:
+        threshold = self.located_threshold(gmap, gray.shape)
+        found = self.match(gmap, gray, window=window, threshold=threshold)
+        if found is None:
+            return Estimate.not_located()
+        confidence = float(np.clip(1.0 - found.second / found.score, 0.0, 1.0))
+        return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, found.score > threshold)
 
 
 class _GrayMethod(SchwartzMethod):
@@ -164,3 +311,52 @@ class I20Ratio(SchwartzMethod):
 
     def features(self, gray):
         return i20_ratio(gray, sigma1=self.config.sigma1, sigma2=self.config.sigma2, eps=self.config.eps)
+
+
+# Beyond the thesis: the same features, globally mosaiced and located robustly (config subclasses).
+
+
+@dataclass(frozen=True)
+class GlobalGrayConfig(GrayConfig):
+    """``gray17`` with the global mosaic and the robust, calibrated locate."""
+
+    mosaic: str = "global"
+    robust: bool = True
+
+
+@dataclass(frozen=True)
+class GlobalLogConfig(LogConfig):
+    """``log`` with the global mosaic and the robust, calibrated locate."""
+
+    mosaic: str = "global"
+    robust: bool = True
+
+
+@dataclass(frozen=True)
+class GlobalRatioConfig(RatioConfig):
+    """``i20_ratio`` with the global mosaic and the robust, calibrated locate."""
+
+    mosaic: str = "global"
+    robust: bool = True
+
+
+@register
+class I20RatioGlobal(I20Ratio):
+    name = "i20_ratio_global"
+    description = ("I20/I11 on the global pair-graph mosaic; yaw/scale-refined, sub-pixel, "
+                   "calibrated located (1% false locations)")
+    Config = GlobalRatioConfig
+
+
+@register
+class LogGlobal(Log):
+    name = "log_global"
+    description = "LoG map on the global pair-graph mosaic; yaw/scale-refined, calibrated located"
+    Config = GlobalLogConfig
+
+
+@register
+class Gray17Global(Gray17):
+    name = "gray17_global"
+    description = "gray-normalized map on the global pair-graph mosaic; yaw/scale-refined, calibrated located"
+    Config = GlobalGrayConfig

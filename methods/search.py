@@ -78,6 +78,27 @@ def reduce(image: np.ndarray, levels: int) -> np.ndarray:
     return image.view(np.complex64)[..., 0] if complex_ else image
 
 
+def _off_grid_crops(image: np.ndarray, levels: int, samples: int, seed: int):
+    """Seeded map crops cut half a coarse pixel off the grid of ``levels``: ``(i, j, crop)``.
+
+    The crop's top-left lies between coarse placements (i, j) and (i + 1, j + 1),
+    the worst sampling phase for a search at ``levels``. None if the map is too small.
+    """
+    factor = 2 ** levels
+    big_h, big_w = image.shape
+    h, w = (min(n // 3, side) // factor * factor for n, side in zip(image.shape, (128, 160)))
+    if min(h, w) < MIN_COARSE_SIDE * factor:
+        return None
+    rng = np.random.default_rng(seed)
+    crops = []
+    for _ in range(samples):
+        i = int(rng.integers(0, (big_h - h) // factor))
+        j = int(rng.integers(0, (big_w - w) // factor))
+        y, x = i * factor + factor // 2, j * factor + factor // 2
+        crops.append((i, j, np.ascontiguousarray(image[y:y + h, x:x + w])))
+    return crops
+
+
 def phase_robustness(image: np.ndarray, levels: int, *, samples: int = 8, seed: int = 0,
                      coarse: np.ndarray | None = None) -> float:
     """How well a coarse search at ``levels`` can see a template that does not sit on the coarse grid.
@@ -96,19 +117,13 @@ def phase_robustness(image: np.ndarray, levels: int, *, samples: int = 8, seed: 
         Mean score over the crops with energy; 0 if the map is too small or
         empty for the test.
     """
-    factor = 2 ** levels
-    big_h, big_w = image.shape
-    h, w = (min(n // 3, side) // factor * factor for n, side in zip(image.shape, (128, 160)))
-    if min(h, w) < MIN_COARSE_SIDE * factor:
+    crops = _off_grid_crops(image, levels, samples, seed)
+    if crops is None:
         return 0.0
     coarse = reduce(image, levels) if coarse is None else coarse
-    rng = np.random.default_rng(seed)
     scores = []
-    for _ in range(samples):
-        i = int(rng.integers(0, (big_h - h) // factor))
-        j = int(rng.integers(0, (big_w - w) // factor))
-        y, x = i * factor + factor // 2, j * factor + factor // 2
-        small = reduce(np.ascontiguousarray(image[y:y + h, x:x + w]), levels)
+    for i, j, crop in crops:
+        small = reduce(crop, levels)
         energy = template_energy(small)
         if energy <= 0.0:
             continue
@@ -175,9 +190,16 @@ class _Query:
         self.template = template
         self.shape = template.shape
         self.real = template.dtype.kind == "f"
-        self.energy = template_energy(template)
+        self._energy: float | None = None
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
-        self._reduced: dict[int, _Query] = {0: self}
+        self._reduced: dict[int, _Query] = {}   # not {0: self}: a cycle would keep the spectra until a GC
+
+    @property
+    def energy(self) -> float:
+        """``‖t‖²`` (computed when first needed: intermediate reductions never need it)."""
+        if self._energy is None:
+            self._energy = template_energy(self.template)
+        return self._energy
 
     def spectrum(self, shape) -> np.ndarray:
         if shape not in self._spectra:
@@ -186,6 +208,8 @@ class _Query:
 
     def reduced(self, levels: int) -> "_Query":
         """The template halved ``levels`` times (each level from the one above it)."""
+        if levels == 0:
+            return self
         if levels not in self._reduced:
             self._reduced[levels] = _Query(reduce(self.reduced(levels - 1).template, 1))
         return self._reduced[levels]
@@ -283,7 +307,8 @@ class _Level:
         """Scores of a few placements (rows, columns), each by one scalar product: no FFT."""
         h, w = query.shape
         t = query.template
-        corr = np.array([np.vdot(t, np.ascontiguousarray(self.image[y:y + h, x:x + w])) for y, x in places])
+        # vecdot conjugates t and sums each row: no copy of the (strided) window
+        corr = np.array([np.vecdot(t, self.image[y:y + h, x:x + w]).sum() for y, x in places])
         energies = box_energies(self.integral, (h, w), np.asarray(places, np.intp), (1, 1))[:, 0, 0]
         return normalize_scores(corr, query.energy, inverse_norms(energies, energy_floor(self.integral, (h, w))))
 
@@ -426,7 +451,30 @@ class MapSearcher:
             seeds = reduce(self._coarse.image, 1)
             robustness = phase_robustness(self.image, self.levels + 1, coarse=seeds)
             if robustness > 0.0:
-                self._seed_level, self._seed_robustness = _Level(seeds, eager=True), robustness
+                upper = _Level(seeds, eager=True)
+                if self._ranks_its_crops(upper, self.levels + 1):
+                    self._seed_level, self._seed_robustness = upper, robustness
+
+    def _ranks_its_crops(self, level: "_Level", levels: int, samples: int = 8) -> bool:
+        """Whether a search at ``levels`` finds map crops cut off its grid among its best few peaks.
+
+        The crops of :func:`phase_robustness` are searched over the reduced
+        map ``level``; each must be among its :data:`SEEDS_PER_CANDIDATE` best
+        distinct peaks. Features whose reduced image stops telling places
+        apart (the angle image, whose averages mean little where the angle
+        wraps) fail, and the candidate level is not used.
+        """
+        crops = _off_grid_crops(self.image, levels, samples, seed=0)
+        if crops is None:
+            return False
+        for i, j, crop in crops:
+            query = _Query(reduce(crop, levels))
+            if query.energy <= 0.0:
+                continue
+            places, _ = _peaks(level.scores(query), SEEDS_PER_CANDIDATE, 2)
+            if not any(i <= py <= i + 1 and j <= px <= j + 1 for py, px in places):
+                return False
+        return True
 
     def __getstate__(self) -> dict:
         return {"image": self.image, "levels": self._requested_levels}
@@ -598,8 +646,6 @@ class MapSearcher:
         places, values = _peaks(surface, wanted + 1, max(2, math.ceil(exclusion / factor)))
         if len(places) == 0:
             return None
-        coarse = np.array([subpixel_peak(surface, iy, ix)[::-1] for iy, ix in places[:wanted]])
-        centres = np.rint(2.0 * (coarse + (srows[0], scols[0]))).astype(np.intp)
         middle = query.reduced(self.levels)
         valid_rows, valid_cols = self._coarse.valid(middle.shape)
         lrows = _level_range(rows, factor // 2, valid_rows)
@@ -608,8 +654,10 @@ class MapSearcher:
             return None
         # Verify best first, ``count`` at a time, until no unverified peak could win.
         found: list[tuple[float, int, int, float, float]] = []   # (score, row, column, y, x) at ``levels``
-        for start in range(0, len(centres), count):
-            boxes = self._coarse.boxes(middle, centres[start:start + count], 2 + 2, lrows, lcols)
+        for start in range(0, min(wanted, len(places)), count):
+            coarse = np.array([subpixel_peak(surface, iy, ix)[::-1] for iy, ix in places[start:start + count]])
+            centres = np.rint(2.0 * (coarse + (srows[0], scols[0]))).astype(np.intp)
+            boxes = self._coarse.boxes(middle, centres, 2 + 2, lrows, lcols)
             iy, ix, scores = boxes.maxima()
             found += [(float(scores[k]), int(iy[k]), int(ix[k]), *boxes.subpixel(k, iy[k], ix[k]))
                       for k in range(len(scores)) if scores[k] > 0]

@@ -209,3 +209,18 @@ def test_i20_ratio_of_flat_patch_in_texture_is_zero_not_nan():
 def test_i20_ratio_refuses_negative_eps():
     with pytest.raises(UserError, match="eps"):
         i20_ratio(_texture(), eps=-1.0)
+
+
+def test_the_fast_features_are_the_orientation_tensor_s():
+    """i20_ratio and i20_angle skip the complex image of orientation_tensor; their values are its."""
+    gray = _texture((120, 160), seed=3)
+    i20, i11 = orientation_tensor(gray, sigma1=1.2, sigma2=3.0)
+    low, high = float(gray.min()), float(gray.max())
+    denominator = i11 + np.float32(1e-3 * float(i11.mean(dtype=np.float64)) + (1e-5 * (high - low)) ** 2)
+    ratio = i20_ratio(gray, sigma1=1.2, sigma2=3.0)
+    np.testing.assert_array_equal(ratio.real, i20.real / denominator)
+    np.testing.assert_array_equal(ratio.imag, i20.imag / denominator)
+    np.testing.assert_array_equal(i20_angle(gray, sigma1=1.2, sigma2=3.0), np.angle(i20))
+    # uint8 pictures (what cameras give) come out the same as their float values
+    frame = np.clip(gray, 0, 255).astype(np.uint8)
+    np.testing.assert_array_equal(i20_ratio(frame), i20_ratio(frame.astype(np.float32)))

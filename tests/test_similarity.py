@@ -6,7 +6,8 @@ import pytest
 
 from datasets import UserError
 from methods.features import i20_ratio, log_enhance
-from methods.similarity import Peak, find_peak, phase_correlation, phase_correlation_surface, schwartz_scores
+from methods.similarity import (Peak, box_energies, correlate, energy_integral, fft_shape, find_peak, inverse_norms,
+                                phase_correlation, phase_correlation_surface, schwartz_scores, spectrum, window_energy)
 
 CROPS = [(60, 120), (120, 160), (200, 300)]
 
@@ -204,3 +205,33 @@ def test_phase_correlation_surface_locates_a_crop(size, complex_):
     peak = find_peak(surface)
     assert (peak.ix, peak.iy) == (x0, y0)
     assert peak.second < 0.5 * peak.score
+
+
+# --- building blocks for batches ------------------------------------------------------------------
+
+@pytest.mark.parametrize("complex_", [False, True])
+def test_a_stack_of_blocks_correlates_like_each_block_alone(complex_):
+    image = _texture((90, 110), 21, complex_=complex_)
+    template = image[10:40, 20:60] * 2
+    origins = np.array([(0, 0), (13, 7), (40, 54)])
+    count = (21, 17)
+    sub = (count[0] + 29, count[1] + 39)
+    shape = fft_shape(sub)
+    blocks = np.stack([image[y:y + sub[0], x:x + sub[1]] for y, x in origins])
+    stacked = correlate(spectrum(blocks, shape), spectrum(template, shape), shape, count, real=not complex_)
+    full = schwartz_scores(image, template)
+    integral = energy_integral(image)
+    energies = box_energies(integral, template.shape, origins, count)
+    for k, (y, x) in enumerate(origins):
+        alone = correlate(spectrum(blocks[k], shape), spectrum(template, shape), shape, count, real=not complex_)
+        np.testing.assert_allclose(stacked[k], alone, rtol=1e-5, atol=1e-3)
+        np.testing.assert_allclose(energies[k], window_energy(integral, template.shape, (y, x), count))
+        scores = np.abs(stacked[k]) * inverse_norms(energies[k], 0.0) / np.sqrt(np.vdot(template, template).real)
+        np.testing.assert_allclose(scores, full[y:y + count[0], x:x + count[1]], atol=1e-5)
+
+
+def test_inverse_norms_are_zero_at_and_below_the_floor():
+    energies = np.array([[0.0, 1e-9, 4.0], [16.0, 0.25, 2.0]])
+    out = inverse_norms(energies, 0.25)
+    assert out.dtype == np.float32
+    np.testing.assert_allclose(out, [[0, 0, 0.5], [0.25, 0, 1 / np.sqrt(2)]], rtol=1e-6)

@@ -8,19 +8,24 @@ import numpy as np
 import pytest
 from mcap_support import PlantedFloor, texture
 
-import methods
 from bench.main import main
-from bench.speed import baseline_locate, sample_indices, serpentine_order
+from bench.speed import (TARGET_CROP, TRACKING_RADIUS_PX, baseline_locate, check_targets, cpu_model, sample_indices,
+                         serpentine_order)
+from bench.track import Tracker
 from datasets import write_session
 from datasets.session import Session
 
 ROW_KEYS = {"method", "crop", "queries", "map_build_s", "first_global_ms", "global_ms", "tracking_ms",
-            "baseline_ms", "ratio", "global_correct", "tracking_correct", "baseline_correct", "peak_rss_mb"}
-TRACK_KEYS = {"method", "radius_px", "min_confidence", "min_score_ratio", "frames", "located", "tracked",
-              "global_searches", "fallbacks", "seconds", "fps", "track_locate_ms", "global_locate_ms",
-              "median_error_mm", "poses_with_truth", "stopped_by"}
+            "baseline_ms", "ratio", "global_correct", "tracking_correct", "baseline_correct", "exhaustive_agreement",
+            "peak_rss_mb"}
+TRACK_KEYS = {"method", "radius_px", "wide_radius_px", "min_confidence", "min_score_ratio", "frames", "located",
+              "tracked", "widened", "global_searches", "fallbacks", "seconds", "fps", "track_locate_ms",
+              "track_radius_px", "wide_locate_ms", "global_locate_ms", "median_error_mm", "poses_with_truth",
+              "stopped_by"}
 REPORT_KEYS = {"machine", "survey", "queries", "repeat", "tolerance_mm", "tracking_radius_px", "results", "track",
-               "peak_rss_mb", "seconds"}
+               "peak_rss_mb", "load_average_end", "seconds", "targets"}
+MACHINE_KEYS = {"cpus", "usable_cpus", "cpu_model", "load_average", "platform", "python", "numpy", "scipy", "opencv"}
+METHOD = "i20_ratio"   # the thesis's best; fast to build on the planted survey
 
 
 @pytest.fixture(scope="module")
@@ -38,29 +43,35 @@ def dataset(tmp_path_factory):
 
 
 def test_speed_json_prints_the_documented_keys(dataset, capsys):
-    status = main(["speed", "--survey", str(dataset / "survey.mcap"), "--methods", methods.DEFAULT_METHOD,
+    status = main(["speed", "--survey", str(dataset / "survey.mcap"), "--methods", f"{METHOD},gray17",
                    "--crops", "60x80", "--repeat", "3", "--json", "--quiet"])
     report = json.loads(capsys.readouterr().out)
     assert status == 0
-    assert set(report) == REPORT_KEYS
+    assert set(report) == REPORT_KEYS and set(report["machine"]) == MACHINE_KEYS
     assert report["queries"] == str(dataset / "queries.mcap") and report["repeat"] == 3
-    (row,) = report["results"]
-    assert set(row) == ROW_KEYS
-    assert (row["method"], row["crop"], row["queries"]) == (methods.DEFAULT_METHOD, "60x80", 3)
-    # Planted truth: every answer, the baseline's too, is where the crop was cut.
+    assert report["tracking_radius_px"] == TRACKING_RADIUS_PX == Tracker.radius_for(3)
+    row, other = report["results"]
+    assert set(row) == set(other) == ROW_KEYS
+    assert (row["method"], row["crop"], row["queries"]) == (METHOD, "60x80", 3)
+    # Planted truth: every answer, the baseline's too, is where the crop was cut; the first
+    # method's answers are its exhaustive search's (the others are not compared).
     assert row["global_correct"] == row["tracking_correct"] == row["baseline_correct"] == 1.0
+    assert row["exhaustive_agreement"] == 1.0 and other["exhaustive_agreement"] is None
     assert row["ratio"] == pytest.approx(row["global_ms"] / row["baseline_ms"], rel=1e-3)
     assert set(report["track"]) == TRACK_KEYS
     assert report["track"]["frames"] == report["track"]["located"] == 8
     assert report["track"]["median_error_mm"] < PlantedFloor.MM_PER_PX
+    # No 120x160 row: only the targets that do not need it.
+    assert [t["target"] for t in report["targets"]] == ["map build s", "groundmap track frames/s", "peak memory MB"]
 
 
 def test_speed_text_report_and_refusals(dataset, capsys):
-    assert main(["speed", "--survey", str(dataset / "survey.mcap"), "--methods", methods.DEFAULT_METHOD,
+    assert main(["speed", "--survey", str(dataset / "survey.mcap"), "--methods", METHOD,
                  "--crops", "60x80", "--repeat", "1", "--no-track", "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert text.startswith("| method | crop |") and f"| {methods.DEFAULT_METHOD} | 60x80 |" in text
-    assert "track (" not in text
+    assert text.startswith("| method | crop |") and f"| {METHOD} | 60x80 |" in text
+    assert "track (" not in text and f"machine: {cpu_model()}, " in text
+    assert "targets (issue 6):\n- map build s: " in text
     assert main(["speed", "--queries", str(dataset / "queries.mcap")]) == 2
     assert "--queries needs --survey" in capsys.readouterr().err
     assert main(["speed", "--survey", str(dataset / "nowhere" / "survey.mcap"), "--quiet"]) == 2
@@ -90,3 +101,21 @@ def test_serpentine_runs_down_one_lane_and_up_the_next():
 def test_sample_indices_spread_over_the_queries():
     assert sample_indices(189, 10).tolist() == [0, 21, 42, 63, 84, 104, 125, 146, 167, 188]
     assert sample_indices(3, 10).tolist() == [0, 1, 2]
+
+
+def _report(ratio, tracking_ms, agreement, fps, build_s=2.0, peak=500.0):
+    row = {"method": METHOD, "crop": TARGET_CROP, "ratio": ratio, "tracking_ms": tracking_ms,
+           "exhaustive_agreement": agreement, "map_build_s": build_s}
+    later = {**row, "method": "gray17", "ratio": 9.0}
+    return {"results": [row, later], "track": {"fps": fps}, "peak_rss_mb": peak}
+
+
+def test_targets_are_read_from_the_first_methods_target_row():
+    met = check_targets(_report(0.05, 0.8, 1.0, 250.0))
+    assert [t["target"] for t in met] == [f"global locate / cv2 ({METHOD}, {TARGET_CROP})",
+                                          "global answers = exhaustive search", f"tracking locate ms ({TARGET_CROP})",
+                                          "map build s", "groundmap track frames/s", "peak memory MB"]
+    assert all(t["met"] for t in met)
+    missed = check_targets(_report(0.11, 1.2, 0.9, 150.0, build_s=6.0, peak=3000.0))
+    assert not any(t["met"] for t in missed)
+    assert missed[0]["measured"] == 0.11          # the first method's row, not gray17's

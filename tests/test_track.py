@@ -13,8 +13,8 @@ from rosbags.highlevel import AnyReader
 
 import methods
 from bench.main import main
-from bench.track import (ANNOTATIONS_TOPIC, MAP_TOPIC, POSE_PX_TOPIC, POSE_TOPIC, GLOBAL, TRACK, Tracker,
-                         TrackWriter, run_track)
+from bench.track import (ANNOTATIONS_TOPIC, MAP_TOPIC, MOTION_MEMORY, POSE_PX_TOPIC, POSE_TOPIC, GLOBAL, TRACK,
+                         WIDE, Tracker, TrackWriter, run_track)
 from datasets import write_session
 from datasets.errors import UserError
 from datasets.mcap_io import load_bag, read_session
@@ -29,7 +29,8 @@ def floor():
 
 @pytest.fixture(scope="module")
 def method():
-    return methods.get(methods.DEFAULT_METHOD)
+    """The thesis's best method: the tracker's mechanics do not depend on which method it drives."""
+    return methods.get("i20_ratio")
 
 
 @pytest.fixture(scope="module")
@@ -56,19 +57,37 @@ def test_tracking_a_planted_path_recovers_every_position(floor, method, gmap):
     assert [s.mode for s in summary.steps] == [GLOBAL] + [TRACK] * (len(centres) - 1)
     assert summary.fallbacks == 0 and summary.global_searches == 1
     assert summary.median_error_mm < floor.MM_PER_PX   # floor poses through the map's floor transform
+    # The window follows the motion: the largest one until a velocity has been checked, then the
+    # smallest, since the constant-velocity prediction of this path is right to a pixel.
+    radii = [s.radius_px for s in summary.steps]
+    assert radii[:3] == [None, 24.0, 24.0]
+    assert all(r == Tracker.radius_for(0.0) for r in radii[4:])
 
 
-def test_a_planted_jump_falls_back_to_a_global_search(floor, method, gmap):
+def test_a_planted_jump_is_caught_by_the_wide_window(floor, method, gmap):
     before = slow_path(20)
     jump = len(before)
-    after = [(205.5 - 3 * k, 185.5 - 2 * k) for k in range(8)]   # 48 px right, 65 px down of the last
+    after = [(205.5 - 3 * k, 185.5 - 2 * k) for k in range(12)]   # 48 px right, 65 px down of the last
     centres = before + after
     summary = run_track(floor.path(centres), Tracker(method, gmap, radius_px=24), progress=False)
     assert errors_px(floor, gmap, summary, centres).max() < 1.0
-    # The jump's frame misses its window; the next one is predicted with the jump's velocity and
-    # misses too; from then on the path is tracked again.
-    assert [k for k, s in enumerate(summary.steps) if s.fallback] == [jump, jump + 1]
-    assert all(s.mode == TRACK for s in summary.steps[jump + 2:])
+    modes = [s.mode for s in summary.steps]
+    # The jump's frame misses its small window and is found in the wide one. The next frames,
+    # predicted with a velocity the jump spoiled, leave the motion too erratic for a tracking
+    # window until the jump's error has left the tracker's memory; then the path is tracked again.
+    assert modes[jump] == WIDE and summary.steps[jump].fallback
+    assert [k for k, s in enumerate(summary.steps) if s.fallback] == [jump]
+    assert set(modes[jump + 1:jump + 1 + MOTION_MEMORY]) == {GLOBAL}
+    assert set(modes[jump + 2 + MOTION_MEMORY:]) == {TRACK}
+
+
+def test_a_jump_beyond_the_wide_window_falls_back_to_a_global_search(floor, method, gmap):
+    centres = slow_path(20) + [(205.5 - 3 * k, 185.5 - 2 * k) for k in range(3)]
+    tracker = Tracker(method, gmap, radius_px=24, wide_radius_px=40)   # the jump is 65 px
+    summary = run_track(floor.path(centres), tracker, progress=False)
+    assert errors_px(floor, gmap, summary, centres).max() < 1.0
+    assert summary.steps[20].mode == GLOBAL and summary.steps[20].fallback
+    assert summary.widened == 0
 
 
 def test_prediction_keeps_a_fast_path_tracked(floor, method, gmap):
@@ -76,8 +95,11 @@ def test_prediction_keeps_a_fast_path_tracked(floor, method, gmap):
     predicted = run_track(floor.path(centres), Tracker(method, gmap, radius_px=24), progress=False)
     still = run_track(floor.path(centres), Tracker(method, gmap, radius_px=24, predict=False), progress=False)
     assert [s.fallback for s in predicted.steps] == [False, True, False, False, False]
-    assert still.fallbacks == len(centres) - 1
+    assert [s.mode for s in predicted.steps] == [GLOBAL, WIDE, TRACK, TRACK, TRACK]
+    # Without prediction every frame is 26 px from the last: more than a tracking window holds.
+    assert [s.mode for s in still.steps] == [GLOBAL, WIDE, GLOBAL, GLOBAL, GLOBAL]
     assert errors_px(floor, gmap, predicted, centres).max() < 1.0
+    assert errors_px(floor, gmap, still, centres).max() < 1.0
 
 
 def test_a_frame_off_the_map_is_not_trusted_in_its_window(floor, method, gmap):
@@ -193,10 +215,10 @@ def test_track_command_follows_a_session(on_disk, capsys):
     assert main(["track", "--map", str(on_disk / "floor.gmap"), str(on_disk / "path.mcap"), "--out", str(out),
                  "--quiet"]) == 2
     assert "exists; pass --force" in capsys.readouterr().err
-    other = next(n for n in methods.available() if n != methods.DEFAULT_METHOD)
+    other = next(n for n in methods.available() if n != "i20_ratio")
     assert main(["track", "--map", str(on_disk / "floor.gmap"), "--method", other, str(on_disk / "path.mcap"),
                  "--out", str(on_disk / "o2.mcap"), "--quiet"]) == 2
-    assert f"was built by '{methods.DEFAULT_METHOD}'" in capsys.readouterr().err
+    assert "was built by 'i20_ratio'" in capsys.readouterr().err
     assert not (on_disk / "o2.mcap").exists()
 
 
@@ -221,6 +243,8 @@ def test_track_command_refuses_bad_options(on_disk, capsys):
             str(on_disk / "bad.mcap"), "--quiet"]
     assert main(base + ["--radius-px", "1"]) == 2
     assert "--radius-px 1.0: need a search radius" in capsys.readouterr().err
+    assert main(base + ["--wide-radius-px", "20"]) == 2
+    assert "--wide-radius-px 20.0: need 0 (no wide window) or more than --radius-px (48)" in capsys.readouterr().err
     assert main(["track", "--map", str(on_disk / "floor.gmap"), "camera:", "--out", str(on_disk / "c.mcap")]) == 2
     assert "needs a device" in capsys.readouterr().err
     with pytest.raises(SystemExit):

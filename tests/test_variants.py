@@ -1,0 +1,95 @@
+"""The beyond-the-thesis variants: global mosaic, robust yaw-refined locate, calibrated ``located``."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import methods
+from datasets.errors import UserError
+from methods import GroundMap
+from methods.rotation import warp_view
+from methods.schwartz_methods import GlobalRatioConfig, shape_label
+from test_mosaic_survey import make_survey, make_texture
+
+SHAPE = (120, 160)
+# Few null samples keep the test fast; 20 at 20 % is the same order-statistic rule as 100 at 1 %.
+FAST = dict(calibrate_shapes=(SHAPE,), null_queries=20, false_location_rate=0.2, null_frame_step=2)
+
+
+@pytest.fixture(scope="module")
+def built():
+    survey = make_survey(columns=3, stops=5, seed=3)
+    method = methods.get("i20_ratio_global", **FAST)
+    return survey, method, method.build_map(survey.session)
+
+
+def _truth_offset(survey, gmap):
+    """Map pixel of texture pixel (0, 0): the mosaic's frame of reference against the planted one."""
+    return np.nanmedian(gmap.placements[:, :2] - survey.true_centres(), axis=0)
+
+
+def test_global_placements_match_planted_truth(built):
+    survey, _, gmap = built
+    error = gmap.placements[:, :2] - survey.true_centres() - _truth_offset(survey, gmap)
+    assert np.abs(error).max() < 1.0
+
+
+def test_planted_yaw_and_place_are_recovered(built):
+    survey, method, gmap = built
+    offset = _truth_offset(survey, gmap)
+    h, w = SHAPE
+    for k, (x, y, yaw_deg) in enumerate(((300, 150, 1.3), (420, 260, -1.7), (250, 300, 0.0))):
+        view = survey.crop(x - 20, y - 20, h + 40, w + 40).astype(np.float32)
+        turned = warp_view(view, np.radians(yaw_deg))[20:20 + h, 20:20 + w]
+        est = method.locate(gmap, np.clip(turned, 0, 255).astype(np.uint8))
+        assert est.located
+        assert abs(np.degrees(est.yaw) - yaw_deg) < 0.2, k
+        cx, cy = x + (w - 1) / 2.0 + offset[0], y + (h - 1) / 2.0 + offset[1]
+        assert np.hypot(est.x_px - cx, est.y_px - cy) < 1.0, k
+        assert 0.0 <= est.confidence <= 1.0
+
+
+def test_off_map_texture_is_not_located(built):
+    _, method, gmap = built
+    other = make_texture((400, 400), seed=99)
+    verdicts = [method.locate(gmap, other[y:y + SHAPE[0], x:x + SHAPE[1]]).located
+                for x, y in ((10, 10), (200, 60), (90, 250))]
+    assert not any(verdicts)
+
+
+def test_save_load_keeps_calibrated_thresholds(built, tmp_path):
+    _, method, gmap = built
+    saved = gmap.meta["located_thresholds"][shape_label(SHAPE)]
+    assert saved["samples"] == FAST["null_queries"]
+    gmap.save(tmp_path / "m.gm")
+    loaded = GroundMap.load(tmp_path / "m.gm")
+    assert loaded.meta["located_thresholds"] == gmap.meta["located_thresholds"]
+    assert loaded.extras["null_frames"].dtype == np.uint8
+    assert method.located_threshold(loaded, SHAPE) == saved["threshold"]   # read, not recomputed
+    reloaded = methods.get("i20_ratio_global", **loaded.config)
+    assert reloaded.config == method.config
+
+
+def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
+    expected = {"gray9": {"coarse_levels": 2}, "gray17": {"coarse_levels": 2}, "log": {"coarse_levels": 1},
+                "i20_angle": {"coarse_levels": 2}, "i20_ratio": {"coarse_levels": 2}}
+    for name, fields in expected.items():
+        c = methods.get(name).config
+        assert (c.mosaic, c.robust, c.candidates, c.stop_search_px, c.column_search_px, c.min_overlap) == \
+            ("sequential", False, 4, 16, 24, 0.5)
+        assert all(getattr(c, k) == v for k, v in fields.items())
+    assert methods.DEFAULT_METHOD == "i20_ratio_global"
+    for name in ("i20_ratio_global", "log_global", "gray17_global"):
+        c = methods.get(name).config
+        assert (c.mosaic, c.robust) == ("global", True)
+    base = {f.name: f.default for f in dataclasses.fields(methods.get("i20_ratio").Config)}
+    variant = {f.name: f.default for f in dataclasses.fields(GlobalRatioConfig)}
+    assert {k for k in base if base[k] != variant[k]} == {"mosaic", "robust"}
+
+
+def test_too_few_null_queries_is_a_user_error():
+    with pytest.raises(UserError):
+        methods.get("i20_ratio_global", null_queries=10)
