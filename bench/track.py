@@ -277,6 +277,7 @@ class TrackWriter(Ros2Writer):
         self.poses_written = 0
         self._map_written = False
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
+        self._trail_points: deque = deque(maxlen=TRAIL_LENGTH)   # the same as Point2 messages, made once
 
     def add(self, stamp_ns: int, step: Step, image_size: tuple[int, int]) -> None:
         """Write one frame's answer, stamped like the frame (the map first, once).
@@ -293,6 +294,7 @@ class TrackWriter(Ros2Writer):
             self.add_pose(POSE_PX_TOPIC, stamp_ns, Pose(estimate.x_px, estimate.y_px, estimate.yaw),
                           frame_id=MAP_FRAME_ID)
             self._trail.append((estimate.x_px, estimate.y_px))
+            self._trail_points.append(self._point(estimate.x_px, estimate.y_px))
             self.poses_written += 1
         self.add_message(ANNOTATIONS_TOPIC, ros_messages.IMAGE_ANNOTATIONS, stamp_ns,
                          self._drawing(stamp_ns, step, image_size))
@@ -307,17 +309,19 @@ class TrackWriter(Ros2Writer):
             self.write_map(0)   # no frame came: the file still shows the map
         super().close()
 
+    def _point(self, x_px: float, y_px: float):
+        """A map position as a Foxglove ``Point2``: annotation pixels start at the top-left corner of
+        pixel (0, 0), map pixels at its centre."""
+        return self.message_type("foxglove_msgs/msg/Point2")(x=float(x_px) + 0.5, y=float(y_px) + 0.5)
+
     def _drawing(self, stamp_ns: int, step: Step, image_size: tuple[int, int]):
         """Foxglove ``ImageAnnotations`` over the map: footprint, centre, trail and a label."""
         t = self.message_type
         sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
         stamp = t("builtin_interfaces/msg/Time")(sec=sec, nanosec=nanosec)
-        Point2, Color = t("foxglove_msgs/msg/Point2"), t("foxglove_msgs/msg/Color")
+        Color = t("foxglove_msgs/msg/Color")
         Points = t("foxglove_msgs/msg/PointsAnnotation")
-
-        def point(x_px: float, y_px: float):
-            # Annotation pixels start at the top-left corner of pixel (0, 0); map pixels at its centre.
-            return Point2(x=float(x_px) + 0.5, y=float(y_px) + 0.5)
+        point = self._point
 
         def lines(kind: int, points, rgba):
             return Points(timestamp=stamp, type=kind, points=points, outline_color=Color(*rgba),
@@ -325,7 +329,7 @@ class TrackWriter(Ros2Writer):
 
         estimate = step.estimate
         colour = MODE_COLOURS[step.mode]
-        shapes = [lines(ros_messages.LINE_STRIP, [point(x, y) for x, y in self._trail], (0.2, 0.5, 1.0, 0.8))]
+        shapes = [lines(ros_messages.LINE_STRIP, list(self._trail_points), (0.2, 0.5, 1.0, 0.8))]
         circles, label = [], f"{step.mode} {estimate.confidence:.2f}"
         if estimate.located:
             corners = footprint(estimate, image_size)

@@ -124,13 +124,57 @@ class Calibration:
                    float(data["null_median"]), float(data["null_max"]))
 
 
-def calibrate(null_scores, rate: float, *, min_samples: int | None = None) -> Calibration:
+def tail_threshold(null_scores, rate: float, *, tail: int = 10, confidence: float = 0.9) -> float:
+    """A threshold whose false-positive rate stays below ``rate`` with ``confidence``, from the null's tail.
+
+    The plain order statistic keeps the rate only on average over
+    calibrations: the maximum of 100 null scores is exceeded by more than
+    3 % of fresh false answers in one calibration of 20. Here the ``tail``
+    highest null scores, as ``z = −log(1 − score)`` (scores up to 1), are
+    taken as exponential excesses over the next one (the peaks-over-threshold
+    model); the excess scale is raised to its one-sided ``confidence`` bound
+    (chi-square) and the tail extrapolated to ``rate``.
+
+    Parameters
+    ----------
+    null_scores : array_like
+        Null scores (at most 1; non-finite ignored).
+    rate : float
+        Accepted false-positive rate, below ``tail / len(null_scores)``.
+    tail : int
+        Number of top scores fitted.
+    confidence : float
+        Confidence of the excess-scale bound, in (0, 1).
+
+    Returns
+    -------
+    float
+    """
+    from scipy.stats import chi2
+
+    scores = np.sort(np.asarray(null_scores, float).ravel())
+    scores = scores[np.isfinite(scores)]
+    if len(scores) <= tail or not 0.0 < rate < tail / len(scores) or not 0.0 < confidence < 1.0:
+        raise UserError(f"tail_threshold: need more than tail={tail} scores ({len(scores)} given), "
+                        f"0 < rate={rate} < tail/n and confidence={confidence} in (0, 1)")
+    z = -np.log1p(-np.clip(scores, None, 1.0 - 1e-12))
+    base, top = z[-tail - 1], z[-tail:]
+    scale = 2.0 * tail * float((top - base).mean()) / float(chi2.ppf(1.0 - confidence, 2 * tail))
+    return float(-np.expm1(-(base + scale * math.log(tail / (len(scores) * rate)))))
+
+
+def calibrate(null_scores, rate: float, *, min_samples: int | None = None,
+              tail_confidence: float | None = None) -> Calibration:
     """:func:`threshold_at_rate` with a summary of the null distribution.
 
     Parameters
     ----------
     null_scores, rate, min_samples
         See :func:`threshold_at_rate`.
+    tail_confidence : float, optional
+        Also require :func:`tail_threshold` at this confidence (the higher
+        of the two is used), so that one calibration, not only the average
+        one, keeps the rate.
 
     Returns
     -------
@@ -139,6 +183,8 @@ def calibrate(null_scores, rate: float, *, min_samples: int | None = None) -> Ca
     threshold = threshold_at_rate(null_scores, rate, min_samples=min_samples)
     scores = np.asarray(null_scores, float).ravel()
     scores = scores[np.isfinite(scores)]
+    if tail_confidence is not None:
+        threshold = max(threshold, tail_threshold(scores, rate, confidence=tail_confidence))
     return Calibration(threshold, float(rate), int(len(scores)), float(np.median(scores)),
                        float(scores.max()))
 
@@ -188,7 +234,8 @@ def frame_crops(frames, placements: np.ndarray, crop_shape: tuple[int, int], cou
 
 def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]], float], frames,
                       placements: np.ndarray, crop_shape: tuple[int, int], *, rate: float = 0.01,
-                      count: int | None = None, seed: int = 0) -> Calibration:
+                      count: int | None = None, seed: int = 0,
+                      tail_confidence: float | None = None) -> Calibration:
     """The score a query must beat to be called located, from false places of survey crops of its size.
 
     Parameters
@@ -208,6 +255,8 @@ def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]
         Number of null crops; default twice :func:`min_null_samples` of ``rate``.
     seed : int
         Seed of the crops.
+    tail_confidence : float, optional
+        See :func:`calibrate`.
 
     Returns
     -------
@@ -215,4 +264,5 @@ def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]
     """
     count = 2 * min_null_samples(rate) if count is None else int(count)
     crops = frame_crops(frames, placements, crop_shape, count, seed=seed)
-    return calibrate([float(score_elsewhere(crop, centre)) for crop, centre in crops], rate)
+    return calibrate([float(score_elsewhere(crop, centre)) for crop, centre in crops], rate,
+                     tail_confidence=tail_confidence)

@@ -74,6 +74,9 @@ class SchwartzConfig(MosaicConfig):
         Robust only: null samples per query shape. At least ⌈1/rate⌉ (100
         at 1 %); with exactly that many the threshold is the null's maximum,
         which a fresh false location exceeds with probability 1/(n+1) ≤ rate.
+    null_confidence : float
+        Robust only: the threshold also keeps the rate with this confidence
+        in one calibration (:func:`methods.calibration.tail_threshold`).
     calibrate_shapes : tuple of (int, int)
         Robust only: query shapes whose threshold ``build_map`` computes and
         saves with the map; other shapes are calibrated on first use.
@@ -95,6 +98,7 @@ class SchwartzConfig(MosaicConfig):
     robust: bool = False
     false_location_rate: float = 0.01
     null_queries: int = 100
+    null_confidence: float = 0.9
     calibrate_shapes: tuple = CALIBRATE_SHAPES
     null_frame_step: int = 5
     turn_degrees: tuple = (-2.0, 0.0, 2.0)
@@ -113,6 +117,8 @@ class SchwartzConfig(MosaicConfig):
             raise UserError(f"robust={self.robust!r}: need true or false")
         if not 0.0 < self.false_location_rate < 1.0:
             raise UserError(f"false_location_rate={self.false_location_rate!r}: need a fraction in (0, 1)")
+        if not 0.0 < self.null_confidence < 1.0:
+            raise UserError(f"null_confidence={self.null_confidence!r}: need a probability in (0, 1)")
         fewest = int(np.ceil(1.0 / self.false_location_rate - 1e-9))
         if isinstance(self.null_queries, bool) or not isinstance(self.null_queries, int) \
                 or self.null_queries < fewest:
@@ -197,7 +203,9 @@ class SchwartzMethod(MosaicMethod):
             gmap.extras["null_frame_index"] = np.asarray(kept, np.int64)
             fits = [s for s in self.config.calibrate_shapes
                     if s[0] <= gmap.frame_size[0] and s[1] <= gmap.frame_size[1]]
-            gmap.meta["located_thresholds"] = {shape_label(s): self.calibrate(gmap, s).to_dict() for s in fits}
+            gmap.meta["located_thresholds"] = {shape_label(s): {**self.calibrate(gmap, s).to_dict(),
+                                                                "confidence": self.config.null_confidence}
+                                               for s in fits}
             gmap.meta["calibrate_s"] = round(time.perf_counter() - start, 3)
         return gmap
 
@@ -240,15 +248,17 @@ class SchwartzMethod(MosaicMethod):
 
         return calibrate_located(score_elsewhere, list(gmap.extras["null_frames"]), gmap.placements[index],
                                  tuple(shape), rate=self.config.false_location_rate,
-                                 count=self.config.null_queries, seed=0)
+                                 count=self.config.null_queries, seed=0,
+                                 tail_confidence=self.config.null_confidence)
 
     def located_threshold(self, gmap: GroundMap, shape: tuple[int, int]) -> float:
         """The threshold for ``shape``: saved with the map, else calibrated once per process."""
         c = self.config
-        key = ("located_threshold", tuple(shape), c.false_location_rate, c.null_queries)
+        key = ("located_threshold", tuple(shape), c.false_location_rate, c.null_queries, c.null_confidence)
         if key not in gmap.cache:
             saved = gmap.meta.get("located_thresholds", {}).get(shape_label(shape))
-            if saved and saved["rate"] == c.false_location_rate and saved["samples"] == c.null_queries:
+            if saved and (saved["rate"], saved["samples"], saved.get("confidence")) == \
+                    (c.false_location_rate, c.null_queries, c.null_confidence):
                 gmap.cache[key] = float(saved["threshold"])
             else:
                 gmap.cache[key] = self.calibrate(gmap, shape).threshold

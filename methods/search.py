@@ -258,8 +258,10 @@ class _Level:
         if (y0, x0) == (0, 0) and (y1, x1) == self.valid(query.shape):
             return self.scores(query)
         h, w = query.shape
-        sub = self.image[y0:y1 + h - 1, x0:x1 + w - 1]
-        shape = fft_shape(sub.shape)
+        shape = fft_shape((y1 - y0 + h - 1, x1 - x0 + w - 1))
+        # As much of the map as the FFT holds (no zero padding to copy); the extra rows and columns
+        # only reach placements past the block, which are cut off.
+        sub = self.image[y0:y0 + shape[0], x0:x0 + shape[1]]
         corr = correlate(spectrum(sub, shape), query.spectrum(shape), shape, (y1 - y0, x1 - x0),
                          real=query.real)
         energies = window_energy(self.integral, (h, w), origin=(y0, x0), count=(y1 - y0, x1 - x0))
@@ -610,7 +612,7 @@ class MapSearcher:
         if crows[1] <= crows[0] or ccols[1] <= ccols[0]:
             return None
         surface = self._coarse.window_scores(small, crows, ccols)
-        places, values = _peaks(surface, count, max(2, math.ceil(exclusion / factor)))
+        places, values = _peaks(surface, SEEDS_PER_CANDIDATE * count, max(2, math.ceil(exclusion / factor)))
         if len(places) == 0:
             return None
         seeds = np.array([subpixel_peak(surface, iy, ix)[::-1] for iy, ix in places]) + (crows[0], ccols[0])
@@ -687,12 +689,16 @@ class MapSearcher:
         runner-up seed at its place (one scalar product): either is a lower
         bound of the exhaustive second.
         """
-        refine = self._climb_seeds if self._climbable else self._refine_boxes
-        refined = refine(query, seeds[:1], rows, cols, exclusion)
+        def refine(chosen: np.ndarray, bar: float = 0.0) -> list[Peak]:
+            if self._climbable:
+                return self._climb_seeds(query, chosen, rows, cols)
+            return self._refine_boxes(query, chosen, rows, cols, exclusion, bar)
+
+        refined = refine(seeds[:1])
         bar = self._coarse_robustness * refined[0].score
         rest = [k for k in range(1, len(seeds)) if seed_scores[k] > bar]
         if rest:
-            refined += refine(query, seeds[rest], rows, cols, exclusion)
+            refined += refine(seeds[rest], bar)
         best = max(refined, key=lambda p: p.score)
         if best.score <= 0:
             return Peak.none()
@@ -709,7 +715,7 @@ class MapSearcher:
             return 0.0
         return float(self._full.point_scores(query, np.array([(y, x)]))[0])
 
-    def _climb_seeds(self, query: _Query, seeds: np.ndarray, rows, cols, exclusion: float) -> list[Peak]:
+    def _climb_seeds(self, query: _Query, seeds: np.ndarray, rows, cols) -> list[Peak]:
         """Full-resolution peak near each seed by hill climbing on single scores (smooth features).
 
         From the placement nearest the seed, move to the best of its 3 × 3
@@ -756,24 +762,33 @@ class MapSearcher:
             peaks.append(Peak(x - xs.index(cx) + cx, y - ys.index(cy) + cy, best, 0.0, cx, cy))
         return peaks
 
-    def _refine_boxes(self, query: _Query, seeds: np.ndarray, rows, cols, exclusion: float) -> list[Peak]:
+    def _refine_boxes(self, query: _Query, seeds: np.ndarray, rows, cols, exclusion: float,
+                      bar: float = 0.0) -> list[Peak]:
         """Full-resolution peak of a box around each seed, all boxes in one FFT batch.
 
         A box whose best placement lies on an edge the window lets it cross
-        climbs on (:meth:`_climb`), so a seed a few pixels off still finds its peak.
+        climbs on (:meth:`_climb`), so a seed a few pixels off still finds its
+        peak. Boxes whose best stays below ``bar`` cannot hold the answer:
+        they give only their score and place (no climb, no sub-pixel fit).
         """
         factor = 2 ** self.levels
         margin = factor + 2
         boxes = self._full.boxes(query, np.rint(factor * seeds).astype(np.intp), margin, rows, cols)
+        top_rows, top_cols, top_scores = boxes.maxima()
         refined = []
         for k in range(len(seeds)):
-            peak = boxes.peak(k, exclusion)
+            iy, ix, score = int(top_rows[k]), int(top_cols[k]), float(top_scores[k])
+            if score <= 0.0:
+                refined.append(Peak.none())
+                continue
+            if score < bar:
+                refined.append(Peak(float(ix), float(iy), score, 0.0, ix, iy))
+                continue
             (oy, ox), (y0, y1, x0, x1) = boxes.origins[k], boxes.inner[k]
-            at_edge = ((peak.iy == oy + y0 > rows[0]) or (peak.iy == oy + y1 - 1 < rows[1] - 1)
-                       or (peak.ix == ox + x0 > cols[0]) or (peak.ix == ox + x1 - 1 < cols[1] - 1))
-            if peak.score > 0 and at_edge:
-                peak = self._climb(query, peak.iy, peak.ix, rows, cols, margin, exclusion)
-            refined.append(peak)
+            at_edge = ((iy == oy + y0 > rows[0]) or (iy == oy + y1 - 1 < rows[1] - 1)
+                       or (ix == ox + x0 > cols[0]) or (ix == ox + x1 - 1 < cols[1] - 1))
+            refined.append(self._climb(query, iy, ix, rows, cols, margin, exclusion) if at_edge
+                           else boxes.peak(k, exclusion))
         return refined
 
     def _block_peak(self, query: _Query, rows, cols, exclusion: float) -> Peak:

@@ -93,3 +93,17 @@ def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
 def test_too_few_null_queries_is_a_user_error():
     with pytest.raises(UserError):
         methods.get("i20_ratio_global", null_queries=10)
+
+
+def test_tail_threshold_keeps_the_rate_in_most_calibrations():
+    from methods.calibration import tail_threshold, threshold_at_rate
+
+    over_tail, over_max = 0, 0
+    for seed in range(40):
+        z = np.random.default_rng(seed).exponential(0.02, 100)     # planted null: P(z > t) = exp(-t / 0.02)
+        scores = -np.expm1(-z)
+        for threshold, count in ((tail_threshold(scores, 0.01), "tail"), (threshold_at_rate(scores, 0.01), "max")):
+            true_rate = np.exp(np.log1p(-threshold) / 0.02)          # exp(-z_thr / 0.02)
+            if true_rate > 0.01:
+                over_tail, over_max = over_tail + (count == "tail"), over_max + (count == "max")
+    assert over_tail <= 8 < 12 <= over_max   # a bound at 90 %: ~10–20 % of calibrations; ~37 % for the maximum

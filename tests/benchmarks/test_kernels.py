@@ -6,14 +6,21 @@ test that they still find the planted crop); ``make speed`` times them:
     .venv/bin/pytest -q tests/benchmarks --benchmark-enable
 
 The map is the thesis's size (2112 × 2032 px) of a smooth random texture, its
-features are I20/I11 (the default method's), the query a 120×160 crop.
+features are I20/I11 (the default method's), the query a 120×160 crop (and a
+whole 240×320 frame, as ``groundmap track`` locates). The kernels: the
+orientation tensor and the features of a query, LoG enhancement, the full
+score surface, the searcher (build, global coarse-to-fine and exhaustive,
+tracking windows), the registration of one survey pair (mosaicing), and the
+baseline.
 """
 
 import cv2
 import numpy as np
 import pytest
 
+from bench.speed import TRACKING_RADIUS_PX
 from methods.features import i20_ratio, log_enhance, orientation_tensor
+from methods.pair_registration import register_pair
 from methods.search import MapSearcher
 from methods.similarity import find_peak, schwartz_scores
 
@@ -35,6 +42,14 @@ def floor():
 
 
 @pytest.fixture(scope="module")
+def frame(floor):
+    """A whole 240×320 camera frame at TRUTH, in gray values (its features are the benchmark's work)."""
+    x, y = TRUTH
+    noise = np.random.default_rng(3).normal(0, 2, FRAME).astype(np.float32)
+    return floor[0][y:y + FRAME[0], x:x + FRAME[1]] + noise
+
+
+@pytest.fixture(scope="module")
 def searcher(floor):
     return MapSearcher(floor[1])
 
@@ -43,6 +58,12 @@ def test_orientation_tensor_frame(benchmark):
     frame = np.random.default_rng(1).uniform(0, 255, FRAME).astype(np.float32)
     i20, i11 = benchmark(orientation_tensor, frame)
     assert i20.shape == i11.shape == FRAME
+
+
+@pytest.mark.parametrize("size", [CROP, FRAME], ids=["120x160", "240x320"])
+def test_i20_ratio_query(benchmark, size):
+    query = np.random.default_rng(1).uniform(0, 255, size).astype(np.float32)
+    assert benchmark(i20_ratio, query).shape == size
 
 
 def test_log_enhance_frame(benchmark):
@@ -70,10 +91,27 @@ def test_locate_global_exhaustive(benchmark, searcher, floor):
     assert (peak.ix, peak.iy) == TRUTH
 
 
-def test_locate_tracking_window_r20(benchmark, searcher, floor):
-    x, y = TRUTH[0] + 6, TRUTH[1] - 4  # the prior is a few px off
-    peak = benchmark(searcher.locate, floor[2], window=(x - 20, y - 20, x + 20, y + 20))
+def test_locate_global_frame(benchmark, searcher, frame):
+    """What ``groundmap track`` does for a frame it cannot track: features and a global search."""
+    peak = benchmark(lambda: searcher.locate(i20_ratio(frame)))
     assert (peak.ix, peak.iy) == TRUTH
+
+
+@pytest.mark.parametrize("radius", [TRACKING_RADIUS_PX, 48.0], ids=["tracker", "r48"])
+def test_locate_tracking_window(benchmark, searcher, floor, radius):
+    """The windowed search of a tracked crop, features precomputed; the prior is 3 px off."""
+    x, y = TRUTH[0] + 3, TRUTH[1] - 3
+    peak = benchmark(searcher.locate, floor[2], window=(x - radius, y - radius, x + radius, y + radius))
+    assert (peak.ix, peak.iy) == TRUTH
+
+
+def test_register_survey_pair(benchmark, floor):
+    """Mosaicing's kernel: two 240×320 frames of a column, 112 px apart, searched ±16 px."""
+    x, y = TRUTH
+    a = floor[1][y:y + FRAME[0], x:x + FRAME[1]]
+    b = floor[1][y + 112:y + 112 + FRAME[0], x + 3:x + 3 + FRAME[1]]
+    match = benchmark(register_pair, a, b, (0, 112), 16)
+    assert (round(match.dx), round(match.dy)) == (3, 112)
 
 
 @pytest.mark.parametrize("size", [CROP, FRAME], ids=["120x160", "240x320"])
