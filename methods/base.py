@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import json
 from typing import ClassVar
 
 import numpy as np
@@ -53,8 +54,8 @@ class Method(abc.ABC):
             raise UserError(f"method {self.name!r}: bad config ({exc})") from exc
 
     def config_dict(self) -> dict:
-        """The config as a JSON-serialisable dict (stored in the map)."""
-        return dataclasses.asdict(self.config)
+        """The config as plain JSON values (tuples become lists), as stored in and read from a map."""
+        return json.loads(json.dumps(dataclasses.asdict(self.config)))
 
     @abc.abstractmethod
     def build_map(self, survey: Session) -> GroundMap:

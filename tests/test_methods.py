@@ -44,8 +44,9 @@ def _truth(gmap, survey, x, y, h, w) -> np.ndarray:
 
 
 def test_registry_lists_every_method_and_default():
-    assert list(methods.available())[:7] == METHODS
-    assert methods.DEFAULT_METHOD == "i20_ratio"
+    names = list(methods.available())
+    assert names[:5] == METHODS[:5] and set(METHODS) <= set(names)
+    assert methods.DEFAULT_METHOD == "i20_ratio_global" and methods.DEFAULT_METHOD in names
     assert all(cls.description for cls in methods.available().values())
 
 
@@ -136,7 +137,7 @@ def test_map_of_another_method_is_refused(maps, survey):
         methods.get("log").locate(maps["gray17"], _query(survey, 40, 60, 60, 120))
 
 
-@pytest.mark.parametrize("config", [{"colour": 1}, {"mosaic": "global"}, {"mosaic": "spiral"},
+@pytest.mark.parametrize("config", [{"colour": 1}, {"mosaic": "spiral"},
                                     {"stop_search_px": -1}, {"log_size": 4}])
 def test_bad_config_is_refused(config):
     with pytest.raises(UserError):

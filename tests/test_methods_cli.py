@@ -26,16 +26,19 @@ def survey_file(survey, tmp_path_factory):
 @pytest.fixture(scope="module")
 def built_map(survey_file):
     out = survey_file.parent / "floor.gmap"
-    assert main(["map", "build", "--survey", str(survey_file), "--out", str(out)]) == 0
+    # The thesis's best map type: the default global variant needs a survey large enough
+    # to calibrate its pair threshold, which this tiny one is not.
+    assert main(["map", "build", "--method", "i20_ratio", "--survey", str(survey_file), "--out", str(out)]) == 0
     return out
 
 
 def test_methods_json_lists_every_method_with_config_defaults(capsys):
     assert main(["methods", "--json"]) == 0
     listing = json.loads(capsys.readouterr().out)
-    assert listing["default"] == "i20_ratio"
+    assert listing["default"] == "i20_ratio_global"
     by_name = {m["name"]: m for m in listing["methods"]}
-    assert {"gray9", "gray17", "log", "i20_angle", "i20_ratio", "phase_corr", "orb"} <= set(by_name)
+    assert {"gray9", "gray17", "log", "i20_angle", "i20_ratio", "phase_corr", "orb",
+            "i20_ratio_global", "log_global", "gray17_global"} <= set(by_name)
     assert by_name["log"]["config"]["log_sigma"] == 0.25 and by_name["log"]["config"]["log_size"] == 5
     assert by_name["orb"]["config"]["ratio"] == 0.8
     assert all(m["description"] for m in listing["methods"])
@@ -44,7 +47,7 @@ def test_methods_json_lists_every_method_with_config_defaults(capsys):
 def test_methods_text_marks_the_default(capsys):
     assert main(["methods"]) == 0
     out = capsys.readouterr().out
-    assert "i20_ratio  (default)" in out and "config: " in out
+    assert "i20_ratio_global  (default)" in out and "config: " in out
 
 
 def test_map_build_writes_map_and_preview(built_map, capsys):
@@ -86,7 +89,7 @@ def test_map_build_with_settings(survey_file, tmp_path, capsys):
     (["map", "build", "--method", "sift"], "unknown method 'sift'"),
     (["map", "build", "--set", "colour=red"], "no config field 'colour'"),
     (["map", "build", "--set", "stop_search_px=wide"], "stop_search_px=wide"),
-    (["map", "build", "--set", "mosaic=global"], "not available yet"),
+    (["map", "build", "--set", "mosaic=spiral"], "mosaic"),
     (["map", "build", "--mm-per-px", "-1"], "--mm-per-px"),
 ])
 def test_map_build_mistakes_are_one_line_errors(survey_file, tmp_path, capsys, argv, message):
