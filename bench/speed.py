@@ -14,6 +14,8 @@ then, for every crop, the same ``repeat`` query crops are located
   crop on the same map's gray mosaic (``baseline_ms``), so that
   ``ratio = global_ms / baseline_ms`` compares like with like on this machine.
 
+Each kind is timed in its own loop over the crops.
+
 Each answer is also judged against the map-relative truth of the bench
 (:mod:`bench.truth`), so a fast method that got worse shows, and the first
 method's global answers are compared with its exhaustive search (the same
@@ -148,6 +150,21 @@ def _timed(call):
     return result, (time.perf_counter() - start) * 1e3
 
 
+def _each(call, images, priors) -> tuple[list, list[float]]:
+    """``call(image, prior)`` for every crop: the answers and the ms each took."""
+    answers, times = [], []
+    for image, prior in zip(images, priors):
+        answer, ms = _timed(lambda: call(image, prior))
+        answers.append(answer)
+        times.append(ms)
+    return answers, times
+
+
+def _place(estimate) -> tuple[float, float]:
+    """Map-pixel centre of an estimate, NaN when it claims no place."""
+    return (estimate.x_px, estimate.y_px) if estimate.located else (np.nan, np.nan)
+
+
 def _median(values) -> float:
     return round(float(np.median(values)), 3)
 
@@ -179,26 +196,21 @@ def measure_crop(method, gmap, queries: Session, truth_px: np.ndarray, indices: 
     gray_map = gmap.gray.astype(np.float32)
     _, first_ms = _timed(lambda: method.locate(gmap, images[0]))
     method.locate(gmap, images[0], near=tuple(priors[0]), radius_px=radius_px)   # warm the window caches
-    found, track_found, base_found = [], [], []
-    times = {"global": [], "tracking": [], "baseline": []}
-    for image, prior in zip(images, priors):
-        est, ms = _timed(lambda: method.locate(gmap, image))
-        found.append((est.x_px, est.y_px) if est.located else (np.nan, np.nan))
-        times["global"].append(ms)
-        est, ms = _timed(lambda: method.locate(gmap, image, near=tuple(prior), radius_px=radius_px))
-        track_found.append((est.x_px, est.y_px) if est.located else (np.nan, np.nan))
-        times["tracking"].append(ms)
-        where, ms = _timed(lambda: baseline_locate(gray_map, image))
-        base_found.append(where)
-        times["baseline"].append(ms)
-    global_ms, baseline_ms = _median(times["global"]), _median(times["baseline"])
+    baseline_locate(gray_map, images[0])
+    # Each kind in its own loop over the crops, as a program doing that job runs it: one kind's
+    # memory traffic (the baseline's map-sized score surface) does not slow the next.
+    found, global_times = _each(lambda image, _: _place(method.locate(gmap, image)), images, priors)
+    track_found, track_times = _each(
+        lambda image, prior: _place(method.locate(gmap, image, near=tuple(prior), radius_px=radius_px)),
+        images, priors)
+    base_found, base_times = _each(lambda image, _: baseline_locate(gray_map, image), images, priors)
+    global_ms, baseline_ms = _median(global_times), _median(base_times)
     agreement = None
     if exhaustive is not None:
-        full = [exhaustive.locate(gmap, image) for image in images]
-        agreement = _share_within(found, np.array([(e.x_px, e.y_px) if e.located else (np.nan, np.nan)
-                                                   for e in full]), AGREEMENT_PX)
+        full = np.array([_place(exhaustive.locate(gmap, image)) for image in images])
+        agreement = _share_within(found, full, AGREEMENT_PX)
     return {"method": method.name, "crop": crop, "queries": len(images), "first_global_ms": round(first_ms, 3),
-            "global_ms": global_ms, "tracking_ms": _median(times["tracking"]), "baseline_ms": baseline_ms,
+            "global_ms": global_ms, "tracking_ms": _median(track_times), "baseline_ms": baseline_ms,
             "ratio": round(global_ms / baseline_ms, 4) if baseline_ms > 0 else None,
             "global_correct": _share_within(found, truth, tolerance_px),
             "tracking_correct": _share_within(track_found, truth, tolerance_px),

@@ -5,8 +5,10 @@ gray values normalized to a common mean and variance (eqs. 4.4–4.6), the
 LoG-enhanced gray image (eq. 4.3 and the 5×5 kernel H of Section 4.3.1), or
 the orientation tensor I20 of the linear-symmetry algorithm (eqs. 4.18–4.21)
 as its angle or divided by I11. All functions here are plain, deterministic
-and work in float32 (complex64 for I20) so a 240×320 frame costs well under a
-millisecond per feature.
+and work in float32 (complex64 for I20): the I20 ratio of a 240×320 frame is
+five separable filters and a few products, about a millisecond on the
+project's 2-core machine (a quarter of that for a 120×160 crop), a large part
+of a tracked frame's cost.
 
 Image axes: x is the column (to the right), y the row (down); angles are
 measured from +x towards +y.

@@ -1,20 +1,24 @@
 """Fast Schwartz-score search of one map for many templates (issue 6).
 
-:class:`MapSearcher` keeps what every query reuses — the map's spectrum at a
-fast FFT size, the integral image of its energy, the window norms per
-template shape — and answers three kinds of question:
+:class:`MapSearcher` keeps what every query reuses — the map and its
+reductions, their spectra at fast FFT sizes, the integral images of their
+energy, the window norms per template shape — and answers three kinds of
+question:
 
 * ``scores(t)``: the same surface as :func:`methods.similarity.schwartz_scores`;
-* ``locate(t)``: global search, coarse-to-fine by default: the template and
-  the map are reduced 2**levels times (``cv2.pyrDown``, real and imaginary
-  parts apart), the best few distinct coarse peaks are refined at full
-  resolution in small windows that climb to the local maximum. Features too
-  sharp to survive the reduction (LoG) are searched exhaustively instead;
+* ``locate(t)``: global search, coarse-to-fine by default. The template and
+  the map are reduced (``cv2.pyrDown``, real and imaginary parts as two
+  channels); the best peaks of a *candidate level* one halving below
+  ``levels`` are verified at ``levels`` until no other peak could win, and
+  the best seeds are refined at full resolution, by climbing on single
+  scores (smooth features) or in batched FFT boxes. When the candidate level
+  cannot decide, the search starts at ``levels``;
 * ``locate(t, window=...)``: only the placements in a window, computed on the
   sub-image alone (tracking).
 
 The thesis shrank its ~2000×2000 map to make the search bearable
-(Section 4.4); coarse-to-fine keeps full resolution for the answer.
+(Section 4.4); coarse-to-fine keeps full resolution for the answer, which on
+the benchmark is the exhaustive search's (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -49,11 +53,11 @@ MIN_PHASE_ROBUSTNESS = 0.8
 #: score contrast (:func:`shift_robustness`).
 MIN_SHIFT_ROBUSTNESS = 0.9
 
-#: The most halvings of the map: ``levels`` ≤ 4 (the candidate level then is the coarse level itself).
+#: The most halvings of the map: ``levels`` ≤ 4, so a candidate level exists for ``levels`` ≤ 3.
 MAX_LEVELS = 4
 
-#: The candidate level, one halving below ``levels``, hands this many times ``candidates`` peaks to
-#: the verification at ``levels``: each of its placements stands for 2 × 2 placements there.
+#: A coarse level hands this many times ``candidates`` peaks to the level below (each of its
+#: placements stands for 2 × 2 placements there); the bound decides how many of them are examined.
 SEEDS_PER_CANDIDATE = 4
 
 #: Windows with at most this many placements (radius ≤ 64 px) are searched exhaustively: one FFT
@@ -62,7 +66,7 @@ EXHAUSTIVE_PLACEMENTS = 129 * 129
 
 
 def reduce(image: np.ndarray, levels: int) -> np.ndarray:
-    """Halve an image ``levels`` times with ``cv2.pyrDown`` (complex: real and imaginary parts apart).
+    """Halve an image ``levels`` times with ``cv2.pyrDown`` (complex: real and imaginary parts as two channels).
 
     Pixel (i, j) of the result is centred on pixel (2**levels·i, 2**levels·j)
     of the input, for maps and templates alike, so a coarse placement times
@@ -411,11 +415,13 @@ class MapSearcher:
     could beat it (:meth:`locate`); otherwise the search starts at ``levels``.
 
     Building costs the choice of ``levels`` (a few reduced crops), the FFTs
-    of the two reduced maps, the phase robustness of the candidate level and
-    the integral image of the full map's energy; the full-resolution
-    spectrum is computed on the first exhaustive search. Pickling keeps only
-    the image and the options; the caches are rebuilt on unpickling (the
-    bench ships maps to worker processes).
+    of the two reduced maps, the self-tests that decide how the search runs
+    on these features (phase robustness of both levels, whether the
+    candidate level finds its own crops, whether a true peak is broad enough
+    to climb: :func:`shift_robustness`) and the integral images of the
+    energy; the full-resolution spectrum is computed on the first exhaustive
+    search. Pickling keeps only the image and the options; the caches are
+    rebuilt on unpickling (the bench ships maps to worker processes).
 
     Examples
     --------
@@ -563,9 +569,11 @@ class MapSearcher:
             placements (a radius up to 64 px) are always searched exhaustively,
             which is faster there.
         candidates : int, optional
-            How many distinct coarse peaks may be refined at full resolution:
-            the best one, and those of the others whose coarse score could
-            still beat it.
+            How wide the coarse stages look: a coarse level passes on its
+            best :data:`SEEDS_PER_CANDIDATE` × ``candidates`` distinct peaks,
+            best first, and each is examined (verified or refined) only while
+            its coarse score could still beat the best found so far; the
+            candidate level hands its best ``candidates`` verified peaks on.
         exclusion_px : float, optional
             Radius (px, Chebyshev) that separates distinct peaks; default 8.
 
@@ -574,8 +582,9 @@ class MapSearcher:
         Peak
             Top-left placement in map pixels; ``Peak.none()`` (score 0) for a
             zero-energy template or a window outside the map. Coarse-to-fine,
-            ``second`` is the best other refined candidate (or a local peak
-            beside the best one), a lower bound of the exhaustive ``second``.
+            ``second`` is the best other refined candidate, a local peak
+            beside the best one or the runner-up's score at its place: a
+            lower bound of the exhaustive ``second``.
         """
         t = self._template(template)
         exclusion = 8.0 if exclusion_px is None else float(exclusion_px)
@@ -603,8 +612,9 @@ class MapSearcher:
         return self._refine(query, *seeds, rows, cols, exclusion)
 
     def _level_seeds(self, query: _Query, rows, cols, count: int, exclusion: float):
-        """Sub-pixel ``(y, x)`` placements at ``levels`` of the ``count`` best coarse peaks in the window,
-        and their scores (best first); None when the window holds no coarse placement."""
+        """Sub-pixel ``(y, x)`` placements at ``levels`` of the best ``SEEDS_PER_CANDIDATE × count``
+        coarse peaks in the window, and their scores (best first); None when the window holds no
+        coarse placement. :meth:`_refine` examines them while they could still win."""
         factor = 2 ** self.levels
         small = query.reduced(self.levels)
         valid_rows, valid_cols = self._coarse.valid(small.shape)

@@ -46,14 +46,41 @@ def fft_shape(shape) -> tuple[int, int]:
     return tuple(sfft.next_fast_len(int(n), real=True) for n in shape)
 
 
+def _pairs(image: np.ndarray) -> np.ndarray:
+    """A complex64 image as OpenCV's two-channel float32 image (a view, also of a slice of a map)."""
+    return image.view(np.float32).reshape(*image.shape, 2)
+
+
+def _complex(pairs: np.ndarray) -> np.ndarray:
+    """OpenCV's two-channel float32 result as complex64 (a view)."""
+    return pairs.view(np.complex64)[..., 0]
+
+
+def _dft(image: np.ndarray, shape) -> np.ndarray:
+    """Spectrum of a complex64 image zero-padded to ``shape`` by ``cv2.dft``.
+
+    OpenCV's complex DFT is about twice as fast as ``scipy.fft`` at these
+    sizes (its ``nonzeroRows`` shortcut for padded templates is slower, not
+    faster, and is not used).
+    """
+    h, w = image.shape
+    padded = cv2.copyMakeBorder(_pairs(image), 0, shape[0] - h, 0, shape[1] - w, cv2.BORDER_CONSTANT, value=0)
+    return _complex(cv2.dft(padded, flags=cv2.DFT_COMPLEX_OUTPUT))
+
+
 def spectrum(image: np.ndarray, shape) -> np.ndarray:
     """2-D spectrum of ``image`` zero-padded to ``shape``, over the last two axes.
 
-    Real float32 input gives the half spectrum (``rfft2``), complex64 the full
-    one. A small image (a template) is transformed row by row first, so the
-    zero rows it is padded with cost nothing. A stack ``(K, h, w)`` of
-    equal-size blocks is transformed in one call (one spectrum per block).
+    Real input gives the half spectrum (``scipy.fft.rfft2``), complex the full
+    one (``cv2.dft`` for complex64, ``scipy.fft.fft2`` for complex128). A small real image (a template) is
+    transformed row by row first, so the zero rows it is padded with cost
+    nothing. A stack ``(K, h, w)`` of equal-size blocks gives a stack of
+    spectra.
     """
+    if image.dtype == np.complex64:
+        if image.ndim == 3:
+            return np.stack([_dft(block, shape) for block in image])
+        return _dft(image, shape)
     workers = _workers(shape)
     real = image.dtype.kind == "f"
     if 2 * image.shape[-2] > shape[0]:
@@ -61,6 +88,14 @@ def spectrum(image: np.ndarray, shape) -> np.ndarray:
         return transform(image, s=shape, axes=(-2, -1), workers=workers)
     rows = (sfft.rfft if real else sfft.fft)(image, n=shape[1], axis=-1, workers=workers)
     return sfft.fft(rows, n=shape[0], axis=-2, workers=workers, overwrite_x=True)
+
+
+def _correlate_pairs(map_spectrum: np.ndarray, template_spectrum: np.ndarray, out_shape) -> np.ndarray:
+    """The product with the conjugated template (NumPy: faster than ``cv2.mulSpectrums``), ``cv2.idft``."""
+    product = np.conjugate(template_spectrum)
+    product *= map_spectrum
+    corr = cv2.idft(_pairs(product), flags=cv2.DFT_SCALE | cv2.DFT_COMPLEX_OUTPUT)
+    return _complex(corr)[:out_shape[0], :out_shape[1]]
 
 
 def correlate(map_spectrum: np.ndarray, template_spectrum: np.ndarray, shape, out_shape, *,
@@ -82,8 +117,13 @@ def correlate(map_spectrum: np.ndarray, template_spectrum: np.ndarray, shape, ou
     Returns
     -------
     ndarray
-        float32 when ``real``, complex64 otherwise; a stack for a stack.
+        float32 when ``real``, complex64 otherwise (complex128 for
+        complex128 spectra); a stack for a stack.
     """
+    if not real and map_spectrum.dtype == template_spectrum.dtype == np.complex64:
+        if map_spectrum.ndim == 3:
+            return np.stack([_correlate_pairs(block, template_spectrum, out_shape) for block in map_spectrum])
+        return _correlate_pairs(map_spectrum, template_spectrum, out_shape)
     product = np.conjugate(template_spectrum)
     if product.shape == map_spectrum.shape:
         product *= map_spectrum
