@@ -2,28 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+from datasets.cli_args import count, names
 from datasets.errors import UserError
-
-
-def _names(text: str) -> list[str]:
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    if not names:
-        raise argparse.ArgumentTypeError("expected a comma-separated list")
-    return names
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number >= 1")
-    return value
 
 
 def register(subparsers) -> None:
@@ -42,18 +25,18 @@ def register(subparsers) -> None:
     p.add_argument("--queries", type=Path, metavar="PATH", help="query session with true poses")
     p.add_argument("--offmap", type=Path, metavar="PATH", help="off-map query session for false-location rates "
                    "(default: the matrix dataset's, data/default/offmap.mcap)")
-    p.add_argument("--datasets", type=_names, metavar="A,B", help="only these matrix datasets (default: all)")
-    p.add_argument("--methods", type=_names, metavar="A,B", help="comma-separated registered methods (default: the matrix's)")
-    p.add_argument("--crops", type=_names, metavar="HxW,...",
+    p.add_argument("--datasets", type=names, metavar="A,B", help="only these matrix datasets (default: all)")
+    p.add_argument("--methods", type=names, metavar="A,B", help="comma-separated registered methods (default: the matrix's)")
+    p.add_argument("--crops", type=names, metavar="HxW,...",
                    help="centred test areas (default: the matrix's 200x300,120x160,60x120)")
-    p.add_argument("--parts", type=_names, metavar="P,...",
+    p.add_argument("--parts", type=names, metavar="P,...",
                    help="any of full,top,middle,bottom; full runs the crops (default: all four)")
     p.add_argument("--mm-per-px", type=float, metavar="X", help="scale of sessions that do not record it")
     p.add_argument("--tolerance-mm", type=float, metavar="MM",
                    help="a location is correct within this map-relative distance (default: the matrix's 10)")
     p.add_argument("--out", type=Path, default=Path("results/default"), metavar="DIR",
                    help="output folder (default: results/default)")
-    p.add_argument("--workers", type=_positive_int, metavar="N", help="local worker processes (default: CPU count)")
+    p.add_argument("--workers", type=count, metavar="N", help="local worker processes (default: CPU count)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask cluster, e.g. tcp://HOST:PORT (workers must see the same paths)")
     p.add_argument("--force", action="store_true", help="redo finished groups and rebuild their maps")

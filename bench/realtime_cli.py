@@ -2,62 +2,19 @@
 
 from __future__ import annotations
 
-import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 from datasets.errors import UserError
+from datasets.cli_args import count, fraction, names, non_negative, positive
 
 CAMERA_PREFIX = "camera:"
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
-    return value
 
 
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a number >= 0")
-    return value
 
-
-def _fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{text!r} must lie in [0, 1]")
-    return value
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
-
-
-def _names(text: str) -> list[str]:
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    if not names:
-        raise argparse.ArgumentTypeError("expected a comma-separated list")
-    return names
 
 
 def register(subparsers) -> None:
@@ -88,17 +45,17 @@ def register(subparsers) -> None:
                         "camera (camera:0, camera:/dev/video2); Ctrl-C ends a live run and finishes --out")
     t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
     t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
-    t.add_argument("--radius-px", type=_positive, default=DEFAULT_RADIUS_PX,
+    t.add_argument("--radius-px", type=positive, default=DEFAULT_RADIUS_PX,
                    help="largest half-size of the tracking window in map pixels; the window is sized from the "
                         f"motion below that (default: {DEFAULT_RADIUS_PX:g})")
-    t.add_argument("--wide-radius-px", type=_non_negative, default=DEFAULT_WIDE_RADIUS_PX,
+    t.add_argument("--wide-radius-px", type=non_negative, default=DEFAULT_WIDE_RADIUS_PX,
                    help="half-size of the wide window searched after a jump out of the tracking window, "
                         f"before the whole map; 0 = none (default: {DEFAULT_WIDE_RADIUS_PX:g})")
-    t.add_argument("--min-confidence", type=_fraction, default=DEFAULT_MIN_CONFIDENCE,
+    t.add_argument("--min-confidence", type=fraction, default=DEFAULT_MIN_CONFIDENCE,
                    help="a windowed answer less confident than this falls back to a whole-map search "
                         f"(default: {DEFAULT_MIN_CONFIDENCE:g}, suited to the default method; the gray "
                         "methods' confidences are lower, try 0.02)")
-    t.add_argument("--min-score-ratio", type=_fraction, default=DEFAULT_MIN_SCORE_RATIO,
+    t.add_argument("--min-score-ratio", type=fraction, default=DEFAULT_MIN_SCORE_RATIO,
                    help="a windowed answer scoring below this share of the previous answer's score falls "
                         f"back to a whole-map search (default: {DEFAULT_MIN_SCORE_RATIO:g})")
     t.add_argument("--no-predict", action="store_true",
@@ -109,8 +66,8 @@ def register(subparsers) -> None:
     t.add_argument("--camera-api", choices=("auto", "v4l2", "any", "images"), default="auto",
                    help="OpenCV capture back end for camera:DEVICE; 'images' reads a pattern such as "
                         "frames_%%04d.png as if it were a camera (default: auto)")
-    t.add_argument("--width", type=_count, default=320, help="camera width to ask for (default: 320)")
-    t.add_argument("--height", type=_count, default=240, help="camera height to ask for (default: 240)")
+    t.add_argument("--width", type=count, default=320, help="camera width to ask for (default: 320)")
+    t.add_argument("--height", type=count, default=240, help="camera height to ask for (default: 240)")
     t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=track_command)
@@ -130,11 +87,11 @@ def register(subparsers) -> None:
                    help="survey session (default: the bench's data/default/, recorded when missing)")
     s.add_argument("--queries", type=Path, default=None,
                    help="query session with true poses (default: queries.mcap beside --survey)")
-    s.add_argument("--methods", type=_names, default=None,
+    s.add_argument("--methods", type=names, default=None,
                    help="comma-separated methods (default: the default method, then all others)")
-    s.add_argument("--crops", type=_names, default=None,
+    s.add_argument("--crops", type=names, default=None,
                    help="comma-separated HxW crops (default: the bench matrix's, 200x300,120x160,60x120)")
-    s.add_argument("--repeat", type=_count, default=DEFAULT_REPEAT,
+    s.add_argument("--repeat", type=count, default=DEFAULT_REPEAT,
                    help=f"query crops timed per method and crop; medians are reported (default: {DEFAULT_REPEAT})")
     s.add_argument("--no-track", action="store_true", help="skip the tracking-throughput run")
     s.add_argument("--json", action="store_true", help="print the report as one JSON object")

@@ -6,11 +6,11 @@ import argparse
 import contextlib
 import importlib
 import json
-import math
 import sys
 import warnings
 from pathlib import Path
 
+from .cli_args import count, positive
 from .errors import UserError
 from .plan import SurveyPlan
 
@@ -29,28 +29,10 @@ def plain_warnings():
         yield
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
-    return value
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
 
 
 def _add_topic_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--mm-per-px", type=_positive, default=None,
+    parser.add_argument("--mm-per-px", type=positive, default=None,
                         help="scale of the images (overrides the file's metadata)")
     parser.add_argument("--image-topic", default=None,
                         help="image topic to use when the bag has several")
@@ -74,7 +56,7 @@ def _add_recording_options(parser: argparse.ArgumentParser) -> None:
     out.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     out.add_argument("--role", choices=("survey", "queries"), default="survey",
                      help="what the session is for (default: survey)")
-    out.add_argument("--mm-per-px", type=_positive, default=1.25,
+    out.add_argument("--mm-per-px", type=positive, default=1.25,
                      help="ground sampling distance of the camera (default: 1.25, the thesis's)")
     out.add_argument("--format", choices=("jpeg", "png"), default="jpeg", dest="image_format",
                      help="image compression in the file (default: jpeg)")
@@ -84,22 +66,22 @@ def _add_recording_options(parser: argparse.ArgumentParser) -> None:
 
     plan = parser.add_argument_group("survey plan (nominal pose of each stop, taken column by column)")
     defaults = SurveyPlan()
-    plan.add_argument("--columns", type=_count, default=defaults.columns,
+    plan.add_argument("--columns", type=count, default=defaults.columns,
                       help=f"columns of the grid (default: {defaults.columns})")
-    plan.add_argument("--stops", type=_count, default=defaults.stops,
+    plan.add_argument("--stops", type=count, default=defaults.stops,
                       help=f"stops per column (default: {defaults.stops})")
-    plan.add_argument("--column-step-mm", type=_positive, default=defaults.column_step_mm,
+    plan.add_argument("--column-step-mm", type=positive, default=defaults.column_step_mm,
                       help=f"spacing of columns along x (default: {defaults.column_step_mm:g})")
-    plan.add_argument("--stop-step-mm", type=_positive, default=defaults.stop_step_mm,
+    plan.add_argument("--stop-step-mm", type=positive, default=defaults.stop_step_mm,
                       help=f"spacing of stops along y (default: {defaults.stop_step_mm:g})")
 
     when = parser.add_argument_group("trigger")
     when.add_argument("--trigger", choices=("enter", "interval", "every-frame"), default="enter",
                       help="take a frame on Enter at each stop, every --every seconds, or every frame the "
                            "source gives (default: enter for a camera, every-frame for images and video)")
-    when.add_argument("--every", type=_positive, default=1.0, metavar="SECONDS",
+    when.add_argument("--every", type=positive, default=1.0, metavar="SECONDS",
                       help="seconds between frames for --trigger interval (default: 1)")
-    when.add_argument("--frames", type=_count, default=None,
+    when.add_argument("--frames", type=count, default=None,
                       help="stop after this many frames (default: the plan's columns × stops)")
 
 
@@ -118,8 +100,8 @@ def _register_record(subparsers) -> None:
                              "an image-sequence pattern such as frames_%%04d.png (default: 0)")
     camera.add_argument("--api", choices=("auto", "v4l2", "any", "images"), default="auto",
                         help="OpenCV capture back end (default: auto = V4L2 on Linux)")
-    camera.add_argument("--width", type=_count, default=320, help="width to ask for (default: 320)")
-    camera.add_argument("--height", type=_count, default=240, help="height to ask for (default: 240)")
+    camera.add_argument("--width", type=count, default=320, help="width to ask for (default: 320)")
+    camera.add_argument("--height", type=count, default=240, help="height to ask for (default: 240)")
     _add_recording_options(camera)
     camera.set_defaults(func=_record_handler)
 

@@ -9,9 +9,10 @@ float32/complex64. Phase correlation (Kuglin–Hines) is here too, as the
 classic alternative.
 
 The building blocks (:func:`fft_shape`, :func:`energy_integral`,
-:func:`window_energy`, :func:`inverse_norms`, :func:`spectrum`,
-:func:`correlate`, :func:`normalize_scores`) are importable so
-:mod:`methods.search` can reuse a map's spectrum and energy across queries.
+:func:`window_energy`, :func:`box_energies`, :func:`inverse_norms`,
+:func:`spectrum`, :func:`correlate`, :func:`normalize_scores`) are importable
+so :mod:`methods.search` can reuse a map's spectrum and energy across queries
+and score stacks of blocks in one call.
 """
 
 from __future__ import annotations
@@ -72,18 +73,20 @@ def spectrum(image: np.ndarray, shape) -> np.ndarray:
     """2-D spectrum of ``image`` zero-padded to ``shape``, over the last two axes.
 
     Real input gives the half spectrum (``scipy.fft.rfft2``), complex the full
-    one (``cv2.dft`` for complex64, ``scipy.fft.fft2`` for complex128). A small real image (a template) is
-    transformed row by row first, so the zero rows it is padded with cost
-    nothing. A stack ``(K, h, w)`` of equal-size blocks gives a stack of
-    spectra.
+    one (``cv2.dft`` for complex64, about twice as fast as ``scipy.fft``
+    here). An image at most half as tall as ``shape`` (a template) is
+    transformed row by row first (``scipy.fft``), so the zero rows it is
+    padded with cost nothing. A stack ``(K, h, w)`` of equal-size blocks
+    gives a stack of spectra.
     """
-    if image.dtype == np.complex64:
+    small = 2 * image.shape[-2] <= shape[0]
+    if image.dtype == np.complex64 and not small:
         if image.ndim == 3:
             return np.stack([_dft(block, shape) for block in image])
         return _dft(image, shape)
     workers = _workers(shape)
     real = image.dtype.kind == "f"
-    if 2 * image.shape[-2] > shape[0]:
+    if not small:
         transform = sfft.rfft2 if real else sfft.fft2
         return transform(image, s=shape, axes=(-2, -1), workers=workers)
     rows = (sfft.rfft if real else sfft.fft)(image, n=shape[1], axis=-1, workers=workers)

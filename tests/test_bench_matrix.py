@@ -13,10 +13,10 @@ BASE = {"tolerance_mm": 10, "crops": ["20x30"], "parts": ["full"], "methods": ["
         "datasets": {"d": {"survey": "s.mcap", "queries": "q.mcap"}}}
 
 
-def test_default_matrix_holds_the_seven_methods_and_the_default_dataset():
+def test_default_matrix_holds_the_seven_methods_the_variants_and_the_default_dataset():
     matrix = load_matrix()
     assert [m.label for m in matrix.methods] == ["gray9", "gray17", "log", "i20_angle", "i20_ratio",
-                                                 "phase_corr", "orb"]
+                                                 "i20_ratio_global", "log_global", "phase_corr", "orb"]
     assert matrix.crops == ("200x300", "120x160", "60x120") and matrix.tolerance_mm == 10.0
     (dataset,) = matrix.datasets
     assert dataset.offmap == "data/default/offmap.mcap" and dataset.recipe() == {"floor": "parquet", "seed": 0}

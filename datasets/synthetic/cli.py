@@ -7,28 +7,17 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
 
 from tqdm import tqdm
 
+from ..cli_args import non_negative, non_negative_int
 from ..plan import SurveyPlan
 from .dataset import planned_frames, record_dataset
 from .floors import FLOOR_KINDS
 
-
-def _non_negative(kind):
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from None
-        if not (math.isfinite(value) and value >= 0):
-            raise argparse.ArgumentTypeError(f"{text!r} must be 0 or more")
-        return value
-    return parse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,12 +28,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="floor family: herringbone oak parquet (default) or low-contrast, "
                              "repeating laminate")
     parser.add_argument("--seed", type=int, default=0, help="seeds the floor and every session (default 0)")
-    parser.add_argument("--query-rotation-deg", type=_non_negative(float), default=1.0, metavar="DEG",
+    parser.add_argument("--query-rotation-deg", type=non_negative, default=1.0, metavar="DEG",
                         help="standard deviation of the queries' yaw in degrees (default 1)")
-    parser.add_argument("--query-scale-pct", type=_non_negative(float), default=1.0, metavar="PCT",
+    parser.add_argument("--query-scale-pct", type=non_negative, default=1.0, metavar="PCT",
                         help="standard deviation of the queries' scale change in percent, as from "
                              "camera tilt (default 1)")
-    parser.add_argument("--offmap", type=_non_negative(int), default=100, metavar="N",
+    parser.add_argument("--offmap", type=non_negative_int, default=100, metavar="N",
                         help="number of off-map queries, on floor the survey did not see (default 100; "
                              "0 writes no offmap.mcap)")
     parser.add_argument("--format", dest="image_format", choices=("jpeg", "png"), default="jpeg",
