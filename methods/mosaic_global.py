@@ -36,13 +36,13 @@ from tqdm import tqdm
 
 from datasets.atomic import atomic_path
 from datasets.errors import UserError
-from datasets.plan import SurveyPlan, plan_of
+from datasets.plan import SurveyPlan
 from datasets.session import Session
 
 from .calibration import calibrate
 from .features import to_gray
 from .mosaic_common import MosaicResult, compose, shift_to_canvas
-from .mosaic_sequential import frames_in_use
+from .mosaic_sequential import survey_layout
 from .pair_registration import register_pair
 from .pose_graph import solve_placements
 
@@ -272,18 +272,7 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
         Placements (NaN rows for unused frames), feathered feature and gray
         mosaics, and the report described in the module docstring.
     """
-    if survey.mm_per_px is None or not survey.mm_per_px > 0:
-        raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
-    plan = plan if plan is not None else plan_of(survey)
-    if len(plan) != len(survey):
-        raise UserError(f"survey has {len(survey)} frames but its plan is {plan.columns} columns × "
-                        f"{plan.stops} stops = {len(plan)}; fix the plan or the survey")
-    columns = frames_in_use(plan, every_other)
-    used = [i for col in columns for i in col]
-    sizes = {survey.frames[i].image.shape[:2] for i in used}
-    if len(sizes) != 1:
-        raise UserError(f"survey frames differ in size ({sorted(sizes)}); a map needs frames of one size")
-    frame_size = sizes.pop()
+    plan, columns, used, frame_size = survey_layout(survey, plan, every_other)
     centres, nominal_source = nominal_centres(survey, plan)
 
     grays, feats = {}, {}

@@ -148,11 +148,33 @@ def merge_columns(columns: list[tuple[np.ndarray, np.ndarray, np.ndarray]], step
     return offsets, matches
 
 
-def _frame_size(survey: Session, indices: list[int]) -> tuple[int, int]:
-    sizes = {survey.frames[i].image.shape[:2] for i in indices}
+def survey_layout(survey: Session, plan: SurveyPlan | None, every_other: bool
+                  ) -> tuple[SurveyPlan, list[list[int]], list[int], tuple[int, int]]:
+    """Check a survey can be mosaiced and say which frames go in.
+
+    Returns
+    -------
+    plan : SurveyPlan
+        The given plan, else the survey's (:func:`datasets.plan.plan_of`).
+    columns : list of list of int
+        Frame indices in use per column (:func:`frames_in_use`).
+    used : list of int
+        The same, flattened in survey order.
+    frame_size : (int, int)
+        ``(H, W)`` shared by every frame in use.
+    """
+    if survey.mm_per_px is None or not survey.mm_per_px > 0:
+        raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
+    plan = plan if plan is not None else plan_of(survey)
+    if len(plan) != len(survey):
+        raise UserError(f"survey has {len(survey)} frames but its plan is {plan.columns} columns × "
+                        f"{plan.stops} stops = {len(plan)}; fix the plan or the survey")
+    columns = frames_in_use(plan, every_other)
+    used = [i for col in columns for i in col]
+    sizes = {survey.frames[i].image.shape[:2] for i in used}
     if len(sizes) != 1:
         raise UserError(f"survey frames differ in size ({sorted(sizes)}); a map needs frames of one size")
-    return sizes.pop()
+    return plan, columns, used, sizes.pop()
 
 
 def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan | None = None,
@@ -189,15 +211,7 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
         ones), the feature mosaic, the uint8 gray mosaic composed with the
         same placements, and a report of every pair's offset and score.
     """
-    if survey.mm_per_px is None or not survey.mm_per_px > 0:
-        raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
-    plan = plan if plan is not None else plan_of(survey)
-    if len(plan) != len(survey):
-        raise UserError(f"survey has {len(survey)} frames but its plan is {plan.columns} columns × "
-                        f"{plan.stops} stops = {len(plan)}; fix the plan or the survey")
-    columns = frames_in_use(plan, every_other)
-    used = [i for col in columns for i in col]
-    frame_size = _frame_size(survey, used)
+    plan, columns, used, frame_size = survey_layout(survey, plan, every_other)
     stride = 2 if every_other else 1
     stop_step_px = stride * plan.stop_step_mm / survey.mm_per_px
     column_step_px = plan.column_step_mm / survey.mm_per_px
