@@ -181,3 +181,17 @@ class MosaicMethod(Method):
         """The query's gray values, or None when it has no texture to match (constant)."""
         gray = to_gray(image)
         return None if float(gray.max()) <= float(gray.min()) else gray
+
+    def query_and_window(self, gmap: GroundMap, image: np.ndarray, near, radius_px
+                         ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+        """The query's gray values and the placements to search, or None when nothing can match.
+
+        Checks that ``gmap`` is this method's; None for a constant query or a
+        window that leaves no placement (callers answer ``Estimate.not_located()``).
+        """
+        self.check_map(gmap)
+        gray = self.query_gray(image)
+        if gray is None:
+            return None
+        window = search_window(gmap.shape, gray.shape, near, radius_px)
+        return None if window is None else (gray, window)

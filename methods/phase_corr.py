@@ -28,7 +28,7 @@ import scipy.fft as sfft
 from .estimate import Estimate
 from .features import normalize_gray
 from .groundmap import GroundMap
-from .mosaic_method import MosaicMethod, estimate_from_peak, search_window
+from .mosaic_method import MosaicMethod, estimate_from_peak
 from .registry import register
 from .schwartz_methods import SchwartzConfig
 from .search import EXHAUSTIVE_PLACEMENTS, MIN_COARSE_SIDE, _candidates, reduce
@@ -165,12 +165,9 @@ class PhaseCorr(MosaicMethod):
         return gmap.cache[key]
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
-        self.check_map(gmap)
-        gray = self.query_gray(image)
-        if gray is None:
+        query = self.query_and_window(gmap, image, near, radius_px)
+        if query is None:
             return Estimate.not_located()
-        window = search_window(gmap.shape, gray.shape, near, radius_px)
-        if window is None:
-            return Estimate.not_located()
+        gray, window = query
         peak = self.searcher(gmap).locate(self.features(gray), window, candidates=self.config.candidates)
         return estimate_from_peak(peak, gray.shape)

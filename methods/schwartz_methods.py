@@ -34,7 +34,7 @@ from .calibration import Calibration, calibrate_located
 from .estimate import Estimate
 from .features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
 from .groundmap import GroundMap
-from .mosaic_method import MosaicConfig, MosaicMethod, estimate_from_peak, search_window
+from .mosaic_method import MosaicConfig, MosaicMethod, estimate_from_peak
 from .registry import register
 from .rotation import TurnedMatch, locate_robust
 from .search import MapSearcher
@@ -210,13 +210,10 @@ class SchwartzMethod(MosaicMethod):
         return gmap
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
-        self.check_map(gmap)
-        gray = self.query_gray(image)
-        if gray is None:
+        query = self.query_and_window(gmap, image, near, radius_px)
+        if query is None:
             return Estimate.not_located()
-        window = search_window(gmap.shape, gray.shape, near, radius_px)
-        if window is None:
-            return Estimate.not_located()
+        gray, window = query
         if self.config.robust:
             return self._locate_robust(gmap, gray, window)
         peak = self.searcher(gmap).locate(self.features(gray), window=window,
