@@ -148,6 +148,14 @@ def _build_handler(args) -> int:
     report = gmap.meta.get("mosaic", {})
     print(f"built {method.name} map of {gmap.shape[0]}×{gmap.shape[1]} px from {placed}/{len(survey)} frames "
           f"in {seconds:.1f} s")
+    consistency = report.get("consistency")
+    if consistency:
+        line = (f"mosaic consistency: {consistency['accepted']}/{consistency['pairs']} pairs accepted, "
+                f"residual RMS {consistency['rms_residual_px']} px; placements vs recorded poses "
+                f"RMS {consistency['vs_survey_poses']['rms_px']} px")
+        if "vs_true_poses" in consistency:
+            line += f", vs true poses RMS {consistency['vs_true_poses']['rms_px']} px"
+        print(line)
     if report.get("at_edge"):
         print(f"warning: {report['at_edge']} pair match(es) hit the edge of the search; "
               "consider --set stop_search_px=... / column_search_px=...", file=sys.stderr)
