@@ -12,6 +12,7 @@ from datasets.synthetic.geometry import floor_extent, survey_footprint, view_cor
 from datasets.synthetic.lighting import DayLight
 from datasets.synthetic.survey import (StopErrors, make_offmap_queries, make_queries, make_survey,
                                        offmap_poses, query_poses)
+from test_synthetic import content_shift
 
 SMALL = SurveyPlan(columns=3, stops=4)
 CAMERA = Camera()
@@ -26,18 +27,6 @@ def small_floor():
 @pytest.fixture(scope="module")
 def survey(small_floor):
     return make_survey(small_floor, SMALL, seed=2)
-
-
-def _content_shift(a, b, margin=20):
-    """Where b's content lies in a (px): blurred correlation with a 2-D quadratic peak fit."""
-    a, b = (cv2.GaussianBlur(cv2.cvtColor(x, cv2.COLOR_BGR2GRAY).astype(np.float32), (0, 0), 2.0) for x in (a, b))
-    score = cv2.matchTemplate(a, b[margin:-margin, margin:-margin], cv2.TM_CCOEFF_NORMED)
-    _, _, _, (x, y) = cv2.minMaxLoc(score)
-    dy, dx = (g.ravel() for g in np.mgrid[-1:2, -1:2])
-    design = np.stack([np.ones(9), dx, dy, dx * dx, dx * dy, dy * dy], axis=1)
-    c = np.linalg.lstsq(design, score[y - 1:y + 2, x - 1:x + 2].ravel(), rcond=None)[0]
-    offset = np.linalg.solve([[2 * c[3], c[4]], [c[4], 2 * c[5]]], -c[1:3])
-    return np.array([x + offset[0] - margin, y + offset[1] - margin])
 
 
 def _inside(corners, box, tol=1e-9):
@@ -84,7 +73,7 @@ def test_survey_frames_are_taken_at_the_true_pose(small_floor, survey):
         reference = render_view(small_floor, nominal, camera=QUIET, lighting=DayLight(),
                                 rng=np.random.default_rng(0))
         expected_px = (truth[k, :2] - (nominal.x_m, nominal.y_m)) * 1000 / 1.25
-        np.testing.assert_allclose(_content_shift(reference, survey.frames[k].image), expected_px, atol=0.35)
+        np.testing.assert_allclose(content_shift(reference, survey.frames[k].image), expected_px, atol=0.35)
 
 
 def test_survey_sittings_have_their_own_light(survey):
