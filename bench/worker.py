@@ -63,7 +63,10 @@ def _limit_threads(threads: int | None) -> None:
     if threads is not None:
         import cv2
 
+        from methods.similarity import set_fft_threads
+
         cv2.setNumThreads(threads)
+        set_fft_threads(threads)
 
 
 def build_map(group: RunGroup, map_path: str, *, reuse: bool = True,

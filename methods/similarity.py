@@ -38,8 +38,18 @@ _PARALLEL_FFT_POINTS = 1 << 17
 ENERGY_FLOOR = 1e-4
 
 
+#: Threads a large FFT may use (-1: every core); see :func:`set_fft_threads`.
+_fft_threads = -1
+
+
+def set_fft_threads(threads: int) -> None:
+    """Cap the threads of large FFTs, so parallel worker processes do not oversubscribe the cores."""
+    global _fft_threads
+    _fft_threads = int(threads)
+
+
 def _workers(shape) -> int:
-    return -1 if shape[0] * shape[1] >= _PARALLEL_FFT_POINTS else 1
+    return _fft_threads if shape[0] * shape[1] >= _PARALLEL_FFT_POINTS else 1
 
 
 def fft_shape(shape) -> tuple[int, int]:
