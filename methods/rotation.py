@@ -426,9 +426,45 @@ def _best_place(searcher, template: np.ndarray, *, window, coarse: bool, candida
     """Best top-left place of ``template`` in ``window``, or away from ``away_from`` (a null sample)."""
     if away_from is None:
         return searcher.locate(template, window=window, coarse=coarse, candidates=candidates)
-    peaks = [searcher.locate(template, window=part, coarse=coarse, candidates=candidates)
-             for part in away_windows(away_from, template.shape, searcher.shape)]
-    return max(peaks, key=lambda p: p.score, default=Peak.none())
+    return searcher.locate_any(template, away_windows(away_from, template.shape, searcher.shape),
+                               coarse=coarse, candidates=candidates)
+
+
+def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak) -> float:
+    """Yaw of a query from its orientation-tensor features and the map's at its place: no search.
+
+    For features whose phase is ``arg I20`` (such as I20/|I11|) the complex
+    Schwartz score ignores a common phase, so the unturned search already
+    finds a slightly turned query; the phase of the same scalar product,
+    ``½·arg Σ map · conj(query)`` weighted towards the centre (pixels far
+    from it are displaced by the turn), is then its yaw
+    (:func:`estimate_yaw`), for the price of one scalar product.
+
+    Parameters
+    ----------
+    template : ndarray of complex, (h, w)
+        The query's features.
+    map_features : ndarray of complex
+        The map's feature image.
+    place : Peak
+        The query's top-left placement in the map.
+
+    Returns
+    -------
+    float
+        Yaw in radians (0 when the window leaves the map).
+    """
+    h, w = template.shape
+    window = map_features[place.iy:place.iy + h, place.ix:place.ix + w]
+    if window.shape != template.shape:
+        return 0.0
+    weighted = (template * _centre_weights32(h, w)).ravel()
+    return 0.5 * float(np.angle(np.vecdot(weighted, np.ascontiguousarray(window).ravel())))
+
+
+@functools.lru_cache(maxsize=16)
+def _centre_weights32(h: int, w: int) -> np.ndarray:
+    return centre_weights((h, w)).astype(np.float32)
 
 
 def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: np.ndarray, *,
@@ -437,26 +473,35 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
                   scales: Sequence[float] = (0.98, 1.0, 1.02), radius_px: int = 6,
                   fallback_yaws: Sequence[float] = tuple(np.radians((-3.0, 3.0))),
                   threshold: float | None = None,
-                  away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
+                  away_from: tuple[float, float] | None = None,
+                  analytic_yaw: bool = False) -> TurnedMatch | None:
     """Locate a query that may be turned by a few degrees, at the cost of about one global search.
 
     1. one unturned global (or tracking-window) search gives the place;
-    2. around it (± ``radius_px``) the query is turned back by each of
-       ``yaws`` and searched in that tiny window (each well under a
-       millisecond); the best yaw is refined by a parabola, then climbed
-       at half the step until it is the best of three and refined by their
-       parabola, then the scale the same way over
-       ``scales`` (at the evaluated yaw), and the query searched once more
-       at the refined yaw and scale;
-    3. only when that score does not pass ``threshold`` (or when
+       with ``analytic_yaw`` (orientation-tensor features) its yaw comes
+       from the phase of the match (:func:`tensor_yaw`), and the answer is
+       final when its score passes ``threshold``;
+    2. around it (± ``radius_px``) the query is turned back and searched in
+       that tiny window (each well under a millisecond):
+
+       - with ``analytic_yaw``, once by the phase's yaw (final when it
+         passes), then at each of ``scales``, refined by a parabola and
+         searched once more;
+       - otherwise by each of ``yaws``; the best yaw is refined by a
+         parabola, then climbed at half the step until it is the best of
+         three and refined by their parabola, then the scale the same way
+         over ``scales`` (at the evaluated yaw), and the query searched once
+         more at the refined yaw and scale;
+    3. only when no score so far passes ``threshold`` (or when
        ``threshold`` is None, as for null samples) the global search is
        repeated with the query turned back by each of ``fallback_yaws``
-       (bigger turns), each refined as in 2, and the best kept.
+       (bigger turns), each refined as in 2.
 
-    A null sample (``away_from`` set, ``threshold`` None) therefore scores
-    the maximum over every stage, so ``score > threshold`` of a real query
-    is exactly as likely as for a null sample: a calibrated threshold keeps
-    its false-location rate.
+    The answer is the best-scoring match of every stage evaluated, and a
+    stage is skipped only once a score has passed. So a query passes
+    exactly when the maximum over all stages passes, which is the score of
+    a null sample (``away_from`` set, ``threshold`` None: every stage runs):
+    a calibrated threshold keeps its false-location rate.
 
     Parameters
     ----------
@@ -471,7 +516,9 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     coarse, candidates
         Options of the global searches (see ``MapSearcher.locate``).
     yaws : sequence of float
-        Evenly spaced yaw offsets (radians, increasing) tried around each first place.
+        Evenly spaced yaw offsets (radians, increasing) tried around each
+        first place; with ``analytic_yaw``, the phase's yaw is clipped to
+        their span widened by three half steps.
     scales : sequence of float
         Evenly spaced scales tried (increasing).
     radius_px : int
@@ -479,10 +526,12 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     fallback_yaws : sequence of float
         Yaws (radians) of the extra global searches.
     threshold : float, optional
-        Score above which step 3 is skipped.
+        Score above which the remaining stages are skipped.
     away_from : (float, float), optional
         True map position of the query's centre: every placement
         overlapping it is ignored (a null sample of a false location).
+    analytic_yaw : bool
+        The features' phase is ``arg I20`` (I20/|I11|): take the yaw from it.
 
     Returns
     -------
@@ -492,55 +541,74 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     h, w = gray.shape
     spread = max(abs(float(v)) for v in yaws) + max(abs(float(s) - 1.0) for s in scales)
     step = 0.5 * (float(yaws[1]) - float(yaws[0])) if len(yaws) > 1 else 0.0
+    max_turn = max(abs(float(v)) for v in yaws) + 3.0 * step
+    offered: list[TurnedMatch] = []   # every answer a stage offers; the best is returned
 
-    def refine(first: Peak, first_w: int, first_h: int, seed_yaw: float) -> TurnedMatch | None:
-        margin = _margin((h, w), abs(seed_yaw) + spread)
+    def passed() -> bool:
+        return threshold is not None and any(m.score > threshold for m in offered)
+
+    def window_search(first: Peak, first_w: int, first_h: int, margin: int):
+        """``match_at(yaw, scale)``: the query turned back, searched ± ``radius_px`` around ``first``."""
         th, tw = h - 2 * margin, w - 2 * margin
         cx, cy = first.x + (first_w - 1) / 2.0, first.y + (first_h - 1) / 2.0
         x0, y0 = cx - (tw - 1) / 2.0, cy - (th - 1) / 2.0
         near = (x0 - radius_px, y0 - radius_px, x0 + radius_px, y0 + radius_px)
 
         @functools.lru_cache(maxsize=None)
-        def peak_at(yaw: float, scale: float) -> Peak:
+        def match_at(yaw: float, scale: float) -> TurnedMatch:
             turned_back = (warp_view(gray, -yaw, 1.0 / scale, interpolation=cv2.INTER_CUBIC)
                            if (yaw or scale != 1.0) else gray)
-            return searcher.locate(features(turned_back)[margin:h - margin, margin:w - margin],
+            peak = searcher.locate(features(turned_back)[margin:h - margin, margin:w - margin],
                                    window=near, coarse=False)
+            return TurnedMatch(peak.x + (tw - 1) / 2.0, peak.y + (th - 1) / 2.0, yaw, scale,
+                               float(max(peak.score, 0.0)), float(first.second))
 
-        yaw = rotation_search(lambda a, _s: peak_at(a, 1.0).score, [seed_yaw + float(v) for v in yaws]).yaw
+        return match_at
+
+    def refine_analytic(first: Peak, first_w: int, first_h: int, yaw: float) -> None:
+        match_at = window_search(first, first_w, first_h, _margin((h, w), abs(yaw) + spread))
+        offered.append(match_at(yaw, 1.0))
+        if offered[-1].score > 0.0 and not passed():
+            scale = rotation_search(lambda _a, s: match_at(yaw, s).score, [yaw], scales=scales).scale
+            offered.append(match_at(yaw, scale))
+
+    def refine_grid(first: Peak, first_w: int, first_h: int, seed_yaw: float) -> None:
+        match_at = window_search(first, first_w, first_h, _margin((h, w), abs(seed_yaw) + spread))
+        yaw = rotation_search(lambda a, _s: match_at(a, 1.0).score, [seed_yaw + float(v) for v in yaws]).yaw
         centre = yaw
         for _ in range(3 if step else 0):
             # a parabola over the coarse grid is biased near its ends: climb at half the step until
             # the middle of three yaws is the best, then refine by their parabola
-            fine = rotation_search(lambda a, _s: peak_at(a, 1.0).score, [centre - step, centre, centre + step])
+            fine = rotation_search(lambda a, _s: match_at(a, 1.0).score, [centre - step, centre, centre + step])
             yaw, best = fine.yaw, int(np.argmax(fine.scores[:, 0]))
             if best == 1:
                 break
             centre += (best - 1) * step
         # scales at the evaluated centre yaw (its scale-1 score is cached), then one search at the refined pair
-        scale = rotation_search(lambda _a, s: peak_at(centre, s).score, [centre], scales=scales).scale
-        peak = peak_at(yaw, scale)
-        if peak.score <= 0.0:
-            return None
-        return TurnedMatch(peak.x + (tw - 1) / 2.0, peak.y + (th - 1) / 2.0, yaw, scale, float(peak.score),
-                           float(first.second))
+        scale = rotation_search(lambda _a, s: match_at(centre, s).score, [centre], scales=scales).scale
+        offered.append(match_at(yaw, scale))
 
-    best = None
-    first = _best_place(searcher, features(gray), window=window, coarse=coarse, candidates=candidates,
-                        away_from=away_from)
-    if first.score > 0.0:
-        best = refine(first, w, h, 0.0)
-    if best is not None and threshold is not None and best.score > threshold:
-        return best
-    for seed_yaw in fallback_yaws:
-        m = _margin((h, w), abs(float(seed_yaw)))
-        template = features(warp_view(gray, -float(seed_yaw)))[m:h - m, m:w - m]
-        shifted = None if window is None else tuple(v + m for v in window)
+    def stage(template: np.ndarray, margin: int, seed_yaw: float) -> None:
+        shifted = None if window is None else tuple(v + margin for v in window)
         first = _best_place(searcher, template, window=shifted, coarse=coarse, candidates=candidates,
                             away_from=away_from)
         if first.score <= 0.0:
-            continue
-        match = refine(first, w - 2 * m, h - 2 * m, float(seed_yaw))
-        if match is not None and (best is None or match.score > best.score):
-            best = match
-    return best
+            return
+        first_h, first_w = template.shape
+        if not analytic_yaw:
+            refine_grid(first, first_w, first_h, seed_yaw)
+            return
+        yaw = seed_yaw + float(np.clip(tensor_yaw(template, searcher.image, first), -max_turn, max_turn))
+        offered.append(TurnedMatch(first.x + (first_w - 1) / 2.0, first.y + (first_h - 1) / 2.0, yaw, 1.0,
+                                       float(first.score), float(first.second)))
+        if not passed():
+            refine_analytic(first, first_w, first_h, yaw)
+
+    stage(features(gray), 0, 0.0)
+    for seed_yaw in fallback_yaws:
+        if passed():
+            break
+        m = _margin((h, w), abs(float(seed_yaw)))
+        stage(features(warp_view(gray, -float(seed_yaw)))[m:h - m, m:w - m], m, float(seed_yaw))
+    matches = [m for m in offered if m.score > 0.0]
+    return max(matches, key=lambda m: m.score) if matches else None

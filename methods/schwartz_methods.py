@@ -91,6 +91,13 @@ class SchwartzConfig(MosaicConfig):
         Robust only: half-width of the window searched around the first place.
     fallback_degrees : tuple of float
         Robust only: yaws of the turned global searches tried below the threshold.
+    yaw_search : {"grid", "phase"}
+        Robust only: how the yaw is found around the first place. ``"grid"``
+        searches ``turn_degrees`` and climbs (any features); ``"phase"``
+        reads it from the phase of the match (I20/|I11| features only,
+        :func:`methods.rotation.tensor_yaw`): no search, so a query that
+        passes the threshold costs one global search, for a yaw about 0.1°
+        less precise (docs/performance.md).
     """
 
     coarse_levels: int = 2
@@ -105,6 +112,7 @@ class SchwartzConfig(MosaicConfig):
     scales: tuple = (0.98, 1.0, 1.02)
     refine_radius_px: int = 6
     fallback_degrees: tuple = (-3.0, 3.0)
+    yaw_search: str = "grid"
 
     def __post_init__(self):
         super().__post_init__()
@@ -113,6 +121,8 @@ class SchwartzConfig(MosaicConfig):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
                 raise UserError(f"{name}={value!r}: need a whole number in {low}..{high}")
+        if self.yaw_search not in ("grid", "phase"):
+            raise UserError(f"yaw_search={self.yaw_search!r}: choose grid or phase")
         if not isinstance(self.robust, bool):
             raise UserError(f"robust={self.robust!r}: need true or false")
         if not 0.0 < self.false_location_rate < 1.0:
@@ -183,6 +193,9 @@ class SchwartzMethod(MosaicMethod):
     """Locate a query by the best Schwartz score of its features over the feature map."""
 
     Config = SchwartzConfig
+    #: Features whose phase is ``arg I20``, so that ``yaw_search="phase"`` can read the yaw from a
+    #: match (:func:`methods.rotation.tensor_yaw`).
+    phase_is_orientation = False
 
     def searcher(self, gmap: GroundMap) -> MapSearcher:
         """The map's searcher (spectra, energy sums), built on first use and kept in ``gmap.cache``."""
@@ -225,11 +238,14 @@ class SchwartzMethod(MosaicMethod):
               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
         """The robust procedure (:func:`methods.rotation.locate_robust`) with this config's grids."""
         c = self.config
+        if c.yaw_search == "phase" and not self.phase_is_orientation:
+            raise UserError(f"{self.name}: yaw_search='phase' needs orientation-tensor features "
+                            "(i20_ratio); use yaw_search='grid'")
         return locate_robust(self.searcher(gmap), self.features, gray, window=window,
                              coarse=c.coarse_levels > 0, candidates=c.candidates,
                              yaws=np.radians(c.turn_degrees), scales=c.scales, radius_px=c.refine_radius_px,
                              fallback_yaws=np.radians(c.fallback_degrees), threshold=threshold,
-                             away_from=away_from)
+                             away_from=away_from, analytic_yaw=c.yaw_search == "phase")
 
     def calibrate(self, gmap: GroundMap, shape: tuple[int, int]) -> Calibration:
         """Located threshold for queries of ``shape``: null crops of the kept survey frames, each
@@ -315,6 +331,7 @@ class I20Ratio(SchwartzMethod):
     name = "i20_ratio"
     description = "orientation map: I20/I11 (complex orientation tensor); complex Schwartz score"
     Config = RatioConfig
+    phase_is_orientation = True
 
     def features(self, gray):
         return i20_ratio(gray, sigma1=self.config.sigma1, sigma2=self.config.sigma2, eps=self.config.eps)
@@ -341,10 +358,11 @@ class GlobalLogConfig(LogConfig):
 
 @dataclass(frozen=True)
 class GlobalRatioConfig(RatioConfig):
-    """``i20_ratio`` with the global mosaic and the robust, calibrated locate."""
+    """``i20_ratio`` with the global mosaic and the robust, calibrated locate (yaw from the phase)."""
 
     mosaic: str = "global"
     robust: bool = True
+    yaw_search: str = "phase"
 
 
 @register

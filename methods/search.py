@@ -197,6 +197,9 @@ class _Query:
         self._energy: float | None = None
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
         self._reduced: dict[int, _Query] = {}   # not {0: self}: a cycle would keep the spectra until a GC
+        #: whole score surfaces per map level (keyed by the level's id): a search over several windows
+        #: (:meth:`MapSearcher.locate_any`) computes each once
+        self.surfaces: dict[int, np.ndarray] = {}
 
     @property
     def energy(self) -> float:
@@ -247,10 +250,12 @@ class _Level:
         return self._norms[size]
 
     def scores(self, query: _Query) -> np.ndarray:
-        """Scores of every valid placement, from the cached map spectrum."""
-        corr = correlate(self.spectrum, query.spectrum(self.fft_shape), self.fft_shape,
-                         self.valid(query.shape), real=query.real)
-        return normalize_scores(corr, query.energy, self.norms(query.shape))
+        """Scores of every valid placement, from the cached map spectrum (kept with the query)."""
+        if id(self) not in query.surfaces:
+            corr = correlate(self.spectrum, query.spectrum(self.fft_shape), self.fft_shape,
+                             self.valid(query.shape), real=query.real)
+            query.surfaces[id(self)] = normalize_scores(corr, query.energy, self.norms(query.shape))
+        return query.surfaces[id(self)]
 
     def block_scores(self, query: _Query, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray:
         """Scores of placements ``rows × cols`` (half-open, inside the valid range).
@@ -586,22 +591,44 @@ class MapSearcher:
             beside the best one or the runner-up's score at its place: a
             lower bound of the exhaustive ``second``.
         """
+        return self.locate_any(template, [window], coarse=coarse, candidates=candidates,
+                               exclusion_px=exclusion_px)
+
+    def locate_any(self, template, windows, *, coarse: bool = True, candidates: int = 4,
+                   exclusion_px: float | None = None) -> Peak:
+        """:meth:`locate` over several windows at once: the best peak of any of them.
+
+        The template's spectra and whole score surfaces are computed once and
+        shared by the windows, so the strips around an excluded area (a null
+        sample, :func:`methods.rotation.away_windows`) cost about one global
+        search, not one per strip. ``second`` is the best of the windows'
+        seconds and their other bests.
+        """
         t = self._template(template)
         exclusion = 8.0 if exclusion_px is None else float(exclusion_px)
         if not (math.isfinite(exclusion) and exclusion >= 0):
             raise UserError(f"exclusion_px={exclusion_px}; need a finite radius ≥ 0 px")
         if isinstance(candidates, bool) or not isinstance(candidates, (int, np.integer)) or candidates < 1:
             raise UserError(f"candidates={candidates!r}; need an integer ≥ 1")
-        _, (rows, cols) = self._window(window, t.shape)
         query = _Query(t)
+        peaks = [self._locate_window(query, window, coarse, int(candidates), exclusion) for window in windows]
+        peaks = [p for p in peaks if p.score > 0]
+        if not peaks:
+            return Peak.none()
+        best = max(peaks, key=lambda p: p.score)
+        others = [p.score for p in peaks if p is not best] + [best.second]
+        return Peak(best.x, best.y, best.score, max(others), best.ix, best.iy)
+
+    def _locate_window(self, query: _Query, window, coarse: bool, count: int, exclusion: float) -> Peak:
+        _, (rows, cols) = self._window(window, query.shape)
         if rows[1] <= rows[0] or cols[1] <= cols[0] or query.energy <= 0.0:
             return Peak.none()
         factor = 2 ** self.levels
-        exhaustive = (not coarse or self._coarse is None or min(t.shape) < MIN_COARSE_SIDE * factor
+        exhaustive = (not coarse or self._coarse is None or min(query.shape) < MIN_COARSE_SIDE * factor
                       or (rows[1] - rows[0]) * (cols[1] - cols[0]) <= EXHAUSTIVE_PLACEMENTS)
         if exhaustive:
             return self._block_peak(query, rows, cols, exclusion)
-        return self._coarse_to_fine(query, rows, cols, int(candidates), exclusion)
+        return self._coarse_to_fine(query, rows, cols, count, exclusion)
 
     def _coarse_to_fine(self, query: _Query, rows, cols, count: int, exclusion: float) -> Peak:
         seeds = self._verified_seeds(query, rows, cols, count, exclusion)

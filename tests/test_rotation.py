@@ -140,3 +140,38 @@ def test_locate_turned_recovers_place_yaw_and_scale(yaw_deg, scale):
     plain = searcher.locate(i20_ratio(query))
     if yaw_deg:
         assert found.score > plain.score + 0.05   # turning back matches clearly better
+
+
+@pytest.mark.parametrize("yaw_deg", [1.2, -2.0, 0.0])
+def test_tensor_yaw_reads_the_planted_turn_from_the_match(yaw_deg):
+    """The phase of the unturned match is twice the turn (I20/|I11| features): no yaw search needed."""
+    from methods.features import i20_ratio
+    from methods.rotation import tensor_yaw
+    from methods.search import MapSearcher
+
+    big = _wood(seed=6, size=700)
+    searcher = MapSearcher(i20_ratio(big))
+    query = i20_ratio(_view_at(big, (402.3, 297.6), np.radians(yaw_deg), 1.0))
+    place = searcher.locate(query)
+    assert np.degrees(tensor_yaw(query, searcher.image, place)) == pytest.approx(yaw_deg, abs=0.25)
+
+
+@pytest.mark.parametrize("yaw_deg, scale", [(1.5, 1.0), (-2.5, 1.015)])
+def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw_deg, scale):
+    from methods.features import i20_ratio
+    from methods.rotation import locate_robust
+    from methods.search import MapSearcher
+
+    big = _wood(seed=6, size=700)
+    searcher = MapSearcher(i20_ratio(big))
+    centre = (402.3, 297.6)
+    query = _view_at(big, centre, np.radians(yaw_deg), scale)
+    plain = searcher.locate(i20_ratio(query))
+    quick = locate_robust(searcher, i20_ratio, query, analytic_yaw=True, threshold=0.5 * plain.score)
+    thorough = locate_robust(searcher, i20_ratio, query, analytic_yaw=True, threshold=None)
+    assert quick.score == pytest.approx(plain.score, abs=1e-6)   # the first stage passed: nothing else ran
+    assert thorough.score > plain.score                         # turning back raised the best score
+    for found, px in ((quick, 1.0), (thorough, 0.5)):   # the unturned answer is a little less exact
+        assert found.x_px == pytest.approx(centre[0], abs=px)
+        assert found.y_px == pytest.approx(centre[1], abs=px)
+        assert np.degrees(found.yaw) == pytest.approx(yaw_deg, abs=0.3)

@@ -228,3 +228,22 @@ def test_locate_refuses_bad_options(kwargs, message):
 def test_searcher_refuses_bad_maps(image, kwargs, message):
     with pytest.raises(UserError, match=message):
         MapSearcher(image, **kwargs)
+
+
+def test_locate_any_is_the_best_of_its_windows_and_excludes_the_rest(planted):
+    """Strips around the true place (a null sample) give the best place outside it, as the exhaustive
+    surface with that place blanked out does; sharing the template's surfaces changes no answer."""
+    from methods.rotation import away_windows
+
+    image, searcher, crops = planted
+    (x, y), template = crops[1]
+    h, w = template.shape
+    strips = away_windows((x + (w - 1) / 2.0, y + (h - 1) / 2.0), template.shape, searcher.shape)
+    best = searcher.locate_any(template, strips)
+    singles = [searcher.locate(template, window=s) for s in strips]
+    assert best.score == pytest.approx(max(p.score for p in singles), abs=1e-6)
+    assert max(abs(best.ix - x) >= w, abs(best.iy - y) >= h)   # its window does not overlap the truth
+    blanked = searcher.scores(template).copy()
+    blanked[max(y - h + 1, 0):y + h, max(x - w + 1, 0):x + w] = 0.0
+    assert best.score == pytest.approx(float(blanked.max()), abs=2e-3)
+    assert best.score < 0.9 < searcher.locate(template).score

@@ -87,7 +87,7 @@ def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
         assert (c.mosaic, c.robust) == ("global", True)
     base = {f.name: f.default for f in dataclasses.fields(methods.get("i20_ratio").Config)}
     variant = {f.name: f.default for f in dataclasses.fields(GlobalRatioConfig)}
-    assert {k for k in base if base[k] != variant[k]} == {"mosaic", "robust"}
+    assert {k for k in base if base[k] != variant[k]} == {"mosaic", "robust", "yaw_search"}
 
 
 def test_too_few_null_queries_is_a_user_error():
@@ -107,3 +107,13 @@ def test_tail_threshold_keeps_the_rate_in_most_calibrations():
             if true_rate > 0.01:
                 over_tail, over_max = over_tail + (count == "tail"), over_max + (count == "max")
     assert over_tail <= 8 < 12 <= over_max   # a bound at 90 %: ~10–20 % of calibrations; ~37 % for the maximum
+
+
+def test_yaw_search_is_checked():
+    with pytest.raises(UserError, match="yaw_search"):
+        methods.get("i20_ratio_global", yaw_search="sideways")
+    survey = make_survey(columns=3, stops=5, seed=3)
+    method = methods.get("log_global", yaw_search="phase", **FAST)
+    gmap = methods.get("i20_ratio", mosaic="global").build_map(survey.session)
+    with pytest.raises(UserError, match="orientation-tensor"):
+        method.match(gmap, np.zeros(SHAPE, np.float32) + survey.crop(200, 200, *SHAPE).astype(np.float32))
