@@ -38,6 +38,7 @@ from .mosaic_method import MosaicConfig, MosaicMethod, estimate_from_peak
 from .registry import register
 from .rotation import TurnedMatch, locate_robust
 from .search import MapSearcher
+from .similarity import one_opencv_thread
 
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -79,7 +80,8 @@ class SchwartzConfig(MosaicConfig):
         in one calibration (:func:`methods.calibration.tail_threshold`).
     calibrate_shapes : tuple of (int, int)
         Robust only: query shapes whose threshold ``build_map`` computes and
-        saves with the map; other shapes are calibrated on first use.
+        saves with the map, besides whole survey frames (the pictures
+        ``groundmap track`` locates); other shapes are calibrated on first use.
     null_frame_step : int
         Robust only: every how-many-th survey frame the map keeps (uint8
         gray) to cut null crops from.
@@ -214,15 +216,21 @@ class SchwartzMethod(MosaicMethod):
             gmap.extras["null_frames"] = np.stack([
                 np.clip(np.rint(to_gray(survey.frames[k].image)), 0, 255).astype(np.uint8) for k in kept])
             gmap.extras["null_frame_index"] = np.asarray(kept, np.int64)
-            fits = [s for s in self.config.calibrate_shapes
-                    if s[0] <= gmap.frame_size[0] and s[1] <= gmap.frame_size[1]]
-            gmap.meta["located_thresholds"] = {shape_label(s): {**self.calibrate(gmap, s).to_dict(),
-                                                                "confidence": self.config.null_confidence}
-                                               for s in fits}
+            # whole frames too: what `groundmap track` locates, which would otherwise stall its first frame
+            shapes = dict.fromkeys((*self.config.calibrate_shapes, tuple(gmap.frame_size)))
+            fits = [s for s in shapes if s[0] <= gmap.frame_size[0] and s[1] <= gmap.frame_size[1]]
+            with one_opencv_thread():
+                gmap.meta["located_thresholds"] = {shape_label(s): {**self.calibrate(gmap, s).to_dict(),
+                                                                    "confidence": self.config.null_confidence}
+                                                   for s in fits}
             gmap.meta["calibrate_s"] = round(time.perf_counter() - start, 3)
         return gmap
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
+        with one_opencv_thread():
+            return self._locate(gmap, image, near, radius_px)
+
+    def _locate(self, gmap: GroundMap, image: np.ndarray, near, radius_px) -> Estimate:
         query = self.query_and_window(gmap, image, near, radius_px)
         if query is None:
             return Estimate.not_located()

@@ -17,6 +17,8 @@ and score stacks of blocks in one call.
 
 from __future__ import annotations
 
+import contextlib
+
 import math
 from dataclasses import dataclass
 
@@ -46,6 +48,25 @@ def set_fft_threads(threads: int) -> None:
     """Cap the threads of large FFTs, so parallel worker processes do not oversubscribe the cores."""
     global _fft_threads
     _fft_threads = int(threads)
+
+
+@contextlib.contextmanager
+def one_opencv_thread():
+    """Run OpenCV single-threaded inside the block (the previous thread count is restored).
+
+    A locate calls OpenCV on small images (filters of a query, DFTs of a few
+    hundred pixels a side), where handing work to a thread pool costs more
+    than it saves: on the 2-core machine a 120×160 tracking locate took
+    1.2 ms with OpenCV's 2 threads and 0.8 ms with one (docs/performance.md).
+    The count is process-wide, so threads that locate concurrently should
+    set ``cv2.setNumThreads(1)`` themselves.
+    """
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(previous)
 
 
 def _workers(shape) -> int:
