@@ -47,6 +47,7 @@ from datasets.mcap_io import read_session
 from datasets.plan import plan_of
 from datasets.session import Frame, Session
 from methods.features import to_gray
+from methods.similarity import one_opencv_thread
 
 from .crops import centred_crop, parse_crop
 from .matrix import load_matrix
@@ -194,15 +195,17 @@ def measure_crop(method, gmap, queries: Session, truth_px: np.ndarray, indices: 
     truth = truth_px[indices]
     priors = truth + rng.integers(-PRIOR_JITTER_PX, PRIOR_JITTER_PX + 1, truth.shape)
     gray_map = gmap.gray.astype(np.float32)
-    _, first_ms = _timed(lambda: method.locate(gmap, images[0]))
-    method.locate(gmap, images[0], near=tuple(priors[0]), radius_px=radius_px)   # warm the window caches
-    baseline_locate(gray_map, images[0])
     # Each kind in its own loop over the crops, as a program doing that job runs it: one kind's
-    # memory traffic (the baseline's map-sized score surface) does not slow the next.
-    found, global_times = _each(lambda image, _: _place(method.locate(gmap, image)), images, priors)
-    track_found, track_times = _each(
-        lambda image, prior: _place(method.locate(gmap, image, near=tuple(prior), radius_px=radius_px)),
-        images, priors)
+    # memory traffic (the baseline's map-sized score surface) does not slow the next. Each at its
+    # best: locates with OpenCV single-threaded (small images), the baseline with all its threads.
+    with one_opencv_thread():
+        _, first_ms = _timed(lambda: method.locate(gmap, images[0]))
+        method.locate(gmap, images[0], near=tuple(priors[0]), radius_px=radius_px)   # warm the window caches
+        found, global_times = _each(lambda image, _: _place(method.locate(gmap, image)), images, priors)
+        track_found, track_times = _each(
+            lambda image, prior: _place(method.locate(gmap, image, near=tuple(prior), radius_px=radius_px)),
+            images, priors)
+    baseline_locate(gray_map, images[0])
     base_found, base_times = _each(lambda image, _: baseline_locate(gray_map, image), images, priors)
     global_ms, baseline_ms = _median(global_times), _median(base_times)
     agreement = None

@@ -46,6 +46,7 @@ from datasets.recorder import interrupts_deferred
 from datasets.session import Frame, Pose
 from datasets.sources import FrameSource
 from methods import Estimate, GroundMap, Method
+from methods.similarity import one_opencv_thread
 
 #: The largest tracking window (half-size, map px); larger motion goes to the wide window.
 DEFAULT_RADIUS_PX = 48.0
@@ -445,7 +446,7 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
     summary = TrackSummary()
     start = time.perf_counter()
     with tqdm(total=total, unit="frame", desc="tracking", file=sys.stderr, disable=not progress,
-              dynamic_ncols=True) as bar:
+              dynamic_ncols=True) as bar, one_opencv_thread():
         try:
             for frame in frames:
                 step = tracker.step(frame.image, frame.stamp_ns)

@@ -15,6 +15,7 @@ import numpy as np
 from datasets.errors import UserError
 
 from .registry import DEFAULT_METHOD, available, get
+from .similarity import one_opencv_thread
 
 _TRUE, _FALSE = {"1", "true", "yes", "on"}, {"0", "false", "no", "off"}
 
@@ -195,7 +196,8 @@ def _locate_handler(args) -> int:
     results = []
     for path, image in images:
         start = time.perf_counter()
-        est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px)
+        with one_opencv_thread():
+            est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px)
         seconds = time.perf_counter() - start
         floor = _floor(gmap, est.x_px, est.y_px) if est.located else None
         results.append({"image": str(path), "x_px": est.x_px, "y_px": est.y_px,

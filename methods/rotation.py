@@ -396,38 +396,20 @@ def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
                        float(first.second))
 
 
-def away_windows(centre: tuple[float, float], template_shape: tuple[int, int],
-                 map_shape: tuple[int, int]) -> list[tuple[int, int, int, int]]:
-    """Windows of top-left placements (inclusive) that cover every placement NOT overlapping ``centre``.
-
-    The placements whose window overlaps the one centred on ``centre`` form
-    a rectangle; what is left of the map is at most four strips (left,
-    right, and above and below the rectangle), each searched as a window.
-    That keeps a null sample as cheap as a global search instead of an
-    exhaustive score surface.
-    """
-    (th, tw), (big_h, big_w) = template_shape, map_shape
-    x_max, y_max = big_w - tw, big_h - th
+def overlapping_placements(centre: tuple[float, float], template_shape: tuple[int, int]
+                           ) -> tuple[int, int, int, int]:
+    """Inclusive range ``(x0, y0, x1, y1)`` of top-left placements whose window overlaps the window
+    centred on ``centre``: what a null sample of a false location must not answer."""
+    th, tw = template_shape
     x0, y0 = centre[0] - (tw - 1) / 2.0, centre[1] - (th - 1) / 2.0
-    left, right = math.floor(x0 - tw), math.ceil(x0 + tw)
-    top, bottom = math.floor(y0 - th), math.ceil(y0 + th)
-    strips = [(0, 0, left, y_max), (right, 0, x_max, y_max),
-              (left + 1, 0, right - 1, top), (left + 1, bottom, right - 1, y_max)]
-    out = []
-    for a, b, c, d in strips:
-        a, b, c, d = max(a, 0), max(b, 0), min(c, x_max), min(d, y_max)
-        if a <= c and b <= d:
-            out.append((a, b, c, d))
-    return out
+    return (math.floor(x0 - tw) + 1, math.floor(y0 - th) + 1, math.ceil(x0 + tw) - 1, math.ceil(y0 + th) - 1)
 
 
 def _best_place(searcher, template: np.ndarray, *, window, coarse: bool, candidates: int,
                 away_from) -> Peak:
     """Best top-left place of ``template`` in ``window``, or away from ``away_from`` (a null sample)."""
-    if away_from is None:
-        return searcher.locate(template, window=window, coarse=coarse, candidates=candidates)
-    return searcher.locate_any(template, away_windows(away_from, template.shape, searcher.shape),
-                               coarse=coarse, candidates=candidates)
+    exclude = None if away_from is None else overlapping_placements(away_from, template.shape)
+    return searcher.locate(template, window=window, coarse=coarse, candidates=candidates, exclude=exclude)
 
 
 def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak) -> float:
@@ -460,6 +442,21 @@ def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak) -> f
         return 0.0
     weighted = (template * _centre_weights32(h, w)).ravel()
     return 0.5 * float(np.angle(np.vecdot(weighted, np.ascontiguousarray(window).ravel())))
+
+
+def turn_features(features: np.ndarray, yaw: float) -> np.ndarray:
+    """Orientation features of the query turned back by ``yaw``, by moving their pixels only.
+
+    Turning a picture by θ also multiplies its I20 by a common phase
+    ``e^{-2iθ}``, which the complex Schwartz score ignores; so moving the
+    feature pixels (bilinear, real and imaginary parts as two channels) is
+    all a score needs, at a fraction of warping the gray picture and
+    computing its features again. Borders are reflected (see :func:`warp_view`).
+    """
+    h, w = features.shape
+    pairs = np.ascontiguousarray(features, np.complex64).view(np.float32).reshape(h, w, 2)
+    turned = warp_view(pairs, -float(yaw), 1.0, interpolation=cv2.INTER_LINEAR)
+    return np.ascontiguousarray(turned).view(np.complex64)[..., 0]
 
 
 @functools.lru_cache(maxsize=16)
@@ -598,9 +595,20 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
         if not analytic_yaw:
             refine_grid(first, first_w, first_h, seed_yaw)
             return
-        yaw = seed_yaw + float(np.clip(tensor_yaw(template, searcher.image, first), -max_turn, max_turn))
+        turn = float(np.clip(tensor_yaw(template, searcher.image, first), -max_turn, max_turn))
+        yaw = seed_yaw + turn
         offered.append(TurnedMatch(first.x + (first_w - 1) / 2.0, first.y + (first_h - 1) / 2.0, yaw, 1.0,
-                                       float(first.score), float(first.second)))
+                                   float(first.score), float(first.second)))
+        # polish: the features turned back by the phase's yaw climb from the first place (a few scalar
+        # products), which takes the place from the unturned match's ~0.25 px to ~0.1–0.2 px
+        m = _margin((first_h, first_w), abs(turn))
+        inner = turn_features(template, turn)[m:first_h - m, m:first_w - m]
+        polished = searcher.climb(inner, first.shifted(m, m),
+                                  window=None if shifted is None else tuple(v + m for v in shifted))
+        if polished.score > 0.0:
+            offered.append(TurnedMatch(polished.x + (first_w - 2 * m - 1) / 2.0,
+                                       polished.y + (first_h - 2 * m - 1) / 2.0, yaw, 1.0,
+                                       float(polished.score), float(first.second)))
         if not passed():
             refine_analytic(first, first_w, first_h, yaw)
 

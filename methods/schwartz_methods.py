@@ -227,10 +227,6 @@ class SchwartzMethod(MosaicMethod):
         return gmap
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
-        with one_opencv_thread():
-            return self._locate(gmap, image, near, radius_px)
-
-    def _locate(self, gmap: GroundMap, image: np.ndarray, near, radius_px) -> Estimate:
         query = self.query_and_window(gmap, image, near, radius_px)
         if query is None:
             return Estimate.not_located()

@@ -197,9 +197,9 @@ class _Query:
         self._energy: float | None = None
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
         self._reduced: dict[int, _Query] = {}   # not {0: self}: a cycle would keep the spectra until a GC
-        #: whole score surfaces per map level (keyed by the level's id): a search over several windows
-        #: (:meth:`MapSearcher.locate_any`) computes each once
-        self.surfaces: dict[int, np.ndarray] = {}
+        #: full-resolution placements (y0, y1, x0, x1), half-open, that this search must not answer
+        #: (a null sample's true place); every level scores them 0
+        self.banned: tuple[int, int, int, int] | None = None
 
     @property
     def energy(self) -> float:
@@ -219,14 +219,16 @@ class _Query:
             return self
         if levels not in self._reduced:
             self._reduced[levels] = _Query(reduce(self.reduced(levels - 1).template, 1))
+            self._reduced[levels].banned = self.banned
         return self._reduced[levels]
 
 
 class _Level:
     """One resolution of the map: spectrum, energy integral and window norms per template shape."""
 
-    def __init__(self, image: np.ndarray, *, eager: bool):
+    def __init__(self, image: np.ndarray, *, eager: bool, factor: int = 1):
         self.image = image
+        self.factor = factor   # a placement here is the full-resolution placement times this
         self.integral = energy_integral(image)
         self.fft_shape = fft_shape(image.shape)
         self._spectrum = spectrum(image, self.fft_shape) if eager else None
@@ -249,13 +251,29 @@ class _Level:
                                               energy_floor(self.integral, size))
         return self._norms[size]
 
+    def banned_range(self, query: _Query) -> tuple[int, int, int, int] | None:
+        """The query's banned placements in this level's placements (half-open), or None."""
+        if query.banned is None:
+            return None
+        f = self.factor
+        return tuple(-(-v // f) for v in query.banned)   # level placements r with f·r inside
+
+    def ban(self, query: _Query, scores: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
+        """``scores`` of placements from ``origin`` (this level), with the banned ones set to 0."""
+        banned = self.banned_range(query)
+        if banned is None:
+            return scores
+        y0, y1, x0, x1 = banned
+        rows = slice(max(y0 - origin[0], 0), max(y1 - origin[0], 0))
+        cols = slice(max(x0 - origin[1], 0), max(x1 - origin[1], 0))
+        scores[..., rows, cols] = 0.0
+        return scores
+
     def scores(self, query: _Query) -> np.ndarray:
-        """Scores of every valid placement, from the cached map spectrum (kept with the query)."""
-        if id(self) not in query.surfaces:
-            corr = correlate(self.spectrum, query.spectrum(self.fft_shape), self.fft_shape,
-                             self.valid(query.shape), real=query.real)
-            query.surfaces[id(self)] = normalize_scores(corr, query.energy, self.norms(query.shape))
-        return query.surfaces[id(self)]
+        """Scores of every valid placement, from the cached map spectrum."""
+        corr = correlate(self.spectrum, query.spectrum(self.fft_shape), self.fft_shape,
+                         self.valid(query.shape), real=query.real)
+        return self.ban(query, normalize_scores(corr, query.energy, self.norms(query.shape)), (0, 0))
 
     def block_scores(self, query: _Query, rows: tuple[int, int], cols: tuple[int, int]) -> np.ndarray:
         """Scores of placements ``rows × cols`` (half-open, inside the valid range).
@@ -275,7 +293,7 @@ class _Level:
                          real=query.real)
         energies = window_energy(self.integral, (h, w), origin=(y0, x0), count=(y1 - y0, x1 - x0))
         norms = inverse_norms(energies, energy_floor(self.integral, (h, w)))
-        return normalize_scores(corr, query.energy, norms)
+        return self.ban(query, normalize_scores(corr, query.energy, norms), (y0, x0))
 
     def window_scores(self, query: _Query, rows, cols) -> np.ndarray:
         """:meth:`block_scores`, sliced from the whole surface when the block covers much of it."""
@@ -312,7 +330,10 @@ class _Level:
         corr = correlate(spectrum(subs, shape), query.spectrum(shape), shape, count, real=query.real)
         norms = inverse_norms(box_energies(self.integral, (h, w), origins, count),
                               energy_floor(self.integral, (h, w)))
-        return _Boxes(normalize_scores(corr, query.energy, norms), origins, inner)
+        scores = normalize_scores(corr, query.energy, norms)
+        for box, origin in zip(scores, origins):
+            self.ban(query, box, tuple(origin))
+        return _Boxes(scores, origins, inner)
 
     def point_scores(self, query: _Query, places: np.ndarray) -> np.ndarray:
         """Scores of a few placements (rows, columns), each by one scalar product: no FFT."""
@@ -320,8 +341,14 @@ class _Level:
         t = query.template
         # vecdot conjugates t and sums each row: no copy of the (strided) window
         corr = np.array([np.vecdot(t, self.image[y:y + h, x:x + w]).sum() for y, x in places])
-        energies = box_energies(self.integral, (h, w), np.asarray(places, np.intp), (1, 1))[:, 0, 0]
-        return normalize_scores(corr, query.energy, inverse_norms(energies, energy_floor(self.integral, (h, w))))
+        places = np.asarray(places, np.intp)
+        energies = box_energies(self.integral, (h, w), places, (1, 1))[:, 0, 0]
+        scores = normalize_scores(corr, query.energy, inverse_norms(energies, energy_floor(self.integral, (h, w))))
+        banned = self.banned_range(query)
+        if banned is not None:
+            y0, y1, x0, x1 = banned
+            scores[(places[:, 0] >= y0) & (places[:, 0] < y1) & (places[:, 1] >= x0) & (places[:, 1] < x1)] = 0.0
+        return scores
 
 
 @dataclass
@@ -454,7 +481,8 @@ class MapSearcher:
                             "everywhere, so nothing can match; rebuild the map from a survey with texture")
         requested = self._requested_levels
         self.levels = auto_levels(self.image) if requested is None else requested
-        self._coarse = _Level(reduce(self.image, self.levels), eager=True) if self.levels else None
+        self._coarse = (_Level(reduce(self.image, self.levels), eager=True, factor=2 ** self.levels)
+                        if self.levels else None)
         self._coarse_robustness = (phase_robustness(self.image, self.levels, coarse=self._coarse.image)
                                    if self.levels else 1.0)
         self._climbable = (self.levels > 0 and shift_robustness(self.image, max(1, 2 ** (self.levels - 1)))
@@ -464,7 +492,7 @@ class MapSearcher:
             seeds = reduce(self._coarse.image, 1)
             robustness = phase_robustness(self.image, self.levels + 1, coarse=seeds)
             if robustness > 0.0:
-                upper = _Level(seeds, eager=True)
+                upper = _Level(seeds, eager=True, factor=2 ** (self.levels + 1))
                 if self._ranks_its_crops(upper, self.levels + 1):
                     self._seed_level, self._seed_robustness = upper, robustness
 
@@ -558,7 +586,7 @@ class MapSearcher:
         return out
 
     def locate(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
-               exclusion_px: float | None = None) -> Peak:
+               exclusion_px: float | None = None, exclude=None) -> Peak:
         """Best full-resolution placement of ``template``, sub-pixel, with the next distinct peak.
 
         Parameters
@@ -581,6 +609,10 @@ class MapSearcher:
             candidate level hands its best ``candidates`` verified peaks on.
         exclusion_px : float, optional
             Radius (px, Chebyshev) that separates distinct peaks; default 8.
+        exclude : (x0, y0, x1, y1), optional
+            Inclusive range of top-left placements that may not be the answer
+            (every level scores them 0): a null sample's true place, so that
+            the search finds the best *false* place in one pass.
 
         Returns
         -------
@@ -591,44 +623,67 @@ class MapSearcher:
             beside the best one or the runner-up's score at its place: a
             lower bound of the exhaustive ``second``.
         """
-        return self.locate_any(template, [window], coarse=coarse, candidates=candidates,
-                               exclusion_px=exclusion_px)
-
-    def locate_any(self, template, windows, *, coarse: bool = True, candidates: int = 4,
-                   exclusion_px: float | None = None) -> Peak:
-        """:meth:`locate` over several windows at once: the best peak of any of them.
-
-        The template's spectra and whole score surfaces are computed once and
-        shared by the windows, so the strips around an excluded area (a null
-        sample, :func:`methods.rotation.away_windows`) cost about one global
-        search, not one per strip. ``second`` is the best of the windows'
-        seconds and their other bests.
-        """
         t = self._template(template)
         exclusion = 8.0 if exclusion_px is None else float(exclusion_px)
         if not (math.isfinite(exclusion) and exclusion >= 0):
             raise UserError(f"exclusion_px={exclusion_px}; need a finite radius ≥ 0 px")
         if isinstance(candidates, bool) or not isinstance(candidates, (int, np.integer)) or candidates < 1:
             raise UserError(f"candidates={candidates!r}; need an integer ≥ 1")
+        _, (rows, cols) = self._window(window, t.shape)
         query = _Query(t)
-        peaks = [self._locate_window(query, window, coarse, int(candidates), exclusion) for window in windows]
-        peaks = [p for p in peaks if p.score > 0]
-        if not peaks:
-            return Peak.none()
-        best = max(peaks, key=lambda p: p.score)
-        others = [p.score for p in peaks if p is not best] + [best.second]
-        return Peak(best.x, best.y, best.score, max(others), best.ix, best.iy)
-
-    def _locate_window(self, query: _Query, window, coarse: bool, count: int, exclusion: float) -> Peak:
-        _, (rows, cols) = self._window(window, query.shape)
+        if exclude is not None:
+            x0, y0, x1, y1 = (int(v) for v in exclude)
+            query.banned = (y0, y1 + 1, x0, x1 + 1)
         if rows[1] <= rows[0] or cols[1] <= cols[0] or query.energy <= 0.0:
             return Peak.none()
         factor = 2 ** self.levels
-        exhaustive = (not coarse or self._coarse is None or min(query.shape) < MIN_COARSE_SIDE * factor
+        exhaustive = (not coarse or self._coarse is None or min(t.shape) < MIN_COARSE_SIDE * factor
                       or (rows[1] - rows[0]) * (cols[1] - cols[0]) <= EXHAUSTIVE_PLACEMENTS)
         if exhaustive:
             return self._block_peak(query, rows, cols, exclusion)
-        return self._coarse_to_fine(query, rows, cols, count, exclusion)
+        return self._coarse_to_fine(query, rows, cols, int(candidates), exclusion)
+
+    def climb(self, template, place: Peak, *, window=None, steps: int = 4) -> Peak:
+        """The full-resolution peak reached from ``place`` by climbing on single scalar products.
+
+        For a template that changed a little from the one that found
+        ``place`` (the query turned back by its yaw): from the placement,
+        score it and its four neighbours, move to the best while that is a
+        neighbour (at most ``steps`` moves, inside ``window``), and fit a
+        parabola along each axis. Five scores instead of a windowed FFT
+        search; ``second`` is 0. Meant for smooth features, whose peak is
+        broad (a sharp one may be missed from a pixel away).
+        """
+        t = self._template(template)
+        _, (rows, cols) = self._window(window, t.shape)
+        if rows[1] <= rows[0] or cols[1] <= cols[0]:
+            return Peak.none()
+        query = _Query(t)
+        valid_rows, valid_cols = self._full.valid(t.shape)
+        cy = min(max(int(place.iy), rows[0]), rows[1] - 1)
+        cx = min(max(int(place.ix), cols[0]), cols[1] - 1)
+        for move in range(steps + 1):
+            # the neighbours the map has (outside the window too) serve the sub-pixel fit
+            cross = [(y, x) for y, x in ((cy, cx), (cy - 1, cx), (cy + 1, cx), (cy, cx - 1), (cy, cx + 1))
+                     if 0 <= y < valid_rows and 0 <= x < valid_cols]
+            scores = self._full.point_scores(query, np.array(cross)).tolist()
+            known = dict(zip(cross, scores))
+            top = max((p for p in cross if rows[0] <= p[0] < rows[1] and cols[0] <= p[1] < cols[1]),
+                      key=lambda p: (known[p], p == (cy, cx)))
+            if top == (cy, cx) or move == steps:
+                break
+            cy, cx = top
+        best = known[(cy, cx)]
+        if best <= 0.0:
+            return Peak.none()
+
+        def offset(before, after) -> float:   # parabola through the neighbours along one axis
+            if before not in known or after not in known:
+                return 0.0
+            return subpixel_peak(np.array([[known[before], best, known[after]]], np.float32), 0, 1)[0] - 1.0
+
+        return Peak(cx + offset((cy, cx - 1), (cy, cx + 1)), cy + offset((cy - 1, cx), (cy + 1, cx)),
+                    best, 0.0, cx, cy)
 
     def _coarse_to_fine(self, query: _Query, rows, cols, count: int, exclusion: float) -> Peak:
         seeds = self._verified_seeds(query, rows, cols, count, exclusion)

@@ -58,8 +58,8 @@ def one_opencv_thread():
     hundred pixels a side), where handing work to a thread pool costs more
     than it saves: on the 2-core machine a 120×160 tracking locate took
     1.2 ms with OpenCV's 2 threads and 0.8 ms with one (docs/performance.md).
-    The count is process-wide, so threads that locate concurrently should
-    set ``cv2.setNumThreads(1)`` themselves.
+    Wrap a loop of locates, not each one: the count is process-wide, and
+    changing it between calls costs more than it saves.
     """
     previous = cv2.getNumThreads()
     cv2.setNumThreads(1)
@@ -269,8 +269,8 @@ def normalize_scores(corr: np.ndarray, template_energy: float, inv_norms: np.nda
 
 
 def template_energy(template: np.ndarray) -> float:
-    """``‖t‖²``, summed in float64 like the map's window energies."""
-    return float(_energy(template).sum(dtype=np.float64))
+    """``‖t‖²`` of a 2-D template (row sums in the template's precision, then float64)."""
+    return float(np.vecdot(template, template).real.sum(dtype=np.float64))
 
 
 def check_template(image: np.ndarray, template: np.ndarray) -> None:

@@ -167,11 +167,19 @@ def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw
     centre = (402.3, 297.6)
     query = _view_at(big, centre, np.radians(yaw_deg), scale)
     plain = searcher.locate(i20_ratio(query))
-    quick = locate_robust(searcher, i20_ratio, query, analytic_yaw=True, threshold=0.5 * plain.score)
-    thorough = locate_robust(searcher, i20_ratio, query, analytic_yaw=True, threshold=None)
-    assert quick.score == pytest.approx(plain.score, abs=1e-6)   # the first stage passed: nothing else ran
-    assert thorough.score > plain.score                         # turning back raised the best score
-    for found, px in ((quick, 1.0), (thorough, 0.5)):   # the unturned answer is a little less exact
-        assert found.x_px == pytest.approx(centre[0], abs=px)
-        assert found.y_px == pytest.approx(centre[1], abs=px)
+    pictures = []
+
+    def features(gray):
+        pictures.append(gray.shape)
+        return i20_ratio(gray)
+
+    quick = locate_robust(searcher, features, query, analytic_yaw=True, threshold=0.5 * plain.score)
+    assert len(pictures) == 1       # the first stage passed: no turned picture was made
+    thorough = locate_robust(searcher, features, query, analytic_yaw=True, threshold=None)
+    assert len(pictures) > 4        # a null sample runs every stage
+    assert quick.score >= plain.score - 1e-6             # the polished place scores at least the first
+    assert thorough.score >= quick.score - 1e-6
+    for found in (quick, thorough):
+        assert found.x_px == pytest.approx(centre[0], abs=0.5)
+        assert found.y_px == pytest.approx(centre[1], abs=0.5)
         assert np.degrees(found.yaw) == pytest.approx(yaw_deg, abs=0.3)

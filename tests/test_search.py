@@ -230,20 +230,35 @@ def test_searcher_refuses_bad_maps(image, kwargs, message):
         MapSearcher(image, **kwargs)
 
 
-def test_locate_any_is_the_best_of_its_windows_and_excludes_the_rest(planted):
-    """Strips around the true place (a null sample) give the best place outside it, as the exhaustive
-    surface with that place blanked out does; sharing the template's surfaces changes no answer."""
-    from methods.rotation import away_windows
+@pytest.mark.parametrize("coarse", [True, False])
+def test_excluded_placements_give_the_best_false_place(planted, coarse):
+    """With the true place excluded (a null sample) the search answers the best placement whose
+    window does not overlap the truth, as the exhaustive surface with that place blanked out does."""
+    from methods.rotation import overlapping_placements
 
     image, searcher, crops = planted
+    for (x, y), template in crops:
+        h, w = template.shape
+        exclude = overlapping_placements((x + (w - 1) / 2.0, y + (h - 1) / 2.0), template.shape)
+        assert exclude == (x - w + 1, y - h + 1, x + w - 1, y + h - 1)
+        found = searcher.locate(template, exclude=exclude, coarse=coarse)
+        blanked = searcher.scores(template).copy()
+        blanked[max(y - h + 1, 0):y + h, max(x - w + 1, 0):x + w] = 0.0
+        assert found.score == pytest.approx(float(blanked.max()), abs=2e-3)
+        if found.score > 0:   # (the largest crop leaves no placement that does not overlap it)
+            assert abs(found.ix - x) >= w or abs(found.iy - y) >= h   # its window does not overlap the truth
+        assert found.score < 0.9 < searcher.locate(template).score
+
+
+def test_climb_reaches_the_peak_of_a_slightly_changed_template(planted):
+    """From a placement 2 px off, the climb ends on the exhaustive peak, sub-pixel."""
+    image, searcher, crops = planted
     (x, y), template = crops[1]
-    h, w = template.shape
-    strips = away_windows((x + (w - 1) / 2.0, y + (h - 1) / 2.0), template.shape, searcher.shape)
-    best = searcher.locate_any(template, strips)
-    singles = [searcher.locate(template, window=s) for s in strips]
-    assert best.score == pytest.approx(max(p.score for p in singles), abs=1e-6)
-    assert max(abs(best.ix - x) >= w, abs(best.iy - y) >= h)   # its window does not overlap the truth
-    blanked = searcher.scores(template).copy()
-    blanked[max(y - h + 1, 0):y + h, max(x - w + 1, 0):x + w] = 0.0
-    assert best.score == pytest.approx(float(blanked.max()), abs=2e-3)
-    assert best.score < 0.9 < searcher.locate(template).score
+    start = Peak(float(x + 2), float(y - 1), 0.0, 0.0, x + 2, y - 1)
+    found = searcher.climb(template, start)
+    assert (found.ix, found.iy) == (x, y)
+    exhaustive = searcher.locate(template, coarse=False)
+    assert found.x == pytest.approx(exhaustive.x, abs=1e-3) and found.y == pytest.approx(exhaustive.y, abs=1e-3)
+    assert found.score == pytest.approx(exhaustive.score, abs=1e-5)
+    boxed = searcher.climb(template, start, window=(x + 1, y - 3, x + 5, y + 3))   # the peak lies outside
+    assert boxed.ix == x + 1

@@ -171,3 +171,14 @@ def test_exhaustive_peak_of_planted_crop_matches_find_peak(ratio_map):
     expected = find_peak(schwartz_scores(searcher.image, template))
     peak = searcher.locate(template, coarse=False)
     assert (peak.ix, peak.iy, peak.second) == (expected.ix, expected.iy, pytest.approx(expected.second, abs=1e-5))
+
+
+def test_one_opencv_thread_restores_the_thread_count():
+    from methods.similarity import one_opencv_thread
+
+    before = cv2.getNumThreads()
+    with pytest.raises(RuntimeError):
+        with one_opencv_thread():
+            assert cv2.getNumThreads() == 1
+            raise RuntimeError("the count comes back even on an error")
+    assert cv2.getNumThreads() == before
