@@ -1,9 +1,9 @@
 """Run the matrix: build each group's map once, locate every trial, store raw rows per group.
 
 The parent reads each dataset once (counts, poses, splits), expands the
-groups into trials and hands frozen definitions to workers: first one task
-per pending group to build its map (saved to ``<folder>/maps/<label>.gmap``),
-then the trials in chunks. When a group's last chunk returns, its rows are
+groups into trials and hands frozen definitions to workers: one task per
+pending group to build its map (saved to ``<folder>/maps/<label>.gmap``),
+and, as soon as that map is built, the group's trials in chunks. When a group's last chunk returns, its rows are
 joined with the truth and written atomically to
 ``<folder>/groups/<dataset>__<label>.csv`` with an identity file beside it;
 a later run skips every group whose identity is unchanged, unless forced.
@@ -12,13 +12,12 @@ killed run loses only unfinished groups and never leaves a torn table.
 Metrics and tables are computed afterwards from ``trials.csv``
 (:mod:`bench.tables`), never here.
 
-Execution: joblib's loky process pool locally, or the same tasks on a Dask
-cluster through joblib's ``dask`` backend with a ``distributed.Client``.
+Execution: loky's process pool locally, or the same tasks on a Dask cluster
+through a ``distributed.Client`` (:mod:`bench.pool`).
 """
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import sys
@@ -26,7 +25,6 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-import joblib
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
@@ -40,11 +38,9 @@ from . import worker
 from .crops import Cut, cuts_for
 from .lock import run_lock
 from .matrix import OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup
+from .pool import task_pool
 from .trials import read_table, trial_table, with_correct, write_table
 from .truth import query_splits, survey_true_poses
-
-SCHEDULER_TIMEOUT = "10s"   # how long to try reaching a Dask scheduler
-
 
 @dataclass
 class DatasetRun:
@@ -169,69 +165,56 @@ def _finish_group(run: DatasetRun, group: RunGroup, trials, rows: list[tuple], b
         tmp.write_text(json.dumps({"identity": group.identity(), "rows": len(table)}))
 
 
-@contextlib.contextmanager
-def parallel_backend(workers: int | None, scheduler: str | None):
-    """Yield ``(n_jobs, threads_per_worker)`` with joblib set up for local processes or Dask."""
-    if scheduler:
-        try:
-            from distributed import Client
-
-            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise UserError(f"--scheduler {scheduler}: cannot connect ({exc}); start the scheduler "
-                            "or check the address (tcp://HOST:PORT)") from exc
-        with client, joblib.parallel_config(backend="dask"):
-            yield -1, None
-        return
-    cores = joblib.cpu_count()
-    n_jobs = workers or cores
-    yield n_jobs, (max(1, cores // n_jobs) if n_jobs > 1 else None)
-
-
-def _build_maps(parallel, pending, *, reuse: bool, threads, progress: bool) -> dict[str, float]:
-    """Build (or reuse) every pending group's map, one task per group; build seconds by group name."""
-    tasks = (joblib.delayed(worker.build_map)(g, str(r.map_file(g)), reuse=reuse, threads=threads)
-             for r, g in pending)
-    build_s = {}
-    with tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr,
-              disable=not progress) as bar:
-        for name, seconds in parallel(tasks):
-            build_s[name] = seconds
-            bar.update()
-    return build_s
-
-
-def _locate_all(parallel, pending, build_s: dict[str, float], *, width: int, threads, progress: bool) -> None:
-    """Run every pending group's trials in chunks; finish each group as its last chunk returns."""
-    chunks, remaining, groups = [], {}, {}
-    for run, group in pending:
-        trials = group_trials(run, group)
-        indexed = tuple(enumerate(trials))
-        size = max(4, math.ceil(len(indexed) / (4 * width)))
-        parts = [indexed[i:i + size] for i in range(0, len(indexed), size)]
-        chunks += [(run, group, part) for part in parts]
-        remaining[group.name], groups[group.name] = len(parts), (run, group, trials)
-        if not parts:
-            _finish_group(run, group, trials, [], build_s[group.name])
-    collected = defaultdict(list)
-    tasks = (joblib.delayed(worker.locate_chunk)(g, str(r.map_file(g)), part, threads) for r, g, part in chunks)
-    with tqdm(total=sum(len(c[2]) for c in chunks), desc="locating", unit="trial", file=sys.stderr,
-              disable=not progress) as bar:
-        for name, rows in parallel(tasks):
-            collected[name] += rows
-            bar.update(len(rows))
-            remaining[name] -= 1
-            if remaining[name] == 0:
-                run, group, trials = groups[name]
-                _finish_group(run, group, trials, collected.pop(name), build_s[name])
+def _chunks(run: DatasetRun, group: RunGroup, width: int) -> tuple[tuple, list[tuple]]:
+    """The group's trials and their chunks of ``(index, trial)``, about four per worker."""
+    trials = group_trials(run, group)
+    indexed = tuple(enumerate(trials))
+    size = max(4, math.ceil(len(indexed) / (4 * width)))
+    return trials, [indexed[i:i + size] for i in range(0, len(indexed), size)]
 
 
 def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, force, progress) -> None:
-    with parallel_backend(workers, scheduler) as (n_jobs, threads):
-        parallel = joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")
-        build_s = _build_maps(parallel, pending, reuse=not force, threads=threads, progress=progress)
-        _locate_all(parallel, pending, build_s, width=joblib.effective_n_jobs(n_jobs), threads=threads,
-                    progress=progress)
+    """Build every pending group's map and locate its trials, pipelined over the pool.
+
+    All builds are submitted first; when one finishes, its group's trials are
+    submitted in chunks, and when a group's last chunk returns, the group is
+    finished (:func:`_finish_group`).
+    """
+    with task_pool(workers, scheduler) as pool:
+        tasks: dict = {}   # future -> (kind, run, group)
+        for run, group in pending:
+            future = pool.submit(worker.build_map, group, str(run.map_file(group)), reuse=not force,
+                                 threads=pool.threads)
+            tasks[future] = ("build", run, group)
+        build_s, remaining, collected, trials_of = {}, {}, defaultdict(list), {}
+        with tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr, position=0,
+                  disable=not progress) as maps_bar, \
+                tqdm(total=0, desc="locating", unit="trial", file=sys.stderr, position=1,
+                     disable=not progress) as trials_bar:
+            while tasks:
+                for future in pool.first_done(list(tasks)):
+                    kind, run, group = tasks.pop(future)
+                    if kind == "build":
+                        build_s[group.name] = future.result()[1]
+                        maps_bar.update()
+                        trials, parts = _chunks(run, group, pool.width)
+                        trials_of[group.name], remaining[group.name] = trials, len(parts)
+                        trials_bar.total += len(trials)
+                        trials_bar.refresh()
+                        for part in parts:
+                            chunk = pool.submit(worker.locate_chunk, group, str(run.map_file(group)), part,
+                                                pool.threads)
+                            tasks[chunk] = ("locate", run, group)
+                        if not parts:
+                            _finish_group(run, group, trials, [], build_s[group.name])
+                        continue
+                    _, rows = future.result()
+                    collected[group.name] += rows
+                    trials_bar.update(len(rows))
+                    remaining[group.name] -= 1
+                    if remaining[group.name] == 0:
+                        _finish_group(run, group, trials_of[group.name], collected.pop(group.name),
+                                      build_s[group.name])
 
 
 def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:

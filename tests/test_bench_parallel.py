@@ -44,6 +44,6 @@ def test_dask_cluster_gives_the_same_rows(setup):
 
 def test_unreachable_scheduler_is_a_one_line_error(setup, capsys, monkeypatch):
     tmp_path, args = setup
-    monkeypatch.setattr("bench.runner.SCHEDULER_TIMEOUT", "0.5s")
+    monkeypatch.setattr("bench.pool.SCHEDULER_TIMEOUT", "0.5s")
     assert groundmap([*args, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "x")]) == 2
     assert "cannot connect" in capsys.readouterr().err
