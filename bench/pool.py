@@ -1,4 +1,4 @@
-"""Futures on local worker processes (loky) or a Dask cluster: submit tasks, take them as they finish.
+"""Futures on local worker processes or a Dask cluster: submit tasks, take them as they finish.
 
 The runner pipelines the matrix with it: the trials of a group are submitted
 the moment its map is built, so no worker waits for the slowest build before
@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import multiprocessing
+import os
 from dataclasses import dataclass
 from typing import Callable
-
-import joblib
 
 from datasets.errors import UserError
 
@@ -93,17 +93,20 @@ def task_pool(workers: int | None, scheduler: str | None):
             yield TaskPool(lambda fn, *args, **kwargs: client.submit(fn, *args, pure=False, **kwargs), width,
                            None, lambda futures: wait(futures, return_when="FIRST_COMPLETED").done)
         return
-    cores = joblib.cpu_count()
+    cores = len(os.sched_getaffinity(0))
     count = workers or cores
     if count == 1:
         here = _InProcess()
         yield TaskPool(here.submit, 1, None, here.first_done)
         return
-    from joblib.externals.loky import get_reusable_executor
-
-    executor = get_reusable_executor(max_workers=count)
+    # The standard library's pool, not loky's: loky restarts a worker whose memory grew by 300 MB,
+    # which the maps a worker keeps on purpose do, and the restarted worker reads them again.
+    executor = concurrent.futures.ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("spawn"))
     try:
-        yield TaskPool(executor.submit, count, max(1, cores // count) if count > 1 else None, _first_done_local)
+        yield TaskPool(executor.submit, count, max(1, cores // count), _first_done_local)
     except BaseException:
-        executor.shutdown(wait=False, kill_workers=True)
+        for process in list(executor._processes.values()):   # stop running tasks now, not when they end
+            process.terminate()
         raise
+    finally:
+        executor.shutdown(wait=True, cancel_futures=True)

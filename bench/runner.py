@@ -12,7 +12,7 @@ killed run loses only unfinished groups and never leaves a torn table.
 Metrics and tables are computed afterwards from ``trials.csv``
 (:mod:`bench.tables`), never here.
 
-Execution: loky's process pool locally, or the same tasks on a Dask cluster
+Execution: a local process pool, or the same tasks on a Dask cluster
 through a ``distributed.Client`` (:mod:`bench.pool`).
 """
 

@@ -84,7 +84,7 @@ def default_methods() -> list[str]:
 
 def default_dataset_paths(*, progress: bool = True) -> tuple[Path, Path]:
     """Survey and queries of the bench's default dataset (``data/default``), recorded when missing."""
-    from .runner import ensure_recorded   # the bench's runner (pandas, joblib): only when needed
+    from .runner import ensure_recorded   # the bench's runner (pandas): only when needed
 
     matrix = load_matrix()
     spec = next((d for d in matrix.datasets if d.name == "default"), matrix.datasets[0])

@@ -1,4 +1,4 @@
-"""The work that runs in worker processes (loky or Dask): build a map, locate a chunk of trials.
+"""The work that runs in worker processes (local or Dask): build a map, locate a chunk of trials.
 
 Tasks receive frozen definitions and file paths, never live objects, so the
 same tasks run on a local process pool and on a Dask cluster (whose workers
