@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import cv2
@@ -440,28 +440,74 @@ def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak) -> f
     window = map_features[place.iy:place.iy + h, place.ix:place.ix + w]
     if window.shape != template.shape:
         return 0.0
-    weighted = (template * _centre_weights32(h, w)).ravel()
-    return 0.5 * float(np.angle(np.vecdot(weighted, np.ascontiguousarray(window).ravel())))
+    # vecdot conjugates its first argument and sums each row: no copy of the (strided) map window
+    return 0.5 * float(np.angle(np.vecdot(template * _centre_weights32(h, w), window).sum()))
 
 
-def turn_features(features: np.ndarray, yaw: float) -> np.ndarray:
+def turn_features(features: np.ndarray, yaw: float, *, margin: int = 0, stride: int = 1) -> np.ndarray:
     """Orientation features of the query turned back by ``yaw``, by moving their pixels only.
 
     Turning a picture by θ also multiplies its I20 by a common phase
     ``e^{-2iθ}``, which the complex Schwartz score ignores; so moving the
     feature pixels (bilinear, real and imaginary parts as two channels) is
     all a score needs, at a fraction of warping the gray picture and
-    computing its features again. Borders are reflected (see :func:`warp_view`).
+    computing its features again.
+
+    Parameters
+    ----------
+    features : ndarray of complex, (h, w)
+    yaw : float
+        The query's yaw (radians); the result is its features turned back by it.
+    margin : int
+        Border dropped on each side (where the turn would bring in pixels from outside).
+    stride : int
+        Keep every ``stride``-th pixel of what is left, in both axes.
+
+    Returns
+    -------
+    ndarray of complex64
+        Pixel (i, j) is the turned-back feature at (margin + stride·i, margin + stride·j).
     """
     h, w = features.shape
+    c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
+    cos, sin = np.cos(-yaw), np.sin(-yaw)
+    turn = np.array([[cos, -sin], [sin, cos]])
+    # output pixel q samples the input at c + turn·(margin + stride·q − c) (warp_view's convention)
+    m = np.hstack([turn * stride, (c + turn @ (np.array([margin, margin]) - c))[:, None]])
+    size = ((w - 2 * margin - 1) // stride + 1, (h - 2 * margin - 1) // stride + 1)
     pairs = np.ascontiguousarray(features, np.complex64).view(np.float32).reshape(h, w, 2)
-    turned = warp_view(pairs, -float(yaw), 1.0, interpolation=cv2.INTER_LINEAR)
+    turned = cv2.warpAffine(pairs, m, size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                            borderMode=cv2.BORDER_REFLECT_101)
     return np.ascontiguousarray(turned).view(np.complex64)[..., 0]
 
 
 @functools.lru_cache(maxsize=16)
 def _centre_weights32(h: int, w: int) -> np.ndarray:
     return centre_weights((h, w)).astype(np.float32)
+
+
+#: The polish samples the turned-back features every this many pixels: I20/|I11| is smoothed over
+#: σ = 2.5 px, and the place comes out the same as from every pixel (0.09–0.16 px median error on
+#: the default queries either way) for a quarter of the cost.
+POLISH_STRIDE = 2
+
+
+def _polished(searcher, template: np.ndarray, first: Peak, turn: float, match: TurnedMatch,
+              window) -> TurnedMatch:
+    """``match`` at the place the query's features, turned back by ``turn``, climb to from ``first``.
+
+    The unturned match of a turned query is a quarter of a pixel off in the
+    median; the turned-back features put it within about a tenth. The score
+    stays the unturned one (what the located threshold was calibrated on).
+    """
+    h, w = template.shape
+    margin = _margin((h, w), abs(turn))
+    turned = turn_features(template, turn, margin=margin, stride=POLISH_STRIDE)
+    inner = None if window is None else tuple(v + margin for v in window)
+    peak = searcher.climb(turned, first.shifted(margin, margin), window=inner, stride=POLISH_STRIDE)
+    if peak.score <= 0.0:
+        return match
+    return replace(match, x_px=peak.x - margin + (w - 1) / 2.0, y_px=peak.y - margin + (h - 1) / 2.0)
 
 
 def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: np.ndarray, *,
@@ -599,16 +645,8 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
         yaw = seed_yaw + turn
         offered.append(TurnedMatch(first.x + (first_w - 1) / 2.0, first.y + (first_h - 1) / 2.0, yaw, 1.0,
                                    float(first.score), float(first.second)))
-        # polish: the features turned back by the phase's yaw climb from the first place (a few scalar
-        # products), which takes the place from the unturned match's ~0.25 px to ~0.1–0.2 px
-        m = _margin((first_h, first_w), abs(turn))
-        inner = turn_features(template, turn)[m:first_h - m, m:first_w - m]
-        polished = searcher.climb(inner, first.shifted(m, m),
-                                  window=None if shifted is None else tuple(v + m for v in shifted))
-        if polished.score > 0.0:
-            offered.append(TurnedMatch(polished.x + (first_w - 2 * m - 1) / 2.0,
-                                       polished.y + (first_h - 2 * m - 1) / 2.0, yaw, 1.0,
-                                       float(polished.score), float(first.second)))
+        if away_from is None:   # the place only (a null sample needs only the score)
+            offered[-1] = _polished(searcher, template, first, turn, offered[-1], shifted)
         if not passed():
             refine_analytic(first, first_w, first_h, yaw)
 

@@ -643,7 +643,7 @@ class MapSearcher:
             return self._block_peak(query, rows, cols, exclusion)
         return self._coarse_to_fine(query, rows, cols, int(candidates), exclusion)
 
-    def climb(self, template, place: Peak, *, window=None, steps: int = 4) -> Peak:
+    def climb(self, template, place: Peak, *, window=None, stride: int = 1, steps: int = 4) -> Peak:
         """The full-resolution peak reached from ``place`` by climbing on single scalar products.
 
         For a template that changed a little from the one that found
@@ -651,39 +651,66 @@ class MapSearcher:
         score it and its four neighbours, move to the best while that is a
         neighbour (at most ``steps`` moves, inside ``window``), and fit a
         parabola along each axis. Five scores instead of a windowed FFT
-        search; ``second`` is 0. Meant for smooth features, whose peak is
-        broad (a sharp one may be missed from a pixel away).
+        search. Meant for smooth features, whose peak is broad (a sharp one
+        may be missed from a pixel away).
+
+        Parameters
+        ----------
+        template : (h, w) ndarray
+            The template sampled every ``stride`` pixels: its pixel (i, j)
+            is matched with map pixel (y + stride·i, x + stride·j).
+        place : Peak
+            Starting top-left placement.
+        window : (x0, y0, x1, y1), optional
+            Inclusive placements the answer must stay in; default all.
+        stride : int
+            Sampling step of the template (smooth features lose nothing at
+            2 and cost a quarter).
+        steps : int
+            Most moves.
+
+        Returns
+        -------
+        Peak
+            Sub-pixel placement and its Schwartz score over the sampled
+            pixels; ``second`` is 0.
         """
         t = self._template(template)
-        _, (rows, cols) = self._window(window, t.shape)
+        h, w = (t.shape[0] - 1) * stride + 1, (t.shape[1] - 1) * stride + 1   # the map area it spans
+        _, (rows, cols) = self._window(window, (h, w))
         if rows[1] <= rows[0] or cols[1] <= cols[0]:
             return Peak.none()
-        query = _Query(t)
-        valid_rows, valid_cols = self._full.valid(t.shape)
+        energy = template_energy(t)
+        valid_rows, valid_cols = self._full.valid((h, w))
+        known: dict[tuple[int, int], float] = {}
+
+        def score(y: int, x: int) -> float:
+            if (y, x) not in known:
+                view = self.image[y:y + h:stride, x:x + w:stride]
+                norm = energy * float(np.vecdot(view, view).real.sum(dtype=np.float64))
+                known[(y, x)] = abs(complex(np.vecdot(t, view).sum())) / math.sqrt(norm) if norm > 0 else 0.0
+            return known[(y, x)]
+
         cy = min(max(int(place.iy), rows[0]), rows[1] - 1)
         cx = min(max(int(place.ix), cols[0]), cols[1] - 1)
         for move in range(steps + 1):
-            # the neighbours the map has (outside the window too) serve the sub-pixel fit
-            cross = [(y, x) for y, x in ((cy, cx), (cy - 1, cx), (cy + 1, cx), (cy, cx - 1), (cy, cx + 1))
-                     if 0 <= y < valid_rows and 0 <= x < valid_cols]
-            scores = self._full.point_scores(query, np.array(cross)).tolist()
-            known = dict(zip(cross, scores))
-            top = max((p for p in cross if rows[0] <= p[0] < rows[1] and cols[0] <= p[1] < cols[1]),
-                      key=lambda p: (known[p], p == (cy, cx)))
+            cross = [(cy, cx), (cy - 1, cx), (cy + 1, cx), (cy, cx - 1), (cy, cx + 1)]
+            inside = [p for p in cross if rows[0] <= p[0] < rows[1] and cols[0] <= p[1] < cols[1]]
+            top = max(inside, key=lambda p: (score(*p), p == (cy, cx)))
             if top == (cy, cx) or move == steps:
                 break
             cy, cx = top
-        best = known[(cy, cx)]
+        best = score(cy, cx)
         if best <= 0.0:
             return Peak.none()
 
-        def offset(before, after) -> float:   # parabola through the neighbours along one axis
-            if before not in known or after not in known:
+        def offset(before, after) -> float:   # parabola along one axis, through the map's neighbours
+            if not all(0 <= y < valid_rows and 0 <= x < valid_cols for y, x in (before, after)):
                 return 0.0
-            return subpixel_peak(np.array([[known[before], best, known[after]]], np.float32), 0, 1)[0] - 1.0
+            return subpixel_peak(np.array([[score(*before), best, score(*after)]], np.float32), 0, 1)[0] - 1.0
 
         return Peak(cx + offset((cy, cx - 1), (cy, cx + 1)), cy + offset((cy - 1, cx), (cy + 1, cx)),
-                    best, 0.0, cx, cy)
+                    min(best, 1.0), 0.0, cx, cy)
 
     def _coarse_to_fine(self, query: _Query, rows, cols, count: int, exclusion: float) -> Peak:
         seeds = self._verified_seeds(query, rows, cols, count, exclusion)
