@@ -412,7 +412,7 @@ def _best_place(searcher, template: np.ndarray, *, window, coarse: bool, candida
     return searcher.locate(template, window=window, coarse=coarse, candidates=candidates, exclude=exclude)
 
 
-def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak) -> float:
+def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak, *, stride: int = 1) -> float:
     """Yaw of a query from its orientation-tensor features and the map's at its place: no search.
 
     For features whose phase is ``arg I20`` (such as I20/|I11|) the complex
@@ -430,6 +430,10 @@ def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak) -> f
         The map's feature image.
     place : Peak
         The query's top-left placement in the map.
+    stride : int
+        Use every ``stride``-th pixel in both axes (smooth features give the
+        same yaw from every third pixel: 0.10–0.18° median error on the
+        default queries either way).
 
     Returns
     -------
@@ -441,7 +445,8 @@ def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak) -> f
     if window.shape != template.shape:
         return 0.0
     # vecdot conjugates its first argument and sums each row: no copy of the (strided) map window
-    return 0.5 * float(np.angle(np.vecdot(template * _centre_weights32(h, w), window).sum()))
+    sampled = template[::stride, ::stride] * _centre_weights32(h, w)[::stride, ::stride]
+    return 0.5 * float(np.angle(np.vecdot(sampled, window[::stride, ::stride]).sum()))
 
 
 def turn_features(features: np.ndarray, yaw: float, *, margin: int = 0, stride: int = 1) -> np.ndarray:
@@ -486,10 +491,10 @@ def _centre_weights32(h: int, w: int) -> np.ndarray:
     return centre_weights((h, w)).astype(np.float32)
 
 
-#: The polish samples the turned-back features every this many pixels: I20/|I11| is smoothed over
-#: σ = 2.5 px, and the place comes out the same as from every pixel (0.09–0.16 px median error on
-#: the default queries either way) for a quarter of the cost.
-POLISH_STRIDE = 2
+#: The phase's yaw and the polish use every this many pixels of the features: I20/|I11| is smoothed
+#: over σ = 2.5 px, and on the default queries the yaw came out the same as from every pixel and the
+#: polished place within 4 % (0.09–0.17 px median error), for a ninth of the cost.
+SAMPLE_STRIDE = 3
 
 
 def _polished(searcher, template: np.ndarray, first: Peak, turn: float, match: TurnedMatch,
@@ -502,9 +507,9 @@ def _polished(searcher, template: np.ndarray, first: Peak, turn: float, match: T
     """
     h, w = template.shape
     margin = _margin((h, w), abs(turn))
-    turned = turn_features(template, turn, margin=margin, stride=POLISH_STRIDE)
+    turned = turn_features(template, turn, margin=margin, stride=SAMPLE_STRIDE)
     inner = None if window is None else tuple(v + margin for v in window)
-    peak = searcher.climb(turned, first.shifted(margin, margin), window=inner, stride=POLISH_STRIDE)
+    peak = searcher.climb(turned, first.shifted(margin, margin), window=inner, stride=SAMPLE_STRIDE)
     if peak.score <= 0.0:
         return match
     return replace(match, x_px=peak.x - margin + (w - 1) / 2.0, y_px=peak.y - margin + (h - 1) / 2.0)
@@ -641,7 +646,7 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
         if not analytic_yaw:
             refine_grid(first, first_w, first_h, seed_yaw)
             return
-        turn = float(np.clip(tensor_yaw(template, searcher.image, first), -max_turn, max_turn))
+        turn = min(max(tensor_yaw(template, searcher.image, first, stride=SAMPLE_STRIDE), -max_turn), max_turn)
         yaw = seed_yaw + turn
         offered.append(TurnedMatch(first.x + (first_w - 1) / 2.0, first.y + (first_h - 1) / 2.0, yaw, 1.0,
                                    float(first.score), float(first.second)))

@@ -22,6 +22,7 @@ from a null distribution of survey-frame crops at ``false_location_rate``.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -247,8 +248,9 @@ class SchwartzMethod(MosaicMethod):
                             "(i20_ratio); use yaw_search='grid'")
         return locate_robust(self.searcher(gmap), self.features, gray, window=window,
                              coarse=c.coarse_levels > 0, candidates=c.candidates,
-                             yaws=np.radians(c.turn_degrees), scales=c.scales, radius_px=c.refine_radius_px,
-                             fallback_yaws=np.radians(c.fallback_degrees), threshold=threshold,
+                             yaws=[math.radians(v) for v in c.turn_degrees], scales=c.scales,
+                             radius_px=c.refine_radius_px,
+                             fallback_yaws=[math.radians(v) for v in c.fallback_degrees], threshold=threshold,
                              away_from=away_from, analytic_yaw=c.yaw_search == "phase")
 
     def calibrate(self, gmap: GroundMap, shape: tuple[int, int]) -> Calibration:
@@ -286,7 +288,7 @@ class SchwartzMethod(MosaicMethod):
         found = self.match(gmap, gray, window=window, threshold=threshold)
         if found is None:
             return Estimate.not_located()
-        confidence = float(np.clip(1.0 - found.second / found.score, 0.0, 1.0))
+        confidence = min(max(1.0 - found.second / found.score, 0.0), 1.0)
         return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, found.score > threshold)
 
 

@@ -681,22 +681,31 @@ class MapSearcher:
         if rows[1] <= rows[0] or cols[1] <= cols[0]:
             return Peak.none()
         energy = template_energy(t)
+        flat = t.ravel()
         valid_rows, valid_cols = self._full.valid((h, w))
         known: dict[tuple[int, int], float] = {}
 
+        def score_new(places) -> None:   # all at once: one scalar product per place, no Python loop over pixels
+            new = [p for p in dict.fromkeys(places) if p not in known]
+            if not new:
+                return
+            stack = np.stack([self.image[y:y + h:stride, x:x + w:stride] for y, x in new]).reshape(len(new), -1)
+            corr = np.abs(np.vecdot(flat, stack))
+            norms = np.sqrt(energy * np.vecdot(stack, stack).real.astype(np.float64))
+            values = np.divide(corr, norms, out=np.zeros(len(new)), where=norms > 0)
+            known.update(zip(new, values.tolist()))
+
         def score(y: int, x: int) -> float:
-            if (y, x) not in known:
-                view = self.image[y:y + h:stride, x:x + w:stride]
-                norm = energy * float(np.vecdot(view, view).real.sum(dtype=np.float64))
-                known[(y, x)] = abs(complex(np.vecdot(t, view).sum())) / math.sqrt(norm) if norm > 0 else 0.0
+            score_new([(y, x)])
             return known[(y, x)]
 
         cy = min(max(int(place.iy), rows[0]), rows[1] - 1)
         cx = min(max(int(place.ix), cols[0]), cols[1] - 1)
         for move in range(steps + 1):
             cross = [(cy, cx), (cy - 1, cx), (cy + 1, cx), (cy, cx - 1), (cy, cx + 1)]
+            score_new([(y, x) for y, x in cross if 0 <= y < valid_rows and 0 <= x < valid_cols])
             inside = [p for p in cross if rows[0] <= p[0] < rows[1] and cols[0] <= p[1] < cols[1]]
-            top = max(inside, key=lambda p: (score(*p), p == (cy, cx)))
+            top = max(inside, key=lambda p: (known[p], p == (cy, cx)))
             if top == (cy, cx) or move == steps:
                 break
             cy, cx = top
