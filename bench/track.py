@@ -277,6 +277,8 @@ class TrackWriter(Ros2Writer):
         self.gmap = gmap
         self.poses_written = 0
         self._map_written = False
+        # encoded now (a 2000×2000 PNG takes ~0.1 s), written with the first frame's stamp
+        self._map_png = self.encode_image(gmap.gray, "png", what="map mosaic")
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
         self._trail_points: deque = deque(maxlen=TRAIL_LENGTH)   # the same as Point2 messages, made once
 
@@ -302,7 +304,7 @@ class TrackWriter(Ros2Writer):
 
     def write_map(self, stamp_ns: int) -> None:
         """Write the map's gray mosaic on :data:`MAP_TOPIC` (done by the first :meth:`add`)."""
-        self.add_image(MAP_TOPIC, stamp_ns, self.gmap.gray, frame_id=MAP_FRAME_ID, what="map mosaic")
+        self.add_encoded_image(MAP_TOPIC, stamp_ns, "png", self._map_png, frame_id=MAP_FRAME_ID)
         self._map_written = True
 
     def close(self) -> None:

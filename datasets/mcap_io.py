@@ -256,6 +256,11 @@ class Ros2Writer:
         ``what`` names the image in error messages.
         """
         image_format = image_format or self.image_format
+        self.add_encoded_image(topic, stamp_ns, image_format, self.encode_image(image, image_format, what=what),
+                               frame_id=frame_id)
+
+    def encode_image(self, image: np.ndarray, image_format: str, *, what: str = "image") -> np.ndarray:
+        """``image`` (uint8 H×W or H×W×3) compressed as ``image_format`` ("png" or "jpeg"), as bytes."""
         _check_image_format(image_format)
         if image.dtype != np.uint8 or image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
             raise UserError(f"{what}: image must be uint8 H×W or H×W×3, got {image.dtype} {image.shape}")
@@ -263,6 +268,11 @@ class Ros2Writer:
         ok, encoded = cv2.imencode(".jpg" if image_format == "jpeg" else ".png", image, params)
         if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
             raise UserError(f"{what}: OpenCV could not encode the image")
+        return encoded
+
+    def add_encoded_image(self, topic: str, stamp_ns: int, image_format: str, encoded, *,
+                          frame_id: str = IMAGE_FRAME_ID) -> None:
+        """Write already compressed image bytes (:meth:`encode_image`) as a ``CompressedImage``."""
         stamp = int(stamp_ns)
         self._write(topic, ros_messages.COMPRESSED_IMAGE, stamp,
                     self._codec.compressed_image(stamp, image_format, encoded, frame_id))

@@ -1,4 +1,4 @@
-"""The same definitions give the same rows in-process, on a loky pool and on a Dask cluster."""
+"""The same definitions give the same rows in-process, on a local process pool and on a Dask cluster."""
 
 import subprocess
 import sys
@@ -25,12 +25,12 @@ def setup(tmp_path, monkeypatch):
     return tmp_path, args
 
 
-def test_loky_processes_give_the_same_rows(setup):
+def test_worker_processes_give_the_same_rows(setup):
     tmp_path, args = setup
     command = [sys.executable, "-m", "bench.main",
-               *args, "--workers", "2", "--out", str(tmp_path / "loky")]
+               *args, "--workers", "2", "--out", str(tmp_path / "pool")]
     subprocess.run(command, check=True, timeout=120)
-    pd.testing.assert_frame_equal(rows(tmp_path / "loky"), rows(tmp_path / "ref"))
+    pd.testing.assert_frame_equal(rows(tmp_path / "pool"), rows(tmp_path / "ref"))
 
 
 def test_dask_cluster_gives_the_same_rows(setup):
@@ -47,3 +47,28 @@ def test_unreachable_scheduler_is_a_one_line_error(setup, capsys, monkeypatch):
     monkeypatch.setattr("bench.pool.SCHEDULER_TIMEOUT", "0.5s")
     assert groundmap([*args, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "x")]) == 2
     assert "cannot connect" in capsys.readouterr().err
+
+
+def test_pipelined_pool_locates_a_group_only_after_its_map_is_built():
+    """One in-process worker runs the tasks in submission order, one per first_done."""
+    from bench.pool import task_pool
+
+    order = []
+    with task_pool(1, None) as pool:
+        first = pool.submit(order.append, "build")
+        second = pool.submit(order.append, "locate")
+        assert order == []                       # nothing runs before it is waited for
+        assert pool.first_done([first, second]) == {first}
+        assert order == ["build"]
+        assert pool.first_done([second]) == {second}
+    assert order == ["build", "locate"]
+
+
+def test_a_failing_task_reports_its_error_from_the_pool():
+    from bench.pool import task_pool
+
+    with task_pool(2, None) as pool:
+        future = pool.submit(int, "not a number")
+        (done,) = pool.first_done([future])
+        with pytest.raises(ValueError, match="not a number"):
+            done.result()
