@@ -491,9 +491,8 @@ def _centre_weights32(h: int, w: int) -> np.ndarray:
     return centre_weights((h, w)).astype(np.float32)
 
 
-#: The phase's yaw and the polish use every this many pixels of the features: I20/|I11| is smoothed
-#: over σ = 2.5 px, and on the default queries the yaw came out the same as from every pixel and the
-#: polished place within 4 % (0.09–0.17 px median error), for a ninth of the cost.
+#: The phase's yaw and the polish use every this many pixels of the features, for a ninth of the
+#: cost: I20/|I11| is smoothed over σ = 2.5 px, so samples 3 px apart still resolve it.
 SAMPLE_STRIDE = 3
 
 

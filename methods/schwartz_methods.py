@@ -99,8 +99,8 @@ class SchwartzConfig(MosaicConfig):
         searches ``turn_degrees`` and climbs (any features); ``"phase"``
         reads it from the phase of the match (I20/|I11| features only,
         :func:`methods.rotation.tensor_yaw`): no search, so a query that
-        passes the threshold costs one global search, for a yaw about 0.1°
-        less precise (docs/performance.md).
+        passes the threshold costs one global search, for a less precise
+        yaw (docs/beyond-the-thesis.md).
     """
 
     coarse_levels: int = 2

@@ -55,9 +55,9 @@ def one_opencv_thread():
     """Run OpenCV single-threaded inside the block (the previous thread count is restored).
 
     A locate calls OpenCV on small images (filters of a query, DFTs of a few
-    hundred pixels a side), where handing work to a thread pool costs more
-    than it saves: on the 2-core machine a 120×160 tracking locate took
-    1.2 ms with OpenCV's 2 threads and 0.8 ms with one (docs/performance.md).
+    hundred pixels a side), where handing work to a thread pool brings
+    nothing and keeps the other cores busy (``test_robust_tracking_locate``
+    of ``tests/benchmarks`` times a tracking locate both ways).
     Wrap a loop of locates, not each one: the count is process-wide, and
     changing it between calls costs more than it saves.
     """

@@ -10,9 +10,13 @@ features are I20/I11 (the default method's), the query a 120×160 crop (and a
 whole 240×320 frame, as ``groundmap track`` locates). The kernels: the
 orientation tensor and the features of a query, LoG enhancement, the full
 score surface, the searcher (build, global coarse-to-fine and exhaustive,
-tracking windows), the registration of one survey pair (mosaicing), and the
-baseline.
+tracking windows), the default method's robust procedure (the yaw from the
+phase, the polish, a whole tracking locate and a null sample of its
+calibration, on a query turned by 1.5°), the registration of one survey pair
+(mosaicing), and the baseline.
 """
+
+import contextlib
 
 import cv2
 import numpy as np
@@ -21,8 +25,9 @@ import pytest
 from bench.speed import TRACKING_RADIUS_PX
 from methods.features import i20_ratio, log_enhance, orientation_tensor
 from methods.pair_registration import register_pair
+from methods.rotation import SAMPLE_STRIDE, locate_robust, tensor_yaw, turn_features, warp_view
 from methods.search import MapSearcher
-from methods.similarity import find_peak, schwartz_scores
+from methods.similarity import find_peak, one_opencv_thread, schwartz_scores
 
 MAP_SHAPE = (2112, 2032)
 CROP = (120, 160)
@@ -103,6 +108,57 @@ def test_locate_tracking_window(benchmark, searcher, floor, radius):
     x, y = TRUTH[0] + 3, TRUTH[1] - 3
     peak = benchmark(searcher.locate, floor[2], window=(x - radius, y - radius, x + radius, y + radius))
     assert (peak.ix, peak.iy) == TRUTH
+
+
+TURN = np.radians(1.5)
+
+
+@pytest.fixture(scope="module")
+def turned(floor):
+    """The 120×160 query of ``floor`` seen by a camera turned by 1.5°: gray values and features."""
+    gray = floor[0]
+    x, y = TRUTH
+    view = warp_view(gray[y - 20:y + CROP[0] + 20, x - 20:x + CROP[1] + 20], TURN)[20:-20, 20:-20]
+    return view, i20_ratio(view)
+
+
+def test_phase_yaw(benchmark, searcher, turned):
+    """The robust locate's yaw: one weighted scalar product over every third pixel, no search."""
+    place = searcher.locate(turned[1])
+    yaw = benchmark(tensor_yaw, turned[1], searcher.image, place, stride=SAMPLE_STRIDE)
+    assert abs(np.degrees(yaw - TURN)) < 0.3
+
+
+def test_polish(benchmark, searcher, turned):
+    """The robust locate's polish: the features turned back by the yaw, climbing on five scores."""
+    place = searcher.locate(turned[1])
+
+    def polish():
+        inner = turn_features(turned[1], TURN, margin=4, stride=SAMPLE_STRIDE)
+        return searcher.climb(inner, place.shifted(4, 4), stride=SAMPLE_STRIDE)
+
+    peak = benchmark(polish)
+    assert np.hypot(peak.x - 4 - TRUTH[0], peak.y - 4 - TRUTH[1]) < 0.5
+
+
+@pytest.mark.parametrize("threads", ["opencv-1-thread", "opencv-all-threads"])
+def test_robust_tracking_locate(benchmark, searcher, turned, threads):
+    """``i20_ratio_global``'s tracking locate, features included: the window search, the yaw, the
+    polish; with OpenCV single-threaded (as ``groundmap speed`` and ``track`` run it) or not."""
+    x, y = TRUTH[0] + 3, TRUTH[1] - 3
+    r = TRACKING_RADIUS_PX
+    pool = one_opencv_thread() if threads == "opencv-1-thread" else contextlib.nullcontext()
+    with pool:
+        found = benchmark(locate_robust, searcher, i20_ratio, turned[0], window=(x - r, y - r, x + r, y + r),
+                          threshold=0.5, analytic_yaw=True)
+    assert np.hypot(found.x_px - TRUTH[0] - (CROP[1] - 1) / 2, found.y_px - TRUTH[1] - (CROP[0] - 1) / 2) < 0.5
+
+
+def test_null_sample(benchmark, searcher, turned):
+    """One null sample of the located threshold: every stage, the true place excluded (the build's cost)."""
+    centre = (TRUTH[0] + (CROP[1] - 1) / 2, TRUTH[1] + (CROP[0] - 1) / 2)
+    found = benchmark(locate_robust, searcher, i20_ratio, turned[0], away_from=centre, analytic_yaw=True)
+    assert max(abs(found.x_px - centre[0]) >= CROP[1], abs(found.y_px - centre[1]) >= CROP[0])
 
 
 def test_register_survey_pair(benchmark, floor):
