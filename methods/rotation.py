@@ -500,9 +500,10 @@ def _polished(searcher, template: np.ndarray, first: Peak, turn: float, match: T
               window) -> TurnedMatch:
     """``match`` at the place the query's features, turned back by ``turn``, climb to from ``first``.
 
-    The unturned match of a turned query is a quarter of a pixel off in the
-    median; the turned-back features put it within about a tenth. The score
-    stays the unturned one (what the located threshold was calibrated on).
+    The unturned match of a turned query lies a little off its place (on the
+    default dataset the bench's median error at 120×160 fell from 0.31 to
+    0.18 mm with this, docs/performance.md). The score stays the unturned
+    one (what the located threshold was calibrated on).
     """
     h, w = template.shape
     margin = _margin((h, w), abs(turn))
@@ -526,7 +527,9 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
 
     1. one unturned global (or tracking-window) search gives the place;
        with ``analytic_yaw`` (orientation-tensor features) its yaw comes
-       from the phase of the match (:func:`tensor_yaw`), and the answer is
+       from the phase of the match (:func:`tensor_yaw`), its place is
+       polished by the features turned back by that yaw (:func:`_polished`;
+       not for null samples, whose place does not matter), and the answer is
        final when its score passes ``threshold``;
     2. around it (± ``radius_px``) the query is turned back and searched in
        that tiny window (each well under a millisecond):

@@ -664,8 +664,8 @@ class MapSearcher:
         window : (x0, y0, x1, y1), optional
             Inclusive placements the answer must stay in; default all.
         stride : int
-            Sampling step of the template (smooth features lose nothing at
-            2 and cost a quarter).
+            Sampling step of the template (smooth features keep their peak
+            at a step of a few pixels, for a fraction of the cost).
         steps : int
             Most moves.
 
