@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
-import multiprocessing
-import os
 from dataclasses import dataclass
 from typing import Callable
 
 from datasets.errors import UserError
+from methods.processes import process_pool, usable_cores
 
 SCHEDULER_TIMEOUT = "10s"   # how long to try reaching a Dask scheduler
 
@@ -76,9 +75,8 @@ class _InProcess:
 def task_pool(workers: int | None, scheduler: str | None):
     """Yield a :class:`TaskPool` of ``workers`` local processes, or of the Dask cluster at ``scheduler``.
 
-    One worker runs the tasks in this process, in the order submitted. On an
-    error or Ctrl-C the local workers are stopped at once, so no orphaned
-    task keeps the cores busy.
+    One worker runs the tasks in this process, in the order submitted;
+    more run in spawned processes (:func:`methods.processes.process_pool`).
     """
     if scheduler:
         try:
@@ -93,20 +91,11 @@ def task_pool(workers: int | None, scheduler: str | None):
             yield TaskPool(lambda fn, *args, **kwargs: client.submit(fn, *args, pure=False, **kwargs), width,
                            None, lambda futures: wait(futures, return_when="FIRST_COMPLETED").done)
         return
-    cores = len(os.sched_getaffinity(0))
+    cores = usable_cores()
     count = workers or cores
     if count == 1:
         here = _InProcess()
         yield TaskPool(here.submit, 1, None, here.first_done)
         return
-    # The standard library's pool, not loky's: loky restarts a worker whose memory grew by 300 MB,
-    # which the maps a worker keeps on purpose do, and the restarted worker reads them again.
-    executor = concurrent.futures.ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("spawn"))
-    try:
+    with process_pool(count) as executor:
         yield TaskPool(executor.submit, count, max(1, cores // count), _first_done_local)
-    except BaseException:
-        for process in list(executor._processes.values()):   # stop running tasks now, not when they end
-            process.terminate()
-        raise
-    finally:
-        executor.shutdown(wait=True, cancel_futures=True)

@@ -39,7 +39,8 @@ from .mosaic_method import MosaicConfig, MosaicMethod, estimate_from_peak
 from .registry import register
 from .rotation import TurnedMatch, locate_robust
 from .search import MapSearcher
-from .similarity import one_opencv_thread
+from .processes import core_budget, process_pool
+from .similarity import one_opencv_thread, set_fft_threads
 
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -220,12 +221,20 @@ class SchwartzMethod(MosaicMethod):
             # whole frames too: what `groundmap track` locates, which would otherwise stall its first frame
             shapes = dict.fromkeys((*self.config.calibrate_shapes, tuple(gmap.frame_size)))
             fits = [s for s in shapes if s[0] <= gmap.frame_size[0] and s[1] <= gmap.frame_size[1]]
-            with one_opencv_thread():
-                gmap.meta["located_thresholds"] = {shape_label(s): {**self.calibrate(gmap, s).to_dict(),
-                                                                    "confidence": self.config.null_confidence}
-                                                   for s in fits}
+            gmap.meta["located_thresholds"] = {shape_label(s): {**c.to_dict(), "confidence": self.config.null_confidence}
+                                               for s, c in zip(fits, self.calibrate_all(gmap, fits))}
             gmap.meta["calibrate_s"] = round(time.perf_counter() - start, 3)
         return gmap
+
+    def calibrate_all(self, gmap: GroundMap, shapes) -> list[Calibration]:
+        """:meth:`calibrate` of each shape, the shapes spread over worker processes when this process
+        may use several cores (not inside a bench worker, which has its share of them)."""
+        workers = min(len(shapes), core_budget())
+        if workers <= 1:
+            with one_opencv_thread():
+                return [self.calibrate(gmap, s) for s in shapes]
+        with process_pool(workers, initializer=_calibration_worker, initargs=(self, gmap)) as pool:
+            return list(pool.map(_calibrate_in_worker, shapes))
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
         query = self.query_and_window(gmap, image, near, radius_px)
@@ -290,6 +299,20 @@ class SchwartzMethod(MosaicMethod):
             return Estimate.not_located()
         confidence = min(max(1.0 - found.second / found.score, 0.0), 1.0)
         return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, found.score > threshold)
+
+
+_WORKER: dict = {}   # in a calibration worker process: the method and the map
+
+
+def _calibration_worker(method: SchwartzMethod, gmap: GroundMap) -> None:
+    """Set up a calibration worker: one thread, the method and map kept for all its shapes."""
+    set_fft_threads(1)
+    _WORKER.update(method=method, gmap=gmap)
+
+
+def _calibrate_in_worker(shape) -> Calibration:
+    with one_opencv_thread():
+        return _WORKER["method"].calibrate(_WORKER["gmap"], shape)
 
 
 class _GrayMethod(SchwartzMethod):

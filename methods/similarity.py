@@ -50,6 +50,11 @@ def set_fft_threads(threads: int) -> None:
     _fft_threads = int(threads)
 
 
+def fft_threads() -> int:
+    """The cap of :func:`set_fft_threads` (-1: none)."""
+    return _fft_threads
+
+
 @contextlib.contextmanager
 def one_opencv_thread():
     """Run OpenCV single-threaded inside the block (the previous thread count is restored).

@@ -117,3 +117,29 @@ def test_yaw_search_is_checked():
     gmap = methods.get("i20_ratio", mosaic="global").build_map(survey.session)
     with pytest.raises(UserError, match="orientation-tensor"):
         method.match(gmap, np.zeros(SHAPE, np.float32) + survey.crop(200, 200, *SHAPE).astype(np.float32))
+
+
+def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(built):
+    from methods.processes import core_budget
+
+    if core_budget() < 2:
+        pytest.skip("one usable core: calibration runs in process")
+    _, method, gmap = built
+    shapes = [SHAPE, (80, 100)]
+    assert method.calibrate_all(gmap, shapes) == [method.calibrate(gmap, s) for s in shapes]
+
+
+def test_a_bench_worker_calibrates_in_process(built, monkeypatch):
+    """Inside a bench worker (FFT threads capped to its share) no further processes are started."""
+    import methods.schwartz_methods as schwartz
+    from methods.similarity import fft_threads, set_fft_threads
+
+    _, method, gmap = built
+    monkeypatch.setattr(schwartz, "process_pool", None)   # would fail if used
+    previous = fft_threads()
+    set_fft_threads(1)
+    try:
+        shapes = [SHAPE, (80, 100)]
+        assert method.calibrate_all(gmap, shapes) == [method.calibrate(gmap, s) for s in shapes]
+    finally:
+        set_fft_threads(previous)

@@ -1,0 +1,57 @@
+"""Worker processes on this machine, for the bench and for map building.
+
+One place decides how many cores a process may use and how a local process
+pool starts and stops, so the bench's workers and a map build's calibration
+workers never oversubscribe the cores.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import multiprocessing
+import os
+import signal
+
+from .similarity import fft_threads
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity, not the machine's count)."""
+    return len(os.sched_getaffinity(0))
+
+
+def core_budget() -> int:
+    """Cores this process's own work may use: 1 inside a bench worker (which caps its threads to its
+    share with :func:`methods.similarity.set_fft_threads`), else every usable core."""
+    cap = fft_threads()
+    return usable_cores() if cap < 1 else min(cap, usable_cores())
+
+
+def _quiet_worker(initializer, initargs) -> None:
+    # Ctrl-C reaches the whole process group: the parent stops the workers, they need not report it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if initializer is not None:
+        initializer(*initargs)
+
+
+@contextlib.contextmanager
+def process_pool(count: int, *, initializer=None, initargs=()):
+    """A ``concurrent.futures`` pool of ``count`` fresh (spawned) processes.
+
+    The standard library's pool, not loky's: loky restarts a worker whose
+    memory grew by 300 MB, which the maps a worker keeps on purpose do, and
+    the restarted worker reads them again. On an error or Ctrl-C in the
+    block, running tasks are stopped at once instead of waited for.
+    """
+    executor = concurrent.futures.ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("spawn"),
+                                                      initializer=_quiet_worker,
+                                                      initargs=(initializer, initargs))
+    try:
+        yield executor
+    except BaseException:
+        for process in list(executor._processes.values()):   # private, but the only way to stop them now
+            process.terminate()
+        raise
+    finally:
+        executor.shutdown(wait=True, cancel_futures=True)
