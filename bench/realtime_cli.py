@@ -228,7 +228,10 @@ def format_speed(report: dict) -> str:
         tr = report["track"]
         lines += ["", f"track ({tr['method']}, queries replayed as a serpentine path, tracking window up to "
                       f"±{tr['radius_px']:g} px, wide window ±{tr['wide_radius_px']:g} px):", format_track(tr)]
-    lines += ["", f"peak memory (ru_maxrss): {report['peak_rss_mb']:.0f} MB; total {report['seconds']:.0f} s"]
+    workers = (f", the largest worker process {report['worker_peak_rss_mb']:.0f} MB (at most "
+               f"{report['peak_total_mb']:.0f} MB in all)" if report["worker_peak_rss_mb"] else "")
+    lines += ["", f"peak memory (ru_maxrss): {report['peak_rss_mb']:.0f} MB in this process{workers}; "
+                  f"total {report['seconds']:.0f} s"]
     if report["targets"]:
         lines += ["", "targets (issue 6):"]
         lines += [f"- {t['target']}: {t['measured']} (target {t['limit']}): {'met' if t['met'] else 'NOT met'}"

@@ -47,6 +47,7 @@ from datasets.mcap_io import read_session
 from datasets.plan import plan_of
 from datasets.session import Frame, Session
 from methods.features import to_gray
+from methods.processes import core_budget
 from methods.similarity import one_opencv_thread
 
 from .crops import centred_crop, parse_crop
@@ -121,6 +122,12 @@ class PeakMemory:
         value = self._now_mb()
         self.overall_mb = max(self.overall_mb, value)
         return value
+
+    @staticmethod
+    def worker_mb() -> float:
+        """Peak of the largest worker process this run started and waited for (a map build's
+        calibration workers), MB; 0 when none."""
+        return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
 
 
 def sample_indices(count: int, repeat: int) -> np.ndarray:
@@ -312,7 +319,7 @@ def check_targets(report: dict) -> list[dict]:
     if report["track"]:
         add("groundmap track frames/s", f">= {TARGET_FPS:g}", report["track"]["fps"],
             report["track"]["fps"] >= TARGET_FPS)
-    add("peak memory MB", f"<= {TARGET_PEAK_MB:g}", report["peak_rss_mb"], report["peak_rss_mb"] <= TARGET_PEAK_MB)
+    add("peak memory MB", f"<= {TARGET_PEAK_MB:g}", report["peak_total_mb"], report["peak_total_mb"] <= TARGET_PEAK_MB)
     return out
 
 
@@ -350,8 +357,12 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
         tracking_ms, baseline_ms, ratio, global_correct, tracking_correct,
         baseline_correct, exhaustive_agreement, peak_rss_mb`` — the
         agreement only for the first method, the peak while that method ran,
-        sessions included), ``track`` (or None), ``peak_rss_mb`` (of the whole
-        run, not of recording a missing default dataset),
+        sessions included), ``track`` (or None), ``peak_rss_mb`` (of this
+        process over the whole run, not of recording a missing default
+        dataset), ``worker_peak_rss_mb`` (the largest worker process, such
+        as a map build's calibration workers; 0 when none), ``peak_total_mb``
+        (this process's peak plus one such worker per usable core: an upper
+        bound of the run's memory, which the target is read against),
         ``load_average_end``, ``seconds`` and ``targets``
         (:func:`check_targets`).
     """
@@ -403,6 +414,9 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
     report = {"machine": machine_info, "survey": str(survey_path), "queries": str(queries_path),
               "repeat": len(indices), "tolerance_mm": tolerance_mm, "tracking_radius_px": radius_px,
               "results": rows, "track": track_report, "peak_rss_mb": round(memory.overall_mb, 1),
+              "worker_peak_rss_mb": round(memory.worker_mb(), 1),
+              # at most one worker per usable core runs at once: an upper bound of the whole run's peak
+              "peak_total_mb": round(memory.overall_mb + core_budget() * memory.worker_mb(), 1),
               "load_average_end": round(os.getloadavg()[0], 2), "seconds": round(time.perf_counter() - start, 1)}
     report["targets"] = check_targets(report)
     return report

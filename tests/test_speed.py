@@ -23,7 +23,7 @@ TRACK_KEYS = {"method", "radius_px", "wide_radius_px", "min_confidence", "min_sc
               "track_radius_px", "wide_locate_ms", "global_locate_ms", "median_error_mm", "poses_with_truth",
               "stopped_by"}
 REPORT_KEYS = {"machine", "survey", "queries", "repeat", "tolerance_mm", "tracking_radius_px", "results", "track",
-               "peak_rss_mb", "load_average_end", "seconds", "targets"}
+               "peak_rss_mb", "worker_peak_rss_mb", "peak_total_mb", "load_average_end", "seconds", "targets"}
 MACHINE_KEYS = {"cpus", "usable_cpus", "cpu_model", "load_average", "platform", "python", "numpy", "scipy", "opencv"}
 METHOD = "i20_ratio"   # the thesis's best; fast to build on the planted survey
 
@@ -107,7 +107,7 @@ def _report(ratio, tracking_ms, agreement, fps, build_s=2.0, peak=500.0):
     row = {"method": METHOD, "crop": TARGET_CROP, "ratio": ratio, "tracking_ms": tracking_ms,
            "exhaustive_agreement": agreement, "map_build_s": build_s}
     later = {**row, "method": "gray17", "ratio": 9.0}
-    return {"results": [row, later], "track": {"fps": fps}, "peak_rss_mb": peak}
+    return {"results": [row, later], "track": {"fps": fps}, "peak_rss_mb": peak, "peak_total_mb": peak}
 
 
 def test_targets_are_read_from_the_first_methods_target_row():
