@@ -8,6 +8,7 @@ import os
 import sys
 
 from datasets.errors import UserError
+from methods.processes import allow_worker_processes
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
+    allow_worker_processes()   # a map build spreads its calibration over the cores
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -16,14 +16,33 @@ import signal
 from .similarity import fft_threads
 
 
+#: Whether this process's own work may start worker processes (see :func:`allow_worker_processes`).
+_workers_allowed = False
+
+
+def allow_worker_processes(allowed: bool = True) -> None:
+    """Let this process's own work (a map build's calibration) start worker processes.
+
+    The ``groundmap`` commands allow it. A library caller has to ask, because
+    spawned workers import the caller's main module again: a script without
+    an ``if __name__ == "__main__":`` guard would run itself once more in
+    each of them.
+    """
+    global _workers_allowed
+    _workers_allowed = bool(allowed)
+
+
 def usable_cores() -> int:
     """Cores this process may run on (its CPU affinity, not the machine's count)."""
     return len(os.sched_getaffinity(0))
 
 
 def core_budget() -> int:
-    """Cores this process's own work may use: 1 inside a bench worker (which caps its threads to its
-    share with :func:`methods.similarity.set_fft_threads`), else every usable core."""
+    """Cores this process's own work may use in worker processes: every usable core once
+    :func:`allow_worker_processes` was called, but 1 inside a bench worker (which caps its threads
+    to its share with :func:`methods.similarity.set_fft_threads`)."""
+    if not _workers_allowed:
+        return 1
     cap = fft_threads()
     return usable_cores() if cap < 1 else min(cap, usable_cores())
 

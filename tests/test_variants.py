@@ -119,7 +119,15 @@ def test_yaw_search_is_checked():
         method.match(gmap, np.zeros(SHAPE, np.float32) + survey.crop(200, 200, *SHAPE).astype(np.float32))
 
 
-def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(built):
+@pytest.fixture
+def workers_allowed(monkeypatch):
+    """As in the groundmap commands: a map build may start worker processes."""
+    from methods import processes
+
+    monkeypatch.setattr(processes, "_workers_allowed", True)
+
+
+def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(built, workers_allowed):
     from methods.processes import core_budget
 
     if core_budget() < 2:
@@ -129,15 +137,19 @@ def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(built):
     assert method.calibrate_all(gmap, shapes) == [method.calibrate(gmap, s) for s in shapes]
 
 
-def test_a_bench_worker_calibrates_in_process(built, monkeypatch):
-    """Inside a bench worker (FFT threads capped to its share) no further processes are started."""
+@pytest.mark.parametrize("inside_bench_worker", [True, False])
+def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(built, monkeypatch, inside_bench_worker):
+    """A bench worker (FFT threads capped to its share) and a library caller that did not allow it
+    calibrate in process."""
     import methods.schwartz_methods as schwartz
+    from methods import processes
     from methods.similarity import fft_threads, set_fft_threads
 
     _, method, gmap = built
     monkeypatch.setattr(schwartz, "process_pool", None)   # would fail if used
+    monkeypatch.setattr(processes, "_workers_allowed", inside_bench_worker)
     previous = fft_threads()
-    set_fft_threads(1)
+    set_fft_threads(1 if inside_bench_worker else -1)
     try:
         shapes = [SHAPE, (80, 100)]
         assert method.calibrate_all(gmap, shapes) == [method.calibrate(gmap, s) for s in shapes]
