@@ -81,7 +81,8 @@ def register(subparsers) -> None:
                     "the gray map as the baseline, with the ratio method/baseline and how often each answer "
                     "is correct (and, for the first method, the same as its exhaustive search); then the "
                     "frames/s of `groundmap track` with the first method over the queries replayed as a "
-                    "serpentine path; peak memory (ru_maxrss, worker processes included); the machine (CPU model, cores, load); and "
+                    "serpentine path; peak memory (ru_maxrss, worker processes included); the machine "
+                    "(CPU model, cores, load); and "
                     "issue 6's targets read against it. See docs/performance.md.")
     s.add_argument("--survey", type=Path, default=None,
                    help="survey session (default: the bench's data/default/, recorded when missing)")

@@ -3,8 +3,8 @@
 The parent reads each dataset once (counts, poses, splits), expands the
 groups into trials and hands frozen definitions to workers: one task per
 pending group to build its map (saved to ``<folder>/maps/<label>.gmap``),
-and, as soon as that map is built, the group's trials in chunks. When a group's last chunk returns, its rows are
-joined with the truth and written atomically to
+and, as soon as that map is built, the group's trials in chunks. When a
+group's last chunk returns, its rows are joined with the truth and written atomically to
 ``<folder>/groups/<dataset>__<label>.csv`` with an identity file beside it;
 a later run skips every group whose identity is unchanged, unless forced.
 ``trials.csv`` is then re-assembled atomically from the group files, so a
@@ -180,41 +180,34 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
     submitted in chunks, and when a group's last chunk returns, the group is
     finished (:func:`_finish_group`).
     """
-    with task_pool(workers, scheduler) as pool:
-        tasks: dict = {}   # future -> (kind, run, group)
-        for run, group in pending:
-            future = pool.submit(worker.build_map, group, str(run.map_file(group)), reuse=not force,
-                                 threads=pool.threads)
-            tasks[future] = ("build", run, group)
+    with task_pool(workers, scheduler) as pool, \
+            tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr, position=0,
+                 disable=not progress) as maps_bar, \
+            tqdm(total=0, desc="locating", unit="trial", file=sys.stderr, position=1,
+                 disable=not progress) as trials_bar:
+        tasks = {pool.submit(worker.build_map, group, str(run.map_file(group)), reuse=not force,
+                             threads=pool.threads): ("build", run, group) for run, group in pending}
         build_s, remaining, collected, trials_of = {}, {}, defaultdict(list), {}
-        with tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr, position=0,
-                  disable=not progress) as maps_bar, \
-                tqdm(total=0, desc="locating", unit="trial", file=sys.stderr, position=1,
-                     disable=not progress) as trials_bar:
-            while tasks:
-                for future in pool.first_done(list(tasks)):
-                    kind, run, group = tasks.pop(future)
-                    if kind == "build":
-                        build_s[group.name] = future.result()[1]
-                        maps_bar.update()
-                        trials, parts = _chunks(run, group, pool.width)
-                        trials_of[group.name], remaining[group.name] = trials, len(parts)
-                        trials_bar.total += len(trials)
-                        trials_bar.refresh()
-                        for part in parts:
-                            chunk = pool.submit(worker.locate_chunk, group, str(run.map_file(group)), part,
-                                                pool.threads)
-                            tasks[chunk] = ("locate", run, group)
-                        if not parts:
-                            _finish_group(run, group, trials, [], build_s[group.name])
-                        continue
-                    _, rows = future.result()
-                    collected[group.name] += rows
+        while tasks:
+            for future in pool.first_done(list(tasks)):
+                kind, run, group = tasks.pop(future)
+                name = group.name
+                if kind == "build":
+                    build_s[name] = future.result()[1]
+                    maps_bar.update()
+                    trials_of[name], parts = _chunks(run, group, pool.width)
+                    remaining[name] = len(parts)
+                    trials_bar.total += len(trials_of[name])
+                    trials_bar.refresh()
+                    tasks.update({pool.submit(worker.locate_chunk, group, str(run.map_file(group)), part,
+                                              pool.threads): ("locate", run, group) for part in parts})
+                else:
+                    rows = future.result()[1]
+                    collected[name] += rows
                     trials_bar.update(len(rows))
-                    remaining[group.name] -= 1
-                    if remaining[group.name] == 0:
-                        _finish_group(run, group, trials_of[group.name], collected.pop(group.name),
-                                      build_s[group.name])
+                    remaining[name] -= 1
+                if remaining[name] == 0:   # the last chunk returned, or the group had no trials
+                    _finish_group(run, group, trials_of[name], collected.pop(name, []), build_s[name])
 
 
 def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:

@@ -292,11 +292,9 @@ def _margin(shape: tuple[int, int], spread: float) -> int:
 
 def _peak_away_from(scores: np.ndarray, centre: tuple[float, float], template_shape: tuple[int, int]) -> Peak:
     """Best placement whose window does not overlap the window centred on ``centre``."""
-    th, tw = template_shape
-    x0, y0 = centre[0] - (tw - 1) / 2.0, centre[1] - (th - 1) / 2.0
-    cols, rows = np.arange(scores.shape[1]), np.arange(scores.shape[0])
+    x0, y0, x1, y1 = overlapping_placements(centre, template_shape)
     masked = scores.copy()
-    masked[np.ix_(np.abs(rows - y0) < th, np.abs(cols - x0) < tw)] = 0.0
+    masked[max(y0, 0):y1 + 1, max(x0, 0):x1 + 1] = 0.0
     return find_peak(masked)
 
 

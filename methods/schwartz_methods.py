@@ -221,7 +221,8 @@ class SchwartzMethod(MosaicMethod):
             # whole frames too: what `groundmap track` locates, which would otherwise stall its first frame
             shapes = dict.fromkeys((*self.config.calibrate_shapes, tuple(gmap.frame_size)))
             fits = [s for s in shapes if s[0] <= gmap.frame_size[0] and s[1] <= gmap.frame_size[1]]
-            gmap.meta["located_thresholds"] = {shape_label(s): {**c.to_dict(), "confidence": self.config.null_confidence}
+            confidence = self.config.null_confidence
+            gmap.meta["located_thresholds"] = {shape_label(s): {**c.to_dict(), "confidence": confidence}
                                                for s, c in zip(fits, self.calibrate_all(gmap, fits))}
             gmap.meta["calibrate_s"] = round(time.perf_counter() - start, 3)
         return gmap

@@ -63,8 +63,7 @@ def one_opencv_thread():
     hundred pixels a side), where handing work to a thread pool brings
     nothing and keeps the other cores busy (``test_robust_tracking_locate``
     of ``tests/benchmarks`` times a tracking locate both ways).
-    Wrap a loop of locates, not each one: the count is process-wide, and
-    changing it between calls costs more than it saves.
+    The count is process-wide: wrap a loop of locates, not each call.
     """
     previous = cv2.getNumThreads()
     cv2.setNumThreads(1)
