@@ -27,6 +27,7 @@ synthetic survey carries them). :func:`save_pair_graph` draws it.
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 from dataclasses import dataclass
 from typing import Callable
@@ -43,6 +44,7 @@ from .calibration import calibrate
 from .features import to_gray
 from .mosaic_common import MosaicResult, compose, shift_to_canvas
 from .mosaic_sequential import survey_layout
+from .processes import thread_budget
 from .pair_registration import register_pair
 from .pose_graph import solve_placements
 
@@ -172,10 +174,18 @@ def interior_mask(frame_size: tuple[int, int], border_px: int) -> np.ndarray:
 
 def register_pairs(pairs: list[Pair], feats: dict, register, *, mask: np.ndarray, score: str,
                    min_overlap: float, desc: str) -> list:
-    """``register(feat_a, feat_b, nominal, search_px, score=, mask_a=, mask_b=, min_overlap=)`` per pair."""
-    return [register(feats[p.a], feats[p.b], p.nominal, p.search_px, score=score, mask_a=mask, mask_b=mask,
-                     min_overlap=min_overlap)
-            for p in tqdm(pairs, desc=desc, unit="pair", leave=False, disable=None)]
+    """``register(feat_a, feat_b, nominal, search_px, score=, mask_a=, mask_b=, min_overlap=)`` per pair.
+
+    The pairs are shared among :func:`methods.processes.thread_budget` threads: a registration is
+    mostly FFTs and array arithmetic, which run without the GIL.
+    """
+    def one(p: Pair):
+        return register(feats[p.a], feats[p.b], p.nominal, p.search_px, score=score, mask_a=mask, mask_b=mask,
+                        min_overlap=min_overlap)
+
+    with concurrent.futures.ThreadPoolExecutor(thread_budget()) as threads:
+        return list(tqdm(threads.map(one, pairs), total=len(pairs), desc=desc, unit="pair", leave=False,
+                         disable=None))
 
 
 def accept(pair: Pair, match, threshold: float, max_deviation: float) -> str:

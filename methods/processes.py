@@ -37,14 +37,17 @@ def usable_cores() -> int:
     return len(os.sched_getaffinity(0))
 
 
-def core_budget() -> int:
-    """Cores this process's own work may use in worker processes: every usable core once
-    :func:`allow_worker_processes` was called, but 1 inside a bench worker (which caps its threads
-    to its share with :func:`methods.similarity.set_fft_threads`)."""
-    if not _workers_allowed:
-        return 1
+def thread_budget() -> int:
+    """Threads this process's own work may keep busy: every usable core, or the share that
+    :func:`methods.similarity.set_fft_threads` gave a bench worker."""
     cap = fft_threads()
     return usable_cores() if cap < 1 else min(cap, usable_cores())
+
+
+def core_budget() -> int:
+    """Cores this process's own work may use in worker processes: :func:`thread_budget` once
+    :func:`allow_worker_processes` was called, else 1."""
+    return thread_budget() if _workers_allowed else 1
 
 
 def _quiet_worker(initializer, initargs) -> None:
