@@ -228,13 +228,11 @@ def _check_sigmas(sigma1: float, sigma2: float) -> None:
                         "(derivative scale below averaging scale, thesis eq. 4.21)")
 
 
-def _tensor_planes(g: np.ndarray, sigma1: float, sigma2: float) -> tuple[np.ndarray, np.ndarray]:
-    """I20 (complex64) and I11 (float32) of a checked float32 gray image.
+def _tensor_planes(g: np.ndarray, sigma1: float, sigma2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Re I20, Im I20 and I11 of a checked float32 gray image, as three float32 planes.
 
-    Four separable float32 filters and a few products, nothing else: a
-    tracked frame's features are most of its cost. Re and Im of I20 are
-    smoothed as one two-channel image, whose float pairs are complex64's
-    layout (one pass instead of two: a third faster on a 120×160 query).
+    Five separable float32 filters and a few products, nothing else: a
+    tracked frame's features are most of its cost.
     """
     g = g - np.float32(g.mean(dtype=np.float64))  # derivatives ignore the mean; less float32 rounding
     g1, d1 = _gaussian_kernels(float(sigma1))
@@ -243,14 +241,12 @@ def _tensor_planes(g: np.ndarray, sigma1: float, sigma2: float) -> tuple[np.ndar
     fx = cv2.sepFilter2D(g, cv2.CV_32F, d1, g1, borderType=border)
     fy = cv2.sepFilter2D(g, cv2.CV_32F, g1, d1, borderType=border)
     fxx, fyy = fx * fx, fy * fy
-    square = np.empty(g.shape + (2,), np.float32)   # (f_x + i·f_y)² as float pairs
-    np.subtract(fxx, fyy, out=square[..., 0])
-    np.multiply(fx, fy, out=square[..., 1])
-    square[..., 1] *= np.float32(2.0)
-    i20 = cv2.sepFilter2D(square, cv2.CV_32F, g2, g2, borderType=border).view(np.complex64)[..., 0]
+    fx *= fy   # fx·fy; the factor 2 of Im I20 goes into the (exactly doubled) kernel below
+    re = cv2.sepFilter2D(fxx - fyy, cv2.CV_32F, g2, g2, borderType=border)
+    im = cv2.sepFilter2D(fx, cv2.CV_32F, g2 * np.float32(2.0), g2, borderType=border)
     fxx += fyy
     i11 = cv2.sepFilter2D(fxx, cv2.CV_32F, g2, g2, borderType=border)
-    return i20, np.maximum(i11, 0.0, out=i11)
+    return re, im, np.maximum(i11, 0.0, out=i11)
 
 
 def orientation_tensor(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> tuple[np.ndarray, np.ndarray]:
@@ -285,7 +281,10 @@ def orientation_tensor(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> tup
         Non-negative.
     """
     _check_sigmas(sigma1, sigma2)
-    return _tensor_planes(as_feature(gray, name="gray", allow_complex=False), sigma1, sigma2)
+    re, im, i11 = _tensor_planes(as_feature(gray, name="gray", allow_complex=False), sigma1, sigma2)
+    i20 = np.empty(re.shape, np.complex64)
+    i20.real, i20.imag = re, im
+    return i20, i11
 
 
 def i20_angle(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> np.ndarray:
@@ -304,8 +303,8 @@ def i20_angle(gray, *, sigma1: float = 1.0, sigma2: float = 2.5) -> np.ndarray:
         Twice the local gradient direction; 0 where I20 is 0 (flat areas).
     """
     _check_sigmas(sigma1, sigma2)
-    i20, _ = _tensor_planes(as_feature(gray, name="gray", allow_complex=False), sigma1, sigma2)
-    return np.arctan2(i20.imag, i20.real)   # = np.angle(I20) in float32
+    re, im, _ = _tensor_planes(as_feature(gray, name="gray", allow_complex=False), sigma1, sigma2)
+    return np.arctan2(im, re)   # = np.angle(I20), without building the complex image
 
 
 def i20_ratio(gray, *, sigma1: float = 1.0, sigma2: float = 2.5, eps: float = 1e-3) -> np.ndarray:
@@ -339,8 +338,9 @@ def i20_ratio(gray, *, sigma1: float = 1.0, sigma2: float = 2.5, eps: float = 1e
     contrast = high - low
     if contrast <= 0.0:
         return np.zeros(g.shape, np.complex64)
-    i20, i11 = _tensor_planes(g, sigma1, sigma2)
+    re, im, i11 = _tensor_planes(g, sigma1, sigma2)
     i11 += np.float32(eps * float(i11.mean(dtype=np.float64)) + (1e-5 * contrast) ** 2)   # the denominator
-    pairs = i20.view(np.float32).reshape(g.shape + (2,))   # Re and Im, each divided by the real denominator
-    pairs /= i11[..., None]
-    return i20
+    out = np.empty(g.shape, np.complex64)
+    out.real = np.divide(re, i11, out=re)   # the same values as complex I20 / real denominator
+    out.imag = np.divide(im, i11, out=im)
+    return out
