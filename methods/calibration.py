@@ -193,6 +193,9 @@ def frame_crops(frames, placements: np.ndarray, crop_shape: tuple[int, int], cou
                 seed: int = 0) -> list[tuple[np.ndarray, tuple[float, float]]]:
     """Random crops of survey frames, with the map position of each crop's centre.
 
+    Every frame is used once before any is used twice, so crops as large as
+    the frames (whose position is fixed) are distinct samples.
+
     Parameters
     ----------
     frames : sequence of ndarray
@@ -211,6 +214,12 @@ def frame_crops(frames, placements: np.ndarray, crop_shape: tuple[int, int], cou
     -------
     list of (ndarray, (float, float))
         Each crop (float32) and the map position of its centre.
+
+    Raises
+    ------
+    UserError
+        No placed frame, crops larger than the frames, or whole-frame crops
+        asked of fewer frames than ``count`` (they would repeat).
     """
     usable = [k for k in range(len(frames)) if not np.isnan(placements[k, 0])]
     h, w = int(crop_shape[0]), int(crop_shape[1])
@@ -220,10 +229,13 @@ def frame_crops(frames, placements: np.ndarray, crop_shape: tuple[int, int], cou
     if h > fh or w > fw:
         raise UserError(f"crops of {h}×{w} px do not fit in the survey frames ({fh}×{fw} px); "
                         "null queries of that size cannot be cut from them")
+    if (h, w) == (fh, fw) and count > len(usable):
+        raise UserError(f"{count} whole-frame null queries asked of only {len(usable)} placed survey frames: "
+                        "keep more frames (a smaller null_frame_step) or ask fewer (null_queries)")
     rng = np.random.default_rng(seed)
+    order = np.concatenate([rng.permutation(usable) for _ in range(-(-int(count) // len(usable)))])
     out = []
-    for _ in range(int(count)):
-        k = usable[int(rng.integers(len(usable)))]
+    for k in order[:int(count)]:
         y0, x0 = int(rng.integers(fh - h + 1)), int(rng.integers(fw - w + 1))
         du, dv = x0 + (w - 1) / 2.0 - (fw - 1) / 2.0, y0 + (h - 1) / 2.0 - (fh - 1) / 2.0
         x, y, yaw = placements[k]
@@ -232,11 +244,10 @@ def frame_crops(frames, placements: np.ndarray, crop_shape: tuple[int, int], cou
     return out
 
 
-def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]], float], frames,
-                      placements: np.ndarray, crop_shape: tuple[int, int], *, rate: float = 0.01,
-                      count: int | None = None, seed: int = 0,
-                      tail_confidence: float | None = None) -> Calibration:
-    """The score a query must beat to be called located, from false places of survey crops of its size.
+def null_crop_scores(score_elsewhere: Callable[[np.ndarray, tuple[float, float]], float], frames,
+                     placements: np.ndarray, crop_shape: tuple[int, int], count: int, *, seed: int = 0,
+                     part: slice = slice(None)) -> list[float]:
+    """Scores of survey crops at their best false place: the null sample of a located threshold.
 
     Parameters
     ----------
@@ -249,20 +260,17 @@ def calibrate_located(score_elsewhere: Callable[[np.ndarray, tuple[float, float]
         Gray survey frames and their placements in the map (see :func:`frame_crops`).
     crop_shape : (int, int)
         The queries' ``(height, width)``: the threshold depends on it.
-    rate : float
-        Accepted false-location rate.
-    count : int, optional
-        Number of null crops; default twice :func:`min_null_samples` of ``rate``.
+    count : int
+        Number of null crops (see :func:`min_null_samples`).
     seed : int
         Seed of the crops.
-    tail_confidence : float, optional
-        See :func:`calibrate`.
+    part : slice
+        Which of the ``count`` crops to score (the same crops in every
+        process, so that parts scored apart add up to the whole sample).
 
     Returns
     -------
-    Calibration
+    list of float
     """
-    count = 2 * min_null_samples(rate) if count is None else int(count)
-    crops = frame_crops(frames, placements, crop_shape, count, seed=seed)
-    return calibrate([float(score_elsewhere(crop, centre)) for crop, centre in crops], rate,
-                     tail_confidence=tail_confidence)
+    crops = frame_crops(frames, placements, crop_shape, count, seed=seed)[part]
+    return [float(score_elsewhere(crop, centre)) for crop, centre in crops]

@@ -157,6 +157,12 @@ def _build_handler(args) -> int:
         if "vs_true_poses" in consistency:
             line += f", vs true poses RMS {consistency['vs_true_poses']['rms_px']} px"
         print(line)
+    thresholds = gmap.meta.get("located_thresholds")
+    if thresholds:
+        first = next(iter(thresholds.values()))
+        print(f"located thresholds ({first['rate']:.0%} false locations, {first['samples']} null samples per size, "
+              f"{gmap.meta['calibrate_s']:.1f} s): "
+              + ", ".join(f"{size} {t['threshold']:.4f}" for size, t in thresholds.items()))
     if report.get("at_edge"):
         print(f"warning: {report['at_edge']} pair match(es) hit the edge of the search; "
               "consider --set stop_search_px=... / column_search_px=...", file=sys.stderr)

@@ -360,7 +360,7 @@ def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     away_from : (float, float), optional
         Map position of the query's true centre: the first search then
         ignores every placement overlapping it, giving the best *false*
-        place (a null sample for :func:`methods.calibration.calibrate_located`).
+        place (a null sample for :func:`methods.calibration.null_crop_scores`).
 
     Returns
     -------

@@ -31,7 +31,7 @@ import numpy as np
 from datasets.errors import UserError
 from datasets.session import Session
 
-from .calibration import Calibration, calibrate_located
+from .calibration import Calibration, calibrate as calibrate_scores, null_crop_scores
 from .estimate import Estimate
 from .features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
 from .groundmap import GroundMap
@@ -77,6 +77,10 @@ class SchwartzConfig(MosaicConfig):
         Robust only: null samples per query shape. At least ⌈1/rate⌉ (100
         at 1 %); with exactly that many the threshold is the null's maximum,
         which a fresh false location exceeds with probability 1/(n+1) ≤ rate.
+        The default, 200, halves the threshold's spread between draws of
+        null crops: with 100, on the default floor the threshold of 60×120
+        crops moved by as much as the gap between null and true scores
+        (docs/beyond-the-thesis.md).
     null_confidence : float
         Robust only: the threshold also keeps the rate with this confidence
         in one calibration (:func:`methods.calibration.tail_threshold`).
@@ -108,10 +112,10 @@ class SchwartzConfig(MosaicConfig):
     candidates: int = 4
     robust: bool = False
     false_location_rate: float = 0.01
-    null_queries: int = 100
+    null_queries: int = 200
     null_confidence: float = 0.9
     calibrate_shapes: tuple = CALIBRATE_SHAPES
-    null_frame_step: int = 5
+    null_frame_step: int = 1
     turn_degrees: tuple = (-2.0, 0.0, 2.0)
     scales: tuple = (0.98, 1.0, 1.02)
     refine_radius_px: int = 6
@@ -218,9 +222,12 @@ class SchwartzMethod(MosaicMethod):
             gmap.extras["null_frames"] = np.stack([
                 np.clip(np.rint(to_gray(survey.frames[k].image)), 0, 255).astype(np.uint8) for k in kept])
             gmap.extras["null_frame_index"] = np.asarray(kept, np.int64)
-            # whole frames too: what `groundmap track` locates, which would otherwise stall its first frame
-            shapes = dict.fromkeys((*self.config.calibrate_shapes, tuple(gmap.frame_size)))
-            fits = [s for s in shapes if s[0] <= gmap.frame_size[0] and s[1] <= gmap.frame_size[1]]
+            # whole frames too (what `groundmap track` locates, which would otherwise stall its first
+            # frame), when enough frames are kept for distinct whole-frame null samples
+            frame = tuple(gmap.frame_size)
+            shapes = dict.fromkeys((*self.config.calibrate_shapes, frame))
+            fits = [s for s in shapes if s[0] <= frame[0] and s[1] <= frame[1]
+                    and (s != frame or len(kept) >= self.config.null_queries)]
             confidence = self.config.null_confidence
             gmap.meta["located_thresholds"] = {shape_label(s): {**c.to_dict(), "confidence": confidence}
                                                for s, c in zip(fits, self.calibrate_all(gmap, fits))}
@@ -228,14 +235,22 @@ class SchwartzMethod(MosaicMethod):
         return gmap
 
     def calibrate_all(self, gmap: GroundMap, shapes) -> list[Calibration]:
-        """:meth:`calibrate` of each shape, the shapes spread over worker processes when this process
-        may use several cores (not inside a bench worker, which has its share of them)."""
-        workers = min(len(shapes), core_budget())
+        """:meth:`calibrate` of each shape. When this process may use several cores (not inside a
+        bench worker, which has its share of them), the null samples are scored in parts of
+        :data:`NULL_PART` over worker processes, the largest shapes' first, so the cores finish together."""
+        shapes = [tuple(s) for s in shapes]
+        workers = core_budget()
         if workers <= 1:
             with one_opencv_thread():
                 return [self.calibrate(gmap, s) for s in shapes]
-        with process_pool(workers, initializer=_calibration_worker, initargs=(self, gmap)) as pool:
-            return list(pool.map(_calibrate_in_worker, shapes))
+        count = self.config.null_queries
+        parts = [(s, slice(start, min(start + NULL_PART, count)))
+                 for s in sorted(set(shapes), key=lambda s: -s[0] * s[1]) for start in range(0, count, NULL_PART)]
+        scores: dict[tuple[int, int], list[float]] = {s: [] for s in shapes}
+        with process_pool(min(workers, len(parts)), initializer=_calibration_worker, initargs=(self, gmap)) as pool:
+            for (shape, _), part_scores in zip(parts, pool.map(_null_scores_in_worker, parts)):
+                scores[shape] += part_scores
+        return [self._calibration(scores[s]) for s in shapes]
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
         query = self.query_and_window(gmap, image, near, radius_px)
@@ -264,7 +279,11 @@ class SchwartzMethod(MosaicMethod):
                              away_from=away_from, analytic_yaw=c.yaw_search == "phase")
 
     def calibrate(self, gmap: GroundMap, shape: tuple[int, int]) -> Calibration:
-        """Located threshold for queries of ``shape``: null crops of the kept survey frames, each
+        """Located threshold for queries of ``shape``, from :meth:`null_scores`."""
+        return self._calibration(self.null_scores(gmap, shape))
+
+    def null_scores(self, gmap: GroundMap, shape: tuple[int, int], part: slice = slice(None)) -> list[float]:
+        """Scores of null crops of the kept survey frames (``part`` of the ``null_queries``), each
         located by :meth:`match` with its true neighbourhood excluded (never evaluation queries)."""
         if "null_frames" not in gmap.extras:
             raise UserError(f"map built by {gmap.method!r} keeps no survey frames to calibrate `located` "
@@ -275,10 +294,11 @@ class SchwartzMethod(MosaicMethod):
             found = self.match(gmap, to_gray(crop), away_from=centre)
             return 0.0 if found is None else found.score
 
-        return calibrate_located(score_elsewhere, list(gmap.extras["null_frames"]), gmap.placements[index],
-                                 tuple(shape), rate=self.config.false_location_rate,
-                                 count=self.config.null_queries, seed=0,
-                                 tail_confidence=self.config.null_confidence)
+        return null_crop_scores(score_elsewhere, list(gmap.extras["null_frames"]), gmap.placements[index],
+                                tuple(shape), self.config.null_queries, seed=0, part=part)
+
+    def _calibration(self, scores) -> Calibration:
+        return calibrate_scores(scores, self.config.false_location_rate, tail_confidence=self.config.null_confidence)
 
     def located_threshold(self, gmap: GroundMap, shape: tuple[int, int]) -> float:
         """The threshold for ``shape``: saved with the map, else calibrated once per process."""
@@ -302,6 +322,8 @@ class SchwartzMethod(MosaicMethod):
         return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, found.score > threshold)
 
 
+#: Null samples a calibration worker scores at a time (a fifth of a shape's at the default 100).
+NULL_PART = 20
 _WORKER: dict = {}   # in a calibration worker process: the method and the map
 
 
@@ -311,9 +333,10 @@ def _calibration_worker(method: SchwartzMethod, gmap: GroundMap) -> None:
     _WORKER.update(method=method, gmap=gmap)
 
 
-def _calibrate_in_worker(shape) -> Calibration:
+def _null_scores_in_worker(part) -> list[float]:
+    shape, which = part
     with one_opencv_thread():
-        return _WORKER["method"].calibrate(_WORKER["gmap"], shape)
+        return _WORKER["method"].null_scores(_WORKER["gmap"], shape, which)
 
 
 class _GrayMethod(SchwartzMethod):

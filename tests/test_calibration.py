@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from datasets.errors import UserError
-from methods.calibration import (Calibration, calibrate, calibrate_located, exceedance_rate, frame_crops,
-                                 min_null_samples, threshold_at_rate)
+from methods.calibration import (Calibration, calibrate, exceedance_rate, frame_crops,
+                                 min_null_samples, null_crop_scores, threshold_at_rate)
 
 
 @pytest.mark.parametrize("rate", [0.01, 0.05])
@@ -68,6 +68,31 @@ def test_frame_crops_know_where_their_centres_lie_in_the_map():
         frame_crops(frames, placements, (130, 40), 1)
 
 
+def test_whole_frame_null_crops_are_distinct_frames_or_refused():
+    """A whole-frame crop has one position: drawn with repeats, 100 "samples" of 31 frames were 31."""
+    rng = np.random.default_rng(4)
+    frames = [rng.uniform(0, 255, (20, 30)).astype(np.float32) for _ in range(12)]
+    placements = np.column_stack([np.arange(12) * 40.0 + 20, np.full(12, 50.0), np.zeros(12)])
+    crops = frame_crops(frames, placements, (20, 30), 12, seed=1)
+    assert sorted(c[1][0] for c in crops) == sorted(placements[:, 0])   # every frame once
+    with pytest.raises(UserError, match="whole-frame null queries asked of only 12"):
+        frame_crops(frames, placements, (20, 30), 13)
+
+
+def test_null_scores_scored_in_parts_add_up_to_the_whole_sample():
+    rng = np.random.default_rng(5)
+    frames = [rng.uniform(0, 255, (40, 50)).astype(np.float32) for _ in range(6)]
+    placements = np.column_stack([np.arange(6) * 60.0 + 30, np.full(6, 40.0), np.zeros(6)])
+
+    def score(crop, centre):
+        return float(crop.mean()) + centre[0]
+
+    whole = null_crop_scores(score, frames, placements, (20, 25), 50, seed=2)
+    parts = [null_crop_scores(score, frames, placements, (20, 25), 50, seed=2, part=slice(a, a + 20))
+             for a in (0, 20, 40)]
+    assert sum(parts, []) == whole and len(whole) == 50
+
+
 def _tiled_floor(rng, rows: int, cols: int, prints: int | None, tile: int = 100) -> np.ndarray:
     """A laminate-like floor: tiles drawn from a few prints (None: every tile unique), each with its own wear."""
     import cv2
@@ -101,7 +126,7 @@ def test_located_threshold_from_false_places_holds_on_unmapped_floor(prints):
     placements = np.array([[x, y, 0.0] for x in (80.0, 300.0, 520.0) for y in (60.0, 200.0, 340.0)])
     frames = [gray_map[int(y) - 60:int(y) + 60, int(x) - 80:int(x) + 80] for x, y, _ in placements]
     placements[:, :2] -= 0.5                   # those windows' centres
-    cal = calibrate_located(score, frames, placements, (60, 80), rate=0.05, count=100, seed=1)
+    cal = calibrate(null_crop_scores(score, frames, placements, (60, 80), 100, seed=1), 0.05)
     assert cal.samples == 100
     on_map = [score(gray_map[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [520, 340], (20, 2))]
     off_map = [score(floor[y:y + 60, x:x + 80]) for x, y in rng.integers(0, [320, 340], (100, 2)) + [600, 0]]
