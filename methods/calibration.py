@@ -36,9 +36,14 @@ import numpy as np
 from datasets.errors import UserError
 
 
-def min_null_samples(rate: float) -> int:
-    """Fewest null samples that can show a false-positive rate of ``rate``: ⌈1 / rate⌉."""
-    return int(math.ceil(1.0 / rate - 1e-9))
+#: Top null scores :func:`tail_threshold` fits by default.
+TAIL = 10
+
+
+def min_null_samples(rate: float, *, tail: bool = False) -> int:
+    """Fewest null samples that can show a false-positive rate of ``rate``: ⌈1 / rate⌉, and more
+    than :data:`TAIL` when :func:`tail_threshold` is fitted too (``tail``)."""
+    return max(int(math.ceil(1.0 / rate - 1e-9)), TAIL + 1 if tail else 0)
 
 
 def threshold_at_rate(null_scores, rate: float, *, min_samples: int | None = None) -> float:
@@ -124,7 +129,7 @@ class Calibration:
                    float(data["null_median"]), float(data["null_max"]))
 
 
-def tail_threshold(null_scores, rate: float, *, tail: int = 10, confidence: float = 0.9) -> float:
+def tail_threshold(null_scores, rate: float, *, tail: int = TAIL, confidence: float = 0.9) -> float:
     """A threshold whose false-positive rate stays below ``rate`` with ``confidence``, from the null's tail.
 
     The plain order statistic keeps the rate only on average over

@@ -159,10 +159,10 @@ def _build_handler(args) -> int:
         print(line)
     thresholds = gmap.meta.get("located_thresholds")
     if thresholds:
-        first = next(iter(thresholds.values()))
-        print(f"located thresholds ({first['rate']:.0%} false locations, {first['samples']} null samples per size, "
-              f"{gmap.meta['calibrate_s']:.1f} s): "
-              + ", ".join(f"{size} {t['threshold']:.4f}" for size, t in thresholds.items()))
+        rate = next(iter(thresholds.values()))["rate"]
+        print(f"located thresholds at {rate:.0%} false locations ({gmap.meta['calibrate_s']:.1f} s): "
+              + ", ".join(f"{size} {t['threshold']:.4f} ({t['samples']} null samples)"
+                          for size, t in thresholds.items()))
     if report.get("at_edge"):
         print(f"warning: {report['at_edge']} pair match(es) hit the edge of the search; "
               "consider --set stop_search_px=... / column_search_px=...", file=sys.stderr)

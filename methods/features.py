@@ -32,9 +32,10 @@ def _describe(image) -> str:
 
 
 def _all_finite(values: np.ndarray) -> bool:
-    """True when no value is NaN or inf (a float64 sum first: NaN/inf propagate, and it is fast)."""
-    return bool(np.isfinite(values.sum(dtype=np.complex128 if values.dtype.kind == "c" else np.float64))
-                or np.isfinite(values).all())
+    """True when no value is NaN or inf (a complex image is checked as its float pairs: faster)."""
+    if values.dtype.kind == "c" and values.flags.c_contiguous:
+        values = values.view(values.real.dtype)
+    return bool(np.isfinite(values).all())
 
 
 def as_feature(image, *, name: str = "image", allow_complex: bool = True) -> np.ndarray:
@@ -234,7 +235,7 @@ def _tensor_planes(g: np.ndarray, sigma1: float, sigma2: float) -> tuple[np.ndar
     Five separable float32 filters and a few products, nothing else: a
     tracked frame's features are most of its cost.
     """
-    g = g - np.float32(g.mean(dtype=np.float64))  # derivatives ignore the mean; less float32 rounding
+    g = g - np.float32(cv2.mean(g)[0])  # derivatives ignore the mean; less float32 rounding (a double sum)
     g1, d1 = _gaussian_kernels(float(sigma1))
     g2, _ = _gaussian_kernels(float(sigma2))
     border = cv2.BORDER_REFLECT
@@ -339,7 +340,7 @@ def i20_ratio(gray, *, sigma1: float = 1.0, sigma2: float = 2.5, eps: float = 1e
     if contrast <= 0.0:
         return np.zeros(g.shape, np.complex64)
     re, im, i11 = _tensor_planes(g, sigma1, sigma2)
-    i11 += np.float32(eps * float(i11.mean(dtype=np.float64)) + (1e-5 * contrast) ** 2)   # the denominator
+    i11 += np.float32(eps * cv2.mean(i11)[0] + (1e-5 * contrast) ** 2)   # the denominator
     out = np.empty(g.shape, np.complex64)
     out.real = np.divide(re, i11, out=re)   # the same values as complex I20 / real denominator
     out.imag = np.divide(im, i11, out=im)

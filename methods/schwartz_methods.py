@@ -31,7 +31,7 @@ import numpy as np
 from datasets.errors import UserError
 from datasets.session import Session
 
-from .calibration import Calibration, calibrate as calibrate_scores, null_crop_scores
+from .calibration import Calibration, calibrate as calibrate_scores, min_null_samples, null_crop_scores
 from .estimate import Estimate
 from .features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
 from .groundmap import GroundMap
@@ -137,7 +137,7 @@ class SchwartzConfig(MosaicConfig):
             raise UserError(f"false_location_rate={self.false_location_rate!r}: need a fraction in (0, 1)")
         if not 0.0 < self.null_confidence < 1.0:
             raise UserError(f"null_confidence={self.null_confidence!r}: need a probability in (0, 1)")
-        fewest = int(np.ceil(1.0 / self.false_location_rate - 1e-9))
+        fewest = min_null_samples(self.false_location_rate)
         if isinstance(self.null_queries, bool) or not isinstance(self.null_queries, int) \
                 or self.null_queries < fewest:
             raise UserError(f"null_queries={self.null_queries!r}: need at least {fewest} to show a "
@@ -227,7 +227,7 @@ class SchwartzMethod(MosaicMethod):
             frame = tuple(gmap.frame_size)
             shapes = dict.fromkeys((*self.config.calibrate_shapes, frame))
             fits = [s for s in shapes if s[0] <= frame[0] and s[1] <= frame[1]
-                    and (s != frame or len(kept) >= self.config.null_queries)]
+                    and (s != frame or len(kept) >= min_null_samples(self.config.false_location_rate, tail=True))]
             confidence = self.config.null_confidence
             gmap.meta["located_thresholds"] = {shape_label(s): {**c.to_dict(), "confidence": confidence}
                                                for s, c in zip(fits, self.calibrate_all(gmap, fits))}
@@ -243,9 +243,9 @@ class SchwartzMethod(MosaicMethod):
         if workers <= 1:
             with one_opencv_thread():
                 return [self.calibrate(gmap, s) for s in shapes]
-        count = self.config.null_queries
-        parts = [(s, slice(start, min(start + NULL_PART, count)))
-                 for s in sorted(set(shapes), key=lambda s: -s[0] * s[1]) for start in range(0, count, NULL_PART)]
+        parts = [(s, slice(start, min(start + NULL_PART, self.null_count(gmap, s))))
+                 for s in sorted(set(shapes), key=lambda s: -s[0] * s[1])
+                 for start in range(0, self.null_count(gmap, s), NULL_PART)]
         scores: dict[tuple[int, int], list[float]] = {s: [] for s in shapes}
         with process_pool(min(workers, len(parts)), initializer=_calibration_worker, initargs=(self, gmap)) as pool:
             for (shape, _), part_scores in zip(parts, pool.map(_null_scores_in_worker, parts)):
@@ -282,12 +282,20 @@ class SchwartzMethod(MosaicMethod):
         """Located threshold for queries of ``shape``, from :meth:`null_scores`."""
         return self._calibration(self.null_scores(gmap, shape))
 
-    def null_scores(self, gmap: GroundMap, shape: tuple[int, int], part: slice = slice(None)) -> list[float]:
-        """Scores of null crops of the kept survey frames (``part`` of the ``null_queries``), each
-        located by :meth:`match` with its true neighbourhood excluded (never evaluation queries)."""
+    def null_count(self, gmap: GroundMap, shape: tuple[int, int]) -> int:
+        """How many null samples calibrate ``shape``: ``null_queries``, but whole frames (one crop
+        each) at most one per kept survey frame."""
         if "null_frames" not in gmap.extras:
             raise UserError(f"map built by {gmap.method!r} keeps no survey frames to calibrate `located` "
                             "with; rebuild it with robust=true")
+        if tuple(shape) == tuple(gmap.frame_size):
+            return min(self.config.null_queries, len(gmap.extras["null_frames"]))
+        return self.config.null_queries
+
+    def null_scores(self, gmap: GroundMap, shape: tuple[int, int], part: slice = slice(None)) -> list[float]:
+        """Scores of null crops of the kept survey frames (``part`` of :meth:`null_count`), each
+        located by :meth:`match` with its true neighbourhood excluded (never evaluation queries)."""
+        count = self.null_count(gmap, shape)
         index = np.asarray(gmap.extras["null_frame_index"], np.int64)
 
         def score_elsewhere(crop, centre):
@@ -295,7 +303,7 @@ class SchwartzMethod(MosaicMethod):
             return 0.0 if found is None else found.score
 
         return null_crop_scores(score_elsewhere, list(gmap.extras["null_frames"]), gmap.placements[index],
-                                tuple(shape), self.config.null_queries, seed=0, part=part)
+                                tuple(shape), count, seed=0, part=part)
 
     def _calibration(self, scores) -> Calibration:
         return calibrate_scores(scores, self.config.false_location_rate, tail_confidence=self.config.null_confidence)
@@ -307,7 +315,7 @@ class SchwartzMethod(MosaicMethod):
         if key not in gmap.cache:
             saved = gmap.meta.get("located_thresholds", {}).get(shape_label(shape))
             if saved and (saved["rate"], saved["samples"], saved.get("confidence")) == \
-                    (c.false_location_rate, c.null_queries, c.null_confidence):
+                    (c.false_location_rate, self.null_count(gmap, shape), c.null_confidence):
                 gmap.cache[key] = float(saved["threshold"])
             else:
                 gmap.cache[key] = self.calibrate(gmap, shape).threshold
