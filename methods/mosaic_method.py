@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 from typing import ClassVar
 
+import cv2
 import numpy as np
 
 from datasets.errors import UserError
@@ -180,7 +181,8 @@ class MosaicMethod(Method):
     def query_gray(self, image: np.ndarray) -> np.ndarray | None:
         """The query's gray values, or None when it has no texture to match (constant)."""
         gray = to_gray(image)
-        return None if float(gray.max()) <= float(gray.min()) else gray
+        low, high, _, _ = cv2.minMaxLoc(gray)
+        return None if high <= low else gray
 
     def query_and_window(self, gmap: GroundMap, image: np.ndarray, near, radius_px
                          ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:

@@ -100,8 +100,10 @@ def _dft(image: np.ndarray, shape) -> np.ndarray:
     faster, and is not used).
     """
     h, w = image.shape
-    padded = cv2.copyMakeBorder(_pairs(image), 0, shape[0] - h, 0, shape[1] - w, cv2.BORDER_CONSTANT, value=0)
-    return _complex(cv2.dft(padded, flags=cv2.DFT_COMPLEX_OUTPUT))
+    pairs = _pairs(image)
+    if (h, w) != tuple(shape):   # a block of the map as large as the FFT is transformed in place
+        pairs = cv2.copyMakeBorder(pairs, 0, shape[0] - h, 0, shape[1] - w, cv2.BORDER_CONSTANT, value=0)
+    return _complex(cv2.dft(pairs, flags=cv2.DFT_COMPLEX_OUTPUT))
 
 
 def spectrum(image: np.ndarray, shape) -> np.ndarray:
