@@ -722,7 +722,9 @@ class MapSearcher:
                     min(best, 1.0), 0.0, cx, cy)
 
     def _coarse_to_fine(self, query: _Query, rows, cols, count: int, exclusion: float) -> Peak:
-        seeds = self._verified_seeds(query, rows, cols, count, exclusion)
+        # A null sample (its true place banned) starts at ``levels``: with the true place gone no
+        # peak stands out on a floor that does not repeat, so the candidate level cannot decide.
+        seeds = None if query.banned is not None else self._verified_seeds(query, rows, cols, count, exclusion)
         if seeds is None:
             seeds = self._level_seeds(query, rows, cols, count, exclusion)
         if seeds is None:   # no placement of the coarse level lies in the window
