@@ -447,24 +447,36 @@ def tensor_yaw(template: np.ndarray, map_features: np.ndarray, place: Peak, *, s
     return 0.5 * float(np.angle(np.vecdot(sampled, window[::stride, ::stride]).sum()))
 
 
-def turn_features(features: np.ndarray, yaw: float, *, margin: int = 0, stride: int = 1) -> np.ndarray:
-    """Orientation features of the query turned back by ``yaw``, by moving their pixels only.
+def turn_features(features: np.ndarray, yaw: float, *, scale: float = 1.0, margin: int = 0, stride: int = 1,
+                  phase: bool = False) -> np.ndarray:
+    """Orientation features of the query turned back by ``yaw`` (and ``scale``), by moving their pixels.
 
     Turning a picture by θ also multiplies its I20 by a common phase
     ``e^{-2iθ}``, which the complex Schwartz score ignores; so moving the
     feature pixels (bilinear, real and imaginary parts as two channels) is
     all a score needs, at a fraction of warping the gray picture and
-    computing its features again.
+    computing its features again. The tensor's filters are isotropic and a
+    few per cent of scale change their width by as little, so the moved
+    features are those of the warped picture (Schwartz scores above 0.995
+    between the two for turns of 2–3° and scales of ±2 %,
+    ``tests/test_rotation.py``).
 
     Parameters
     ----------
     features : ndarray of complex, (h, w)
     yaw : float
         The query's yaw (radians); the result is its features turned back by it.
+    scale : float
+        The query's scale: the result samples the features ``1/scale`` apart,
+        as :func:`warp_view` with ``1/scale`` does the picture.
     margin : int
         Border dropped on each side (where the turn would bring in pixels from outside).
     stride : int
         Keep every ``stride``-th pixel of what is left, in both axes.
+    phase : bool
+        Also give the features the phase a turned-back picture's features
+        have (``e^{2i·yaw}``), so that :func:`tensor_yaw` reads the yaw left
+        after the turn; scores do not need it.
 
     Returns
     -------
@@ -473,7 +485,7 @@ def turn_features(features: np.ndarray, yaw: float, *, margin: int = 0, stride: 
     """
     h, w = features.shape
     c = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
-    cos, sin = np.cos(-yaw), np.sin(-yaw)
+    cos, sin = np.cos(-yaw) / scale, np.sin(-yaw) / scale
     turn = np.array([[cos, -sin], [sin, cos]])
     # output pixel q samples the input at c + turn·(margin + stride·q − c) (warp_view's convention)
     m = np.hstack([turn * stride, (c + turn @ (np.array([margin, margin]) - c))[:, None]])
@@ -481,7 +493,10 @@ def turn_features(features: np.ndarray, yaw: float, *, margin: int = 0, stride: 
     pairs = np.ascontiguousarray(features, np.complex64).view(np.float32).reshape(h, w, 2)
     turned = cv2.warpAffine(pairs, m, size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                             borderMode=cv2.BORDER_REFLECT_101)
-    return np.ascontiguousarray(turned).view(np.complex64)[..., 0]
+    out = np.ascontiguousarray(turned).view(np.complex64)[..., 0]
+    if phase:
+        out *= np.complex64(np.exp(2j * yaw))
+    return out
 
 
 @functools.lru_cache(maxsize=16)
@@ -530,7 +545,9 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
        not for null samples, whose place does not matter), and the answer is
        final when its score passes ``threshold``;
     2. around it (± ``radius_px``) the query is turned back and searched in
-       that tiny window (each well under a millisecond):
+       that tiny window (each well under a millisecond; with ``analytic_yaw``
+       its features are moved, :func:`turn_features`, instead of computed
+       again from a warped picture):
 
        - with ``analytic_yaw``, once by the phase's yaw (final when it
          passes), then at each of ``scales``, refined by a parabola and
@@ -543,7 +560,8 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     3. only when no score so far passes ``threshold`` (or when
        ``threshold`` is None, as for null samples) the global search is
        repeated with the query turned back by each of ``fallback_yaws``
-       (bigger turns), each refined as in 2.
+       (bigger turns; moved features again with ``analytic_yaw``), each
+       refined as in 2.
 
     The answer is the best-scoring match of every stage evaluated, and a
     stage is skipped only once a score has passed. So a query passes
@@ -595,6 +613,19 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     def passed() -> bool:
         return threshold is not None and any(m.score > threshold for m in offered)
 
+    query = features(gray)
+
+    def turned_back(yaw: float, scale: float, margin: int, *, phase: bool = False,
+                    interpolation: int = cv2.INTER_CUBIC) -> np.ndarray:
+        """The query's features turned back by ``yaw`` and ``scale``, ``margin`` dropped: orientation
+        features moved (:func:`turn_features`; ``phase`` as there), others computed again from the
+        picture warped with ``interpolation``."""
+        if analytic_yaw:
+            return turn_features(query, yaw, scale=scale, margin=margin, phase=phase)
+        warped = (warp_view(gray, -yaw, 1.0 / scale, interpolation=interpolation)
+                  if (yaw or scale != 1.0) else gray)
+        return features(warped)[margin:h - margin, margin:w - margin]
+
     def window_search(first: Peak, first_w: int, first_h: int, margin: int):
         """``match_at(yaw, scale)``: the query turned back, searched ± ``radius_px`` around ``first``."""
         th, tw = h - 2 * margin, w - 2 * margin
@@ -604,10 +635,7 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
 
         @functools.lru_cache(maxsize=None)
         def match_at(yaw: float, scale: float) -> TurnedMatch:
-            turned_back = (warp_view(gray, -yaw, 1.0 / scale, interpolation=cv2.INTER_CUBIC)
-                           if (yaw or scale != 1.0) else gray)
-            peak = searcher.locate(features(turned_back)[margin:h - margin, margin:w - margin],
-                                   window=near, coarse=False)
+            peak = searcher.locate(turned_back(yaw, scale, margin), window=near, coarse=False)
             return TurnedMatch(peak.x + (tw - 1) / 2.0, peak.y + (th - 1) / 2.0, yaw, scale,
                                float(max(peak.score, 0.0)), float(first.second))
 
@@ -655,11 +683,11 @@ def locate_robust(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
         if not passed():
             refine_analytic(first, first_w, first_h, yaw)
 
-    stage(features(gray), 0, 0.0)
+    stage(query, 0, 0.0)
     for seed_yaw in fallback_yaws:
         if passed():
             break
         m = _margin((h, w), abs(float(seed_yaw)))
-        stage(features(warp_view(gray, -float(seed_yaw)))[m:h - m, m:w - m], m, float(seed_yaw))
+        stage(turned_back(float(seed_yaw), 1.0, m, phase=True, interpolation=cv2.INTER_LANCZOS4), m, float(seed_yaw))
     matches = [m for m in offered if m.score > 0.0]
     return max(matches, key=lambda m: m.score) if matches else None

@@ -167,19 +167,47 @@ def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw
     centre = (402.3, 297.6)
     query = _view_at(big, centre, np.radians(yaw_deg), scale)
     plain = searcher.locate(i20_ratio(query))
-    pictures = []
 
-    def features(gray):
-        pictures.append(gray.shape)
-        return i20_ratio(gray)
+    class Counting:   # the searcher, counting its whole-map searches (one per stage)
+        def __init__(self):
+            self.global_searches = 0
 
-    quick = locate_robust(searcher, features, query, analytic_yaw=True, threshold=0.5 * plain.score)
-    assert len(pictures) == 1       # the first stage passed: no turned picture was made
-    thorough = locate_robust(searcher, features, query, analytic_yaw=True, threshold=None)
-    assert len(pictures) > 4        # a null sample runs every stage
+        def __getattr__(self, name):
+            return getattr(searcher, name)
+
+        def locate(self, template, **options):
+            self.global_searches += options.get("window") is None
+            return searcher.locate(template, **options)
+
+    counted = Counting()
+    quick = locate_robust(counted, i20_ratio, query, analytic_yaw=True, threshold=0.5 * plain.score)
+    assert counted.global_searches == 1      # the first stage passed: no fallback search
+    counted.global_searches = 0
+    thorough = locate_robust(counted, i20_ratio, query, analytic_yaw=True, threshold=None)
+    assert counted.global_searches == 3      # a null sample runs every stage (unturned and ±3°)
     assert quick.score >= plain.score - 1e-6             # the polished place scores at least the first
     assert thorough.score >= quick.score - 1e-6
     for found in (quick, thorough):
         assert found.x_px == pytest.approx(centre[0], abs=0.5)
         assert found.y_px == pytest.approx(centre[1], abs=0.5)
         assert np.degrees(found.yaw) == pytest.approx(yaw_deg, abs=0.3)
+
+
+@pytest.mark.parametrize("yaw_deg, scale", [(3.0, 1.0), (-2.0, 1.02), (3.0, 0.98)])
+def test_moved_orientation_features_are_those_of_the_warped_picture(yaw_deg, scale):
+    """What the robust locate's turned and scaled searches use instead of computing the features again."""
+    from methods.features import i20_ratio
+    from methods.rotation import turn_features, warp_view
+
+    crop = _wood(seed=8, size=400)[100:300, 50:350]
+    yaw, margin = np.radians(yaw_deg), 12
+    warped = i20_ratio(warp_view(crop, -yaw, 1.0 / scale, interpolation=cv2.INTER_CUBIC))[margin:-margin, margin:-margin]
+    moved = turn_features(i20_ratio(crop), yaw, scale=scale, margin=margin, phase=True)
+
+    def score(a):
+        return abs(np.vdot(a, warped)) / (np.linalg.norm(a) * np.linalg.norm(warped))
+
+    assert score(moved) > 0.995
+    assert abs(np.degrees(np.angle(np.vdot(moved, warped)))) < 0.2   # the phase a turned-back picture has
+    if scale != 1.0:   # the scale's direction matters
+        assert score(turn_features(i20_ratio(crop), yaw, scale=1.0 / scale, margin=margin)) < score(moved) - 0.01
