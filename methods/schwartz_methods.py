@@ -289,7 +289,12 @@ class SchwartzMethod(MosaicMethod):
             raise UserError(f"map built by {gmap.method!r} keeps no survey frames to calibrate `located` "
                             "with; rebuild it with robust=true")
         if tuple(shape) == tuple(gmap.frame_size):
-            return min(self.config.null_queries, len(gmap.extras["null_frames"]))
+            kept, fewest = len(gmap.extras["null_frames"]), min_null_samples(self.config.false_location_rate)
+            if kept < fewest:
+                raise UserError(f"whole-frame queries: the map keeps {kept} survey frames, fewer than the {fewest} "
+                                f"distinct null samples a false-location rate of {self.config.false_location_rate} "
+                                "needs; rebuild it with a smaller null_frame_step or raise false_location_rate")
+            return min(self.config.null_queries, kept)
         return self.config.null_queries
 
     def null_scores(self, gmap: GroundMap, shape: tuple[int, int], part: slice = slice(None)) -> list[float]:
@@ -330,7 +335,7 @@ class SchwartzMethod(MosaicMethod):
         return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, found.score > threshold)
 
 
-#: Null samples a calibration worker scores at a time (a fifth of a shape's at the default 100).
+#: Null samples a calibration worker scores at a time (a tenth of a shape's at the default 200).
 NULL_PART = 20
 _WORKER: dict = {}   # in a calibration worker process: the method and the map
 

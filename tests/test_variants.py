@@ -155,3 +155,15 @@ def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(built, monk
         assert method.calibrate_all(gmap, shapes) == [method.calibrate(gmap, s) for s in shapes]
     finally:
         set_fft_threads(previous)
+
+
+def test_whole_frames_need_as_many_kept_frames_as_the_rate_needs_samples(built):
+    """A whole frame has one null crop per kept survey frame: too few frames is a clear error, not a
+    threshold from repeated samples."""
+    _, method, gmap = built
+    kept = len(gmap.extras["null_frames"])
+    assert method.null_count(gmap, gmap.frame_size) == min(FAST["null_queries"], kept)
+    strict = methods.get("i20_ratio_global", **{**FAST, "false_location_rate": 0.01, "null_queries": 100})
+    assert kept < 100
+    with pytest.raises(UserError, match="null_frame_step"):
+        strict.null_count(gmap, gmap.frame_size)
