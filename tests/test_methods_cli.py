@@ -110,3 +110,15 @@ def test_missing_and_corrupt_files_are_one_line_errors(built_map, tmp_path, caps
     assert main(["locate", "--map", str(built_map), "--near", "1", "2", str(tmp_path / "q.png")]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 5 and all(line.startswith("groundmap: error:") for line in lines)
+
+
+def test_map_build_prints_the_located_thresholds(survey_file, tmp_path, capsys):
+    """A robust map's thresholds, with their sample counts, are what a user checks first."""
+    out = tmp_path / "robust.gmap"
+    assert main(["map", "build", "--method", "i20_ratio", "--survey", str(survey_file), "--set", "robust=true",
+                 "--set", "null_queries=20", "--set", "false_location_rate=0.2", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    from methods import GroundMap
+    saved = GroundMap.load(out).meta["located_thresholds"]
+    line = next(l for l in printed.splitlines() if l.startswith("located thresholds at 20% false locations"))
+    assert saved and all(f"{size} {t['threshold']:.4f} (20 null samples)" in line for size, t in saved.items())
