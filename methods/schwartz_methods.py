@@ -243,9 +243,9 @@ class SchwartzMethod(MosaicMethod):
         if workers <= 1:
             with one_opencv_thread():
                 return [self.calibrate(gmap, s) for s in shapes]
-        parts = [(s, slice(start, min(start + NULL_PART, self.null_count(gmap, s))))
-                 for s in sorted(set(shapes), key=lambda s: -s[0] * s[1])
-                 for start in range(0, self.null_count(gmap, s), NULL_PART)]
+        counts = {s: self.null_count(gmap, s) for s in sorted(set(shapes), key=lambda s: -s[0] * s[1])}
+        parts = [(s, slice(start, min(start + NULL_PART, n))) for s, n in counts.items()
+                 for start in range(0, n, NULL_PART)]
         scores: dict[tuple[int, int], list[float]] = {s: [] for s in shapes}
         with process_pool(min(workers, len(parts)), initializer=_calibration_worker, initargs=(self, gmap)) as pool:
             for (shape, _), part_scores in zip(parts, pool.map(_null_scores_in_worker, parts)):
