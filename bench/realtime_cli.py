@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 from pathlib import Path
 
 from datasets.errors import UserError
-from datasets.cli_args import count, fraction, names, non_negative, positive
+from datasets.cli_args import count, fraction, names, non_negative, non_negative_int, positive
 
 CAMERA_PREFIX = "camera:"
 
@@ -68,6 +69,11 @@ def register(subparsers) -> None:
                         "frames_%%04d.png as if it were a camera (default: auto)")
     t.add_argument("--width", type=count, default=320, help="camera width to ask for (default: 320)")
     t.add_argument("--height", type=count, default=240, help="camera height to ask for (default: 240)")
+    t.add_argument("--workers", type=non_negative_int, default=None,
+                   help="worker processes that search the whole map for frames read ahead, when the motion "
+                        "is too erratic for a tracking window (same answers; each worker takes about a second "
+                        "to start and keeps a copy of the map); 0 = all in this process (default: one per "
+                        "usable core for a session, 0 for a live camera, which cannot be read ahead)")
     t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=track_command)
@@ -127,7 +133,10 @@ def track_command(args) -> int:
     import methods
     from methods import GroundMap
 
+    from methods.processes import core_budget
+
     from .track import Tracker, TrackWriter, run_track
+    from .track_pool import GlobalSearches
 
     if args.out.is_dir():
         raise UserError(f"{args.out}: is a folder; give a file name such as track.mcap")
@@ -142,20 +151,27 @@ def track_command(args) -> int:
     tracker = Tracker(method, gmap, radius_px=args.radius_px, wide_radius_px=args.wide_radius_px,
                       min_confidence=args.min_confidence, min_score_ratio=args.min_score_ratio,
                       predict=not args.no_predict)
+    live = args.source.startswith(CAMERA_PREFIX)
+    if live and args.workers:
+        raise UserError(f"--workers {args.workers}: a live camera is tracked frame by frame (reading it ahead "
+                        "would delay every answer); leave --workers out")
+    workers = args.workers if args.workers is not None else (0 if live else core_budget())
     frames, total, description, close = _frames_of(args)
     meta = {"source": description, "map": str(args.map_file), "radius_px": args.radius_px,
             "wide_radius_px": args.wide_radius_px, "min_confidence": args.min_confidence, "min_score_ratio": args.min_score_ratio,
             "predict": not args.no_predict}
     try:
         if not args.json:
-            print(f"groundmap: tracking {description} in {args.map_file} ({gmap.method}) into {args.out}",
-                  file=sys.stderr)
-        with TrackWriter(args.out, gmap, meta=meta) as writer:
-            summary = run_track(frames, tracker, writer=writer, total=total, progress=not args.quiet)
+            print(f"groundmap: tracking {description} in {args.map_file} ({gmap.method}) into {args.out}"
+                  + (f", {workers} search workers" if workers else ""), file=sys.stderr)
+        with TrackWriter(args.out, gmap, meta=meta) as writer, \
+                (GlobalSearches(method, gmap, workers) if workers else contextlib.nullcontext()) as searches:
+            summary = run_track(frames, tracker, writer=writer, total=total, progress=not args.quiet,
+                                searches=searches)
     finally:
         close()
     report = {"source": args.source, "map": str(args.map_file), "method": gmap.method, "out": str(args.out),
-              "poses_written": writer.poses_written, **summary.to_dict()}
+              "poses_written": writer.poses_written, "search_workers": workers, **summary.to_dict()}
     if args.json:
         print(json.dumps(report, indent=1))
         return 0
@@ -168,7 +184,9 @@ def format_track(report: dict) -> str:
     def ms(value):
         return "-" if value is None else f"{value:.2f} ms"
 
+    workers = report.get("search_workers") or 0
     lines = [f"{report['frames']} frames in {report['seconds']:.2f} s: {report['fps']:.1f} frames/s"
+             + (f" ({workers} search workers)" if workers else "")
              + (" (stopped by Ctrl-C)" if report.get("stopped_by") == "interrupt" else ""),
              f"located {report['located']}/{report['frames']}; tracked {report['tracked']}, wide window "
              f"{report['widened']}, global searches {report['global_searches']} (after a rejected window: "
@@ -229,6 +247,9 @@ def format_speed(report: dict) -> str:
         tr = report["track"]
         lines += ["", f"track ({tr['method']}, queries replayed as a serpentine path, tracking window up to "
                       f"±{tr['radius_px']:g} px, wide window ±{tr['wide_radius_px']:g} px):", format_track(tr)]
+        if tr.get("one_process") is not None:
+            lines.append(f"in one process: {tr['one_process']['fps']:.1f} frames/s; the search workers "
+                         f"started in {tr['workers_start_s']:.1f} s (before the timed run)")
     workers = (f", the largest worker process {report['worker_peak_rss_mb']:.0f} MB (at most "
                f"{report['peak_total_mb']:.0f} MB in all)" if report["worker_peak_rss_mb"] else "")
     lines += ["", f"peak memory (ru_maxrss): {report['peak_rss_mb']:.0f} MB in this process{workers}; "

@@ -53,7 +53,8 @@ from methods.similarity import one_opencv_thread
 from .crops import centred_crop, parse_crop
 from .matrix import load_matrix
 from .track import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX, DEFAULT_WIDE_RADIUS_PX,
-                    Tracker, TrackWriter, run_track)
+                    Tracker, TrackSummary, TrackWriter, run_track)
+from .track_pool import GlobalSearches
 from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
 
 DEFAULT_REPEAT = 10
@@ -255,18 +256,40 @@ def track_throughput(method, gmap, survey: Session, queries: Session, *, radius_
                      wide_radius_px: float = DEFAULT_WIDE_RADIUS_PX,
                      min_confidence: float = DEFAULT_MIN_CONFIDENCE,
                      min_score_ratio: float = DEFAULT_MIN_SCORE_RATIO) -> dict:
-    """Frames per second of ``groundmap track`` (locating and writing its MCAP) over the replayed path."""
+    """Frames per second of ``groundmap track`` (locating and writing its MCAP) over the replayed path.
+
+    Run as ``groundmap track`` runs a session: with a whole-map search
+    worker per core of this process's budget (:class:`GlobalSearches`, timed
+    once started: ``workers_start_s`` apart), and again in one process
+    (``one_process``). Both runs must give the same answers.
+    """
     poses = queries.poses_array()
     if np.isnan(poses[:, :2]).any():
         raise UserError("queries: every query needs a pose to be replayed as a path")
     frames = replay_frames(queries, serpentine_order(poses, survey))
-    tracker = Tracker(method, gmap, radius_px=radius_px, wide_radius_px=wide_radius_px,
-                      min_confidence=min_confidence, min_score_ratio=min_score_ratio)
-    with tempfile.TemporaryDirectory(prefix="groundmap-speed-") as folder:
-        with TrackWriter(Path(folder) / "track.mcap", gmap) as writer:
-            summary = run_track(frames, tracker, writer=writer, progress=False)
+
+    def run(searches=None) -> TrackSummary:
+        tracker = Tracker(method, gmap, radius_px=radius_px, wide_radius_px=wide_radius_px,
+                          min_confidence=min_confidence, min_score_ratio=min_score_ratio)
+        with tempfile.TemporaryDirectory(prefix="groundmap-speed-") as folder:
+            with TrackWriter(Path(folder) / "track.mcap", gmap) as writer:
+                return run_track(frames, tracker, writer=writer, progress=False, searches=searches)
+
+    alone = run()
+    workers, start_s, summary = core_budget(), None, alone
+    if workers > 1:
+        start = time.perf_counter()
+        with GlobalSearches(method, gmap, workers) as searches:
+            searches.wait_started()
+            start_s = time.perf_counter() - start
+            summary = run(searches)
+        if [s.estimate for s in summary.steps] != [s.estimate for s in alone.steps]:
+            raise RuntimeError("groundmap track gave other answers with search workers than in one process")
     return {"method": method.name, "radius_px": radius_px, "wide_radius_px": wide_radius_px,
-            "min_confidence": min_confidence, "min_score_ratio": min_score_ratio, **summary.to_dict()}
+            "min_confidence": min_confidence, "min_score_ratio": min_score_ratio,
+            "search_workers": workers if workers > 1 else 0, **summary.to_dict(),
+            "workers_start_s": None if start_s is None else round(start_s, 2),
+            "one_process": alone.to_dict() if workers > 1 else None}
 
 
 def cpu_model() -> str:

@@ -220,8 +220,29 @@ class Tracker:
             return []
         return [(TRACK, need)] + ([(WIDE, self.wide_radius_px)] if self.wide_radius_px > 0 else [])
 
-    def step(self, image: np.ndarray, stamp_ns: int) -> Step:
-        """Locate one frame: in the windows around the prediction, else (or without one) in the whole map."""
+    def expects_global(self, ahead: int) -> bool:
+        """Whether the frame after ``ahead`` frames not yet answered will be searched in the whole map.
+
+        Its tracking window is skipped (:meth:`windows`) when the largest
+        prediction error still remembered by then asks for more than
+        ``radius_px``; each frame before it adds at most one error, so the
+        last ``MOTION_MEMORY − ahead`` errors known now are still remembered.
+        Certain for ``ahead`` ≤ 1; further ahead a frame in between that is
+        not located clears the memory, and :meth:`step` then drops the
+        whole-map answer it was given.
+        """
+        keep = MOTION_MEMORY - ahead
+        recent = list(self._errors)[-keep:] if keep > 0 else []
+        return bool(recent) and self.radius_for(max(recent)) > self.radius_px
+
+    def step(self, image: np.ndarray, stamp_ns: int,
+             searched: tuple[Estimate, float] | None = None) -> Step:
+        """Locate one frame: in the windows around the prediction, else (or without one) in the whole map.
+
+        ``searched`` is the frame's whole-map answer and the seconds it took,
+        found ahead (:mod:`bench.track_pool`). It stands in for the whole-map
+        search only where one is made, so the steps are the same without it.
+        """
         start = time.perf_counter()
         prior = self.prior(stamp_ns)
         estimate, mode, tried = None, GLOBAL, False
@@ -232,7 +253,10 @@ class Tracker:
                 estimate, mode = windowed, name
                 break
             tried = True
-        if estimate is None:
+        if estimate is None and searched is not None:
+            estimate, searched_s = searched   # found ahead: the step took the search's time, not the wait's
+            start = time.perf_counter() - searched_s
+        elif estimate is None:
             # The velocity stays: after a jump it is wrong for one frame (one more wide search),
             # but fast motion that outran the window is caught on the next frame.
             estimate = self.method.locate(self.gmap, image)
@@ -426,8 +450,14 @@ class TrackSummary:
 
 
 def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter | None = None,
-              total: int | None = None, progress: bool = True) -> TrackSummary:
+              total: int | None = None, progress: bool = True, searches=None) -> TrackSummary:
     """Track ``frames`` in order; write each answer with ``writer``; Ctrl-C ends the run cleanly.
+
+    With ``searches`` (a started :class:`bench.track_pool.GlobalSearches`),
+    up to its ``workers`` frames are read ahead, and those the tracker
+    expects to search in the whole map (:meth:`Tracker.expects_global`) are
+    located by the workers meanwhile; the steps are the same as without.
+    Reading ahead waits for frames, so a live camera is tracked without.
 
     Parameters
     ----------
@@ -440,6 +470,8 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
         Number of frames, for the progress bar.
     progress : bool
         Show a progress bar (stderr).
+    searches : GlobalSearches, optional
+        Worker processes for the whole-map searches.
 
     Returns
     -------
@@ -450,8 +482,8 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
     with tqdm(total=total, unit="frame", desc="tracking", file=sys.stderr, disable=not progress,
               dynamic_ncols=True) as bar, one_opencv_thread():
         try:
-            for frame in frames:
-                step = tracker.step(frame.image, frame.stamp_ns)
+            for frame, searched in _read_ahead(frames, tracker, searches):
+                step = tracker.step(frame.image, frame.stamp_ns, searched.result() if searched else None)
                 if writer is not None:
                     with interrupts_deferred():
                         writer.add(frame.stamp_ns, step, frame.image.shape[:2])
@@ -461,6 +493,23 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
             summary.stopped_by = "interrupt"
     summary.seconds = time.perf_counter() - start
     return summary
+
+
+def _read_ahead(frames: Iterable[Frame], tracker: Tracker, searches) -> Iterator[tuple[Frame, object]]:
+    """``(frame, future or None)`` in order; with ``searches``, frames are read up to its ``workers``
+    ahead of the one being answered, and those expected in the whole map are submitted to it."""
+    source = iter(frames)
+    if searches is None:
+        yield from ((frame, None) for frame in source)
+        return
+    ahead: deque = deque()
+    while True:
+        while len(ahead) <= searches.workers and (frame := next(source, None)) is not None:
+            expected = searches.ready and tracker.expects_global(len(ahead))
+            ahead.append((frame, searches.submit(frame.image) if expected else None))
+        if not ahead:
+            return
+        yield ahead.popleft()
 
 
 def _error_mm(gmap: GroundMap, estimate: Estimate, truth: Pose | None) -> float | None:

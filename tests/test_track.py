@@ -15,6 +15,7 @@ import methods
 from bench.main import main
 from bench.track import (ANNOTATIONS_TOPIC, MAP_TOPIC, MOTION_MEMORY, POSE_PX_TOPIC, POSE_TOPIC, GLOBAL, TRACK,
                          WIDE, Tracker, TrackWriter, run_track)
+from bench.track_pool import GlobalSearches
 from datasets import write_session
 from datasets.errors import UserError
 from datasets.mcap_io import load_bag, read_session
@@ -111,6 +112,33 @@ def test_a_frame_off_the_map_is_not_trusted_in_its_window(floor, method, gmap):
     summary = run_track(frames, tracker, progress=False)
     assert not summary.steps[-1].estimate.located and summary.steps[-1].fallback
     assert summary.located == 3
+
+
+def test_only_erratic_motion_is_expected_in_the_whole_map(method, gmap):
+    tracker = Tracker(method, gmap, radius_px=24)
+    assert not tracker.expects_global(0)                 # no motion seen yet: a window is tried
+    tracker._errors.extend([1.0, 2.0, 30.0])             # one error asks for a 64 px window
+    assert tracker.expects_global(0) and tracker.expects_global(1)
+    assert tracker.expects_global(MOTION_MEMORY - 1)     # the 30 px error is still remembered then
+    tracker._errors.extend([1.0, 1.0, 1.0])              # it is the oldest of the last four now
+    assert tracker.expects_global(0) and not tracker.expects_global(1)
+
+
+def test_search_workers_give_the_same_steps_as_one_process(floor, method, gmap):
+    rng = np.random.default_rng(5)
+    jumps = [(rng.uniform(*floor.x_range), rng.uniform(*floor.y_range)) for _ in range(12)]
+    centres = slow_path(6) + jumps + slow_path(6)
+    alone = run_track(floor.path(centres), Tracker(method, gmap, radius_px=24), progress=False)
+    with GlobalSearches(method, gmap, 2) as searches:
+        searches.wait_started()
+        ahead = run_track(floor.path(centres), Tracker(method, gmap, radius_px=24), progress=False,
+                          searches=searches)
+    def same(step):
+        return step.estimate, step.mode, step.fallback, step.prior, step.radius_px
+
+    assert [same(s) for s in ahead.steps] == [same(s) for s in alone.steps]
+    assert searches.submitted >= 6 and alone.global_searches >= searches.submitted
+    assert errors_px(floor, gmap, ahead, centres).max() < 1.0
 
 
 def read_back(path):
@@ -247,6 +275,9 @@ def test_track_command_refuses_bad_options(on_disk, capsys):
     assert "--wide-radius-px 20.0: need 0 (no wide window) or more than --radius-px (48)" in capsys.readouterr().err
     assert main(["track", "--map", str(on_disk / "floor.gmap"), "camera:", "--out", str(on_disk / "c.mcap")]) == 2
     assert "needs a device" in capsys.readouterr().err
+    assert main(["track", "--map", str(on_disk / "floor.gmap"), "camera:0", "--workers", "2", "--out",
+                 str(on_disk / "c.mcap")]) == 2
+    assert "--workers 2: a live camera is tracked frame by frame" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(base + ["--min-confidence", "2"])
     assert not (on_disk / "bad.mcap").exists()
