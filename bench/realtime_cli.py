@@ -227,6 +227,8 @@ def speed_command(args) -> int:
 
 def format_speed(report: dict) -> str:
     """The speed report as a markdown table and a few lines, the targets last."""
+    from .speed import MEMORY_SAMPLE_S
+
     head = ("| method | crop | map build s | global ms | first global ms | tracking ms | cv2 ms | "
             "global / cv2 | correct: global | tracking | cv2 | = exhaustive |")
     lines = [head, "|" + " --- |" * (head.count("|") - 1)]
@@ -250,10 +252,13 @@ def format_speed(report: dict) -> str:
         if tr.get("one_process") is not None:
             lines.append(f"in one process: {tr['one_process']['fps']:.1f} frames/s; the search workers "
                          f"started in {tr['workers_start_s']:.1f} s (before the timed run)")
-    workers = (f", the largest worker process {report['worker_peak_rss_mb']:.0f} MB (at most "
-               f"{report['peak_total_mb']:.0f} MB in all)" if report["worker_peak_rss_mb"] else "")
-    lines += ["", f"peak memory (ru_maxrss): {report['peak_rss_mb']:.0f} MB in this process{workers}; "
-                  f"total {report['seconds']:.0f} s"]
+    builds = [f"{r['method']} {r['map_build_s']:.1f} s, of which {r['calibrate_s']:.1f} s located thresholds"
+              for r in {r["method"]: r for r in report["results"]}.values() if r.get("calibrate_s") is not None]
+    if builds:
+        lines += ["", "map builds with located thresholds: " + "; ".join(builds)]
+    lines += ["", f"peak memory: {report['peak_rss_mb']:.0f} MB in this process (ru_maxrss), "
+                  f"{report['peak_total_mb']:.0f} MB with its worker processes (resident memory summed every "
+                  f"{MEMORY_SAMPLE_S * 1000:g} ms); total {report['seconds']:.0f} s"]
     if report["targets"]:
         lines += ["", "targets (issue 6):"]
         lines += [f"- {t['target']}: {t['measured']} (target {t['limit']}): {'met' if t['met'] else 'NOT met'}"

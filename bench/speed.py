@@ -28,16 +28,19 @@ against the targets of issue 6.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import resource
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
+import psutil
 import scipy
 from tqdm import tqdm
 
@@ -73,6 +76,8 @@ TARGET_FPS = 200.0
 TARGET_BUILD_S = 5.0
 TARGET_PEAK_MB = 2048.0
 SEED = 0
+#: How often (s) :class:`PeakMemory` sums the resident memory of this process and its workers.
+MEMORY_SAMPLE_S = 0.02
 #: Frame interval of the replayed path (30 Hz): only the constant-velocity prediction reads it.
 REPLAY_INTERVAL_NS = 33_333_333
 REPLAY_START_NS = 1_700_000_000_000_000_000
@@ -95,16 +100,43 @@ def default_dataset_paths(*, progress: bool = True) -> tuple[Path, Path]:
 
 
 class PeakMemory:
-    """Peak resident memory (``ru_maxrss``) per phase of the run, and over the whole run.
+    """Peak resident memory per phase of the run, and over the whole run with its worker processes.
 
-    Linux lets a process restart its high-water mark (``/proc/self/clear_refs``,
-    value 5), so each method's peak is its own; elsewhere a phase's peak is the
-    process's peak so far.
+    This process's own peak is its ``ru_maxrss``; Linux lets a process
+    restart that high-water mark (``/proc/self/clear_refs``, value 5), so
+    each method's peak is its own (elsewhere a phase's peak is the process's
+    peak so far). Worker processes (a map build's calibration workers, the
+    tracker's search workers) cannot be read that way: a spawned child's
+    ``ru_maxrss`` starts at its parent's size when it was forked. So a
+    thread sums the resident memory of this process and all its descendants
+    every :data:`MEMORY_SAMPLE_S` (psutil) and keeps the largest sum, the
+    run's peak (a spike shorter than the interval can be missed). Use as a
+    context manager, which stops the thread.
     """
 
     def __init__(self):
         self.overall_mb = 0.0
+        self.tree_mb = 0.0
+        self._stop = threading.Event()
+        self._sampler = threading.Thread(target=self._sample, name="peak-memory", daemon=True)
         self.restart()
+        self._sampler.start()
+
+    def __enter__(self) -> "PeakMemory":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._sampler.join()
+
+    def _sample(self) -> None:
+        me = psutil.Process()
+        while not self._stop.wait(MEMORY_SAMPLE_S):
+            total = 0
+            for process in [me, *me.children(recursive=True)]:
+                with contextlib.suppress(psutil.Error):   # a worker may end between listing and reading
+                    total += process.memory_info().rss
+            self.tree_mb = max(self.tree_mb, total / 2 ** 20)
 
     @staticmethod
     def _now_mb() -> float:
@@ -124,11 +156,10 @@ class PeakMemory:
         self.overall_mb = max(self.overall_mb, value)
         return value
 
-    @staticmethod
-    def worker_mb() -> float:
-        """Peak of the largest worker process this run started and waited for (a map build's
-        calibration workers), MB; 0 when none."""
-        return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    @property
+    def total_mb(self) -> float:
+        """Peak of the run, worker processes included: the sampled sum, at least this process's peak."""
+        return max(self.tree_mb, self.overall_mb)
 
 
 def sample_indices(count: int, repeat: int) -> np.ndarray:
@@ -376,16 +407,16 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
     dict
         ``machine``, ``survey``, ``queries``, ``repeat``, ``tolerance_mm``,
         ``tracking_radius_px``, ``results`` (one row per method and crop:
-        ``method, crop, queries, map_build_s, first_global_ms, global_ms,
+        ``method, crop, queries, map_build_s, calibrate_s`` (the part of the
+        build that set the located thresholds; None for a method without),
+        ``first_global_ms, global_ms,
         tracking_ms, baseline_ms, ratio, global_correct, tracking_correct,
         baseline_correct, exhaustive_agreement, peak_rss_mb`` — the
         agreement only for the first method, the peak while that method ran,
         sessions included), ``track`` (or None), ``peak_rss_mb`` (of this
         process over the whole run, not of recording a missing default
-        dataset), ``worker_peak_rss_mb`` (the largest worker process, such
-        as a map build's calibration workers; 0 when none), ``peak_total_mb``
-        (this process's peak plus one such worker per usable core: an upper
-        bound of the run's memory, which the target is read against),
+        dataset), ``peak_total_mb`` (the run's peak with its worker
+        processes, :class:`PeakMemory`; the target is read against it),
         ``load_average_end``, ``seconds`` and ``targets``
         (:func:`check_targets`).
     """
@@ -395,51 +426,51 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
         parse_crop(crop)
     instances = [methods.get(name) for name in method_names]
     machine_info = machine()   # before the run loads the machine
-    start, memory = time.perf_counter(), PeakMemory()
-    survey = read_session(survey_path)
-    queries = read_session(queries_path)
-    if survey.mm_per_px is None:
-        raise UserError(f"{survey_path}: the survey does not record its scale (mm_per_px)")
-    poses = queries.poses_array()
-    if np.isnan(poses).any():
-        raise UserError(f"{queries_path}: every query needs its true pose to judge the answers")
-    survey_poses, _ = survey_true_poses(survey)
-    indices = sample_indices(len(queries), repeat)
-    tolerance_px = tolerance_mm / survey.mm_per_px
-    rows, track_report = [], None
-    with tqdm(total=len(instances) * (1 + len(crops)) + int(track), unit="step", desc="speed",
-              file=sys.stderr, disable=not progress, dynamic_ncols=True) as bar:
-        for position, method in enumerate(instances):
-            memory.restart()
-            bar.set_postfix_str(f"{method.name}: map")
-            gmap, build_s = _timed(lambda: method.build_map(survey))
-            bar.update(1)
-            for crop_index, crop in enumerate(crops):
-                bar.set_postfix_str(f"{method.name}: {crop}")
-                cut = centred_crop(*parse_crop(crop), queries.frames[0].image.shape[:2])
-                centres = cut_centres_floor(poses, cut.centre_offset(queries.frames[0].image.shape[:2]),
-                                            queries.mm_per_px or survey.mm_per_px)
-                truth = map_relative_truth(centres, survey_poses, gmap.placements, gmap.frame_size,
-                                           gmap.mm_per_px)
-                row = measure_crop(method, gmap, queries, truth, indices, crop, tolerance_px=tolerance_px,
-                                   radius_px=radius_px, rng=np.random.default_rng([SEED, crop_index]),
-                                   exhaustive=exhaustive_twin(method) if position == 0 else None)
-                rows.append({**row, "map_build_s": round(build_s / 1e3, 3)})
+    start = time.perf_counter()
+    with PeakMemory() as memory:
+        survey = read_session(survey_path)
+        queries = read_session(queries_path)
+        if survey.mm_per_px is None:
+            raise UserError(f"{survey_path}: the survey does not record its scale (mm_per_px)")
+        poses = queries.poses_array()
+        if np.isnan(poses).any():
+            raise UserError(f"{queries_path}: every query needs its true pose to judge the answers")
+        survey_poses, _ = survey_true_poses(survey)
+        indices = sample_indices(len(queries), repeat)
+        tolerance_px = tolerance_mm / survey.mm_per_px
+        rows, track_report = [], None
+        with tqdm(total=len(instances) * (1 + len(crops)) + int(track), unit="step", desc="speed",
+                  file=sys.stderr, disable=not progress, dynamic_ncols=True) as bar:
+            for position, method in enumerate(instances):
+                memory.restart()
+                bar.set_postfix_str(f"{method.name}: map")
+                gmap, build_s = _timed(lambda: method.build_map(survey))
                 bar.update(1)
-            if track and position == 0:
-                bar.set_postfix_str(f"{method.name}: track")
-                track_report = track_throughput(method, gmap, survey, queries)
-                bar.update(1)
-            del gmap
-            method_peak = round(memory.peak_mb(), 1)
-            for row in rows[-len(crops):]:
-                row["peak_rss_mb"] = method_peak
-    report = {"machine": machine_info, "survey": str(survey_path), "queries": str(queries_path),
-              "repeat": len(indices), "tolerance_mm": tolerance_mm, "tracking_radius_px": radius_px,
-              "results": rows, "track": track_report, "peak_rss_mb": round(memory.overall_mb, 1),
-              "worker_peak_rss_mb": round(memory.worker_mb(), 1),
-              # at most one worker per usable core runs at once: an upper bound of the whole run's peak
-              "peak_total_mb": round(memory.overall_mb + core_budget() * memory.worker_mb(), 1),
-              "load_average_end": round(os.getloadavg()[0], 2), "seconds": round(time.perf_counter() - start, 1)}
+                for crop_index, crop in enumerate(crops):
+                    bar.set_postfix_str(f"{method.name}: {crop}")
+                    cut = centred_crop(*parse_crop(crop), queries.frames[0].image.shape[:2])
+                    centres = cut_centres_floor(poses, cut.centre_offset(queries.frames[0].image.shape[:2]),
+                                                queries.mm_per_px or survey.mm_per_px)
+                    truth = map_relative_truth(centres, survey_poses, gmap.placements, gmap.frame_size,
+                                               gmap.mm_per_px)
+                    row = measure_crop(method, gmap, queries, truth, indices, crop, tolerance_px=tolerance_px,
+                                       radius_px=radius_px, rng=np.random.default_rng([SEED, crop_index]),
+                                       exhaustive=exhaustive_twin(method) if position == 0 else None)
+                    rows.append({**row, "map_build_s": round(build_s / 1e3, 3),
+                                 "calibrate_s": gmap.meta.get("calibrate_s")})
+                    bar.update(1)
+                if track and position == 0:
+                    bar.set_postfix_str(f"{method.name}: track")
+                    track_report = track_throughput(method, gmap, survey, queries)
+                    bar.update(1)
+                del gmap
+                method_peak = round(memory.peak_mb(), 1)
+                for row in rows[-len(crops):]:
+                    row["peak_rss_mb"] = method_peak
+        report = {"machine": machine_info, "survey": str(survey_path), "queries": str(queries_path),
+                  "repeat": len(indices), "tolerance_mm": tolerance_mm, "tracking_radius_px": radius_px,
+                  "results": rows, "track": track_report, "peak_rss_mb": round(memory.overall_mb, 1),
+                  "peak_total_mb": round(memory.total_mb, 1),
+                  "load_average_end": round(os.getloadavg()[0], 2), "seconds": round(time.perf_counter() - start, 1)}
     report["targets"] = check_targets(report)
     return report

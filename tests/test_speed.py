@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
+import time
 
 import numpy as np
+import psutil
 import pytest
 from mcap_support import PlantedFloor, texture
 
 from bench.main import main
-from bench.speed import (TARGET_CROP, TRACKING_RADIUS_PX, baseline_locate, check_targets, cpu_model, sample_indices,
+from bench.speed import (TARGET_CROP, TRACKING_RADIUS_PX, PeakMemory, baseline_locate, check_targets, cpu_model, sample_indices,
                          serpentine_order)
 from bench.track import Tracker
 from datasets import write_session
@@ -17,13 +20,13 @@ from datasets.session import Session
 
 ROW_KEYS = {"method", "crop", "queries", "map_build_s", "first_global_ms", "global_ms", "tracking_ms",
             "baseline_ms", "ratio", "global_correct", "tracking_correct", "baseline_correct", "exhaustive_agreement",
-            "peak_rss_mb"}
+            "peak_rss_mb", "calibrate_s"}
 TRACK_KEYS = {"method", "radius_px", "wide_radius_px", "min_confidence", "min_score_ratio", "frames", "located",
               "tracked", "widened", "global_searches", "fallbacks", "seconds", "fps", "track_locate_ms",
               "track_radius_px", "wide_locate_ms", "global_locate_ms", "median_error_mm", "poses_with_truth",
               "stopped_by", "search_workers", "workers_start_s", "one_process"}
 REPORT_KEYS = {"machine", "survey", "queries", "repeat", "tolerance_mm", "tracking_radius_px", "results", "track",
-               "peak_rss_mb", "worker_peak_rss_mb", "peak_total_mb", "load_average_end", "seconds", "targets"}
+               "peak_rss_mb", "peak_total_mb", "load_average_end", "seconds", "targets"}
 MACHINE_KEYS = {"cpus", "usable_cpus", "cpu_model", "load_average", "platform", "python", "numpy", "scipy", "opencv"}
 METHOD = "i20_ratio"   # the thesis's best; fast to build on the planted survey
 
@@ -126,3 +129,22 @@ def test_targets_are_read_from_the_first_methods_target_row():
     missed = check_targets(_report(0.11, 1.2, 0.9, 150.0, build_s=6.0, peak=3000.0))
     assert not any(t["met"] for t in missed)
     assert missed[0]["measured"] == 0.11          # the first method's row, not gray17's
+
+
+def _hold_memory(megabytes: int, seconds: float) -> None:
+    block = np.ones(megabytes * 2 ** 20 // 8)   # touched: resident
+    time.sleep(seconds)
+    del block
+
+
+def test_peak_memory_counts_what_a_worker_process_holds():
+    ctx = multiprocessing.get_context("spawn")
+    before_mb = psutil.Process().memory_info().rss / 2 ** 20
+    with PeakMemory() as memory:
+        worker = ctx.Process(target=_hold_memory, args=(300, 0.5))
+        worker.start()
+        worker.join()
+    assert worker.exitcode == 0
+    # the worker's 300 MB on top of what this process holds (a spawned child's own ru_maxrss
+    # would have started at this process's size instead)
+    assert memory.tree_mb >= before_mb + 250 and memory.total_mb >= memory.tree_mb
