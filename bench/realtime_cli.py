@@ -69,11 +69,12 @@ def register(subparsers) -> None:
                         "frames_%%04d.png as if it were a camera (default: auto)")
     t.add_argument("--width", type=count, default=320, help="camera width to ask for (default: 320)")
     t.add_argument("--height", type=count, default=240, help="camera height to ask for (default: 240)")
-    t.add_argument("--workers", type=non_negative_int, default=None,
-                   help="worker processes that search the whole map for frames read ahead, when the motion "
-                        "is too erratic for a tracking window (same answers; each worker takes about a second "
-                        "to start and keeps a copy of the map); 0 = all in this process (default: one per "
-                        "usable core for a session, 0 for a live camera, which cannot be read ahead)")
+    t.add_argument("--workers", type=non_negative_int, default=0,
+                   help="worker processes that search the whole map for frames read ahead while the motion "
+                        "is too erratic for a tracking window: the same answers, ~1.4x the frames/s on such "
+                        "a session with 2 cores; each takes 1.5-2 s to start and holds a copy of the map, so "
+                        "it pays on long sessions only; not for a live camera, which cannot be read ahead "
+                        "(default: 0, all in this process)")
     t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=track_command)
@@ -133,8 +134,6 @@ def track_command(args) -> int:
     import methods
     from methods import GroundMap
 
-    from methods.processes import core_budget
-
     from .track import Tracker, TrackWriter, run_track
     from .track_pool import GlobalSearches
 
@@ -151,11 +150,10 @@ def track_command(args) -> int:
     tracker = Tracker(method, gmap, radius_px=args.radius_px, wide_radius_px=args.wide_radius_px,
                       min_confidence=args.min_confidence, min_score_ratio=args.min_score_ratio,
                       predict=not args.no_predict)
-    live = args.source.startswith(CAMERA_PREFIX)
-    if live and args.workers:
-        raise UserError(f"--workers {args.workers}: a live camera is tracked frame by frame (reading it ahead "
+    workers = args.workers
+    if args.source.startswith(CAMERA_PREFIX) and workers:
+        raise UserError(f"--workers {workers}: a live camera is tracked frame by frame (reading it ahead "
                         "would delay every answer); leave --workers out")
-    workers = args.workers if args.workers is not None else (0 if live else core_budget())
     frames, total, description, close = _frames_of(args)
     meta = {"source": description, "map": str(args.map_file), "radius_px": args.radius_px,
             "wide_radius_px": args.wide_radius_px, "min_confidence": args.min_confidence, "min_score_ratio": args.min_score_ratio,
@@ -165,7 +163,8 @@ def track_command(args) -> int:
             print(f"groundmap: tracking {description} in {args.map_file} ({gmap.method}) into {args.out}"
                   + (f", {workers} search workers" if workers else ""), file=sys.stderr)
         with TrackWriter(args.out, gmap, meta=meta) as writer, \
-                (GlobalSearches(method, gmap, workers) if workers else contextlib.nullcontext()) as searches:
+                (GlobalSearches(method, gmap, workers, map_path=args.map_file) if workers
+                 else contextlib.nullcontext()) as searches:
             summary = run_track(frames, tracker, writer=writer, total=total, progress=not args.quiet,
                                 searches=searches)
     finally:

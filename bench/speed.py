@@ -289,10 +289,10 @@ def track_throughput(method, gmap, survey: Session, queries: Session, *, radius_
                      min_score_ratio: float = DEFAULT_MIN_SCORE_RATIO) -> dict:
     """Frames per second of ``groundmap track`` (locating and writing its MCAP) over the replayed path.
 
-    Run as ``groundmap track`` runs a session: with a whole-map search
-    worker per core of this process's budget (:class:`GlobalSearches`, timed
-    once started: ``workers_start_s`` apart), and again in one process
-    (``one_process``). Both runs must give the same answers.
+    Run as ``groundmap track --workers N`` runs a session, with a whole-map
+    search worker per core of this process's budget (:class:`GlobalSearches`,
+    timed once started: ``workers_start_s`` apart), and as its default does,
+    in one process (``one_process``). Both runs must give the same answers.
     """
     poses = queries.poses_array()
     if np.isnan(poses[:, :2]).any():
@@ -371,8 +371,9 @@ def check_targets(report: dict) -> list[dict]:
     if rows:
         add("map build s", f"<= {TARGET_BUILD_S:g}", rows[0]["map_build_s"], rows[0]["map_build_s"] <= TARGET_BUILD_S)
     if report["track"]:
-        add("groundmap track frames/s", f">= {TARGET_FPS:g}", report["track"]["fps"],
-            report["track"]["fps"] >= TARGET_FPS)
+        workers = report["track"].get("search_workers") or 0
+        add("groundmap track frames/s" + (f" (--workers {workers})" if workers else ""), f">= {TARGET_FPS:g}",
+            report["track"]["fps"], report["track"]["fps"] >= TARGET_FPS)
     add("peak memory MB", f"<= {TARGET_PEAK_MB:g}", report["peak_total_mb"], report["peak_total_mb"] <= TARGET_PEAK_MB)
     return out
 

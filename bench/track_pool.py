@@ -34,10 +34,13 @@ START_TIMEOUT_S = 300.0
 _WORKER: dict = {}   # in a search worker: the method and the map
 
 
-def _start_worker(method: Method, gmap: GroundMap, started) -> None:
-    """Set up a search worker: one thread, the map's caches built by a first search, then report."""
+def _start_worker(method: Method, gmap: GroundMap | str, started) -> None:
+    """Set up a search worker: one thread, the map (read here when given as a path), its caches
+    built by a first search, then report."""
     set_fft_threads(1)
     cv2.setNumThreads(1)
+    if not isinstance(gmap, GroundMap):
+        gmap = GroundMap.load(gmap)
     _WORKER.update(method=method, gmap=gmap)
     h, w = gmap.frame_size
     method.locate(gmap, np.ascontiguousarray(gmap.gray[:h, :w]))
@@ -60,6 +63,10 @@ class GlobalSearches:
         What the tracker locates with (each worker gets a copy).
     workers : int
         Number of worker processes (at least 1).
+    map_path : path-like, optional
+        The file ``gmap`` was read from: each worker reads it itself.
+        Otherwise the map is sent to each worker as it starts, which holds
+        this process up for the worker's start (about a second each).
 
     Notes
     -----
@@ -69,11 +76,11 @@ class GlobalSearches:
     sustained rate.
     """
 
-    def __init__(self, method: Method, gmap: GroundMap, workers: int):
+    def __init__(self, method: Method, gmap: GroundMap, workers: int, *, map_path=None):
         if workers < 1:
             raise UserError(f"--workers {workers}: need at least 1 search worker")
         self.workers = int(workers)
-        self._method, self._gmap = method, gmap
+        self._method, self._gmap = method, (gmap if map_path is None else str(map_path))
         self._started = multiprocessing.get_context("spawn").Queue()
         self._running = 0
         #: Frames sent to the workers so far.
@@ -83,8 +90,11 @@ class GlobalSearches:
         self._probes: list[concurrent.futures.Future] = []
 
     def __enter__(self) -> "GlobalSearches":
+        # at the end no search is wanted any more: the workers are stopped, not waited for (one may
+        # still be starting on a short session)
         self._pool = self._stack.enter_context(process_pool(
-            self.workers, initializer=_start_worker, initargs=(self._method, self._gmap, self._started)))
+            self.workers, initializer=_start_worker, initargs=(self._method, self._gmap, self._started),
+            stop_at_exit=True))
         # the pool starts a process per task submitted while none is idle: one no-op each starts them all
         self._probes = [self._pool.submit(int, 0) for _ in range(self.workers)]
         return self

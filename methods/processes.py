@@ -58,22 +58,30 @@ def _quiet_worker(initializer, initargs) -> None:
 
 
 @contextlib.contextmanager
-def process_pool(count: int, *, initializer=None, initargs=()):
+def process_pool(count: int, *, initializer=None, initargs=(), stop_at_exit: bool = False):
     """A ``concurrent.futures`` pool of ``count`` fresh (spawned) processes.
 
     The standard library's pool, not loky's: loky restarts a worker whose
     memory grew by 300 MB, which the maps a worker keeps on purpose do, and
     the restarted worker reads them again. On an error or Ctrl-C in the
-    block, running tasks are stopped at once instead of waited for.
+    block, running tasks are stopped at once instead of waited for; with
+    ``stop_at_exit`` also at the block's normal end (workers whose results
+    are no longer wanted, some perhaps still starting).
     """
     executor = concurrent.futures.ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("spawn"),
                                                       initializer=_quiet_worker,
                                                       initargs=(initializer, initargs))
     try:
         yield executor
+        if stop_at_exit:
+            _stop(executor)
     except BaseException:
-        for process in list(executor._processes.values()):   # private, but the only way to stop them now
-            process.terminate()
+        _stop(executor)
         raise
     finally:
         executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _stop(executor: concurrent.futures.ProcessPoolExecutor) -> None:
+    for process in list(executor._processes.values()):   # private, but the only way to stop them now
+        process.terminate()

@@ -64,15 +64,17 @@ def test_speed_json_prints_the_documented_keys(dataset, capsys):
     assert set(report["track"]) == TRACK_KEYS
     assert report["track"]["frames"] == report["track"]["located"] == 8
     assert report["track"]["median_error_mm"] < PlantedFloor.MM_PER_PX
-    # As groundmap track runs: a whole-map search worker per core (the same answers are checked
-    # inside), and in one process.
+    # As `groundmap track --workers N` runs: a whole-map search worker per core (the same answers
+    # are checked inside), and as its default does, in one process.
     cores = report["machine"]["usable_cpus"]
     assert report["track"]["search_workers"] == (cores if cores > 1 else 0)
     assert cores == 1 or set(report["track"]["one_process"]) == TRACK_KEYS - {"method", "radius_px", "wide_radius_px",
                                                                 "min_confidence", "min_score_ratio",
                                                                 "search_workers", "workers_start_s", "one_process"}
     # No 120x160 row: only the targets that do not need it.
-    assert [t["target"] for t in report["targets"]] == ["map build s", "groundmap track frames/s", "peak memory MB"]
+    workers = f" (--workers {cores})" if cores > 1 else ""
+    assert [t["target"] for t in report["targets"]] == ["map build s", f"groundmap track frames/s{workers}",
+                                                        "peak memory MB"]
 
 
 def test_speed_text_report_and_refusals(dataset, capsys):

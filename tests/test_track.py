@@ -124,12 +124,13 @@ def test_only_erratic_motion_is_expected_in_the_whole_map(method, gmap):
     assert tracker.expects_global(0) and not tracker.expects_global(1)
 
 
-def test_search_workers_give_the_same_steps_as_one_process(floor, method, gmap):
+def test_search_workers_give_the_same_steps_as_one_process(tmp_path, floor, method, gmap):
     rng = np.random.default_rng(5)
     jumps = [(rng.uniform(*floor.x_range), rng.uniform(*floor.y_range)) for _ in range(12)]
     centres = slow_path(6) + jumps + slow_path(6)
     alone = run_track(floor.path(centres), Tracker(method, gmap, radius_px=24), progress=False)
-    with GlobalSearches(method, gmap, 2) as searches:
+    gmap.save(tmp_path / "floor.gmap")   # the workers read the map file, as in `groundmap track`
+    with GlobalSearches(method, gmap, 2, map_path=tmp_path / "floor.gmap") as searches:
         searches.wait_started()
         ahead = run_track(floor.path(centres), Tracker(method, gmap, radius_px=24), progress=False,
                           searches=searches)
@@ -236,6 +237,16 @@ def test_track_command_follows_a_session(on_disk, capsys):
     assert report["frames"] == report["poses_written"] == 15 and report["fallbacks"] == 0
     assert report["median_error_mm"] < PlantedFloor.MM_PER_PX and report["poses_with_truth"] == 15
     assert [ns for ns, _, _ in read_back(out)[POSE_TOPIC]] == [T0 + k * STEP for k in range(15)]
+    # With search workers, which read the map file themselves: the same poses.
+    ahead = on_disk / "ahead.mcap"
+    assert main(["track", "--map", str(on_disk / "floor.gmap"), str(on_disk / "path.mcap"), "--out", str(ahead),
+                 "--radius-px", "24", "--workers", "2", "--json", "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)["search_workers"] == 2
+
+    def poses(path):
+        return [(ns, m.pose.position.x, m.pose.position.y) for ns, m, _ in read_back(path)[POSE_TOPIC]]
+
+    assert poses(ahead) == poses(out)
     # Plain text, and the refusals.
     assert main(["track", "--map", str(on_disk / "floor.gmap"), str(on_disk / "path.mcap"), "--out", str(out),
                  "--force", "--quiet"]) == 0
