@@ -33,7 +33,7 @@ import math
 import sys
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -236,12 +236,13 @@ class Tracker:
         return bool(recent) and self.radius_for(max(recent)) > self.radius_px
 
     def step(self, image: np.ndarray, stamp_ns: int,
-             searched: tuple[Estimate, float] | None = None) -> Step:
+             searched: Callable[[], tuple[Estimate, float]] | None = None) -> Step:
         """Locate one frame: in the windows around the prediction, else (or without one) in the whole map.
 
-        ``searched`` is the frame's whole-map answer and the seconds it took,
-        found ahead (:mod:`bench.track_pool`). It stands in for the whole-map
-        search only where one is made, so the steps are the same without it.
+        ``searched()`` gives the frame's whole-map answer and the seconds it
+        took, found ahead (:mod:`bench.track_pool`; it may wait for it). It
+        stands in for the whole-map search only where one is made, so the
+        steps are the same without it.
         """
         start = time.perf_counter()
         prior = self.prior(stamp_ns)
@@ -254,7 +255,7 @@ class Tracker:
                 break
             tried = True
         if estimate is None and searched is not None:
-            estimate, searched_s = searched   # found ahead: the step took the search's time, not the wait's
+            estimate, searched_s = searched()   # found ahead: the step took the search's time, not the wait's
             start = time.perf_counter() - searched_s
         elif estimate is None:
             # The velocity stays: after a jump it is wrong for one frame (one more wide search),
@@ -483,7 +484,7 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
               dynamic_ncols=True) as bar, one_opencv_thread():
         try:
             for frame, searched in _read_ahead(frames, tracker, searches):
-                step = tracker.step(frame.image, frame.stamp_ns, searched.result() if searched else None)
+                step = tracker.step(frame.image, frame.stamp_ns, searched.result if searched else None)
                 if writer is not None:
                     with interrupts_deferred():
                         writer.add(frame.stamp_ns, step, frame.image.shape[:2])

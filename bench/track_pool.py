@@ -66,11 +66,12 @@ class GlobalSearches:
     map_path : path-like, optional
         The file ``gmap`` was read from: each worker reads it itself.
         Otherwise the map is sent to each worker as it starts, which holds
-        this process up for the worker's start (about a second each).
+        this process up while the worker imports what unpickling needs
+        (about 0.6 s each here).
 
     Notes
     -----
-    Workers start in the background (about a second each: imports, the map,
+    Workers start in the background (1.5–2 s each here: imports, the map,
     the searcher's caches); :attr:`ready` says whether one has, and
     :meth:`wait_started` waits for all of them, for a measurement of the
     sustained rate.
