@@ -66,13 +66,13 @@ class GlobalSearches:
     map_path : path-like, optional
         The file ``gmap`` was read from: each worker reads it itself.
         Otherwise the map is sent to each worker as it starts, which holds
-        this process up while the worker imports what unpickling needs
-        (about 0.6 s each here).
+        this process up while the worker imports what unpickling it needs.
 
     Notes
     -----
-    Workers start in the background (1.5–2 s each here: imports, the map,
-    the searcher's caches); :attr:`ready` says whether one has, and
+    Workers start in the background (1.5–2 s each on the project's machine,
+    ``groundmap speed``'s ``workers_start_s``: imports, the map, the
+    searcher's caches); :attr:`ready` says whether one has, and
     :meth:`wait_started` waits for all of them, for a measurement of the
     sustained rate.
     """
