@@ -85,8 +85,13 @@ def _methods_handler(args) -> int:
 # ---------------------------------------------------------------- map build
 
 def _parse_value(key: str, text: str, default):
-    """``text`` as the type of the field's default (bool, int, float or str)."""
+    """``text`` as the type of the field's default (bool, int, float, str, or a JSON list for a tuple)."""
     try:
+        if isinstance(default, (tuple, list)):
+            value = json.loads(text)
+            if not isinstance(value, list):
+                raise ValueError("expected a JSON list such as [[120, 160], [60, 120]] or [-3, 3]")
+            return value
         if isinstance(default, bool):
             if text.lower() in _TRUE | _FALSE:
                 return text.lower() in _TRUE
@@ -98,7 +103,7 @@ def _parse_value(key: str, text: str, default):
             if not math.isfinite(value):
                 raise ValueError("expected a finite number")
             return value
-    except ValueError as exc:
+    except ValueError as exc:   # json.JSONDecodeError is a ValueError
         raise UserError(f"--set {key}={text}: {exc}; the default is {default!r}") from None
     return text
 

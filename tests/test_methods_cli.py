@@ -5,6 +5,8 @@ import json
 import cv2
 import numpy as np
 import pytest
+
+from datasets.errors import UserError
 from test_mosaic_survey import make_survey
 
 from bench.main import main
@@ -85,8 +87,19 @@ def test_map_build_with_settings(survey_file, tmp_path, capsys):
     assert gmap.config["stop_search_px"] == 12 and gmap.config["norm_std"] == 40.0
 
 
+def test_settings_of_list_fields_are_json_lists():
+    from methods.cli import parse_settings
+
+    assert parse_settings("i20_ratio_global", ["calibrate_shapes=[]", "fallback_degrees=[-4, 4.5]"]) == \
+        {"calibrate_shapes": [], "fallback_degrees": [-4, 4.5]}
+    for bad in ("fallback_degrees=4", "calibrate_shapes=[[120, 160]"):
+        with pytest.raises(UserError, match=r"--set .*the default is"):
+            parse_settings("i20_ratio_global", [bad])
+
+
 @pytest.mark.parametrize("argv, message", [
     (["map", "build", "--method", "sift"], "unknown method 'sift'"),
+    (["map", "build", "--method", "i20_ratio_global", "--set", "scales=1.02"], "expected a JSON list"),
     (["map", "build", "--set", "colour=red"], "no config field 'colour'"),
     (["map", "build", "--set", "stop_search_px=wide"], "stop_search_px=wide"),
     (["map", "build", "--set", "mosaic=spiral"], "mosaic"),
