@@ -29,6 +29,7 @@ against the targets of issue 6.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import platform
 import resource
@@ -78,6 +79,9 @@ TARGET_PEAK_MB = 2048.0
 SEED = 0
 #: How often (s) :class:`PeakMemory` sums the resident memory of this process and its workers.
 MEMORY_SAMPLE_S = 0.02
+#: How often (s) it lists them anew: a worker counts from at most this long after it starts (a
+#: worker lives for seconds; starting alone takes 1.5–2 s here).
+MEMORY_LIST_S = 0.5
 #: Frame interval of the replayed path (30 Hz): only the constant-velocity prediction reads it.
 REPLAY_INTERVAL_NS = 33_333_333
 REPLAY_START_NS = 1_700_000_000_000_000_000
@@ -109,8 +113,9 @@ class PeakMemory:
     tracker's search workers) cannot be read that way: a spawned child's
     ``ru_maxrss`` starts at its parent's size when it was forked. So a
     thread sums the resident memory of this process and all its descendants
-    every :data:`MEMORY_SAMPLE_S` (psutil) and keeps the largest sum, the
-    run's peak (a spike shorter than the interval can be missed). Use as a
+    every :data:`MEMORY_SAMPLE_S` (psutil; the descendants listed every
+    :data:`MEMORY_LIST_S`) and keeps the largest sum, the run's peak (a
+    spike shorter than the interval can be missed). Use as a
     context manager, which stops the thread.
     """
 
@@ -131,10 +136,16 @@ class PeakMemory:
 
     def _sample(self) -> None:
         me = psutil.Process()
+        processes, listed = [me], -math.inf
         while not self._stop.wait(MEMORY_SAMPLE_S):
+            # listing the descendants scans every process of the machine (~0.6 ms): not every sample
+            if time.monotonic() - listed >= MEMORY_LIST_S:
+                with contextlib.suppress(psutil.Error):
+                    processes = [me, *me.children(recursive=True)]
+                listed = time.monotonic()
             total = 0
-            for process in [me, *me.children(recursive=True)]:
-                with contextlib.suppress(psutil.Error):   # a worker may end between listing and reading
+            for process in processes:
+                with contextlib.suppress(psutil.Error):   # a worker may have ended since it was listed
                     total += process.memory_info().rss
             self.tree_mb = max(self.tree_mb, total / 2 ** 20)
 

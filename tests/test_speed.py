@@ -143,7 +143,7 @@ def test_peak_memory_counts_what_a_worker_process_holds():
     ctx = multiprocessing.get_context("spawn")
     before_mb = psutil.Process().memory_info().rss / 2 ** 20
     with PeakMemory() as memory:
-        worker = ctx.Process(target=_hold_memory, args=(300, 0.5))
+        worker = ctx.Process(target=_hold_memory, args=(300, 1.2))   # listed within MEMORY_LIST_S
         worker.start()
         worker.join()
     assert worker.exitcode == 0
