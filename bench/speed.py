@@ -22,7 +22,8 @@ method's global answers are compared with its exhaustive search (the same
 config with ``coarse_levels = 0``). Finally the first method tracks the
 query frames replayed as a path (a serpentine through the columns) with
 :func:`bench.track.run_track`, writing its MCAP as ``groundmap track`` does,
-for a frames-per-second figure. :func:`check_targets` reads the report
+for a frames-per-second figure: with a whole-map search worker per core
+(``--workers``) and in one process. :func:`check_targets` reads the report
 against the targets of issue 6.
 """
 
@@ -116,7 +117,7 @@ class PeakMemory:
     every :data:`MEMORY_SAMPLE_S` (psutil; the descendants listed every
     :data:`MEMORY_LIST_S`) and keeps the largest sum, the run's peak (a
     spike shorter than the interval can be missed). Use as a
-    context manager, which stops the thread.
+    context manager, which starts and stops the thread.
     """
 
     def __init__(self):
@@ -125,9 +126,9 @@ class PeakMemory:
         self._stop = threading.Event()
         self._sampler = threading.Thread(target=self._sample, name="peak-memory", daemon=True)
         self.restart()
-        self._sampler.start()
 
     def __enter__(self) -> "PeakMemory":
+        self._sampler.start()
         return self
 
     def __exit__(self, *exc) -> None:

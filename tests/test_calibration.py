@@ -68,11 +68,19 @@ def test_frame_crops_know_where_their_centres_lie_in_the_map():
         frame_crops(frames, placements, (130, 40), 1)
 
 
+def _frames_in_a_row(count: int, shape: tuple[int, int], *, seed: int):
+    """``count`` random gray frames of ``shape`` and their placements side by side along x, unturned."""
+    rng = np.random.default_rng(seed)
+    frames = [rng.uniform(0, 255, shape).astype(np.float32) for _ in range(count)]
+    h, w = shape
+    placements = np.column_stack([np.arange(count) * (w + 10.0) + w / 2 + 5, np.full(count, h + 30.0),
+                                  np.zeros(count)])
+    return frames, placements
+
+
 def test_whole_frame_null_crops_are_distinct_frames_or_refused():
     """A whole-frame crop has one position: drawn with repeats, 100 "samples" of 31 frames were 31."""
-    rng = np.random.default_rng(4)
-    frames = [rng.uniform(0, 255, (20, 30)).astype(np.float32) for _ in range(12)]
-    placements = np.column_stack([np.arange(12) * 40.0 + 20, np.full(12, 50.0), np.zeros(12)])
+    frames, placements = _frames_in_a_row(12, (20, 30), seed=4)
     crops = frame_crops(frames, placements, (20, 30), 12, seed=1)
     assert sorted(c[1][0] for c in crops) == sorted(placements[:, 0])   # every frame once
     with pytest.raises(UserError, match="whole-frame null queries asked of only 12"):
@@ -80,9 +88,7 @@ def test_whole_frame_null_crops_are_distinct_frames_or_refused():
 
 
 def test_null_scores_scored_in_parts_add_up_to_the_whole_sample():
-    rng = np.random.default_rng(5)
-    frames = [rng.uniform(0, 255, (40, 50)).astype(np.float32) for _ in range(6)]
-    placements = np.column_stack([np.arange(6) * 60.0 + 30, np.full(6, 40.0), np.zeros(6)])
+    frames, placements = _frames_in_a_row(6, (40, 50), seed=5)
 
     def score(crop, centre):
         return float(crop.mean()) + centre[0]
