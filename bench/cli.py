@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from datasets.cli_args import count, names
-from datasets.errors import UserError
+from groundmap.datasets.cli_args import count, names
+from groundmap.datasets.errors import UserError
 
 
 def register(subparsers) -> None:

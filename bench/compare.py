@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 from .tables import TABLE_TITLES, fmt, markdown_table
 

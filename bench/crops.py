@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 FULL = "full"
 PART_NAMES = ("top", "middle", "bottom")

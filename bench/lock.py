@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 LOCK_NAME = ".bench.lock"
 

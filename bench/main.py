@@ -7,12 +7,12 @@ import importlib
 import os
 import sys
 
-from datasets.errors import UserError
-from methods.processes import allow_worker_processes
+from groundmap.datasets.errors import UserError
+from groundmap.methods.processes import allow_worker_processes
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
-CLI_MODULES = ["datasets.cli", "methods.cli", "bench.cli", "bench.realtime_cli"]
+CLI_MODULES = ["groundmap.datasets.cli", "groundmap.methods.cli", "groundmap.bench.cli", "groundmap.bench.realtime_cli"]
 
 
 def build_parser() -> argparse.ArgumentParser:

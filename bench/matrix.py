@@ -31,7 +31,7 @@ from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 from .crops import Cut, check_parts, parse_crop
 from .truth import WITHIN
@@ -79,7 +79,7 @@ class MethodSpec:
 
     def instantiate(self):
         """The configured :class:`methods.Method` (a UserError for unknown names or keys)."""
-        import methods
+        from groundmap import methods
 
         return methods.get(self.method, **self.config_dict())
 

@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from datasets.atomic import atomic_path  # noqa: E402
+from groundmap.datasets.atomic import atomic_path  # noqa: E402
 
 from . import thesis  # noqa: E402
 from .crops import FULL  # noqa: E402
@@ -120,7 +120,7 @@ def write_figures(folder: Path, trials: pd.DataFrame, summary: dict, maps: dict[
 
     ``maps`` gives each method's map file; a missing one skips that picture.
     """
-    from methods.groundmap import GroundMap
+    from groundmap.methods.groundmap import GroundMap
 
     figures = Path(folder) / "figures"
     written = []

@@ -14,8 +14,8 @@ import contextlib
 from dataclasses import dataclass
 from typing import Callable
 
-from datasets.errors import UserError
-from methods.processes import process_pool, usable_cores
+from groundmap.datasets.errors import UserError
+from groundmap.methods.processes import process_pool, usable_cores
 
 SCHEDULER_TIMEOUT = "10s"   # how long to try reaching a Dask scheduler
 

@@ -7,8 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from datasets.errors import UserError
-from datasets.cli_args import count, fraction, names, non_negative, non_negative_int, positive
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.cli_args import count, fraction, names, non_negative, non_negative_int, positive
 
 CAMERA_PREFIX = "camera:"
 
@@ -112,7 +112,7 @@ def register(subparsers) -> None:
 def _frames_of(args):
     """``(frames, total, description, closer)`` of the SOURCE argument."""
     if args.source.startswith(CAMERA_PREFIX):
-        from datasets.sources import CameraSource, parse_device
+        from groundmap.datasets.sources import CameraSource, parse_device
 
         from .track import source_frames
 
@@ -121,8 +121,8 @@ def _frames_of(args):
             raise UserError("SOURCE camera: needs a device, e.g. camera:0 or camera:/dev/video2")
         camera = CameraSource(parse_device(device), api=args.camera_api, width=args.width, height=args.height)
         return source_frames(camera), None, camera.description, camera.close
-    from datasets.cli import plain_warnings
-    from datasets.mcap_io import read_session
+    from groundmap.datasets.cli import plain_warnings
+    from groundmap.datasets.mcap_io import read_session
 
     with plain_warnings():
         session = read_session(args.source, image_topic=args.image_topic, pose_topic=args.pose_topic,
@@ -131,8 +131,8 @@ def _frames_of(args):
 
 
 def track_command(args) -> int:
-    import methods
-    from methods import GroundMap
+    from groundmap import methods
+    from groundmap.methods import GroundMap
 
     from .track import Tracker, TrackWriter, run_track
     from .track_pool import GlobalSearches

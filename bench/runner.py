@@ -29,10 +29,10 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from datasets.atomic import atomic_path
-from datasets.errors import UserError
-from datasets.plan import SurveyPlan
-from datasets.session import Session
+from groundmap.datasets.atomic import atomic_path
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.plan import SurveyPlan
+from groundmap.datasets.session import Session
 
 from . import worker
 from .crops import Cut, cuts_for
@@ -78,7 +78,7 @@ def ensure_recorded(spec: DatasetSpec, *, progress: bool = True) -> None:
     if not recipe:
         raise UserError(f"{missing[0]}: no such file (dataset {spec.name!r}); record it or fix the path")
     try:
-        from datasets.synthetic.dataset import planned_frames, record_dataset
+        from groundmap.datasets.synthetic.dataset import planned_frames, record_dataset
     except ImportError as exc:
         raise UserError(f"cannot record dataset {spec.name!r}: the synthetic generator is not available "
                         f"({exc}); give --survey and --queries") from exc

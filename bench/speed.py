@@ -46,14 +46,14 @@ import psutil
 import scipy
 from tqdm import tqdm
 
-import methods
-from datasets.errors import UserError
-from datasets.mcap_io import read_session
-from datasets.plan import plan_of
-from datasets.session import Frame, Session
-from methods.features import to_gray
-from methods.processes import core_budget
-from methods.similarity import one_opencv_thread
+from groundmap import methods
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.mcap_io import read_session
+from groundmap.datasets.plan import plan_of
+from groundmap.datasets.session import Frame, Session
+from groundmap.methods.features import to_gray
+from groundmap.methods.processes import core_budget
+from groundmap.methods.similarity import one_opencv_thread
 
 from .crops import centred_crop, parse_crop
 from .matrix import load_matrix

@@ -24,7 +24,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from datasets.atomic import atomic_path
+from groundmap.datasets.atomic import atomic_path
 
 from . import thesis
 from .crops import FULL, PART_NAMES

@@ -39,14 +39,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from datasets import ros_messages
-from datasets.errors import UserError
-from datasets.mcap_io import Ros2Writer
-from datasets.recorder import interrupts_deferred
-from datasets.session import Frame, Pose
-from datasets.sources import FrameSource
-from methods import Estimate, GroundMap, Method
-from methods.similarity import one_opencv_thread
+from groundmap.datasets import ros_messages
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.mcap_io import Ros2Writer
+from groundmap.datasets.recorder import interrupts_deferred
+from groundmap.datasets.session import Frame, Pose
+from groundmap.datasets.sources import FrameSource
+from groundmap.methods import Estimate, GroundMap, Method
+from groundmap.methods.similarity import one_opencv_thread
 
 #: The largest tracking window (half-size, map px); larger motion goes to the wide window.
 DEFAULT_RADIUS_PX = 48.0

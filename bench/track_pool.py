@@ -23,10 +23,10 @@ import time
 import cv2
 import numpy as np
 
-from datasets.errors import UserError
-from methods import Estimate, GroundMap, Method
-from methods.processes import process_pool
-from methods.similarity import set_fft_threads
+from groundmap.datasets.errors import UserError
+from groundmap.methods import Estimate, GroundMap, Method
+from groundmap.methods.processes import process_pool
+from groundmap.methods.similarity import set_fft_threads
 
 #: How long starting the workers may take (s) before it counts as failed.
 START_TIMEOUT_S = 300.0

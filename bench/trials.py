@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from datasets.atomic import atomic_path
-from datasets.errors import UserError
+from groundmap.datasets.atomic import atomic_path
+from groundmap.datasets.errors import UserError
 
 from .matrix import OFFMAP_SET, Trial
 from .truth import OFFMAP, cut_centres_floor, map_relative_truth

@@ -27,9 +27,9 @@ import json
 
 import numpy as np
 
-from datasets.errors import UserError
-from datasets.plan import plan_of
-from datasets.session import Session
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.plan import plan_of
+from groundmap.datasets.session import Session
 
 WITHIN, BETWEEN, OFFMAP = "within", "between", "offmap"
 

@@ -14,8 +14,8 @@ import hashlib
 import os
 import time
 
-from datasets.errors import UserError
-from methods.groundmap import GroundMap
+from groundmap.datasets.errors import UserError
+from groundmap.methods.groundmap import GroundMap
 
 from .matrix import OFFMAP_SET, QUERIES, MethodSpec, RunGroup, Trial
 
@@ -27,7 +27,7 @@ def _stamp(path: str) -> tuple[int, int]:
 
 @functools.lru_cache(maxsize=6)
 def _cached_session(path: str, mm_per_px: float | None, stamp: tuple[int, int]):
-    from datasets import read_session
+    from groundmap.datasets import read_session
 
     return read_session(path, mm_per_px=mm_per_px)
 
@@ -63,7 +63,7 @@ def _limit_threads(threads: int | None) -> None:
     if threads is not None:
         import cv2
 
-        from methods.similarity import set_fft_threads
+        from groundmap.methods.similarity import set_fft_threads
 
         cv2.setNumThreads(threads)
         set_fft_threads(threads)

@@ -14,7 +14,7 @@ from .cli_args import count, positive
 from .errors import UserError
 from .plan import SurveyPlan
 
-_SYNTHETIC_CLI = "datasets.synthetic.cli"
+_SYNTHETIC_CLI = "groundmap.datasets.synthetic.cli"
 
 
 @contextlib.contextmanager

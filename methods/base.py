@@ -15,8 +15,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from datasets.errors import UserError
-from datasets.session import Session
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.session import Session
 
 from .estimate import Estimate
 from .groundmap import GroundMap

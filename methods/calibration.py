@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 
 #: Top null scores :func:`tail_threshold` fits by default.

@@ -12,7 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 from .registry import DEFAULT_METHOD, available, get
 from .similarity import one_opencv_thread
@@ -134,8 +134,8 @@ def preview_path(map_path: Path) -> Path:
 
 
 def _build_handler(args) -> int:
-    from datasets import read_session
-    from datasets.cli import plain_warnings
+    from groundmap.datasets import read_session
+    from groundmap.datasets.cli import plain_warnings
 
     from .preview import save_preview
 

@@ -21,7 +21,7 @@ import functools
 import cv2
 import numpy as np
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 __all__ = ["as_feature", "i20_angle", "i20_ratio", "log_enhance", "log_kernel", "normalize_gray",
            "orientation_tensor", "to_gray"]

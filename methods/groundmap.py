@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from datasets.atomic import atomic_path
-from datasets.errors import UserError
+from groundmap.datasets.atomic import atomic_path
+from groundmap.datasets.errors import UserError
 
 FORMAT = "groundmap-map"
 FORMAT_VERSION = 1

@@ -35,10 +35,10 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from datasets.atomic import atomic_path
-from datasets.errors import UserError
-from datasets.plan import SurveyPlan
-from datasets.session import Session
+from groundmap.datasets.atomic import atomic_path
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.plan import SurveyPlan
+from groundmap.datasets.session import Session
 
 from .calibration import calibrate
 from .features import to_gray

@@ -19,9 +19,9 @@ from typing import ClassVar
 import cv2
 import numpy as np
 
-from datasets.errors import UserError
-from datasets.plan import SurveyPlan, plan_of
-from datasets.session import Session
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.plan import SurveyPlan, plan_of
+from groundmap.datasets.session import Session
 
 from .base import Method
 from .estimate import Estimate

@@ -26,9 +26,9 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from datasets.errors import UserError
-from datasets.plan import SurveyPlan, plan_of
-from datasets.session import Session
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.plan import SurveyPlan, plan_of
+from groundmap.datasets.session import Session
 
 from .features import to_gray
 from .mosaic_common import MosaicResult, compose, shift_to_canvas

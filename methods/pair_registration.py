@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 from .features import as_feature
 from .similarity import correlate, fft_shape, find_peak, phase_correlation_surface, spectrum

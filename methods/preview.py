@@ -13,8 +13,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from datasets.atomic import atomic_path
-from datasets.errors import UserError
+from groundmap.datasets.atomic import atomic_path
+from groundmap.datasets.errors import UserError
 
 from .groundmap import GroundMap
 from .mosaic_common import frame_transform, to_uint8

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from importlib.metadata import entry_points
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 from .base import Method
 

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datasets.errors import UserError
-from datasets.session import Session
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.session import Session
 
 from .calibration import Calibration, calibrate as calibrate_scores, min_null_samples, null_crop_scores
 from .estimate import Estimate

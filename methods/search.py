@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 from .features import as_feature
 from .similarity import (Peak, box_energies, check_template, correlate, energy_floor, energy_integral,

@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 import scipy.fft as sfft
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 
 from .features import as_feature
 

@@ -10,10 +10,10 @@ import cv2
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
-from datasets import Frame, Pose, Session, SurveyPlan
-from datasets.message_decoding import typestore
-from datasets.ros_messages import DEFINITIONS
-from datasets.session import yaw_to_quaternion
+from groundmap.datasets import Frame, Pose, Session, SurveyPlan
+from groundmap.datasets.message_decoding import typestore
+from groundmap.datasets.ros_messages import DEFINITIONS
+from groundmap.datasets.session import yaw_to_quaternion
 
 T0 = 1_700_000_000_000_000_000  # a plausible wall-clock start, ns
 STEP = 100_000_000  # 10 frames per second

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from bench.crops import centred_crop, cuts_for, parse_crop
-from bench.truth import cut_centres_floor, map_relative_truth
-from datasets import Pose, UserError, pixel_to_floor
+from groundmap.bench.crops import centred_crop, cuts_for, parse_crop
+from groundmap.bench.truth import cut_centres_floor, map_relative_truth
+from groundmap.datasets import Pose, UserError, pixel_to_floor
 
 IMAGE = (240, 320)
 MM = 1.25

@@ -5,9 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bench.crops import cuts_for
-from bench.matrix import RunGroup, load_matrix, parse_matrix, with_overrides
-from datasets import UserError
+from groundmap.bench.crops import cuts_for
+from groundmap.bench.matrix import RunGroup, load_matrix, parse_matrix, with_overrides
+from groundmap.datasets import UserError
 
 BASE = {"tolerance_mm": 10, "crops": ["20x30"], "parts": ["full"], "methods": ["gray9"],
         "datasets": {"d": {"survey": "s.mcap", "queries": "q.mcap"}}}

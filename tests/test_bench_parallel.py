@@ -27,7 +27,7 @@ def setup(tmp_path, monkeypatch):
 
 def test_worker_processes_give_the_same_rows(setup):
     tmp_path, args = setup
-    command = [sys.executable, "-m", "bench.main",
+    command = [sys.executable, "-m", "groundmap.bench.main",
                *args, "--workers", "2", "--out", str(tmp_path / "pool")]
     subprocess.run(command, check=True, timeout=120)
     pd.testing.assert_frame_equal(rows(tmp_path / "pool"), rows(tmp_path / "ref"))
@@ -44,14 +44,14 @@ def test_dask_cluster_gives_the_same_rows(setup):
 
 def test_unreachable_scheduler_is_a_one_line_error(setup, capsys, monkeypatch):
     tmp_path, args = setup
-    monkeypatch.setattr("bench.pool.SCHEDULER_TIMEOUT", "0.5s")
+    monkeypatch.setattr("groundmap.bench.pool.SCHEDULER_TIMEOUT", "0.5s")
     assert groundmap([*args, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "x")]) == 2
     assert "cannot connect" in capsys.readouterr().err
 
 
 def test_pipelined_pool_locates_a_group_only_after_its_map_is_built():
     """One in-process worker runs the tasks in submission order, one per first_done."""
-    from bench.pool import task_pool
+    from groundmap.bench.pool import task_pool
 
     order = []
     with task_pool(1, None) as pool:
@@ -65,7 +65,7 @@ def test_pipelined_pool_locates_a_group_only_after_its_map_is_built():
 
 
 def test_a_failing_task_reports_its_error_from_the_pool():
-    from bench.pool import task_pool
+    from groundmap.bench.pool import task_pool
 
     with task_pool(2, None) as pool:
         future = pool.submit(int, "not a number")

@@ -11,7 +11,7 @@ DOC = Path(__file__).parents[1] / "docs" / "adding-a-method.md"
 
 def test_installed_plugin_is_discovered_and_benchmarked(tmp_path, monkeypatch, capsys):
     use_plugin(monkeypatch, tmp_path)
-    import methods
+    from groundmap import methods
 
     cls = methods.available()["example_mean"]
     assert cls.__module__ == "example_plugin" and cls.name == "example_mean"

@@ -8,8 +8,8 @@ import time
 import pandas as pd
 import pytest
 
-from bench.lock import LOCK_NAME
-from bench.trials import COLUMNS
+from groundmap.bench.lock import LOCK_NAME
+from groundmap.bench.trials import COLUMNS
 from test_bench_support import (TINY_ARGS, child_command, dataset_args, groundmap, make_dataset,
                                 register_test_methods, use_plugin)
 
@@ -148,7 +148,7 @@ def test_missing_default_dataset_is_recorded_first(tmp_path, monkeypatch, capsys
         calls.append((out_dir, recipe))
         return make_dataset(out_dir)
 
-    monkeypatch.setattr("datasets.synthetic.dataset.record_dataset", fake_record)
+    monkeypatch.setattr("groundmap.datasets.synthetic.dataset.record_dataset", fake_record)
     folder = tmp_path / "data" / "default"
     matrix = tmp_path / "matrix.toml"
     matrix.write_text(f"""

@@ -16,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from datasets import Frame, Pose, Session, SurveyPlan, write_session
+from groundmap.datasets import Frame, Pose, Session, SurveyPlan, write_session
 
 PLUGIN_DIR = Path(__file__).parent / "plugin_example"
 MM_PER_PX = 1.25
@@ -110,7 +110,7 @@ def use_plugin(monkeypatch, tmp_path: Path) -> list[str]:
 
     Returns the ``PYTHONPATH`` entries it set (for subprocesses and Dask workers).
     """
-    from methods import registry
+    from groundmap.methods import registry
 
     site = fake_install(tmp_path / "site")
     entries = [str(PLUGIN_DIR), str(site), str(Path(__file__).parent)]
@@ -124,7 +124,7 @@ def use_plugin(monkeypatch, tmp_path: Path) -> list[str]:
 
 def groundmap(argv: list[str]) -> int:
     """Run the ``groundmap`` command in this process."""
-    from bench.main import main
+    from groundmap.bench.main import main
 
     return main(argv)
 
@@ -136,7 +136,7 @@ def register_test_methods() -> None:
 
     from example_plugin import MeanMosaicNCC
 
-    from methods import available, register
+    from groundmap.methods import available, register
 
     class Broken(MeanMosaicNCC):
         name = "example_broken"

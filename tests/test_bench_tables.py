@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pandas as pd
 
-from bench.compare import compare_runs
-from bench.tables import render_markdown, summarize, write_tables
-from bench.trials import COLUMNS, with_correct
+from groundmap.bench.compare import compare_runs
+from groundmap.bench.tables import render_markdown, summarize, write_tables
+from groundmap.bench.trials import COLUMNS, with_correct
 from test_bench_support import groundmap
 
 CROPS = ["200x300", "60x120"]

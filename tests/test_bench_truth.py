@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from bench.truth import map_relative_truth, query_splits, rotate, split_of, survey_true_poses
-from datasets import Frame, Pose, Session, SurveyPlan, UserError
+from groundmap.bench.truth import map_relative_truth, query_splits, rotate, split_of, survey_true_poses
+from groundmap.datasets import Frame, Pose, Session, SurveyPlan, UserError
 
 MM = 1.25
 S = MM / 1000

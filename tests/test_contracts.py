@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from datasets import Pose, SurveyPlan, UserError, pixel_to_floor
-from datasets.session import quaternion_to_yaw, yaw_to_quaternion
-from methods import Estimate, GroundMap
-from methods.groundmap import fit_similarity
+from groundmap.datasets import Pose, SurveyPlan, UserError, pixel_to_floor
+from groundmap.datasets.session import quaternion_to_yaw, yaw_to_quaternion
+from groundmap.methods import Estimate, GroundMap
+from groundmap.methods.groundmap import fit_similarity
 
 
 def test_pixel_to_floor_centre_and_axes():

@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 
-from bench.main import main
-from datasets import Pose, write_session
-from datasets.doctor import diagnose
+from groundmap.bench.main import main
+from groundmap.datasets import Pose, write_session
+from groundmap.datasets.doctor import diagnose
 from mcap_support import STEP, T0, cdr, jpeg, planted_session, ros_compressed_image, ros_pose_stamped, texture, write_bag
 
 

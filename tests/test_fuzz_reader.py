@@ -23,14 +23,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.writer import CompressionType, Writer
 
-from bench.main import main
-from datasets import Pose, UserError, read_session, write_session
-from datasets import mcap_io
-from datasets.doctor import diagnose
-from datasets.mcap_scan import MAGIC
-from datasets.message_decoding import MessageError, decode_compressed, decode_raw, typestore
-from datasets.recover import recover
-from datasets.ros_messages import DEFINITIONS
+from groundmap.bench.main import main
+from groundmap.datasets import Pose, UserError, read_session, write_session
+from groundmap.datasets import mcap_io
+from groundmap.datasets.doctor import diagnose
+from groundmap.datasets.mcap_scan import MAGIC
+from groundmap.datasets.message_decoding import MessageError, decode_compressed, decode_raw, typestore
+from groundmap.datasets.recover import recover
+from groundmap.datasets.ros_messages import DEFINITIONS
 from mcap_support import (STEP, T0, cdr, foxglove_json, foxglove_pose, jpeg, planted_session,
                           ros_compressed_image, ros_pose_stamped, ros_raw_image, texture, write_bag)
 

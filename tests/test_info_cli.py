@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from bench.main import main
-from datasets import Pose, write_session
+from groundmap.bench.main import main
+from groundmap.datasets import Pose, write_session
 from mcap_support import (STEP, T0, cdr, jpeg, planted_session, ros_compressed_image, ros_pose_stamped,
                           texture, write_bag)
 

@@ -13,9 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-from datasets import Pose, Session, UserError, read_session, write_session
-from datasets.mcap_io import IMAGE_TOPIC, POSE_TOPIC, SessionWarning, SessionWriter, load_bag
-from datasets.ros_messages import DEFINITIONS
+from groundmap.datasets import Pose, Session, UserError, read_session, write_session
+from groundmap.datasets.mcap_io import IMAGE_TOPIC, POSE_TOPIC, SessionWarning, SessionWriter, load_bag
+from groundmap.datasets.ros_messages import DEFINITIONS
 from mcap_support import (STEP, T0, cdr, foxglove_json, foxglove_pose, jpeg, planted_session,
                           ros_compressed_image, ros_odometry, ros_pose_stamped, ros_raw_image,
                           texture, write_bag)
@@ -381,7 +381,7 @@ def test_images_without_poses(tmp_path):
                for k in range(3)])
     with pytest.raises(UserError, match="np.mcap: images on /cam but no pose topic"):
         read_session(tmp_path / "np.mcap")
-    from datasets.mcap_io import read_session as read_raw
+    from groundmap.datasets.mcap_io import read_session as read_raw
 
     got = read_raw(tmp_path / "np.mcap", require_poses=False)
     assert len(got) == 3 and all(f.pose is None for f in got.frames)

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.main import main
-from datasets import read_session, write_session
-from datasets.mcap_io import SessionWarning
-from datasets.recover import recover
+from groundmap.bench.main import main
+from groundmap.datasets import read_session, write_session
+from groundmap.datasets.mcap_io import SessionWarning
+from groundmap.datasets.recover import recover
 from mcap_support import planted_session
 
 

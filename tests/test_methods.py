@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from test_mosaic_survey import make_survey
 
-import methods
-from datasets import Session, UserError
-from methods import Estimate, GroundMap
+from groundmap import methods
+from groundmap.datasets import Session, UserError
+from groundmap.methods import Estimate, GroundMap
 
 METHODS = ["gray9", "gray17", "log", "i20_angle", "i20_ratio", "phase_corr", "orb"]
 SIZES = [(60, 120), (120, 160), (200, 300)]

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from test_mosaic_survey import make_survey, make_texture
 
-import methods
-from datasets import UserError
-from methods.features import normalize_gray
-from methods.orb import vote_centres, vote_peaks
-from methods.phase_corr import PhaseSearcher
-from methods.search import reduce
-from methods.similarity import phase_correlation_surface
+from groundmap import methods
+from groundmap.datasets import UserError
+from groundmap.methods.features import normalize_gray
+from groundmap.methods.orb import vote_centres, vote_peaks
+from groundmap.methods.phase_corr import PhaseSearcher
+from groundmap.methods.search import reduce
+from groundmap.methods.similarity import phase_correlation_surface
 
 # Top-left corners of planted crops in the texture map, and crop sizes (as the bench's).
 PLACES = [(37, 52), (402, 311), (611, 118)]

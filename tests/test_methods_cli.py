@@ -6,11 +6,11 @@ import cv2
 import numpy as np
 import pytest
 
-from datasets.errors import UserError
+from groundmap.datasets.errors import UserError
 from test_mosaic_survey import make_survey
 
-from bench.main import main
-from datasets import write_session
+from groundmap.bench.main import main
+from groundmap.datasets import write_session
 
 
 @pytest.fixture(scope="module")
@@ -82,13 +82,13 @@ def test_map_build_with_settings(survey_file, tmp_path, capsys):
     assert main(["map", "build", "--method", "gray9", "--survey", str(survey_file),
                  "--set", "stop_search_px=12", "--set", "norm_std=40", "--out", str(out)]) == 0
     assert "built gray9 map" in capsys.readouterr().out
-    from methods import GroundMap
+    from groundmap.methods import GroundMap
     gmap = GroundMap.load(out)
     assert gmap.config["stop_search_px"] == 12 and gmap.config["norm_std"] == 40.0
 
 
 def test_settings_of_list_fields_are_json_lists():
-    from methods.cli import parse_settings
+    from groundmap.methods.cli import parse_settings
 
     assert parse_settings("i20_ratio_global", ["calibrate_shapes=[]", "fallback_degrees=[-4, 4.5]"]) == \
         {"calibrate_shapes": [], "fallback_degrees": [-4, 4.5]}
@@ -131,7 +131,7 @@ def test_map_build_prints_the_located_thresholds(survey_file, tmp_path, capsys):
     assert main(["map", "build", "--method", "i20_ratio", "--survey", str(survey_file), "--set", "robust=true",
                  "--set", "null_queries=20", "--set", "false_location_rate=0.2", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    from methods import GroundMap
+    from groundmap.methods import GroundMap
     saved = GroundMap.load(out).meta["located_thresholds"]
     line = next(l for l in printed.splitlines() if l.startswith("located thresholds at 20% false locations"))
     assert saved and all(f"{size} {t['threshold']:.4f} (20 null samples)" in line for size, t in saved.items())

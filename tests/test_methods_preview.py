@@ -3,8 +3,8 @@
 import cv2
 import numpy as np
 
-from methods import GroundMap
-from methods.preview import feature_picture, preview_image, save_preview
+from groundmap.methods import GroundMap
+from groundmap.methods.preview import feature_picture, preview_image, save_preview
 
 
 def _map(features):

@@ -6,13 +6,13 @@ import cv2
 import numpy as np
 import pytest
 
-from datasets.errors import UserError
-from datasets.plan import SurveyPlan
-from datasets.session import Frame, Session
-from methods.features import i20_ratio
-from methods.mosaic_global import mosaic_global, save_pair_graph
-from methods.pair_registration import register_pair
-from methods.pose_graph import solve_placements
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.plan import SurveyPlan
+from groundmap.datasets.session import Frame, Session
+from groundmap.methods.features import i20_ratio
+from groundmap.methods.mosaic_global import mosaic_global, save_pair_graph
+from groundmap.methods.pair_registration import register_pair
+from groundmap.methods.pose_graph import solve_placements
 
 MM_PER_PX = 1.25
 H, W = 120, 160

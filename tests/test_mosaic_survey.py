@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from datasets import Frame, Pose, Session, SurveyPlan
+from groundmap.datasets import Frame, Pose, Session, SurveyPlan
 
 MM_PER_PX = 1.25
 FRAME = (240, 320)

@@ -16,11 +16,11 @@ import cv2
 import numpy as np
 import pytest
 
-from bench.main import main
-from datasets import SurveyPlan, UserError, read_session
-from datasets.mcap_io import SessionWarning
-from datasets.recorder import Trigger, record
-from datasets.sources import Capture, CameraSource, FrameSource, ImageFolderSource
+from groundmap.bench.main import main
+from groundmap.datasets import SurveyPlan, UserError, read_session
+from groundmap.datasets.mcap_io import SessionWarning
+from groundmap.datasets.recorder import Trigger, record
+from groundmap.datasets.sources import Capture, CameraSource, FrameSource, ImageFolderSource
 from mcap_support import texture
 
 REPO = Path(__file__).resolve().parents[1]
@@ -180,7 +180,7 @@ def test_sigkilled_recording_keeps_its_flushed_frames(tmp_path, shots):
         cv2.imwrite(str(tmp_path / f"cam_{k:04d}.png"), image)
     out = tmp_path / "killed.mcap"
     env = {**os.environ, "PYTHONPATH": str(REPO), "OPENCV_LOG_LEVEL": "ERROR"}
-    proc = subprocess.Popen([sys.executable, "-m", "bench.main", "record", "camera", str(tmp_path / "cam_%04d.png"),
+    proc = subprocess.Popen([sys.executable, "-m", "groundmap.bench.main", "record", "camera", str(tmp_path / "cam_%04d.png"),
                              "--api", "images", "--format", "png", "--no-progress", "--out", str(out)],
                             stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     try:

@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 
-from datasets import UserError
-from methods.features import i20_ratio, log_enhance
-from methods.similarity import (Peak, box_energies, correlate, energy_integral, fft_shape, find_peak, inverse_norms,
+from groundmap.datasets import UserError
+from groundmap.methods.features import i20_ratio, log_enhance
+from groundmap.methods.similarity import (Peak, box_energies, correlate, energy_integral, fft_shape, find_peak, inverse_norms,
                                 phase_correlation, phase_correlation_surface, schwartz_scores, spectrum, window_energy)
 
 CROPS = [(60, 120), (120, 160), (200, 300)]

@@ -11,12 +11,12 @@ import psutil
 import pytest
 from mcap_support import PlantedFloor, texture
 
-from bench.main import main
-from bench.speed import (TARGET_CROP, TRACKING_RADIUS_PX, PeakMemory, baseline_locate, check_targets, cpu_model, sample_indices,
+from groundmap.bench.main import main
+from groundmap.bench.speed import (TARGET_CROP, TRACKING_RADIUS_PX, PeakMemory, baseline_locate, check_targets, cpu_model, sample_indices,
                          serpentine_order)
-from bench.track import Tracker
-from datasets import write_session
-from datasets.session import Session
+from groundmap.bench.track import Tracker
+from groundmap.datasets import write_session
+from groundmap.datasets.session import Session
 
 ROW_KEYS = {"method", "crop", "queries", "map_build_s", "first_global_ms", "global_ms", "tracking_ms",
             "baseline_ms", "ratio", "global_correct", "tracking_correct", "baseline_correct", "exhaustive_agreement",

@@ -6,11 +6,11 @@ import cv2
 import numpy as np
 import pytest
 
-from datasets import Pose, UserError, pixel_to_floor
-from datasets.synthetic.camera import Camera, render_view
-from datasets.synthetic.floors import FLOOR_KINDS, Floor, render_floor
-from datasets.synthetic.layouts import rasterize
-from datasets.synthetic.lighting import DayLight, LightingModel
+from groundmap.datasets import Pose, UserError, pixel_to_floor
+from groundmap.datasets.synthetic.camera import Camera, render_view
+from groundmap.datasets.synthetic.floors import FLOOR_KINDS, Floor, render_floor
+from groundmap.datasets.synthetic.layouts import rasterize
+from groundmap.datasets.synthetic.lighting import DayLight, LightingModel
 
 QUIET = Camera(corner_illumination=1.0, electrons_at_white=1e12, read_noise_electrons=0.0)
 NEUTRAL = DayLight()

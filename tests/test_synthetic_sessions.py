@@ -4,13 +4,13 @@ import cv2
 import numpy as np
 import pytest
 
-from bench.main import main
-from datasets import SurveyPlan, UserError, read_session
-from datasets.synthetic.camera import Camera, render_view
-from datasets.synthetic.dataset import dataset_floor, record_dataset
-from datasets.synthetic.geometry import floor_extent, survey_footprint, view_corners
-from datasets.synthetic.lighting import DayLight
-from datasets.synthetic.survey import (StopErrors, make_offmap_queries, make_queries, make_survey,
+from groundmap.bench.main import main
+from groundmap.datasets import SurveyPlan, UserError, read_session
+from groundmap.datasets.synthetic.camera import Camera, render_view
+from groundmap.datasets.synthetic.dataset import dataset_floor, record_dataset
+from groundmap.datasets.synthetic.geometry import floor_extent, survey_footprint, view_corners
+from groundmap.datasets.synthetic.lighting import DayLight
+from groundmap.datasets.synthetic.survey import (StopErrors, make_offmap_queries, make_queries, make_survey,
                                        offmap_poses, query_poses)
 from test_synthetic import content_shift
 

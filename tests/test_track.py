@@ -11,16 +11,16 @@ import pytest
 from mcap_support import STEP, T0, PlantedFloor
 from rosbags.highlevel import AnyReader
 
-import methods
-from bench.main import main
-from bench.track import (ANNOTATIONS_TOPIC, MAP_TOPIC, MOTION_MEMORY, POSE_PX_TOPIC, POSE_TOPIC, GLOBAL, TRACK,
+from groundmap import methods
+from groundmap.bench.main import main
+from groundmap.bench.track import (ANNOTATIONS_TOPIC, MAP_TOPIC, MOTION_MEMORY, POSE_PX_TOPIC, POSE_TOPIC, GLOBAL, TRACK,
                          WIDE, Tracker, TrackWriter, run_track)
-from bench.track_pool import GlobalSearches
-from datasets import write_session
-from datasets.errors import UserError
-from datasets.mcap_io import load_bag, read_session
-from datasets.message_decoding import decoder_for
-from datasets.session import Session, quaternion_to_yaw
+from groundmap.bench.track_pool import GlobalSearches
+from groundmap.datasets import write_session
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.mcap_io import load_bag, read_session
+from groundmap.datasets.message_decoding import decoder_for
+from groundmap.datasets.session import Session, quaternion_to_yaw
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from methods import Estimate, GroundMap, Method
+from groundmap.methods import Estimate, GroundMap, Method
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
