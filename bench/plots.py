@@ -120,7 +120,7 @@ def write_figures(folder: Path, trials: pd.DataFrame, summary: dict, maps: dict[
 
     ``maps`` gives each method's map file; a missing one skips that picture.
     """
-    from groundmap.methods.groundmap import GroundMap
+    from groundmap.methods.map import GroundMap
 
     figures = Path(folder) / "figures"
     written = []

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from groundmap.datasets.errors import UserError
-from groundmap.methods.processes import process_pool, usable_cores
+from groundmap.methods.core.threads import process_pool, usable_cores
 
 SCHEDULER_TIMEOUT = "10s"   # how long to try reaching a Dask scheduler
 
@@ -76,7 +76,7 @@ def task_pool(workers: int | None, scheduler: str | None):
     """Yield a :class:`TaskPool` of ``workers`` local processes, or of the Dask cluster at ``scheduler``.
 
     One worker runs the tasks in this process, in the order submitted;
-    more run in spawned processes (:func:`methods.processes.process_pool`).
+    more run in spawned processes (:func:`methods.core.threads.process_pool`).
     """
     if scheduler:
         try:

@@ -21,7 +21,7 @@ CAMERA_PREFIX = "camera:"
 def register(subparsers) -> None:
     """Add the ``track`` and ``speed`` sub-commands."""
     from .speed import DEFAULT_REPEAT, PRIOR_JITTER_PX, TRACKING_RADIUS_PX
-    from .track import (ANNOTATIONS_TOPIC, DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
+    from groundmap.methods.tracking.tracker import (ANNOTATIONS_TOPIC, DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
                         DEFAULT_WIDE_RADIUS_PX, MAP_TOPIC, POSE_PX_TOPIC, POSE_TOPIC)
 
     t = subparsers.add_parser(
@@ -114,7 +114,7 @@ def _frames_of(args):
     if args.source.startswith(CAMERA_PREFIX):
         from groundmap.datasets.sources import CameraSource, parse_device
 
-        from .track import source_frames
+        from groundmap.methods.tracking.tracker import source_frames
 
         device = args.source[len(CAMERA_PREFIX):]
         if not device:
@@ -134,8 +134,8 @@ def track_command(args) -> int:
     from groundmap import methods
     from groundmap.methods import GroundMap
 
-    from .track import Tracker, TrackWriter, run_track
-    from .track_pool import GlobalSearches
+    from groundmap.methods.tracking.tracker import Tracker, TrackWriter, run_track
+    from groundmap.methods.tracking.pool import GlobalSearches
 
     if args.out.is_dir():
         raise UserError(f"{args.out}: is a folder; give a file name such as track.mcap")

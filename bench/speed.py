@@ -8,7 +8,7 @@ then, for every crop, the same ``repeat`` query crops are located
   ``first_global_ms``),
 * in a tracking window around the true place moved by up to
   :data:`PRIOR_JITTER_PX` px (``tracking_ms``), of the size
-  :class:`bench.track.Tracker` opens when its predictions are off by that
+  :class:`methods.tracking.tracker.Tracker` opens when its predictions are off by that
   much (``Tracker.radius_for``),
 * and by the baseline ``cv2.matchTemplate(TM_CCORR_NORMED)`` of the gray
   crop on the same map's gray mosaic (``baseline_ms``), so that
@@ -21,7 +21,7 @@ Each answer is also judged against the map-relative truth of the bench
 method's global answers are compared with its exhaustive search (the same
 config with ``coarse_levels = 0``). Finally the first method tracks the
 query frames replayed as a path (a serpentine through the columns) with
-:func:`bench.track.run_track`, writing its MCAP as ``groundmap track`` does,
+:func:`methods.tracking.tracker.run_track`, writing its MCAP as ``groundmap track`` does,
 for a frames-per-second figure: with a whole-map search worker per core
 (``--workers``) and in one process. :func:`check_targets` reads the report
 against the targets of issue 6.
@@ -51,15 +51,15 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.mcap_io import read_session
 from groundmap.datasets.plan import plan_of
 from groundmap.datasets.session import Frame, Session
-from groundmap.methods.features import to_gray
-from groundmap.methods.processes import core_budget
-from groundmap.methods.similarity import one_opencv_thread
+from groundmap.methods.core.features import to_gray
+from groundmap.methods.core.threads import core_budget
+from groundmap.methods.core.scores import one_opencv_thread
 
 from .crops import centred_crop, parse_crop
 from .matrix import load_matrix
-from .track import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX, DEFAULT_WIDE_RADIUS_PX,
+from groundmap.methods.tracking.tracker import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX, DEFAULT_WIDE_RADIUS_PX,
                     Tracker, TrackSummary, TrackWriter, run_track)
-from .track_pool import GlobalSearches
+from groundmap.methods.tracking.pool import GlobalSearches
 from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
 
 DEFAULT_REPEAT = 10

@@ -15,7 +15,7 @@ import os
 import time
 
 from groundmap.datasets.errors import UserError
-from groundmap.methods.groundmap import GroundMap
+from groundmap.methods.map import GroundMap
 
 from .matrix import OFFMAP_SET, QUERIES, MethodSpec, RunGroup, Trial
 
@@ -63,7 +63,7 @@ def _limit_threads(threads: int | None) -> None:
     if threads is not None:
         import cv2
 
-        from groundmap.methods.similarity import set_fft_threads
+        from groundmap.methods.core.scores import set_fft_threads
 
         cv2.setNumThreads(threads)
         set_fft_threads(threads)

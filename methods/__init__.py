@@ -1,6 +1,6 @@
 """Localization methods behind one interface: build a map once, locate many images.
 
->>> import methods
+>>> from groundmap import methods
 >>> m = methods.get("i20_ratio")
 >>> gmap = m.build_map(survey)          # doctest: +SKIP
 >>> est = m.locate(gmap, image)         # doctest: +SKIP
@@ -8,10 +8,10 @@
 
 from .base import Method
 from .estimate import Estimate
-from .groundmap import GroundMap
+from .map import GroundMap
 from .registry import DEFAULT_METHOD, available, get, register
 
 # Built-in methods register themselves on import (filled in as they land).
-from . import builtin  # noqa: E402,F401
+from .plugins import builtin  # noqa: E402,F401
 
 __all__ = ["DEFAULT_METHOD", "Estimate", "GroundMap", "Method", "available", "get", "register"]

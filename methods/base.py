@@ -19,7 +19,7 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Session
 
 from .estimate import Estimate
-from .groundmap import GroundMap
+from .map import GroundMap
 
 
 @dataclasses.dataclass(frozen=True)

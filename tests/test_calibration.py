@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from groundmap.datasets.errors import UserError
-from groundmap.methods.calibration import (Calibration, calibrate, exceedance_rate, frame_crops,
+from groundmap.methods.locate.calibration import (Calibration, calibrate, exceedance_rate, frame_crops,
                                  min_null_samples, null_crop_scores, threshold_at_rate)
 
 
@@ -115,8 +115,8 @@ def _tiled_floor(rng, rows: int, cols: int, prints: int | None, tile: int = 100)
 def test_located_threshold_from_false_places_holds_on_unmapped_floor(prints):
     """Map crops matched away from their true place set a threshold that unmapped floor rarely beats,
     also when the floor repeats a few prints (which mirrored crops would not model)."""
-    from groundmap.methods.rotation import locate_turned
-    from groundmap.methods.search import MapSearcher
+    from groundmap.methods.locate.robust import locate_turned
+    from groundmap.methods.core.search import MapSearcher
 
     rng = np.random.default_rng(4)
     floor = _tiled_floor(rng, 4, 10, prints)

@@ -8,7 +8,7 @@ import pytest
 from groundmap.datasets import Pose, SurveyPlan, UserError, pixel_to_floor
 from groundmap.datasets.session import quaternion_to_yaw, yaw_to_quaternion
 from groundmap.methods import Estimate, GroundMap
-from groundmap.methods.groundmap import fit_similarity
+from groundmap.methods.map import fit_similarity
 
 
 def test_pixel_to_floor_centre_and_axes():

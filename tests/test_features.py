@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from groundmap.datasets import UserError
-from groundmap.methods.features import (as_feature, i20_angle, i20_ratio, log_enhance, log_kernel, normalize_gray,
+from groundmap.methods.core.features import (as_feature, i20_angle, i20_ratio, log_enhance, log_kernel, normalize_gray,
                               orientation_tensor, to_gray)
 
 # The 5×5 LoG kernel printed in thesis Section 4.3.1 (σ = 0.25).

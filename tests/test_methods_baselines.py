@@ -10,11 +10,11 @@ from test_mosaic_survey import make_survey, make_texture
 
 from groundmap import methods
 from groundmap.datasets import UserError
-from groundmap.methods.features import normalize_gray
-from groundmap.methods.orb import vote_centres, vote_peaks
-from groundmap.methods.phase_corr import PhaseSearcher
-from groundmap.methods.search import reduce
-from groundmap.methods.similarity import phase_correlation_surface
+from groundmap.methods.core.features import normalize_gray
+from groundmap.methods.plugins.orb import vote_centres, vote_peaks
+from groundmap.methods.plugins.phase_corr import PhaseSearcher
+from groundmap.methods.core.search import reduce
+from groundmap.methods.core.scores import phase_correlation_surface
 
 # Top-left corners of planted crops in the texture map, and crop sizes (as the bench's).
 PLACES = [(37, 52), (402, 311), (611, 118)]

@@ -88,7 +88,7 @@ def test_map_build_with_settings(survey_file, tmp_path, capsys):
 
 
 def test_settings_of_list_fields_are_json_lists():
-    from groundmap.methods.cli import parse_settings
+    from groundmap.bench.map_cli import parse_settings
 
     assert parse_settings("i20_ratio_global", ["calibrate_shapes=[]", "fallback_degrees=[-4, 4.5]"]) == \
         {"calibrate_shapes": [], "fallback_degrees": [-4, 4.5]}

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 
 from groundmap.methods import GroundMap
-from groundmap.methods.preview import feature_picture, preview_image, save_preview
+from groundmap.methods.mosaic.preview import feature_picture, preview_image, save_preview
 
 
 def _map(features):

@@ -5,9 +5,9 @@ import pytest
 from test_mosaic_survey import make_survey, make_texture
 
 from groundmap.datasets import Session, SurveyPlan, UserError
-from groundmap.methods.features import i20_ratio, normalize_gray
-from groundmap.methods.mosaic_sequential import frames_in_use, mosaic_sequential
-from groundmap.methods.pair_registration import register_pair
+from groundmap.methods.core.features import i20_ratio, normalize_gray
+from groundmap.methods.mosaic.sequential import frames_in_use, mosaic_sequential
+from groundmap.methods.mosaic.pair_registration import register_pair
 
 
 @pytest.fixture(scope="module")

@@ -9,10 +9,10 @@ import pytest
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan
 from groundmap.datasets.session import Frame, Session
-from groundmap.methods.features import i20_ratio
-from groundmap.methods.mosaic_global import mosaic_global, save_pair_graph
-from groundmap.methods.pair_registration import register_pair
-from groundmap.methods.pose_graph import solve_placements
+from groundmap.methods.core.features import i20_ratio
+from groundmap.methods.mosaic.global_mosaic import mosaic_global, save_pair_graph
+from groundmap.methods.mosaic.pair_registration import register_pair
+from groundmap.methods.mosaic.pose_graph import solve_placements
 
 MM_PER_PX = 1.25
 H, W = 120, 160

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from groundmap.methods.pose_graph import solve_placements
+from groundmap.methods.mosaic.pose_graph import solve_placements
 
 COLUMNS, STOPS = 9, 17
 COLUMN_STEP, STOP_STEP = 224.0, 112.0  # the thesis plan in map pixels at 1.25 mm/px

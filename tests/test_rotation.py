@@ -4,10 +4,10 @@ import cv2
 import numpy as np
 import pytest
 
-from groundmap.methods.features import orientation_tensor
-from groundmap.methods.rotation import (centre_weights, dominant_orientation, estimate_yaw, refine_yaw,
+from groundmap.methods.core.features import orientation_tensor
+from groundmap.methods.locate.robust import (centre_weights, dominant_orientation, estimate_yaw, refine_yaw,
                               rotate_image, rotation_search, scale_image, warp_view)
-from groundmap.methods.similarity import find_peak, schwartz_scores
+from groundmap.methods.core.scores import find_peak, schwartz_scores
 
 H, W = 240, 320
 
@@ -124,9 +124,9 @@ def _view_at(big, centre, yaw, scale, shape=(H, W)):
 
 @pytest.mark.parametrize("yaw_deg, scale", [(2.5, 1.02), (-3.0, 0.975), (0.0, 1.0)])
 def test_locate_turned_recovers_place_yaw_and_scale(yaw_deg, scale):
-    from groundmap.methods.features import i20_ratio
-    from groundmap.methods.rotation import locate_turned
-    from groundmap.methods.search import MapSearcher
+    from groundmap.methods.core.features import i20_ratio
+    from groundmap.methods.locate.robust import locate_turned
+    from groundmap.methods.core.search import MapSearcher
 
     big = _wood(seed=6, size=700)
     searcher = MapSearcher(i20_ratio(big))
@@ -145,9 +145,9 @@ def test_locate_turned_recovers_place_yaw_and_scale(yaw_deg, scale):
 @pytest.mark.parametrize("yaw_deg", [1.2, -2.0, 0.0])
 def test_tensor_yaw_reads_the_planted_turn_from_the_match(yaw_deg):
     """The phase of the unturned match is twice the turn (I20/|I11| features): no yaw search needed."""
-    from groundmap.methods.features import i20_ratio
-    from groundmap.methods.rotation import tensor_yaw
-    from groundmap.methods.search import MapSearcher
+    from groundmap.methods.core.features import i20_ratio
+    from groundmap.methods.locate.robust import tensor_yaw
+    from groundmap.methods.core.search import MapSearcher
 
     big = _wood(seed=6, size=700)
     searcher = MapSearcher(i20_ratio(big))
@@ -158,9 +158,9 @@ def test_tensor_yaw_reads_the_planted_turn_from_the_match(yaw_deg):
 
 @pytest.mark.parametrize("yaw_deg, scale", [(1.5, 1.0), (-2.5, 1.015)])
 def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw_deg, scale):
-    from groundmap.methods.features import i20_ratio
-    from groundmap.methods.rotation import locate_robust
-    from groundmap.methods.search import MapSearcher
+    from groundmap.methods.core.features import i20_ratio
+    from groundmap.methods.locate.robust import locate_robust
+    from groundmap.methods.core.search import MapSearcher
 
     big = _wood(seed=6, size=700)
     searcher = MapSearcher(i20_ratio(big))
@@ -196,8 +196,8 @@ def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw
 @pytest.mark.parametrize("yaw_deg, scale", [(3.0, 1.0), (-2.0, 1.02), (3.0, 0.98)])
 def test_moved_orientation_features_are_those_of_the_warped_picture(yaw_deg, scale):
     """What the robust locate's turned and scaled searches use instead of computing the features again."""
-    from groundmap.methods.features import i20_ratio
-    from groundmap.methods.rotation import turn_features, warp_view
+    from groundmap.methods.core.features import i20_ratio
+    from groundmap.methods.locate.robust import turn_features, warp_view
 
     crop = _wood(seed=8, size=400)[100:300, 50:350]
     yaw, margin = np.radians(yaw_deg), 12

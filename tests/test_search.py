@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from groundmap.datasets import UserError
-from groundmap.methods.features import i20_ratio, log_enhance, normalize_gray
-from groundmap.methods.search import EXHAUSTIVE_PLACEMENTS, MapSearcher, phase_robustness, reduce
-from groundmap.methods.similarity import Peak, find_peak, schwartz_scores
+from groundmap.methods.core.features import i20_ratio, log_enhance, normalize_gray
+from groundmap.methods.core.search import EXHAUSTIVE_PLACEMENTS, MapSearcher, phase_robustness, reduce
+from groundmap.methods.core.scores import Peak, find_peak, schwartz_scores
 
 CROPS = [(60, 120), (120, 160), (200, 300)]
 MAP_SHAPE = (420, 520)
@@ -234,7 +234,7 @@ def test_searcher_refuses_bad_maps(image, kwargs, message):
 def test_excluded_placements_give_the_best_false_place(planted, coarse):
     """With the true place excluded (a null sample) the search answers the best placement whose
     window does not overlap the truth, as the exhaustive surface with that place blanked out does."""
-    from groundmap.methods.rotation import overlapping_placements
+    from groundmap.methods.locate.robust import overlapping_placements
 
     image, searcher, crops = planted
     for (x, y), template in crops:

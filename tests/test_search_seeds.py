@@ -7,10 +7,10 @@ import cv2
 import numpy as np
 import pytest
 
-from groundmap.methods import search
-from groundmap.methods.features import log_enhance
-from groundmap.methods.search import MIN_SHIFT_ROBUSTNESS, MapSearcher, _Query, shift_robustness
-from groundmap.methods.similarity import find_peak, schwartz_scores
+from groundmap.methods.core import search
+from groundmap.methods.core.features import log_enhance
+from groundmap.methods.core.search import MIN_SHIFT_ROBUSTNESS, MapSearcher, _Query, shift_robustness
+from groundmap.methods.core.scores import find_peak, schwartz_scores
 
 MAP_SHAPE = (480, 600)
 
@@ -174,7 +174,7 @@ def test_exhaustive_peak_of_planted_crop_matches_find_peak(ratio_map):
 
 
 def test_one_opencv_thread_restores_the_thread_count():
-    from groundmap.methods.similarity import one_opencv_thread
+    from groundmap.methods.core.scores import one_opencv_thread
 
     before = cv2.getNumThreads()
     with pytest.raises(RuntimeError):

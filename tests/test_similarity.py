@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from groundmap.datasets import UserError
-from groundmap.methods.features import i20_ratio, log_enhance
-from groundmap.methods.similarity import (Peak, box_energies, correlate, energy_integral, fft_shape, find_peak, inverse_norms,
+from groundmap.methods.core.features import i20_ratio, log_enhance
+from groundmap.methods.core.scores import (Peak, box_energies, correlate, energy_integral, fft_shape, find_peak, inverse_norms,
                                 phase_correlation, phase_correlation_surface, schwartz_scores, spectrum, window_energy)
 
 CROPS = [(60, 120), (120, 160), (200, 300)]

@@ -14,7 +14,7 @@ from mcap_support import PlantedFloor, texture
 from groundmap.bench.main import main
 from groundmap.bench.speed import (TARGET_CROP, TRACKING_RADIUS_PX, PeakMemory, baseline_locate, check_targets, cpu_model, sample_indices,
                          serpentine_order)
-from groundmap.bench.track import Tracker
+from groundmap.methods.tracking.tracker import Tracker
 from groundmap.datasets import write_session
 from groundmap.datasets.session import Session
 

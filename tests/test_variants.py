@@ -10,8 +10,8 @@ import pytest
 from groundmap import methods
 from groundmap.datasets.errors import UserError
 from groundmap.methods import GroundMap
-from groundmap.methods.rotation import warp_view
-from groundmap.methods.schwartz_methods import GlobalRatioConfig, shape_label
+from groundmap.methods.locate.robust import warp_view
+from groundmap.methods.plugins.schwartz import GlobalRatioConfig, shape_label
 from test_mosaic_survey import make_survey, make_texture
 
 SHAPE = (120, 160)
@@ -96,7 +96,7 @@ def test_too_few_null_queries_is_a_user_error():
 
 
 def test_tail_threshold_keeps_the_rate_in_most_calibrations():
-    from groundmap.methods.calibration import tail_threshold, threshold_at_rate
+    from groundmap.methods.locate.calibration import tail_threshold, threshold_at_rate
 
     over_tail, over_max = 0, 0
     for seed in range(40):
@@ -122,13 +122,13 @@ def test_yaw_search_is_checked():
 @pytest.fixture
 def workers_allowed(monkeypatch):
     """As in the groundmap commands: a map build may start worker processes."""
-    from groundmap.methods import processes
+    from groundmap.methods.core import threads
 
-    monkeypatch.setattr(processes, "_workers_allowed", True)
+    monkeypatch.setattr(threads, "_workers_allowed", True)
 
 
 def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(built, workers_allowed):
-    from groundmap.methods.processes import core_budget
+    from groundmap.methods.core.threads import core_budget
 
     if core_budget() < 2:
         pytest.skip("one usable core: calibration runs in process")
@@ -141,13 +141,13 @@ def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(built, 
 def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(built, monkeypatch, inside_bench_worker):
     """A bench worker (FFT threads capped to its share) and a library caller that did not allow it
     calibrate in process."""
-    import groundmap.methods.schwartz_methods as schwartz
-    from groundmap.methods import processes
-    from groundmap.methods.similarity import fft_threads, set_fft_threads
+    import groundmap.methods.plugins.schwartz as schwartz
+    from groundmap.methods.core import threads
+    from groundmap.methods.core.scores import fft_threads, set_fft_threads
 
     _, method, gmap = built
     monkeypatch.setattr(schwartz, "process_pool", None)   # would fail if used
-    monkeypatch.setattr(processes, "_workers_allowed", inside_bench_worker)
+    monkeypatch.setattr(threads, "_workers_allowed", inside_bench_worker)
     previous = fft_threads()
     set_fft_threads(1 if inside_bench_worker else -1)
     try:

@@ -23,11 +23,11 @@ import numpy as np
 import pytest
 
 from groundmap.bench.speed import TRACKING_RADIUS_PX
-from groundmap.methods.features import i20_ratio, log_enhance, orientation_tensor
-from groundmap.methods.pair_registration import register_pair
-from groundmap.methods.rotation import SAMPLE_STRIDE, locate_robust, tensor_yaw, turn_features, warp_view
-from groundmap.methods.search import MapSearcher
-from groundmap.methods.similarity import find_peak, one_opencv_thread, schwartz_scores
+from groundmap.methods.core.features import i20_ratio, log_enhance, orientation_tensor
+from groundmap.methods.mosaic.pair_registration import register_pair
+from groundmap.methods.locate.robust import SAMPLE_STRIDE, locate_robust, tensor_yaw, turn_features, warp_view
+from groundmap.methods.core.search import MapSearcher
+from groundmap.methods.core.scores import find_peak, one_opencv_thread, schwartz_scores
 
 MAP_SHAPE = (2112, 2032)
 CROP = (120, 160)

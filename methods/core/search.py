@@ -5,7 +5,7 @@ reductions, their spectra at fast FFT sizes, the integral images of their
 energy, the window norms per template shape — and answers three kinds of
 question:
 
-* ``scores(t)``: the same surface as :func:`methods.similarity.schwartz_scores`;
+* ``scores(t)``: the same surface as :func:`methods.core.scores.schwartz_scores`;
 * ``locate(t)``: global search, coarse-to-fine by default. The template and
   the map are reduced (``cv2.pyrDown``, real and imaginary parts as two
   channels); the best peaks of a *candidate level* one halving below
@@ -32,7 +32,7 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 
 from .features import as_feature
-from .similarity import (Peak, box_energies, check_template, correlate, energy_floor, energy_integral,
+from .scores import (Peak, box_energies, check_template, correlate, energy_floor, energy_integral,
                          fft_shape, inverse_norms, local_maxima, normalize_scores, peak_in, spectrum,
                          subpixel_peak, template_energy, window_energy)
 
@@ -576,7 +576,7 @@ class MapSearcher:
         ndarray of float32
             Shape (H − h + 1, W − w + 1), or (y1 − y0 + 1, x1 − x0 + 1) for a
             window (placements outside the map score 0). Same values as
-            :func:`methods.similarity.schwartz_scores`.
+            :func:`methods.core.scores.schwartz_scores`.
         """
         t = self._template(template)
         (wx0, wy0, wx1, wy1), ((y0, y1), (x0, x1)) = self._window(window, t.shape)

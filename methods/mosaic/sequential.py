@@ -30,8 +30,8 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan, plan_of
 from groundmap.datasets.session import Session
 
-from .features import to_gray
-from .mosaic_common import MosaicResult, compose, shift_to_canvas
+from groundmap.methods.core.features import to_gray
+from .compose import MosaicResult, compose, shift_to_canvas
 from .pair_registration import register_pair
 
 FeatureFn = Callable[[np.ndarray], np.ndarray]
@@ -76,7 +76,7 @@ def chain_column(feats: list[np.ndarray], step_px: float, search_px: int, *, sco
     search_px : int
         Half-width of the search around the nominal step, in x and y.
     score, min_overlap
-        See :func:`methods.pair_registration.register_pair`.
+        See :func:`methods.mosaic.pair_registration.register_pair`.
 
     Returns
     -------

@@ -14,7 +14,7 @@ is built in named stages:
 4. ``accept`` — a pair counts when its score passes the threshold, its peak
    is inside the search window and it lies near its nominal offset;
 5. ``solve_placements`` — all placements at once by robust least squares,
-   anchored weakly to the recorded poses (:mod:`methods.pose_graph`);
+   anchored weakly to the recorded poses (:mod:`methods.mosaic.pose_graph`);
 6. compose — gray and features feathered (weights falling to 0 at frame
    borders, so seams carry no false texture), every frame at its sub-pixel
    placement.
@@ -40,11 +40,11 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan
 from groundmap.datasets.session import Session
 
-from .calibration import calibrate
-from .features import to_gray
-from .mosaic_common import MosaicResult, compose, shift_to_canvas
-from .mosaic_sequential import survey_layout
-from .processes import thread_budget
+from groundmap.methods.locate.calibration import calibrate
+from groundmap.methods.core.features import to_gray
+from .compose import MosaicResult, compose, shift_to_canvas
+from .sequential import survey_layout
+from groundmap.methods.core.threads import thread_budget
 from .pair_registration import register_pair
 from .pose_graph import solve_placements
 
@@ -176,7 +176,7 @@ def register_pairs(pairs: list[Pair], feats: dict, register, *, mask: np.ndarray
                    min_overlap: float, desc: str) -> list:
     """``register(feat_a, feat_b, nominal, search_px, score=, mask_a=, mask_b=, min_overlap=)`` per pair.
 
-    The pairs are shared among :func:`methods.processes.thread_budget` threads: a registration is
+    The pairs are shared among :func:`methods.core.threads.thread_budget` threads: a registration is
     mostly FFTs and array arithmetic, which run without the GIL.
     """
     def one(p: Pair):
@@ -274,7 +274,7 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
         Seed of the null-pair draw.
     register : callable
         Pair registration with the signature of
-        :func:`methods.pair_registration.register_pair`.
+        :func:`methods.mosaic.pair_registration.register_pair`.
 
     Returns
     -------

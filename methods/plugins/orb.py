@@ -38,12 +38,12 @@ import numpy as np
 
 from groundmap.datasets.errors import UserError
 
-from .estimate import Estimate
-from .features import normalize_gray
-from .groundmap import GroundMap
-from .mosaic_common import MosaicResult, frame_transform
-from .mosaic_method import MosaicConfig, MosaicMethod, tracking_prior
-from .registry import register
+from groundmap.methods.estimate import Estimate
+from groundmap.methods.core.features import normalize_gray
+from groundmap.methods.map import GroundMap
+from groundmap.methods.mosaic.compose import MosaicResult, frame_transform
+from .feature_method import MosaicConfig, MosaicMethod, tracking_prior
+from groundmap.methods.registry import register
 
 #: OpenCV's id of the LSH index in FLANN (``cvflann::FLANN_INDEX_LSH``).
 FLANN_INDEX_LSH = 6

@@ -25,14 +25,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 
-from .estimate import Estimate
-from .features import normalize_gray
-from .groundmap import GroundMap
-from .mosaic_method import MosaicMethod, estimate_from_peak
-from .registry import register
-from .schwartz_methods import SchwartzConfig
-from .search import EXHAUSTIVE_PLACEMENTS, MIN_COARSE_SIDE, _candidates, reduce
-from .similarity import (Peak, _hann, _whiten, _workers, fft_shape, find_peak,
+from groundmap.methods.estimate import Estimate
+from groundmap.methods.core.features import normalize_gray
+from groundmap.methods.map import GroundMap
+from .feature_method import MosaicMethod, estimate_from_peak
+from groundmap.methods.registry import register
+from .schwartz import SchwartzConfig
+from groundmap.methods.core.search import EXHAUSTIVE_PLACEMENTS, MIN_COARSE_SIDE, _candidates, reduce
+from groundmap.methods.core.scores import (Peak, _hann, _whiten, _workers, fft_shape, find_peak,
                          phase_correlation_surface, spectrum)
 
 #: Radius (px, Chebyshev) that separates distinct peaks, as in ``find_peak``.
@@ -116,9 +116,9 @@ class PhaseSearcher:
         """Best top-left placement of ``template`` among ``window = (x0, y0, x1, y1)`` (inclusive).
 
         Coarse-to-fine unless the window has at most
-        :data:`methods.search.EXHAUSTIVE_PLACEMENTS` placements or the
+        :data:`methods.core.search.EXHAUSTIVE_PLACEMENTS` placements or the
         reduced template would be smaller than
-        :data:`methods.search.MIN_COARSE_SIDE`; then the window is
+        :data:`methods.core.search.MIN_COARSE_SIDE`; then the window is
         correlated at full resolution at once. Coarse-to-fine, ``second`` is
         the best other refined candidate more than :data:`EXCLUSION_PX` away.
         """

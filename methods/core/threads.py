@@ -13,7 +13,7 @@ import multiprocessing
 import os
 import signal
 
-from .similarity import fft_threads
+from .scores import fft_threads
 
 
 #: Whether this process's own work may start worker processes (see :func:`allow_worker_processes`).
@@ -39,7 +39,7 @@ def usable_cores() -> int:
 
 def thread_budget() -> int:
     """Threads this process's own work may keep busy: every usable core, or the share that
-    :func:`methods.similarity.set_fft_threads` gave a bench worker."""
+    :func:`methods.core.scores.set_fft_threads` gave a bench worker."""
     cap = fft_threads()
     return usable_cores() if cap < 1 else min(cap, usable_cores())
 

@@ -46,7 +46,7 @@ from groundmap.datasets.recorder import interrupts_deferred
 from groundmap.datasets.session import Frame, Pose
 from groundmap.datasets.sources import FrameSource
 from groundmap.methods import Estimate, GroundMap, Method
-from groundmap.methods.similarity import one_opencv_thread
+from groundmap.methods.core.scores import one_opencv_thread
 
 #: The largest tracking window (half-size, map px); larger motion goes to the wide window.
 DEFAULT_RADIUS_PX = 48.0
@@ -240,7 +240,7 @@ class Tracker:
         """Locate one frame: in the windows around the prediction, else (or without one) in the whole map.
 
         ``searched()`` gives the frame's whole-map answer and the seconds it
-        took, found ahead (:mod:`bench.track_pool`; it may wait for it). It
+        took, found ahead (:mod:`methods.tracking.pool`; it may wait for it). It
         stands in for the whole-map search only where one is made, so the
         steps are the same without it.
         """
@@ -454,7 +454,7 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
               total: int | None = None, progress: bool = True, searches=None) -> TrackSummary:
     """Track ``frames`` in order; write each answer with ``writer``; Ctrl-C ends the run cleanly.
 
-    With ``searches`` (a started :class:`bench.track_pool.GlobalSearches`),
+    With ``searches`` (a started :class:`methods.tracking.pool.GlobalSearches`),
     up to its ``workers`` frames are read ahead, and those the tracker
     expects to search in the whole map (:meth:`Tracker.expects_global`) are
     located by the workers meanwhile; the steps are the same as without.

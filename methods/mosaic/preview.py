@@ -16,8 +16,8 @@ import numpy as np
 from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
 
-from .groundmap import GroundMap
-from .mosaic_common import frame_transform, to_uint8
+from groundmap.methods.map import GroundMap
+from .compose import frame_transform, to_uint8
 
 #: Outline colour (BGR) and opacity of the frame placements.
 OUTLINE_BGR = (0, 200, 255)

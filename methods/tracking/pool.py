@@ -3,7 +3,7 @@
 A whole-map locate depends on its frame alone, and the tracker can tell
 before the frame in front of one is answered that this one will be searched
 in the whole map (:meth:`bench.track.Tracker.expects_global`: the motion was
-too erratic for a tracking window). :func:`bench.track.run_track` sends such
+too erratic for a tracking window). :func:`methods.tracking.run.run_track` sends such
 frames here as it reads them, so that on a path the tracker cannot predict
 every core searches, while the main process answers the frames in order and
 writes them. The answers are those one process gives: a frame is answered by
@@ -25,8 +25,8 @@ import numpy as np
 
 from groundmap.datasets.errors import UserError
 from groundmap.methods import Estimate, GroundMap, Method
-from groundmap.methods.processes import process_pool
-from groundmap.methods.similarity import set_fft_threads
+from groundmap.methods.core.threads import process_pool
+from groundmap.methods.core.scores import set_fft_threads
 
 #: How long starting the workers may take (s) before it counts as failed.
 START_TIMEOUT_S = 300.0

@@ -31,16 +31,16 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Session
 
-from .calibration import Calibration, calibrate as calibrate_scores, min_null_samples, null_crop_scores
-from .estimate import Estimate
-from .features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
-from .groundmap import GroundMap
-from .mosaic_method import MosaicConfig, MosaicMethod, estimate_from_peak
-from .registry import register
-from .rotation import TurnedMatch, locate_robust
-from .search import MapSearcher
-from .processes import core_budget, process_pool
-from .similarity import one_opencv_thread, set_fft_threads
+from groundmap.methods.locate.calibration import Calibration, calibrate as calibrate_scores, min_null_samples, null_crop_scores
+from groundmap.methods.estimate import Estimate
+from groundmap.methods.core.features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
+from groundmap.methods.map import GroundMap
+from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak
+from groundmap.methods.registry import register
+from groundmap.methods.locate.robust import TurnedMatch, locate_robust
+from groundmap.methods.core.search import MapSearcher
+from groundmap.methods.core.threads import core_budget, process_pool
+from groundmap.methods.core.scores import one_opencv_thread, set_fft_threads
 
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -65,7 +65,7 @@ class SchwartzConfig(MosaicConfig):
     candidates : int
         How many coarse peaks are refined.
     robust : bool
-        Locate beyond the thesis (:func:`methods.rotation.locate_robust`):
+        Locate beyond the thesis (:func:`methods.locate.robust.locate_robust`):
         refine yaw and scale around the first place, try turned global
         searches when the score does not pass the located threshold, and
         set ``located`` from that threshold. False: the thesis's locate.
@@ -83,7 +83,7 @@ class SchwartzConfig(MosaicConfig):
         (docs/beyond-the-thesis.md).
     null_confidence : float
         Robust only: the threshold also keeps the rate with this confidence
-        in one calibration (:func:`methods.calibration.tail_threshold`).
+        in one calibration (:func:`methods.locate.calibration.tail_threshold`).
     calibrate_shapes : tuple of (int, int)
         Robust only: query shapes whose threshold ``build_map`` computes and
         saves with the map, besides whole survey frames (the pictures
@@ -103,7 +103,7 @@ class SchwartzConfig(MosaicConfig):
         Robust only: how the yaw is found around the first place. ``"grid"``
         searches ``turn_degrees`` and climbs (any features); ``"phase"``
         reads it from the phase of the match (I20/|I11| features only,
-        :func:`methods.rotation.tensor_yaw`): no search, so a query that
+        :func:`methods.locate.robust.tensor_yaw`): no search, so a query that
         passes the threshold costs one global search, for a less precise
         yaw (docs/beyond-the-thesis.md).
     """
@@ -202,7 +202,7 @@ class SchwartzMethod(MosaicMethod):
 
     Config = SchwartzConfig
     #: Features whose phase is ``arg I20``, so that ``yaw_search="phase"`` can read the yaw from a
-    #: match (:func:`methods.rotation.tensor_yaw`).
+    #: match (:func:`methods.locate.robust.tensor_yaw`).
     phase_is_orientation = False
 
     def searcher(self, gmap: GroundMap) -> MapSearcher:
@@ -266,7 +266,7 @@ class SchwartzMethod(MosaicMethod):
 
     def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, threshold: float | None = None,
               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
-        """The robust procedure (:func:`methods.rotation.locate_robust`) with this config's grids."""
+        """The robust procedure (:func:`methods.locate.robust.locate_robust`) with this config's grids."""
         c = self.config
         if c.yaw_search == "phase" and not self.phase_is_orientation:
             raise UserError(f"{self.name}: yaw_search='phase' needs orientation-tensor features "

@@ -14,8 +14,8 @@ import numpy as np
 
 from groundmap.datasets.errors import UserError
 
-from .registry import DEFAULT_METHOD, available, get
-from .similarity import one_opencv_thread
+from groundmap.methods.registry import DEFAULT_METHOD, available, get
+from groundmap.methods.core.scores import one_opencv_thread
 
 _TRUE, _FALSE = {"1", "true", "yes", "on"}, {"0", "false", "no", "off"}
 
@@ -137,7 +137,7 @@ def _build_handler(args) -> int:
     from groundmap.datasets import read_session
     from groundmap.datasets.cli import plain_warnings
 
-    from .preview import save_preview
+    from groundmap.methods.mosaic.preview import save_preview
 
     if args.mm_per_px is not None and not (math.isfinite(args.mm_per_px) and args.mm_per_px > 0):
         raise UserError(f"--mm-per-px {args.mm_per_px}: must be a positive number")
@@ -197,7 +197,7 @@ def _floor(gmap, x_px: float, y_px: float):
 
 
 def _locate_handler(args) -> int:
-    from .groundmap import GroundMap
+    from groundmap.methods.map import GroundMap
 
     if (args.near is None) != (args.radius_px is None):
         raise UserError("--near and --radius-px go together; give both or neither")

@@ -31,8 +31,8 @@ import numpy as np
 
 from groundmap.datasets.errors import UserError
 
-from .features import orientation_tensor
-from .similarity import Peak, find_peak
+from groundmap.methods.core.features import orientation_tensor
+from groundmap.methods.core.scores import Peak, find_peak
 
 
 def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0, *,
@@ -93,7 +93,7 @@ def dominant_orientation(i20: np.ndarray, weights: np.ndarray | None = None) -> 
     Parameters
     ----------
     i20 : ndarray of complex
-        Orientation tensor (see :func:`methods.features.orientation_tensor`).
+        Orientation tensor (see :func:`methods.core.features.orientation_tensor`).
     weights : ndarray, optional
         Per-pixel weights (e.g. a centre-weighted window).
 
@@ -170,7 +170,7 @@ def refine_yaw(query_gray: np.ndarray, reference_gray: np.ndarray, *, initial: f
     tol : float
         Stop when a step changes the yaw by less than this (radians).
     sigma1, sigma2 : float
-        Orientation-tensor scales (see :func:`methods.features.orientation_tensor`).
+        Orientation-tensor scales (see :func:`methods.core.features.orientation_tensor`).
 
     Returns
     -------
@@ -360,7 +360,7 @@ def locate_turned(searcher, features: Callable[[np.ndarray], np.ndarray], gray: 
     away_from : (float, float), optional
         Map position of the query's true centre: the first search then
         ignores every placement overlapping it, giving the best *false*
-        place (a null sample for :func:`methods.calibration.null_crop_scores`).
+        place (a null sample for :func:`methods.locate.calibration.null_crop_scores`).
 
     Returns
     -------

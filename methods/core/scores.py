@@ -11,7 +11,7 @@ classic alternative.
 The building blocks (:func:`fft_shape`, :func:`energy_integral`,
 :func:`window_energy`, :func:`box_energies`, :func:`inverse_norms`,
 :func:`spectrum`, :func:`correlate`, :func:`normalize_scores`) are importable
-so :mod:`methods.search` can reuse a map's spectrum and energy across queries
+so :mod:`methods.core.search` can reuse a map's spectrum and energy across queries
 and score stacks of blocks in one call.
 """
 
@@ -314,7 +314,7 @@ def schwartz_scores(image, template) -> np.ndarray:
     Raises
     ------
     UserError
-        Invalid arrays (see :func:`methods.features.as_feature`) or a template
+        Invalid arrays (see :func:`methods.core.features.as_feature`) or a template
         larger than the image.
 
     Examples

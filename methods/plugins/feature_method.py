@@ -23,18 +23,18 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan, plan_of
 from groundmap.datasets.session import Session
 
-from .base import Method
-from .estimate import Estimate
-from .features import to_gray
-from .groundmap import GroundMap
-from .mosaic_common import MosaicResult
-from .mosaic_global import mosaic_global
-from .mosaic_sequential import mosaic_sequential
-from .similarity import Peak
+from groundmap.methods.base import Method
+from groundmap.methods.estimate import Estimate
+from groundmap.methods.core.features import to_gray
+from groundmap.methods.map import GroundMap
+from groundmap.methods.mosaic.compose import MosaicResult
+from groundmap.methods.mosaic.global_mosaic import mosaic_global
+from groundmap.methods.mosaic.sequential import mosaic_sequential
+from groundmap.methods.core.scores import Peak
 
 #: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, every_other,
 #: stop_search_px, column_search_px, min_overlap, score) -> MosaicResult``: the thesis's
-#: column-by-column chain, or every overlapping pair solved at once (:mod:`.mosaic_global`).
+#: column-by-column chain, or every overlapping pair solved at once (:mod:`methods.mosaic.global_mosaic`).
 MOSAICS = {"sequential": mosaic_sequential, "global": mosaic_global}
 
 

@@ -1,0 +1,1 @@
+"""The numeric core: features, FFT scores and peaks, the map searcher, thread caps."""

@@ -1,0 +1,1 @@
+"""Locating a picture in a map beyond the thesis: the robust locate, yaw, calibrated decisions."""

@@ -1,0 +1,1 @@
+"""The method plugins: the feature-method base, the Schwartz family, phase correlation, ORB."""

@@ -1,0 +1,1 @@
+"""The tracker: follow a robot's frames through a map, searching near the last answer."""
