@@ -21,8 +21,9 @@ CAMERA_PREFIX = "camera:"
 def register(subparsers) -> None:
     """Add the ``track`` and ``speed`` sub-commands."""
     from .speed import DEFAULT_REPEAT, PRIOR_JITTER_PX, TRACKING_RADIUS_PX
-    from groundmap.methods.tracking.tracker import (ANNOTATIONS_TOPIC, DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
-                        DEFAULT_WIDE_RADIUS_PX, MAP_TOPIC, POSE_PX_TOPIC, POSE_TOPIC)
+    from groundmap.methods.tracking.tracker import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
+                                                    DEFAULT_WIDE_RADIUS_PX)
+    from groundmap.methods.tracking.writer import ANNOTATIONS_TOPIC, MAP_TOPIC, POSE_PX_TOPIC, POSE_TOPIC
 
     t = subparsers.add_parser(
         "track", help="follow a recorded session or a live camera through a map",
@@ -114,7 +115,7 @@ def _frames_of(args):
     if args.source.startswith(CAMERA_PREFIX):
         from groundmap.datasets.sources import CameraSource, parse_device
 
-        from groundmap.methods.tracking.tracker import source_frames
+        from groundmap.methods.tracking.run import source_frames
 
         device = args.source[len(CAMERA_PREFIX):]
         if not device:
@@ -134,8 +135,10 @@ def track_command(args) -> int:
     from groundmap import methods
     from groundmap.methods import GroundMap
 
-    from groundmap.methods.tracking.tracker import Tracker, TrackWriter, run_track
     from groundmap.methods.tracking.pool import GlobalSearches
+    from groundmap.methods.tracking.run import run_track
+    from groundmap.methods.tracking.tracker import Tracker
+    from groundmap.methods.tracking.writer import TrackWriter
 
     if args.out.is_dir():
         raise UserError(f"{args.out}: is a folder; give a file name such as track.mcap")

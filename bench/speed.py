@@ -21,7 +21,7 @@ Each answer is also judged against the map-relative truth of the bench
 method's global answers are compared with its exhaustive search (the same
 config with ``coarse_levels = 0``). Finally the first method tracks the
 query frames replayed as a path (a serpentine through the columns) with
-:func:`methods.tracking.tracker.run_track`, writing its MCAP as ``groundmap track`` does,
+:func:`methods.tracking.run.run_track`, writing its MCAP as ``groundmap track`` does,
 for a frames-per-second figure: with a whole-map search worker per core
 (``--workers``) and in one process. :func:`check_targets` reads the report
 against the targets of issue 6.
@@ -54,12 +54,14 @@ from groundmap.datasets.session import Frame, Session
 from groundmap.methods.core.features import to_gray
 from groundmap.methods.core.threads import core_budget
 from groundmap.methods.core.scores import one_opencv_thread
+from groundmap.methods.tracking.pool import GlobalSearches
+from groundmap.methods.tracking.run import TrackSummary, run_track
+from groundmap.methods.tracking.tracker import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
+                                                DEFAULT_WIDE_RADIUS_PX, Tracker)
+from groundmap.methods.tracking.writer import TrackWriter
 
 from .crops import centred_crop, parse_crop
 from .matrix import load_matrix
-from groundmap.methods.tracking.tracker import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX, DEFAULT_WIDE_RADIUS_PX,
-                    Tracker, TrackSummary, TrackWriter, run_track)
-from groundmap.methods.tracking.pool import GlobalSearches
 from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
 
 DEFAULT_REPEAT = 10

@@ -13,9 +13,10 @@ from rosbags.highlevel import AnyReader
 
 from groundmap import methods
 from groundmap.bench.main import main
-from groundmap.methods.tracking.tracker import (ANNOTATIONS_TOPIC, MAP_TOPIC, MOTION_MEMORY, POSE_PX_TOPIC, POSE_TOPIC, GLOBAL, TRACK,
-                         WIDE, Tracker, TrackWriter, run_track)
 from groundmap.methods.tracking.pool import GlobalSearches
+from groundmap.methods.tracking.run import run_track
+from groundmap.methods.tracking.tracker import GLOBAL, MOTION_MEMORY, TRACK, WIDE, Tracker
+from groundmap.methods.tracking.writer import ANNOTATIONS_TOPIC, MAP_TOPIC, POSE_PX_TOPIC, POSE_TOPIC, TrackWriter
 from groundmap.datasets import write_session
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.mcap_io import load_bag, read_session

@@ -19,34 +19,22 @@ true place still has a best peak, and among a few thousand placements that
 peak can stand out from the next one (a fair confidence) while scoring far
 below a true match.
 
-:func:`run_track` drives a tracker over frames and, with a
-:class:`TrackWriter`, writes what Foxglove and ROS 2 tools show: the pose in
-floor metres on :data:`POSE_TOPIC`, the pose in map pixels on
-:data:`POSE_PX_TOPIC`, the map's gray mosaic once on :data:`MAP_TOPIC` and,
-for Foxglove's Image panel, the camera footprint and trail drawn over that
-mosaic on :data:`ANNOTATIONS_TOPIC`.
+:func:`methods.tracking.run.run_track` drives a tracker over frames;
+:class:`methods.tracking.writer.TrackWriter` writes its answers to MCAP.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
-from tqdm import tqdm
 
-from groundmap.datasets import ros_messages
 from groundmap.datasets.errors import UserError
-from groundmap.datasets.mcap_io import Ros2Writer
-from groundmap.datasets.recorder import interrupts_deferred
-from groundmap.datasets.session import Frame, Pose
-from groundmap.datasets.sources import FrameSource
 from groundmap.methods import Estimate, GroundMap, Method
-from groundmap.methods.core.scores import one_opencv_thread
 
 #: The largest tracking window (half-size, map px); larger motion goes to the wide window.
 DEFAULT_RADIUS_PX = 48.0
@@ -71,18 +59,8 @@ DEFAULT_MIN_SCORE_RATIO = 0.8
 #: An answer this close (px) to the window's edge is taken for a match that lies beyond it.
 EDGE_PX = 1.0
 
-POSE_TOPIC = "/groundmap/pose"
-POSE_PX_TOPIC = "/groundmap/pose_px"
-MAP_TOPIC = "/groundmap/map"
-ANNOTATIONS_TOPIC = "/groundmap/annotations"
-FLOOR_FRAME_ID = "floor"
-MAP_FRAME_ID = "map"
-#: How many past positions the drawn trail keeps.
-TRAIL_LENGTH = 300
-
 TRACK, WIDE, GLOBAL = "track", "wide", "global"
-#: Footprint colour (RGBA) per mode: green tracked, yellow found in the wide window, orange global.
-MODE_COLOURS = {TRACK: (0.1, 0.9, 0.2, 1.0), WIDE: (1.0, 0.9, 0.1, 1.0), GLOBAL: (1.0, 0.6, 0.0, 1.0)}
+
 
 
 @dataclass(frozen=True)
@@ -272,258 +250,3 @@ class Tracker:
             self._last_score = None
         return Step(estimate, mode, tried, prior, time.perf_counter() - start,
                     windows[0][1] if windows else None)
-
-
-def floor_pose(gmap: GroundMap, estimate: Estimate) -> Pose:
-    """The estimate in floor metres: position through ``gmap.to_floor``, yaw plus the map's rotation."""
-    m = gmap.floor_transform()
-    x_m, y_m = gmap.to_floor(estimate.x_px, estimate.y_px)
-    return Pose(x_m, y_m, estimate.yaw + math.atan2(m[1, 0], m[0, 0]))
-
-
-class TrackWriter(Ros2Writer):
-    """The MCAP file of ``groundmap track``: poses in floor metres and map pixels, the map, a drawing.
-
-    Parameters
-    ----------
-    path : path-like
-        Output ``.mcap`` file, written as frames come (a crash keeps what was flushed).
-    gmap : GroundMap
-        The map tracked in; its gray mosaic is written once (PNG), stamped
-        like the first frame so that a player starts there.
-    meta : dict, optional
-        More of the ``groundmap`` metadata record (role ``track``).
-    """
-
-    def __init__(self, path, gmap: GroundMap, *, meta: dict | None = None):
-        gmap.floor_transform()   # a map without floor poses fails here, before the file is begun
-        super().__init__(path, role="track", mm_per_px=gmap.mm_per_px,
-                         meta={"method": gmap.method, **(meta or {})}, image_format="png")
-        self.gmap = gmap
-        self.poses_written = 0
-        self._map_written = False
-        # encoded now (a 2000×2000 PNG takes ~0.1 s), written with the first frame's stamp
-        self._map_png = self.encode_image(gmap.gray, "png", what="map mosaic")
-        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
-        self._trail_points: deque = deque(maxlen=TRAIL_LENGTH)   # the same as Point2 messages, made once
-
-    def add(self, stamp_ns: int, step: Step, image_size: tuple[int, int]) -> None:
-        """Write one frame's answer, stamped like the frame (the map first, once).
-
-        A located answer gives a pose on :data:`POSE_TOPIC` and
-        :data:`POSE_PX_TOPIC`; every frame gets a drawing on
-        :data:`ANNOTATIONS_TOPIC` (the footprint only when located).
-        """
-        if not self._map_written:
-            self.write_map(stamp_ns)
-        estimate = step.estimate
-        if estimate.located:
-            self.add_pose(POSE_TOPIC, stamp_ns, floor_pose(self.gmap, estimate), frame_id=FLOOR_FRAME_ID)
-            self.add_pose(POSE_PX_TOPIC, stamp_ns, Pose(estimate.x_px, estimate.y_px, estimate.yaw),
-                          frame_id=MAP_FRAME_ID)
-            self._trail.append((estimate.x_px, estimate.y_px))
-            self._trail_points.append(self._point(estimate.x_px, estimate.y_px))
-            self.poses_written += 1
-        self.add_message(ANNOTATIONS_TOPIC, ros_messages.IMAGE_ANNOTATIONS, stamp_ns,
-                         self._drawing(stamp_ns, step, image_size))
-
-    def write_map(self, stamp_ns: int) -> None:
-        """Write the map's gray mosaic on :data:`MAP_TOPIC` (done by the first :meth:`add`)."""
-        self.add_encoded_image(MAP_TOPIC, stamp_ns, "png", self._map_png, frame_id=MAP_FRAME_ID)
-        self._map_written = True
-
-    def close(self) -> None:
-        if not self._closed and not self._map_written:
-            self.write_map(0)   # no frame came: the file still shows the map
-        super().close()
-
-    def _point(self, x_px: float, y_px: float):
-        """A map position as a Foxglove ``Point2``: annotation pixels start at the top-left corner of
-        pixel (0, 0), map pixels at its centre."""
-        return self.message_type("foxglove_msgs/msg/Point2")(x=float(x_px) + 0.5, y=float(y_px) + 0.5)
-
-    def _drawing(self, stamp_ns: int, step: Step, image_size: tuple[int, int]):
-        """Foxglove ``ImageAnnotations`` over the map: footprint, centre, trail and a label."""
-        t = self.message_type
-        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        stamp = t("builtin_interfaces/msg/Time")(sec=sec, nanosec=nanosec)
-        Color = t("foxglove_msgs/msg/Color")
-        Points = t("foxglove_msgs/msg/PointsAnnotation")
-        point = self._point
-
-        def lines(kind: int, points, rgba):
-            return Points(timestamp=stamp, type=kind, points=points, outline_color=Color(*rgba),
-                          outline_colors=[], fill_color=Color(0.0, 0.0, 0.0, 0.0), thickness=3.0)
-
-        estimate = step.estimate
-        colour = MODE_COLOURS[step.mode]
-        shapes = [lines(ros_messages.LINE_STRIP, list(self._trail_points), (0.2, 0.5, 1.0, 0.8))]
-        circles, label = [], f"{step.mode} {estimate.confidence:.2f}"
-        if estimate.located:
-            corners = footprint(estimate, image_size)
-            shapes.append(lines(ros_messages.LINE_LOOP, [point(x, y) for x, y in corners], colour))
-            circles.append(t("foxglove_msgs/msg/CircleAnnotation")(
-                timestamp=stamp, position=point(estimate.x_px, estimate.y_px), diameter=12.0, thickness=3.0,
-                fill_color=Color(*colour), outline_color=Color(*colour)))
-            where = point(*corners[0])
-        else:
-            label = "not located"
-            where = point(*(self._trail[-1] if self._trail else (0.0, 0.0)))
-        text = t("foxglove_msgs/msg/TextAnnotation")(
-            timestamp=stamp, position=where, text=label, font_size=28.0,
-            text_color=Color(1.0, 1.0, 1.0, 1.0), background_color=Color(0.0, 0.0, 0.0, 0.6))
-        return t(ros_messages.IMAGE_ANNOTATIONS)(circles=circles, points=shapes, texts=[text])
-
-
-def footprint(estimate: Estimate, image_size: tuple[int, int]) -> list[tuple[float, float]]:
-    """Map-pixel corners of the located image (top-left, top-right, bottom-right, bottom-left)."""
-    height, width = image_size
-    c, s = math.cos(estimate.yaw), math.sin(estimate.yaw)
-    corners = [(-width / 2, -height / 2), (width / 2, -height / 2), (width / 2, height / 2),
-               (-width / 2, height / 2)]
-    return [(estimate.x_px + c * u - s * v, estimate.y_px + s * u + c * v) for u, v in corners]
-
-
-@dataclass
-class TrackSummary:
-    """What a tracking run did: counts, time, and the error against the frames' own poses.
-
-    ``seconds`` is the wall time of the loop (locating and writing, not
-    reading a recorded session beforehand); ``errors_mm`` holds, for every
-    located frame that came with a pose, the distance between that pose and
-    the estimate in floor metres (:func:`floor_pose`).
-    """
-
-    frames: int = 0
-    located: int = 0
-    tracked: int = 0
-    widened: int = 0
-    global_searches: int = 0
-    fallbacks: int = 0
-    seconds: float = 0.0
-    stopped_by: str = "end"   # "end" of the input or "interrupt" (Ctrl-C)
-    steps: list[Step] = field(default_factory=list, repr=False)
-    errors_mm: list[float] = field(default_factory=list, repr=False)
-
-    @property
-    def fps(self) -> float:
-        return self.frames / self.seconds if self.seconds > 0 else 0.0
-
-    @property
-    def median_error_mm(self) -> float | None:
-        return float(np.median(self.errors_mm)) if self.errors_mm else None
-
-    def median_locate_ms(self, mode: str) -> float | None:
-        """Median time per frame of the frames answered by ``mode`` ("track", "wide" or "global")."""
-        times = [s.seconds for s in self.steps if s.mode == mode]
-        return float(np.median(times)) * 1e3 if times else None
-
-    @property
-    def median_track_radius_px(self) -> float | None:
-        """Median half-size of the tracking window of the tracked frames (None if there were none)."""
-        radii = [s.radius_px for s in self.steps if s.mode == TRACK]
-        return float(np.median(radii)) if radii else None
-
-    def to_dict(self) -> dict:
-        def rounded(value, digits):
-            return None if value is None else round(value, digits)
-
-        return {"frames": self.frames, "located": self.located, "tracked": self.tracked, "widened": self.widened,
-                "global_searches": self.global_searches, "fallbacks": self.fallbacks,
-                "seconds": round(self.seconds, 3), "fps": round(self.fps, 1),
-                "track_locate_ms": rounded(self.median_locate_ms(TRACK), 3),
-                "track_radius_px": rounded(self.median_track_radius_px, 1),
-                "wide_locate_ms": rounded(self.median_locate_ms(WIDE), 3),
-                "global_locate_ms": rounded(self.median_locate_ms(GLOBAL), 3),
-                "median_error_mm": rounded(self.median_error_mm, 3), "poses_with_truth": len(self.errors_mm),
-                "stopped_by": self.stopped_by}
-
-    def add(self, step: Step, error_mm: float | None) -> None:
-        self.frames += 1
-        self.located += step.estimate.located
-        self.tracked += step.mode == TRACK
-        self.widened += step.mode == WIDE
-        self.global_searches += step.mode == GLOBAL
-        self.fallbacks += step.fallback
-        self.steps.append(step)
-        if error_mm is not None:
-            self.errors_mm.append(error_mm)
-
-
-def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter | None = None,
-              total: int | None = None, progress: bool = True, searches=None) -> TrackSummary:
-    """Track ``frames`` in order; write each answer with ``writer``; Ctrl-C ends the run cleanly.
-
-    With ``searches`` (a started :class:`methods.tracking.pool.GlobalSearches`),
-    up to its ``workers`` frames are read ahead, and those the tracker
-    expects to search in the whole map (:meth:`Tracker.expects_global`) are
-    located by the workers meanwhile; the steps are the same as without.
-    Reading ahead waits for frames, so a live camera is tracked without.
-
-    Parameters
-    ----------
-    frames : iterable of Frame
-        A recorded session's frames, or :func:`source_frames` of a camera.
-    tracker : Tracker
-    writer : TrackWriter, optional
-        Where the poses go (a Ctrl-C never lands half-way through a frame's messages).
-    total : int, optional
-        Number of frames, for the progress bar.
-    progress : bool
-        Show a progress bar (stderr).
-    searches : GlobalSearches, optional
-        Worker processes for the whole-map searches.
-
-    Returns
-    -------
-    TrackSummary
-    """
-    summary = TrackSummary()
-    start = time.perf_counter()
-    with tqdm(total=total, unit="frame", desc="tracking", file=sys.stderr, disable=not progress,
-              dynamic_ncols=True) as bar, one_opencv_thread():
-        try:
-            for frame, searched in _read_ahead(frames, tracker, searches):
-                step = tracker.step(frame.image, frame.stamp_ns, searched.result if searched else None)
-                if writer is not None:
-                    with interrupts_deferred():
-                        writer.add(frame.stamp_ns, step, frame.image.shape[:2])
-                summary.add(step, _error_mm(tracker.gmap, step.estimate, frame.pose))
-                bar.update(1)
-        except KeyboardInterrupt:
-            summary.stopped_by = "interrupt"
-    summary.seconds = time.perf_counter() - start
-    return summary
-
-
-def _read_ahead(frames: Iterable[Frame], tracker: Tracker, searches) -> Iterator[tuple[Frame, object]]:
-    """``(frame, future or None)`` in order; with ``searches``, frames are read up to its ``workers``
-    ahead of the one being answered, and those expected in the whole map are submitted to it."""
-    source = iter(frames)
-    if searches is None:
-        yield from ((frame, None) for frame in source)
-        return
-    ahead: deque = deque()
-    while True:
-        while len(ahead) <= searches.workers and (frame := next(source, None)) is not None:
-            expected = searches.ready and tracker.expects_global(len(ahead))
-            ahead.append((frame, searches.submit(frame.image) if expected else None))
-        if not ahead:
-            return
-        yield ahead.popleft()
-
-
-def _error_mm(gmap: GroundMap, estimate: Estimate, truth: Pose | None) -> float | None:
-    if truth is None or not estimate.located:
-        return None
-    pose = floor_pose(gmap, estimate)
-    return math.hypot(pose.x_m - truth.x_m, pose.y_m - truth.y_m) * 1000.0
-
-
-def source_frames(source: FrameSource) -> Iterator[Frame]:
-    """The frames of a live (or any) source until it has no more, with strictly increasing stamps."""
-    index, last = 0, -1
-    while (capture := source.next_frame()) is not None:
-        last = max(int(capture.stamp_ns), last + 1)
-        yield Frame(index=index, stamp_ns=last, image=capture.image, pose=capture.pose)
-        index += 1

@@ -1,0 +1,139 @@
+"""The MCAP file of ``groundmap track``: what Foxglove and ROS 2 tools show of a tracking run.
+
+The pose in floor metres on :data:`POSE_TOPIC`, the pose in map pixels on
+:data:`POSE_PX_TOPIC`, the map's gray mosaic once on :data:`MAP_TOPIC` and,
+for Foxglove's Image panel, the camera footprint and trail drawn over that
+mosaic on :data:`ANNOTATIONS_TOPIC`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from groundmap.datasets import ros_messages
+from groundmap.datasets.mcap_io import Ros2Writer
+from groundmap.datasets.session import Pose
+from groundmap.methods import Estimate, GroundMap
+
+from .tracker import GLOBAL, TRACK, WIDE, Step
+
+POSE_TOPIC = "/groundmap/pose"
+POSE_PX_TOPIC = "/groundmap/pose_px"
+MAP_TOPIC = "/groundmap/map"
+ANNOTATIONS_TOPIC = "/groundmap/annotations"
+FLOOR_FRAME_ID = "floor"
+MAP_FRAME_ID = "map"
+#: How many past positions the drawn trail keeps.
+TRAIL_LENGTH = 300
+
+#: Footprint colour (RGBA) per mode: green tracked, yellow found in the wide window, orange global.
+MODE_COLOURS = {TRACK: (0.1, 0.9, 0.2, 1.0), WIDE: (1.0, 0.9, 0.1, 1.0), GLOBAL: (1.0, 0.6, 0.0, 1.0)}
+def floor_pose(gmap: GroundMap, estimate: Estimate) -> Pose:
+    """The estimate in floor metres: position through ``gmap.to_floor``, yaw plus the map's rotation."""
+    m = gmap.floor_transform()
+    x_m, y_m = gmap.to_floor(estimate.x_px, estimate.y_px)
+    return Pose(x_m, y_m, estimate.yaw + math.atan2(m[1, 0], m[0, 0]))
+
+
+class TrackWriter(Ros2Writer):
+    """The MCAP file of ``groundmap track``: poses in floor metres and map pixels, the map, a drawing.
+
+    Parameters
+    ----------
+    path : path-like
+        Output ``.mcap`` file, written as frames come (a crash keeps what was flushed).
+    gmap : GroundMap
+        The map tracked in; its gray mosaic is written once (PNG), stamped
+        like the first frame so that a player starts there.
+    meta : dict, optional
+        More of the ``groundmap`` metadata record (role ``track``).
+    """
+
+    def __init__(self, path, gmap: GroundMap, *, meta: dict | None = None):
+        gmap.floor_transform()   # a map without floor poses fails here, before the file is begun
+        super().__init__(path, role="track", mm_per_px=gmap.mm_per_px,
+                         meta={"method": gmap.method, **(meta or {})}, image_format="png")
+        self.gmap = gmap
+        self.poses_written = 0
+        self._map_written = False
+        # encoded now (a 2000×2000 PNG takes ~0.1 s), written with the first frame's stamp
+        self._map_png = self.encode_image(gmap.gray, "png", what="map mosaic")
+        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
+        self._trail_points: deque = deque(maxlen=TRAIL_LENGTH)   # the same as Point2 messages, made once
+
+    def add(self, stamp_ns: int, step: Step, image_size: tuple[int, int]) -> None:
+        """Write one frame's answer, stamped like the frame (the map first, once).
+
+        A located answer gives a pose on :data:`POSE_TOPIC` and
+        :data:`POSE_PX_TOPIC`; every frame gets a drawing on
+        :data:`ANNOTATIONS_TOPIC` (the footprint only when located).
+        """
+        if not self._map_written:
+            self.write_map(stamp_ns)
+        estimate = step.estimate
+        if estimate.located:
+            self.add_pose(POSE_TOPIC, stamp_ns, floor_pose(self.gmap, estimate), frame_id=FLOOR_FRAME_ID)
+            self.add_pose(POSE_PX_TOPIC, stamp_ns, Pose(estimate.x_px, estimate.y_px, estimate.yaw),
+                          frame_id=MAP_FRAME_ID)
+            self._trail.append((estimate.x_px, estimate.y_px))
+            self._trail_points.append(self._point(estimate.x_px, estimate.y_px))
+            self.poses_written += 1
+        self.add_message(ANNOTATIONS_TOPIC, ros_messages.IMAGE_ANNOTATIONS, stamp_ns,
+                         self._drawing(stamp_ns, step, image_size))
+
+    def write_map(self, stamp_ns: int) -> None:
+        """Write the map's gray mosaic on :data:`MAP_TOPIC` (done by the first :meth:`add`)."""
+        self.add_encoded_image(MAP_TOPIC, stamp_ns, "png", self._map_png, frame_id=MAP_FRAME_ID)
+        self._map_written = True
+
+    def close(self) -> None:
+        if not self._closed and not self._map_written:
+            self.write_map(0)   # no frame came: the file still shows the map
+        super().close()
+
+    def _point(self, x_px: float, y_px: float):
+        """A map position as a Foxglove ``Point2``: annotation pixels start at the top-left corner of
+        pixel (0, 0), map pixels at its centre."""
+        return self.message_type("foxglove_msgs/msg/Point2")(x=float(x_px) + 0.5, y=float(y_px) + 0.5)
+
+    def _drawing(self, stamp_ns: int, step: Step, image_size: tuple[int, int]):
+        """Foxglove ``ImageAnnotations`` over the map: footprint, centre, trail and a label."""
+        t = self.message_type
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        stamp = t("builtin_interfaces/msg/Time")(sec=sec, nanosec=nanosec)
+        Color = t("foxglove_msgs/msg/Color")
+        Points = t("foxglove_msgs/msg/PointsAnnotation")
+        point = self._point
+
+        def lines(kind: int, points, rgba):
+            return Points(timestamp=stamp, type=kind, points=points, outline_color=Color(*rgba),
+                          outline_colors=[], fill_color=Color(0.0, 0.0, 0.0, 0.0), thickness=3.0)
+
+        estimate = step.estimate
+        colour = MODE_COLOURS[step.mode]
+        shapes = [lines(ros_messages.LINE_STRIP, list(self._trail_points), (0.2, 0.5, 1.0, 0.8))]
+        circles, label = [], f"{step.mode} {estimate.confidence:.2f}"
+        if estimate.located:
+            corners = footprint(estimate, image_size)
+            shapes.append(lines(ros_messages.LINE_LOOP, [point(x, y) for x, y in corners], colour))
+            circles.append(t("foxglove_msgs/msg/CircleAnnotation")(
+                timestamp=stamp, position=point(estimate.x_px, estimate.y_px), diameter=12.0, thickness=3.0,
+                fill_color=Color(*colour), outline_color=Color(*colour)))
+            where = point(*corners[0])
+        else:
+            label = "not located"
+            where = point(*(self._trail[-1] if self._trail else (0.0, 0.0)))
+        text = t("foxglove_msgs/msg/TextAnnotation")(
+            timestamp=stamp, position=where, text=label, font_size=28.0,
+            text_color=Color(1.0, 1.0, 1.0, 1.0), background_color=Color(0.0, 0.0, 0.0, 0.6))
+        return t(ros_messages.IMAGE_ANNOTATIONS)(circles=circles, points=shapes, texts=[text])
+
+
+def footprint(estimate: Estimate, image_size: tuple[int, int]) -> list[tuple[float, float]]:
+    """Map-pixel corners of the located image (top-left, top-right, bottom-right, bottom-left)."""
+    height, width = image_size
+    c, s = math.cos(estimate.yaw), math.sin(estimate.yaw)
+    corners = [(-width / 2, -height / 2), (width / 2, -height / 2), (width / 2, height / 2),
+               (-width / 2, height / 2)]
+    return [(estimate.x_px + c * u - s * v, estimate.y_px + s * u + c * v) for u, v in corners]
