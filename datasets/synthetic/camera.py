@@ -22,7 +22,8 @@ import numpy as np
 
 from ..session import Pose
 from .floors import Floor
-from .lighting import DayLight
+from .lighting import DayLight, sunlit
+from .optics import Optics, blur_kernel, undistorted_pixels
 
 _GAMMA = 2.2
 
@@ -47,6 +48,9 @@ class Camera:
         pixel at indoor light runs at high gain. Sets the shot noise.
     read_noise_electrons : float
         Read-out noise in electrons.
+    distance_mm : float
+        Lens above the floor; with ``mm_per_px`` it sets the focal length in
+        pixels (:attr:`focal_px`), which lens distortion needs.
     """
 
     height: int = 240
@@ -56,6 +60,12 @@ class Camera:
     blur_px: float = 0.5
     electrons_at_white: float = 2500.0
     read_noise_electrons: float = 8.0
+    distance_mm: float = 330.0
+
+    @property
+    def focal_px(self) -> float:
+        """Focal length in pixels: a pixel spans ``mm_per_px`` of floor at ``distance_mm``."""
+        return self.distance_mm / self.mm_per_px
 
     @property
     def footprint_mm(self) -> tuple[float, float]:
@@ -83,6 +93,11 @@ def vignetting(camera: Camera) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=4)
+def _undistorted(width: int, height: int, focal_px: float, k1: float) -> tuple[np.ndarray, np.ndarray]:
+    return undistorted_pixels(width, height, focal_px, k1)
+
+
 @lru_cache(maxsize=1)
 def _srgb_to_linear() -> np.ndarray:
     return ((np.arange(256, dtype=np.float32) / 255.0) ** _GAMMA).astype(np.float32)
@@ -99,18 +114,22 @@ def illumination(camera: Camera, light: DayLight, pose: Pose, scale: float = 1.0
     ca, sa = math.cos(light.gradient_angle), math.sin(light.gradient_angle)
     extent = abs(ca) * camera.width + abs(sa) * camera.height      # image size along the gradient
     field = 1.0 + light.gradient * (ca * u + sa * v) / extent
-    if light.room_gradient:
+    if light.room_gradient or light.sun:
         s = camera.mm_per_px * scale / 1000.0
         c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
-        x = pose.x_m + s * (c * u - sn * v) - light.room_centre_m[0]
-        y = pose.y_m + s * (sn * u + c * v) - light.room_centre_m[1]
-        along = math.cos(light.room_angle) * x + math.sin(light.room_angle) * y
-        field = field * (1.0 + light.room_gradient * along / light.room_size_m)
+        x = pose.x_m + s * (c * u - sn * v)
+        y = pose.y_m + s * (sn * u + c * v)
+        if light.room_gradient:
+            along = (math.cos(light.room_angle) * (x - light.room_centre_m[0])
+                     + math.sin(light.room_angle) * (y - light.room_centre_m[1]))
+            field = field * (1.0 + light.room_gradient * along / light.room_size_m)
+        if light.sun:
+            field = field * sunlit(light, x, y)
     return (light.gain * field * vignetting(camera)).astype(np.float32)
 
 
 def render_view(floor: Floor, pose: Pose, *, camera: Camera, lighting: DayLight, rng: np.random.Generator,
-                scale: float = 1.0) -> np.ndarray:
+                scale: float = 1.0, optics: Optics = Optics()) -> np.ndarray:
     """The picture the camera takes at ``pose``.
 
     Parameters
@@ -127,6 +146,9 @@ def render_view(floor: Floor, pose: Pose, *, camera: Camera, lighting: DayLight,
     scale : float
         Floor distance per pixel relative to ``camera.mm_per_px``: above 1
         when the camera is higher or tilted (sees more floor).
+    optics : Optics
+        Defocus, motion blur, lens distortion and exposure of this frame
+        (default: a sharp, distortion-free frame at the session's exposure).
 
     Returns
     -------
@@ -141,11 +163,13 @@ def render_view(floor: Floor, pose: Pose, *, camera: Camera, lighting: DayLight,
     step = camera.mm_per_px * scale / floor.mm_per_px        # floor pixels per camera pixel
     # Pixel aperture (a box of one pixel ≈ Gaussian σ 0.29) and lens blur, in floor pixels.
     sigma = step * math.hypot(0.29, camera.blur_px)
+    kernel = blur_kernel(optics, step)
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     cu, cv = (camera.width - 1) / 2, (camera.height - 1) / 2
     col0, row0 = (float(t) for t in floor.to_pixel(pose.x_m, pose.y_m))
-    half = step * (abs(c) * cu + abs(s) * cv), step * (abs(s) * cu + abs(c) * cv)
-    margin = int(math.ceil(4 * sigma)) + 2
+    reach = step * optics.reach(math.hypot(cu, cv) / camera.focal_px)
+    half = reach * (abs(c) * cu + abs(s) * cv), reach * (abs(s) * cu + abs(c) * cv)
+    margin = int(math.ceil(4 * sigma)) + 2 + (0 if kernel is None else kernel.shape[0] // 2)
     left, top = int(math.floor(col0 - half[0])) - margin, int(math.floor(row0 - half[1])) - margin
     right, bottom = int(math.ceil(col0 + half[0])) + margin + 1, int(math.ceil(row0 + half[1])) + margin + 1
     rows, cols = floor.image.shape[:2]
@@ -154,12 +178,20 @@ def render_view(floor: Floor, pose: Pose, *, camera: Camera, lighting: DayLight,
                          f"(extent {tuple(round(e, 3) for e in floor.extent_m())} m)")
     patch = _srgb_to_linear()[floor.image[top:bottom, left:right]]
     patch = cv2.GaussianBlur(patch, (0, 0), sigma)
+    if kernel is not None:
+        patch = cv2.filter2D(patch, -1, kernel, borderType=cv2.BORDER_REFLECT)
     affine = np.array([[step * c, -step * s, col0 - left - step * (c * cu - s * cv)],
                        [step * s, step * c, row0 - top - step * (s * cu + c * cv)]], np.float64)
-    radiance = cv2.warpAffine(patch, affine, (camera.width, camera.height),
-                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
+    if optics.k1:
+        u, v = _undistorted(camera.width, camera.height, camera.focal_px, optics.k1)
+        radiance = cv2.remap(patch, (affine[0, 0] * u + affine[0, 1] * v + affine[0, 2]).astype(np.float32),
+                             (affine[1, 0] * u + affine[1, 1] * v + affine[1, 2]).astype(np.float32),
+                             cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+    else:
+        radiance = cv2.warpAffine(patch, affine, (camera.width, camera.height),
+                                  flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
 
-    light = illumination(camera, lighting, pose, scale)
+    light = illumination(camera, lighting, pose, scale) * np.float32(optics.exposure)
     flicker = math.exp(rng.normal(0.0, lighting.flicker)) if lighting.flicker else 1.0
     signal = radiance * (light * flicker)[..., None] * np.asarray(lighting.white_balance, np.float32)
     signal += lighting.flare

@@ -13,20 +13,29 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..cli_args import non_negative, non_negative_int
+from ..cli_args import non_negative, non_negative_int, positive
 from ..plan import SurveyPlan
-from .dataset import planned_frames, record_dataset
-from .floors import FLOOR_KINDS
-
+from .dataset import FLOORS, dataset_plan, planned_frames, record_dataset
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``record synthetic`` to ``parser``."""
     parser.add_argument("--out", type=Path, required=True, metavar="DIR",
-                        help="folder for survey.mcap, queries.mcap, offmap.mcap and floor.png")
-    parser.add_argument("--floor", choices=FLOOR_KINDS, default="parquet",
-                        help="floor family: herringbone oak parquet (default) or low-contrast, "
-                             "repeating laminate")
+                        help="folder for survey.mcap, queries.mcap, offmap.mcap (hard.mcap with --hard) "
+                             "and floor.png")
+    parser.add_argument("--floor", choices=FLOORS, default="parquet",
+                        help="a procedural floor (herringbone oak parquet, the default; low-contrast, repeating "
+                             "laminate; terrazzo) or a photographed texture (datasets/textures/SOURCES.md), "
+                             "whose survey plan is fitted to its size")
+    parser.add_argument("--floor-size-m", type=positive, default=None, metavar="M",
+                        help="render a procedural floor M x M metres and fit the survey plan to it "
+                             "(default: the thesis's 9 x 17 stops on a floor around them)")
+    parser.add_argument("--queries", type=int, default=None, metavar="N",
+                        help="on-map queries per set, within:between columns as the thesis's 153:36 "
+                             "(default: one per survey stop, and 36 between)")
+    parser.add_argument("--hard", action="store_true",
+                        help="also write hard.mcap: the queries' places under the hard set's nuisances "
+                             "(docs/synthetic-data.md)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the floor and every session (default 0)")
     parser.add_argument("--query-rotation-deg", type=non_negative, default=1.0, metavar="DEG",
                         help="standard deviation of the queries' yaw in degrees (default 1)")
@@ -40,24 +49,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="image encoding in the MCAP files (default jpeg)")
     parser.add_argument("--jpeg-quality", type=int, default=90, metavar="Q",
                         help="JPEG quality 1-100 (default 90, about a webcam's MJPEG stream)")
-    parser.add_argument("--columns", type=int, default=9, help="survey columns (default 9, the thesis's)")
-    parser.add_argument("--stops", type=int, default=17, help="stops per column (default 17, the thesis's)")
+    parser.add_argument("--columns", type=int, default=None, help="survey columns (default 9, the thesis's)")
+    parser.add_argument("--stops", type=int, default=None, help="stops per column (default 17, the thesis's)")
     parser.add_argument("--sittings", type=int, default=3,
                         help="the survey is taken in this many sittings, each with its own light (default 3)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Record the synthetic dataset; print what was written. Returns the exit status."""
-    plan = SurveyPlan(columns=args.columns, stops=args.stops)
-    total = planned_frames(plan, offmap=args.offmap)
+    given = None
+    if args.columns is not None or args.stops is not None:
+        defaults = SurveyPlan()
+        given = SurveyPlan(columns=args.columns or defaults.columns, stops=args.stops or defaults.stops)
+    floor_size_mm = args.floor_size_m * 1000.0 if args.floor_size_m else None
+    plan = dataset_plan(args.floor, floor_size_mm=floor_size_mm, plan=given)
+    total = planned_frames(plan, offmap=args.offmap, queries=args.queries, hard=args.hard)
     started = time.perf_counter()
     print(f"rendering the {args.floor} floor (seed {args.seed}) and {total} frames", file=sys.stderr)
     with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False) as bar:
         written = record_dataset(args.out, floor=args.floor, seed=args.seed,
                                  query_rotation_deg=args.query_rotation_deg,
                                  query_scale_pct=args.query_scale_pct, offmap=args.offmap,
-                                 image_format=args.image_format, jpeg_quality=args.jpeg_quality, plan=plan,
-                                 sittings=args.sittings, progress=bar.update)
+                                 image_format=args.image_format, jpeg_quality=args.jpeg_quality, plan=given,
+                                 sittings=args.sittings, progress=bar.update, floor_size_mm=floor_size_mm,
+                                 queries=args.queries, hard=args.hard)
     for name, path in written.items():
         print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
     print(f"recorded in {time.perf_counter() - started:.1f} s", file=sys.stderr)

@@ -1,4 +1,4 @@
-"""Procedural floors: herringbone oak parquet and printed laminate, from a seed.
+"""Procedural floors: herringbone oak parquet, printed laminate and terrazzo, from a seed.
 
 A floor is rendered at 0.625 mm/px, twice as fine as the simulated camera
 (1.25 mm/px), so the camera can anti-alias when it samples it. Floor kinds:
@@ -12,6 +12,9 @@ A floor is rendered at 0.625 mm/px, twice as fine as the simulated camera
     Printed wood boards, 1285 × 192 mm in brick bond, greyish and of low
     contrast; only eight different prints, so boards repeat, and V-grooves
     along the long edges. Harder: less texture, and texture that repeats.
+``terrazzo``
+    Marble and limestone chips of 2–20 mm in cement, ground flat
+    (:mod:`.terrazzo`): rich, unique and without a grain direction.
 """
 
 from __future__ import annotations
@@ -25,9 +28,11 @@ import numpy as np
 from ..errors import UserError
 from .layouts import PlankLayout, herringbone, local_coordinates, rasterize, strips
 from .noise import smooth_noise
+from .terrazzo import render_terrazzo
 from .wood import JointStyle, WoodStyle, render_atlas
 
-FLOOR_KINDS = ("parquet", "laminate")
+FLOOR_KINDS = ("parquet", "laminate", "terrazzo")
+_TERRAZZO_WEAR = 0.03      # dirt in the pores of the cement, uneven polish
 
 
 @dataclass(frozen=True)
@@ -125,15 +130,23 @@ def render_floor(kind: str = "parquet", *, width_mm: float, height_mm: float, mm
     -------
     Floor
     """
-    if kind not in KINDS:
+    if kind not in FLOOR_KINDS:
         raise UserError(f"floor kind {kind!r} is unknown; choose one of {', '.join(FLOOR_KINDS)}")
     if width_mm <= 0 or height_mm <= 0 or mm_per_px <= 0:
         raise UserError(f"floor size {width_mm}×{height_mm} mm at {mm_per_px} mm/px: all must be > 0")
-    spec = KINDS[kind]
     rng = np.random.default_rng([seed, FLOOR_KINDS.index(kind)])
     # (the 1e-6: a float error in the size must not add a column of pixels)
     shape = (math.ceil(height_mm / mm_per_px - 1e-6), math.ceil(width_mm / mm_per_px - 1e-6))
+    if kind == "terrazzo":
+        image, layout = _worn(render_terrazzo(shape, mm_per_px, rng), _TERRAZZO_WEAR, mm_per_px, rng), None
+    else:
+        image, layout = _wood_floor(KINDS[kind], shape, width_mm, height_mm, mm_per_px, rng)
+    return Floor(image, float(mm_per_px), float(origin_m[0]), float(origin_m[1]), kind, int(seed), layout)
 
+
+def _wood_floor(spec: FloorKind, shape: tuple[int, int], width_mm: float, height_mm: float, mm_per_px: float,
+                rng: np.random.Generator) -> tuple[np.ndarray, PlankLayout]:
+    """Planks laid out, each textured from its board (or print), worn; returns the image and the layout."""
     if spec.layout == "herringbone":
         layout = herringbone(width_mm, height_mm, plank_length_mm=spec.plank_length_mm,
                              plank_width_mm=spec.plank_width_mm, rng=rng)
@@ -161,8 +174,7 @@ def render_floor(kind: str = "parquet", *, width_mm: float, height_mm: float, mm
     del index, scale
     image = cv2.remap(atlas.image, along, across, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
     del along, across, atlas
-    return Floor(_worn(image, spec.wear_density, mm_per_px, rng), float(mm_per_px), float(origin_m[0]),
-                 float(origin_m[1]), kind, int(seed), layout)
+    return _worn(image, spec.wear_density, mm_per_px, rng), layout
 
 
 def _worn(image: np.ndarray, density: float, mm_per_px: float, rng: np.random.Generator) -> np.ndarray:

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..errors import UserError
 from ..plan import SurveyPlan
 from ..session import Pose
 from .camera import Camera
@@ -63,3 +64,43 @@ def floor_extent(plan: SurveyPlan, camera: Camera, *, margin_mm: float = 60.0,
     x0, y0, x1, y1 = survey_footprint(plan, camera)
     margin, band = margin_mm / 1000.0, offmap_band_mm / 1000.0
     return (x0 - margin, y0 - margin), (x1 - x0 + margin + band) * 1000.0, (y1 - y0 + margin + band) * 1000.0
+
+
+OFFMAP_BAND_MM = 370.0    # a 400 × 300 mm view turned by 3° and scaled by 3 % (3σ), plus gap and edge
+FIT_MARGIN_MM = 20.0      # the survey's stop errors (7.5 mm at 3σ) and the camera's blur
+
+
+def fitted_plan(width_mm: float, height_mm: float, camera: Camera, *, column_step_mm: float = 280.0,
+                stop_step_mm: float = 140.0, margin_mm: float = FIT_MARGIN_MM,
+                offmap_band_mm: float = OFFMAP_BAND_MM) -> tuple[SurveyPlan, tuple[float, float]]:
+    """The largest survey at the thesis's overlaps that fits a floor of ``width_mm`` × ``height_mm``.
+
+    The survey's footprint keeps ``margin_mm`` from the floor's left, right
+    and top edges and is centred left to right; a band of ``offmap_band_mm``
+    along the bottom (+y) edge is held out of the survey for the off-map
+    queries. The first stop is at floor (0, 0).
+
+    Returns
+    -------
+    plan : SurveyPlan
+    origin_m : (float, float)
+        Floor position of the floor's top-left corner (pixel edge, not centre).
+
+    Raises
+    ------
+    UserError
+        When not even one stop fits.
+    """
+    view_w, view_h = camera.footprint_mm
+    room_x = width_mm - 2 * margin_mm - view_w
+    room_y = height_mm - margin_mm - offmap_band_mm - view_h
+    if room_x < 0 or room_y < 0:
+        raise UserError(f"a floor of {width_mm:.0f} x {height_mm:.0f} mm cannot hold a survey view of "
+                        f"{view_w:.0f} x {view_h:.0f} mm with its margins and off-map band; use a larger floor")
+    columns = int(room_x // column_step_mm) + 1
+    stops = int(room_y // stop_step_mm) + 1
+    plan = SurveyPlan(columns=columns, stops=stops, column_step_mm=column_step_mm, stop_step_mm=stop_step_mm)
+    footprint_w = (columns - 1) * column_step_mm + view_w
+    left_mm = (width_mm - footprint_w) / 2 + view_w / 2          # floor edge to the first column
+    top_mm = margin_mm + view_h / 2
+    return plan, (-left_mm / 1000.0, -top_mm / 1000.0)

@@ -51,6 +51,18 @@ class DayLight:
     flicker : float
         Standard deviation of a frame-to-frame gain (mains-powered lamps
         beating with the exposure, auto exposure hunting).
+    sun : float
+        Sunlight through a window (the ``hard`` set): the sunlit floor gets
+        ``1 + sun`` times the light of the shade; 0 for none.
+    sun_angle : float
+        Direction across the window's bars, in floor axes (radians).
+    sun_period_m, sun_bar_m, sun_phase_m : float
+        The window's panes repeat every ``sun_period_m`` on the floor; each
+        bar (mullion, frame) casts a shadow ``sun_bar_m`` wide, the first at
+        ``sun_phase_m`` along ``sun_angle``.
+    sun_penumbra_m : float
+        Width of the shadow edges: the sun's 0.53° disc seen from the floor
+        through a bar 1.5–2 m away.
     """
 
     gain: float = 1.0
@@ -63,6 +75,12 @@ class DayLight:
     room_size_m: float = 2.5
     white_balance: tuple[float, float, float] = (1.0, 1.0, 1.0)
     flicker: float = 0.0
+    sun: float = 0.0
+    sun_angle: float = 0.0
+    sun_period_m: float = 0.6
+    sun_bar_m: float = 0.06
+    sun_phase_m: float = 0.0
+    sun_penumbra_m: float = 0.015
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -86,6 +104,10 @@ class LightingModel:
     temperature_sigma: float = 0.05
     tint_sigma: float = 0.015
     flicker: float = 0.015
+    sun: tuple[float, float] = (0.0, 0.0)
+    sun_period_m: tuple[float, float] = (0.5, 0.8)
+    sun_bar_m: tuple[float, float] = (0.04, 0.08)
+    sun_penumbra_m: float = 0.015
 
     def draw(self, rng: np.random.Generator, *, room_centre_m: tuple[float, float] = (0.0, 0.0),
              room_size_m: float = 2.5) -> DayLight:
@@ -106,6 +128,12 @@ class LightingModel:
                                        for sigma in (self.gain_log_sigma, self.temperature_sigma,
                                                      self.tint_sigma))
         balance = np.exp([temperature, tint, -temperature])      # B, G, R
+        sun = {}
+        if self.sun[1] > 0:        # drawn only when asked for: the other days' draws stay as they were
+            period = float(rng.uniform(*self.sun_period_m))
+            sun = {"sun": float(rng.uniform(*self.sun)), "sun_angle": float(rng.uniform(-math.pi, math.pi)),
+                   "sun_period_m": period, "sun_bar_m": float(rng.uniform(*self.sun_bar_m)),
+                   "sun_phase_m": float(rng.uniform(0.0, period)), "sun_penumbra_m": float(self.sun_penumbra_m)}
         return DayLight(
             gain=math.exp(log_gain),
             flare=float(rng.uniform(*self.flare)),
@@ -116,4 +144,21 @@ class LightingModel:
             room_centre_m=(float(room_centre_m[0]), float(room_centre_m[1])),
             room_size_m=float(room_size_m),
             white_balance=tuple(float(b / balance.mean()) for b in balance),
-            flicker=float(self.flicker))
+            flicker=float(self.flicker), **sun)
+
+
+def sunlit(light: DayLight, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+    """Illumination factor of the window's sun at floor points, averaging 1 over the floor.
+
+    Inside a pane's light the floor gets ``1 + sun`` times the shade's
+    light, under a bar's shadow 1; the edges ramp over ``sun_penumbra_m``.
+    Divided by the mean over the floor, since auto exposure meters the
+    average: the sun redistributes the light rather than adding a level.
+    """
+    along = math.cos(light.sun_angle) * x_m + math.sin(light.sun_angle) * y_m - light.sun_phase_m
+    p = np.mod(along, light.sun_period_m)
+    bar = light.sun_bar_m
+    inside = np.where(p < bar, -np.minimum(p, bar - p), np.minimum(p - bar, light.sun_period_m - p))
+    lit = np.clip(0.5 + inside / light.sun_penumbra_m, 0.0, 1.0)
+    duty = 1.0 - bar / light.sun_period_m
+    return ((1.0 + light.sun * lit) / (1.0 + light.sun * duty)).astype(np.float32)

@@ -26,8 +26,9 @@ from .camera import Camera, render_view
 from .floors import Floor
 from .geometry import Box, shrink, survey_footprint, view_half_extent
 from .lighting import DayLight, LightingModel
+from .optics import Optics
 
-_SURVEY, _QUERIES, _OFFMAP, _QUERY_DAY = 1, 2, 3, 4     # random streams
+_SURVEY, _QUERIES, _OFFMAP, _QUERY_DAY = 1, 2, 3, 4     # random streams (the hard set's: .hard)
 _FIRST_DAY_NS = 1_767_607_200 * 10**9                   # 2026-01-05 10:00 UTC
 _DAY_NS = 86_400 * 10**9
 _FRAME_INTERVAL_NS = 2 * 10**9                          # a stop every 2 s
@@ -138,11 +139,12 @@ def query_day(plan: SurveyPlan, *, seed: int, camera: Camera = Camera(),
 
 def _query_session(floor: Floor, plan: SurveyPlan, poses: list[Pose], scales: np.ndarray, *,
                    seed: int, stream: int, camera: Camera, day: DayLight, first_stamp: int,
-                   progress: Progress, meta: dict) -> Session:
+                   progress: Progress, meta: dict, optics: list[Optics] | None = None) -> Session:
     rng = np.random.default_rng([seed, stream, 1])       # flicker and sensor noise
     frames = []
     for k, (pose, scale) in enumerate(zip(poses, scales)):
-        image = render_view(floor, pose, camera=camera, lighting=day, rng=rng, scale=float(scale))
+        image = render_view(floor, pose, camera=camera, lighting=day, rng=rng, scale=float(scale),
+                            optics=optics[k] if optics else Optics())
         frames.append(Frame(k, first_stamp + k * _FRAME_INTERVAL_NS, image, pose))
         if progress:
             progress(1)
@@ -159,13 +161,15 @@ def _turn_and_scale(rng: np.random.Generator, n: int, rotation_deg: float, scale
 
 def query_poses(plan: SurveyPlan, *, seed: int, rotation_deg: float = 1.0, scale_pct: float = 1.0,
                 between: int = 36, band_mm: float = 15.0, inside_margin_mm: float = 10.0,
-                camera: Camera = Camera()) -> tuple[list[Pose], np.ndarray]:
-    """True poses and scales of the queries: one per survey stop within columns, then ``between``.
+                camera: Camera = Camera(), within: int | None = None) -> tuple[list[Pose], np.ndarray]:
+    """True poses and scales of the queries: ``within`` columns (default one per survey stop), then ``between``.
 
-    Within columns, query k of a column lies on the column's centre line
-    ± ``band_mm`` (moved inwards at the outer columns as far as the view
-    needs to stay inside), at the k-th of ``stops`` equal parts of the
-    column's length (stratified: spread over the whole column). Between
+    Within columns, the queries are shared out over the columns in order
+    (the first columns take one more when they do not divide evenly); query
+    k of a column's n lies on the column's centre line ± ``band_mm`` (moved
+    inwards at the outer columns as far as the view needs to stay inside),
+    at the k-th of n equal parts of the column's length (stratified: spread
+    over the whole column). Between
     columns, the queries take the midlines in turn and spread along each
     the same way. Every view, turned and scaled, stays ``inside_margin_mm``
     inside the survey's nominal footprint.
@@ -178,15 +182,17 @@ def query_poses(plan: SurveyPlan, *, seed: int, rotation_deg: float = 1.0, scale
     if between and plan.columns < 2:
         raise UserError(f"between={between}: a plan of one column has no queries between columns; use 0")
     rng = np.random.default_rng([seed, _QUERIES])
-    within = len(plan)
+    within = len(plan) if within is None else within
     n = within + between
     yaw, scale = _turn_and_scale(rng, n, rotation_deg, scale_pct)
     centres = plan.column_centres_m()
+    per_column = np.full(plan.columns, within // plan.columns) + (np.arange(plan.columns) < within % plan.columns)
+    column = np.repeat(np.arange(plan.columns), per_column)
     midlines = max(1, plan.columns - 1)
     midline = np.arange(between) % midlines
-    line = np.concatenate([np.repeat(centres, plan.stops), ((centres[:-1] + centres[1:]) / 2)[midline]])
-    rank = np.concatenate([np.tile(np.arange(plan.stops), plan.columns), np.arange(between) // midlines])
-    per_line = np.concatenate([np.full(within, plan.stops), np.bincount(midline, minlength=midlines)[midline]])
+    line = np.concatenate([centres[column], ((centres[:-1] + centres[1:]) / 2)[midline]])
+    rank = np.concatenate([np.concatenate([np.arange(c) for c in per_column]), np.arange(between) // midlines])
+    per_line = np.concatenate([per_column[column], np.bincount(midline, minlength=midlines)[midline]])
     fraction = (rank + rng.random(n)) / per_line
     offset = rng.uniform(-band_mm, band_mm, n) / 1000.0
     footprint = shrink(survey_footprint(plan, camera), inside_margin_mm / 1000.0, inside_margin_mm / 1000.0)
@@ -203,7 +209,8 @@ def query_poses(plan: SurveyPlan, *, seed: int, rotation_deg: float = 1.0, scale
 def make_queries(floor: Floor, plan: SurveyPlan, *, seed: int, rotation_deg: float = 1.0,
                  scale_pct: float = 1.0, between: int = 36, band_mm: float = 15.0,
                  inside_margin_mm: float = 10.0, camera: Camera = Camera(),
-                 lighting: LightingModel = LightingModel(), progress: Progress = None) -> Session:
+                 lighting: LightingModel = LightingModel(), progress: Progress = None,
+                 within: int | None = None) -> Session:
     """Test images of another day: within columns, then between columns.
 
     Parameters
@@ -216,6 +223,8 @@ def make_queries(floor: Floor, plan: SurveyPlan, *, seed: int, rotation_deg: flo
         height; clipped at 3σ).
     between : int
         Number of queries between columns (the thesis: 36).
+    within : int, optional
+        Number of queries within columns (default: one per survey stop, the thesis's).
     band_mm, inside_margin_mm
         See :func:`query_poses`.
     camera, lighting, progress
@@ -231,11 +240,12 @@ def make_queries(floor: Floor, plan: SurveyPlan, *, seed: int, rotation_deg: flo
     """
     poses, scales = query_poses(plan, seed=seed, rotation_deg=rotation_deg, scale_pct=scale_pct,
                                 between=between, band_mm=band_mm, inside_margin_mm=inside_margin_mm,
-                                camera=camera)
+                                camera=camera, within=within)
     day = query_day(plan, seed=seed, camera=camera, lighting=lighting)
     return _query_session(floor, plan, poses, scales, seed=seed, stream=_QUERIES, camera=camera, day=day,
                           first_stamp=_QUERY_DAY_NS, progress=progress,
-                          meta={"rotation_deg": rotation_deg, "scale_pct": scale_pct, "within": len(plan),
+                          meta={"rotation_deg": rotation_deg, "scale_pct": scale_pct,
+                                "within": len(poses) - between,
                                 "between": between, "offmap": False})
 
 
