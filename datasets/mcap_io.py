@@ -45,6 +45,10 @@ IMAGE_TOPIC = "/camera/image/compressed"
 POSE_TOPIC = "/robot/pose"
 IMAGE_FRAME_ID = "camera"
 POSE_FRAME_ID = "floor"
+#: Odometry is published as ROS robots publish it: ``odom`` → ``base_link``.
+ODOMETRY_TOPIC = "/odom"
+ODOMETRY_FRAME_ID = "odom"
+ODOMETRY_CHILD_FRAME_ID = "base_link"
 METADATA_NAME = "groundmap"
 ATTACHMENT_NAME = "groundmap-session.json"
 #: Images and poses whose header stamps differ by more than this are not paired.
@@ -248,6 +252,14 @@ class Ros2Writer:
         stamp = int(stamp_ns)
         self._write(topic, ros_messages.POSE_STAMPED, stamp, self._codec.pose_stamped(stamp, pose, frame_id))
 
+    def add_odometry(self, topic: str, stamp_ns: int, pose: Pose, *, speed_m_s: float = 0.0,
+                     yaw_rate: float = 0.0, frame_id: str = ODOMETRY_FRAME_ID,
+                     child_frame_id: str = ODOMETRY_CHILD_FRAME_ID) -> None:
+        """Write ``pose`` and the measured twist as a ``nav_msgs/msg/Odometry`` (covariances left 0: unknown)."""
+        stamp = int(stamp_ns)
+        self._write(topic, ros_messages.ODOMETRY, stamp,
+                    self._codec.odometry(stamp, pose, speed_m_s, yaw_rate, frame_id, child_frame_id))
+
     def add_image(self, topic: str, stamp_ns: int, image: np.ndarray, *, frame_id: str = IMAGE_FRAME_ID,
                   image_format: str | None = None, what: str = "image") -> None:
         """Encode ``image`` (uint8 H×W or H×W×3) and write it as a ``sensor_msgs/msg/CompressedImage``.
@@ -373,6 +385,7 @@ class _Ros2Encoder:
         self._Header = types["std_msgs/msg/Header"]
         self._CompressedImage = types[ros_messages.COMPRESSED_IMAGE]
         self._PoseStamped = types[ros_messages.POSE_STAMPED]
+        self._Odometry = types[ros_messages.ODOMETRY]
         self._PoseMsg = types["geometry_msgs/msg/Pose"]
         self._Point = types["geometry_msgs/msg/Point"]
         self._Quaternion = types["geometry_msgs/msg/Quaternion"]
@@ -397,13 +410,26 @@ class _Ros2Encoder:
                                     data=np.ascontiguousarray(encoded.reshape(-1), dtype=np.uint8))
         return self.serialize(msg, ros_messages.COMPRESSED_IMAGE)
 
-    def pose_stamped(self, stamp_ns: int, pose: Pose, frame_id: str = POSE_FRAME_ID) -> bytes:
+    def _pose(self, pose: Pose):
         qx, qy, qz, qw = yaw_to_quaternion(pose.yaw)
-        msg = self._PoseStamped(
-            header=self._header(stamp_ns, frame_id),
-            pose=self._PoseMsg(position=self._Point(x=float(pose.x_m), y=float(pose.y_m), z=0.0),
-                               orientation=self._Quaternion(x=qx, y=qy, z=qz, w=qw)))
+        return self._PoseMsg(position=self._Point(x=float(pose.x_m), y=float(pose.y_m), z=0.0),
+                             orientation=self._Quaternion(x=qx, y=qy, z=qz, w=qw))
+
+    def pose_stamped(self, stamp_ns: int, pose: Pose, frame_id: str = POSE_FRAME_ID) -> bytes:
+        msg = self._PoseStamped(header=self._header(stamp_ns, frame_id), pose=self._pose(pose))
         return self.serialize(msg, ros_messages.POSE_STAMPED)
+
+    def odometry(self, stamp_ns: int, pose: Pose, speed_m_s: float, yaw_rate: float, frame_id: str,
+                 child_frame_id: str) -> bytes:
+        types, unknown = self._store.types, np.zeros(36, np.float64)
+        vector = types["geometry_msgs/msg/Vector3"]
+        twist = types["geometry_msgs/msg/Twist"](linear=vector(x=float(speed_m_s), y=0.0, z=0.0),
+                                                 angular=vector(x=0.0, y=0.0, z=float(yaw_rate)))
+        msg = self._Odometry(
+            header=self._header(stamp_ns, frame_id), child_frame_id=child_frame_id,
+            pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=self._pose(pose), covariance=unknown),
+            twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=unknown.copy()))
+        return self.serialize(msg, ros_messages.ODOMETRY)
 
 
 def write_session(session: Session, path, **options) -> Path:

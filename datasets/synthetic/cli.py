@@ -13,9 +13,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..cli_args import non_negative, non_negative_int, positive
+from ..cli_args import fraction, non_negative, non_negative_int, positive
 from ..plan import SurveyPlan
 from .dataset import FLOORS, dataset_plan, planned_frames, record_dataset
+from .drive_sessions import (DRIVE_QUERIES, PATHS, drive_floor, make_drive, make_tracking_drive,
+                             planned_drive_frames, record_drive_dataset)
+from .drives import Motion, OdometryErrors
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -49,10 +52,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="image encoding in the MCAP files (default jpeg)")
     parser.add_argument("--jpeg-quality", type=int, default=90, metavar="Q",
                         help="JPEG quality 1-100 (default 90, about a webcam's MJPEG stream)")
-    parser.add_argument("--columns", type=int, default=None, help="survey columns (default 9, the thesis's)")
+    parser.add_argument("--columns", type=int, default=None,
+                        help="survey columns (default 9, the thesis's); a free path covers this grid's footprint")
     parser.add_argument("--stops", type=int, default=None, help="stops per column (default 17, the thesis's)")
     parser.add_argument("--sittings", type=int, default=3,
                         help="the survey is taken in this many sittings, each with its own light (default 3)")
+    drive = parser.add_argument_group(
+        "free paths (--path serpentine|random-walk): a robot driving at --speed with wheel odometry on /odom")
+    drive.add_argument("--path", choices=("grid",) + PATHS, default="grid",
+                       help="the survey: the thesis's grid of stops (default), lanes to and fro at heading "
+                            "0/180 degrees, or a random walk that loops over itself")
+    drive.add_argument("--overlap", type=fraction, default=0.5,
+                       help="share of a view's width successive frames share along the path (default 0.5)")
+    drive.add_argument("--lane-spacing-mm", type=positive, default=200.0, metavar="MM",
+                       help="largest distance between serpentine lanes (default 200; the view is 300 mm tall)")
+    drive.add_argument("--length-m", type=positive, default=30.0, metavar="M",
+                       help="how far the random walk drives (default 30)")
+    drive.add_argument("--speed", type=positive, default=0.3, metavar="M/S", help="forward speed (default 0.3)")
+    drive.add_argument("--odometry-scale-pct", type=non_negative, default=1.0, metavar="PCT",
+                       help="odometry's distance error in percent, sign drawn per drive (default 1)")
+    drive.add_argument("--heading-walk-deg", type=non_negative, default=0.2, metavar="DEG",
+                       help="odometry heading random walk in degrees per square root of metre (default 0.2)")
+    drive.add_argument("--tracking-seconds", type=non_negative, default=0.0, metavar="S",
+                       help="also write tracking.mcap: a 30 Hz camera wandering for S seconds with a stop, a "
+                            "turn on the spot and one kidnap (default 0: none; 130 is the usual)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         defaults = SurveyPlan()
         given = SurveyPlan(columns=args.columns or defaults.columns, stops=args.stops or defaults.stops)
     floor_size_mm = args.floor_size_m * 1000.0 if args.floor_size_m else None
+    if args.path != "grid":
+        return _run_drive(args, given, floor_size_mm)
     plan = dataset_plan(args.floor, floor_size_mm=floor_size_mm, plan=given)
     total = planned_frames(plan, offmap=args.offmap, queries=args.queries, hard=args.hard)
     started = time.perf_counter()
@@ -73,6 +98,32 @@ def run(args: argparse.Namespace) -> int:
                                  image_format=args.image_format, jpeg_quality=args.jpeg_quality, plan=given,
                                  sittings=args.sittings, progress=bar.update, floor_size_mm=floor_size_mm,
                                  queries=args.queries, hard=args.hard)
+    for name, path in written.items():
+        print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
+    print(f"recorded in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+    return 0
+
+
+def _run_drive(args: argparse.Namespace, given: SurveyPlan | None, floor_size_mm: float | None) -> int:
+    """Record a free-path survey (and, when asked, a tracking drive) with its queries."""
+    started = time.perf_counter()
+    motion = Motion(speed_m_s=args.speed)
+    errors = OdometryErrors(scale_error_pct=args.odometry_scale_pct,
+                            heading_walk_deg_per_sqrt_m=args.heading_walk_deg)
+    floor, area = drive_floor(args.floor, plan=given, floor_size_mm=floor_size_mm, seed=args.seed)
+    drive = make_drive(args.path, area, seed=args.seed, overlap=args.overlap,
+                       lane_spacing_mm=args.lane_spacing_mm, length_m=args.length_m, motion=motion, errors=errors)
+    tracking = (make_tracking_drive(area, seed=args.seed, duration_s=args.tracking_seconds, motion=motion,
+                                    errors=errors) if args.tracking_seconds else None)
+    queries = DRIVE_QUERIES if args.queries is None else args.queries
+    total = planned_drive_frames(drive, queries=queries, offmap=args.offmap, tracking=tracking)
+    print(f"the {args.floor} floor (seed {args.seed}) and {total} frames of a {args.path} drive "
+          f"(odometry drift up to {drive.meta['odometry_drift_mm']:.0f} mm)", file=sys.stderr)
+    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False) as bar:
+        written = record_drive_dataset(args.out, drive, floor, seed=args.seed, queries=queries,
+                                       offmap=args.offmap, scale_pct=args.query_scale_pct, tracking=tracking,
+                                       image_format=args.image_format, jpeg_quality=args.jpeg_quality,
+                                       progress=bar.update)
     for name, path in written.items():
         print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
     print(f"recorded in {time.perf_counter() - started:.1f} s", file=sys.stderr)

@@ -1,0 +1,493 @@
+"""Robot drives as a robot drives them: true motion, wheel odometry, and when the camera fires.
+
+A survey robot does not stop on the thesis's grid: it drives lanes at about
+0.3 m/s, turns on the spot at their ends, and its camera fires every so many
+millimetres of odometry (the overlap asked for). Its recorded pose is wheel
+odometry, which drifts. Here the *true* motion is simulated tick by tick (a
+pure-pursuit controller on a list of waypoints, the heading wandering by a
+few degrees), and the odometry is integrated from the true motion with a
+scale error and a heading random walk (:class:`OdometryErrors`; the
+magnitudes and their reasons are in ``docs/synthetic-data.md``).
+
+Three drives:
+
+- :func:`serpentine_drive` — lanes along floor x, heading 0° and 180° on
+  alternate lanes, frames at a chosen overlap;
+- :func:`random_walk_drive` — random waypoints over the area: a path that
+  crosses itself (loops), frames at any heading;
+- :func:`tracking_drive` — a camera at 30 Hz for two minutes or more, with
+  a stop, a turn on the spot and one kidnap (lifted and put down elsewhere).
+
+Rendering and writing them is :mod:`.drive_sessions`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..errors import UserError
+from .camera import Camera
+from .geometry import Box, shrink
+
+Point = tuple[float, float]
+
+#: A bearing error beyond this makes the robot turn on the spot before driving on.
+TURN_ON_SPOT_DEG = 20.0
+#: The controller steers towards a point this far ahead on the segment (pure pursuit).
+LOOKAHEAD_M = 0.3
+
+
+@dataclass(frozen=True)
+class OdometryErrors:
+    """How wheel odometry differs from the true motion.
+
+    Attributes
+    ----------
+    scale_error_pct : float
+        Every distance is measured this much too long or too short (the sign
+        is drawn per drive): the wheel radius the robot assumes is off.
+    heading_walk_deg_per_sqrt_m : float
+        Random walk of the measured heading: its standard deviation grows
+        by this per square root of metre of wheel travel (slip, the tyres'
+        contact points wandering across their width).
+    wheel_base_m : float
+        Distance between the wheels: turning on the spot by dθ makes each
+        wheel travel ``wheel_base_m / 2 · |dθ|``, which walks the heading too.
+    """
+
+    scale_error_pct: float = 1.0
+    heading_walk_deg_per_sqrt_m: float = 0.2
+    wheel_base_m: float = 0.25
+
+    def __post_init__(self):
+        if self.scale_error_pct < 0 or self.heading_walk_deg_per_sqrt_m < 0 or self.wheel_base_m <= 0:
+            raise UserError("odometry errors: scale_error_pct and heading_walk_deg_per_sqrt_m must be >= 0 "
+                            "and wheel_base_m > 0")
+
+
+@dataclass(frozen=True)
+class Motion:
+    """How the robot moves.
+
+    Attributes
+    ----------
+    speed_m_s : float
+        Forward speed on straights.
+    turn_rate_deg_s : float
+        Rate of a turn on the spot.
+    wander_deg : float
+        Standard deviation of the heading's wander about the commanded
+        course (uneven floor, motor mismatch, the controller's own play).
+    wander_time_s : float
+        Correlation time of the wander (an Ornstein–Uhlenbeck process).
+    rate_hz : float
+        Simulation and odometry rate; a frame is always taken at a tick.
+    """
+
+    speed_m_s: float = 0.3
+    turn_rate_deg_s: float = 90.0
+    wander_deg: float = 2.0
+    wander_time_s: float = 1.0
+    rate_hz: float = 50.0
+
+    def __post_init__(self):
+        if self.speed_m_s <= 0 or self.turn_rate_deg_s <= 0 or self.rate_hz <= 0 or self.wander_time_s <= 0:
+            raise UserError("motion: speed, turn rate, rate and wander time must be > 0")
+        if self.wander_deg < 0:
+            raise UserError("motion: wander_deg must be >= 0")
+
+
+@dataclass
+class Drive:
+    """A simulated drive: one row per odometry tick.
+
+    Attributes
+    ----------
+    stamps_ns : ndarray, shape (T,)
+    true_poses : ndarray, shape (T, 3)
+        ``x, y, yaw`` (m, m, rad) of the camera centre; the pose before the
+        lift while ``lifted``.
+    odometry : ndarray, shape (T, 3)
+        What the wheels report, in the floor frame (odometry starts at the
+        true start pose).
+    twist : ndarray, shape (T, 2)
+        Measured forward speed (m/s) and yaw rate (rad/s).
+    lifted : ndarray of bool, shape (T,)
+        The robot is in the air (kidnap): no picture, the wheels measure nothing.
+    frames : ndarray of int
+        Ticks at which the camera took a picture.
+    meta : dict
+        ``path``, ``lanes`` (serpentine), ``events`` (tracking), the motion and
+        odometry settings, ``odometry_drift_mm`` (largest over the frames).
+    """
+
+    stamps_ns: np.ndarray
+    true_poses: np.ndarray
+    odometry: np.ndarray
+    twist: np.ndarray
+    lifted: np.ndarray
+    frames: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def drift_mm(self) -> np.ndarray:
+        """Distance (mm) between odometry and truth at every frame."""
+        diff = self.odometry[self.frames, :2] - self.true_poses[self.frames, :2]
+        return np.hypot(diff[:, 0], diff[:, 1]) * 1000.0
+
+
+def _wrap(angle):
+    return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
+
+
+class _Robot:
+    """Tick-by-tick true motion of a differential-drive robot following waypoints."""
+
+    def __init__(self, start: tuple[float, float, float], motion: Motion, rng: np.random.Generator):
+        self.motion, self.rng = motion, rng
+        self.dt = 1.0 / motion.rate_hz
+        self.x, self.y, self.yaw = start
+        self.anchor = (self.x, self.y)
+        self.wander = float(rng.normal(0.0, math.radians(motion.wander_deg)))
+        self.poses: list[tuple[float, float, float]] = [start]
+        self.lifted: list[bool] = [False]
+        self.segment: list[int] = [-1]          # which survey segment a tick is on (-1: none)
+
+    def _tick(self, *, segment: int = -1, lifted: bool = False) -> None:
+        self.poses.append((self.x, self.y, self.yaw))
+        self.lifted.append(lifted)
+        self.segment.append(segment)
+
+    def _step_wander(self) -> None:
+        tau, sigma = self.motion.wander_time_s, math.radians(self.motion.wander_deg)
+        a = math.exp(-self.dt / tau)
+        self.wander = a * self.wander + sigma * math.sqrt(1 - a * a) * float(self.rng.standard_normal())
+
+    def turn_to(self, heading: float) -> None:
+        """Turn on the spot to ``heading`` at the turn rate."""
+        step = math.radians(self.motion.turn_rate_deg_s) * self.dt
+        remaining = float(_wrap(heading - self.yaw))
+        while abs(remaining) > step:
+            self.yaw = float(_wrap(self.yaw + math.copysign(step, remaining)))
+            remaining = float(_wrap(heading - self.yaw))
+            self._tick()
+        self.yaw = float(_wrap(heading))
+        self._tick()
+
+    def turn_by(self, angle: float) -> None:
+        """Turn on the spot by ``angle`` (radians, may exceed a full turn)."""
+        step = math.radians(self.motion.turn_rate_deg_s) * self.dt
+        for _ in range(int(abs(angle) // step)):
+            self.yaw = float(_wrap(self.yaw + math.copysign(step, angle)))
+            self._tick()
+
+    def wait(self, seconds: float) -> None:
+        for _ in range(int(round(seconds / self.dt))):
+            self._tick()
+
+    def lift_to(self, pose: tuple[float, float, float], seconds: float) -> None:
+        """Lift the robot for ``seconds`` and put it down at ``pose`` (a kidnap)."""
+        for _ in range(max(1, int(round(seconds / self.dt)))):
+            self._tick(lifted=True)
+        self.x, self.y, self.yaw = pose
+        self.anchor = (self.x, self.y)
+        self._tick()
+
+    def drive_to(self, target: Point, *, segment: int = -1) -> None:
+        """Drive from the last waypoint to ``target`` by pure pursuit, the heading wandering."""
+        ax, ay = self.anchor
+        length = math.hypot(target[0] - ax, target[1] - ay)
+        self.anchor = target
+        if length < 1e-9:
+            return
+        dx, dy = (target[0] - ax) / length, (target[1] - ay) / length
+
+        def course() -> float:
+            along = (self.x - ax) * dx + (self.y - ay) * dy
+            cx, cy = ax + dx * (along + LOOKAHEAD_M), ay + dy * (along + LOOKAHEAD_M)
+            return math.atan2(cy - self.y, cx - self.x) + self.wander
+
+        if abs(float(_wrap(course() - self.yaw))) > math.radians(TURN_ON_SPOT_DEG):
+            self.turn_to(course())
+        step = self.motion.speed_m_s * self.dt
+        while (self.x - ax) * dx + (self.y - ay) * dy < length - 1e-9:
+            self._step_wander()
+            turned = float(_wrap(course() - self.yaw))
+            mid = self.yaw + turned / 2          # an arc, to second order: along the mean heading
+            left = length - ((self.x - ax) * dx + (self.y - ay) * dy)
+            move = min(step, left / max(math.cos(mid - math.atan2(dy, dx)), 0.5))
+            self.x += move * math.cos(mid)
+            self.y += move * math.sin(mid)
+            self.yaw = float(_wrap(self.yaw + turned))
+            self._tick(segment=segment)
+
+
+def integrate_odometry(true_poses: np.ndarray, lifted: np.ndarray, errors: OdometryErrors,
+                       rng: np.random.Generator, dt: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Wheel odometry of a true motion: per tick the measured distance and turn, integrated.
+
+    Parameters
+    ----------
+    true_poses : ndarray, shape (T, 3)
+    lifted : ndarray of bool, shape (T,)
+        A step from or to a lifted tick measures nothing.
+    errors : OdometryErrors
+    rng : numpy.random.Generator
+        Draws the sign of the scale error and the heading walk.
+    dt : float
+        Seconds per tick (for the twist).
+
+    Returns
+    -------
+    odometry : ndarray, shape (T, 3)
+    twist : ndarray, shape (T, 2)
+    scale_error : float
+        The drawn relative scale error (e.g. +0.01).
+    """
+    scale_error = float(rng.choice([-1.0, 1.0])) * errors.scale_error_pct / 100.0
+    walk = math.radians(errors.heading_walk_deg_per_sqrt_m)
+    n = len(true_poses)
+    odometry, twist = np.empty((n, 3)), np.zeros((n, 2))
+    odometry[0] = true_poses[0]
+    noise = rng.standard_normal(n)
+    for i in range(1, n):
+        odometry[i] = odometry[i - 1]
+        if lifted[i] or lifted[i - 1]:
+            continue
+        x0, y0, t0 = true_poses[i - 1]
+        x1, y1, t1 = true_poses[i]
+        turn = float(_wrap(t1 - t0))
+        mid = t0 + turn / 2
+        distance = (x1 - x0) * math.cos(mid) + (y1 - y0) * math.sin(mid)
+        wheel_travel = abs(distance) + errors.wheel_base_m / 2 * abs(turn)
+        measured_distance = distance * (1.0 + scale_error)
+        measured_turn = turn + walk * math.sqrt(wheel_travel) * noise[i]
+        heading = odometry[i - 1, 2] + measured_turn / 2
+        odometry[i, 0] += measured_distance * math.cos(heading)
+        odometry[i, 1] += measured_distance * math.sin(heading)
+        odometry[i, 2] = float(_wrap(odometry[i - 1, 2] + measured_turn))
+        twist[i] = measured_distance / dt, measured_turn / dt
+    return odometry, twist, scale_error
+
+
+def _finish(robot: _Robot, frames: np.ndarray, errors: OdometryErrors, rng: np.random.Generator,
+            first_stamp_ns: int, odometry: tuple | None, meta: dict) -> Drive:
+    true = np.array(robot.poses)
+    lifted = np.array(robot.lifted)
+    odo, twist, scale_error = odometry or integrate_odometry(true, lifted, errors, rng, robot.dt)
+    stamps = first_stamp_ns + np.round(np.arange(len(true)) * robot.dt * 1e9).astype(np.int64)
+    drive = Drive(stamps, true, odo, twist, lifted, np.asarray(frames, int), dict(meta))
+    drive.meta.update(motion=asdict(robot.motion), odometry=asdict(errors), odometry_scale_error=scale_error)
+    drift = drive.drift_mm()
+    drive.meta["odometry_drift_mm"] = float(drift.max()) if len(drift) else 0.0
+    return drive
+
+
+def _distance_frames(odometry: np.ndarray, ticks: np.ndarray, step_m: float) -> list[int]:
+    """Ticks (of ``ticks``, in order) at which a camera firing every ``step_m`` of odometry fires."""
+    out, travelled, last = [int(ticks[0])], 0.0, ticks[0]
+    for i in ticks[1:]:
+        travelled += math.hypot(*(odometry[i, :2] - odometry[last, :2]))
+        last = i
+        if travelled >= step_m - 1e-9:
+            out.append(int(i))
+            travelled = 0.0
+    return out
+
+
+def _check_overlap(overlap: float) -> None:
+    if not 0.0 <= overlap < 1.0:
+        raise UserError(f"overlap {overlap}: must be in [0, 1)")
+
+
+def serpentine_lanes(area: Box, camera: Camera, lane_spacing_mm: float) -> list[dict]:
+    """Lanes along floor x whose views cover ``area``: centre ``y_m``, ends ``x0_m``/``x1_m``, heading.
+
+    Lane centres run from the area's top to its bottom at most
+    ``lane_spacing_mm`` apart; odd lanes are driven back (heading 180°).
+    """
+    half_w, half_h = (d / 2000.0 for d in camera.footprint_mm)
+    x0, y0, x1, y1 = shrink(area, half_w, half_h)
+    if x1 < x0 or y1 < y0:
+        raise UserError(f"area {area} m is smaller than one {camera.footprint_mm} mm view")
+    if lane_spacing_mm <= 0 or lane_spacing_mm > camera.footprint_mm[1]:
+        raise UserError(f"lane spacing {lane_spacing_mm} mm: must be > 0 and at most the view's "
+                        f"{camera.footprint_mm[1]:g} mm height, or lanes leave gaps")
+    count = int(math.ceil((y1 - y0) / (lane_spacing_mm / 1000.0) - 1e-9)) + 1
+    ys = np.linspace(y0, y1, count) if count > 1 else np.array([y0])
+    return [{"y_m": float(y), "x0_m": x0 if k % 2 == 0 else x1, "x1_m": x1 if k % 2 == 0 else x0,
+             "heading_deg": 0.0 if k % 2 == 0 else 180.0} for k, y in enumerate(ys)]
+
+
+def serpentine_drive(area: Box, *, camera: Camera = Camera(), overlap: float = 0.5,
+                     lane_spacing_mm: float = 200.0, motion: Motion = Motion(),
+                     errors: OdometryErrors = OdometryErrors(), seed: int = 0,
+                     first_stamp_ns: int = 0) -> Drive:
+    """Drive lanes along x to and fro, the camera firing at ``overlap`` along each lane.
+
+    Parameters
+    ----------
+    area : (x_min, y_min, x_max, y_max)
+        Floor (m) the views should cover.
+    camera : Camera
+    overlap : float
+        Share of a view's width (along the lane) that successive frames
+        share; the spacing is rounded so that a lane's first and last frames
+        sit at its ends.
+    lane_spacing_mm : float
+        Largest distance between lane centres (at most the view's height).
+    motion, errors, seed, first_stamp_ns
+        How it drives, how its odometry errs, the seed, the first tick's stamp.
+
+    Returns
+    -------
+    Drive
+        ``meta["path"] = "serpentine"``, ``meta["lanes"]`` the lanes.
+    """
+    _check_overlap(overlap)
+    rng = np.random.default_rng([seed, 11])
+    lanes = serpentine_lanes(area, camera, lane_spacing_mm)
+    first = lanes[0]
+    robot = _Robot((first["x0_m"], first["y_m"], math.radians(first["heading_deg"])), motion, rng)
+    for k, lane in enumerate(lanes):
+        if k:
+            robot.drive_to((lane["x0_m"], lane["y_m"]))
+        robot.drive_to((lane["x1_m"], lane["y_m"]), segment=k)
+    odometry = integrate_odometry(np.array(robot.poses), np.array(robot.lifted), errors, rng, robot.dt)
+    segment = np.array(robot.segment)
+    nominal_step = (1.0 - overlap) * camera.footprint_mm[0] / 1000.0
+    frames = []
+    for k, lane in enumerate(lanes):
+        ticks = np.flatnonzero(segment == k)
+        length = abs(lane["x1_m"] - lane["x0_m"])
+        steps = max(1, int(math.ceil(length / nominal_step - 1e-9)))
+        step = length / steps
+        lane_frames = _distance_frames(odometry[0], ticks, step)
+        # The camera also fires at the lane's end, where the robot stops to turn.
+        to_end = math.hypot(*(odometry[0][ticks[-1], :2] - odometry[0][lane_frames[-1], :2]))
+        if len(lane_frames) > 1 and to_end < step / 2:
+            lane_frames[-1] = int(ticks[-1])
+        elif lane_frames[-1] != ticks[-1]:
+            lane_frames.append(int(ticks[-1]))
+        frames += lane_frames
+    return _finish(robot, np.array(frames), errors, rng, first_stamp_ns, odometry,
+                   {"path": "serpentine", "lanes": lanes, "overlap": overlap,
+                    "lane_spacing_mm": float(lane_spacing_mm)})
+
+
+def _random_point(rng: np.random.Generator, box: Box, away_from: Point | None = None,
+                  min_distance: float = 0.0) -> Point:
+    for _ in range(1000):
+        p = (float(rng.uniform(box[0], box[2])), float(rng.uniform(box[1], box[3])))
+        if away_from is None or math.hypot(p[0] - away_from[0], p[1] - away_from[1]) >= min_distance:
+            return p
+    raise UserError(f"area {box} m has no point {min_distance} m from {away_from}")
+
+
+def _inner_box(area: Box, camera: Camera, margin_m: float = 0.01) -> Box:
+    """View centres whose views, at any heading, stay ``margin_m`` inside ``area``."""
+    half_diagonal = math.hypot(*camera.footprint_mm) / 2000.0 + margin_m
+    box = shrink(area, half_diagonal, half_diagonal)
+    if box[0] >= box[2] or box[1] >= box[3]:
+        raise UserError(f"area {area} m cannot hold a view at every heading; give a larger area")
+    return box
+
+
+def _hop_m(box: Box, wanted: float) -> float:
+    """``wanted``, or less in a box too small to hold such hops from everywhere."""
+    return min(wanted, 0.4 * max(box[2] - box[0], box[3] - box[1]))
+
+
+def random_walk_drive(area: Box, *, camera: Camera = Camera(), length_m: float = 30.0, overlap: float = 0.5,
+                      motion: Motion = Motion(), errors: OdometryErrors = OdometryErrors(), seed: int = 0,
+                      first_stamp_ns: int = 0) -> Drive:
+    """Drive between random waypoints until ``length_m`` is driven: a path that loops over itself.
+
+    Views stay inside ``area`` at any heading. The camera fires every
+    ``(1 − overlap)`` of a view's width of odometry distance, so frames come
+    at every heading the path takes. Other parameters as for
+    :func:`serpentine_drive`.
+
+    Returns
+    -------
+    Drive
+        ``meta["path"] = "random-walk"``, ``meta["waypoints"]``.
+    """
+    _check_overlap(overlap)
+    rng = np.random.default_rng([seed, 12])
+    inner = _inner_box(area, camera)
+    start = _random_point(rng, inner)
+    robot = _Robot((*start, float(rng.uniform(-math.pi, math.pi))), motion, rng)
+    waypoints, driven = [start], 0.0
+    while driven < length_m:
+        target = _random_point(rng, inner, waypoints[-1], min_distance=_hop_m(inner, 0.3))
+        driven += math.hypot(target[0] - waypoints[-1][0], target[1] - waypoints[-1][1])
+        robot.drive_to(target, segment=0)
+        waypoints.append(target)
+    odometry = integrate_odometry(np.array(robot.poses), np.array(robot.lifted), errors, rng, robot.dt)
+    ticks = np.flatnonzero(np.array(robot.segment) == 0)
+    frames = _distance_frames(odometry[0], ticks, (1.0 - overlap) * camera.footprint_mm[0] / 1000.0)
+    return _finish(robot, np.array(frames), errors, rng, first_stamp_ns, odometry,
+                   {"path": "random-walk", "overlap": overlap, "waypoints": [list(p) for p in waypoints]})
+
+
+def tracking_drive(area: Box, *, camera: Camera = Camera(), duration_s: float = 130.0, rate_hz: float = 30.0,
+                   motion: Motion = Motion(), errors: OdometryErrors = OdometryErrors(), seed: int = 0,
+                   first_stamp_ns: int = 0, stop_s: float = 3.0, turn_deg: float = 360.0,
+                   lift_s: float = 2.0) -> Drive:
+    """A camera at ``rate_hz`` on a robot wandering the area: one stop, one turn on the spot, one kidnap.
+
+    The drive is cut in four: wander, stop for ``stop_s``, wander, turn on
+    the spot by ``turn_deg``, wander, lifted for ``lift_s`` and put down at
+    least 1 m away at a random heading (odometry does not see it), wander
+    until ``duration_s``. Every tick on the floor is a frame. (In an area too small for that,
+    waypoints and the put-down are as far apart as it allows.)
+
+    Returns
+    -------
+    Drive
+        ``meta["path"] = "tracking"``; ``meta["events"]`` lists ``stop``,
+        ``turn`` and ``kidnap`` with their first and last frame numbers
+        (``kidnap``: the first frame after the put-down, and where from/to).
+    """
+    if duration_s < 4 * (stop_s + lift_s):
+        raise UserError(f"tracking drive of {duration_s} s: too short for its stop and kidnap")
+    motion = Motion(**{**asdict(motion), "rate_hz": rate_hz})
+    rng = np.random.default_rng([seed, 13])
+    inner = _inner_box(area, camera)
+    start = _random_point(rng, inner)
+    robot = _Robot((*start, float(rng.uniform(-math.pi, math.pi))), motion, rng)
+    events, spans = [], []
+
+    def wander_until(seconds: float) -> None:
+        while len(robot.poses) * robot.dt < seconds:
+            robot.drive_to(_random_point(rng, inner, robot.anchor, min_distance=_hop_m(inner, 0.3)))
+
+    def mark(kind: str, action, **extra) -> None:
+        first_tick = len(robot.poses)
+        action()
+        spans.append((kind, first_tick, len(robot.poses) - 1, extra))
+
+    quarter = duration_s / 4
+    wander_until(quarter)
+    mark("stop", lambda: robot.wait(stop_s))
+    wander_until(2 * quarter)
+    mark("turn", lambda: robot.turn_by(math.radians(turn_deg)), degrees=turn_deg)
+    wander_until(3 * quarter)
+    before = (robot.x, robot.y, robot.yaw)
+    where = _random_point(rng, inner, (robot.x, robot.y), min_distance=_hop_m(inner, 1.0))
+    after = (*where, float(rng.uniform(-math.pi, math.pi)))
+    mark("kidnap", lambda: robot.lift_to(after, lift_s), origin=list(before), to=list(after))
+    wander_until(duration_s)
+    lifted = np.array(robot.lifted)
+    frames = np.flatnonzero(~lifted)
+    frame_of_tick = np.cumsum(~lifted) - 1
+    for kind, first_tick, last_tick, extra in spans:
+        if kind == "kidnap":
+            events.append({"kind": kind, "frame": int(frame_of_tick[last_tick]), **extra})
+        else:
+            events.append({"kind": kind, "first_frame": int(frame_of_tick[first_tick]),
+                           "last_frame": int(frame_of_tick[last_tick]), **extra})
+    return _finish(robot, frames, errors, rng, first_stamp_ns, None, {"path": "tracking", "events": events})

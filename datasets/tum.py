@@ -1,0 +1,125 @@
+"""TUM trajectories: one pose a line, ``timestamp tx ty tz qx qy qz qw``.
+
+The format of the TUM RGB-D benchmark's ground truth, read by ``evo`` and
+most SLAM evaluation tools, and the one PathTex ships its paths in.
+``timestamp`` is in seconds (any number of decimals), the position in
+metres, the orientation a unit quaternion; lines starting with ``#`` and
+blank lines are comments. groundmap keeps the floor-plane part: ``tx``,
+``ty`` and the yaw of the quaternion (``tz`` and any roll and pitch are
+dropped). Timestamps are read digit by digit, so nanoseconds survive.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+from .atomic import atomic_path
+from .errors import UserError
+from .session import Pose, quaternion_to_yaw, yaw_to_quaternion
+
+_STAMP = re.compile(r"^([+-]?)(\d*)(?:\.(\d*))?$")
+
+
+def parse_stamp_ns(text: str) -> int:
+    """Seconds as written (``1305031102.175304``) to integer nanoseconds, without rounding through a float.
+
+    Raises
+    ------
+    ValueError
+        When ``text`` is not a plain decimal number.
+    """
+    match = _STAMP.match(text)
+    if not match or not (match.group(2) or match.group(3)):
+        return int(round(float(text) * 1e9))      # exponent forms: a float is all they carry
+    sign, whole, fraction = match.group(1), match.group(2) or "0", (match.group(3) or "")
+    ns = int(whole) * 10**9 + int((fraction + "000000000")[:9])
+    if len(fraction) > 9 and fraction[9] >= "5":
+        ns += 1
+    return -ns if sign == "-" else ns
+
+
+def format_stamp(stamp_ns: int) -> str:
+    """Integer nanoseconds as seconds with nine decimals."""
+    sign = "-" if stamp_ns < 0 else ""
+    seconds, ns = divmod(abs(int(stamp_ns)), 10**9)
+    return f"{sign}{seconds}.{ns:09d}"
+
+
+def read_tum(path) -> list[tuple[int, Pose]]:
+    """Read a TUM trajectory.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    list of (int, Pose)
+        Header stamp in nanoseconds and the floor-plane pose, in file order.
+
+    Raises
+    ------
+    UserError
+        Missing file, a line without 8 numbers, a zero quaternion; the
+        message names the file and line.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read the TUM trajectory ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: not a text file; a TUM trajectory has lines "
+                        "'timestamp tx ty tz qx qy qz qw'") from None
+    out = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        fields = line.replace(",", " ").split()
+        if not fields or fields[0].startswith("#"):
+            continue
+        where = f"{path}:{number}"
+        if len(fields) != 8:
+            raise UserError(f"{where}: {len(fields)} fields, a TUM pose has 8: 'timestamp tx ty tz qx qy qz qw'")
+        try:
+            stamp = parse_stamp_ns(fields[0])
+            tx, ty, _tz, qx, qy, qz, qw = (float(f) for f in fields[1:])
+        except ValueError:
+            raise UserError(f"{where}: {line.strip()!r} is not 8 numbers") from None
+        if not all(math.isfinite(v) for v in (tx, ty, qx, qy, qz, qw)):
+            raise UserError(f"{where}: a position or quaternion is not finite")
+        if qx * qx + qy * qy + qz * qz + qw * qw < 1e-12:
+            raise UserError(f"{where}: the quaternion is zero; a TUM orientation is a unit quaternion")
+        out.append((stamp, Pose(tx, ty, quaternion_to_yaw(qx, qy, qz, qw))))
+    return out
+
+
+def write_tum(path, poses, *, comment: str | None = None) -> Path:
+    """Write ``(stamp_ns, Pose)`` pairs as a TUM trajectory, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+    poses : iterable of (int, Pose)
+        Stamp in nanoseconds and pose; ``tz`` is written 0 and the
+        orientation as the quaternion of the yaw about +z.
+    comment : str, optional
+        Written first as ``# comment`` lines.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    path = Path(path)
+    lines = [f"# {row}" for row in (comment.splitlines() if comment else [])]
+    lines.append("# timestamp tx ty tz qx qy qz qw")
+    for stamp, pose in poses:
+        qx, qy, qz, qw = yaw_to_quaternion(pose.yaw)
+        lines.append(f"{format_stamp(stamp)} {pose.x_m:.9f} {pose.y_m:.9f} 0 "
+                     f"{qx:.9f} {qy:.9f} {qz:.9f} {qw:.9f}")
+    try:
+        with atomic_path(path) as tmp:
+            tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write the TUM trajectory ({exc.strerror})") from None
+    return path
