@@ -15,7 +15,7 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 
 from groundmap.methods.registry import DEFAULT_METHOD, available, get
-from groundmap.methods.core.scores import one_opencv_thread
+from groundmap.methods.core.threads import one_opencv_thread
 
 _TRUE, _FALSE = {"1", "true", "yes", "on"}, {"0", "false", "no", "off"}
 

@@ -53,7 +53,7 @@ from groundmap.datasets.plan import plan_of
 from groundmap.datasets.session import Frame, Session
 from groundmap.methods.core.features import to_gray
 from groundmap.methods.core.threads import core_budget
-from groundmap.methods.core.scores import one_opencv_thread
+from groundmap.methods.core.threads import one_opencv_thread
 from groundmap.methods.tracking.pool import GlobalSearches
 from groundmap.methods.tracking.run import TrackSummary, run_track
 from groundmap.methods.tracking.tracker import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,

@@ -63,7 +63,7 @@ def _limit_threads(threads: int | None) -> None:
     if threads is not None:
         import cv2
 
-        from groundmap.methods.core.scores import set_fft_threads
+        from groundmap.methods.core.threads import set_fft_threads
 
         cv2.setNumThreads(threads)
         set_fft_threads(threads)

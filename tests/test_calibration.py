@@ -115,7 +115,7 @@ def _tiled_floor(rng, rows: int, cols: int, prints: int | None, tile: int = 100)
 def test_located_threshold_from_false_places_holds_on_unmapped_floor(prints):
     """Map crops matched away from their true place set a threshold that unmapped floor rarely beats,
     also when the floor repeats a few prints (which mirrored crops would not model)."""
-    from groundmap.methods.locate.robust import locate_turned
+    from groundmap.methods.locate.robust import overlapping_placements
     from groundmap.methods.core.search import MapSearcher
 
     rng = np.random.default_rng(4)
@@ -125,9 +125,9 @@ def test_located_threshold_from_false_places_holds_on_unmapped_floor(prints):
     searcher = MapSearcher(features(gray_map))
 
     def score(gray, away_from=None):
-        found = locate_turned(searcher, features, gray, map_gray=gray_map, first_yaws=(0.0,), scales=(1.0,),
-                              away_from=away_from)
-        return 0.0 if found is None else found.score
+        template = features(gray)
+        exclude = None if away_from is None else overlapping_placements(away_from, template.shape)
+        return searcher.locate(template, coarse=False, exclude=exclude).score
 
     placements = np.array([[x, y, 0.0] for x in (80.0, 300.0, 520.0) for y in (60.0, 200.0, 340.0)])
     frames = [gray_map[int(y) - 60:int(y) + 60, int(x) - 80:int(x) + 80] for x, y, _ in placements]

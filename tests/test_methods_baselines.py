@@ -13,7 +13,7 @@ from groundmap.datasets import UserError
 from groundmap.methods.core.features import normalize_gray
 from groundmap.methods.plugins.orb import vote_centres, vote_peaks
 from groundmap.methods.plugins.phase_corr import PhaseSearcher
-from groundmap.methods.core.search import reduce
+from groundmap.methods.core.pyramid import reduce
 from groundmap.methods.core.scores import phase_correlation_surface
 
 # Top-left corners of planted crops in the texture map, and crop sizes (as the bench's).

@@ -4,10 +4,12 @@ import cv2
 import numpy as np
 import pytest
 
-from groundmap.methods.core.features import orientation_tensor
-from groundmap.methods.locate.robust import (centre_weights, dominant_orientation, estimate_yaw, refine_yaw,
-                              rotate_image, rotation_search, scale_image, warp_view)
-from groundmap.methods.core.scores import find_peak, schwartz_scores
+from groundmap.methods.core.features import i20_ratio
+from groundmap.methods.core.peaks import find_peak
+from groundmap.methods.core.scores import schwartz_scores
+from groundmap.methods.core.search import MapSearcher
+from groundmap.methods.locate.robust import Locator
+from groundmap.methods.locate.yaw import rotation_search, tensor_yaw, turn_features, warp_view
 
 H, W = 240, 320
 
@@ -36,43 +38,6 @@ def _query(big, yaw, scale=1.0):
     return _centre_crop(warp_view(big, yaw, scale))
 
 
-@pytest.mark.parametrize("yaw_deg", [0.7, -2.3, 3.0, 0.0])
-def test_estimate_yaw_recovers_planted_turn(yaw_deg):
-    big = _wood(seed=1)
-    ref, query = _centre_crop(big), _query(big, np.radians(yaw_deg))
-    q20, _ = orientation_tensor(query)
-    r20, _ = orientation_tensor(ref)
-    est = estimate_yaw(q20, r20, weights=centre_weights(query.shape))
-    assert np.degrees(est) == pytest.approx(yaw_deg, abs=0.2)
-
-
-@pytest.mark.parametrize("seed", [0, 2, 4])
-@pytest.mark.parametrize("yaw_deg", [0.7, -2.3, 3.0])
-def test_refine_yaw_on_weakly_oriented_texture(seed, yaw_deg):
-    """Pixel-wise votes, repeated on the turned-back query, work without a dominant orientation."""
-    big = _wood(seed=seed, isotropic=3.0)
-    ref, query = _centre_crop(big), _query(big, np.radians(yaw_deg))
-    assert dominant_orientation(orientation_tensor(ref)[0])[1] < 0.5
-    assert np.degrees(refine_yaw(query, ref)) == pytest.approx(yaw_deg, abs=0.2)
-
-
-def test_dominant_orientation_follows_the_turn():
-    big = _wood(seed=2, grain_deg=25.0)
-    ref, query = _centre_crop(big), _query(big, np.radians(3.0))
-    angle_ref, coherence = dominant_orientation(orientation_tensor(ref)[0])
-    angle_q, _ = dominant_orientation(orientation_tensor(query)[0])
-    assert coherence > 0.5
-    # grain along 25° → gradients across it at 115° ≡ −65°; the turned camera sees it 3° less
-    assert np.degrees(angle_ref) == pytest.approx(-65.0, abs=3.0)
-    assert np.degrees(angle_ref - angle_q) == pytest.approx(3.0, abs=0.3)
-
-
-def test_estimate_yaw_refuses_mismatched_windows():
-    from groundmap.datasets.errors import UserError
-    with pytest.raises(UserError, match="differ"):
-        estimate_yaw(np.ones((4, 5), complex), np.ones((5, 4), complex))
-
-
 def test_rotation_search_recovers_yaw_and_scale_with_schwartz_score():
     big = _wood(seed=3)
     yaw, scale = np.radians(-2.3), 1.02
@@ -92,18 +57,17 @@ def test_rotation_search_recovers_yaw_and_scale_with_schwartz_score():
     assert found.score > 0.9
 
 
-def test_warp_view_round_trip_and_helpers():
+def test_warp_view_round_trip_and_quarter_turn():
     big = _wood(seed=5, size=400)
     there = warp_view(big, np.radians(2.0), 1.03)
     back = warp_view(there, np.radians(-2.0), 1 / 1.03)
     core = (slice(60, 340), slice(60, 340))
     # only the two interpolations differ (control: the turned image itself is far off)
     assert np.abs(back[core] - big[core]).mean() < 0.15 * np.abs(there[core] - big[core]).mean()
-    np.testing.assert_array_equal(rotate_image(big, 0.0), big)
-    np.testing.assert_array_equal(scale_image(big, 1.0), big)
+    np.testing.assert_array_equal(warp_view(big, 0.0), big)
     # a quarter turn about the centre: output pixel (u, v) shows input c + R(90°)(q − c)
     square = np.arange(25, dtype=np.float32).reshape(5, 5)
-    turned = rotate_image(square, np.pi / 2)
+    turned = warp_view(square, np.pi / 2)
     assert turned[2, 4] == square[4, 2]   # q − c = (+2, 0) → input offset (0, +2)
 
 
@@ -123,16 +87,13 @@ def _view_at(big, centre, yaw, scale, shape=(H, W)):
 
 
 @pytest.mark.parametrize("yaw_deg, scale", [(2.5, 1.02), (-3.0, 0.975), (0.0, 1.0)])
-def test_locate_turned_recovers_place_yaw_and_scale(yaw_deg, scale):
-    from groundmap.methods.core.features import i20_ratio
-    from groundmap.methods.locate.robust import locate_turned
-    from groundmap.methods.core.search import MapSearcher
-
+def test_grid_locate_recovers_place_yaw_and_scale(yaw_deg, scale):
+    """The yaw and scale searched on a grid around the first place (any features)."""
     big = _wood(seed=6, size=700)
     searcher = MapSearcher(i20_ratio(big))
     centre = (402.3, 297.6)
     query = _view_at(big, centre, np.radians(yaw_deg), scale)
-    found = locate_turned(searcher, i20_ratio, query, map_gray=big)
+    found = Locator(searcher, i20_ratio, query, scales=(0.97, 0.985, 1.0, 1.015, 1.03)).locate()
     assert found.x_px == pytest.approx(centre[0], abs=0.5)
     assert found.y_px == pytest.approx(centre[1], abs=0.5)
     assert np.degrees(found.yaw) == pytest.approx(yaw_deg, abs=0.2)
@@ -145,9 +106,6 @@ def test_locate_turned_recovers_place_yaw_and_scale(yaw_deg, scale):
 @pytest.mark.parametrize("yaw_deg", [1.2, -2.0, 0.0])
 def test_tensor_yaw_reads_the_planted_turn_from_the_match(yaw_deg):
     """The phase of the unturned match is twice the turn (I20/|I11| features): no yaw search needed."""
-    from groundmap.methods.core.features import i20_ratio
-    from groundmap.methods.locate.robust import tensor_yaw
-    from groundmap.methods.core.search import MapSearcher
 
     big = _wood(seed=6, size=700)
     searcher = MapSearcher(i20_ratio(big))
@@ -158,9 +116,6 @@ def test_tensor_yaw_reads_the_planted_turn_from_the_match(yaw_deg):
 
 @pytest.mark.parametrize("yaw_deg, scale", [(1.5, 1.0), (-2.5, 1.015)])
 def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw_deg, scale):
-    from groundmap.methods.core.features import i20_ratio
-    from groundmap.methods.locate.robust import locate_robust
-    from groundmap.methods.core.search import MapSearcher
 
     big = _wood(seed=6, size=700)
     searcher = MapSearcher(i20_ratio(big))
@@ -180,10 +135,10 @@ def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw
             return searcher.locate(template, **options)
 
     counted = Counting()
-    quick = locate_robust(counted, i20_ratio, query, analytic_yaw=True, threshold=0.5 * plain.score)
+    quick = Locator(counted, i20_ratio, query, analytic_yaw=True, threshold=0.5 * plain.score).locate()
     assert counted.global_searches == 1      # the first stage passed: no fallback search
     counted.global_searches = 0
-    thorough = locate_robust(counted, i20_ratio, query, analytic_yaw=True, threshold=None)
+    thorough = Locator(counted, i20_ratio, query, analytic_yaw=True, threshold=None).locate()
     assert counted.global_searches == 3      # a null sample runs every stage (unturned and ±3°)
     assert quick.score >= plain.score - 1e-6             # the polished place scores at least the first
     assert thorough.score >= quick.score - 1e-6
@@ -196,8 +151,6 @@ def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw
 @pytest.mark.parametrize("yaw_deg, scale", [(3.0, 1.0), (-2.0, 1.02), (3.0, 0.98)])
 def test_moved_orientation_features_are_those_of_the_warped_picture(yaw_deg, scale):
     """What the robust locate's turned and scaled searches use instead of computing the features again."""
-    from groundmap.methods.core.features import i20_ratio
-    from groundmap.methods.locate.robust import turn_features, warp_view
 
     crop = _wood(seed=8, size=400)[100:300, 50:350]
     yaw, margin = np.radians(yaw_deg), 12

@@ -8,8 +8,10 @@ import pytest
 
 from groundmap.datasets import UserError
 from groundmap.methods.core.features import i20_ratio, log_enhance, normalize_gray
-from groundmap.methods.core.search import EXHAUSTIVE_PLACEMENTS, MapSearcher, phase_robustness, reduce
-from groundmap.methods.core.scores import Peak, find_peak, schwartz_scores
+from groundmap.methods.core.pyramid import phase_robustness, reduce
+from groundmap.methods.core.search import EXHAUSTIVE_PLACEMENTS, MapSearcher
+from groundmap.methods.core.peaks import Peak, find_peak
+from groundmap.methods.core.scores import schwartz_scores
 
 CROPS = [(60, 120), (120, 160), (200, 300)]
 MAP_SHAPE = (420, 520)

@@ -9,8 +9,11 @@ import pytest
 
 from groundmap.methods.core import search
 from groundmap.methods.core.features import log_enhance
-from groundmap.methods.core.search import MIN_SHIFT_ROBUSTNESS, MapSearcher, _Query, shift_robustness
-from groundmap.methods.core.scores import find_peak, schwartz_scores
+from groundmap.methods.core.pyramid import shift_robustness
+from groundmap.methods.core.levels import Query
+from groundmap.methods.core.search import MIN_SHIFT_ROBUSTNESS, MapSearcher
+from groundmap.methods.core.peaks import find_peak
+from groundmap.methods.core.scores import schwartz_scores
 
 MAP_SHAPE = (480, 600)
 
@@ -121,7 +124,7 @@ def test_point_scores_are_the_schwartz_scores_at_those_places(complex_):
     searcher = MapSearcher(image, levels=0)
     places = np.array([(30, 40), (0, 0), (80, 90), (12, 7)])
     expected = schwartz_scores(image, template)[places[:, 0], places[:, 1]]
-    query = _Query(searcher._template(template))
+    query = Query(searcher._template(template))
     np.testing.assert_allclose(searcher._full.point_scores(query, places), expected, atol=1e-5)
 
 
@@ -174,7 +177,7 @@ def test_exhaustive_peak_of_planted_crop_matches_find_peak(ratio_map):
 
 
 def test_one_opencv_thread_restores_the_thread_count():
-    from groundmap.methods.core.scores import one_opencv_thread
+    from groundmap.methods.core.threads import one_opencv_thread
 
     before = cv2.getNumThreads()
     with pytest.raises(RuntimeError):

@@ -6,8 +6,9 @@ import pytest
 
 from groundmap.datasets import UserError
 from groundmap.methods.core.features import i20_ratio, log_enhance
-from groundmap.methods.core.scores import (Peak, box_energies, correlate, energy_integral, fft_shape, find_peak, inverse_norms,
-                                phase_correlation, phase_correlation_surface, schwartz_scores, spectrum, window_energy)
+from groundmap.methods.core.peaks import Peak, find_peak
+from groundmap.methods.core.scores import (box_energies, correlate, energy_integral, fft_shape, inverse_norms,
+                                           phase_correlation_surface, schwartz_scores, spectrum, window_energy)
 
 CROPS = [(60, 120), (120, 160), (200, 300)]
 
@@ -167,32 +168,6 @@ def test_find_peak_refuses_bad_input():
 
 
 # --- phase correlation ----------------------------------------------------------------------------
-
-@pytest.mark.parametrize("complex_", [False, True])
-@pytest.mark.parametrize("shift", [(3.0, -5.0), (10.3, 4.7), (-7.5, 2.25), (0.4, -0.2)])
-def test_phase_correlation_recovers_a_planted_shift(complex_, shift):
-    image = _texture((400, 400), 9, complex_=complex_)
-    moved = _fourier_shift(image, *shift)
-    window = (slice(120, 248), slice(100, 260))
-    dx, dy, peak = phase_correlation(image[window], moved[window])
-    assert dx == pytest.approx(shift[0], abs=0.1)
-    assert dy == pytest.approx(shift[1], abs=0.1)
-    assert peak > 0.1
-
-
-def test_phase_correlation_of_unrelated_images_has_a_low_peak():
-    detailed = _texture((128, 128), 10, sigma=0.5)
-    _, _, same = phase_correlation(detailed, detailed)
-    _, _, other = phase_correlation(detailed, _texture((128, 128), 11, sigma=0.5))
-    assert same > 0.9 and other < 0.1
-
-
-def test_phase_correlation_refuses_mismatched_shapes():
-    with pytest.raises(UserError, match="same size"):
-        phase_correlation(np.zeros((16, 16)), np.zeros((16, 17)))
-    with pytest.raises(UserError, match="too small"):
-        phase_correlation(np.zeros((2, 16)), np.zeros((2, 16)))
-
 
 @pytest.mark.parametrize("size", CROPS)
 @pytest.mark.parametrize("complex_", [False, True])

@@ -143,7 +143,7 @@ def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(built, monk
     calibrate in process."""
     import groundmap.methods.plugins.schwartz as schwartz
     from groundmap.methods.core import threads
-    from groundmap.methods.core.scores import fft_threads, set_fft_threads
+    from groundmap.methods.core.threads import fft_threads, set_fft_threads
 
     _, method, gmap = built
     monkeypatch.setattr(schwartz, "process_pool", None)   # would fail if used

@@ -5,8 +5,8 @@ The Schwartz score (eq. 4.11) of template ``t`` at the top-left placement
 cosine of the angle between the two patches seen as vectors, 1 exactly when
 the window is a (complex) multiple of the template. All placements come from
 one FFT cross-correlation and the running sums of the map's energy, in
-float32/complex64. Phase correlation (Kuglin–Hines) is here too, as the
-classic alternative.
+float32/complex64. The phase-correlation surface (Kuglin–Hines) is here too,
+as the classic alternative; the peaks of a surface are :mod:`methods.core.peaks`.
 
 The building blocks (:func:`fft_shape`, :func:`energy_integral`,
 :func:`window_energy`, :func:`box_energies`, :func:`inverse_norms`,
@@ -17,11 +17,6 @@ and score stacks of blocks in one call.
 
 from __future__ import annotations
 
-import contextlib
-
-import math
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 import scipy.fft as sfft
@@ -29,8 +24,9 @@ import scipy.fft as sfft
 from groundmap.datasets.errors import UserError
 
 from .features import as_feature
+from .threads import fft_threads
 
-__all__ = ["Peak", "find_peak", "phase_correlation", "phase_correlation_surface", "schwartz_scores"]
+__all__ = ["phase_correlation_surface", "schwartz_scores"]
 
 #: FFTs with at least this many points use every core; smaller ones run faster on one thread.
 _PARALLEL_FFT_POINTS = 1 << 17
@@ -40,41 +36,10 @@ _PARALLEL_FFT_POINTS = 1 << 17
 ENERGY_FLOOR = 1e-4
 
 
-#: Threads a large FFT may use (-1: every core); see :func:`set_fft_threads`.
-_fft_threads = -1
-
-
-def set_fft_threads(threads: int) -> None:
-    """Cap the threads of large FFTs, so parallel worker processes do not oversubscribe the cores."""
-    global _fft_threads
-    _fft_threads = int(threads)
-
-
-def fft_threads() -> int:
-    """The cap of :func:`set_fft_threads` (-1: none)."""
-    return _fft_threads
-
-
-@contextlib.contextmanager
-def one_opencv_thread():
-    """Run OpenCV single-threaded inside the block (the previous thread count is restored).
-
-    A locate calls OpenCV on small images (filters of a query, DFTs of a few
-    hundred pixels a side), where handing work to a thread pool brings
-    nothing and keeps the other cores busy (``test_robust_tracking_locate``
-    of ``tests/benchmarks`` times a tracking locate both ways).
-    The count is process-wide: wrap a loop of locates, not each call.
-    """
-    previous = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
-        yield
-    finally:
-        cv2.setNumThreads(previous)
-
-
-def _workers(shape) -> int:
-    return _fft_threads if shape[0] * shape[1] >= _PARALLEL_FFT_POINTS else 1
+def fft_workers(shape) -> int:
+    """Threads for an FFT of ``shape``: the cap of :func:`~methods.core.threads.set_fft_threads` for
+    large ones, one for small ones (where a thread pool costs more than it brings)."""
+    return fft_threads() if shape[0] * shape[1] >= _PARALLEL_FFT_POINTS else 1
 
 
 def fft_shape(shape) -> tuple[int, int]:
@@ -121,7 +86,7 @@ def spectrum(image: np.ndarray, shape) -> np.ndarray:
         if image.ndim == 3:
             return np.stack([_dft(block, shape) for block in image])
         return _dft(image, shape)
-    workers = _workers(shape)
+    workers = fft_workers(shape)
     real = image.dtype.kind == "f"
     if not small:
         transform = sfft.rfft2 if real else sfft.fft2
@@ -169,7 +134,7 @@ def correlate(map_spectrum: np.ndarray, template_spectrum: np.ndarray, shape, ou
         product *= map_spectrum
     else:   # a stack of blocks against one template
         product = np.multiply(product, map_spectrum)
-    workers = _workers(shape)
+    workers = fft_workers(shape)
     if real:
         corr = sfft.irfft2(product, s=shape, workers=workers, overwrite_x=True)
     else:
@@ -340,123 +305,12 @@ def schwartz_scores(image, template) -> np.ndarray:
     return normalize_scores(corr, template_energy(template), norms)
 
 
-@dataclass(frozen=True)
-class Peak:
-    """The best placement of a template in a score surface.
-
-    Attributes
-    ----------
-    x, y : float
-        Sub-pixel top-left placement (x = column, y = row).
-    score : float
-        Score at the integer maximum; 0 when nothing matched.
-    second : float
-        Score of the next distinct peak (highest local maximum farther than
-        the exclusion radius); 0 if there is none.
-    ix, iy : int
-        Integer placement of the maximum.
-    """
-
-    x: float
-    y: float
-    score: float
-    second: float
-    ix: int
-    iy: int
-
-    @classmethod
-    def none(cls) -> "Peak":
-        """The answer when nothing matched (score 0)."""
-        return cls(0.0, 0.0, 0.0, 0.0, 0, 0)
-
-    def shifted(self, dx: int, dy: int) -> "Peak":
-        """The same peak with its placement offset by whole pixels."""
-        return Peak(self.x + dx, self.y + dy, self.score, self.second, self.ix + dx, self.iy + dy)
-
-
-def _parabola(lo: float, mid: float, hi: float) -> float:
-    """Vertex offset of the parabola through three samples, clamped to ±0.5 (0 if not a maximum)."""
-    curvature = lo - 2.0 * mid + hi
-    if curvature >= 0.0:
-        return 0.0
-    return min(0.5, max(-0.5, 0.5 * (lo - hi) / curvature))   # scalars: no numpy call
-
-
-def subpixel_peak(scores: np.ndarray, iy: int, ix: int) -> tuple[float, float]:
-    """Separable parabola fit on the 3×3 neighbourhood; no offset along an axis at the border."""
-    mid = float(scores[iy, ix])
-    dy = _parabola(float(scores[iy - 1, ix]), mid, float(scores[iy + 1, ix])) \
-        if 0 < iy < scores.shape[0] - 1 else 0.0
-    dx = _parabola(float(scores[iy, ix - 1]), mid, float(scores[iy, ix + 1])) \
-        if 0 < ix < scores.shape[1] - 1 else 0.0
-    return ix + dx, iy + dy
-
-
-def local_maxima(scores: np.ndarray) -> np.ndarray:
-    """Boolean mask of pixels not smaller than any of their 8 neighbours."""
-    return scores >= cv2.dilate(scores, np.ones((3, 3), np.uint8))
-
-
-def _second(scores: np.ndarray, iy: int, ix: int, exclusion_px: float) -> float:
-    """Highest local maximum farther than ``exclusion_px`` (Chebyshev) from (iy, ix)."""
-    r = int(np.ceil(exclusion_px))
-    peaks = np.where(local_maxima(scores), scores, 0.0)
-    peaks[max(iy - r, 0):iy + r + 1, max(ix - r, 0):ix + r + 1] = 0.0
-    return float(peaks.max())
-
-
-def peak_in(scores: np.ndarray, region=None, *, exclusion_px: float = 8.0) -> Peak:
-    """:func:`find_peak` restricted to ``region = (y0, y1, x0, x1)`` (half-open) of ``scores``.
-
-    The rows and columns around the region still serve the sub-pixel fit, so
-    a caller can compute one pixel of margin and keep the fit exact.
-    """
-    y0, y1, x0, x1 = region if region is not None else (0, scores.shape[0], 0, scores.shape[1])
-    inner = scores[y0:y1, x0:x1]
-    if inner.size == 0:
-        return Peak.none()
-    iy, ix = np.unravel_index(int(np.argmax(inner)), inner.shape)
-    best = float(inner[iy, ix])
-    if not best > 0.0:
-        return Peak.none()
-    x, y = subpixel_peak(scores, y0 + iy, x0 + ix)
-    second = _second(inner, iy, ix, exclusion_px)
-    return Peak(float(x - x0), float(y - y0), best, second, int(ix), int(iy))
-
-
-def find_peak(scores, *, exclusion_px: float | None = None) -> Peak:
-    """Best placement in a score surface, sub-pixel, and the next distinct peak.
-
-    Parameters
-    ----------
-    scores : (M, N) ndarray
-        Score per top-left placement, e.g. from :func:`schwartz_scores`.
-    exclusion_px : float, optional
-        Radius (Chebyshev, px) around the best peak inside which no second
-        peak is looked for; default 8 px. Pass a fraction of the template
-        size when peaks are broad.
-
-    Returns
-    -------
-    Peak
-        ``Peak.none()`` (score 0) when the surface is empty or has no positive value.
-    """
-    exclusion_px = 8.0 if exclusion_px is None else float(exclusion_px)
-    if not (np.isfinite(exclusion_px) and exclusion_px >= 0):
-        raise UserError(f"find_peak: exclusion_px={exclusion_px}; need a finite radius ≥ 0 px")
-    if not isinstance(scores, np.ndarray) or scores.ndim != 2:
-        raise UserError("find_peak: scores must be a 2-D ndarray (e.g. from schwartz_scores)")
-    if scores.size == 0:
-        return Peak.none()
-    surface = as_feature(scores, name="scores", allow_complex=False)
-    return peak_in(surface, exclusion_px=exclusion_px)
-
-
-def _hann(shape) -> np.ndarray:
+def hann_window(shape) -> np.ndarray:
+    """Separable Hann window of ``shape`` (float32): fades a template to 0 at its border."""
     return np.outer(np.hanning(shape[0]), np.hanning(shape[1])).astype(np.float32)
 
 
-def _whiten(product: np.ndarray) -> np.ndarray:
+def whiten(product: np.ndarray) -> np.ndarray:
     """Keep only the phase of a cross-power spectrum; DC and empty bins become 0."""
     magnitude = np.abs(product)
     tiny = np.float32(1e-6) * np.float32(magnitude.max() if magnitude.size else 0.0)
@@ -464,63 +318,6 @@ def _whiten(product: np.ndarray) -> np.ndarray:
     product[magnitude <= tiny] = 0
     product[0, 0] = 0
     return product
-
-
-def _gaussian_offset(lo: float, mid: float, hi: float) -> float:
-    """Vertex of the parabola through the logarithms of three samples (a Gaussian peak), ±0.5."""
-    if min(lo, mid, hi) <= 0.0:
-        return _parabola(lo, mid, hi)
-    return _parabola(math.log(lo), math.log(mid), math.log(hi))
-
-
-def phase_correlation(a, b) -> tuple[float, float, float]:
-    """Translation between two same-size images by phase correlation (Kuglin–Hines).
-
-    Both images lose their mean and are Hann-windowed (suppressing the
-    wrap-around edges), the cross-power spectrum keeps only its phase, and
-    the peak of its inverse transform gives the shift, refined to sub-pixel
-    with the sinc-peak estimator of Foroosh et al.
-
-    Parameters
-    ----------
-    a, b : (H, W) ndarray
-        Real or complex images of the same shape, at least 4×4.
-
-    Returns
-    -------
-    dx, dy : float
-        Shift such that ``b(x, y) ≈ a(x − dx, y − dy)`` (x = column, y = row),
-        in (−W/2, W/2] and (−H/2, H/2].
-    peak : float
-        Height of the correlation peak in [0, 1]: for a pure shift, the
-        share of frequencies that carry signal (near 1 for a detailed
-        texture); near 0 for unrelated images.
-    """
-    a = as_feature(a, name="first image")
-    b = as_feature(b, name="second image")
-    if a.shape != b.shape:
-        raise UserError(f"phase_correlation: images have different shapes {a.shape} and {b.shape}; "
-                        "crop both to the same size")
-    if min(a.shape) < 4:
-        raise UserError(f"phase_correlation: images of {a.shape} px are too small; need at least 4×4")
-    if a.dtype.kind == "c" or b.dtype.kind == "c":
-        a, b = a.astype(np.complex64, copy=False), b.astype(np.complex64, copy=False)
-    window = _hann(a.shape)
-    shape = a.shape
-    fa = spectrum((a - a.mean()) * window, shape)
-    fb = spectrum((b - b.mean()) * window, shape)
-    product = _whiten(fb * np.conj(fa))
-    if a.dtype.kind == "f":
-        surface = sfft.irfft2(product, s=shape, workers=_workers(shape))
-    else:
-        surface = sfft.ifft2(product, workers=_workers(shape)).real
-    iy, ix = np.unravel_index(int(np.argmax(surface)), shape)
-    h, w = shape
-    dy = _gaussian_offset(surface[(iy - 1) % h, ix], surface[iy, ix], surface[(iy + 1) % h, ix])
-    dx = _gaussian_offset(surface[iy, (ix - 1) % w], surface[iy, ix], surface[iy, (ix + 1) % w])
-    sy = iy - h if iy > h // 2 else iy
-    sx = ix - w if ix > w // 2 else ix
-    return float(sx + dx), float(sy + dy), float(np.clip(surface[iy, ix], 0.0, 1.0))
 
 
 def phase_correlation_surface(image, template, *, taper: bool = True) -> np.ndarray:
@@ -559,10 +356,10 @@ def phase_correlation_surface(image, template, *, taper: bool = True) -> np.ndar
     out_shape = (image.shape[0] - template.shape[0] + 1, image.shape[1] - template.shape[1] + 1)
     centred = template - template.mean()
     if taper:
-        centred *= _hann(template.shape)
-    product = _whiten(spectrum(image, shape) * np.conj(spectrum(centred, shape)))
+        centred *= hann_window(template.shape)
+    product = whiten(spectrum(image, shape) * np.conj(spectrum(centred, shape)))
     if image.dtype.kind == "f":
-        surface = sfft.irfft2(product, s=shape, workers=_workers(shape))
+        surface = sfft.irfft2(product, s=shape, workers=fft_workers(shape))
     else:
-        surface = sfft.ifft2(product, workers=_workers(shape)).real
+        surface = sfft.ifft2(product, workers=fft_workers(shape)).real
     return np.maximum(surface[:out_shape[0], :out_shape[1]], 0.0).astype(np.float32)

@@ -1,8 +1,9 @@
-"""Worker processes on this machine, for the bench and for map building.
+"""Thread caps and worker processes on this machine, for locating, the bench and map building.
 
-One place decides how many cores a process may use and how a local process
-pool starts and stops, so the bench's workers and a map build's calibration
-workers never oversubscribe the cores.
+One place decides how many cores a process may use, how many threads its
+large FFTs and OpenCV take, and how a local process pool starts and stops,
+so the bench's workers and a map build's calibration workers never
+oversubscribe the cores.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ import multiprocessing
 import os
 import signal
 
-from .scores import fft_threads
+import cv2
+
 
 
 #: Whether this process's own work may start worker processes (see :func:`allow_worker_processes`).
@@ -85,3 +87,36 @@ def process_pool(count: int, *, initializer=None, initargs=(), stop_at_exit: boo
 def _stop(executor: concurrent.futures.ProcessPoolExecutor) -> None:
     for process in list(executor._processes.values()):   # private, but the only way to stop them now
         process.terminate()
+
+
+#: Threads a large FFT may use (-1: every core); see :func:`set_fft_threads`.
+_fft_threads = -1
+
+
+def set_fft_threads(threads: int) -> None:
+    """Cap the threads of large FFTs, so parallel worker processes do not oversubscribe the cores."""
+    global _fft_threads
+    _fft_threads = int(threads)
+
+
+def fft_threads() -> int:
+    """The cap of :func:`set_fft_threads` (-1: none)."""
+    return _fft_threads
+
+
+@contextlib.contextmanager
+def one_opencv_thread():
+    """Run OpenCV single-threaded inside the block (the previous thread count is restored).
+
+    A locate calls OpenCV on small images (filters of a query, DFTs of a few
+    hundred pixels a side), where handing work to a thread pool brings
+    nothing and keeps the other cores busy (``test_robust_tracking_locate``
+    of ``tests/benchmarks`` times a tracking locate both ways).
+    The count is process-wide: wrap a loop of locates, not each call.
+    """
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(previous)

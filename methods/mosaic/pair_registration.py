@@ -28,7 +28,8 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 
 from groundmap.methods.core.features import as_feature
-from groundmap.methods.core.scores import correlate, fft_shape, find_peak, phase_correlation_surface, spectrum
+from groundmap.methods.core.peaks import find_peak
+from groundmap.methods.core.scores import correlate, fft_shape, phase_correlation_surface, spectrum
 
 SCORES = ("schwartz", "phase")
 

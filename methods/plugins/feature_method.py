@@ -30,7 +30,7 @@ from groundmap.methods.map import GroundMap
 from groundmap.methods.mosaic.compose import MosaicResult
 from groundmap.methods.mosaic.global_mosaic import mosaic_global
 from groundmap.methods.mosaic.sequential import mosaic_sequential
-from groundmap.methods.core.scores import Peak
+from groundmap.methods.core.peaks import Peak
 
 #: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, every_other,
 #: stop_search_px, column_search_px, min_overlap, score) -> MosaicResult``: the thesis's

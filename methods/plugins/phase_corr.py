@@ -25,15 +25,18 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 
-from groundmap.methods.estimate import Estimate
 from groundmap.methods.core.features import normalize_gray
+from groundmap.methods.core.peaks import Peak, candidate_places, find_peak
+from groundmap.methods.core.pyramid import MIN_COARSE_SIDE, reduce
+from groundmap.methods.core.scores import (fft_shape, fft_workers, hann_window, phase_correlation_surface, spectrum,
+                                           whiten)
+from groundmap.methods.core.search import EXHAUSTIVE_PLACEMENTS
+from groundmap.methods.estimate import Estimate
 from groundmap.methods.map import GroundMap
-from .feature_method import MosaicMethod, estimate_from_peak
 from groundmap.methods.registry import register
+
+from .feature_method import MosaicMethod, estimate_from_peak
 from .schwartz import SchwartzConfig
-from groundmap.methods.core.search import EXHAUSTIVE_PLACEMENTS, MIN_COARSE_SIDE, _candidates, reduce
-from groundmap.methods.core.scores import (Peak, _hann, _whiten, _workers, fft_shape, find_peak,
-                         phase_correlation_surface, spectrum)
 
 #: Radius (px, Chebyshev) that separates distinct peaks, as in ``find_peak``.
 EXCLUSION_PX = 8
@@ -97,11 +100,11 @@ class PhaseSearcher:
         template)``, from the cached map spectrum.
         """
         small = reduce(template, self.levels)
-        centred = (small - small.mean()) * _hann(small.shape)
+        centred = (small - small.mean()) * hann_window(small.shape)
         product = spectrum(centred.astype(np.float32, copy=False), self._fft_shape)
         np.conjugate(product, out=product)
-        product = _whiten(np.multiply(product, self._spectrum, out=product))
-        surface = sfft.irfft2(product, s=self._fft_shape, workers=_workers(self._fft_shape))
+        product = whiten(np.multiply(product, self._spectrum, out=product))
+        surface = sfft.irfft2(product, s=self._fft_shape, workers=fft_workers(self._fft_shape))
         rows, cols = self._coarse.shape[0] - small.shape[0] + 1, self._coarse.shape[1] - small.shape[1] + 1
         return np.maximum(surface[:rows, :cols], 0.0)
 
@@ -134,7 +137,7 @@ class PhaseSearcher:
             return self.window_peak(template, window)
         margin = factor + 2  # a coarse peak is within a coarse pixel of the full-resolution one
         refined = []
-        for cy, cx in _candidates(surface, candidates, max(2, math.ceil(EXCLUSION_PX / factor))):
+        for cy, cx in candidate_places(surface, candidates, max(2, math.ceil(EXCLUSION_PX / factor))):
             x, y = round(factor * (cx0 + cx)), round(factor * (cy0 + cy))
             box = (max(x - margin, x0), max(y - margin, y0), min(x + margin, x1), min(y + margin, y1))
             refined.append(self.window_peak(template, box))

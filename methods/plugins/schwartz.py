@@ -37,10 +37,10 @@ from groundmap.methods.core.features import i20_angle, i20_ratio, log_enhance, n
 from groundmap.methods.map import GroundMap
 from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak
 from groundmap.methods.registry import register
-from groundmap.methods.locate.robust import TurnedMatch, locate_robust
+from groundmap.methods.locate.robust import Locator, TurnedMatch
 from groundmap.methods.core.search import MapSearcher
 from groundmap.methods.core.threads import core_budget, process_pool
-from groundmap.methods.core.scores import one_opencv_thread, set_fft_threads
+from groundmap.methods.core.threads import one_opencv_thread, set_fft_threads
 
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -65,7 +65,7 @@ class SchwartzConfig(MosaicConfig):
     candidates : int
         How many coarse peaks are refined.
     robust : bool
-        Locate beyond the thesis (:func:`methods.locate.robust.locate_robust`):
+        Locate beyond the thesis (:class:`methods.locate.robust.Locator`):
         refine yaw and scale around the first place, try turned global
         searches when the score does not pass the located threshold, and
         set ``located`` from that threshold. False: the thesis's locate.
@@ -266,17 +266,17 @@ class SchwartzMethod(MosaicMethod):
 
     def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, threshold: float | None = None,
               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
-        """The robust procedure (:func:`methods.locate.robust.locate_robust`) with this config's grids."""
+        """The robust procedure (:class:`methods.locate.robust.Locator`) with this config's grids."""
         c = self.config
         if c.yaw_search == "phase" and not self.phase_is_orientation:
             raise UserError(f"{self.name}: yaw_search='phase' needs orientation-tensor features "
                             "(i20_ratio); use yaw_search='grid'")
-        return locate_robust(self.searcher(gmap), self.features, gray, window=window,
-                             coarse=c.coarse_levels > 0, candidates=c.candidates,
-                             yaws=[math.radians(v) for v in c.turn_degrees], scales=c.scales,
-                             radius_px=c.refine_radius_px,
-                             fallback_yaws=[math.radians(v) for v in c.fallback_degrees], threshold=threshold,
-                             away_from=away_from, analytic_yaw=c.yaw_search == "phase")
+        return Locator(self.searcher(gmap), self.features, gray, window=window,
+                       coarse=c.coarse_levels > 0, candidates=c.candidates,
+                       yaws=[math.radians(v) for v in c.turn_degrees], scales=c.scales,
+                       radius_px=c.refine_radius_px,
+                       fallback_yaws=[math.radians(v) for v in c.fallback_degrees], threshold=threshold,
+                       away_from=away_from, analytic_yaw=c.yaw_search == "phase").locate()
 
     def calibrate(self, gmap: GroundMap, shape: tuple[int, int]) -> Calibration:
         """Located threshold for queries of ``shape``, from :meth:`null_scores`."""

@@ -26,7 +26,7 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.methods import Estimate, GroundMap, Method
 from groundmap.methods.core.threads import process_pool
-from groundmap.methods.core.scores import set_fft_threads
+from groundmap.methods.core.threads import set_fft_threads
 
 #: How long starting the workers may take (s) before it counts as failed.
 START_TIMEOUT_S = 300.0

@@ -16,7 +16,7 @@ from groundmap.datasets.recorder import interrupts_deferred
 from groundmap.datasets.session import Frame, Pose
 from groundmap.datasets.sources import FrameSource
 from groundmap.methods import Estimate, GroundMap
-from groundmap.methods.core.scores import one_opencv_thread
+from groundmap.methods.core.threads import one_opencv_thread
 
 from .tracker import GLOBAL, TRACK, WIDE, Step, Tracker
 from .writer import TrackWriter, floor_pose

@@ -25,9 +25,12 @@ import pytest
 from groundmap.bench.speed import TRACKING_RADIUS_PX
 from groundmap.methods.core.features import i20_ratio, log_enhance, orientation_tensor
 from groundmap.methods.mosaic.pair_registration import register_pair
-from groundmap.methods.locate.robust import SAMPLE_STRIDE, locate_robust, tensor_yaw, turn_features, warp_view
+from groundmap.methods.locate.robust import Locator
+from groundmap.methods.locate.yaw import SAMPLE_STRIDE, tensor_yaw, turn_features, warp_view
 from groundmap.methods.core.search import MapSearcher
-from groundmap.methods.core.scores import find_peak, one_opencv_thread, schwartz_scores
+from groundmap.methods.core.peaks import find_peak
+from groundmap.methods.core.scores import schwartz_scores
+from groundmap.methods.core.threads import one_opencv_thread
 
 MAP_SHAPE = (2112, 2032)
 CROP = (120, 160)
@@ -149,15 +152,15 @@ def test_robust_tracking_locate(benchmark, searcher, turned, threads):
     r = TRACKING_RADIUS_PX
     pool = one_opencv_thread() if threads == "opencv-1-thread" else contextlib.nullcontext()
     with pool:
-        found = benchmark(locate_robust, searcher, i20_ratio, turned[0], window=(x - r, y - r, x + r, y + r),
-                          threshold=0.5, analytic_yaw=True)
+        found = benchmark(lambda: Locator(searcher, i20_ratio, turned[0], window=(x - r, y - r, x + r, y + r),
+                                          threshold=0.5, analytic_yaw=True).locate())
     assert np.hypot(found.x_px - TRUTH[0] - (CROP[1] - 1) / 2, found.y_px - TRUTH[1] - (CROP[0] - 1) / 2) < 0.5
 
 
 def test_null_sample(benchmark, searcher, turned):
     """One null sample of the located threshold: every stage, the true place excluded (the build's cost)."""
     centre = (TRUTH[0] + (CROP[1] - 1) / 2, TRUTH[1] + (CROP[0] - 1) / 2)
-    found = benchmark(locate_robust, searcher, i20_ratio, turned[0], away_from=centre, analytic_yaw=True)
+    found = benchmark(lambda: Locator(searcher, i20_ratio, turned[0], away_from=centre, analytic_yaw=True).locate())
     assert max(abs(found.x_px - centre[0]) >= CROP[1], abs(found.y_px - centre[1]) >= CROP[0])
 
 
