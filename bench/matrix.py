@@ -143,7 +143,7 @@ class Matrix:
 
 def default_matrix_path():
     """The matrix shipped with the package."""
-    return resources.files("bench") / "matrix.toml"
+    return resources.files("groundmap.bench") / "matrix.toml"
 
 
 def _method_spec(entry, where: str) -> MethodSpec:

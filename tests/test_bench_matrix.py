@@ -79,3 +79,14 @@ def test_command_line_overrides(tmp_path):
         with_overrides(load_matrix(), survey="s.mcap")
     with pytest.raises(UserError, match="not in the matrix"):
         with_overrides(load_matrix(), datasets=["nope"])
+
+
+def test_default_matrix_is_found_from_the_installed_package(tmp_path):
+    """Outside the repository (no top-level ``bench`` on the path) the default matrix still loads."""
+    import subprocess
+    import sys
+
+    code = "from groundmap.bench.matrix import load_matrix; print(len(load_matrix().methods))"
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout) == 9
