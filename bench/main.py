@@ -12,7 +12,7 @@ from groundmap.methods.core.threads import allow_worker_processes
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
-CLI_MODULES = ["groundmap.datasets.cli", "groundmap.bench.map_cli", "groundmap.bench.cli", "groundmap.bench.realtime_cli"]
+CLI_MODULES = ["groundmap.datasets.cli", "groundmap.datasets.importers.cli", "groundmap.bench.map_cli", "groundmap.bench.cli", "groundmap.bench.realtime_cli"]
 
 
 def build_parser() -> argparse.ArgumentParser:

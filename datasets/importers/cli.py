@@ -1,0 +1,125 @@
+"""``groundmap import hdground|microgps|tum SOURCE --out FILE.mcap``: public datasets as sessions."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..cli_args import positive
+from ..errors import UserError
+from .pose_lists import microgps_scale, pose_from_transform, read_pose_list
+from .session_file import write_imported
+from .tum_images import DEFAULT_TRAJECTORY, read_timed_images
+
+
+def register(subparsers) -> None:
+    """Add ``import`` with one sub-command per dataset format."""
+    parser = subparsers.add_parser(
+        "import", help="turn a public ground-texture dataset into a session file",
+        description="Write a public dataset's images and poses as an MCAP session like a recorded one "
+                    "(ROS 2 messages, poses in floor metres, the scale in the metadata). Example: "
+                    "groundmap import hdground office_carpet/database.txt --mm-per-px 0.2 --out office.mcap")
+    formats = parser.add_subparsers(dest="format_name", metavar="FORMAT", required=True)
+    hd = formats.add_parser("hdground", help="HD Ground: a pose file of image paths and 'a b c d e f 0 0 1'",
+                            description="HD Ground (github.com/JanFabianSchmid/HD_Ground): SOURCE is a pose "
+                                        "file (database.txt, a test sequence's .txt); poses marked '* ' are "
+                                        "unverified and skipped.")
+    hd.add_argument("source", type=Path, metavar="SOURCE", help="the pose file")
+    _common(hd, scale_help="mm per pixel of the camera (required: the pose files do not say)")
+    hd.set_defaults(func=_hdground)
+    mgps = formats.add_parser("microgps", help="Micro-GPS: database.txt of image paths and 3×3 poses",
+                              description="Micro-GPS (github.com/zhangaigh/micro-gps-cpp): SOURCE is the "
+                                          "dataset folder holding database.txt, or a pose file in it.")
+    mgps.add_argument("source", type=Path, metavar="SOURCE", help="dataset folder or its database.txt")
+    mgps.add_argument("--calibration", type=Path, default=None,
+                      help="calibration file with mm_per_pixel (default: robot_camera_calibration.txt beside "
+                           "database.txt)")
+    _common(mgps, scale_help="mm per pixel (default: from the calibration file)")
+    mgps.set_defaults(func=_microgps)
+    tum = formats.add_parser("tum", help="PathTex/GroundSLAM: image_names.txt, times.txt, a TUM trajectory",
+                             description="A data root as GroundSLAM reads it (github.com/sair-lab/GroundSLAM): "
+                                         "image_names.txt, times.txt, rgb/ (or images/), and a TUM trajectory "
+                                         "(timestamp tx ty tz qx qy qz qw) of the camera.")
+    tum.add_argument("source", type=Path, metavar="SOURCE", help="the data root")
+    tum.add_argument("--trajectory", type=Path, default=None,
+                     help=f"TUM trajectory file (default: SOURCE/{DEFAULT_TRAJECTORY})")
+    tum.add_argument("--max-dt-ms", type=positive, default=20.0,
+                     help="an image takes the trajectory pose nearest in time within this (default 20)")
+    _common(tum, scale_help="mm per pixel of the camera (required: the files do not say)")
+    tum.set_defaults(func=_tum)
+
+
+def _common(parser: argparse.ArgumentParser, *, scale_help: str) -> None:
+    parser.add_argument("--out", type=Path, required=True, help="MCAP file to write")
+    parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    parser.add_argument("--mm-per-px", type=positive, default=None, help=scale_help)
+    parser.add_argument("--role", choices=("survey", "queries"), default="survey",
+                        help="what the session is for (default: survey)")
+    parser.add_argument("--format", dest="image_format", choices=("png", "jpeg"), default="png",
+                        help="image compression in the file (default: png, the dataset's pixels kept exactly)")
+    parser.add_argument("--jpeg-quality", type=int, default=95, help="JPEG quality 1-100 (default: 95)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _check_out(args) -> None:
+    if args.out.is_dir():
+        raise UserError(f"{args.out}: is a folder; give a file name such as survey.mcap")
+    if args.out.exists() and not args.force:
+        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
+
+
+def _write(args, entries, count: int, meta: dict, mm_per_px: float) -> int:
+    with tqdm(total=count, unit="frame", desc="import", file=sys.stderr, leave=False,
+              disable=args.quiet) as bar:
+        written = write_imported(entries, args.out, mm_per_px=mm_per_px, role=args.role, meta=meta,
+                                 image_format=args.image_format, jpeg_quality=args.jpeg_quality,
+                                 progress=bar.update)
+    return written
+
+
+def _pose_list_import(args, *, dataset: str, pose_file: Path, mm_per_px: float | None, unverified_ok: bool) -> int:
+    if mm_per_px is None:
+        raise UserError(f"{pose_file}: the scale is unknown; pass --mm-per-px")
+    _check_out(args)
+    poses = read_pose_list(pose_file, allow_unverified_marker=unverified_ok)
+    entries = ((image, None, lambda im, t=t: pose_from_transform(t, im.shape[1], im.shape[0], mm_per_px))
+               for image, t in zip(poses.images, poses.transforms))
+    meta = {"source": {"dataset": dataset, "file": str(pose_file), "unverified_skipped": poses.unverified}}
+    written = _write(args, entries, len(poses.images), meta, mm_per_px)
+    skipped = f"; skipped {poses.unverified} unverified pose(s)" if poses.unverified else ""
+    print(f"groundmap: wrote {written} frames to {args.out}{skipped}", file=sys.stderr)
+    return 0
+
+
+def _hdground(args) -> int:
+    return _pose_list_import(args, dataset="hdground", pose_file=args.source, mm_per_px=args.mm_per_px,
+                             unverified_ok=True)
+
+
+def _microgps(args) -> int:
+    pose_file = args.source / "database.txt" if args.source.is_dir() else args.source
+    scale = args.mm_per_px or microgps_scale(pose_file.parent, args.calibration)
+    return _pose_list_import(args, dataset="microgps", pose_file=pose_file, mm_per_px=scale, unverified_ok=False)
+
+
+def _tum(args) -> int:
+    if args.mm_per_px is None:
+        raise UserError(f"{args.source}: the scale is unknown; pass --mm-per-px")
+    _check_out(args)
+    timed = read_timed_images(args.source, trajectory=args.trajectory, max_dt_ms=args.max_dt_ms)
+    keep = [k for k, pose in enumerate(timed.poses) if pose is not None]
+    if not keep:
+        raise UserError(f"{args.source}: no image time lies within {args.max_dt_ms:g} ms of a trajectory pose; "
+                        "check the trajectory or --max-dt-ms")
+    entries = ((timed.images[k], timed.stamps_ns[k], lambda im, p=timed.poses[k]: p) for k in keep)
+    meta = {"source": {"dataset": "tum", "root": str(args.source),
+                       "trajectory": str(args.trajectory or args.source / DEFAULT_TRAJECTORY),
+                       "without_pose_skipped": len(timed.images) - len(keep)}}
+    written = _write(args, entries, len(keep), meta, args.mm_per_px)
+    skipped = len(timed.images) - len(keep)
+    note = f"; skipped {skipped} image(s) without a trajectory pose within {args.max_dt_ms:g} ms" if skipped else ""
+    print(f"groundmap: wrote {written} frames to {args.out}{note}", file=sys.stderr)
+    return 0

@@ -1,0 +1,133 @@
+"""Importers of public datasets: fixtures written in each format, planted poses back within 0.1 px."""
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from groundmap.bench.main import main
+from groundmap.datasets import read_session
+
+W, H = 160, 120
+MM_PER_PX = 0.25
+# planted poses: image centre in map pixels and yaw (radians)
+PLANTED = [(200.0, 150.0, 0.0), (260.5, 170.25, 0.3), (330.0, 240.0, math.pi), (240.75, 300.5, -2.0)]
+
+
+@pytest.fixture(scope="module")
+def floor_map():
+    rng = np.random.default_rng(7)
+    noise = cv2.GaussianBlur(rng.random((480, 600)).astype(np.float32), (0, 0), 2.0)
+    return cv2.normalize(noise, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+
+
+def _image_to_map(x, y, yaw):
+    """The 3×3 image-to-map transform whose image centre lies at (x, y) map px, turned by yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    rotation = np.array([[c, -s], [s, c]])
+    top_left = np.array([x, y]) - rotation @ np.array([(W - 1) / 2, (H - 1) / 2])
+    return np.array([[c, -s, top_left[0]], [s, c, top_left[1]], [0, 0, 1]])
+
+
+def _cut(floor_map, transform):
+    return cv2.warpAffine(floor_map, transform[:2], (W, H), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+
+
+def _pose_line(transform):
+    return " ".join(f"{v:.12g}" for v in transform.reshape(-1))
+
+
+def _check_poses(session, planted, floor_map):
+    assert len(session) == len(planted) and session.mm_per_px == MM_PER_PX
+    for frame, (x, y, yaw) in zip(session.frames, planted):
+        px = np.array([frame.pose.x_m, frame.pose.y_m]) * 1000 / MM_PER_PX
+        assert np.abs(px - (x, y)).max() < 0.1
+        assert abs(math.remainder(frame.pose.yaw - yaw, 2 * math.pi)) < 1e-6
+        # the pose says where the picture is: cutting the map there gives the picture back
+        again = _cut(floor_map, _image_to_map(*px, frame.pose.yaw))
+        assert np.abs(again.astype(int) - frame.image.astype(int)).mean() < 0.5
+
+
+def test_hdground_pose_file_imports_and_skips_unverified_poses(tmp_path, floor_map, capsys):
+    (tmp_path / "images").mkdir()
+    lines = []
+    for k, pose in enumerate(PLANTED):
+        t = _image_to_map(*pose)
+        cv2.imwrite(str(tmp_path / "images" / f"HDG1_t003_ref_s0001_c01_i{k:07d}.png"), _cut(floor_map, t))
+        lines += [f"images/HDG1_t003_ref_s0001_c01_i{k:07d}.png", _pose_line(t)]
+    lines += ["images/HDG1_t003_ref_s0001_c01_i0000099.png", "* " + _pose_line(_image_to_map(10, 10, 0))]
+    (tmp_path / "database.txt").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "hd.mcap"
+    assert main(["import", "hdground", str(tmp_path / "database.txt"), "--mm-per-px", str(MM_PER_PX),
+                 "--out", str(out), "--quiet"]) == 0
+    assert "skipped 1 unverified" in capsys.readouterr().err
+    session = read_session(out)
+    _check_poses(session, PLANTED, floor_map)
+    assert session.role == "survey" and session.meta["source"]["unverified_skipped"] == 1
+    assert main(["import", "hdground", str(tmp_path / "database.txt"), "--out", str(out), "--force"]) == 2
+    assert "--mm-per-px" in capsys.readouterr().err
+
+
+def test_microgps_folder_imports_with_the_scale_of_its_calibration(tmp_path, floor_map):
+    (tmp_path / "image").mkdir()
+    lines = []
+    for k, pose in enumerate(PLANTED):
+        t = _image_to_map(*pose)
+        cv2.imwrite(str(tmp_path / "image" / f"frame{k:06d}.png"), _cut(floor_map, t))
+        lines += [f"image/frame{k:06d}.png", _pose_line(t)]
+    (tmp_path / "database.txt").write_text("\n".join(lines) + "\n")
+    (tmp_path / "robot_camera_calibration.txt").write_text(f"1 0 0\n0 1 0\n{MM_PER_PX}\n")
+    out = tmp_path / "mgps.mcap"
+    assert main(["import", "microgps", str(tmp_path), "--out", str(out), "--role", "queries", "--quiet"]) == 0
+    session = read_session(out)
+    _check_poses(session, PLANTED, floor_map)
+    assert session.role == "queries"
+
+
+def test_tum_trajectory_with_an_image_list_imports_by_time(tmp_path, floor_map, capsys):
+    (tmp_path / "rgb").mkdir()
+    names, times, lines = [], [], ["# timestamp tx ty tz qx qy qz qw"]
+    for k, (x, y, yaw) in enumerate(PLANTED + [(250.0, 250.0, 0.0)]):
+        name = f"{k + 1:05d}.png"
+        cv2.imwrite(str(tmp_path / "rgb" / name), _cut(floor_map, _image_to_map(x, y, yaw)))
+        names.append(name)
+        stamp = 1700000000.0 + 0.1 * k
+        times.append(f"{stamp:.6f}")
+        if k < len(PLANTED):       # the last image has no pose near its time
+            mm = MM_PER_PX / 1000
+            lines.append(f"{stamp + 0.004:.6f} {x * mm:.12g} {y * mm:.12g} 0.1 0 0 "
+                         f"{math.sin(yaw / 2):.15g} {math.cos(yaw / 2):.15g}")
+    lines.append("1700000009.0 0 0 0 0 0 0 1")
+    (tmp_path / "image_names.txt").write_text("\n".join(names) + "\n")
+    (tmp_path / "times.txt").write_text("\n".join(times) + "\n")
+    (tmp_path / "groundtruth.txt").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "tum.mcap"
+    assert main(["import", "tum", str(tmp_path), "--mm-per-px", str(MM_PER_PX), "--out", str(out), "--quiet"]) == 0
+    assert "skipped 1 image(s) without a trajectory pose" in capsys.readouterr().err
+    session = read_session(out)
+    _check_poses(session, PLANTED, floor_map)
+    assert session.frames[1].stamp_ns == 1_700_000_000_100_000_000
+
+
+@pytest.mark.parametrize("content, why", [
+    ("images/a.png\n1 0 0 0 1 0 0 0\n", "database.txt:2: 8 numbers"),
+    ("images/a.png\n2 0 0 0 2 0 0 0 1\n", "database.txt:2: .*not a rotation"),
+    ("1 0 0 0 1 0 0 0 1\n", "database.txt:1: a pose without an image path"),
+    ("images/a.png\n", "database.txt:1: image images/a.png has no pose"),
+])
+def test_bad_pose_files_name_the_line(tmp_path, capsys, content, why):
+    (tmp_path / "database.txt").write_text(content)
+    assert main(["import", "hdground", str(tmp_path / "database.txt"), "--mm-per-px", "1",
+                 "--out", str(tmp_path / "x.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and __import__("re").search(why, err)
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_microgps_refuses_hd_grounds_unverified_mark_and_a_missing_scale(tmp_path, capsys):
+    (tmp_path / "database.txt").write_text("image/a.png\n* 1 0 0 0 1 0 0 0 1\n")
+    assert main(["import", "microgps", str(tmp_path), "--mm-per-px", "1", "--out", str(tmp_path / "x.mcap")]) == 2
+    assert "unverified mark" in capsys.readouterr().err
+    assert main(["import", "microgps", str(tmp_path), "--out", str(tmp_path / "x.mcap")]) == 2
+    assert "pass --mm-per-px" in capsys.readouterr().err
