@@ -98,3 +98,30 @@ def plan_of(session: Session) -> SurveyPlan:
     stop_step = float(np.median(np.diff(grid[0, :, 1]))) * 1000 if stops > 1 else 140.0
     return SurveyPlan(columns, stops, abs(col_step), abs(stop_step),
                       float(grid[0, 0, 0]), float(grid[0, 0, 1]))
+
+
+#: Recorded yaws beyond this (degrees) are not a grid of stops taken facing one way.
+GRID_YAW_DEG = 10.0
+
+
+def grid_plan(session: Session) -> SurveyPlan | None:
+    """The survey's grid of stops, or None when it is a free path (a drive, an imported dataset).
+
+    A session is a grid when its metadata holds a plan, or when its poses
+    fit one (:func:`plan_of`) with at least two stops a column and every
+    recorded yaw within :data:`GRID_YAW_DEG` of 0. A metadata ``path`` other
+    than ``grid`` (the synthetic drives) is a free path.
+    """
+    if session.meta.get("plan"):
+        return SurveyPlan.from_dict(dict(session.meta["plan"]))
+    if session.meta.get("path") not in (None, "", "grid"):
+        return None
+    try:
+        plan = plan_of(session)
+    except UserError:
+        return None
+    yaws = session.poses_array()[:, 2]
+    turned = np.degrees(np.abs(np.angle(np.exp(1j * yaws))))
+    if plan.stops < 2 or len(plan) != len(session) or np.nanmax(turned, initial=0.0) > GRID_YAW_DEG:
+        return None
+    return plan

@@ -78,6 +78,13 @@ def _feather_weight(frame_size: tuple[int, int]) -> np.ndarray:
     return np.minimum.outer(ys, xs).astype(np.float32)
 
 
+def feather_weights(inside: np.ndarray) -> np.ndarray:
+    """Feather weights of a frame that covers only ``inside`` of its array (a turned frame's canvas):
+    the distance (px) to the nearest pixel outside, as :func:`_feather_weight` is for a whole rectangle."""
+    padded = np.pad(inside.astype(np.uint8), 1)
+    return cv2.distanceTransform(padded, cv2.DIST_L2, 5)[1:-1, 1:-1].astype(np.float32)
+
+
 def _warp(image: np.ndarray, m: np.ndarray, shape: tuple[int, int], interpolation: int) -> np.ndarray:
     if np.iscomplexobj(image):
         re = cv2.warpAffine(np.ascontiguousarray(image.real), m, shape[::-1], flags=interpolation)
@@ -101,7 +108,7 @@ def _frame_roi(m: np.ndarray, frame_size: tuple[int, int], shape: tuple[int, int
 
 
 def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, int], *,
-            mode: str = "juxtapose") -> tuple[np.ndarray, np.ndarray]:
+            mode: str = "juxtapose", weights: list[np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Paint frames onto a canvas at their placements.
 
     Parameters
@@ -117,6 +124,9 @@ def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, 
         (the thesis's mosaics). ``feather``: overlaps are averaged with
         weights that fall to zero at frame borders, so seams carry no false
         texture.
+    weights : list of ndarray, optional
+        Per-frame weights replacing the rectangle's (:func:`feather_weights` of
+        the pixels a turned frame's canvas really shows; 0 elsewhere).
 
     Returns
     -------
@@ -132,9 +142,10 @@ def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, 
     weight_sum = np.zeros(shape, np.float32)
     frame_size = images[0].shape[:2]
     base_weight = _feather_weight(frame_size) if mode == "feather" else np.ones(frame_size, np.float32)
-    for image, placement in zip(images, placements):
+    for k, (image, placement) in enumerate(zip(images, placements)):
         if np.isnan(placement[0]):
             continue
+        frame_weight = base_weight if weights is None else weights[k]
         m = frame_transform(placement, frame_size)
         exact = abs(placement[2]) < 1e-9 and np.allclose(m[:, 2], np.round(m[:, 2]))
         interp = cv2.INTER_NEAREST if exact else cv2.INTER_LINEAR
@@ -143,7 +154,7 @@ def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, 
         if roi is None:
             continue
         roi_shape = (roi[0].stop - roi[0].start, roi[1].stop - roi[1].start)
-        weight = cv2.warpAffine(base_weight, m_roi, roi_shape[::-1], flags=interp)
+        weight = cv2.warpAffine(frame_weight, m_roi, roi_shape[::-1], flags=interp)
         warped = _warp(image.astype(dtype, copy=False), m_roi, roi_shape, interp)
         if mode == "juxtapose":
             inside = weight > 0.5

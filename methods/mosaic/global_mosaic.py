@@ -37,12 +37,13 @@ from tqdm import tqdm
 
 from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
-from groundmap.datasets.plan import SurveyPlan
+from groundmap.datasets.plan import SurveyPlan, grid_plan
 from groundmap.datasets.session import Session
 
 from groundmap.methods.locate.calibration import calibrate
 from groundmap.methods.core.features import to_gray
 from .compose import MosaicResult, compose, shift_to_canvas
+from .free_path import mosaic_free_path
 from .sequential import survey_layout
 from groundmap.methods.core.threads import thread_budget
 from .pair_registration import register_pair
@@ -172,16 +173,21 @@ def interior_mask(frame_size: tuple[int, int], border_px: int) -> np.ndarray:
     return mask
 
 
-def register_pairs(pairs: list[Pair], feats: dict, register, *, mask: np.ndarray, score: str,
+def register_pairs(pairs: list[Pair], feats: dict, register, *, mask: np.ndarray | dict, score: str,
                    min_overlap: float, desc: str) -> list:
     """``register(feat_a, feat_b, nominal, search_px, score=, mask_a=, mask_b=, min_overlap=)`` per pair.
+
+    ``mask`` is one mask for every frame, or a dict of each frame's (turned frames of a free path).
 
     The pairs are shared among :func:`methods.core.threads.thread_budget` threads: a registration is
     mostly FFTs and array arithmetic, which run without the GIL.
     """
+    def mask_of(frame: int) -> np.ndarray:
+        return mask[frame] if isinstance(mask, dict) else mask
+
     def one(p: Pair):
-        return register(feats[p.a], feats[p.b], p.nominal, p.search_px, score=score, mask_a=mask, mask_b=mask,
-                        min_overlap=min_overlap)
+        return register(feats[p.a], feats[p.b], p.nominal, p.search_px, score=score, mask_a=mask_of(p.a),
+                        mask_b=mask_of(p.b), min_overlap=min_overlap)
 
     with concurrent.futures.ThreadPoolExecutor(thread_budget()) as threads:
         return list(tqdm(threads.map(one, pairs), total=len(pairs), desc=desc, unit="pair", leave=False,
@@ -238,6 +244,9 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
     survey : Session
         Survey frames; needs ``mm_per_px``. Recorded poses (when every frame
         has one) give the nominal offsets and the weak prior, else the plan.
+        A free path (no grid: :func:`datasets.plan.grid_plan` is None, and no
+        ``plan`` given) is mosaiced by :func:`.free_path.mosaic_free_path`,
+        ``stop_search_px`` its base search.
     features : callable
         ``features(gray) -> ndarray``: the method's feature image of a frame.
     plan : SurveyPlan, optional
@@ -282,6 +291,12 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
         Placements (NaN rows for unused frames), feathered feature and gray
         mosaics, and the report described in the module docstring.
     """
+    if plan is None and grid_plan(survey) is None:
+        return mosaic_free_path(survey, features, min_overlap=min_overlap, score=score,
+                                min_pair_overlap=min_pair_overlap, false_match_rate=false_match_rate,
+                                null_samples=null_samples, max_deviation=max_deviation, border_px=border_px,
+                                loss=loss, prior_weight=prior_weight, seed=seed, base_search_px=stop_search_px,
+                                register=register)
     plan, columns, used, frame_size = survey_layout(survey, plan, every_other)
     centres, nominal_source = nominal_centres(survey, plan)
 

@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from groundmap.datasets.errors import UserError
-from groundmap.datasets.plan import SurveyPlan, plan_of
+from groundmap.datasets.plan import SurveyPlan, grid_plan
 from groundmap.datasets.session import Session
 
 from groundmap.methods.core.features import to_gray
@@ -148,6 +148,16 @@ def merge_columns(columns: list[tuple[np.ndarray, np.ndarray, np.ndarray]], step
     return offsets, matches
 
 
+def free_path_refusal() -> str:
+    """The one-line refusal of a free-path survey by the thesis's grid mosaic, naming who maps it."""
+    from groundmap.methods.registry import available
+
+    takers = sorted(name for name, cls in available().items()
+                    if getattr(getattr(cls, "Config", None), "mosaic", None) == "global")
+    return ("the survey is a free path (no grid of columns and stops); the thesis's sequential mosaic needs the "
+            f"grid: use {', '.join(takers)} or set mosaic=global")
+
+
 def survey_layout(survey: Session, plan: SurveyPlan | None, every_other: bool
                   ) -> tuple[SurveyPlan, list[list[int]], list[int], tuple[int, int]]:
     """Check a survey can be mosaiced and say which frames go in.
@@ -155,7 +165,8 @@ def survey_layout(survey: Session, plan: SurveyPlan | None, every_other: bool
     Returns
     -------
     plan : SurveyPlan
-        The given plan, else the survey's (:func:`datasets.plan.plan_of`).
+        The given plan, else the survey's (:func:`datasets.plan.grid_plan`; a
+        free path is refused with :func:`free_path_refusal`).
     columns : list of list of int
         Frame indices in use per column (:func:`frames_in_use`).
     used : list of int
@@ -165,7 +176,10 @@ def survey_layout(survey: Session, plan: SurveyPlan | None, every_other: bool
     """
     if survey.mm_per_px is None or not survey.mm_per_px > 0:
         raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
-    plan = plan if plan is not None else plan_of(survey)
+    if plan is None:
+        plan = grid_plan(survey)
+        if plan is None:
+            raise UserError(free_path_refusal())
     if len(plan) != len(survey):
         raise UserError(f"survey has {len(survey)} frames but its plan is {plan.columns} columns × "
                         f"{plan.stops} stops = {len(plan)}; fix the plan or the survey")

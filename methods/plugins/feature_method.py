@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from groundmap.datasets.errors import UserError
-from groundmap.datasets.plan import SurveyPlan, plan_of
+from groundmap.datasets.plan import SurveyPlan, grid_plan
 from groundmap.datasets.session import Session
 
 from groundmap.methods.base import Method
@@ -29,7 +29,7 @@ from groundmap.methods.core.features import to_gray
 from groundmap.methods.map import GroundMap
 from groundmap.methods.mosaic.compose import MosaicResult
 from groundmap.methods.mosaic.global_mosaic import mosaic_global
-from groundmap.methods.mosaic.sequential import mosaic_sequential
+from groundmap.methods.mosaic.sequential import free_path_refusal, mosaic_sequential
 from groundmap.methods.core.peaks import Peak
 
 #: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, every_other,
@@ -166,12 +166,14 @@ class MosaicMethod(Method):
         if len(survey) == 0:
             raise UserError("survey has no frames; record or choose a survey with pictures")
         start = time.perf_counter()
-        plan = plan_of(survey)
+        plan = grid_plan(survey)
+        if plan is None and self.config.mosaic != "global":
+            raise UserError(f"{self.name}: {free_path_refusal()}")
         result = self.mosaic(survey, plan)
         frame_size = next(tuple(int(v) for v in survey.frames[i].image.shape[:2]) for i in range(len(survey))
                           if not np.isnan(result.placements[i, 0]))
         extras = self.map_extras(result, frame_size)
-        meta = {"build_s": round(time.perf_counter() - start, 3), "plan": plan.to_dict(),
+        meta = {"build_s": round(time.perf_counter() - start, 3), "plan": plan.to_dict() if plan else None,
                 "frames": len(survey), "mosaic": result.report}
         return GroundMap(features=result.features, gray=result.gray, placements=result.placements,
                          frame_poses=survey.poses_array(), frame_size=frame_size,
