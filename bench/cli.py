@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from groundmap.datasets.cli_args import count, names
+from groundmap.datasets.cli_args import SESSION_HELP, count, names
 from groundmap.datasets.errors import UserError
 
 
@@ -20,10 +20,10 @@ def register(subparsers) -> None:
     p.add_argument("--matrix", type=Path, metavar="FILE",
                    help="matrix TOML file with the defaults and datasets (default: the packaged "
                         "bench/matrix.toml)")
-    p.add_argument("--survey", type=Path, metavar="PATH", help="survey session (MCAP or rosbag2 folder); with --queries "
+    p.add_argument("--survey", type=Path, metavar="SESSION", help=f"survey session, {SESSION_HELP}; with --queries "
                    "replaces the matrix's datasets (default: data/default/, recorded when missing)")
-    p.add_argument("--queries", type=Path, metavar="PATH", help="query session with true poses")
-    p.add_argument("--offmap", type=Path, metavar="PATH", help="off-map query session for false-location rates "
+    p.add_argument("--queries", type=Path, metavar="SESSION", help="query session with true poses")
+    p.add_argument("--offmap", type=Path, metavar="SESSION", help="off-map query session for false-location rates "
                    "(default: the matrix dataset's, data/default/offmap.mcap)")
     p.add_argument("--datasets", type=names, metavar="A,B", help="only these matrix datasets (default: all)")
     p.add_argument("--methods", type=names, metavar="A,B", help="comma-separated registered methods (default: the matrix's)")

@@ -7,6 +7,8 @@ import importlib
 import os
 import sys
 
+import cv2
+
 from groundmap.datasets.errors import UserError
 from groundmap.methods.core.threads import allow_worker_processes
 
@@ -14,12 +16,71 @@ from groundmap.methods.core.threads import allow_worker_processes
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
 CLI_MODULES = ["groundmap.datasets.cli", "groundmap.datasets.importers.cli", "groundmap.bench.map_cli", "groundmap.bench.cli", "groundmap.bench.realtime_cli"]
 
+EXAMPLE = "example:"
+# One example per command, shown at the end of its --help (a command may set its own epilog instead).
+EXAMPLES = {
+    "record camera": "groundmap record camera 0 --out survey.mcap",
+    "record images": "groundmap record images shots/ --poses poses.csv --role queries --out queries.mcap",
+    "record video": "groundmap record video drive.mp4 --trigger interval --every 1 --out survey.mcap",
+    "record synthetic": "groundmap record synthetic --out data/tiny --columns 2 --stops 3 --offmap 5",
+    "info": "groundmap info data/default/survey.mcap --json",
+    "doctor": "groundmap doctor data/default/survey.mcap",
+    "recover": "groundmap recover damaged.mcap --out fixed.mcap",
+    "methods": "groundmap methods --json",
+    "map build": "groundmap map build --survey data/default/survey.mcap --out floor.gmap",
+    "locate": "groundmap locate --map floor.gmap query.png --near 812 640 --radius-px 40",
+    "bench": "groundmap bench --methods i20_ratio,orb --crops 120x160 --out results/quick",
+    "compare": "groundmap compare results/default results/quick",
+    "track": "groundmap track --map floor.gmap data/default/queries.mcap --out track.mcap",
+    "speed": "groundmap speed --methods i20_ratio --crops 120x160 --repeat 20 --no-track",
+}
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Wraps descriptions as usual but prints the example epilog line for line."""
+
+    def _fill_text(self, text, width, indent):
+        if text.startswith(EXAMPLE):
+            return "\n".join(indent + line for line in text.splitlines())
+        return super()._fill_text(text, width, indent)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument mistake is one line naming the argument, and where to look: ``--help``."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        message = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {message}; see {self.prog} --help\n")
+
+
+def _leaf_parsers(parser: argparse.ArgumentParser, path: str = ""):
+    """``(command path, parser)`` of every sub-command that takes no further sub-command."""
+    actions = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not actions:
+        yield path, parser
+        return
+    for name, child in actions[0].choices.items():
+        yield from _leaf_parsers(child, f"{path} {name}".strip())
+
+
+def leaf_commands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """Every runnable command of ``parser`` by its path (``"map build"``), for the tests."""
+    return dict(_leaf_parsers(parser))
+
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from groundmap import __version__
+
+    parser = OneLineParser(
         prog="groundmap",
         description="Robot self-positioning from floor texture: record surveys, build ground maps, "
-                    "locate images, benchmark methods.")
+                    "locate images, benchmark methods.",
+        epilog=f"{EXAMPLE}\n  groundmap record synthetic --out data/default && groundmap bench")
+    parser.add_argument("--version", action="version", version=f"groundmap {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in CLI_MODULES:
         try:
@@ -29,18 +90,31 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.register(sub)
+    for path, command in leaf_commands(parser).items():
+        if command.epilog is None and path in EXAMPLES:
+            command.epilog = f"{EXAMPLE}\n  {EXAMPLES[path]}"
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def quiet_opencv() -> None:
+    """Keep OpenCV's own ``[ WARN ]`` lines (a camera that does not open) off the terminal.
+
+    The failure is reported by groundmap in one line; the environment variable
+    covers child processes, the call this one (``cv2`` is already imported).
+    """
     os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+
+
+def main(argv: list[str] | None = None) -> int:
+    quiet_opencv()
     allow_worker_processes()   # a map build spreads its calibration over the cores
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except UserError as exc:
-        print(f"groundmap: error: {exc}", file=sys.stderr)
+        print(f"groundmap: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("groundmap: interrupted", file=sys.stderr)

@@ -11,7 +11,7 @@ The file (default: ``bench/matrix.toml``, shipped with the package)::
     tolerance_mm = 10
     crops = ["200x300", "120x160", "60x120"]
     parts = ["full", "top", "middle", "bottom"]
-    methods = ["gray9", "log", { label = "log_s2", method = "log", config = { sigma = 2.0 } }]
+    methods = ["gray9", "log", { label = "log_s05", method = "log", config = { log_sigma = 0.5 } }]
 
     [datasets.default]
     survey = "data/default/survey.mcap"
@@ -201,6 +201,32 @@ def parse_matrix(data: dict, where: str = "matrix") -> Matrix:
         raise UserError(f"{where}: tolerance_mm must be a positive number")
     return Matrix(tuple(_dataset_spec(n, t, where) for n, t in datasets.items()), methods, crops,
                   check_parts(data["parts"]), float(tolerance))
+
+
+def check_runnable(matrix: Matrix) -> None:
+    """Refuse unknown methods, config fields and synthetic recipes before any work is done.
+
+    Raises
+    ------
+    UserError
+        Naming the method label or dataset and the bad name or value.
+    """
+    import inspect
+
+    from groundmap.datasets.synthetic.dataset import record_dataset
+    from groundmap.datasets.synthetic.floors import FLOOR_KINDS
+
+    for spec in matrix.methods:
+        spec.instantiate()
+    allowed = set(inspect.signature(record_dataset).parameters) - {"out_dir", "progress", "camera", "lighting", "plan"}
+    for spec in matrix.datasets:
+        recipe = spec.recipe()
+        unknown = sorted(set(recipe) - allowed)
+        if unknown:
+            raise UserError(f"[datasets.{spec.name}] synthetic: unknown key(s) {unknown}; known: {sorted(allowed)}")
+        if recipe and recipe.get("floor", "parquet") not in FLOOR_KINDS:
+            raise UserError(f"[datasets.{spec.name}] synthetic: floor {recipe['floor']!r} is not one of "
+                            f"{', '.join(FLOOR_KINDS)}")
 
 
 def load_matrix(path=None) -> Matrix:

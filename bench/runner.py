@@ -31,13 +31,14 @@ from tqdm import tqdm
 
 from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
+from groundmap.datasets.outputs import same_file
 from groundmap.datasets.plan import SurveyPlan
 from groundmap.datasets.session import Session
 
 from . import worker
 from .crops import Cut, cuts_for
 from .lock import run_lock
-from .matrix import OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup
+from .matrix import OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup, check_runnable
 from .pool import task_pool
 from .trials import read_table, trial_table, with_correct, write_table
 from .truth import query_splits, survey_true_poses
@@ -238,11 +239,15 @@ def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: st
         Show progress bars on stderr.
     """
     out = Path(out)
+    for spec in matrix.datasets:
+        for session in spec.paths():
+            if same_file(out, session):
+                raise UserError(f"--out {out}: is the session {session}; write the run into another folder "
+                                "(even --force never replaces an input)")
+    check_runnable(matrix)  # unknown names, config keys and recipes fail before any work
     with run_lock(out):
         for spec in matrix.datasets:
             ensure_recorded(spec, progress=progress)
-        for spec in matrix.methods:
-            spec.instantiate()  # unknown names and config keys fail before any work
         runs = [prepare(spec, output_folder(out, spec, matrix), matrix) for spec in matrix.datasets]
         by_dataset = {run.spec.name: run for run in runs}
         for run in runs:

@@ -10,8 +10,9 @@ import sys
 import warnings
 from pathlib import Path
 
-from .cli_args import count, positive
+from .cli_args import SESSION_HELP, count, positive
 from .errors import UserError
+from .outputs import check_output
 from .plan import SurveyPlan
 
 _SYNTHETIC_CLI = "groundmap.datasets.synthetic.cli"
@@ -62,7 +63,7 @@ def _add_recording_options(parser: argparse.ArgumentParser) -> None:
                      help="image compression in the file (default: jpeg)")
     out.add_argument("--jpeg-quality", type=int, default=95, help="JPEG quality 1-100 (default: 95)")
     out.add_argument("--floor", default=None, help="name of the floor, stored in the metadata")
-    out.add_argument("--no-progress", action="store_true", help="no progress bar")
+    out.add_argument("--quiet", action="store_true", help="no progress bar")
 
     plan = parser.add_argument_group("survey plan (nominal pose of each stop, taken column by column)")
     defaults = SurveyPlan()
@@ -137,6 +138,17 @@ def _register_synthetic(sources) -> None:
     parser.set_defaults(func=synthetic.run)
 
 
+def _inputs_of(args) -> list:
+    """The files a ``record`` reads: the video, the images and their pose CSV, a camera's device or pattern."""
+    from .sources import list_images
+
+    if args.source == "camera":
+        return [args.device] if not args.device.isdigit() else []
+    if args.source == "images":
+        return list_images(args.path) + ([args.poses] if args.poses else [])
+    return [args.path]
+
+
 def _source_for(args):
     from .sources import CameraSource, ImageFolderSource, VideoSource, parse_device
 
@@ -150,10 +162,7 @@ def _source_for(args):
 def _record_handler(args) -> int:
     from .recorder import Trigger, record
 
-    if args.out.is_dir():
-        raise UserError(f"{args.out}: is a folder; give a file name such as survey.mcap")
-    if args.out.exists() and not args.force:
-        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
+    check_output(args.out, force=args.force, inputs=_inputs_of(args))
     plan = SurveyPlan(args.columns, args.stops, args.column_step_mm, args.stop_step_mm)
     trigger = Trigger(args.trigger, args.every)
     meta = {"floor": args.floor} if args.floor else {}
@@ -161,7 +170,7 @@ def _record_handler(args) -> int:
         print(f"groundmap: recording from {source.description} into {args.out}", file=sys.stderr)
         result = record(source, args.out, plan=plan, trigger=trigger, role=args.role,
                         mm_per_px=args.mm_per_px, max_frames=args.frames, image_format=args.image_format,
-                        jpeg_quality=args.jpeg_quality, meta=meta, progress=not args.no_progress)
+                        jpeg_quality=args.jpeg_quality, meta=meta, progress=not args.quiet)
     why = {"plan": "plan complete", "source": "the source ran out", "input": "input ended",
            "interrupt": "stopped by Ctrl-C"}[result.stopped_by]
     print(f"groundmap: wrote {result.frames}/{result.planned} frames to {args.out} ({why})", file=sys.stderr)
@@ -174,7 +183,7 @@ def _register_info(subparsers) -> None:
     parser = subparsers.add_parser(
         "info", help="describe a session file or rosbag2 folder",
         description="Topics, types, frame count, image size, scale, role and pose extent of a session.")
-    parser.add_argument("path", type=Path, help=".mcap file or rosbag2 folder")
+    parser.add_argument("path", type=Path, metavar="SESSION", help=SESSION_HELP)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     _add_topic_options(parser)
     parser.set_defaults(func=_info_handler)
@@ -259,7 +268,7 @@ def _register_doctor(subparsers) -> None:
         description="Validate a session: schemas, decodable images, poses present and paired, stamps "
                     "increasing, scale known. Exit 0 when sound, 1 when problems were found, 2 when "
                     "the file cannot be read.")
-    parser.add_argument("path", type=Path, help=".mcap file or rosbag2 folder")
+    parser.add_argument("path", type=Path, metavar="SESSION", help=SESSION_HELP)
     parser.add_argument("--json", action="store_true", help="print the report as one JSON object")
     _add_topic_options(parser)
     parser.set_defaults(func=_doctor_handler)
@@ -279,7 +288,7 @@ def _register_recover(subparsers) -> None:
         "recover", help="rewrite the intact part of a damaged MCAP file",
         description="Copy every intact record of a truncated or damaged MCAP file into a sound one. "
                     "Chunks are checked by CRC; a damaged chunk costs only its own messages.")
-    parser.add_argument("path", type=Path, help="damaged .mcap file")
+    parser.add_argument("path", type=Path, metavar="SESSION", help="damaged .mcap file")
     parser.add_argument("--out", required=True, type=Path, help="sound .mcap file to write")
     parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     parser.set_defaults(func=_recover_handler)
@@ -288,10 +297,7 @@ def _register_recover(subparsers) -> None:
 def _recover_handler(args) -> int:
     from .recover import recover
 
-    if args.out.exists() and not args.force:
-        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
-    if args.out.resolve() == args.path.resolve():
-        raise UserError(f"{args.out}: is the damaged file itself; write the recovered copy elsewhere")
+    check_output(args.out, force=args.force, inputs=[args.path])
     result = recover(args.path, args.out)
     print(result.render())
     return 0

@@ -5,6 +5,11 @@ from __future__ import annotations
 import argparse
 import math
 
+#: Sessions are named one way in every command: the positional SESSION where any session will do
+#: (info, doctor, recover, track), an option named by its role where the role matters
+#: (--survey, --queries, --offmap); every one is a file or folder as this says.
+SESSION_HELP = ".mcap file or rosbag2 folder (one with metadata.yaml)"
+
 
 def _number(text: str, kind=float):
     try:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .mcap_io import PAIR_TOLERANCE_NS, load_bag, session_from_bag
+from .mcap_io import PAIR_TOLERANCE_NS, load_bag, mixed_roles, session_from_bag
 
 
 @dataclass
@@ -102,11 +102,10 @@ def diagnose(path, *, mm_per_px: float | None = None, image_topic: str | None = 
     report.add("images", not read.bad_images,
                f"{read.images} of {image_info.count} decode"
                + (f"; first failure: {read.bad_images[0]}" if read.bad_images else ""))
-    shapes = Counter(f.image.shape for f in session.frames)
-    (common, _), = shapes.most_common(1)
-    report.add("image size", len(shapes) == 1,
-               f"all {common[1]}×{common[0]}" if len(shapes) == 1 else
-               f"{len(shapes)} different sizes: " + ", ".join(f"{s[1]}×{s[0]} ({n})" for s, n in shapes.items()))
+    sizes = Counter(f.image.shape[:2] for f in session.frames)
+    report.add("image size", len(sizes) == 1, _tally(sizes, "size", lambda s: f"{s[1]}×{s[0]}"))
+    depths = Counter(_depth(f.image) for f in session.frames)
+    report.add("image depth", len(depths) == 1, _tally(depths, "depth", str))   # gray mixed with colour
 
     if pose_info is not None:
         report.add("poses", not read.bad_poses and read.poses > 0,
@@ -124,5 +123,18 @@ def diagnose(path, *, mm_per_px: float | None = None, image_topic: str | None = 
         report.add("scale", True, f"{session.mm_per_px:g} mm/px (from {read.mm_per_px_source})")
     else:
         report.add("scale", False, "unknown: the file has no groundmap metadata; pass --mm-per-px")
-    report.add("role", True, session.role or "not recorded (fine for bags from other tools)")
+    mixed = mixed_roles(bag)
+    report.add("role", not mixed, f"its files are different sessions ({mixed}); give one file" if mixed else
+               session.role or "not recorded (fine for bags from other tools)")
     return report
+
+
+def _depth(image: np.ndarray) -> str:
+    return "gray" if image.ndim == 2 else "colour"
+
+
+def _tally(counts: Counter, what: str, show) -> str:
+    """``all X`` or ``3 different sizes: X (5), Y (1), ...``."""
+    if len(counts) == 1:
+        return f"all {show(next(iter(counts)))}"
+    return f"{len(counts)} different {what}s: " + ", ".join(f"{show(k)} ({n})" for k, n in counts.most_common())

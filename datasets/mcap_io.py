@@ -50,6 +50,8 @@ ODOMETRY_TOPIC = "/odom"
 ODOMETRY_FRAME_ID = "odom"
 ODOMETRY_CHILD_FRAME_ID = "base_link"
 METADATA_NAME = "groundmap"
+#: The file that makes a folder a rosbag2 bag.
+ROSBAG2_METADATA = "metadata.yaml"
 ATTACHMENT_NAME = "groundmap-session.json"
 #: Images and poses whose header stamps differ by more than this are not paired.
 PAIR_TOLERANCE_NS = 20_000_000
@@ -502,6 +504,9 @@ class Bag:
         Unreadable stretches.
     complete : bool
         Every file was finished by its writer (footer present).
+    file_roles : dict of str to str
+        The role in each file's ``groundmap`` metadata record, by file name
+        (a rosbag2 folder whose files disagree mixes sessions).
     """
 
     path: Path
@@ -513,6 +518,7 @@ class Bag:
     damage: list[tuple[Path, Damage]] = field(default_factory=list)
     complete: bool = True
     orphans: int = 0  # messages whose channel record was lost
+    file_roles: dict[str, str] = field(default_factory=dict)
 
     @property
     def lost_bytes(self) -> int:
@@ -524,10 +530,22 @@ def _natural_key(path: Path):
 
 
 def bag_files(path) -> list[Path]:
-    """The ``.mcap`` files of a session: the file itself, or those of a rosbag2 folder."""
+    """The ``.mcap`` files of a session: the file itself, or those of a rosbag2 folder.
+
+    A folder is a rosbag2 bag only when it holds ``metadata.yaml``: a plain
+    folder of recordings (a survey beside its queries) must not be read as
+    one session.
+    """
     path = Path(path)
     if path.is_dir():
         files = sorted(path.glob("*.mcap"), key=_natural_key)
+        if not (path / ROSBAG2_METADATA).is_file():
+            if files:
+                names = ", ".join(f.name for f in files)
+                raise UserError(f"{path}: not a rosbag2 folder (no {ROSBAG2_METADATA}); it holds {names}: "
+                                f"give one of them, e.g. {files[0]}")
+            raise UserError(f"{path}: a folder without {ROSBAG2_METADATA} and no .mcap file; "
+                            "give a .mcap file or a rosbag2 folder")
         if not files:
             other = sorted(p.name for p in path.iterdir() if p.suffix in (".db3", ".zstd", ".bag"))
             hint = (f" (found {', '.join(other)}: convert the bag to MCAP storage, e.g. "
@@ -591,6 +609,8 @@ def _walk_file(bag: Bag, file: Path) -> None:
                                                               kind=kind_of(name)))
             elif isinstance(record, Metadata):
                 bag.metadata.setdefault(record.name, dict(record.metadata))
+                if record.name == METADATA_NAME:
+                    bag.file_roles[file.name] = record.metadata.get("role", "")
             elif isinstance(record, Header):
                 bag.profile = bag.profile or record.profile
         bag.damage.extend((file, d) for d in scan.damage)
@@ -743,8 +763,19 @@ def _pairing(poses: list[tuple[int, Pose]]):
     return pose_at
 
 
+def mixed_roles(bag: Bag) -> str:
+    """``""`` when the bag's files agree on their role, else a description such as ``a.mcap: survey, ...``."""
+    if len(set(bag.file_roles.values())) < 2:
+        return ""
+    return ", ".join(f"{name}: {role or 'none'}" for name, role in bag.file_roles.items())
+
+
 def warn_about(bag: Bag, report: ReadReport) -> None:
     """Tell the user (``warnings.warn``) what reading this bag lost or skipped."""
+    mixed = mixed_roles(bag)
+    if mixed:
+        warnings.warn(f"{bag.path}: its files are different sessions ({mixed}); read as one session",
+                      SessionWarning, stacklevel=3)
     if bag.damage:
         first = bag.damage[0][1]
         warnings.warn(f"{bag.path}: {len(bag.damage)} damaged or missing part(s), {bag.lost_bytes} bytes "

@@ -192,6 +192,34 @@ def read_pose_csv(path: str | Path) -> dict[str, tuple[Pose, int | None]]:
     return poses
 
 
+def _describe_image(image: np.ndarray) -> str:
+    """``320×240 colour 8-bit``: what must be the same in every frame of a session."""
+    channels = 1 if image.ndim == 2 else image.shape[2]
+    kind = "gray" if channels == 1 else "colour"
+    return f"{image.shape[1]}×{image.shape[0]} {kind} {image.dtype.itemsize * 8}-bit"
+
+
+def _check_alike(files: list[Path], spec: str) -> None:
+    """Refuse, before anything is written, image files that do not decode or differ in size or depth.
+
+    A session is one camera: frames of another size or bit depth are another
+    camera (or a picture that strayed into the folder), and the map built
+    from them would be wrong without a word.
+    """
+    first_kind = first_file = None
+    for path in files:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise UserError(f"{path}: cannot read this image (corrupt or not an image); remove it or "
+                            "pick the images with a glob")
+        kind = _describe_image(image)
+        if first_kind is None:
+            first_kind, first_file = kind, path
+        elif kind != first_kind:
+            raise UserError(f"{spec}: frames of mixed size or depth: {first_file.name} is {first_kind}, "
+                            f"{path.name} is {kind}; record each camera's images separately")
+
+
 class ImageFolderSource(FrameSource):
     """Images of a folder or glob, in natural order, optionally with poses from a CSV.
 
@@ -207,6 +235,7 @@ class ImageFolderSource(FrameSource):
             if missing:
                 raise UserError(f"{poses_csv}: no pose for {len(missing)} image(s), first {missing[0]!r}; "
                                 "add rows or pick the images with a glob")
+        _check_alike(self._files, spec)
         self._next = 0
         self.description = f"{len(self._files)} images from {spec}"
 
@@ -236,18 +265,34 @@ class VideoSource(FrameSource):
         self._path = Path(path)
         if not self._path.is_file():
             raise UserError(f"{self._path}: no such video file")
+        if cv2.haveImageReader(str(self._path)):   # FFMPEG would open a picture as a one-frame stream
+            raise UserError(f"{self._path}: is a picture, not a video; record pictures with "
+                            "`groundmap record images`")
         self._capture = cv2.VideoCapture(str(self._path))
         if not self._capture.isOpened():
             raise UserError(f"{self._path}: OpenCV cannot open this video (unknown format or codec)")
         self._fps = self._capture.get(cv2.CAP_PROP_FPS) or 0.0
         self._count = 0
-        n = int(self._capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        n = self._capture.get(cv2.CAP_PROP_FRAME_COUNT)
+        n = int(n) if math.isfinite(n) and n > 0 else 0   # unknown length: FFMPEG says -2**63
+        ok, first = self._capture.read()
+        if not ok or first is None:
+            self.close()
+            raise UserError(f"{self._path}: OpenCV opened it but read no frame; is it a video?")
+        self._pending: np.ndarray | None = first
+        self._size = first.shape
         self.description = f"video {self._path}" + (f" ({n} frames at {self._fps:g} fps)" if n else "")
 
     def next_frame(self, fresh: bool = False) -> Capture | None:
-        ok, image = self._capture.read()
+        if self._pending is not None:
+            ok, image, self._pending = True, self._pending, None
+        else:
+            ok, image = self._capture.read()
         if not ok or image is None:
             return None
+        if image.shape != self._size:
+            raise UserError(f"{self._path}: frame {self._count} is {image.shape[1]}×{image.shape[0]}, the "
+                            f"first was {self._size[1]}×{self._size[0]}; a session needs one frame size")
         self._count += 1
         if self._fps > 0:
             stamp = round(self._count / self._fps * _NS)

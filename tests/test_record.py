@@ -51,7 +51,7 @@ def test_images_with_a_pose_csv(tmp_path, shots):
     csv.write_text("\n".join(rows) + "\n")
     out = tmp_path / "s.mcap"
     assert main(["record", "images", str(folder), "--poses", str(csv), "--out", str(out),
-                 "--format", "png", "--role", "queries", "--mm-per-px", "2", "--no-progress"]) == 0
+                 "--format", "png", "--role", "queries", "--mm-per-px", "2", "--quiet"]) == 0
     got = _read_quietly(out)
     assert len(got) == 8 and got.role == "queries" and got.mm_per_px == 2.0
     for k, frame in enumerate(got.frames):
@@ -65,7 +65,7 @@ def test_images_take_the_plan_poses_and_stop_when_the_plan_is_done(tmp_path, sho
     out = tmp_path / "s.mcap"
     assert main(["record", "images", str(folder / "*.png"), "--out", str(out), "--columns", "2",
                  "--stops", "3", "--column-step-mm", "300", "--stop-step-mm", "100", "--format", "png",
-                 "--no-progress"]) == 0
+                 "--quiet"]) == 0
     got = _read_quietly(out)
     plan = SurveyPlan(2, 3, 300, 100)
     assert got.meta["plan"] == plan.to_dict()
@@ -78,7 +78,7 @@ def test_interval_trigger_keeps_every_nth_image(tmp_path, shots):
     folder, images = shots
     out = tmp_path / "s.mcap"
     assert main(["record", "images", str(folder), "--out", str(out), "--trigger", "interval",
-                 "--every", "3", "--format", "png", "--no-progress"]) == 0
+                 "--every", "3", "--format", "png", "--quiet"]) == 0
     got = _read_quietly(out)
     assert len(got) == 3  # images 0, 3, 6 (one second apart)
     for frame, k in zip(got.frames, (0, 3, 6)):
@@ -91,7 +91,7 @@ def test_camera_path_with_an_image_sequence_as_the_device(tmp_path, shots, capsy
         cv2.imwrite(str(tmp_path / f"cam_{k:04d}.png"), image)
     out = tmp_path / "cam.mcap"
     assert main(["record", "camera", str(tmp_path / "cam_%04d.png"), "--api", "images", "--trigger",
-                 "every-frame", "--frames", "5", "--format", "png", "--no-progress", "--out", str(out)]) == 0
+                 "every-frame", "--frames", "5", "--format", "png", "--quiet", "--out", str(out)]) == 0
     assert "camera" in capsys.readouterr().err
     got = _read_quietly(out)
     assert len(got) == 5
@@ -166,7 +166,7 @@ def test_video_file(tmp_path):
         writer.write(np.full((48, 64, 3), 40 * k, np.uint8))
     writer.release()
     out = tmp_path / "v.mcap"
-    assert main(["record", "video", str(path), "--frames", "4", "--out", str(out), "--no-progress"]) == 0
+    assert main(["record", "video", str(path), "--frames", "4", "--out", str(out), "--quiet"]) == 0
     got = _read_quietly(out)
     assert len(got) == 4
     assert [round(float(f.image.mean()) / 40) for f in got.frames] == [0, 1, 2, 3]
@@ -181,7 +181,7 @@ def test_sigkilled_recording_keeps_its_flushed_frames(tmp_path, shots):
     out = tmp_path / "killed.mcap"
     env = {**os.environ, "PYTHONPATH": str(REPO), "OPENCV_LOG_LEVEL": "ERROR"}
     proc = subprocess.Popen([sys.executable, "-m", "groundmap.bench.main", "record", "camera", str(tmp_path / "cam_%04d.png"),
-                             "--api", "images", "--format", "png", "--no-progress", "--out", str(out)],
+                             "--api", "images", "--format", "png", "--quiet", "--out", str(out)],
                             stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     try:
         proc.stdin.write(b"\n\n\n")

@@ -13,7 +13,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..cli_args import fraction, non_negative, non_negative_int, positive
+from ..cli_args import count, fraction, jpeg_quality, non_negative, non_negative_int, positive
+from ..outputs import check_output_folder
 from ..plan import SurveyPlan
 from .dataset import FLOORS, dataset_plan, planned_frames, record_dataset
 from .drive_sessions import (DRIVE_QUERIES, PATHS, drive_floor, make_drive, make_tracking_drive,
@@ -33,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--floor-size-m", type=positive, default=None, metavar="M",
                         help="render a procedural floor M x M metres and fit the survey plan to it "
                              "(default: the thesis's 9 x 17 stops on a floor around them)")
-    parser.add_argument("--queries", type=int, default=None, metavar="N",
+    parser.add_argument("--queries", type=non_negative_int, default=None, metavar="N",
                         help="on-map queries per set, within:between columns as the thesis's 153:36 "
                              "(default: one per survey stop, and 36 between)")
     parser.add_argument("--hard", action="store_true",
@@ -50,12 +51,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "0 writes no offmap.mcap)")
     parser.add_argument("--format", dest="image_format", choices=("jpeg", "png"), default="jpeg",
                         help="image encoding in the MCAP files (default jpeg)")
-    parser.add_argument("--jpeg-quality", type=int, default=90, metavar="Q",
+    parser.add_argument("--jpeg-quality", type=jpeg_quality, default=90, metavar="Q",
                         help="JPEG quality 1-100 (default 90, about a webcam's MJPEG stream)")
-    parser.add_argument("--columns", type=int, default=None,
+    parser.add_argument("--columns", type=count, default=None,
                         help="survey columns (default 9, the thesis's); a free path covers this grid's footprint")
-    parser.add_argument("--stops", type=int, default=None, help="stops per column (default 17, the thesis's)")
-    parser.add_argument("--sittings", type=int, default=3,
+    parser.add_argument("--stops", type=count, default=None, help="stops per column (default 17, the thesis's)")
+    parser.add_argument("--sittings", type=count, default=3,
                         help="the survey is taken in this many sittings, each with its own light (default 3)")
     drive = parser.add_argument_group(
         "free paths (--path serpentine|random-walk): a robot driving at --speed with wheel odometry on /odom")
@@ -76,10 +77,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--tracking-seconds", type=non_negative, default=0.0, metavar="S",
                        help="also write tracking.mcap: a 30 Hz camera wandering for S seconds with a stop, a "
                             "turn on the spot and one kidnap (default 0: none; 130 is the usual)")
+    parser.add_argument("--force", action="store_true", help="overwrite the files of an earlier run in --out")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def output_names(args: argparse.Namespace) -> list[str]:
+    """The files ``record synthetic`` writes into ``--out`` with these options."""
+    hard = args.hard and args.path == "grid"
+    tracking = args.path != "grid" and args.tracking_seconds
+    return (["survey.mcap", "queries.mcap"] + (["offmap.mcap"] if args.offmap else [])
+            + (["hard.mcap"] if hard else []) + (["tracking.mcap"] if tracking else []) + ["floor.png"])
 
 
 def run(args: argparse.Namespace) -> int:
     """Record the synthetic dataset; print what was written. Returns the exit status."""
+    check_output_folder(args.out, output_names(args), force=args.force)
     given = None
     if args.columns is not None or args.stops is not None:
         defaults = SurveyPlan()
@@ -91,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
     total = planned_frames(plan, offmap=args.offmap, queries=args.queries, hard=args.hard)
     started = time.perf_counter()
     print(f"rendering the {args.floor} floor (seed {args.seed}) and {total} frames", file=sys.stderr)
-    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False) as bar:
+    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False,
+              disable=args.quiet) as bar:
         written = record_dataset(args.out, floor=args.floor, seed=args.seed,
                                  query_rotation_deg=args.query_rotation_deg,
                                  query_scale_pct=args.query_scale_pct, offmap=args.offmap,
@@ -119,7 +132,8 @@ def _run_drive(args: argparse.Namespace, given: SurveyPlan | None, floor_size_mm
     total = planned_drive_frames(drive, queries=queries, offmap=args.offmap, tracking=tracking)
     print(f"the {args.floor} floor (seed {args.seed}) and {total} frames of a {args.path} drive "
           f"(odometry drift up to {drive.meta['odometry_drift_mm']:.0f} mm)", file=sys.stderr)
-    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False) as bar:
+    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False,
+              disable=args.quiet) as bar:
         written = record_drive_dataset(args.out, drive, floor, seed=args.seed, queries=queries,
                                        offmap=args.offmap, scale_pct=args.query_scale_pct, tracking=tracking,
                                        image_format=args.image_format, jpeg_quality=args.jpeg_quality,

@@ -1,0 +1,90 @@
+"""Checks every writing command makes on its output before it does any work.
+
+A survey can be an hour of robot time: no command may replace it by accident.
+So an existing output needs ``--force``, and an output that is one of the
+command's own inputs is refused even with ``--force``. Both are checked before
+the work starts, so a mistake costs nothing and a refusal leaves every file
+as it was.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from .errors import UserError
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """True when ``a`` and ``b`` name the same file (links and relative paths included)."""
+    a, b = Path(a), Path(b)
+    try:
+        return os.path.samefile(a, b)
+    except OSError:   # one of them does not exist (yet)
+        return a.resolve() == b.resolve()
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    return folder.is_dir() and path.resolve().is_relative_to(folder.resolve())
+
+
+def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | os.PathLike] = (),
+                 option: str = "--out", example: str = "survey.mcap") -> Path:
+    """Refuse an output file that a command must not write.
+
+    Parameters
+    ----------
+    out : path-like
+        The file the command will write.
+    force : bool
+        The command's ``--force``: an existing ``out`` may be replaced.
+    inputs : iterable of path-like
+        Files or folders the command reads; ``out`` may be none of them (nor
+        a file inside an input folder such as a rosbag2 bag), whatever ``force``.
+    option : str
+        The option that named ``out``, for the message.
+    example : str
+        A file name to suggest when ``out`` is a folder.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    UserError
+        ``out`` is a folder, is one of the inputs, or exists without ``force``.
+    """
+    out = Path(out)
+    for source in inputs:
+        source = Path(source)
+        if same_file(out, source) or _inside(out, source):
+            raise UserError(f"{option} {out}: is the input {source}; write to another file "
+                            "(even --force never replaces an input)")
+    if out.is_dir():
+        raise UserError(f"{option} {out}: is a folder; give a file name such as {out / example}")
+    if out.exists() and not force:
+        raise UserError(f"{option} {out}: exists; pass --force to overwrite it or choose another {option}")
+    return out
+
+
+def check_output_folder(folder: str | os.PathLike, names: Iterable[str], *, force: bool,
+                        option: str = "--out") -> Path:
+    """Refuse an output folder that is a file, or whose files ``names`` exist without ``force``.
+
+    Returns
+    -------
+    Path
+        ``folder``.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise UserError(f"{option} {folder}: is a file, not a folder; give a folder name such as "
+                        f"{folder.with_suffix('')}-data")
+    existing = [name for name in names if (folder / name).exists()]
+    if existing and not force:
+        raise UserError(f"{option} {folder}: already holds {', '.join(existing)}; pass --force to "
+                        f"overwrite them or choose another {option}")
+    return folder
