@@ -213,8 +213,7 @@ def check_runnable(matrix: Matrix) -> None:
     """
     import inspect
 
-    from groundmap.datasets.synthetic.dataset import record_dataset
-    from groundmap.datasets.synthetic.floors import FLOOR_KINDS
+    from groundmap.datasets.synthetic.dataset import FLOORS, record_dataset
 
     for spec in matrix.methods:
         spec.instantiate()
@@ -224,9 +223,9 @@ def check_runnable(matrix: Matrix) -> None:
         unknown = sorted(set(recipe) - allowed)
         if unknown:
             raise UserError(f"[datasets.{spec.name}] synthetic: unknown key(s) {unknown}; known: {sorted(allowed)}")
-        if recipe and recipe.get("floor", "parquet") not in FLOOR_KINDS:
+        if recipe and recipe.get("floor", "parquet") not in FLOORS:
             raise UserError(f"[datasets.{spec.name}] synthetic: floor {recipe['floor']!r} is not one of "
-                            f"{', '.join(FLOOR_KINDS)}")
+                            f"{', '.join(FLOORS)}")
 
 
 def load_matrix(path=None) -> Matrix:
