@@ -110,7 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     quiet_opencv()
     allow_worker_processes()   # a map build spreads its calibration over the cores
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as stop:   # --help, --version, or an argument mistake already printed
+        return stop.code if isinstance(stop.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except UserError as exc:

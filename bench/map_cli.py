@@ -12,7 +12,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from groundmap.datasets.cli_args import SESSION_HELP, finite, positive
 from groundmap.datasets.errors import UserError
+from groundmap.datasets.outputs import check_output
+from groundmap.datasets.session import check_survey
 
 from groundmap.methods.registry import DEFAULT_METHOD, available, get
 from groundmap.methods.core.threads import one_opencv_thread
@@ -38,14 +41,15 @@ def register(subparsers) -> None:
                     "preview picture beside it (--out with the suffix .png).")
     build.add_argument("--method", default=DEFAULT_METHOD,
                        help=f"method name, see `groundmap methods` (default: {DEFAULT_METHOD})")
-    build.add_argument("--survey", required=True, type=Path, help="survey session: .mcap file or rosbag2 folder")
-    build.add_argument("--mm-per-px", type=float, default=None,
+    build.add_argument("--survey", required=True, type=Path, metavar="SESSION", help=f"survey session, {SESSION_HELP}")
+    build.add_argument("--mm-per-px", type=positive, default=None,
                        help="scale of the survey images (overrides the file's metadata)")
     build.add_argument("--image-topic", default=None, help="image topic when the bag has several")
     build.add_argument("--pose-topic", default=None, help="pose topic when the bag has several")
     build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
                        help="override a config field of the method (repeatable), e.g. --set stop_search_px=24")
     build.add_argument("--out", required=True, type=Path, help="map file to write, e.g. floor.gmap")
+    build.add_argument("--force", action="store_true", help="overwrite --out and its preview if they exist")
     build.set_defaults(func=_build_handler)
 
     locate = subparsers.add_parser(
@@ -54,9 +58,9 @@ def register(subparsers) -> None:
                     "yaw, score, confidence and whether the method claims a place.")
     locate.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `map build`")
     locate.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="picture(s) of the floor")
-    locate.add_argument("--near", nargs=2, type=float, default=None, metavar=("X_PX", "Y_PX"),
+    locate.add_argument("--near", nargs=2, type=finite, default=None, metavar=("X_PX", "Y_PX"),
                         help="search only near this map position (tracking); needs --radius-px")
-    locate.add_argument("--radius-px", type=float, default=None, help="radius of the --near window")
+    locate.add_argument("--radius-px", type=positive, default=None, help="radius of the --near window (> 0)")
     locate.add_argument("--json", action="store_true", help="print one JSON object")
     locate.set_defaults(func=_locate_handler)
 
@@ -139,12 +143,13 @@ def _build_handler(args) -> int:
 
     from groundmap.methods.mosaic.preview import save_preview
 
-    if args.mm_per_px is not None and not (math.isfinite(args.mm_per_px) and args.mm_per_px > 0):
-        raise UserError(f"--mm-per-px {args.mm_per_px}: must be a positive number")
     method = get(args.method, **parse_settings(args.method, args.settings))
+    check_output(args.out, force=args.force, inputs=[args.survey], example="floor.gmap")
+    check_output(preview_path(args.out), force=args.force, inputs=[args.survey], label="preview")
     with plain_warnings():
         survey = read_session(args.survey, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
                               pose_topic=args.pose_topic)
+    check_survey(survey, str(args.survey))
     start = time.perf_counter()
     gmap = method.build_map(survey)
     seconds = time.perf_counter() - start

@@ -217,10 +217,12 @@ def check_runnable(matrix: Matrix) -> None:
 
     for spec in matrix.methods:
         spec.instantiate()
-    allowed = set(inspect.signature(record_dataset).parameters) - {"out_dir", "progress", "camera", "lighting", "plan"}
+    parameters = inspect.signature(record_dataset).parameters
+    open_ended = any(p.kind is p.VAR_KEYWORD for p in parameters.values())
+    allowed = set(parameters) - {"out_dir", "progress", "camera", "lighting", "plan"}
     for spec in matrix.datasets:
         recipe = spec.recipe()
-        unknown = sorted(set(recipe) - allowed)
+        unknown = [] if open_ended else sorted(set(recipe) - allowed)
         if unknown:
             raise UserError(f"[datasets.{spec.name}] synthetic: unknown key(s) {unknown}; known: {sorted(allowed)}")
         if recipe and recipe.get("floor", "parquet") not in FLOORS:

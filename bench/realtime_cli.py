@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 from groundmap.datasets.errors import UserError
-from groundmap.datasets.cli_args import count, fraction, names, non_negative, non_negative_int, positive
+from groundmap.datasets.cli_args import SESSION_HELP, count, fraction, names, non_negative, non_negative_int, positive
+from groundmap.datasets.outputs import check_output
 
 CAMERA_PREFIX = "camera:"
 
@@ -42,8 +43,8 @@ def register(subparsers) -> None:
     t.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `groundmap map build`")
     t.add_argument("--method", default=None,
                    help="method to locate with (default: the one that built the map; another is refused)")
-    t.add_argument("source", metavar="SOURCE",
-                   help="session to follow (.mcap file or rosbag2 folder), or camera:DEVICE for a live "
+    t.add_argument("source", metavar="SESSION",
+                   help=f"session to follow ({SESSION_HELP}), or camera:DEVICE for a live "
                         "camera (camera:0, camera:/dev/video2); Ctrl-C ends a live run and finishes --out")
     t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
     t.add_argument("--force", action="store_true", help="overwrite --out if it exists")
@@ -92,9 +93,9 @@ def register(subparsers) -> None:
                     "serpentine path; peak memory (ru_maxrss, worker processes included); the machine "
                     "(CPU model, cores, load); and "
                     "issue 6's targets read against it. See docs/performance.md.")
-    s.add_argument("--survey", type=Path, default=None,
-                   help="survey session (default: the bench's data/default/, recorded when missing)")
-    s.add_argument("--queries", type=Path, default=None,
+    s.add_argument("--survey", type=Path, default=None, metavar="SESSION",
+                   help=f"survey session, {SESSION_HELP} (default: the bench's data/default/, recorded when missing)")
+    s.add_argument("--queries", type=Path, default=None, metavar="SESSION",
                    help="query session with true poses (default: queries.mcap beside --survey)")
     s.add_argument("--methods", type=names, default=None,
                    help="comma-separated methods (default: the default method, then all others)")
@@ -111,7 +112,7 @@ def register(subparsers) -> None:
 # ---------------------------------------------------------------- track
 
 def _frames_of(args):
-    """``(frames, total, description, closer)`` of the SOURCE argument."""
+    """``(frames, total, description, closer)`` of the SESSION argument (a session or camera:DEVICE)."""
     if args.source.startswith(CAMERA_PREFIX):
         from groundmap.datasets.sources import CameraSource, parse_device
 
@@ -119,7 +120,7 @@ def _frames_of(args):
 
         device = args.source[len(CAMERA_PREFIX):]
         if not device:
-            raise UserError("SOURCE camera: needs a device, e.g. camera:0 or camera:/dev/video2")
+            raise UserError("SESSION camera: needs a device, e.g. camera:0 or camera:/dev/video2")
         camera = CameraSource(parse_device(device), api=args.camera_api, width=args.width, height=args.height)
         return source_frames(camera), None, camera.description, camera.close
     from groundmap.datasets.cli import plain_warnings
@@ -140,10 +141,8 @@ def track_command(args) -> int:
     from groundmap.methods.tracking.tracker import Tracker
     from groundmap.methods.tracking.writer import TrackWriter
 
-    if args.out.is_dir():
-        raise UserError(f"{args.out}: is a folder; give a file name such as track.mcap")
-    if args.out.exists() and not args.force:
-        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
+    session = [] if args.source.startswith(CAMERA_PREFIX) else [args.source]
+    check_output(args.out, force=args.force, inputs=[args.map_file, *session], example="track.mcap")
     gmap = GroundMap.load(args.map_file)
     if args.method is not None and args.method != gmap.method:
         methods.get(args.method)   # an unknown name is reported as such

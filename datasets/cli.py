@@ -10,8 +10,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .cli_args import SESSION_HELP, count, positive
-from .errors import UserError
+from .cli_args import SESSION_HELP, count, jpeg_quality, positive
 from .outputs import check_output
 from .plan import SurveyPlan
 
@@ -61,7 +60,7 @@ def _add_recording_options(parser: argparse.ArgumentParser) -> None:
                      help="ground sampling distance of the camera (default: 1.25, the thesis's)")
     out.add_argument("--format", choices=("jpeg", "png"), default="jpeg", dest="image_format",
                      help="image compression in the file (default: jpeg)")
-    out.add_argument("--jpeg-quality", type=int, default=95, help="JPEG quality 1-100 (default: 95)")
+    out.add_argument("--jpeg-quality", type=jpeg_quality, default=95, help="JPEG quality 1-100 (default: 95)")
     out.add_argument("--floor", default=None, help="name of the floor, stored in the metadata")
     out.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -108,7 +107,7 @@ def _register_record(subparsers) -> None:
 
     images = sources.add_parser("images", help="a folder or glob of image files",
                                 description="Record from image files, in natural order.")
-    images.add_argument("path", help="folder of images or a glob such as 'shots/*.png'")
+    images.add_argument("path", metavar="IMAGES", help="folder of images or a glob such as 'shots/*.png'")
     images.add_argument("--poses", type=Path, default=None,
                         help="CSV with columns file,x_m,y_m[,yaw][,stamp_ns] giving each image's pose "
                              "(default: the plan's nominal poses)")
@@ -116,7 +115,7 @@ def _register_record(subparsers) -> None:
     images.set_defaults(func=_record_handler, trigger="every-frame")
 
     video = sources.add_parser("video", help="a video file", description="Record from a video file.")
-    video.add_argument("path", type=Path, help="video file (anything OpenCV's FFMPEG reads)")
+    video.add_argument("path", type=Path, metavar="VIDEO", help="video file (anything OpenCV's FFMPEG reads)")
     _add_recording_options(video)
     video.set_defaults(func=_record_handler, trigger="every-frame")
 

@@ -22,6 +22,11 @@ def _number(text: str, kind=float):
     return value
 
 
+def finite(text: str) -> float:
+    """Any finite number."""
+    return _number(text)
+
+
 def positive(text: str) -> float:
     """A number > 0."""
     value = _number(text)
@@ -51,6 +56,14 @@ def fraction(text: str) -> float:
     value = _number(text)
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"{text!r} must lie in [0, 1]")
+    return value
+
+
+def jpeg_quality(text: str) -> int:
+    """A JPEG quality, a whole number 1..100."""
+    value = _number(text, int)
+    if not 1 <= value <= 100:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number from 1 to 100")
     return value
 
 

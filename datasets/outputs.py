@@ -30,7 +30,7 @@ def _inside(path: Path, folder: Path) -> bool:
 
 
 def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | os.PathLike] = (),
-                 option: str = "--out", example: str = "survey.mcap") -> Path:
+                 option: str = "--out", example: str = "survey.mcap", label: str | None = None) -> Path:
     """Refuse an output file that a command must not write.
 
     Parameters
@@ -46,6 +46,9 @@ def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | 
         The option that named ``out``, for the message.
     example : str
         A file name to suggest when ``out`` is a folder.
+    label : str, optional
+        What to call ``out`` in the message when it is not ``option`` itself
+        (``"preview"`` for the picture written beside a map).
 
     Returns
     -------
@@ -58,15 +61,16 @@ def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | 
         ``out`` is a folder, is one of the inputs, or exists without ``force``.
     """
     out = Path(out)
+    name = f"{label or option} {out}"
     for source in inputs:
         source = Path(source)
         if same_file(out, source) or _inside(out, source):
-            raise UserError(f"{option} {out}: is the input {source}; write to another file "
+            raise UserError(f"{name}: is the input {source}; choose another {option} "
                             "(even --force never replaces an input)")
     if out.is_dir():
-        raise UserError(f"{option} {out}: is a folder; give a file name such as {out / example}")
+        raise UserError(f"{name}: is a folder; give a file name such as {out / example}")
     if out.exists() and not force:
-        raise UserError(f"{option} {out}: exists; pass --force to overwrite it or choose another {option}")
+        raise UserError(f"{name}: exists; pass --force to overwrite it or choose another {option}")
     return out
 
 

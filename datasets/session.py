@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import UserError
+
 
 @dataclass(frozen=True)
 class Pose:
@@ -100,3 +102,24 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
 def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
     """Yaw (rotation about +z) of a quaternion ``(x, y, z, w)``."""
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def check_survey(session: "Session", name: str = "survey") -> None:
+    """Refuse a session recorded for another role where a survey is needed.
+
+    A query session (or the off-map queries, or a track's poses) is not laid
+    out column by column; mosaicing it would fail on its plan or, worse, make
+    a map of the wrong thing. Sessions of unknown role (bags from other
+    tools) pass.
+
+    Raises
+    ------
+    UserError
+        Naming ``name`` (the file, when known) and the session's role.
+    """
+    if session.meta.get("offmap"):
+        raise UserError(f"{name}: is an off-map query session (role {session.role!r}, meta offmap), not a survey; "
+                        "build the map from the survey recorded with it (survey.mcap)")
+    if session.role not in ("", "survey"):
+        raise UserError(f"{name}: is a {session.role!r} session, not a survey; build the map from the survey "
+                        "recorded with it (survey.mcap)")

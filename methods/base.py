@@ -82,5 +82,6 @@ class Method(abc.ABC):
     def check_map(self, gmap: GroundMap) -> None:
         """Refuse a map built by another method."""
         if gmap.method != self.name:
-            raise UserError(f"map was built by method {gmap.method!r}, not {self.name!r}; "
-                            f"locate with --method {gmap.method} or rebuild the map")
+            raise UserError(f"map was built by method {gmap.method!r}, not {self.name!r}; locate in it with "
+                            f"methods.get({gmap.method!r}, **gmap.config) (groundmap.locate does), or build "
+                            f"a {self.name} map")

@@ -72,3 +72,35 @@ def test_doctor_of_a_truncated_file_is_1_and_of_garbage_is_2(tmp_path, capsys):
     assert main(["doctor", str(tmp_path / "junk.mcap")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "junk.mcap: not an MCAP file" in err[0]
+
+
+def test_doctor_flags_gray_mixed_with_colour(tmp_path):
+    session = planted_session(4, height=24, width=32)
+    session.frames[2].image = session.frames[2].image[:, :, 0].copy()   # one gray frame among colour ones
+    write_session(session, tmp_path / "m.mcap", image_format="png")
+    report = diagnose(tmp_path / "m.mcap")
+    assert _failed(report) == {"image depth"}
+    detail = next(c.detail for c in report.checks if c.name == "image depth")
+    assert "colour (3)" in detail and "gray (1)" in detail
+
+
+def test_doctor_flags_a_rosbag2_folder_mixing_a_survey_and_queries(tmp_path):
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    write_session(planted_session(3, height=24, width=32), bag / "bag_0.mcap")
+    queries = planted_session(3, height=24, width=32, role="queries", seed=1)
+    for frame in queries.frames:
+        frame.stamp_ns += 10 * STEP
+    write_session(queries, bag / "bag_1.mcap")
+    report = diagnose(bag)
+    assert _failed(report) == {"role"}
+    assert "bag_0.mcap: survey, bag_1.mcap: queries" in next(c.detail for c in report.checks if c.name == "role")
+
+
+def test_a_plain_folder_of_sessions_is_not_read_as_one(tmp_path, capsys):
+    for name, role in (("survey", "survey"), ("queries", "queries")):
+        write_session(planted_session(3, height=24, width=32, role=role), tmp_path / f"{name}.mcap")
+    assert main(["doctor", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no metadata.yaml" in err and "queries.mcap, survey.mcap" in err

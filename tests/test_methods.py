@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from test_mosaic_survey import make_survey
 
+import groundmap
 from groundmap import methods
 from groundmap.datasets import Session, UserError
 from groundmap.methods import Estimate, GroundMap
@@ -79,6 +80,28 @@ def test_tracking_window_restricts_the_search(maps, survey, name):
     est = method.locate(gmap, query, near=tuple(far), radius_px=10)
     if est.located:
         assert abs(est.x_px - far[0]) <= 11 and abs(est.y_px - far[1]) <= 11
+
+
+@pytest.mark.parametrize("name", ["gray9", "gray17", "log", "i20_angle", "i20_ratio"])
+def test_a_window_just_missing_the_true_place_is_not_located(maps, survey, name):
+    """The true place 4 px beyond the window's left edge: the best inside is on that edge, no match."""
+    gmap, method = maps[name], methods.get(name)
+    x, y, h, w = 300, 250, 120, 160
+    query, truth = _query(survey, x, y, h, w), _truth(gmap, survey, x, y, h, w)
+    est = method.locate(gmap, query, near=(truth[0] + 14.0, truth[1]), radius_px=10)
+    assert not est.located and est.x_px == pytest.approx(truth[0] + 4.0, abs=1.0)
+    assert method.locate(gmap, query, near=(truth[0] + 6.0, truth[1]), radius_px=10).located
+
+
+@pytest.mark.parametrize("name", METHODS)
+def test_a_prior_needs_both_parts_and_a_positive_radius(maps, survey, name):
+    gmap, method = maps[name], methods.get(name)
+    query = _query(survey, 300, 250, 120, 160)
+    for near, radius in (((300.0, 250.0), None), (None, 10.0), ((300.0, 250.0), 0.0), ((300.0, 250.0), -5.0)):
+        with pytest.raises(UserError, match="radius"):
+            method.locate(gmap, query, near=near, radius_px=radius)
+    with pytest.raises(UserError, match="give both"):
+        groundmap.locate(gmap, query, near=(300.0, 250.0))
 
 
 @pytest.mark.parametrize("name", METHODS)

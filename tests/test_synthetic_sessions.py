@@ -191,9 +191,7 @@ def test_cli_records_and_reports(tmp_path, capsys):
     assert "survey.mcap" in printed and "queries.mcap" in printed and "offmap" not in printed
     assert read_session(out / "survey.mcap").meta["floor"] == "laminate"
     for bad in (["--sittings", "0", "--columns", "2"], ["--floor", "marble"]):
-        with pytest.raises(SystemExit) as stop:
-            main(["record", "synthetic", "--out", str(tmp_path / "other"), *bad])
-        assert stop.value.code == 2
+        assert main(["record", "synthetic", "--out", str(tmp_path / "other"), *bad]) == 2
     # An earlier run's files are kept unless --force, and nothing is rendered before that is checked.
     before = (out / "survey.mcap").read_bytes()
     assert main(["record", "synthetic", "--out", str(out), "--columns", "2", "--stops", "2"]) == 2

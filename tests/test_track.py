@@ -290,6 +290,5 @@ def test_track_command_refuses_bad_options(on_disk, capsys):
     assert main(["track", "--map", str(on_disk / "floor.gmap"), "camera:0", "--workers", "2", "--out",
                  str(on_disk / "c.mcap")]) == 2
     assert "--workers 2: a live camera is tracked frame by frame" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(base + ["--min-confidence", "2"])
+    assert main(base + ["--min-confidence", "2"]) == 2
     assert not (on_disk / "bad.mcap").exists()

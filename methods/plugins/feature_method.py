@@ -21,7 +21,7 @@ import numpy as np
 
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan, grid_plan
-from groundmap.datasets.session import Session
+from groundmap.datasets.session import Session, check_survey
 
 from groundmap.methods.base import Method
 from groundmap.methods.estimate import Estimate
@@ -78,16 +78,28 @@ class MosaicConfig:
 def tracking_prior(near, radius_px) -> tuple[float, float, float] | None:
     """``(x_px, y_px, radius_px)`` of a tracking prior, or None to search the whole map.
 
-    Both ``near`` and ``radius_px`` are needed to restrict a search.
+    ``near`` and ``radius_px`` go together, as on the command line: one
+    without the other would silently search the whole map. A radius of 0
+    leaves one placement, whose score nothing rivals (confidence 1), so the
+    radius must be > 0.
+
+    Raises
+    ------
+    UserError
+        One of the two without the other, or values that are not finite, or a radius <= 0.
     """
-    if near is None or radius_px is None:
+    if near is None and radius_px is None:
         return None
+    if near is None or radius_px is None:
+        raise UserError(f"near={near!r}, radius_px={radius_px!r}: give both (a map position and the radius "
+                        "of the window around it) or neither (the whole map)")
     try:
-        cx, cy, radius = float(near[0]), float(near[1]), float(radius_px)
-    except (TypeError, ValueError, IndexError) as exc:
+        x_px, y_px = near
+        cx, cy, radius = float(x_px), float(y_px), float(radius_px)
+    except (TypeError, ValueError) as exc:
         raise UserError(f"near={near!r}, radius_px={radius_px!r}: need (x_px, y_px) and a radius") from exc
-    if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(radius) and radius >= 0):
-        raise UserError(f"near={near}, radius_px={radius_px}: need a finite map position and radius >= 0")
+    if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(radius) and radius > 0):
+        raise UserError(f"near={near}, radius_px={radius_px}: need a finite map position and a radius > 0")
     return cx, cy, radius
 
 
@@ -115,18 +127,35 @@ def search_window(map_shape: tuple[int, int], query_shape: tuple[int, int],
     return x0, y0, x1, y1
 
 
-def estimate_from_peak(peak: Peak, query_shape: tuple[int, int]) -> Estimate:
+def on_window_edge(peak: Peak, window: tuple[int, int, int, int], map_shape: tuple[int, int],
+                   query_shape: tuple[int, int]) -> bool:
+    """Whether the best placement lies on an edge of the search window that the map's border does not set.
+
+    Scores rise towards the true place; when it lies outside the window the
+    best placement inside is the one nearest to it, on the edge, and is no match.
+    """
+    x0, y0, x1, y1 = window
+    x_max, y_max = map_shape[1] - query_shape[1], map_shape[0] - query_shape[0]
+    return ((peak.ix <= x0 and x0 > 0) or (peak.ix >= x1 and x1 < x_max)
+            or (peak.iy <= y0 and y0 > 0) or (peak.iy >= y1 and y1 < y_max))
+
+
+def estimate_from_peak(peak: Peak, query_shape: tuple[int, int], *, window=None,
+                       map_shape: tuple[int, int] | None = None) -> Estimate:
     """The Estimate of a top-left placement: the centre, yaw 0, score and peak margin.
 
     ``confidence = 1 − second/best`` (clipped to [0, 1]): 0 when another
-    place matches as well, 1 when nothing else matches at all.
+    place matches as well, 1 when nothing else matches at all. With a
+    tracking ``window`` (and the ``map_shape``) a peak on the window's edge
+    is not located (:func:`on_window_edge`).
     """
     h, w = query_shape
     x, y, score = peak.x + (w - 1) / 2.0, peak.y + (h - 1) / 2.0, float(peak.score)
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(score)) or score <= 0.0:
         return Estimate.not_located(score)
     confidence = float(np.clip(1.0 - peak.second / score, 0.0, 1.0))
-    return Estimate(x, y, 0.0, score, confidence, True)
+    located = window is None or not on_window_edge(peak, window, map_shape, query_shape)
+    return Estimate(x, y, 0.0, score, confidence, located)
 
 
 class MosaicMethod(Method):
@@ -165,6 +194,7 @@ class MosaicMethod(Method):
         """Mosaic the survey; the map records placements, poses, plan and the mosaic report."""
         if len(survey) == 0:
             raise UserError("survey has no frames; record or choose a survey with pictures")
+        check_survey(survey)
         start = time.perf_counter()
         plan = grid_plan(survey)
         if plan is None and self.config.mosaic != "global":
@@ -194,6 +224,7 @@ class MosaicMethod(Method):
         window that leaves no placement (callers answer ``Estimate.not_located()``).
         """
         self.check_map(gmap)
+        tracking_prior(near, radius_px)   # a bad prior is an error even for a query that cannot match
         gray = self.query_gray(image)
         if gray is None:
             return None

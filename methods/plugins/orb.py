@@ -343,6 +343,7 @@ class Orb(MosaicMethod):
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
         self.check_map(gmap)
+        prior = tracking_prior(near, radius_px)
         index = self.index(gmap)
         gray = self.query_gray(image)
         if gray is None or gray.shape[0] > gmap.shape[0] or gray.shape[1] > gmap.shape[1]:
@@ -351,7 +352,6 @@ class Orb(MosaicMethod):
         query, _ = self._detect(query_image, np.full(query_image.shape, 255, np.uint8), self.config.query_keypoints)
         if len(query) < self.config.min_inliers:
             return Estimate.not_located()
-        prior = tracking_prior(near, radius_px)
         windows = [prior] if prior is not None else self._vote(index, query, gray.shape)
         best = Estimate.not_located()
         for window in windows:

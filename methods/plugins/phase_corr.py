@@ -173,4 +173,5 @@ class PhaseCorr(MosaicMethod):
             return Estimate.not_located()
         gray, window = query
         peak = self.searcher(gmap).locate(self.features(gray), window, candidates=self.config.candidates)
-        return estimate_from_peak(peak, gray.shape)
+        return estimate_from_peak(peak, gray.shape, window=window if near is not None else None,
+                                  map_shape=gmap.shape)

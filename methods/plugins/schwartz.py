@@ -262,7 +262,8 @@ class SchwartzMethod(MosaicMethod):
         peak = self.searcher(gmap).locate(self.features(gray), window=window,
                                           coarse=self.config.coarse_levels > 0,
                                           candidates=self.config.candidates)
-        return estimate_from_peak(peak, gray.shape)
+        return estimate_from_peak(peak, gray.shape, window=window if near is not None else None,
+                                  map_shape=gmap.shape)
 
     def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, threshold: float | None = None,
               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:

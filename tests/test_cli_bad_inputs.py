@@ -1,0 +1,182 @@
+"""A table of bad or unusual inputs walked through the ``groundmap`` command.
+
+Each row must end with exit status 2 and exactly one line on stderr naming
+the file or value, and must leave every file of the folder byte-identical
+(no file replaced, none left half-written). The rows are the mistakes a new
+user made (issue 14) and the earlier fuzz of the readers, in one place.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from groundmap.bench.main import main
+from groundmap.datasets import SurveyPlan, read_session
+from groundmap.datasets.synthetic import record_dataset
+
+# (argv with {d} for the folder, text stderr must contain)
+CASES = [
+    # an output that is an input, or exists
+    ("map build --survey {d}/survey.mcap --out {d}/survey.mcap", "is the input"),
+    ("map build --survey {d}/survey.mcap --out {d}/survey.mcap --force", "is the input"),
+    ("map build --survey {d}/survey.mcap --out {d}/floor.gmap", "floor.gmap: exists; pass --force"),
+    ("map build --survey {d}/survey.mcap --out {d}/data/floor.gmap", "preview {d}/data/floor.png: exists"),
+    ("map build --survey {d}/survey.mcap --out {d}/data", "is a folder"),
+    ("recover {d}/survey.mcap --out {d}/survey.mcap --force", "is the input"),
+    ("recover {d}/junk.mcap --out {d}/survey.mcap", "survey.mcap: exists"),
+    ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/queries.mcap --force", "is the input"),
+    ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/floor.gmap --force", "is the input"),
+    ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/survey.mcap", "survey.mcap: exists"),
+    ("record images {d}/shots --out {d}/shots/shot_1.png --force", "is the input"),
+    ("record images {d}/shots --out {d}/survey.mcap", "survey.mcap: exists"),
+    ("record video {d}/clip.avi --out {d}/clip.avi --force", "is the input"),
+    ("record synthetic --out {d}/notes.txt", "notes.txt: is a file"),
+    ("record synthetic --out {d}/data --columns 2 --stops 2", "already holds survey.mcap"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --out {d}/survey.mcap", "is the session"),
+    # sessions that are not what the command needs
+    ("map build --survey {d}/queries.mcap --out {d}/new.gmap", "'queries' session, not a survey"),
+    ("map build --survey {d}/offmap.mcap --out {d}/new.gmap", "off-map query session"),
+    ("map build --survey {d}/data --out {d}/new.gmap", "not a rosbag2 folder (no metadata.yaml)"),
+    ("info {d}/data", "holds offmap.mcap, queries.mcap, survey.mcap"),
+    ("doctor {d}/data", "not a rosbag2 folder"),
+    ("info {d}/empty.mcap", "empty.mcap: not an MCAP file"),
+    ("info {d}/junk.mcap", "junk.mcap: not an MCAP file"),
+    ("doctor {d}/notes.txt", "notes.txt: not an MCAP file"),
+    ("info {d}/missing.mcap", "missing.mcap: no such file"),
+    ("info {d}/survey.mcap --image-topic /nope", "'/nope'"),
+    ("doctor {d}/survey.mcap --pose-topic /nope", "'/nope'"),
+    ("info {d}/survey.mcap --mm-per-px 0", "'0' must be a positive number"),
+    # recording sources
+    ("record video {d}/query.png --out {d}/v.mcap", "query.png: is a picture, not a video"),
+    ("record video {d}/notes.txt --out {d}/v.mcap", "notes.txt"),
+    ("record video {d}/missing.mp4 --out {d}/v.mcap", "missing.mp4: no such video file"),
+    ("record images {d}/mixed --out {d}/m.mcap", "mixed size or depth"),
+    ("record images {d}/depths --out {d}/m.mcap", "16-bit"),
+    ("record images {d}/nothing --out {d}/m.mcap", "no image files found"),
+    ("record images {d}/shots --poses {d}/notes.txt --out {d}/m.mcap", "notes.txt: needs a header"),
+    ("record images {d}/shots --poses {d}/missing.csv --out {d}/m.mcap", "missing.csv: cannot read"),
+    ("record camera 7 --out {d}/c.mcap", "camera 7: cannot open it"),
+    ("record camera {d}/frame_%04d.png --api images --out {d}/c.mcap", "frame_%04d.png"),
+    ("record synthetic --out {d}/new --columns 0", "'0' must be at least 1"),
+    ("record synthetic --out {d}/new --floor marble", "'marble'"),
+    ("record synthetic --out {d}/new --queries -3", "'-3' must be at least 1"),
+    ("record synthetic --out {d}/new --jpeg-quality 0", "'0' must be a whole number from 1 to 100"),
+    ("record images {d}/shots --jpeg-quality 500 --out {d}/m.mcap", "500"),
+    # methods, maps and locating
+    ("map build --survey {d}/survey.mcap --method sift --out {d}/new.gmap", "unknown method 'sift'"),
+    ("map build --survey {d}/survey.mcap --set colour=red --out {d}/new.gmap", "no config field 'colour'"),
+    ("map build --survey {d}/survey.mcap --set stop_search_px=wide --out {d}/new.gmap", "stop_search_px=wide"),
+    ("map build --survey {d}/survey.mcap --mm-per-px -1 --out {d}/new.gmap", "'-1' must be a positive number"),
+    ("map build --survey {d}/missing.mcap --out {d}/new.gmap", "missing.mcap: no such file"),
+    ("locate --map {d}/floor.gmap {d}/query.png --near 10 10 --radius-px 0", "'0' must be a positive number"),
+    ("locate --map {d}/floor.gmap {d}/query.png --near 10 10", "--near and --radius-px go together"),
+    ("locate --map {d}/floor.gmap {d}/query.png --near nan 10 --radius-px 5", "'nan' is not a finite number"),
+    ("locate --map {d}/floor.gmap {d}/missing.png", "missing.png: no such image file"),
+    ("locate --map {d}/floor.gmap {d}/notes.txt", "notes.txt: not a picture"),
+    ("locate --map {d}/junk.mcap {d}/query.png", "junk.mcap"),
+    ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/t.mcap --min-confidence 2", "'2' must lie in [0, 1]"),
+    ("track --map {d}/floor.gmap {d}/queries.mcap --method sift --out {d}/t.mcap", "sift"),
+    # the benchmark and the rest
+    ("bench --survey {d}/survey.mcap --out {d}/run", "--survey and --queries go together"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --methods sift --out {d}/run", "sift"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --crops 12 --out {d}/run", "12"),
+    ("compare {d}/missing1 {d}/missing2", "missing1: no such run folder"),
+    ("speed --queries {d}/queries.mcap", "--queries needs --survey"),
+    ("bogus", "invalid choice: 'bogus'"),
+    ("map", "the following arguments are required"),
+]
+
+
+def _files(folder: Path) -> dict[str, str]:
+    """Every file under ``folder`` by relative path, with the SHA-256 of its bytes."""
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
+    """A user's folder: a tiny dataset, a map, pictures, and files that are not what they seem."""
+    d = tmp_path_factory.mktemp("bad-inputs")
+    written = record_dataset(d / "data", plan=SurveyPlan(columns=2, stops=3), offmap=5, sittings=1)
+    for name in ("survey", "queries", "offmap"):
+        shutil.copy(written[name], d / f"{name}.mcap")
+    assert main(["map", "build", "--method", "i20_ratio", "--survey", str(d / "survey.mcap"),
+                 "--out", str(d / "floor.gmap")]) == 0
+    frames = [f.image for f in read_session(d / "queries.mcap").frames[:4]]
+    cv2.imwrite(str(d / "query.png"), frames[0])
+    (d / "shots").mkdir()
+    for k, image in enumerate(frames):
+        cv2.imwrite(str(d / "shots" / f"shot_{k}.png"), image)
+    (d / "mixed").mkdir()
+    cv2.imwrite(str(d / "mixed" / "a.png"), frames[0])
+    cv2.imwrite(str(d / "mixed" / "b.png"), frames[1][:120, :160])
+    (d / "depths").mkdir()
+    cv2.imwrite(str(d / "depths" / "a.png"), frames[0])
+    cv2.imwrite(str(d / "depths" / "b.png"), frames[1].astype(np.uint16) * 257)
+    (d / "nothing").mkdir()
+    video = cv2.VideoWriter(str(d / "clip.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 10, frames[0].shape[1::-1])
+    for image in frames:
+        video.write(image)
+    video.release()
+    (d / "notes.txt").write_text("not a session, a picture, a video or a CSV\n")
+    (d / "empty.mcap").write_bytes(b"")
+    (d / "junk.mcap").write_bytes(np.random.default_rng(0).bytes(4000))
+    return d
+
+
+@pytest.mark.parametrize("argv, message", CASES, ids=[argv for argv, _ in CASES])
+def test_bad_input_is_one_line_exit_2_and_touches_nothing(folder, capfd, argv, message):
+    before = _files(folder)
+    capfd.readouterr()
+    status = main(argv.format(d=folder).split())
+    out, err = capfd.readouterr()
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert status == 2, f"exit {status}; stderr: {err}"
+    assert len(lines) == 1, f"want one line on stderr, got:\n{err}"
+    assert message.format(d=folder) in lines[0] and "Traceback" not in err
+    assert _files(folder) == before, "a file was changed, removed or left behind"
+
+
+def test_the_table_is_long_enough():
+    assert len(CASES) >= 40
+
+
+def test_the_installed_command_prints_one_line_and_its_version(folder):
+    """The real entry point: argparse mistakes are one line pointing at --help; --version answers."""
+    command = Path(sys.executable).with_name("groundmap")
+    done = subprocess.run([str(command), "record", "camera", "7", "--out", str(folder / "c.mcap")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "[ WARN" not in done.stderr
+    done = subprocess.run([str(command), "map", "build", "--survey"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert done.stderr.endswith("; see groundmap map build --help\n")
+    done = subprocess.run([str(command), "--version"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.startswith("groundmap ")
+
+
+def test_every_command_has_one_example_that_parses_and_one_vocabulary():
+    import shlex
+
+    from groundmap.bench.main import EXAMPLE, build_parser, leaf_commands
+
+    parser = build_parser()
+    commands = leaf_commands(parser)
+    assert {"record synthetic", "map build", "locate", "track", "bench", "doctor"} <= set(commands)
+    for path, command in commands.items():
+        assert command.epilog and command.epilog.startswith(EXAMPLE), f"{path}: no example in --help"
+        example = command.epilog.splitlines()[1].split("&&")[0]
+        argv = shlex.split(example)
+        assert argv[0] == "groundmap" and " ".join(argv[1:]).startswith(path), (path, example)
+        parser.parse_args(argv[1:])   # the example is valid for the parser
+        options = {s for action in command._actions for s in action.option_strings}
+        assert "--no-progress" not in options, f"{path}: --quiet is the one switch for progress bars"
+        positional = [a.metavar or a.dest for a in command._actions if not a.option_strings]
+        assert "path" not in positional and "source" not in positional, f"{path}: name a session SESSION"
