@@ -67,7 +67,7 @@ CASES = [
     ("record camera {d}/frame_%04d.png --api images --out {d}/c.mcap", "frame_%04d.png"),
     ("record synthetic --out {d}/new --columns 0", "'0' must be at least 1"),
     ("record synthetic --out {d}/new --floor marble", "'marble'"),
-    ("record synthetic --out {d}/new --queries -3", "'-3' must be at least 1"),
+    ("record synthetic --out {d}/new --queries -3", "'-3' must be a whole number >= 0"),
     ("record synthetic --out {d}/new --jpeg-quality 0", "'0' must be a whole number from 1 to 100"),
     ("record images {d}/shots --jpeg-quality 500 --out {d}/m.mcap", "500"),
     # methods, maps and locating
