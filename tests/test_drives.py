@@ -175,5 +175,5 @@ def test_record_synthetic_serpentine_writes_survey_queries_and_offmap(tmp_path, 
     assert len(queries) == 4 and queries.meta["where"] == ["on-lane"] * 2 + ["between-lanes"] * 2
     assert len(offmap) == 2 and offmap.meta["offmap"] is True
     assert (out / "floor.png").stat().st_size > 0
-    assert main(["record", "synthetic", "--path", "serpentine", "--overlap", "1", "--out", str(out)]) == 2
+    assert main(["record", "synthetic", "--path", "serpentine", "--overlap", "1", "--out", str(tmp_path / "b")]) == 2
     assert "overlap" in capsys.readouterr().err
