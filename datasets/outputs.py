@@ -25,8 +25,11 @@ def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
         return a.resolve() == b.resolve()
 
 
-def _inside(path: Path, folder: Path) -> bool:
-    return folder.is_dir() and path.resolve().is_relative_to(folder.resolve())
+def _inside_bag(path: Path, folder: Path) -> bool:
+    """Whether ``path`` lies in the rosbag2 folder ``folder``: a new file there becomes part of the bag."""
+    from .mcap_io import ROSBAG2_METADATA
+
+    return (folder / ROSBAG2_METADATA).is_file() and path.resolve().is_relative_to(folder.resolve())
 
 
 def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | os.PathLike] = (),
@@ -41,7 +44,7 @@ def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | 
         The command's ``--force``: an existing ``out`` may be replaced.
     inputs : iterable of path-like
         Files or folders the command reads; ``out`` may be none of them (nor
-        a file inside an input folder such as a rosbag2 bag), whatever ``force``.
+        a file inside an input rosbag2 folder), whatever ``force``.
     option : str
         The option that named ``out``, for the message.
     example : str
@@ -64,7 +67,7 @@ def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | 
     name = f"{label or option} {out}"
     for source in inputs:
         source = Path(source)
-        if same_file(out, source) or _inside(out, source):
+        if same_file(out, source) or _inside_bag(out, source):
             raise UserError(f"{name}: is the input {source}; choose another {option} "
                             "(even --force never replaces an input)")
     if out.is_dir():

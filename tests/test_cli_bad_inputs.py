@@ -41,6 +41,8 @@ CASES = [
     ("record synthetic --out {d}/notes.txt", "notes.txt: is a file"),
     ("record synthetic --out {d}/data --columns 2 --stops 2", "already holds survey.mcap"),
     ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --out {d}/survey.mcap", "is the session"),
+    ("import hdground {d}/notes.txt --mm-per-px 0.2 --out {d}/notes.txt --force", "is the input"),
+    ("import tum {d}/nothing --mm-per-px 0.1 --out {d}/survey.mcap", "survey.mcap: exists"),
     # sessions that are not what the command needs
     ("map build --survey {d}/queries.mcap --out {d}/new.gmap", "'queries' session, not a survey"),
     ("map build --survey {d}/offmap.mcap --out {d}/new.gmap", "off-map query session"),

@@ -8,8 +8,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..cli_args import positive
+from ..cli_args import jpeg_quality, positive
 from ..errors import UserError
+from ..outputs import check_output
 from .pose_lists import microgps_scale, pose_from_transform, read_pose_list
 from .session_file import write_imported
 from .tum_images import DEFAULT_TRAJECTORY, read_timed_images
@@ -20,8 +21,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "import", help="turn a public ground-texture dataset into a session file",
         description="Write a public dataset's images and poses as an MCAP session like a recorded one "
-                    "(ROS 2 messages, poses in floor metres, the scale in the metadata). Example: "
-                    "groundmap import hdground office_carpet/database.txt --mm-per-px 0.2 --out office.mcap")
+                    "(ROS 2 messages, poses in floor metres, the scale in the metadata).",
+        epilog="example:\n  groundmap import hdground office_carpet/database.txt --mm-per-px 0.2 --out office.mcap")
     formats = parser.add_subparsers(dest="format_name", metavar="FORMAT", required=True)
     hd = formats.add_parser("hdground", help="HD Ground: a pose file of image paths and 'a b c d e f 0 0 1'",
                             description="HD Ground (github.com/JanFabianSchmid/HD_Ground): SOURCE is a pose "
@@ -60,15 +61,13 @@ def _common(parser: argparse.ArgumentParser, *, scale_help: str) -> None:
                         help="what the session is for (default: survey)")
     parser.add_argument("--format", dest="image_format", choices=("png", "jpeg"), default="png",
                         help="image compression in the file (default: png, the dataset's pixels kept exactly)")
-    parser.add_argument("--jpeg-quality", type=int, default=95, help="JPEG quality 1-100 (default: 95)")
+    parser.add_argument("--jpeg-quality", type=jpeg_quality, default=95, help="JPEG quality 1-100 (default: 95)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _check_out(args) -> None:
-    if args.out.is_dir():
-        raise UserError(f"{args.out}: is a folder; give a file name such as survey.mcap")
-    if args.out.exists() and not args.force:
-        raise UserError(f"{args.out}: exists; pass --force to overwrite it or choose another --out")
+def _check_out(args, *inputs: Path) -> None:
+    """Refuse an existing --out without --force, and the files the import reads even with it."""
+    check_output(args.out, force=args.force, inputs=[args.source, *inputs])
 
 
 def _write(args, entries, count: int, meta: dict, mm_per_px: float) -> int:
@@ -83,7 +82,7 @@ def _write(args, entries, count: int, meta: dict, mm_per_px: float) -> int:
 def _pose_list_import(args, *, dataset: str, pose_file: Path, mm_per_px: float | None, unverified_ok: bool) -> int:
     if mm_per_px is None:
         raise UserError(f"{pose_file}: the scale is unknown; pass --mm-per-px")
-    _check_out(args)
+    _check_out(args, pose_file)
     poses = read_pose_list(pose_file, allow_unverified_marker=unverified_ok)
     entries = ((image, None, lambda im, t=t: pose_from_transform(t, im.shape[1], im.shape[0], mm_per_px))
                for image, t in zip(poses.images, poses.transforms))
@@ -108,7 +107,7 @@ def _microgps(args) -> int:
 def _tum(args) -> int:
     if args.mm_per_px is None:
         raise UserError(f"{args.source}: the scale is unknown; pass --mm-per-px")
-    _check_out(args)
+    _check_out(args, *([args.trajectory] if args.trajectory else []))
     timed = read_timed_images(args.source, trajectory=args.trajectory, max_dt_ms=args.max_dt_ms)
     keep = [k for k, pose in enumerate(timed.poses) if pose is not None]
     if not keep:
