@@ -2,7 +2,8 @@
 
 Fenced ``sh``/``bash``/``console``/``python`` blocks are run in a fresh copy of
 a small workspace (a tiny synthetic dataset in ``data/default`` and beside it,
-three query pictures, ``.venv`` pointing at this interpreter's environment),
+three query pictures, ``shots/`` with ``poses.csv``, a short ``drive.mp4``,
+``.venv`` pointing at this interpreter's environment),
 unless the line before the fence is ``<!-- not-run: reason -->``. ``toml``
 blocks are parsed, and the ones that are benchmark matrices are checked the
 way ``groundmap bench`` checks them before it works. A fence without a
@@ -104,6 +105,17 @@ def workspace(tmp_path_factory) -> Path:
     queries = read_session(written["queries"])
     for name, frame in zip(("query.png", "query1.png", "query2.png"), queries.frames):
         cv2.imwrite(str(base / name), frame.image)
+    (base / "shots").mkdir()
+    rows = ["file,x_m,y_m,yaw"]
+    for k, frame in enumerate(queries.frames[:4]):
+        cv2.imwrite(str(base / "shots" / f"shot_{k}.png"), frame.image)
+        rows.append(f"shot_{k}.png,{frame.pose.x_m},{frame.pose.y_m},{frame.pose.yaw}")
+    (base / "poses.csv").write_text("\n".join(rows) + "\n")
+    height, width = queries.frames[0].image.shape[:2]
+    video = cv2.VideoWriter(str(base / "drive.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 2, (width, height))
+    for frame in queries.frames[:6]:   # three seconds at 2 frames/s
+        video.write(frame.image)
+    video.release()
     (base / ".venv").symlink_to(sys.prefix, target_is_directory=True)
     return base
 
