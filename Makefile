@@ -2,7 +2,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench speed clean
+.PHONY: setup test bench suite speed clean
 
 setup: $(STAMP)
 
@@ -17,6 +17,9 @@ test: setup
 
 bench: setup
 	$(VENV)/bin/groundmap bench
+
+suite: setup
+	$(VENV)/bin/groundmap bench --suite bench/suite.toml --out results/suite
 
 speed: setup
 	$(VENV)/bin/groundmap speed

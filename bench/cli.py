@@ -17,6 +17,9 @@ def register(subparsers) -> None:
                     "and write DIR/trials.csv, DIR/tables.md (Tables 5.1-5.4 beside the thesis's), "
                     "DIR/summary.json and DIR/figures/. Finished (dataset, method) groups are kept "
                     "unless --force. Defaults come from the matrix file (see docs/benchmark.md).")
+    p.add_argument("--suite", type=Path, metavar="FILE",
+                   help="run a suite of floors, each with normal, hard and off-map queries, and write a "
+                        "leaderboard (e.g. bench/suite.toml; default --out results/suite; see docs/benchmark.md)")
     p.add_argument("--matrix", type=Path, metavar="FILE",
                    help="matrix TOML file with the defaults and datasets (default: the packaged "
                         "bench/matrix.toml)")
@@ -25,7 +28,8 @@ def register(subparsers) -> None:
     p.add_argument("--queries", type=Path, metavar="SESSION", help="query session with true poses")
     p.add_argument("--offmap", type=Path, metavar="SESSION", help="off-map query session for false-location rates "
                    "(default: the matrix dataset's, data/default/offmap.mcap)")
-    p.add_argument("--datasets", type=names, metavar="A,B", help="only these matrix datasets (default: all)")
+    p.add_argument("--datasets", type=names, metavar="A,B",
+                   help="only these matrix datasets, or with --suite these floors (default: all)")
     p.add_argument("--methods", type=names, metavar="A,B", help="comma-separated registered methods (default: the matrix's)")
     p.add_argument("--crops", type=names, metavar="HxW,...",
                    help="centred test areas (default: the matrix's 200x300,120x160,60x120)")
@@ -34,8 +38,8 @@ def register(subparsers) -> None:
     p.add_argument("--mm-per-px", type=float, metavar="X", help="scale of sessions that do not record it")
     p.add_argument("--tolerance-mm", type=float, metavar="MM",
                    help="a location is correct within this map-relative distance (default: the matrix's 10)")
-    p.add_argument("--out", type=Path, default=Path("results/default"), metavar="DIR",
-                   help="output folder (default: results/default)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: results/default, with --suite results/suite)")
     p.add_argument("--workers", type=count, metavar="N", help="local worker processes (default: CPU count)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask cluster, e.g. tcp://HOST:PORT (workers must see the same paths)")
@@ -53,12 +57,37 @@ def register(subparsers) -> None:
     c.set_defaults(func=compare_command)
 
 
+def suite_command(args) -> int:
+    """``groundmap bench --suite FILE``: the suite's runs, leaderboard, tables and figures."""
+    from .matrix import with_overrides
+    from .suite import load_suite, run_suite, with_suite_overrides
+
+    clashing = [f"--{name.replace('_', '-')}" for name in ("matrix", "survey", "queries", "offmap", "parts")
+                if getattr(args, name) is not None]
+    if clashing:
+        raise UserError(f"{', '.join(clashing)}: not with --suite (the suite file names its floors and sets)")
+    suite = load_suite(args.suite)
+    suite = with_suite_overrides(suite, with_overrides(suite.matrix, methods=args.methods, crops=args.crops,
+                                                       tolerance_mm=args.tolerance_mm, datasets=args.datasets,
+                                                       mm_per_px=args.mm_per_px))
+    out = args.out or Path("results/suite")
+    summary = run_suite(suite, out, workers=args.workers, scheduler=args.scheduler, force=args.force,
+                        progress=not args.quiet, figures=not args.no_figures)
+    failed = f", {len(summary['failures'])} failed group(s)" if summary["failures"] else ""
+    print(f"suite: {len(summary['floors'])} floors x {len(summary['methods'])} methods{failed} -> "
+          f"{out}/leaderboard.md, summary.json, <floor>/tables.md", file=sys.stderr)
+    return 0
+
+
 def bench_command(args) -> int:
     from .matrix import load_matrix, with_overrides
     from .plots import write_figures
     from .runner import run_matrix
     from .tables import write_tables
 
+    if args.suite is not None:
+        return suite_command(args)
+    args.out = args.out or Path("results/default")
     matrix = with_overrides(load_matrix(args.matrix), methods=args.methods, crops=args.crops,
                             parts=args.parts, tolerance_mm=args.tolerance_mm, datasets=args.datasets,
                             survey=args.survey, queries=args.queries, offmap=args.offmap,

@@ -17,6 +17,7 @@ The file (default: ``bench/matrix.toml``, shipped with the package)::
     survey = "data/default/survey.mcap"
     queries = "data/default/queries.mcap"
     offmap = "data/default/offmap.mcap"          # optional
+    hard = "data/default/hard.mcap"              # optional: a second on-map query set
     mm_per_px = 1.25                             # optional: only when the files do not say
     synthetic = { floor = "parquet", seed = 0 }  # optional: record the files when missing
 
@@ -36,9 +37,9 @@ from groundmap.datasets.errors import UserError
 from .crops import Cut, check_parts, parse_crop
 from .truth import WITHIN
 
-QUERIES, OFFMAP_SET = "queries", "offmap"
+QUERIES, HARD_SET, OFFMAP_SET = "queries", "hard", "offmap"
 _TOP_KEYS = {"tolerance_mm", "crops", "parts", "methods", "datasets"}
-_DATASET_KEYS = {"survey", "queries", "offmap", "mm_per_px", "synthetic"}
+_DATASET_KEYS = {"survey", "queries", "offmap", "hard", "mm_per_px", "synthetic"}
 _METHOD_KEYS = {"label", "method", "config"}
 
 
@@ -49,7 +50,7 @@ def _frozen(table: dict) -> str:
 
 @dataclass(frozen=True)
 class DatasetSpec:
-    """A survey/queries pair (plus optional off-map queries) and its scale."""
+    """A survey/queries pair (plus optional off-map and hard queries) and its scale."""
 
     name: str
     survey: str
@@ -57,13 +58,19 @@ class DatasetSpec:
     offmap: str | None = None
     mm_per_px: float | None = None
     synthetic: str = "{}"
+    hard: str | None = None
 
     def recipe(self) -> dict:
         """Keyword arguments for ``record_dataset`` when the files are missing (empty: never record)."""
         return json.loads(self.synthetic)
 
     def paths(self) -> list[Path]:
-        return [Path(p) for p in (self.survey, self.queries, self.offmap) if p]
+        return [Path(p) for p in (self.survey, self.queries, self.offmap, self.hard) if p]
+
+    def set_paths(self) -> dict[str, str]:
+        """The query sessions by set name (those the dataset has)."""
+        return {name: path for name, path in ((QUERIES, self.queries), (HARD_SET, self.hard),
+                                              (OFFMAP_SET, self.offmap)) if path}
 
 
 @dataclass(frozen=True)
@@ -106,11 +113,13 @@ class RunGroup:
     def name(self) -> str:
         return f"{self.dataset.name}__{self.method.label}"
 
-    def trials(self, splits, n_offmap: int, full: tuple[Cut, ...], partial: tuple[Cut, ...]) -> tuple[Trial, ...]:
+    def trials(self, splits, n_offmap: int, full: tuple[Cut, ...], partial: tuple[Cut, ...], *,
+               n_hard: int = 0) -> tuple[Trial, ...]:
         """Expand into trials: every query × full crop, within-column queries × parts
-        (Table 5.4 is within columns only), every off-map query × full crop."""
+        (Table 5.4 is within columns only), every hard query × full crop, every off-map query × full crop."""
         out = [Trial(QUERIES, q, cut) for cut in full for q in range(len(splits))]
         out += [Trial(QUERIES, q, cut) for cut in partial for q, s in enumerate(splits) if s == WITHIN]
+        out += [Trial(HARD_SET, q, cut) for cut in full for q in range(n_hard)]
         out += [Trial(OFFMAP_SET, q, cut) for cut in full for q in range(n_offmap)]
         return tuple(out)
 
@@ -175,7 +184,8 @@ def _dataset_spec(name: str, table, where: str) -> DatasetSpec:
     if scale is not None and (not isinstance(scale, (int, float)) or scale <= 0):
         raise UserError(f"{where}: [datasets.{name}] mm_per_px must be a positive number")
     return DatasetSpec(name, str(table["survey"]), str(table["queries"]), table.get("offmap"),
-                       None if scale is None else float(scale), _frozen(table.get("synthetic", {})))
+                       None if scale is None else float(scale), _frozen(table.get("synthetic", {})),
+                       table.get("hard"))
 
 
 def parse_matrix(data: dict, where: str = "matrix") -> Matrix:

@@ -61,14 +61,18 @@ class _InProcess:
 
     def first_done(self, futures) -> set:
         done = {f for f in futures if f.done()}
-        if done or not self._queue:
+        if done:
             return done
-        future, fn, args, kwargs = self._queue.pop(0)
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except Exception as exc:
-            future.set_exception(exc)
-        return {future}
+        while self._queue:
+            future, fn, args, kwargs = self._queue.pop(0)
+            if not future.set_running_or_notify_cancel():      # cancelled before it ran
+                continue
+            try:
+                future.set_result(fn(*args, **kwargs))
+            except Exception as exc:
+                future.set_exception(exc)
+            return {future}
+        return done
 
 
 @contextlib.contextmanager

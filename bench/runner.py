@@ -22,7 +22,7 @@ import json
 import math
 import sys
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,28 +32,33 @@ from tqdm import tqdm
 from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.outputs import same_file
-from groundmap.datasets.plan import SurveyPlan
 from groundmap.datasets.session import Session
 
 from . import worker
 from .crops import Cut, cuts_for
 from .lock import run_lock
-from .matrix import OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup, check_runnable
+from .matrix import HARD_SET, OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup, check_runnable
 from .pool import task_pool
-from .trials import read_table, trial_table, with_correct, write_table
+from .trials import RAW_COLUMNS, read_table, trial_table, with_correct, write_table
 from .truth import query_splits, survey_true_poses
 
 @dataclass
 class DatasetRun:
-    """One dataset as the parent sees it: its sessions, splits, cuts and output folder."""
+    """One dataset as the parent sees it: its sessions, splits, cuts and output folder.
+
+    ``splits`` gives the within/between split of each on-map set's queries;
+    ``failures`` the reason of each group (by method label) that failed in a
+    run that keeps going.
+    """
 
     spec: DatasetSpec
     folder: Path
     sets: dict
-    splits: np.ndarray
+    splits: dict
     survey_poses: np.ndarray
     full: tuple[Cut, ...]
     partial: tuple[Cut, ...]
+    failures: dict = field(default_factory=dict)
 
     def group_file(self, group: RunGroup) -> Path:
         return self.folder / "groups" / f"{group.name}.csv"
@@ -79,7 +84,7 @@ def ensure_recorded(spec: DatasetSpec, *, progress: bool = True) -> None:
     if not recipe:
         raise UserError(f"{missing[0]}: no such file (dataset {spec.name!r}); record it or fix the path")
     try:
-        from groundmap.datasets.synthetic.dataset import planned_frames, record_dataset
+        from groundmap.datasets.synthetic.dataset import dataset_plan, planned_frames, record_dataset
     except ImportError as exc:
         raise UserError(f"cannot record dataset {spec.name!r}: the synthetic generator is not available "
                         f"({exc}); give --survey and --queries") from exc
@@ -87,7 +92,12 @@ def ensure_recorded(spec: DatasetSpec, *, progress: bool = True) -> None:
     options = ", ".join(f"{k}={v!r}" for k, v in recipe.items())
     print(f"groundmap: recording the synthetic dataset {spec.name!r} into {out_dir}/ ({options}); "
           "this is done once", file=sys.stderr)
-    total = planned_frames(SurveyPlan(), offmap=int(recipe.get("offmap", 100)))
+    try:
+        plan = dataset_plan(recipe.get("floor", "parquet"), floor_size_mm=recipe.get("floor_size_mm"))
+        total = planned_frames(plan, offmap=int(recipe.get("offmap", 100)), queries=recipe.get("queries"),
+                               hard=bool(recipe.get("hard")))
+    except UserError:      # a recipe record_dataset will refuse, with its own message
+        total = None
     with tqdm(total=total, desc="recording", unit="frame", file=sys.stderr, disable=not progress) as bar:
         record_dataset(out_dir, progress=bar.update, **recipe)
     still = [str(p) for p in spec.paths() if not p.exists()]
@@ -120,15 +130,22 @@ def prepare(spec: DatasetSpec, folder: Path, matrix: Matrix) -> DatasetRun:
         raise UserError(f"{spec.queries}: query {bad} has no pose; the benchmark needs the true pose of "
                         "every query")
     sets = {QUERIES: queries}
-    if spec.offmap:
-        sets[OFFMAP_SET] = worker.load_session(spec.offmap, spec.mm_per_px)
-        _check_images(sets[OFFMAP_SET], spec.offmap, size)
+    splits = {QUERIES: query_splits(survey, poses)}
+    for name, path in ((HARD_SET, spec.hard), (OFFMAP_SET, spec.offmap)):
+        if path:
+            sets[name] = worker.load_session(path, spec.mm_per_px)
+            _check_images(sets[name], path, size)
+    if HARD_SET in sets:
+        hard_poses = sets[HARD_SET].poses_array()
+        if np.isnan(hard_poses).any():
+            raise UserError(f"{spec.hard}: a query has no pose; the benchmark needs the true pose of every query")
+        splits[HARD_SET] = query_splits(survey, hard_poses)
     survey_poses, source = survey_true_poses(survey)
     if source == "recorded":
         print(f"groundmap: {spec.survey} has no true_poses; the map-relative truth uses its recorded "
               "poses, so their odometry error counts as localization error", file=sys.stderr)
     full, partial = cuts_for(matrix.crops, matrix.parts, size)
-    return DatasetRun(spec, folder, sets, query_splits(survey, poses), survey_poses, full, partial)
+    return DatasetRun(spec, folder, sets, splits, survey_poses, full, partial)
 
 
 def make_scratch_folder(folder: Path) -> None:
@@ -141,7 +158,8 @@ def make_scratch_folder(folder: Path) -> None:
 
 def group_trials(run: DatasetRun, group: RunGroup):
     n_offmap = len(run.sets[OFFMAP_SET]) if OFFMAP_SET in run.sets else 0
-    return group.trials(run.splits, n_offmap, run.full, run.partial)
+    n_hard = len(run.sets[HARD_SET]) if HARD_SET in run.sets else 0
+    return group.trials(run.splits[QUERIES], n_offmap, run.full, run.partial, n_hard=n_hard)
 
 
 def _identity_file(run: DatasetRun, group: RunGroup) -> Path:
@@ -174,12 +192,22 @@ def _chunks(run: DatasetRun, group: RunGroup, width: int) -> tuple[tuple, list[t
     return trials, [indexed[i:i + size] for i in range(0, len(indexed), size)]
 
 
-def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, force, progress) -> None:
+def failure_reason(exc: BaseException) -> str:
+    """One line saying what went wrong in a task (the error, and where when the task noted it)."""
+    text = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")
+    notes = getattr(exc, "__notes__", None)
+    return (f"{text} ({notes[0]})" if notes else text)[:300]
+
+
+def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, force, progress,
+             keep_going: bool = False) -> None:
     """Build every pending group's map and locate its trials, pipelined over the pool.
 
     All builds are submitted first; when one finishes, its group's trials are
     submitted in chunks, and when a group's last chunk returns, the group is
-    finished (:func:`_finish_group`).
+    finished (:func:`_finish_group`). With ``keep_going``, a task that raises
+    fails its group only: the reason goes to ``run.failures``, the group's
+    other tasks are dropped, the rest runs on.
     """
     with task_pool(workers, scheduler) as pool, \
             tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr, position=0,
@@ -193,6 +221,16 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
             for future in pool.first_done(list(tasks)):
                 kind, run, group = tasks.pop(future)
                 name = group.name
+                if group.method.label in run.failures:
+                    continue
+                if keep_going and future.exception() is not None:
+                    run.failures[group.method.label] = failure_reason(future.exception())
+                    print(f"groundmap: {name} failed, kept going: {run.failures[group.method.label]}",
+                          file=sys.stderr)
+                    collected.pop(name, None)
+                    for other in [f for f, (_, r, g) in tasks.items() if g is group and r is run]:
+                        other.cancel()
+                    continue
                 if kind == "build":
                     build_s[name] = future.result()[1]
                     maps_bar.update()
@@ -214,13 +252,15 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
 def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:
     """Re-assemble ``trials.csv`` of one dataset from its group files, atomically."""
     tables = [read_table(run.group_file(g)) for g in groups]
-    table = with_correct(pd.concat(tables, ignore_index=True), tolerance_mm)
+    rows = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=RAW_COLUMNS)
+    table = with_correct(rows, tolerance_mm)
     write_table(table, run.trials_file())
     return table
 
 
 def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: str | None = None,
-               force: bool = False, progress: bool = True) -> list[tuple[DatasetRun, pd.DataFrame]]:
+               force: bool = False, progress: bool = True,
+               keep_going: bool = False) -> list[tuple[DatasetRun, pd.DataFrame]]:
     """Run every group of ``matrix`` into ``out``; return each dataset's run and trial table.
 
     Parameters
@@ -237,6 +277,9 @@ def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: st
         Redo finished groups (and rebuild their maps).
     progress : bool
         Show progress bars on stderr.
+    keep_going : bool
+        A group whose map build or locates raise is left out (its reason in
+        ``run.failures``) instead of stopping the run.
     """
     out = Path(out)
     for spec in matrix.datasets:
@@ -261,6 +304,8 @@ def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: st
             print(f"groundmap: {len(skipped)} finished group(s) kept (--force redoes them): "
                   f"{', '.join(skipped)}", file=sys.stderr)
         if pending:
-            _execute(pending, workers=workers, scheduler=scheduler, force=force, progress=progress)
-        return [(run, assemble(run, [g for g in groups if g.dataset.name == run.spec.name],
-                               matrix.tolerance_mm)) for run in runs]
+            _execute(pending, workers=workers, scheduler=scheduler, force=force, progress=progress,
+                     keep_going=keep_going)
+        return [(run, assemble(run, [g for g in groups if g.dataset.name == run.spec.name
+                                     and g.method.label not in run.failures], matrix.tolerance_mm))
+                for run in runs]

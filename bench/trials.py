@@ -30,7 +30,7 @@ FLOAT_FORMAT = "%.6g"
 
 
 def trial_table(trials: tuple[Trial, ...], estimates: list[tuple], *, dataset: str, method: str,
-                sets: dict, splits: np.ndarray, survey_poses: np.ndarray, gmap, build_s: float) -> pd.DataFrame:
+                sets: dict, splits: dict, survey_poses: np.ndarray, gmap, build_s: float) -> pd.DataFrame:
     """Join a group's estimates with the truth of each trial.
 
     Parameters
@@ -44,8 +44,8 @@ def trial_table(trials: tuple[Trial, ...], estimates: list[tuple], *, dataset: s
         Labels written into every row.
     sets : dict of str to Session
         The query sessions by set name (``queries``, ``offmap``).
-    splits : ndarray of str
-        ``within``/``between`` of every on-map query.
+    splits : dict of str to ndarray of str
+        ``within``/``between`` of every query of each on-map set.
     survey_poses : ndarray, shape (N, 3)
         Where the survey frames really were (:func:`bench.truth.survey_true_poses`).
     gmap : GroundMap
@@ -76,7 +76,7 @@ def trial_table(trials: tuple[Trial, ...], estimates: list[tuple], *, dataset: s
         "dataset": dataset, "method": method,
         "set": [t.set for t in picked], "crop": [t.cut.crop for t in picked],
         "part": [t.cut.part for t in picked],
-        "split": [splits[t.query] if on else OFFMAP for t, on in zip(picked, on_map)],
+        "split": [splits[t.set][t.query] if on else OFFMAP for t, on in zip(picked, on_map)],
         "query": [t.query for t in picked],
         "true_x_px": true_px[:, 0], "true_y_px": true_px[:, 1],
         "est_x_px": est_px[:, 0], "est_y_px": est_px[:, 1],

@@ -17,7 +17,7 @@ import time
 from groundmap.datasets.errors import UserError
 from groundmap.methods.map import GroundMap
 
-from .matrix import OFFMAP_SET, QUERIES, MethodSpec, RunGroup, Trial
+from .matrix import MethodSpec, RunGroup, Trial
 
 
 def _stamp(path: str) -> tuple[int, int]:
@@ -104,7 +104,7 @@ def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial]
     _limit_threads(threads)
     method = _method(group.method)
     gmap = load_map(map_path)
-    paths = {QUERIES: group.dataset.queries, OFFMAP_SET: group.dataset.offmap}
+    paths = group.dataset.set_paths()
     rows = []
     for index, trial in trials:
         image = trial.cut.apply(load_session(paths[trial.set], group.dataset.mm_per_px).frames[trial.query].image)

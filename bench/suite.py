@@ -1,0 +1,165 @@
+"""The benchmark suite: every method over many floors and three query sets, with a leaderboard.
+
+As ann-benchmarks runs many datasets through one runner, the suite is a
+matrix (:mod:`bench.matrix`) whose datasets are floors, each with its
+``normal`` queries, ``hard`` queries and ``offmap`` queries, run by the same
+runner (:func:`bench.runner.run_matrix`: one map per (method, floor),
+resumable, local pool or Dask, progress bars). Only the reports differ
+(:mod:`bench.suite_tables`, :mod:`bench.suite_plots`). The file
+(``bench/suite.toml``)::
+
+    tolerance_mm = 10
+    crops = ["200x300", "120x160", "60x120"]
+    leaderboard_crop = "120x160"
+    methods = ["i20_ratio", "phase_corr"]
+    data = "data/suite"               # recordings go to <data>/<floor>/
+
+    [floors.asphalt]                  # keyword arguments of record_dataset
+    floor = "asphalt"
+    queries = 60
+    offmap = 40
+
+Every floor is recorded with ``hard = true`` into ``<data>/<floor>/`` the
+first time (survey.mcap, queries.mcap, hard.mcap, offmap.mcap).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from groundmap.datasets.errors import UserError
+
+from . import worker
+from .crops import FULL, parse_crop
+from .matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, parse_matrix
+from .runner import run_matrix
+from .suite_tables import write_suite_tables
+
+_KEYS = {"tolerance_mm", "crops", "leaderboard_crop", "methods", "data", "floors"}
+_FLOOR_KEYS = {"floor", "seed", "floor_size_mm", "queries", "offmap"}
+SET_FILES = {QUERIES: "queries.mcap", HARD_SET: "hard.mcap", OFFMAP_SET: "offmap.mcap"}
+
+
+@dataclass(frozen=True)
+class Suite:
+    """The suite as a matrix of floors, and the crop its leaderboard shows."""
+
+    matrix: Matrix
+    leaderboard_crop: str
+
+
+def default_suite_path():
+    """The suite shipped with the package (``bench/suite.toml``)."""
+    return resources.files("groundmap.bench") / "suite.toml"
+
+
+def _floor_dataset(name: str, table, data: Path, where: str) -> dict:
+    if not isinstance(table, dict):
+        raise UserError(f"{where}: [floors.{name}] must be a table")
+    unknown = set(table) - _FLOOR_KEYS
+    if unknown:
+        raise UserError(f"{where}: [floors.{name}] has unknown key(s) {sorted(unknown)}; "
+                        f"known: {sorted(_FLOOR_KEYS)}")
+    recipe = {"floor": name, **table, "hard": True}
+    folder = data / name
+    return {"survey": str(folder / "survey.mcap"), **{key: str(folder / f) for key, f in SET_FILES.items()},
+            "synthetic": recipe}
+
+
+def parse_suite(data: dict, where: str = "suite") -> Suite:
+    """Build a :class:`Suite` from the parsed TOML ``data``; ``where`` names the source in errors."""
+    unknown, missing = set(data) - _KEYS, _KEYS - set(data)
+    if unknown or missing:
+        raise UserError(f"{where}: unknown key(s) {sorted(unknown)} / missing key(s) {sorted(missing)}; "
+                        f"a suite has {sorted(_KEYS)}")
+    floors = data["floors"]
+    if not isinstance(floors, dict) or not floors:
+        raise UserError(f"{where}: [floors] must hold at least one [floors.NAME] table")
+    folder = Path(str(data["data"]))
+    matrix = parse_matrix({"tolerance_mm": data["tolerance_mm"], "crops": data["crops"], "parts": [FULL],
+                           "methods": data["methods"],
+                           "datasets": {n: _floor_dataset(n, t, folder, where) for n, t in floors.items()}}, where)
+    crop = str(data["leaderboard_crop"])
+    parse_crop(crop)
+    if crop not in matrix.crops:
+        raise UserError(f"{where}: leaderboard_crop {crop!r} is not one of the crops {list(matrix.crops)}")
+    return Suite(matrix, crop)
+
+
+def load_suite(path=None) -> Suite:
+    """Read a suite file (default: the packaged ``bench/suite.toml``)."""
+    source = default_suite_path() if path is None else Path(path)
+    try:
+        data = tomllib.loads(source.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise UserError(f"{source}: no such suite file") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{source}: not valid TOML ({exc})") from exc
+    return parse_suite(data, str(source))
+
+
+def with_suite_overrides(suite: Suite, matrix: Matrix) -> Suite:
+    """The suite with the command line's choices (methods, floors, tolerance) applied to its matrix."""
+    if suite.leaderboard_crop not in matrix.crops:
+        raise UserError(f"--crops {','.join(matrix.crops)}: the leaderboard needs {suite.leaderboard_crop}")
+    return replace(suite, matrix=matrix)
+
+
+def _floor_frames(run) -> dict[str, np.ndarray]:
+    """A survey frame and the first frame of each query set, by the names the suite shows."""
+    survey = worker.load_session(run.spec.survey, run.spec.mm_per_px)
+    frames = {"survey": survey.frames[len(survey) // 2].image}
+    names = {QUERIES: "normal", HARD_SET: "hard", OFFMAP_SET: "offmap"}
+    frames.update({names[key]: session.frames[0].image for key, session in run.sets.items()})
+    return frames
+
+
+def _write_figures(out: Path, suite: Suite, runs: list, floors: dict) -> None:
+    from .suite_plots import plot_accuracy_vs_ms, plot_floor, plot_precision_recall
+
+    everything = pd.concat(list(floors.values()), ignore_index=True)
+    plot_precision_recall(everything, suite.leaderboard_crop, out / "precision_recall.png")
+    plot_accuracy_vs_ms(everything, out / "accuracy_vs_ms.png")
+    for run in runs:
+        picture = cv2.imread(str(Path(run.spec.survey).parent / "floor.png"))
+        plot_floor(run.spec.name, picture, _floor_frames(run), run.folder / "floor.png")
+
+
+def run_suite(suite: Suite, out, *, workers: int | None = None, scheduler: str | None = None,
+              force: bool = False, progress: bool = True, figures: bool = True) -> dict:
+    """Run every method over every floor and set; write the leaderboard, tables and figures into ``out``.
+
+    Parameters
+    ----------
+    suite : Suite
+    out : path-like
+        Output folder: ``leaderboard.md``, ``summary.json``, the two plots, and
+        per floor ``<floor>/`` with ``trials.csv``, ``tables.md``, ``floor.png``.
+    workers, scheduler, force, progress
+        As for :func:`bench.runner.run_matrix`, which runs it. A method that
+        fails on a floor is reported, not fatal.
+    figures : bool
+        Write the pictures.
+
+    Returns
+    -------
+    dict
+        The suite's summary (``summary.json``).
+    """
+    out = Path(out)
+    results = run_matrix(suite.matrix, out, workers=workers, scheduler=scheduler, force=force,
+                         progress=progress, keep_going=True)
+    floors = {run.spec.name: trials for run, trials in results}
+    failures = {(run.spec.name, label): reason for run, _ in results for label, reason in run.failures.items()}
+    summary = write_suite_tables(out, floors, [m.label for m in suite.matrix.methods], list(suite.matrix.crops),
+                                 suite.leaderboard_crop, suite.matrix.tolerance_mm, failures)
+    if figures:
+        _write_figures(out, suite, [run for run, _ in results], floors)
+    return summary

@@ -1,0 +1,91 @@
+"""`groundmap bench --suite`: floors × sets through the one runner, the leaderboard, failures kept as "—"."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from groundmap.bench.suite import load_suite, parse_suite
+from groundmap.bench.suite_plots import pareto_front, precision_recall
+from groundmap.datasets import UserError
+from test_bench_support import groundmap, make_dataset, register_test_methods, use_plugin
+
+
+def _suite_file(tmp_path, floors=("one", "two"), methods=("example_mean", "example_broken")):
+    """A suite of tiny planted datasets; the 'hard' set is the queries again (the same truth)."""
+    data = tmp_path / "data"
+    for k, name in enumerate(floors):
+        paths = make_dataset(data / name, seed=k)
+        (data / name / "hard.mcap").write_bytes(paths["queries"].read_bytes())
+        (data / name / "floor.png").write_bytes(b"")        # no picture: the plot shows only frames
+    text = "\n".join([
+        "tolerance_mm = 3", 'crops = ["24x32", "12x16"]', 'leaderboard_crop = "12x16"',
+        f"methods = {list(methods)!r}".replace("'", '"'), f'data = "{data}"',
+        *[f"[floors.{name}]\nfloor = \"parquet\"" for name in floors]])
+    path = tmp_path / "suite.toml"
+    path.write_text(text + "\n")
+    return path
+
+
+def test_packaged_suite_names_every_floor_and_its_sets():
+    suite = load_suite()
+    names = [d.name for d in suite.matrix.datasets]
+    assert {"parquet", "laminate", "terrazzo", "asphalt", "wood_planks", "glazed_tiles", "brushed_concrete",
+            "ring_concrete", "warehouse_concrete"} <= set(names)
+    for spec in suite.matrix.datasets:
+        assert spec.hard.endswith(f"{spec.name}/hard.mcap") and spec.offmap.endswith("offmap.mcap")
+        assert spec.recipe()["hard"] is True
+    assert suite.leaderboard_crop in suite.matrix.crops and suite.matrix.parts == ("full",)
+
+
+def test_suite_runs_every_set_and_keeps_a_failing_method_as_a_dash(tmp_path, monkeypatch):
+    use_plugin(monkeypatch, tmp_path)
+    register_test_methods()
+    out = tmp_path / "out"
+    argv = ["bench", "--suite", str(_suite_file(tmp_path)), "--workers", "1", "--out", str(out), "--quiet"]
+    assert groundmap(argv) == 0
+    trials = pd.read_csv(out / "one" / "trials.csv")
+    assert set(trials["set"]) == {"queries", "hard", "offmap"} and set(trials["method"]) == {"example_mean"}
+    # 6 queries and 6 hard queries × 2 crops, 3 off-map × 2 crops; the planted truth is recovered
+    assert len(trials) == 6 * 2 * 2 + 3 * 2
+    on = trials[trials["set"] != "offmap"]
+    assert on.loc[on["split"] == "within", "correct"].all()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["leaderboard"]["example_broken"]["one/normal"] is None
+    assert {f["method"] for f in summary["failures"]} == {"example_broken"}
+    assert "planted failure" in summary["failures"][0]["reason"]
+    board = (out / "leaderboard.md").read_text()
+    assert "| example_broken | — | — | — | — |" in board and "planted failure" in board
+    assert "**" in board                                     # the best cell of a column is marked
+    assert (out / "precision_recall.png").stat().st_size > 0 and (out / "accuracy_vs_ms.png").exists()
+    assert (out / "one" / "floor.png").exists() and "Table 5.1" in (out / "two" / "tables.md").read_text()
+
+
+def test_bad_suite_is_one_clear_error(tmp_path):
+    base = {"tolerance_mm": 10, "crops": ["20x30"], "leaderboard_crop": "20x30", "methods": ["gray9"],
+            "data": "d", "floors": {"asphalt": {}}}
+    parse_suite(base)
+    with pytest.raises(UserError, match="leaderboard_crop"):
+        parse_suite({**base, "leaderboard_crop": "10x10"})
+    with pytest.raises(UserError, match="unknown key"):
+        parse_suite({**base, "floors": {"asphalt": {"colour": 1}}})
+    with pytest.raises(UserError, match="missing key"):
+        parse_suite({k: v for k, v in base.items() if k != "data"})
+    assert groundmap(["bench", "--suite", str(tmp_path / "none.toml")]) == 2
+
+
+def test_precision_recall_sweeps_confidence_and_ends_at_the_operating_point():
+    rows = pd.DataFrame({"set": ["queries"] * 4 + ["offmap"] * 2,
+                         "located": [True, True, True, False, True, False],
+                         "correct": [True, False, True, False, False, False],
+                         "confidence": [0.9, 0.5, 0.8, 0.1, 0.3, 0.0]})
+    recall, precision, point = precision_recall(rows)
+    # thresholds at 0.9, 0.8, 0.5, 0.3: hits 1, 2, 2, 2 of 4 on-map; claimed 1, 2, 3, 4
+    assert np.allclose(recall, [0.25, 0.5, 0.5, 0.5]) and np.allclose(precision, [1, 1, 2 / 3, 0.5])
+    assert point == pytest.approx((0.5, 0.5))
+
+
+def test_pareto_front_keeps_only_points_nothing_beats():
+    points = np.array([[1.0, 50.0], [2.0, 40.0], [3.0, 70.0], [0.5, 10.0], [4.0, 70.0]])
+    assert pareto_front(points).tolist() == [3, 0, 2]
