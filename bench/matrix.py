@@ -240,16 +240,20 @@ def check_runnable(matrix: Matrix) -> None:
                             f"{', '.join(FLOORS)}")
 
 
+def read_toml(source, kind: str) -> dict:
+    """The parsed TOML file ``source``; a UserError naming the ``kind`` of file when it is missing or bad."""
+    try:
+        return tomllib.loads(source.read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise UserError(f"{source}: no such {kind} file") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{source}: not valid TOML ({exc})") from exc
+
+
 def load_matrix(path=None) -> Matrix:
     """Read a matrix file (default: the packaged ``bench/matrix.toml``)."""
     source = default_matrix_path() if path is None else Path(path)
-    try:
-        data = tomllib.loads(source.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise UserError(f"{source}: no such matrix file") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{source}: not valid TOML ({exc})") from exc
-    return parse_matrix(data, str(source))
+    return parse_matrix(read_toml(source, "matrix"), str(source))
 
 
 def with_overrides(matrix: Matrix, *, methods=None, crops=None, parts=None, tolerance_mm=None,

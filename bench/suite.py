@@ -25,7 +25,6 @@ first time (survey.mcap, queries.mcap, hard.mcap, offmap.mcap).
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -38,7 +37,7 @@ from groundmap.datasets.errors import UserError
 
 from . import worker
 from .crops import FULL, parse_crop
-from .matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, parse_matrix
+from .matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, parse_matrix, read_toml
 from .runner import run_matrix
 from .suite_tables import write_suite_tables
 
@@ -96,13 +95,7 @@ def parse_suite(data: dict, where: str = "suite") -> Suite:
 def load_suite(path=None) -> Suite:
     """Read a suite file (default: the packaged ``bench/suite.toml``)."""
     source = default_suite_path() if path is None else Path(path)
-    try:
-        data = tomllib.loads(source.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise UserError(f"{source}: no such suite file") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{source}: not valid TOML ({exc})") from exc
-    return parse_suite(data, str(source))
+    return parse_suite(read_toml(source, "suite"), str(source))
 
 
 def with_suite_overrides(suite: Suite, matrix: Matrix) -> Suite:

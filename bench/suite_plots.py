@@ -102,7 +102,7 @@ def plot_accuracy_vs_ms(trials: pd.DataFrame, path: Path) -> None:
 
 def plot_floor(floor: str, truth_picture: np.ndarray | None, frames: dict[str, np.ndarray], path: Path) -> None:
     """The floor (its ``floor.png`` from the recording) above a survey frame and a frame of each set."""
-    fig = plt.figure(figsize=(2.2 * max(len(frames), 1), 2.2 + (3.0 if truth_picture is not None else 0)))
+    fig = plt.figure(figsize=(2.4 * max(len(frames), 1), 2.2 + (5.0 if truth_picture is not None else 0)))
     rows = 2 if truth_picture is not None else 1
     grid = fig.add_gridspec(rows, max(len(frames), 1), height_ratios=[3.0, 1.6][-rows:] if rows == 2 else [1])
     if truth_picture is not None:
