@@ -17,8 +17,8 @@ def register(subparsers) -> None:
                     "and write DIR/trials.csv, DIR/tables.md (Tables 5.1-5.4 beside the thesis's), "
                     "DIR/summary.json and DIR/figures/. Finished (dataset, method) groups are kept "
                     "unless --force. Defaults come from the matrix file (see docs/benchmark.md).",
-        epilog="example: groundmap bench --suite bench/suite.toml --out results/suite   (the suite and its "
-               "leaderboard; plain `groundmap bench` runs the thesis matrix)")
+        epilog="example:\n  groundmap bench --suite bench/suite.toml --out results/suite   # the suite and its "
+               "leaderboard; plain `groundmap bench` runs the thesis matrix")
     p.add_argument("--suite", type=Path, metavar="FILE",
                    help="run a suite of floors, each with normal, hard and off-map queries, and write a "
                         "leaderboard (e.g. bench/suite.toml; default --out results/suite; see docs/benchmark.md)")

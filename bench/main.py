@@ -32,7 +32,6 @@ EXAMPLES = {
     "methods": "groundmap methods --json",
     "map build": "groundmap map build --survey data/default/survey.mcap --out floor.gmap",
     "locate": "groundmap locate --map floor.gmap query.png --near 812 640 --radius-px 40",
-    "bench": "groundmap bench --methods i20_ratio,orb --crops 120x160 --out results/quick",
     "compare": "groundmap compare results/default results/quick",
     "track": "groundmap track --map floor.gmap data/default/queries.mcap --out track.mcap",
     "speed": "groundmap speed --methods i20_ratio --crops 120x160 --repeat 20 --no-track",

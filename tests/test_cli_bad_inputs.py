@@ -174,8 +174,8 @@ def test_every_command_has_one_example_that_parses_and_one_vocabulary():
     assert {"record synthetic", "map build", "locate", "track", "bench", "doctor"} <= set(commands)
     for path, command in commands.items():
         assert command.epilog and command.epilog.startswith(EXAMPLE), f"{path}: no example in --help"
-        example = command.epilog.splitlines()[1].split("&&")[0]
-        argv = shlex.split(example)
+        example = command.epilog[len(EXAMPLE):].strip().splitlines()[0].split("&&")[0]
+        argv = shlex.split(example, comments=True)
         assert argv[0] == "groundmap" and " ".join(argv[1:]).startswith(path), (path, example)
         parser.parse_args(argv[1:])   # the example is valid for the parser
         options = {s for action in command._actions for s in action.option_strings}
