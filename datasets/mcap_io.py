@@ -36,10 +36,10 @@ from . import ros_messages
 from .atomic import atomic_path
 from .errors import UserError
 from .mcap_scan import Damage, McapScan
-from .message_decoding import (DecodedImage, MessageError, decoder_for, kind_of, typestore,
-                               unsupported_encoding)
+from .message_decoding import DecodedImage, MessageError, decoder_for, kind_of, unsupported_encoding
 from .plan import SurveyPlan
-from .session import Frame, Pose, Session, yaw_to_quaternion
+from .ros_encoding import Ros2Encoder
+from .session import Frame, Pose, Session
 
 IMAGE_TOPIC = "/camera/image/compressed"
 POSE_TOPIC = "/robot/pose"
@@ -217,7 +217,7 @@ class Ros2Writer:
         now = time.time_ns()
         self._writer.add_attachment(now, now, ATTACHMENT_NAME, "application/json",
                                     json.dumps(strings, indent=1, sort_keys=True).encode())
-        self._codec = _Ros2Encoder()
+        self._codec = Ros2Encoder()
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
         self._sequence: dict[str, int] = {}
@@ -262,6 +262,18 @@ class Ros2Writer:
         self._write(topic, ros_messages.ODOMETRY, stamp,
                     self._codec.odometry(stamp, pose, speed_m_s, yaw_rate, frame_id, child_frame_id))
 
+    def add_pose_with_covariance(self, topic: str, stamp_ns: int, pose: Pose, covariance, *,
+                                 frame_id: str = POSE_FRAME_ID) -> None:
+        """Write ``pose`` and its 3×3 covariance of (x, y, yaw) as a
+        ``geometry_msgs/msg/PoseWithCovarianceStamped`` (:meth:`Ros2Encoder.pose_with_covariance`)."""
+        stamp = int(stamp_ns)
+        self._write(topic, ros_messages.POSE_WITH_COVARIANCE_STAMPED, stamp,
+                    self._codec.pose_with_covariance(stamp, pose, covariance, frame_id))
+
+    def add_serialized(self, topic: str, type_name: str, stamp_ns: int, data: bytes) -> None:
+        """Write a message already serialised (CDR) by :attr:`encoder`."""
+        self._write(topic, type_name, int(stamp_ns), data)
+
     def add_image(self, topic: str, stamp_ns: int, image: np.ndarray, *, frame_id: str = IMAGE_FRAME_ID,
                   image_format: str | None = None, what: str = "image") -> None:
         """Encode ``image`` (uint8 H×W or H×W×3) and write it as a ``sensor_msgs/msg/CompressedImage``.
@@ -294,6 +306,11 @@ class Ros2Writer:
     def add_message(self, topic: str, type_name: str, stamp_ns: int, message) -> None:
         """Write a message object of the ``rosbags`` type store (see :meth:`message_type`)."""
         self._write(topic, type_name, int(stamp_ns), self._codec.serialize(message, type_name))
+
+    @property
+    def encoder(self) -> Ros2Encoder:
+        """The encoder of this file's messages, to serialise a message once for several sinks."""
+        return self._codec
 
     def message_type(self, type_name: str):
         """The ``rosbags`` class of a type of :data:`datasets.ros_messages.DEFINITIONS` (or of one of
@@ -366,72 +383,6 @@ class SessionWriter(Ros2Writer):
 
     def __enter__(self) -> "SessionWriter":
         return self
-
-
-class _Ros2Encoder:
-    """CDR bytes of the messages groundmap writes (via the rosbags type store).
-
-    Types of :data:`datasets.ros_messages.DEFINITIONS` that the store lacks
-    (Foxglove's annotations) are added to it from their definitions.
-    """
-
-    def __init__(self):
-        from rosbags.typesys import get_types_from_msg
-
-        self._store = typestore()
-        missing = [t for t in ros_messages.DEFINITIONS if t not in self._store.types]
-        for type_name in missing:
-            self._store.register(get_types_from_msg(ros_messages.DEFINITIONS[type_name], type_name))
-        types = self._store.types
-        self._Time = types["builtin_interfaces/msg/Time"]
-        self._Header = types["std_msgs/msg/Header"]
-        self._CompressedImage = types[ros_messages.COMPRESSED_IMAGE]
-        self._PoseStamped = types[ros_messages.POSE_STAMPED]
-        self._Odometry = types[ros_messages.ODOMETRY]
-        self._PoseMsg = types["geometry_msgs/msg/Pose"]
-        self._Point = types["geometry_msgs/msg/Point"]
-        self._Quaternion = types["geometry_msgs/msg/Quaternion"]
-
-    def message_type(self, type_name: str):
-        try:
-            return self._store.types[type_name]
-        except KeyError:
-            raise KeyError(f"{type_name} is neither in datasets.ros_messages.DEFINITIONS nor a dependency "
-                           "of one") from None
-
-    def serialize(self, message, type_name: str) -> bytes:
-        return bytes(self._store.serialize_cdr(message, type_name))
-
-    def _header(self, stamp_ns: int, frame_id: str):
-        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-        return self._Header(stamp=self._Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
-
-    def compressed_image(self, stamp_ns: int, image_format: str, encoded: np.ndarray,
-                         frame_id: str = IMAGE_FRAME_ID) -> bytes:
-        msg = self._CompressedImage(header=self._header(stamp_ns, frame_id), format=image_format,
-                                    data=np.ascontiguousarray(encoded.reshape(-1), dtype=np.uint8))
-        return self.serialize(msg, ros_messages.COMPRESSED_IMAGE)
-
-    def _pose(self, pose: Pose):
-        qx, qy, qz, qw = yaw_to_quaternion(pose.yaw)
-        return self._PoseMsg(position=self._Point(x=float(pose.x_m), y=float(pose.y_m), z=0.0),
-                             orientation=self._Quaternion(x=qx, y=qy, z=qz, w=qw))
-
-    def pose_stamped(self, stamp_ns: int, pose: Pose, frame_id: str = POSE_FRAME_ID) -> bytes:
-        msg = self._PoseStamped(header=self._header(stamp_ns, frame_id), pose=self._pose(pose))
-        return self.serialize(msg, ros_messages.POSE_STAMPED)
-
-    def odometry(self, stamp_ns: int, pose: Pose, speed_m_s: float, yaw_rate: float, frame_id: str,
-                 child_frame_id: str) -> bytes:
-        types, unknown = self._store.types, np.zeros(36, np.float64)
-        vector = types["geometry_msgs/msg/Vector3"]
-        twist = types["geometry_msgs/msg/Twist"](linear=vector(x=float(speed_m_s), y=0.0, z=0.0),
-                                                 angular=vector(x=0.0, y=0.0, z=float(yaw_rate)))
-        msg = self._Odometry(
-            header=self._header(stamp_ns, frame_id), child_frame_id=child_frame_id,
-            pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=self._pose(pose), covariance=unknown),
-            twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=unknown.copy()))
-        return self.serialize(msg, ros_messages.ODOMETRY)
 
 
 def write_session(session: Session, path, **options) -> Path:

@@ -56,6 +56,11 @@ def _definition(body: str, dependencies: list[str]) -> str:
 COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
 IMAGE = "sensor_msgs/msg/Image"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+#: A pose with its 6×6 covariance (row-major over x, y, z and the rotations about x, y, z), as
+#: AMCL and robot_localization publish it; Foxglove's 3D panel draws the covariance ellipse.
+POSE_WITH_COVARIANCE_STAMPED = "geometry_msgs/msg/PoseWithCovarianceStamped"
+#: Several poses in one frame (a tracker's hypotheses); Foxglove's 3D panel draws them as arrows.
+POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 ODOMETRY = "nav_msgs/msg/Odometry"
 #: Foxglove's drawing on an image (its Image panel overlays it): circles, lines and labels in
 #: image pixels whose origin is the top-left CORNER of the top-left pixel.
@@ -76,6 +81,14 @@ DEFINITIONS: dict[str, str] = {
         "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
         ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose",
          "geometry_msgs/Point", "geometry_msgs/Quaternion"]),
+    POSE_WITH_COVARIANCE_STAMPED: _definition(
+        "std_msgs/Header header\ngeometry_msgs/PoseWithCovariance pose\n",
+        ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/PoseWithCovariance",
+         "geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion"]),
+    POSE_ARRAY: _definition(
+        "std_msgs/Header header\ngeometry_msgs/Pose[] poses\n",
+        ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose", "geometry_msgs/Point",
+         "geometry_msgs/Quaternion"]),
     ODOMETRY: _definition(
         "std_msgs/Header header\nstring child_frame_id\n"
         "geometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",

@@ -14,7 +14,9 @@ import numpy as np
 import pytest
 
 from groundmap.datasets import Pose, Session, UserError, read_session, write_session
-from groundmap.datasets.mcap_io import IMAGE_TOPIC, POSE_TOPIC, SessionWarning, SessionWriter, load_bag
+from groundmap.datasets import ros_messages
+from groundmap.datasets.mcap_io import (IMAGE_TOPIC, POSE_TOPIC, Ros2Writer, SessionWarning, SessionWriter,
+                                        load_bag)
 from groundmap.datasets.ros_messages import DEFINITIONS
 from mcap_support import (STEP, T0, cdr, foxglove_json, foxglove_pose, jpeg, planted_session,
                           ros_compressed_image, ros_odometry, ros_pose_stamped, ros_raw_image,
@@ -415,3 +417,24 @@ def test_load_bag_lists_every_topic(tmp_path):
     assert {t: (i.kind, i.count) for t, i in bag.topics.items()} == \
         {"/front": ("image", 4), "/down": ("image", 4), "/pose": ("pose", 4)}
     assert bag.complete and not bag.damage and bag.profile == "ros2"
+
+
+def test_poses_with_covariance_and_pose_arrays_decode_with_mcap_ros2(tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    covariance = np.array([[4.0, 1.0, 0.5], [1.0, 9.0, 0.25], [0.5, 0.25, 2.0]]) * 1e-6
+    with Ros2Writer(tmp_path / "t.mcap", role="track", mm_per_px=1.0) as writer:
+        writer.add_pose_with_covariance("/cov", 5, Pose(0.5, 0.25, 1.0), covariance)
+        writer.add_serialized("/hyp", ros_messages.POSE_ARRAY, 5,
+                              writer.encoder.pose_array(5, [Pose(0.1, 0.2, 0.0), Pose(0.3, 0.4, 0.5)], "floor"))
+    with open(tmp_path / "t.mcap", "rb") as f:
+        decoded = {c.topic: (s.name, m) for s, c, _, m in make_reader(f, decoder_factories=[DecoderFactory()])
+                   .iter_decoded_messages()}
+    name, cov = decoded["/cov"]
+    assert name == ros_messages.POSE_WITH_COVARIANCE_STAMPED
+    assert cov.pose.pose.position.x == 0.5 and cov.header.frame_id == "floor"
+    full = np.array(cov.pose.covariance).reshape(6, 6)
+    assert full[np.ix_((0, 1, 5), (0, 1, 5))] == pytest.approx(covariance)
+    name, hyp = decoded["/hyp"]
+    assert name == ros_messages.POSE_ARRAY and [p.position.y for p in hyp.poses] == [0.2, 0.4]

@@ -1,0 +1,166 @@
+"""The live view of ``groundmap track --live-view``: a Foxglove WebSocket server of the tracking run.
+
+Foxglove (the app, or anything speaking the Foxglove WebSocket protocol)
+connects to ``ws://HOST:PORT`` and sees the robot on the map while it drives.
+The server is the ``foxglove-sdk`` package's (its subprotocol is
+``foxglove.sdk.v1``); each topic is a channel of ROS 2 messages (``ros2msg``
+schema, ``cdr`` encoding) carrying the very bytes that go into the track
+MCAP, so a live run and the file played back afterwards look the same.
+
+The last message of every channel is kept and sent again when a client
+subscribes to it: a viewer that connects late (or reconnects) gets the map,
+which is sent once, and the current pose at once, as ROS 2's
+``transient_local`` durability would give it.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections.abc import Iterable, Iterator
+
+from groundmap.datasets import ros_messages
+from groundmap.datasets.errors import UserError
+from groundmap.datasets.session import Frame
+
+#: The Foxglove WebSocket protocol's usual port.
+DEFAULT_PORT = 8765
+DEFAULT_HOST = "127.0.0.1"
+#: The WebSocket subprotocol of the foxglove-sdk server (clients must ask for it).
+SUBPROTOCOL = "foxglove.sdk.v1"
+
+
+class LiveView:
+    """A Foxglove WebSocket server that publishes serialised ROS 2 messages (use as a context manager).
+
+    Parameters
+    ----------
+    host : str
+        Address to listen on (``0.0.0.0`` for other machines).
+    port : int
+        TCP port; 0 picks a free one (see :attr:`port`).
+    name : str
+        Server name shown by Foxglove.
+
+    Raises
+    ------
+    UserError
+        The port cannot be bound (in use, or not allowed).
+    """
+
+    def __init__(self, *, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "groundmap track"):
+        import foxglove
+        from foxglove.websocket import Capability
+
+        self._foxglove = foxglove
+        self._context = foxglove.Context()
+        self._channels: dict[str, object] = {}                 # topic -> foxglove.Channel
+        self._latest: dict[int, tuple[bytes, int]] = {}        # channel id -> (data, stamp_ns)
+        self._lock = threading.Lock()
+        try:
+            self._server = foxglove.start_server(name=name, host=host, port=int(port), context=self._context,
+                                                 capabilities=[Capability.Time],
+                                                 server_listener=_Resend(self))
+        except RuntimeError as exc:
+            raise UserError(f"--port {port}: cannot serve the live view on {host}:{port} ({exc}); choose "
+                            "another --port, or 0 for any free one") from None
+        self.host = host
+        self._closed = False
+
+    @property
+    def port(self) -> int:
+        """The port listened on (the one picked when 0 was asked)."""
+        return self._server.port
+
+    @property
+    def url(self) -> str:
+        """``ws://`` address to open in Foxglove (Open connection → Foxglove WebSocket)."""
+        return f"ws://{self.host}:{self.port}"
+
+    def app_url(self) -> str | None:
+        """A link that opens this server in the Foxglove web app."""
+        return self._server.app_url()
+
+    def publish(self, topic: str, type_name: str, stamp_ns: int, data: bytes) -> None:
+        """Send one CDR-serialised message of ``type_name`` (:data:`datasets.ros_messages.DEFINITIONS`)
+        on ``topic``, stamped ``stamp_ns``; the channel is advertised on first use."""
+        channel = self._channel(topic, type_name)
+        with self._lock:
+            self._latest[channel.id()] = (data, int(stamp_ns))
+        channel.log(data, log_time=int(stamp_ns))
+
+    def broadcast_time(self, stamp_ns: int) -> None:
+        """Tell the clients the current time (Foxglove's clock then follows the frames' stamps)."""
+        self._server.broadcast_time(int(stamp_ns))
+
+    def resend(self, channel_id: int) -> None:
+        """Send the last message of a channel again (a client has just subscribed to it)."""
+        with self._lock:
+            latest = self._latest.get(channel_id)
+            channel = next((c for c in self._channels.values() if c.id() == channel_id), None)
+        if latest is not None and channel is not None:
+            channel.log(latest[0], log_time=latest[1])
+
+    def _channel(self, topic: str, type_name: str):
+        channel = self._channels.get(topic)
+        if channel is None:
+            schema = self._foxglove.Schema(name=type_name, encoding="ros2msg",
+                                           data=ros_messages.definition(type_name))
+            channel = self._foxglove.Channel(topic, schema=schema, message_encoding="cdr", context=self._context)
+            with self._lock:
+                self._channels[topic] = channel
+        elif channel.schema_name() != type_name:
+            raise ValueError(f"live view topic {topic} carries {channel.schema_name()}, not {type_name}")
+        return channel
+
+    def hold(self, *, out=sys.stderr) -> None:
+        """Keep serving the last state until Ctrl-C (after a recorded session has ended)."""
+        print(f"groundmap: the session has ended; the live view at {self.url} shows its last state "
+              "until Ctrl-C", file=out, flush=True)
+        try:
+            while True:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+
+    def close(self) -> None:
+        """Stop the server; safe to call twice."""
+        if not self._closed:
+            self._closed = True
+            self._server.stop()
+
+    def __enter__(self) -> "LiveView":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class _Resend:
+    """The server's listener: a new subscription gets the channel's last message at once."""
+
+    def __init__(self, view: LiveView):
+        self._view = view
+
+    def on_subscribe(self, client, channel) -> None:
+        self._view.resend(channel.id)
+
+
+def paced(frames: Iterable[Frame], speed: float) -> Iterator[Frame]:
+    """Yield recorded ``frames`` no faster than their stamps say, ``speed`` times real time.
+
+    A live view of a recorded session played at full speed would flash past in
+    a second; paced, it shows the drive as the robot made it. ``speed`` 0
+    does not wait.
+    """
+    start_wall, start_stamp = None, None
+    for frame in frames:
+        if speed > 0:
+            if start_wall is None:
+                start_wall, start_stamp = time.monotonic(), frame.stamp_ns
+            due = start_wall + (frame.stamp_ns - start_stamp) / 1e9 / speed
+            wait = due - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+        yield frame
