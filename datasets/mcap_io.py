@@ -186,6 +186,9 @@ class Ros2Writer:
         Bytes per zstd chunk. Small chunks bound what a crash can lose.
     fsync : bool
         Also ``fsync`` each write (survives a power cut, not just a killed process).
+    mirror : callable, optional
+        ``mirror(topic, type_name, stamp_ns, data)`` is given every message
+        (CDR bytes) as it is written: a live view shows what the file gets.
 
     Use as a context manager; the file is finished (footer and summary
     written) on leaving the block, also after an exception or Ctrl-C.
@@ -193,7 +196,7 @@ class Ros2Writer:
 
     def __init__(self, path, *, role: str, mm_per_px: float | None, meta: dict | None = None,
                  image_format: str = "jpeg", jpeg_quality: int = 95,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE, fsync: bool = False):
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, fsync: bool = False, mirror=None):
         if role not in ROLES:
             raise UserError(f"role {role!r}: must be one of {', '.join(r for r in ROLES if r)}")
         _check_image_format(image_format)
@@ -221,6 +224,7 @@ class Ros2Writer:
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
         self._sequence: dict[str, int] = {}
+        self._mirror = mirror
         self._closed = False
 
     def channel(self, topic: str, type_name: str) -> int:
@@ -248,6 +252,8 @@ class Ros2Writer:
         channel_id = self.channel(topic, type_name)
         self._writer.add_message(channel_id, stamp_ns, data, stamp_ns, self._sequence[topic])
         self._sequence[topic] += 1
+        if self._mirror is not None:
+            self._mirror(topic, type_name, stamp_ns, data)
 
     def add_pose(self, topic: str, stamp_ns: int, pose: Pose, *, frame_id: str = POSE_FRAME_ID) -> None:
         """Write ``pose`` as a ``geometry_msgs/msg/PoseStamped`` (yaw as a quaternion about +z)."""
@@ -674,6 +680,25 @@ def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: s
                         f"within {PAIR_TOLERANCE_NS / 1e6:g} ms of its header stamp; "
                         "check the stamps or pass other topics")
     return Session(frames=frames, mm_per_px=mm_per_px, role=role, meta=meta), report
+
+
+def topic_poses(bag: Bag, topic: str) -> list[tuple[int, Pose]]:
+    """``(stamp_ns, pose)`` of every readable message of a pose topic (e.g. the robot's odometry),
+    in log-time order; undecodable messages are skipped with a warning.
+
+    Raises
+    ------
+    UserError
+        No such topic, or not of a pose type.
+    """
+    _choose_topic(bag, "pose", topic, "--odometry-topic")
+    _check_encoding(bag, topic)
+    bad: list[str] = []
+    poses = _decode_topic(bag, topic, bad)
+    if bad:
+        warnings.warn(f"{bag.path}: skipped {len(bad)} undecodable message(s) of {topic}; first: {bad[0]}",
+                      SessionWarning, stacklevel=2)
+    return poses
 
 
 def _decode_topic(bag: Bag, topic: str, bad: list[str]) -> list[tuple[int, object]]:

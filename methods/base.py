@@ -63,7 +63,7 @@ class Method(abc.ABC):
 
     @abc.abstractmethod
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near: tuple[float, float] | None = None,
-               radius_px: float | None = None) -> Estimate:
+               radius_px: float | None = None, candidates: int = 1) -> Estimate:
         """Where the centre of ``image`` lies in ``gmap``.
 
         Parameters
@@ -77,6 +77,10 @@ class Method(abc.ABC):
             ``radius_px`` the search is restricted to that window (tracking).
         radius_px : float, optional
             Radius of the search window around ``near``.
+        candidates : int
+            With k > 1, ``Estimate.candidates`` lists up to k best distinct
+            places, best first (a method that can only give its answer lists
+            that alone).
         """
 
     def check_map(self, gmap: GroundMap) -> None:

@@ -22,7 +22,7 @@ ROW_KEYS = {"method", "crop", "queries", "map_build_s", "first_global_ms", "glob
             "baseline_ms", "ratio", "global_correct", "tracking_correct", "baseline_correct", "exhaustive_agreement",
             "peak_rss_mb", "calibrate_s"}
 TRACK_KEYS = {"method", "radius_px", "wide_radius_px", "min_confidence", "min_score_ratio", "frames", "located",
-              "tracked", "widened", "global_searches", "fallbacks", "seconds", "fps", "track_locate_ms",
+              "tracked", "widened", "global_searches", "fallbacks", "confident", "lost", "seconds", "fps", "track_locate_ms",
               "track_radius_px", "wide_locate_ms", "global_locate_ms", "median_error_mm", "poses_with_truth",
               "stopped_by", "search_workers", "workers_start_s", "one_process"}
 REPORT_KEYS = {"machine", "survey", "queries", "repeat", "tolerance_mm", "tracking_radius_px", "results", "track",

@@ -232,7 +232,7 @@ def on_disk(tmp_path_factory, floor, gmap):
 def test_track_command_follows_a_session(on_disk, capsys):
     out = on_disk / "out.mcap"
     status = main(["track", "--map", str(on_disk / "floor.gmap"), str(on_disk / "path.mcap"), "--out", str(out),
-                   "--radius-px", "24", "--json", "--quiet"])
+                   "--tracker", "window", "--radius-px", "24", "--json", "--quiet"])
     report = json.loads(capsys.readouterr().out)
     assert status == 0
     assert report["frames"] == report["poses_written"] == 15 and report["fallbacks"] == 0
@@ -241,7 +241,7 @@ def test_track_command_follows_a_session(on_disk, capsys):
     # With search workers, which read the map file themselves: the same poses.
     ahead = on_disk / "ahead.mcap"
     assert main(["track", "--map", str(on_disk / "floor.gmap"), str(on_disk / "path.mcap"), "--out", str(ahead),
-                 "--radius-px", "24", "--workers", "2", "--json", "--quiet"]) == 0
+                 "--tracker", "window", "--radius-px", "24", "--workers", "2", "--json", "--quiet"]) == 0
     assert json.loads(capsys.readouterr().out)["search_workers"] == 2
 
     def poses(path):
@@ -280,7 +280,7 @@ def test_track_command_follows_a_camera(on_disk, floor, capsys):
 
 def test_track_command_refuses_bad_options(on_disk, capsys):
     base = ["track", "--map", str(on_disk / "floor.gmap"), str(on_disk / "path.mcap"), "--out",
-            str(on_disk / "bad.mcap"), "--quiet"]
+            str(on_disk / "bad.mcap"), "--tracker", "window", "--quiet"]
     assert main(base + ["--radius-px", "1"]) == 2
     assert "--radius-px 1.0: need a search radius" in capsys.readouterr().err
     assert main(base + ["--wide-radius-px", "20"]) == 2

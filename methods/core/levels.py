@@ -29,9 +29,9 @@ class Query:
         self._energy: float | None = None
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
         self._reduced: dict[int, Query] = {}   # not {0: self}: a cycle would keep the spectra until a GC
-        #: full-resolution placements (y0, y1, x0, x1), half-open, that this search must not answer
-        #: (a null sample's true place); every level scores them 0
-        self.banned: tuple[int, int, int, int] | None = None
+        #: boxes of full-resolution placements (y0, y1, x0, x1), half-open, that this search must not
+        #: answer (a null sample's true place, the candidates already found); every level scores them 0
+        self.banned: tuple[tuple[int, int, int, int], ...] = ()
 
     @property
     def energy(self) -> float:
@@ -83,22 +83,17 @@ class Level:
                                               energy_floor(self.integral, size))
         return self._norms[size]
 
-    def banned_range(self, query: Query) -> tuple[int, int, int, int] | None:
-        """The query's banned placements in this level's placements (half-open), or None."""
-        if query.banned is None:
-            return None
+    def banned_ranges(self, query: Query) -> list[tuple[int, int, int, int]]:
+        """The query's banned boxes in this level's placements (half-open)."""
         f = self.factor
-        return tuple(-(-v // f) for v in query.banned)   # level placements r with f·r inside
+        return [tuple(-(-v // f) for v in box) for box in query.banned]   # level placements r with f·r inside
 
     def ban(self, query: Query, scores: np.ndarray, origin: tuple[int, int]) -> np.ndarray:
         """``scores`` of placements from ``origin`` (this level), with the banned ones set to 0."""
-        banned = self.banned_range(query)
-        if banned is None:
-            return scores
-        y0, y1, x0, x1 = banned
-        rows = slice(max(y0 - origin[0], 0), max(y1 - origin[0], 0))
-        cols = slice(max(x0 - origin[1], 0), max(x1 - origin[1], 0))
-        scores[..., rows, cols] = 0.0
+        for y0, y1, x0, x1 in self.banned_ranges(query):
+            rows = slice(max(y0 - origin[0], 0), max(y1 - origin[0], 0))
+            cols = slice(max(x0 - origin[1], 0), max(x1 - origin[1], 0))
+            scores[..., rows, cols] = 0.0
         return scores
 
     def scores(self, query: Query) -> np.ndarray:
@@ -176,9 +171,7 @@ class Level:
         places = np.asarray(places, np.intp)
         energies = box_energies(self.integral, (h, w), places, (1, 1))[:, 0, 0]
         scores = normalize_scores(corr, query.energy, inverse_norms(energies, energy_floor(self.integral, (h, w))))
-        banned = self.banned_range(query)
-        if banned is not None:
-            y0, y1, x0, x1 = banned
+        for y0, y1, x0, x1 in self.banned_ranges(query):
             scores[(places[:, 0] >= y0) & (places[:, 0] < y1) & (places[:, 1] >= x0) & (places[:, 1] < x1)] = 0.0
         return scores
 

@@ -245,10 +245,11 @@ class MapSearcher:
             candidate level hands its best ``candidates`` verified peaks on.
         exclusion_px : float, optional
             Radius (px, Chebyshev) that separates distinct peaks; default 8.
-        exclude : (x0, y0, x1, y1), optional
-            Inclusive range of top-left placements that may not be the answer
-            (every level scores them 0): a null sample's true place, so that
-            the search finds the best *false* place in one pass.
+        exclude : (x0, y0, x1, y1) or list of them, optional
+            Inclusive range(s) of top-left placements that may not be the
+            answer (every level scores them 0): a null sample's true place, so
+            that the search finds the best *false* place in one pass, or the
+            candidates found so far, so that it finds the next.
 
         Returns
         -------
@@ -268,8 +269,8 @@ class MapSearcher:
         _, (rows, cols) = self._window(window, t.shape)
         query = Query(t)
         if exclude is not None:
-            x0, y0, x1, y1 = (int(v) for v in exclude)
-            query.banned = (y0, y1 + 1, x0, x1 + 1)
+            boxes = [exclude] if np.ndim(exclude) == 1 else exclude
+            query.banned = tuple((int(y0), int(y1) + 1, int(x0), int(x1) + 1) for x0, y0, x1, y1 in boxes)
         if rows[1] <= rows[0] or cols[1] <= cols[0] or query.energy <= 0.0:
             return Peak.none()
         factor = 2 ** self.levels
@@ -321,7 +322,7 @@ class MapSearcher:
     def _coarse_to_fine(self, query: Query, rows, cols, count: int, exclusion: float) -> Peak:
         # A null sample (its true place banned) starts at ``levels``: with the true place gone no
         # peak stands out on a floor that does not repeat, so the candidate level cannot decide.
-        seeds = None if query.banned is not None else self._verified_seeds(query, rows, cols, count, exclusion)
+        seeds = None if query.banned else self._verified_seeds(query, rows, cols, count, exclusion)
         if seeds is None:
             seeds = self._level_seeds(query, rows, cols, count, exclusion)
         if seeds is None:   # no placement of the coarse level lies in the window

@@ -341,7 +341,12 @@ class Orb(MosaicMethod):
             gmap.cache[key] = OrbIndex(keypoints, tables=c.lsh_tables, key_bits=c.lsh_key_bits, seed=c.seed)
         return gmap.cache[key]
 
-    def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
+    def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None,
+               candidates: int = 1) -> Estimate:
+        """The answer alone is its candidate: a homography's inliers name one place."""
+        return self._locate_one(gmap, image, near, radius_px).answer_as_candidates(candidates)
+
+    def _locate_one(self, gmap: GroundMap, image: np.ndarray, near, radius_px) -> Estimate:
         self.check_map(gmap)
         prior = tracking_prior(near, radius_px)
         index = self.index(gmap)

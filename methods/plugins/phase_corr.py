@@ -167,11 +167,12 @@ class PhaseCorr(MosaicMethod):
             gmap.cache[key] = PhaseSearcher(gmap.features, levels=self.config.coarse_levels)
         return gmap.cache[key]
 
-    def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
+    def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None,
+               candidates: int = 1) -> Estimate:
         query = self.query_and_window(gmap, image, near, radius_px)
         if query is None:
             return Estimate.not_located()
         gray, window = query
         peak = self.searcher(gmap).locate(self.features(gray), window, candidates=self.config.candidates)
         return estimate_from_peak(peak, gray.shape, window=window if near is not None else None,
-                                  map_shape=gmap.shape)
+                                  map_shape=gmap.shape).answer_as_candidates(candidates)

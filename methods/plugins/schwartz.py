@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -32,12 +32,12 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Session
 
 from groundmap.methods.locate.calibration import Calibration, calibrate as calibrate_scores, min_null_samples, null_crop_scores
-from groundmap.methods.estimate import Estimate
+from groundmap.methods.estimate import Candidate, Estimate
 from groundmap.methods.core.features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
 from groundmap.methods.map import GroundMap
 from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak
 from groundmap.methods.registry import register
-from groundmap.methods.locate.robust import Locator, TurnedMatch
+from groundmap.methods.locate.robust import Locator, TurnedMatch, overlapping_placements
 from groundmap.methods.core.search import MapSearcher
 from groundmap.methods.core.threads import core_budget, process_pool
 from groundmap.methods.core.threads import one_opencv_thread, set_fft_threads
@@ -252,18 +252,50 @@ class SchwartzMethod(MosaicMethod):
                 scores[shape] += part_scores
         return [self._calibration(scores[s]) for s in shapes]
 
-    def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None) -> Estimate:
+    def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None,
+               candidates: int = 1) -> Estimate:
         query = self.query_and_window(gmap, image, near, radius_px)
         if query is None:
             return Estimate.not_located()
         gray, window = query
         if self.config.robust:
-            return self._locate_robust(gmap, gray, window)
-        peak = self.searcher(gmap).locate(self.features(gray), window=window,
-                                          coarse=self.config.coarse_levels > 0,
-                                          candidates=self.config.candidates)
-        return estimate_from_peak(peak, gray.shape, window=window if near is not None else None,
-                                  map_shape=gmap.shape)
+            estimate = self._locate_robust(gmap, gray, window)
+        else:
+            peak = self.searcher(gmap).locate(self.features(gray), window=window,
+                                              coarse=self.config.coarse_levels > 0,
+                                              candidates=self.config.candidates)
+            estimate = estimate_from_peak(peak, gray.shape, window=window if near is not None else None,
+                                          map_shape=gmap.shape)
+        if candidates <= 1 or estimate.score <= 0.0:
+            return estimate
+        return replace(estimate, candidates=self._candidates(gmap, gray, window, estimate, candidates))
+
+    def _candidates(self, gmap: GroundMap, gray: np.ndarray, window, answer: Estimate, count: int
+                    ) -> tuple[Candidate, ...]:
+        """The answer and the best places away from it: each further one found by a search (unturned)
+        that bans every placement overlapping those found so far, as a null sample bans its true place.
+
+        Its score is at most what the whole robust procedure would give there,
+        so a runner-up marked located surely passes the located threshold.
+        After a located answer the search stops at the first runner-up that
+        is not located (those after it score lower still): on a floor without
+        copies a located answer costs one search more. An answer the threshold
+        refuses (a floor whose copies raised it) gets all its runners-up.
+        """
+        threshold = self.located_threshold(gmap, gray.shape) if self.config.robust else 0.0
+        found = [Candidate(answer.x_px, answer.y_px, answer.yaw, answer.score, answer.located)]
+        template = self.features(gray)
+        searcher = self.searcher(gmap)
+        while len(found) < count and (found[-1].located or not answer.located):
+            peak = searcher.locate(template, window=window, coarse=self.config.coarse_levels > 0,
+                                   candidates=self.config.candidates,
+                                   exclude=[overlapping_placements((c.x_px, c.y_px), gray.shape) for c in found])
+            other = estimate_from_peak(peak, gray.shape)
+            if other.score <= 0.0:
+                break
+            found.append(Candidate(other.x_px, other.y_px, 0.0, other.score,
+                                   other.score > threshold if self.config.robust else other.located))
+        return tuple(found)
 
     def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, threshold: float | None = None,
               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:

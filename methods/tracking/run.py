@@ -18,7 +18,7 @@ from groundmap.datasets.sources import FrameSource
 from groundmap.methods import Estimate, GroundMap
 from groundmap.methods.core.threads import one_opencv_thread
 
-from .tracker import GLOBAL, TRACK, WIDE, Step, Tracker
+from .tracker import GLOBAL, LOST, TRACK, WIDE, Step, Tracker
 from .writer import TrackWriter, floor_pose
 
 
@@ -38,6 +38,8 @@ class TrackSummary:
     widened: int = 0
     global_searches: int = 0
     fallbacks: int = 0
+    confident: int = 0
+    lost: int = 0
     seconds: float = 0.0
     stopped_by: str = "end"   # "end" of the input or "interrupt" (Ctrl-C)
     steps: list[Step] = field(default_factory=list, repr=False)
@@ -68,7 +70,7 @@ class TrackSummary:
 
         return {"frames": self.frames, "located": self.located, "tracked": self.tracked, "widened": self.widened,
                 "global_searches": self.global_searches, "fallbacks": self.fallbacks,
-                "seconds": round(self.seconds, 3), "fps": round(self.fps, 1),
+                "confident": self.confident, "lost": self.lost, "seconds": round(self.seconds, 3), "fps": round(self.fps, 1),
                 "track_locate_ms": rounded(self.median_locate_ms(TRACK), 3),
                 "track_radius_px": rounded(self.median_track_radius_px, 1),
                 "wide_locate_ms": rounded(self.median_locate_ms(WIDE), 3),
@@ -83,6 +85,8 @@ class TrackSummary:
         self.widened += step.mode == WIDE
         self.global_searches += step.mode == GLOBAL
         self.fallbacks += step.fallback
+        self.confident += bool(step.confident)
+        self.lost += step.mode == LOST
         self.steps.append(step)
         if error_mm is not None:
             self.errors_mm.append(error_mm)
@@ -102,7 +106,7 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
     ----------
     frames : iterable of Frame
         A recorded session's frames, or :func:`source_frames` of a camera.
-    tracker : Tracker
+    tracker : Tracker or HypothesisTracker
     writer : TrackWriter, optional
         Where the poses go (a Ctrl-C never lands half-way through a frame's messages).
     total : int, optional

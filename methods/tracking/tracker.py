@@ -29,7 +29,7 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -60,7 +60,9 @@ DEFAULT_MIN_SCORE_RATIO = 0.8
 EDGE_PX = 1.0
 
 TRACK, WIDE, GLOBAL = "track", "wide", "global"
-
+#: Modes of :class:`methods.tracking.bank.HypothesisTracker` only: the answer's hypothesis was
+#: carried by the motion alone this frame, or no hypothesis is left (no pose reported).
+PREDICTED, LOST = "predicted", "lost"
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,14 @@ class Step:
         Time spent in ``locate`` for this frame.
     radius_px : float or None
         Half-size of the first window searched (None: the whole map first).
+    covariance : ndarray (3, 3) or None
+        Of ``(x_px, y_px, yaw)`` (px², px·rad, rad²), when the tracker keeps one.
+    confident : bool
+        Whether the tracker vouches for the answer: for :class:`Tracker`, that
+        it is located; :class:`methods.tracking.bank.HypothesisTracker` also
+        asks that no copy of the place is still in the running.
+    hypotheses : tuple of (x_px, y_px, yaw, support)
+        The places still considered (the answer's first), when the tracker keeps several.
     """
 
     estimate: Estimate
@@ -90,6 +100,13 @@ class Step:
     prior: tuple[float, float] | None
     seconds: float
     radius_px: float | None = None
+    covariance: np.ndarray | None = field(default=None, compare=False)
+    confident: bool | None = None
+    hypotheses: tuple = ()
+
+    def __post_init__(self):
+        if self.confident is None:
+            object.__setattr__(self, "confident", bool(self.estimate.located))
 
 
 class Tracker:

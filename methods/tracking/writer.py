@@ -1,9 +1,13 @@
 """The MCAP file of ``groundmap track``: what Foxglove and ROS 2 tools show of a tracking run.
 
-The pose in floor metres on :data:`POSE_TOPIC`, the pose in map pixels on
+The pose in floor metres on :data:`POSE_TOPIC`, with its covariance on
+:data:`POSE_COV_TOPIC` (when the tracker keeps one), the hypotheses still in
+the running on :data:`HYPOTHESES_TOPIC`, the pose in map pixels on
 :data:`POSE_PX_TOPIC`, the map's gray mosaic once on :data:`MAP_TOPIC` and,
-for Foxglove's Image panel, the camera footprint and trail drawn over that
-mosaic on :data:`ANNOTATIONS_TOPIC`.
+for Foxglove's Image panel, the camera footprint, trail and hypotheses drawn
+over that mosaic on :data:`ANNOTATIONS_TOPIC`. A live view
+(:class:`bench.live_view.LiveView`) given to the writer gets every message
+as it is written.
 """
 
 from __future__ import annotations
@@ -11,14 +15,18 @@ from __future__ import annotations
 import math
 from collections import deque
 
+import numpy as np
+
 from groundmap.datasets import ros_messages
 from groundmap.datasets.mcap_io import Ros2Writer
 from groundmap.datasets.session import Pose
 from groundmap.methods import Estimate, GroundMap
 
-from .tracker import GLOBAL, TRACK, WIDE, Step
+from .tracker import GLOBAL, LOST, PREDICTED, TRACK, WIDE, Step
 
 POSE_TOPIC = "/groundmap/pose"
+POSE_COV_TOPIC = "/groundmap/pose_cov"
+HYPOTHESES_TOPIC = "/groundmap/hypotheses"
 POSE_PX_TOPIC = "/groundmap/pose_px"
 MAP_TOPIC = "/groundmap/map"
 ANNOTATIONS_TOPIC = "/groundmap/annotations"
@@ -27,13 +35,29 @@ MAP_FRAME_ID = "map"
 #: How many past positions the drawn trail keeps.
 TRAIL_LENGTH = 300
 
-#: Footprint colour (RGBA) per mode: green tracked, yellow found in the wide window, orange global.
-MODE_COLOURS = {TRACK: (0.1, 0.9, 0.2, 1.0), WIDE: (1.0, 0.9, 0.1, 1.0), GLOBAL: (1.0, 0.6, 0.0, 1.0)}
+#: Footprint colour (RGBA) per mode: green tracked, yellow found in the wide window, orange global,
+#: grey carried by the motion alone, red lost.
+MODE_COLOURS = {TRACK: (0.1, 0.9, 0.2, 1.0), WIDE: (1.0, 0.9, 0.1, 1.0), GLOBAL: (1.0, 0.6, 0.0, 1.0),
+                PREDICTED: (0.6, 0.6, 0.6, 1.0), LOST: (1.0, 0.1, 0.1, 1.0)}
+#: Outline of the hypotheses other than the answer (white).
+HYPOTHESIS_COLOUR = (1.0, 1.0, 1.0, 0.9)
 def floor_pose(gmap: GroundMap, estimate: Estimate) -> Pose:
     """The estimate in floor metres: position through ``gmap.to_floor``, yaw plus the map's rotation."""
+    return map_to_floor(gmap, estimate.x_px, estimate.y_px, estimate.yaw)
+
+
+def map_to_floor(gmap: GroundMap, x_px: float, y_px: float, yaw: float) -> Pose:
+    """A map pose in floor metres (:meth:`GroundMap.to_floor`, the yaw turned by the map's rotation)."""
     m = gmap.floor_transform()
-    x_m, y_m = gmap.to_floor(estimate.x_px, estimate.y_px)
-    return Pose(x_m, y_m, estimate.yaw + math.atan2(m[1, 0], m[0, 0]))
+    x_m, y_m = gmap.to_floor(x_px, y_px)
+    return Pose(x_m, y_m, yaw + math.atan2(m[1, 0], m[0, 0]))
+
+
+def floor_covariance(gmap: GroundMap, covariance: np.ndarray) -> np.ndarray:
+    """A covariance of ``(x_px, y_px, yaw)`` carried to floor metres by the map's floor transform."""
+    jac = np.eye(3)
+    jac[:2, :2] = gmap.floor_transform()[:, :2]
+    return jac @ np.asarray(covariance, float) @ jac.T
 
 
 class TrackWriter(Ros2Writer):
@@ -48,13 +72,18 @@ class TrackWriter(Ros2Writer):
         like the first frame so that a player starts there.
     meta : dict, optional
         More of the ``groundmap`` metadata record (role ``track``).
+    live_view : LiveView, optional
+        Gets every message as it is written (``publish``) and each frame's
+        stamp (``broadcast_time``).
     """
 
-    def __init__(self, path, gmap: GroundMap, *, meta: dict | None = None):
+    def __init__(self, path, gmap: GroundMap, *, meta: dict | None = None, live_view=None):
         gmap.floor_transform()   # a map without floor poses fails here, before the file is begun
         super().__init__(path, role="track", mm_per_px=gmap.mm_per_px,
-                         meta={"method": gmap.method, **(meta or {})}, image_format="png")
+                         meta={"method": gmap.method, **(meta or {})}, image_format="png",
+                         mirror=live_view.publish if live_view is not None else None)
         self.gmap = gmap
+        self.live_view = live_view
         self.poses_written = 0
         self._map_written = False
         # encoded now (a 2000×2000 PNG takes ~0.1 s), written with the first frame's stamp
@@ -66,19 +95,33 @@ class TrackWriter(Ros2Writer):
         """Write one frame's answer, stamped like the frame (the map first, once).
 
         A located answer gives a pose on :data:`POSE_TOPIC` and
-        :data:`POSE_PX_TOPIC`; every frame gets a drawing on
-        :data:`ANNOTATIONS_TOPIC` (the footprint only when located).
+        :data:`POSE_PX_TOPIC`, and with a covariance one on
+        :data:`POSE_COV_TOPIC`; a tracker of several hypotheses lists them on
+        :data:`HYPOTHESES_TOPIC` every frame (none when lost); every frame
+        gets a drawing on :data:`ANNOTATIONS_TOPIC` (the footprint only when
+        located).
         """
+        if self.live_view is not None:
+            self.live_view.broadcast_time(stamp_ns)
         if not self._map_written:
             self.write_map(stamp_ns)
         estimate = step.estimate
         if estimate.located:
-            self.add_pose(POSE_TOPIC, stamp_ns, floor_pose(self.gmap, estimate), frame_id=FLOOR_FRAME_ID)
+            pose = floor_pose(self.gmap, estimate)
+            self.add_pose(POSE_TOPIC, stamp_ns, pose, frame_id=FLOOR_FRAME_ID)
+            if step.covariance is not None:
+                self.add_pose_with_covariance(POSE_COV_TOPIC, stamp_ns, pose,
+                                              floor_covariance(self.gmap, step.covariance),
+                                              frame_id=FLOOR_FRAME_ID)
             self.add_pose(POSE_PX_TOPIC, stamp_ns, Pose(estimate.x_px, estimate.y_px, estimate.yaw),
                           frame_id=MAP_FRAME_ID)
             self._trail.append((estimate.x_px, estimate.y_px))
             self._trail_points.append(self._point(estimate.x_px, estimate.y_px))
             self.poses_written += 1
+        if step.covariance is not None or step.hypotheses:
+            poses = [map_to_floor(self.gmap, x, y, yaw) for x, y, yaw, _ in step.hypotheses]
+            self.add_serialized(HYPOTHESES_TOPIC, ros_messages.POSE_ARRAY, stamp_ns,
+                                self.encoder.pose_array(stamp_ns, poses, FLOOR_FRAME_ID))
         self.add_message(ANNOTATIONS_TOPIC, ros_messages.IMAGE_ANNOTATIONS, stamp_ns,
                          self._drawing(stamp_ns, step, image_size))
 
@@ -98,7 +141,7 @@ class TrackWriter(Ros2Writer):
         return self.message_type("foxglove_msgs/msg/Point2")(x=float(x_px) + 0.5, y=float(y_px) + 0.5)
 
     def _drawing(self, stamp_ns: int, step: Step, image_size: tuple[int, int]):
-        """Foxglove ``ImageAnnotations`` over the map: footprint, centre, trail and a label."""
+        """Foxglove ``ImageAnnotations`` over the map: footprint, centre, trail, hypotheses and a label."""
         t = self.message_type
         sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
         stamp = t("builtin_interfaces/msg/Time")(sec=sec, nanosec=nanosec)
@@ -114,6 +157,13 @@ class TrackWriter(Ros2Writer):
         colour = MODE_COLOURS[step.mode]
         shapes = [lines(ros_messages.LINE_STRIP, list(self._trail_points), (0.2, 0.5, 1.0, 0.8))]
         circles, label = [], f"{step.mode} {estimate.confidence:.2f}"
+        if step.covariance is not None:
+            label = (f"{step.mode}, confident" if step.confident else
+                     f"{step.mode}, {len(step.hypotheses)} hypotheses")
+        for x, y, _, _ in step.hypotheses[1:]:
+            circles.append(t("foxglove_msgs/msg/CircleAnnotation")(
+                timestamp=stamp, position=point(x, y), diameter=24.0, thickness=2.0,
+                fill_color=Color(0.0, 0.0, 0.0, 0.0), outline_color=Color(*HYPOTHESIS_COLOUR)))
         if estimate.located:
             corners = footprint(estimate, image_size)
             shapes.append(lines(ros_messages.LINE_LOOP, [point(x, y) for x, y in corners], colour))
@@ -122,7 +172,7 @@ class TrackWriter(Ros2Writer):
                 fill_color=Color(*colour), outline_color=Color(*colour)))
             where = point(*corners[0])
         else:
-            label = "not located"
+            label = "lost" if step.mode == LOST else "not located"
             where = point(*(self._trail[-1] if self._trail else (0.0, 0.0)))
         text = t("foxglove_msgs/msg/TextAnnotation")(
             timestamp=stamp, position=where, text=label, font_size=28.0,

@@ -61,7 +61,7 @@ class MeanMosaicNCC(Method):
                          placements=placements, frame_poses=poses, frame_size=(h, w),
                          mm_per_px=survey.mm_per_px, method=self.name, config=self.config_dict())
 
-    def locate(self, gmap, image, *, near=None, radius_px=None) -> Estimate:
+    def locate(self, gmap, image, *, near=None, radius_px=None, candidates=1) -> Estimate:
         self.check_map(gmap)
         query = to_gray(image)
         th, tw = query.shape
@@ -76,4 +76,4 @@ class MeanMosaicNCC(Method):
         second = float(others.max())
         confidence = float(np.clip((best - second) / max(best, 1e-6), 0, 1))
         return Estimate(col + (tw - 1) / 2, row + (th - 1) / 2, 0.0, best, confidence,
-                        best >= self.config.min_score)
+                        best >= self.config.min_score).answer_as_candidates(candidates)

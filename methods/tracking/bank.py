@@ -1,0 +1,238 @@
+"""Track a robot on the map with a small bank of hypotheses, odometry between frames, map matches to correct.
+
+Why a bank of hypotheses and not a particle filter: a map match is sharp (a
+fraction of a pixel) and costs about a millisecond per place, so what the
+tracker must represent is a handful of distinct places (the true one and the
+copies of a repeated floor), each known to a pixel, not a smooth spread.
+A particle filter would spend hundreds of particles to describe each of
+those peaks and still need a match per cluster; a Kalman filter per
+hypothesis describes each with three numbers and a covariance, and the
+bank's size is the number of places the map cannot yet tell apart.
+
+Each frame (:meth:`HypothesisTracker.step`):
+
+1. every hypothesis is moved by the camera's motion (odometry, or the
+   picture's own shift) and its covariance grows by the motion's noise;
+2. the frame, turned back by the hypothesis's yaw, is matched in a window
+   of three standard deviations around it (``Method.locate(near=…,
+   radius_px=…)``); a match off the window's edge that the method calls
+   ``located``, or that scores at least :data:`CONFIRM_RATIO` of the
+   hypothesis's best match so far, confirms and corrects it, otherwise it misses
+   (a window holds a few hundred placements, not the whole map's: the
+   whole map's threshold, raised by a floor's copies, would refuse true
+   matches there);
+3. when no hypothesis is confirmed, the map is searched globally for the
+   best distinct candidates (``Estimate.candidates``); the located ones
+   become hypotheses, or, when the method locates none (on a repeated floor
+   the copies raise its threshold above a true match), those scoring at
+   least :data:`CONFIRM_RATIO` of the best. They stay in the bank until
+   driving tells them apart: a copy soon fails its window, the true place
+   keeps matching. A turned robot is searched at the predicted yaw first,
+   then at yaws around it, a few per frame;
+4. hypotheses that missed :data:`MAX_MISSES` frames in a row are dropped.
+
+The answer is the hypothesis confirmed longest, with its covariance widened
+by the spread of the other confirmed ones. It is **confident** only when it
+is *anchored* (one of its matches passed the method's located decision, a
+test of uniqueness over the whole map, and it has been followed since), was
+confirmed in :data:`MIN_SUPPORT` frames in a row, and no other hypothesis (a
+copy) was confirmed in this frame: a place the tracker cannot tell from a
+copy is reported, but never as confident. With no hypothesis left the
+tracker is **lost** and reports no pose until a global search finds one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import cv2
+import numpy as np
+
+from groundmap.methods import Estimate, GroundMap, Method
+from groundmap.methods.estimate import Candidate
+from groundmap.methods.core.features import to_gray
+
+from .hypotheses import MATCH_SIGMA_YAW, Hypothesis
+from .motion import Motion, OdometryMotion, VisualMotion
+from .tracker import GLOBAL, LOST, PREDICTED, TRACK, Step
+
+#: A windowed match scoring at least this share of the hypothesis's best match confirms it: a
+#: window that misses the true place still has a best peak, but far below a true match (on the
+#: default floor true matches score ~0.99, the best of a window missing them ~0.55-0.7).
+CONFIRM_RATIO = 0.9
+#: A hypothesis not confirmed this many frames in a row is dropped.
+MAX_MISSES = 3
+#: Frames in a row a hypothesis must be confirmed before its pose is called confident.
+MIN_SUPPORT = 3
+#: The window is this many standard deviations of the hypothesis's position...
+WINDOW_SIGMAS = 3.0
+#: ... plus this margin (px; the answer must lie off the window's edge), within these bounds.
+WINDOW_MARGIN_PX = 2.0
+MIN_WINDOW_PX = 3.0
+MAX_WINDOW_PX = 64.0
+#: An answer this close (px) to the window's edge is taken for a match beyond it.
+EDGE_PX = 1.0
+#: Two hypotheses closer than this (px) are one.
+MERGE_PX = 6.0
+#: The bank holds at most this many hypotheses (the best-confirmed are kept).
+MAX_HYPOTHESES = 8
+#: A hypothesis born of a global search is placed to about a pixel (the search's sub-pixel peak,
+#: with the residual turn not yet corrected).
+BORN_SIGMA_PX = 1.0
+#: Candidates asked of a global search.
+CANDIDATES = 4
+#: A lost tracker searches the map at yaws this far apart (the method's own yaw search covers
+#: a few degrees either side of the turn it is given)...
+YAW_STEP = math.radians(8.0)
+#: ... at most this many global searches a frame (a lost robot still answers every frame).
+SEARCHES_PER_FRAME = 3
+
+
+def turned_crop(gray: np.ndarray, yaw: float, shape: tuple[int, int]) -> np.ndarray:
+    """The centre of ``gray`` resampled along the map's axes, for a picture whose axes lie at ``yaw``.
+
+    Crop pixel (a, b) (offsets from its centre) shows image point
+    ``centre + R(−yaw)·(a, b)``: the floor as the map holds it, so that the
+    method need only find a small residual turn.
+    """
+    h, w = shape
+    c, s = math.cos(yaw), math.sin(yaw)
+    cx, cy = (gray.shape[1] - 1) / 2, (gray.shape[0] - 1) / 2
+    a0, b0 = (w - 1) / 2, (h - 1) / 2
+    warp = np.array([[c, s, cx - c * a0 - s * b0], [-s, c, cy + s * a0 - c * b0]])
+    return cv2.warpAffine(gray, warp, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
+def crop_shape(frame_shape: tuple[int, int]) -> tuple[int, int]:
+    """The largest 3:4 crop (multiples of 8 px) that stays inside the frame at any turn."""
+    diagonal = min(frame_shape[:2])
+    h = int(diagonal * 3 / 5) // 8 * 8
+    return h, h * 4 // 3
+
+
+class HypothesisTracker:
+    """Follow a camera over a map under several hypotheses (see the module docstring).
+
+    Parameters
+    ----------
+    method : Method
+        The method that built ``gmap``.
+    gmap : GroundMap
+    motion : OdometryMotion or VisualMotion, optional
+        Where the motion between frames comes from; default the frames' own
+        shift (:class:`VisualMotion`).
+    candidates : int
+        Distinct places asked of a global search (``Estimate.candidates``).
+    """
+
+    def __init__(self, method: Method, gmap: GroundMap, *, motion: OdometryMotion | VisualMotion | None = None,
+                 candidates: int = CANDIDATES):
+        method.check_map(gmap)
+        self.method, self.gmap = method, gmap
+        self.motion = motion if motion is not None else VisualMotion(gmap.mm_per_px)
+        self.candidates = int(candidates)
+        self.px_per_m = 1000.0 / gmap.mm_per_px
+        self.hypotheses: list[Hypothesis] = []
+        self.frame = 0
+        self._sweep = 0            # yaws of the global sweep tried since the last relocalisation
+        self._sweep_yaw = 0.0      # the yaw the sweep is centred on
+        self._turn_rate = 0.0      # rad per frame, carried on when the motion measures no turn
+
+    def expects_global(self, ahead: int) -> bool:
+        """Never known ahead (a miss is seen only when its window is searched): no search workers."""
+        return False
+
+    def step(self, image: np.ndarray, stamp_ns: int, searched=None) -> Step:
+        """Answer one frame stamped ``stamp_ns`` (``searched`` is not used: see :meth:`expects_global`)."""
+        gray = to_gray(image) if image.ndim == 3 else image
+        motion = self.motion.step(int(stamp_ns), gray)
+        if motion is not None and not motion.measured_yaw:
+            motion = Motion(motion.du_m, motion.dv_m, self._turn_rate, False)
+        shape = crop_shape(gray.shape)
+        spent = 0.0
+        confirmed: list[Hypothesis] = []
+        windows: dict[int, float] = {}
+        prior = None
+        for h in self.hypotheses:
+            if motion is not None:
+                h.predict(motion, self.motion.noise, self.px_per_m)
+            prior = prior or (h.x, h.y)
+            radius = min(max(WINDOW_SIGMAS * h.sigma_px + WINDOW_MARGIN_PX, MIN_WINDOW_PX), MAX_WINDOW_PX)
+            windows[id(h)] = radius
+            start = time.perf_counter()
+            found = self.method.locate(self.gmap, turned_crop(gray, h.yaw, shape), near=(h.x, h.y),
+                                       radius_px=radius)
+            spent += time.perf_counter() - start
+            reach = max(abs(found.x_px - h.x), abs(found.y_px - h.y))
+            matches = found.located or (found.score > 0 and found.score >= CONFIRM_RATIO * h.best_score)
+            if matches and reach < radius - EDGE_PX:
+                if motion is not None and not motion.measured_yaw and h is self.hypotheses[0]:
+                    self._turn_rate += found.yaw   # the turn the carried rate missed
+                h.correct(found.x_px, found.y_px, h.yaw + found.yaw, found.score, found.located)
+                confirmed.append(h)
+            else:
+                h.miss()
+        born, searches = [], 0
+        if not confirmed:
+            born, searches, seconds = self._relocalise(gray, shape)
+            spent += seconds
+        self.hypotheses = self._pruned(self.hypotheses + born)
+        self.frame += 1
+        return self._answer(confirmed, born, windows, spent, searches, prior)
+
+    def _relocalise(self, gray: np.ndarray, shape) -> tuple[list[Hypothesis], int, float]:
+        """Global searches at the yaws of the sweep: the predicted yaw first, then around it."""
+        if self._sweep == 0 and self.hypotheses:
+            self._sweep_yaw = self.hypotheses[0].yaw
+        born, spent, searches = [], 0.0, 0
+        while searches < SEARCHES_PER_FRAME and not born:
+            k = self._sweep
+            yaw = self._sweep_yaw + (k + 1) // 2 * YAW_STEP * (1 if k % 2 else -1)
+            self._sweep = 0 if (k + 2) // 2 * YAW_STEP > math.pi else k + 1
+            start = time.perf_counter()
+            found = self.method.locate(self.gmap, turned_crop(gray, yaw, shape), candidates=self.candidates)
+            spent += time.perf_counter() - start
+            searches += 1
+            places = found.candidates or (Candidate(found.x_px, found.y_px, found.yaw, found.score,
+                                                    found.located),)
+            located = [c for c in places if c.located]
+            chosen = located or [c for c in places if c.score > 0 and c.score >= CONFIRM_RATIO * places[0].score]
+            for c in chosen:
+                h = Hypothesis(c.x_px, c.y_px, yaw + c.yaw, born=self.frame, score=c.score, best_score=c.score, support=1,
+                               anchored=c.located)
+                h.cov = np.diag([BORN_SIGMA_PX ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
+                born.append(h)
+        if born:
+            self._sweep = 0
+        return born, searches, spent
+
+    def _pruned(self, hypotheses: list[Hypothesis]) -> list[Hypothesis]:
+        """Drop the hypotheses that missed too often, merge those at one place, keep the best few."""
+        alive = [h for h in hypotheses if h.misses < MAX_MISSES]
+        alive.sort(key=lambda h: (-h.support, h.misses, -h.score))
+        kept: list[Hypothesis] = []
+        for h in alive:
+            if all(h.distance_px(k) > MERGE_PX for k in kept):
+                kept.append(h)
+        return kept[:MAX_HYPOTHESES]
+
+    def _answer(self, confirmed, born, windows, spent, searches, prior) -> Step:
+        listed = tuple((h.x, h.y, h.yaw, h.support) for h in self.hypotheses)
+        if not self.hypotheses:
+            return Step(Estimate.not_located(), LOST, searches > 0, prior, spent, None,
+                        covariance=None, confident=False, hypotheses=listed)
+        best = self.hypotheses[0]
+        seen = [h for h in self.hypotheses if any(h is c for c in confirmed + born)]
+        cov = best.cov.copy()
+        for h in seen:
+            if h is not best:
+                d = np.array([h.x - best.x, h.y - best.y, math.remainder(h.yaw - best.yaw, math.tau)])
+                cov += np.outer(d, d) / len(seen)
+        copies = [h for h in seen if h is not best and h.distance_px(best) > MERGE_PX]
+        is_confirmed = any(best is c for c in confirmed)
+        confident = is_confirmed and best.anchored and best.support >= MIN_SUPPORT and not copies
+        mode = TRACK if is_confirmed else GLOBAL if any(best is b for b in born) else PREDICTED
+        estimate = Estimate(best.x, best.y, best.yaw, best.score, 1.0 / max(len(seen), 1), True)
+        return Step(estimate, mode, searches > 0 and bool(windows), prior, spent, windows.get(id(best)),
+                    covariance=cov, confident=confident, hypotheses=listed)

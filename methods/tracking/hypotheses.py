@@ -1,0 +1,99 @@
+"""One hypothesis of where the camera is: a pose on the map with a covariance, moved and corrected.
+
+A small Kalman filter per hypothesis: the state is ``(x_px, y_px, yaw)`` in
+the map (yaw of the image axes relative to the map axes), the prediction
+moves it by the camera's motion (:mod:`.motion`), the correction takes a
+windowed map match as a direct measurement of all three.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .motion import Motion, MotionNoise
+
+#: A map match places the picture to a fraction of a pixel (sub-pixel peak) and its yaw to a
+#: fraction of a degree; these are the measurement's standard deviations.
+MATCH_SIGMA_PX = 0.5
+MATCH_SIGMA_YAW = math.radians(0.5)
+
+
+@dataclass
+class Hypothesis:
+    """A place the camera may be: pose, covariance and how well the map has borne it out.
+
+    Attributes
+    ----------
+    x, y : float
+        Map pixels of the image centre.
+    yaw : float
+        Image axes relative to the map axes, radians.
+    cov : ndarray (3, 3)
+        Covariance of ``(x, y, yaw)`` (px², px·rad, rad²).
+    support : int
+        Frames in a row whose map match confirmed it.
+    misses : int
+        Frames in a row it was not confirmed.
+    score : float
+        Score of its last confirming match.
+    best_score : float
+        The best score of its matches: the bar a new match is held to
+        (against the last one, a copy drifting out of step could lower
+        the bar frame by frame).
+    born : int
+        Frame index at which it was made (a global candidate).
+    anchored : bool
+        One of its matches passed the method's located decision (a global
+        uniqueness test), and it has been followed without a break since.
+    """
+
+    x: float
+    y: float
+    yaw: float
+    cov: np.ndarray = field(default_factory=lambda: np.diag([MATCH_SIGMA_PX ** 2] * 2 + [MATCH_SIGMA_YAW ** 2]))
+    support: int = 0
+    misses: int = 0
+    score: float = 0.0
+    best_score: float = 0.0
+    born: int = 0
+    anchored: bool = False
+
+    @property
+    def sigma_px(self) -> float:
+        """Standard deviation of the position along its worst axis, px."""
+        return float(math.sqrt(max(np.linalg.eigvalsh(self.cov[:2, :2]).max(), 0.0)))
+
+    def predict(self, motion: Motion, noise: MotionNoise, px_per_m: float) -> None:
+        """Move by ``motion`` (camera axes) and grow the covariance by its noise."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        du, dv = motion.du_m * px_per_m, motion.dv_m * px_per_m
+        self.x += c * du - s * dv
+        self.y += s * du + c * dv
+        self.yaw += motion.dyaw
+        jac = np.array([[1.0, 0.0, -s * du - c * dv], [0.0, 1.0, c * du - s * dv], [0.0, 0.0, 1.0]])
+        var_t, var_r = noise.variances(motion)
+        self.cov = jac @ self.cov @ jac.T + np.diag([var_t * px_per_m ** 2] * 2 + [var_r])
+
+    def correct(self, x: float, y: float, yaw: float, score: float, located: bool) -> None:
+        """Fuse a map match at ``(x, y, yaw)`` (Kalman update, measurement of the whole state)."""
+        meas = np.diag([MATCH_SIGMA_PX ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
+        gain = self.cov @ np.linalg.inv(self.cov + meas)
+        innovation = np.array([x - self.x, y - self.y, math.remainder(yaw - self.yaw, math.tau)])
+        self.x, self.y, self.yaw = np.array([self.x, self.y, self.yaw]) + gain @ innovation
+        self.cov = (np.eye(3) - gain) @ self.cov
+        self.cov = 0.5 * (self.cov + self.cov.T)
+        self.support += 1
+        self.misses = 0
+        self.score = float(score)
+        self.best_score = max(self.best_score, self.score)
+        self.anchored = self.anchored or bool(located)
+
+    def miss(self) -> None:
+        self.support = 0
+        self.misses += 1
+
+    def distance_px(self, other: "Hypothesis") -> float:
+        return math.hypot(self.x - other.x, self.y - other.y)

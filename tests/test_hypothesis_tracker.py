@@ -1,0 +1,164 @@
+"""The hypothesis tracker: odometry fused with map matches, a kidnap recovered, a copy never trusted."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from mcap_support import STEP, T0, PlantedFloor
+
+from groundmap import methods
+from groundmap.datasets.session import Frame, Pose, Session
+from groundmap.methods.tracking.bank import CONFIRM_RATIO, MIN_SUPPORT, HypothesisTracker, crop_shape
+from groundmap.methods.tracking.motion import OdometryMotion, VisualMotion, relative_motion
+from groundmap.methods.tracking.run import run_track
+from groundmap.methods.tracking.tracker import LOST, TRACK
+
+#: Half-size (texture px) of the block copied elsewhere on the floor with copies.
+COPY_HALF = (52, 40)
+
+
+def robust_method():
+    """The default method's family with the located decision the tracker relies on, calibrated for
+    the crop the tracker cuts from 120×160 frames."""
+    return methods.get("i20_ratio", robust=True, yaw_search="phase",
+                       calibrate_shapes=(crop_shape(PlantedFloor.FRAME),), null_queries=100)
+
+
+@pytest.fixture(scope="module")
+def floor():
+    return PlantedFloor(seed=3)
+
+
+@pytest.fixture(scope="module")
+def gmap(floor):
+    return robust_method().build_map(floor.survey)
+
+
+def copied_floor(source_centre, copy_centre) -> PlantedFloor:
+    """A planted floor whose block around ``source_centre`` is repeated around ``copy_centre``, surveyed
+    after the copy (a print repeated on a laminate)."""
+    floor = PlantedFloor(seed=5)
+    (x0, y0), (x1, y1) = (map(int, source_centre)), (map(int, copy_centre))
+    hx, hy = COPY_HALF
+    floor.texture[y1 - hy:y1 + hy, x1 - hx:x1 + hx] = floor.texture[y0 - hy:y0 + hy, x0 - hx:x0 + hx]
+    floor.survey = Session([Frame(f.index, f.stamp_ns, floor.cut(_centre(floor, f.pose)), f.pose)
+                            for f in floor.survey.frames], floor.MM_PER_PX, "survey", floor.survey.meta)
+    return floor
+
+
+def _centre(floor, pose: Pose):
+    s = floor.MM_PER_PX / 1000.0
+    return pose.x_m / s + floor.origin[0], pose.y_m / s + floor.origin[1]
+
+
+def drifting_odometry(poses: list[Pose], *, scale: float = 1.03, turn_per_m: float = 0.02,
+                      frozen: int | None = None) -> list[tuple[int, Pose]]:
+    """Odometry of a robot driving ``poses``: each step's length 3 % long and a slow turn, as worn
+    wheels give; at frame ``frozen`` (a kidnap) the wheels do not turn at all."""
+    x = y = yaw = 0.0
+    out = [(T0, Pose(x, y, yaw))]
+    for k in range(1, len(poses)):
+        step = relative_motion(poses[k - 1], poses[k])
+        if k != frozen:
+            du, dv = step.du_m * scale, step.dv_m * scale
+            x += math.cos(yaw) * du - math.sin(yaw) * dv
+            y += math.sin(yaw) * du + math.cos(yaw) * dv
+            yaw += step.dyaw + turn_per_m * step.distance_m
+        out.append((T0 + k * STEP, Pose(x, y, yaw)))
+    return out
+
+
+def errors_px(floor, gmap, summary, centres):
+    truth = np.array([floor.to_map(gmap, c) for c in centres])
+    found = np.array([(s.estimate.x_px, s.estimate.y_px) for s in summary.steps])
+    return np.hypot(*(found - truth).T)
+
+
+def loop(n: int):
+    """Centres (texture px) driving right, then down, 2 px a frame, inside the surveyed area."""
+    path = [(110.5 + 2 * k, 100.5) for k in range(n // 2)]
+    return path + [(path[-1][0], 100.5 + 2 * k) for k in range(1, n - len(path) + 1)]
+
+
+def test_odometry_and_map_matches_follow_a_drive(floor, gmap):
+    centres = loop(40)
+    frames = floor.path(centres)
+    tracker = HypothesisTracker(robust_method(), gmap,
+                                motion=OdometryMotion(drifting_odometry([f.pose for f in frames])))
+    summary = run_track(frames, tracker, progress=False)
+    errors = errors_px(floor, gmap, summary, centres)
+    assert errors.max() < 1.0
+    steps = summary.steps
+    assert [s.mode for s in steps[1:]] == [TRACK] * (len(steps) - 1)
+    assert [s.confident for s in steps[:MIN_SUPPORT + 1]] == [False] * (MIN_SUPPORT - 1) + [True, True]
+    assert all(s.confident for s in steps[MIN_SUPPORT:])
+    # The window follows the odometry's uncertainty, a few pixels, not a motion-sized guess.
+    assert max(s.radius_px for s in steps[1:]) < 8.0
+    # A covariance of a fraction of a pixel: the match's, not the odometry's drift.
+    assert all(np.sqrt(np.linalg.eigvalsh(s.covariance[:2, :2]).max()) < 1.0 for s in steps[1:])
+
+
+def test_without_odometry_the_frames_own_shift_moves_the_hypothesis(floor, gmap):
+    centres = loop(30)
+    tracker = HypothesisTracker(robust_method(), gmap, motion=VisualMotion(floor.MM_PER_PX))
+    summary = run_track(floor.path(centres), tracker, progress=False)
+    assert errors_px(floor, gmap, summary, centres).max() < 1.0
+    assert summary.tracked == len(centres) - 1 and all(s.confident for s in summary.steps[MIN_SUPPORT:])
+
+
+def test_a_kidnap_is_noticed_at_once_and_recovered_within_a_few_frames(floor, gmap):
+    before = [(110.5 + 2 * k, 100.5) for k in range(12)]
+    after = [(190.5, 160.5 + 2 * k) for k in range(12)]   # lifted and put down 100 px away
+    centres = before + after
+    frames = floor.path(centres)
+    odometry = drifting_odometry([f.pose for f in frames], frozen=len(before))
+    summary = run_track(frames, HypothesisTracker(robust_method(), gmap, motion=OdometryMotion(odometry)),
+                        progress=False)
+    errors = errors_px(floor, gmap, summary, centres)
+    confident = np.array([s.confident for s in summary.steps])
+    assert not confident[errors > 1.0].any()          # never confident while wrong
+    kidnap = len(before)
+    assert not confident[kidnap]
+    recovered = next(k for k in range(kidnap, len(centres)) if confident[k]) - kidnap
+    assert recovered <= MIN_SUPPORT
+    assert (errors[kidnap + recovered:] < 1.0).all() and confident[kidnap + recovered:].all()
+
+
+def test_a_copy_keeps_the_pose_unconfident_until_driving_tells_them_apart():
+    source, copy = (95.5, 120.5), (215.5, 120.5)
+    floor = copied_floor(source, copy)
+    method = robust_method()
+    gmap = method.build_map(floor.survey)
+    # The method's candidates name both places, scoring alike; the copies raised its located threshold
+    # (its null samples found them) above both, so it claims neither.
+    found = method.locate(gmap, floor.cut(copy)[24:96, 32:128], candidates=3)
+    first, second = found.candidates[:2]
+    places = sorted((c.x_px, c.y_px) for c in (first, second))
+    assert np.allclose(places, sorted(floor.to_map(gmap, p) for p in (source, copy)), atol=1.0)
+    assert second.score >= CONFIRM_RATIO * first.score and not found.located
+    # The robot starts on the copy and drives down, out of the repeated block.
+    centres = [(copy[0], copy[1] + 2 * k) for k in range(30)]
+    frames = floor.path(centres)
+    tracker = HypothesisTracker(method, gmap, motion=OdometryMotion([(f.stamp_ns, f.pose) for f in frames]))
+    summary = run_track(frames, tracker, progress=False)
+    errors = errors_px(floor, gmap, summary, centres)
+    steps = summary.steps
+    assert len(steps[0].hypotheses) == 2 and not steps[0].confident
+    confident = np.array([s.confident for s in steps])
+    assert not confident[errors > 1.0].any()
+    ambiguous = [k for k, s in enumerate(steps) if len(s.hypotheses) > 1]
+    assert ambiguous and not confident[ambiguous].any()
+    # Out of the block the copy fails its window, and the true place is trusted again.
+    assert confident[-5:].all() and (errors[-5:] < 1.0).all() and len(steps[-1].hypotheses) == 1
+
+
+def test_a_frame_without_texture_loses_the_tracker(floor, gmap):
+    frames = floor.path(loop(6))
+    flat = np.full_like(frames[0].image, 128)
+    frames += [Frame(len(frames) + k, frames[-1].stamp_ns + (k + 1) * STEP, flat, None) for k in range(4)]
+    summary = run_track(frames, HypothesisTracker(robust_method(), gmap), progress=False)
+    modes = [s.mode for s in summary.steps]
+    assert modes[-1] == LOST and not summary.steps[-1].estimate.located and not summary.steps[-1].confident
+    assert summary.lost >= 1
