@@ -10,6 +10,7 @@ from pathlib import Path
 from groundmap.datasets.cli_args import SESSION_HELP, count, fraction, non_negative, non_negative_int, positive
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.outputs import check_output
+from groundmap.datasets.session import Frame
 
 CAMERA_PREFIX = "camera:"
 HYPOTHESES, WINDOW = "hypotheses", "window"
@@ -50,6 +51,9 @@ def register(subparsers) -> None:
                    help=f"session to follow ({SESSION_HELP}), or camera:DEVICE for a live "
                         "camera (camera:0, camera:/dev/video2); Ctrl-C ends a live run and finishes --out")
     t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
+    t.add_argument("--tum", type=Path, default=None,
+                   help="also write the reported poses (floor metres) as a TUM trajectory, "
+                        "`timestamp tx ty tz qx qy qz qw` a line, for evo and SLAM evaluation scripts")
     t.add_argument("--force", action="store_true", help="overwrite --out (and --tum) if it exists")
     t.add_argument("--tracker", choices=(HYPOTHESES, WINDOW), default=HYPOTHESES,
                    help=f"{HYPOTHESES}: odometry and map matches under several hypotheses (default); "
@@ -137,8 +141,12 @@ def _session_frames(args):
         warn_about(bag, report)
         odometry = topic_poses(bag, odometry_topic) if odometry_topic else None
     frames = session.frames
-    if odometry_topic is not None and truth_topic == odometry_topic and args.pose_topic is None:
-        frames = [f.__class__(f.index, f.stamp_ns, f.image, None) for f in frames]
+    if "true_poses" in session.meta and args.pose_topic is None:
+        from groundmap.datasets.synthetic.drive_sessions import true_pose_session
+
+        frames = true_pose_session(session).frames   # a simulated drive: its frames' poses are odometry
+    elif odometry_topic is not None and truth_topic == odometry_topic and args.pose_topic is None:
+        frames = [Frame(f.index, f.stamp_ns, f.image, None) for f in frames]   # odometry is no truth
     if odometry is not None and len(odometry) < 2:
         raise UserError(f"{args.source}: odometry topic {odometry_topic} holds {len(odometry)} readable pose(s); "
                         "need at least two, or pass --no-odometry")
@@ -182,8 +190,10 @@ def track_command(args) -> int:
     from .live_view import LiveView, paced
 
     camera = args.source.startswith(CAMERA_PREFIX)
-    check_output(args.out, force=args.force, inputs=[args.map_file, *([] if camera else [args.source])],
-                 example="track.mcap")
+    inputs = [args.map_file, *([] if camera else [args.source])]
+    check_output(args.out, force=args.force, inputs=inputs, example="track.mcap")
+    if args.tum is not None:
+        check_output(args.tum, force=args.force, inputs=inputs, option="--tum", example="track.tum")
     if camera and args.workers:
         raise UserError(f"--workers {args.workers}: a live camera is tracked frame by frame (reading it ahead "
                         "would delay every answer); leave --workers out")
@@ -222,6 +232,8 @@ def track_command(args) -> int:
                 view.hold()
     finally:
         close()
+    if args.tum is not None:
+        _write_tum(args, gmap, summary)
     report = {"source": args.source, "map": str(args.map_file), "method": gmap.method, "tracker": args.tracker,
               "odometry": odometry is not None, "out": str(args.out), "poses_written": writer.poses_written,
               "search_workers": workers, **summary.to_dict()}
@@ -230,6 +242,17 @@ def track_command(args) -> int:
         return 0
     print(format_track(report))
     return 0
+
+
+def _write_tum(args, gmap, summary) -> None:
+    """The reported poses of the run (located frames, floor metres) as a TUM trajectory."""
+    from groundmap.datasets.tum import write_tum
+    from groundmap.methods.tracking.writer import floor_pose
+
+    poses = [(stamp, floor_pose(gmap, step.estimate)) for stamp, step in zip(summary.stamps, summary.steps)
+             if step.estimate.located]
+    write_tum(args.tum, poses, comment=f"groundmap track {args.source} in {args.map_file} ({gmap.method}, "
+                                       f"{args.tracker} tracker): reported poses, floor metres")
 
 
 def format_track(report: dict) -> str:

@@ -43,6 +43,7 @@ class TrackSummary:
     seconds: float = 0.0
     stopped_by: str = "end"   # "end" of the input or "interrupt" (Ctrl-C)
     steps: list[Step] = field(default_factory=list, repr=False)
+    stamps: list[int] = field(default_factory=list, repr=False)
     errors_mm: list[float] = field(default_factory=list, repr=False)
 
     @property
@@ -78,7 +79,7 @@ class TrackSummary:
                 "median_error_mm": rounded(self.median_error_mm, 3), "poses_with_truth": len(self.errors_mm),
                 "stopped_by": self.stopped_by}
 
-    def add(self, step: Step, error_mm: float | None) -> None:
+    def add(self, step: Step, error_mm: float | None, stamp_ns: int = 0) -> None:
         self.frames += 1
         self.located += step.estimate.located
         self.tracked += step.mode == TRACK
@@ -88,6 +89,7 @@ class TrackSummary:
         self.confident += bool(step.confident)
         self.lost += step.mode == LOST
         self.steps.append(step)
+        self.stamps.append(int(stamp_ns))
         if error_mm is not None:
             self.errors_mm.append(error_mm)
 
@@ -130,7 +132,7 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
                 if writer is not None:
                     with interrupts_deferred():
                         writer.add(frame.stamp_ns, step, frame.image.shape[:2])
-                summary.add(step, _error_mm(tracker.gmap, step.estimate, frame.pose))
+                summary.add(step, _error_mm(tracker.gmap, step.estimate, frame.pose), frame.stamp_ns)
                 bar.update(1)
         except KeyboardInterrupt:
             summary.stopped_by = "interrupt"

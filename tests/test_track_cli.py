@@ -1,0 +1,109 @@
+"""groundmap track with odometry: TUM and MCAP outputs read back, and the live view served to a real client."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap_support import PlantedFloor
+from rosbags.highlevel import AnyReader
+from test_hypothesis_tracker import drifting_odometry, loop, robust_method
+from test_live_view import FoxgloveClient, foxglove_client
+
+from groundmap.bench.main import main
+from groundmap.datasets import ros_messages
+from groundmap.datasets.mcap_io import ODOMETRY_TOPIC, SessionWriter
+from groundmap.datasets.message_decoding import typestore
+from groundmap.datasets.tum import read_tum
+from groundmap.methods.tracking.writer import HYPOTHESES_TOPIC, POSE_COV_TOPIC, POSE_TOPIC
+
+
+@pytest.fixture(scope="module")
+def drive(tmp_path_factory):
+    """A map and a recorded drive: images, true poses on /robot/pose, drifting odometry on /odom."""
+    folder = tmp_path_factory.mktemp("drive")
+    floor = PlantedFloor(seed=3)
+    robust_method().build_map(floor.survey).save(folder / "floor.gmap")
+    frames = floor.path(loop(20))
+    odometry = drifting_odometry([f.pose for f in frames])
+    with SessionWriter(folder / "drive.mcap", role="queries", mm_per_px=floor.MM_PER_PX,
+                       image_format="png") as writer:
+        for frame, (stamp, pose) in zip(frames, odometry):
+            writer.add_odometry(ODOMETRY_TOPIC, stamp, pose)
+            writer.add(frame)
+    return folder, frames
+
+
+def read_back(path: Path) -> dict[str, list]:
+    with AnyReader([path]) as reader:
+        out: dict[str, list] = {}
+        for connection, stamp, raw in reader.messages():
+            out.setdefault(connection.topic, []).append((stamp, reader.deserialize(raw, connection.msgtype)))
+    return out
+
+
+def test_track_fuses_the_sessions_odometry_and_writes_tum_and_covariances(drive, capsys):
+    folder, frames = drive
+    out, tum = folder / "track.mcap", folder / "track.tum"
+    status = main(["track", "--map", str(folder / "floor.gmap"), str(folder / "drive.mcap"), "--out", str(out),
+                   "--tum", str(tum), "--json", "--quiet"])
+    report = json.loads(capsys.readouterr().out)
+    assert status == 0 and report["odometry"] and report["tracker"] == "hypotheses"
+    assert report["frames"] == report["located"] == len(frames) and report["lost"] == 0
+    assert report["median_error_mm"] < PlantedFloor.MM_PER_PX and report["poses_with_truth"] == len(frames)
+    messages = read_back(out)
+    poses = [(stamp, m.pose.position.x, m.pose.position.y) for stamp, m in messages[POSE_TOPIC]]
+    # The TUM file holds the same poses, to the nanosecond and the micrometre.
+    trajectory = read_tum(tum)
+    assert [s for s, _ in trajectory] == [s for s, _, _ in poses] == [f.stamp_ns for f in frames]
+    assert np.allclose([(p.x_m, p.y_m) for _, p in trajectory], [(x, y) for _, x, y in poses], atol=1e-6)
+    # Beside each pose, its covariance (floor metres: a pixel, 2.5 mm, for the global search's answer,
+    # a fraction of one once matches have been fused) and the hypotheses.
+    covariances = messages[POSE_COV_TOPIC]
+    assert [s for s, _ in covariances] == [s for s, _, _ in poses]
+    for _, m in covariances[1:]:
+        assert m.header.frame_id == "floor"
+        assert 0 < np.sqrt(m.pose.covariance.reshape(6, 6)[0, 0]) < PlantedFloor.MM_PER_PX / 1000
+    assert all(len(m.poses) == 1 for _, m in messages[HYPOTHESES_TOPIC])
+    assert main(["track", "--map", str(folder / "floor.gmap"), str(folder / "drive.mcap"), "--out",
+                 str(folder / "other.mcap"), "--tum", str(tum), "--quiet"]) == 2
+    assert f"{tum}: exists; pass --force" in capsys.readouterr().err
+
+
+def test_live_view_serves_the_pose_to_a_websocket_client(drive):
+    folder, frames = drive
+    out = folder / "live.mcap"
+    command = [sys.executable, "-m", "groundmap.bench.main", "track", "--map", str(folder / "floor.gmap"),
+               str(folder / "drive.mcap"), "--out", str(out), "--force", "--quiet", "--live-view", "--port", "0",
+               "--playback-speed", "0"]
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        url, ended = None, False
+        for line in process.stderr:   # the address first, then the end of the (unpaced) session
+            url = url or (m.group(0) if (m := re.search(r"ws://[\d.]+:\d+", line)) else None)
+            if "the session has ended" in line:
+                ended = True
+                break
+        assert url and ended
+        with foxglove_client(url) as ws:
+            client = FoxgloveClient(ws)
+            client.wait_for_topics(POSE_COV_TOPIC, POSE_TOPIC)
+            assert client.channels[POSE_COV_TOPIC]["schemaName"] == ros_messages.POSE_WITH_COVARIANCE_STAMPED
+            client.subscribe(POSE_COV_TOPIC, 1)
+            stamp, payload = client.next_message(1)   # the last pose, served to a viewer that comes late
+        process.send_signal(signal.SIGINT)
+        stdout, _ = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 0 and f"{len(frames)} frames in" in stdout
+    message = typestore().deserialize_cdr(payload, ros_messages.POSE_WITH_COVARIANCE_STAMPED)
+    assert stamp == frames[-1].stamp_ns
+    assert message.pose.pose.position.x == pytest.approx(frames[-1].pose.x_m, abs=PlantedFloor.MM_PER_PX / 1000)
+    assert read_back(out)[POSE_COV_TOPIC][-1][0] == stamp   # the file got what the viewer saw
