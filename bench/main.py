@@ -15,7 +15,8 @@ from groundmap.methods.core.threads import allow_worker_processes
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
 CLI_MODULES = ["groundmap.datasets.cli", "groundmap.datasets.importers.cli", "groundmap.bench.map_cli",
-               "groundmap.bench.cli", "groundmap.bench.track_cli", "groundmap.bench.realtime_cli"]
+               "groundmap.bench.cli", "groundmap.bench.track_cli", "groundmap.bench.realtime_cli",
+               "groundmap.bench.tracking_table"]
 
 EXAMPLE = "example:"
 # One example per command, shown at the end of its --help (a command may set its own epilog instead).

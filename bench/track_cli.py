@@ -122,37 +122,66 @@ def _camera_frames(args):
 
 
 def _session_frames(args):
-    """Frames of a recorded session, and its odometry poses (None without)."""
+    frames, odometry, described, _ = read_track_source(args.source, image_topic=args.image_topic,
+                                                    pose_topic=args.pose_topic, odometry_topic=args.odometry_topic,
+                                                    use_odometry=not args.no_odometry)
+    return frames, len(frames), described, lambda: None, odometry
+
+
+def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic=None, use_odometry=True):
+    """Frames of a recorded session with their true poses (if any), its odometry and a description.
+
+    Parameters
+    ----------
+    path : path-like
+        Session (``.mcap`` or rosbag2 folder).
+    image_topic, pose_topic : str, optional
+        As ``read_session``'s; ``pose_topic`` is the truth.
+    odometry_topic : str, optional
+        Default: the session's only ``nav_msgs/msg/Odometry`` topic, if any.
+    use_odometry : bool
+        False ignores the odometry.
+
+    Returns
+    -------
+    frames : list of Frame
+        Poses: the truth — ``pose_topic``, the only pose topic besides the
+        odometry, or a simulated drive's ``meta["true_poses"]`` — or None.
+    odometry : list of (int, Pose) or None
+    description : str
+    meta : dict
+        The session's ``groundmap`` metadata (a simulated drive's events).
+    """
     from groundmap.datasets.cli import plain_warnings
     from groundmap.datasets.mcap_io import load_bag, session_from_bag, topic_poses, warn_about
 
     with plain_warnings():
-        bag = load_bag(args.source)
-        odometry_topic = None if args.no_odometry else _odometry_topic(bag, args.odometry_topic)
-        truth_topic = args.pose_topic
+        bag = load_bag(path)
+        odometry_topic = _odometry_topic(bag, odometry_topic) if use_odometry else None
+        truth_topic = pose_topic
         if truth_topic is None and odometry_topic is not None:
             others = sorted(t for t, info in bag.topics.items() if info.kind == "pose" and t != odometry_topic)
             if len(others) > 1:
-                raise UserError(f"{args.source}: several pose topics besides the odometry {odometry_topic} "
+                raise UserError(f"{path}: several pose topics besides the odometry {odometry_topic} "
                                 f"({', '.join(others)}); pass --pose-topic to choose the truth")
             truth_topic = others[0] if others else odometry_topic   # no truth: the odometry pairs, then is dropped
-        session, report = session_from_bag(bag, image_topic=args.image_topic, pose_topic=truth_topic,
+        session, report = session_from_bag(bag, image_topic=image_topic, pose_topic=truth_topic,
                                            require_poses=False)
         warn_about(bag, report)
         odometry = topic_poses(bag, odometry_topic) if odometry_topic else None
     frames = session.frames
-    if "true_poses" in session.meta and args.pose_topic is None:
+    if "true_poses" in session.meta and pose_topic is None:
         from groundmap.datasets.synthetic.drive_sessions import true_pose_session
 
         frames = true_pose_session(session).frames   # a simulated drive: its frames' poses are odometry
-    elif odometry_topic is not None and truth_topic == odometry_topic and args.pose_topic is None:
+    elif odometry_topic is not None and truth_topic == odometry_topic and pose_topic is None:
         frames = [Frame(f.index, f.stamp_ns, f.image, None) for f in frames]   # odometry is no truth
     if odometry is not None and len(odometry) < 2:
-        raise UserError(f"{args.source}: odometry topic {odometry_topic} holds {len(odometry)} readable pose(s); "
+        raise UserError(f"{path}: odometry topic {odometry_topic} holds {len(odometry)} readable pose(s); "
                         "need at least two, or pass --no-odometry")
-    described = f"session {args.source} ({len(session)} frames" + (f", odometry {odometry_topic})"
-                                                                    if odometry_topic else ")")
-    return frames, len(session), described, lambda: None, odometry
+    described = f"session {path} ({len(session)} frames" + (f", odometry {odometry_topic})"
+                                                            if odometry_topic else ")")
+    return frames, odometry, described, session.meta
 
 
 def _odometry_topic(bag, wanted: str | None) -> str | None:
