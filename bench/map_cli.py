@@ -12,7 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from groundmap.datasets.cli_args import SESSION_HELP, finite, positive
+from groundmap.datasets.cli_args import SESSION_HELP, count, finite, positive
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.outputs import check_output
 from groundmap.datasets.session import check_survey
@@ -61,6 +61,9 @@ def register(subparsers) -> None:
     locate.add_argument("--near", nargs=2, type=finite, default=None, metavar=("X_PX", "Y_PX"),
                         help="search only near this map position (tracking); needs --radius-px")
     locate.add_argument("--radius-px", type=positive, default=None, help="radius of the --near window (> 0)")
+    locate.add_argument("--candidates", type=count, default=1, metavar="K",
+                        help="also list the K best distinct places (score, located) to see a floor's copies "
+                             "(default: 1, the answer alone)")
     locate.add_argument("--json", action="store_true", help="print one JSON object")
     locate.set_defaults(func=_locate_handler)
 
@@ -213,13 +216,14 @@ def _locate_handler(args) -> int:
     for path, image in images:
         start = time.perf_counter()
         with one_opencv_thread():
-            est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px)
+            est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px, candidates=args.candidates)
         seconds = time.perf_counter() - start
         floor = _floor(gmap, est.x_px, est.y_px) if est.located else None
         results.append({"image": str(path), "x_px": est.x_px, "y_px": est.y_px,
                         "x_m": floor[0] if floor else None, "y_m": floor[1] if floor else None,
                         "yaw": est.yaw, "score": est.score, "confidence": est.confidence,
-                        "located": est.located, "seconds": round(seconds, 4)})
+                        "located": est.located, "seconds": round(seconds, 4),
+                        "candidates": [c.to_dict() for c in est.candidates]})
     if args.json:
         print(json.dumps({"map": str(args.map_file), "method": gmap.method, "results": results}, indent=1))
         return 0

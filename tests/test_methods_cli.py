@@ -75,6 +75,13 @@ def test_locate_finds_crops_at_their_floor_position(survey, built_map, tmp_path,
         assert np.hypot(r["x_m"] - truth_m[0], r["y_m"] - truth_m[1]) < 0.008
     assert main(["locate", "--map", str(built_map), str(paths[0])]) == 0
     assert "located=yes" in capsys.readouterr().out
+    # The k best distinct places, the answer first, in the JSON too.
+    assert main(["locate", "--map", str(built_map), str(paths[0]), "--candidates", "3", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)["results"][0]
+    places = [(c["x_px"], c["y_px"]) for c in result["candidates"]]
+    assert len(places) == 3 and places[0] == (result["x_px"], result["y_px"])
+    assert all(max(abs(a[0] - b[0]), abs(a[1] - b[1])) > 8 for i, a in enumerate(places) for b in places[i + 1:])
+    assert result["candidates"][0]["score"] >= max(c["score"] for c in result["candidates"][1:])
 
 
 def test_map_build_with_settings(survey_file, tmp_path, capsys):
