@@ -35,7 +35,8 @@ EXAMPLES = {
     "map build": "groundmap map build --survey data/default/survey.mcap --out floor.gmap",
     "locate": "groundmap locate --map floor.gmap query.png --near 812 640 --radius-px 40",
     "compare": "groundmap compare results/default results/quick",
-    "track": "groundmap track --map floor.gmap data/default/queries.mcap --out track.mcap",
+    "track": "groundmap track --map floor.gmap drive/tracking.mcap --out track.mcap --tum track.tum --live-view",
+    "tracking-table": "groundmap tracking-table --floors parquet,laminate,ring_concrete --out results/tracking",
     "speed": "groundmap speed --methods i20_ratio --crops 120x160 --repeat 20 --no-track",
 }
 

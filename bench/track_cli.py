@@ -42,8 +42,7 @@ def register(subparsers) -> None:
                     f"(geometry_msgs/msg/PoseArray), {POSE_PX_TOPIC} (the pose in map pixels, frame 'map'), "
                     f"{MAP_TOPIC} (the map's gray mosaic, once) and {ANNOTATIONS_TOPIC} "
                     "(foxglove_msgs/msg/ImageAnnotations over the map), stamped like the input frames; "
-                    "--live-view serves the same messages over the Foxglove WebSocket protocol. Example: "
-                    "groundmap track --map floor.gmap drive.mcap --out track.mcap --live-view")
+                    "--live-view serves the same messages over the Foxglove WebSocket protocol.")
     t.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `groundmap map build`")
     t.add_argument("--method", default=None,
                    help="method to locate with (default: the one that built the map; another is refused)")

@@ -52,8 +52,7 @@ def register(subparsers) -> None:
                     "a stop, a turn on the spot, one kidnap), build each map with the default method, follow "
                     f"the drive with odometry and report per floor: % of frames after the first {WARM_UP_FRAMES} "
                     f"within {TOLERANCE_MM:g} mm, confident frames more than {TOLERANCE_MM:g} mm off, frames to "
-                    "recover after the kidnap, the tracker's median locate ms and frames/s. Example: "
-                    "groundmap tracking-table --floors parquet,laminate,ring_concrete --out results/tracking")
+                    "recover after the kidnap, the tracker's median locate ms and frames/s.")
     t.add_argument("--floors", default=",".join(DEFAULT_FLOORS),
                    help=f"comma-separated floors (default: {','.join(DEFAULT_FLOORS)})")
     t.add_argument("--data", type=Path, default=DEFAULT_DATA,
