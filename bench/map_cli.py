@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import sys
@@ -16,8 +15,8 @@ from groundmap.datasets.cli_args import SESSION_HELP, count, finite, positive
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.outputs import check_output
 from groundmap.datasets.session import check_survey
-
-from groundmap.methods.registry import DEFAULT_METHOD, available, get
+from groundmap.methods import DEFAULT_METHOD, PRESETS, Method, describe, get, names
+from groundmap.methods.config import locate_values
 from groundmap.methods.core.threads import one_opencv_thread
 
 _TRUE, _FALSE = {"1", "true", "yes", "on"}, {"0", "false", "no", "off"}
@@ -64,27 +63,32 @@ def register(subparsers) -> None:
     locate.add_argument("--candidates", type=count, default=1, metavar="K",
                         help="also list the K best distinct places (score, located) to see a floor's copies "
                              "(default: 1, the answer alone)")
+    locate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
+                        help="override a locate-time config field of the map's method (repeatable), "
+                             "e.g. --set coarse_levels=0; build-time fields need a rebuilt map")
     locate.add_argument("--json", action="store_true", help="print one JSON object")
     locate.set_defaults(func=_locate_handler)
 
 
 # ---------------------------------------------------------------- methods
 
-def _config_defaults(cls) -> dict:
-    return {f.name: getattr(cls.Config(), f.name) for f in dataclasses.fields(cls.Config)}
-
-
 def _methods_handler(args) -> int:
-    classes = available()
+    listing = []
+    for name in names():
+        description, defaults = describe(name)
+        preset = PRESETS.get(name)
+        listing.append({"name": name, "description": description, "config": defaults,
+                        "preset": {"base": preset.base, "overrides": preset.overrides} if preset else None})
     if args.json:
-        listing = [{"name": name, "description": cls.description, "config": _config_defaults(cls)}
-                   for name, cls in classes.items()]
-        print(json.dumps({"methods": listing, "default": DEFAULT_METHOD}, indent=1))
+        print(json.dumps({"methods": listing, "default": DEFAULT_METHOD}, indent=1, default=list))
         return 0
-    for name, cls in classes.items():
-        mark = "  (default)" if name == DEFAULT_METHOD else ""
-        print(f"{name}{mark}\n    {cls.description}")
-        fields = ", ".join(f"{k}={v!r}" for k, v in _config_defaults(cls).items())
+    for entry in listing:
+        mark = "  (default)" if entry["name"] == DEFAULT_METHOD else ""
+        print(f"{entry['name']}{mark}\n    {entry['description']}")
+        if entry["preset"]:
+            changes = ", ".join(f"{k}={v!r}" for k, v in entry["preset"]["overrides"].items())
+            print(f"    preset: {entry['preset']['base']} with {changes}")
+        fields = ", ".join(f"{k}={v!r}" for k, v in entry["config"].items())
         print(f"    config: {fields or 'none'}")
     return 0
 
@@ -117,10 +121,7 @@ def _parse_value(key: str, text: str, default):
 
 def parse_settings(method: str, settings: list[str]) -> dict:
     """``["key=value", ...]`` as config overrides of ``method``, typed like the config's defaults."""
-    classes = available()
-    if method not in classes:
-        raise UserError(f"unknown method {method!r}; known: {', '.join(classes)}")
-    defaults = _config_defaults(classes[method])
+    _, defaults = describe(method)
     overrides = {}
     for item in settings:
         key, sep, text = item.partition("=")
@@ -205,12 +206,16 @@ def _floor(gmap, x_px: float, y_px: float):
 
 
 def _locate_handler(args) -> int:
-    from groundmap.methods.map import GroundMap
-
     if (args.near is None) != (args.radius_px is None):
         raise UserError("--near and --radius-px go together; give both or neither")
-    gmap = GroundMap.load(args.map_file)
-    method = get(gmap.method, **gmap.config)
+    method, gmap = Method.from_map(args.map_file)
+    if args.settings:
+        overrides = parse_settings(gmap.method, args.settings)
+        building = sorted(set(overrides) - set(locate_values(method.config)))
+        if building:
+            raise UserError(f"--set {building[0]}: a build-time option of {gmap.method} (the map depends on it); "
+                            f"rebuild the map with `groundmap map build --set {building[0]}=...`")
+        method = get(gmap.method, **{**gmap.config, **overrides})
     images = [(path, read_image(path)) for path in args.images]
     results = []
     for path, image in images:

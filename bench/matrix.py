@@ -125,14 +125,24 @@ class RunGroup:
 
     def identity(self) -> str:
         """A JSON string that changes whenever the group's raw results would."""
+        return json.dumps({"dataset": self.dataset.name, "method": self.method.method,
+                           "config": self.method.config_dict(), "crops": self.crops,
+                           "parts": self.parts, "mm_per_px": self.dataset.mm_per_px,
+                           "files": self._files()}, sort_keys=True)
+
+    def map_identity(self) -> str:
+        """A JSON string that changes whenever the group's map would: the dataset, the method and its
+        build-time config only, so that every locate variant of a method shares one map."""
+        return json.dumps({"dataset": self.dataset.name, "mm_per_px": self.dataset.mm_per_px,
+                           "files": self._files(), "map": self.method.instantiate().map_identity()},
+                          sort_keys=True)
+
+    def _files(self) -> dict:
         files = {}
         for path in self.dataset.paths():
             stat = path.stat() if path.exists() else None
             files[str(path)] = [stat.st_size, stat.st_mtime_ns] if stat else None
-        return json.dumps({"dataset": self.dataset.name, "method": self.method.method,
-                           "config": self.method.config_dict(), "crops": self.crops,
-                           "parts": self.parts, "mm_per_px": self.dataset.mm_per_px,
-                           "files": files}, sort_keys=True)
+        return files
 
 
 @dataclass(frozen=True)

@@ -2,8 +2,9 @@
 
 The parent reads each dataset once (counts, poses, splits), expands the
 groups into trials and hands frozen definitions to workers: one task per
-pending group to build its map (saved to ``<folder>/maps/<label>.gmap``),
-and, as soon as that map is built, the group's trials in chunks. When a
+pending map to build (saved to ``<folder>/maps/<method>-<digest>.gmap``, one
+per method and build-time config, so locate variants share it), and, as soon
+as that map is built, the trials of its groups in chunks. When a
 group's last chunk returns, its rows are joined with the truth and written atomically to
 ``<folder>/groups/<dataset>__<label>.csv`` with an identity file beside it;
 a later run skips every group whose identity is unchanged, unless forced.
@@ -64,7 +65,8 @@ class DatasetRun:
         return self.folder / "groups" / f"{group.name}.csv"
 
     def map_file(self, group: RunGroup) -> Path:
-        return self.folder / "maps" / f"{group.method.label}.gmap"
+        """One map per method and build-time config: the locate variants of a method share it."""
+        return self.folder / "maps" / f"{group.method.method}-{worker.map_digest(group)}.gmap"
 
     def trials_file(self) -> Path:
         return self.folder / "trials.csv"
@@ -203,50 +205,65 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
              keep_going: bool = False) -> None:
     """Build every pending group's map and locate its trials, pipelined over the pool.
 
-    All builds are submitted first; when one finishes, its group's trials are
-    submitted in chunks, and when a group's last chunk returns, the group is
-    finished (:func:`_finish_group`). With ``keep_going``, a task that raises
-    fails its group only: the reason goes to ``run.failures``, the group's
+    Groups whose map is the same (a method's locate variants) share one build.
+    All builds are submitted first; when one finishes, the trials of every
+    group on that map are submitted in chunks, and when a group's last chunk
+    returns, the group is finished (:func:`_finish_group`). With
+    ``keep_going``, a task that raises fails its groups only (a build, every
+    group on its map): the reason goes to ``run.failures``, those groups'
     other tasks are dropped, the rest runs on.
     """
+    on_map: dict[Path, list[tuple[DatasetRun, RunGroup]]] = defaultdict(list)
+    for run, group in pending:
+        on_map[run.map_file(group)].append((run, group))
     with task_pool(workers, scheduler) as pool, \
-            tqdm(total=len(pending), desc="building maps", unit="map", file=sys.stderr, position=0,
+            tqdm(total=len(on_map), desc="building maps", unit="map", file=sys.stderr, position=0,
                  disable=not progress) as maps_bar, \
             tqdm(total=0, desc="locating", unit="trial", file=sys.stderr, position=1,
                  disable=not progress) as trials_bar:
-        tasks = {pool.submit(worker.build_map, group, str(run.map_file(group)), reuse=not force,
-                             threads=pool.threads): ("build", run, group) for run, group in pending}
+        # each task: (kind, map path, the (run, group) pairs it serves)
+        tasks = {pool.submit(worker.build_map, members[0][1], str(path), reuse=not force,
+                             threads=pool.threads): ("build", path, members) for path, members in on_map.items()}
         build_s, remaining, collected, trials_of = {}, {}, defaultdict(list), {}
         while tasks:
             for future in pool.first_done(list(tasks)):
-                kind, run, group = tasks.pop(future)
-                name = group.name
-                if group.method.label in run.failures:
+                kind, path, members = tasks.pop(future)
+                members = [(run, group) for run, group in members if group.method.label not in run.failures]
+                if not members:
                     continue
                 if keep_going and future.exception() is not None:
-                    run.failures[group.method.label] = failure_reason(future.exception())
-                    print(f"groundmap: {name} failed, kept going: {run.failures[group.method.label]}",
-                          file=sys.stderr)
-                    collected.pop(name, None)
-                    for other in [f for f, (_, r, g) in tasks.items() if g is group and r is run]:
+                    reason = failure_reason(future.exception())
+                    for run, group in members:
+                        run.failures[group.method.label] = reason
+                        print(f"groundmap: {group.name} failed, kept going: {reason}", file=sys.stderr)
+                        collected.pop(group.name, None)
+                    failed = {id(group) for _, group in members}
+                    for other in [f for f, (_, _, served) in tasks.items() if any(id(g) in failed for _, g in served)]:
                         other.cancel()
                     continue
                 if kind == "build":
-                    build_s[name] = future.result()[1]
+                    seconds = future.result()[1]
                     maps_bar.update()
-                    trials_of[name], parts = _chunks(run, group, pool.width)
-                    remaining[name] = len(parts)
-                    trials_bar.total += len(trials_of[name])
-                    trials_bar.refresh()
-                    tasks.update({pool.submit(worker.locate_chunk, group, str(run.map_file(group)), part,
-                                              pool.threads): ("locate", run, group) for part in parts})
-                else:
-                    rows = future.result()[1]
-                    collected[name] += rows
-                    trials_bar.update(len(rows))
-                    remaining[name] -= 1
-                if remaining[name] == 0:   # the last chunk returned, or the group had no trials
-                    _finish_group(run, group, trials_of[name], collected.pop(name, []), build_s[name])
+                    for run, group in members:
+                        name = group.name
+                        build_s[name] = seconds
+                        trials_of[name], parts = _chunks(run, group, pool.width)
+                        remaining[name] = len(parts)
+                        trials_bar.total += len(trials_of[name])
+                        trials_bar.refresh()
+                        tasks.update({pool.submit(worker.locate_chunk, group, str(path), part, pool.threads):
+                                      ("locate", path, [(run, group)]) for part in parts})
+                        if not parts:   # a group without trials is finished at once
+                            _finish_group(run, group, trials_of[name], [], seconds)
+                    continue
+                (run, group), = members
+                rows = future.result()[1]
+                collected[group.name] += rows
+                trials_bar.update(len(rows))
+                remaining[group.name] -= 1
+                if remaining[group.name] == 0:   # the group's last chunk returned
+                    _finish_group(run, group, trials_of[group.name], collected.pop(group.name, []),
+                                  build_s[group.name])
 
 
 def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:

@@ -92,8 +92,7 @@ REPLAY_START_NS = 1_700_000_000_000_000_000
 
 def default_methods() -> list[str]:
     """The default method first, then every other registered method."""
-    names = list(methods.available())
-    return [methods.DEFAULT_METHOD] + [n for n in names if n != methods.DEFAULT_METHOD]
+    return [methods.DEFAULT_METHOD] + [n for n in methods.names() if n != methods.DEFAULT_METHOD]
 
 
 def default_dataset_paths(*, progress: bool = True) -> tuple[Path, Path]:

@@ -52,9 +52,10 @@ def _method(spec: MethodSpec):
     return spec.instantiate()
 
 
-def identity_digest(group: RunGroup) -> str:
-    """Short hash of :meth:`RunGroup.identity`, stored in the map to recognise it on resume."""
-    return hashlib.sha1(group.identity().encode()).hexdigest()[:16]
+def map_digest(group: RunGroup) -> str:
+    """Short hash of :meth:`RunGroup.map_identity`: names the group's map file and is stored in it
+    to recognise it on resume."""
+    return hashlib.sha1(group.map_identity().encode()).hexdigest()[:16]
 
 
 @functools.lru_cache(maxsize=1)
@@ -73,11 +74,12 @@ def build_map(group: RunGroup, map_path: str, *, reuse: bool = True,
               threads: int | None = None) -> tuple[str, float]:
     """Build the group's map and save it to ``map_path``; return the group name and the build seconds.
 
-    With ``reuse``, a map already at ``map_path`` built for the same group
-    identity (an interrupted run) is kept and its recorded build time returned.
+    With ``reuse``, a map already at ``map_path`` built for the same map
+    identity (an interrupted run, or another locate variant of the method) is
+    kept and its recorded build time returned.
     """
     _limit_threads(threads)
-    digest = identity_digest(group)
+    digest = map_digest(group)
     if reuse and os.path.exists(map_path):
         try:
             bench_meta = load_map(map_path).meta.get("bench", {})

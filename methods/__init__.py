@@ -4,14 +4,22 @@
 >>> m = methods.get("i20_ratio")
 >>> gmap = m.build_map(survey)          # doctest: +SKIP
 >>> est = m.locate(gmap, image)         # doctest: +SKIP
+
+A new map type is a ``Config`` and ``features(gray)`` on :class:`SchwartzMethod`
+(docs/adding-a-method.md); :class:`MosaicMethod` when it locates its own way.
 """
 
 from .base import Method
+from .config import locate_field
 from .estimate import Estimate
 from .map import GroundMap
-from .registry import DEFAULT_METHOD, available, get, register
+from .presets import PRESETS, Preset
+from .registry import DEFAULT_METHOD, available, describe, get, names, register
 
-# Built-in methods register themselves on import (filled in as they land).
+# Built-in methods register themselves on import.
 from .plugins import builtin  # noqa: E402,F401
+from .plugins.feature_method import MosaicConfig, MosaicMethod  # noqa: E402
+from .plugins.schwartz import SchwartzConfig, SchwartzMethod  # noqa: E402
 
-__all__ = ["DEFAULT_METHOD", "Estimate", "GroundMap", "Method", "available", "get", "register"]
+__all__ = ["DEFAULT_METHOD", "PRESETS", "Estimate", "GroundMap", "Method", "MosaicConfig", "MosaicMethod", "Preset",
+           "SchwartzConfig", "SchwartzMethod", "available", "describe", "get", "locate_field", "names", "register"]

@@ -3,7 +3,9 @@
 A method subclasses :class:`Method`, names itself, describes itself in one
 line and declares a dataclass ``Config``. The base class merges the caller's
 overrides into the config defaults and rejects unknown keys (a typo must fail
-loudly), as hloc's ``default_conf`` does but typed.
+loudly), as hloc's ``default_conf`` does but typed. Config fields are
+build-time unless declared with :func:`methods.config.locate_field`; a map
+is identified by the build-time ones (:meth:`Method.map_identity`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Session
 
+from .config import build_identity, build_values
 from .estimate import Estimate
 from .map import GroundMap
 
@@ -50,12 +53,41 @@ class Method(abc.ABC):
                             f"known: {sorted(known) or 'none'}")
         try:
             self.config = dataclasses.replace(base, **overrides)
+        except UserError:   # a config's own check: its message already names the field
+            raise
         except (TypeError, ValueError) as exc:
             raise UserError(f"method {self.name!r}: bad config ({exc})") from exc
 
     def config_dict(self) -> dict:
         """The config as plain JSON values (tuples become lists), as stored in and read from a map."""
         return json.loads(json.dumps(dataclasses.asdict(self.config)))
+
+    def map_identity(self) -> str:
+        """Digest of this method's name and build-time config: methods with the same one build the same
+        map, so every locate variant (other locate-time fields) can share one."""
+        return build_identity(self.name, self.config)
+
+    @classmethod
+    def from_map(cls, path) -> tuple["Method", GroundMap]:
+        """Load the map file at ``path`` and the method, with the config, that built it.
+
+        Parameters
+        ----------
+        path : path-like
+            A map written by ``groundmap map build`` or :meth:`GroundMap.save`.
+
+        Returns
+        -------
+        (Method, GroundMap)
+            Ready for ``method.locate(gmap, image)``.
+        """
+        from .registry import get   # the registry imports this module
+
+        gmap = GroundMap.load(path)
+        method = get(gmap.method, **gmap.config)
+        if not isinstance(method, cls):
+            raise UserError(f"{path}: built by {gmap.method!r}, not a {cls.__name__} method")
+        return method, gmap
 
     @abc.abstractmethod
     def build_map(self, survey: Session) -> GroundMap:
@@ -84,8 +116,14 @@ class Method(abc.ABC):
         """
 
     def check_map(self, gmap: GroundMap) -> None:
-        """Refuse a map built by another method."""
+        """Refuse a map built by another method, or with other build-time config values."""
         if gmap.method != self.name:
             raise UserError(f"map was built by method {gmap.method!r}, not {self.name!r}; locate in it with "
                             f"methods.get({gmap.method!r}, **gmap.config) (groundmap.locate does), or build "
                             f"a {self.name} map")
+        differ = {k: v for k, v in build_values(self.config).items() if k in gmap.config and gmap.config[k] != v}
+        if differ:
+            key = next(iter(differ))
+            raise UserError(f"map was built with {key}={gmap.config[key]!r}, this {self.name} method has "
+                            f"{key}={differ[key]!r} (a build-time option); locate with the map's config "
+                            "(Method.from_map) or rebuild the map")

@@ -135,6 +135,8 @@ class GroundMap:
                           for n in zf.namelist() if n.endswith(".npy")}
         except FileNotFoundError as exc:
             raise UserError(f"{path}: no such map file") from exc
+        except UserError:
+            raise
         except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as exc:
             raise UserError(f"{path}: not a readable groundmap map file ({exc}); rebuild it") from exc
         try:

@@ -1,18 +1,23 @@
-"""The visible registry of methods (name → class), plus third-party entry points.
+"""The visible registry of methods (name → class) and presets, plus third-party entry points.
 
 Built-in methods register themselves with :func:`register` when their module
-is imported (``methods/__init__.py`` imports them all). Third-party packages
-add classes through the ``groundmap.methods`` entry-point group, loaded on
-first use.
+is imported (``methods/__init__.py`` imports them all); presets
+(:mod:`methods.presets`) are a base method with other config defaults.
+Third-party packages add classes through the ``groundmap.methods``
+entry-point group, loaded on first use; one that fails to load is skipped
+with a warning naming its entry point, so the others keep working.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from importlib.metadata import entry_points
 
 from groundmap.datasets.errors import UserError
 
 from .base import Method
+from .presets import PRESETS
 
 ENTRY_POINT_GROUP = "groundmap.methods"
 _REGISTRY: dict[str, type[Method]] = {}
@@ -20,14 +25,27 @@ _plugins_loaded = False
 DEFAULT_METHOD = "i20_ratio_global"
 
 
+class PluginWarning(UserWarning):
+    """A method plugin could not be loaded and was skipped."""
+
+
 def register(cls: type[Method]) -> type[Method]:
     """Class decorator: add a method class to the registry under ``cls.name``."""
     if not cls.name:
         raise ValueError(f"{cls.__qualname__} has no name")
-    if cls.name in _REGISTRY and _REGISTRY[cls.name] is not cls:
+    if cls.name in PRESETS or (cls.name in _REGISTRY and _REGISTRY[cls.name] is not cls):
         raise ValueError(f"method name {cls.name!r} is registered twice")
     _REGISTRY[cls.name] = cls
     return cls
+
+
+def _load_plugin(ep) -> None:
+    cls = ep.load()
+    if not (isinstance(cls, type) and issubclass(cls, Method)):
+        raise TypeError("not a groundmap Method class")
+    if not cls.name:
+        cls.name = ep.name
+    register(cls)
 
 
 def _load_plugins() -> None:
@@ -37,25 +55,50 @@ def _load_plugins() -> None:
     _plugins_loaded = True
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
-            cls = ep.load()
-        except Exception as exc:  # a broken plugin must not break the built-ins
-            raise UserError(f"method plugin {ep.name!r} ({ep.value}) failed to load: {exc}") from exc
-        if not (isinstance(cls, type) and issubclass(cls, Method)):
-            raise UserError(f"method plugin {ep.name!r} ({ep.value}) is not a groundmap Method class")
-        if not cls.name:
-            cls.name = ep.name
-        register(cls)
+            _load_plugin(ep)
+        except Exception as exc:  # a broken plugin must not break the built-ins or the other plugins
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            warnings.warn(f"skipping method plugin {ep.name} = {ep.value} ({ENTRY_POINT_GROUP}): {reason}",
+                          PluginWarning, stacklevel=3)
 
 
 def available() -> dict[str, type[Method]]:
-    """All registered method classes by name, built-ins first."""
+    """All registered method classes by name, built-ins first (presets: :func:`names`)."""
     _load_plugins()
     return dict(_REGISTRY)
 
 
-def get(name: str, **config) -> Method:
-    """Instantiate the method ``name`` with config overrides."""
+def names() -> list[str]:
+    """Every name :func:`get` accepts: the registered methods, then the presets."""
+    return [*available(), *PRESETS]
+
+
+def _method_class(name: str) -> type[Method]:
     classes = available()
-    if name not in classes:
-        raise UserError(f"unknown method {name!r}; known: {', '.join(classes)}")
-    return classes[name](**config)
+    base = PRESETS[name].base if name in PRESETS else name
+    if base not in classes:
+        raise UserError(f"unknown method {name!r}; known: {', '.join(names())}")
+    return classes[base]
+
+
+def get(name: str, **config) -> Method:
+    """Instantiate the method or preset ``name`` with config overrides (over a preset's own)."""
+    cls = _method_class(name)
+    if name not in PRESETS:
+        return cls(**config)
+    preset = PRESETS[name]
+    method = cls.__new__(cls)
+    # named before its config is checked, so that messages and the maps it builds carry the preset's name
+    method.name, method.description = preset.name, preset.description
+    method.__init__(**{**preset.overrides, **config})
+    return method
+
+
+def describe(name: str) -> tuple[str, dict]:
+    """The one-line description and the config defaults (with a preset's overrides) of ``name``."""
+    cls = _method_class(name)
+    defaults = {f.name: getattr(cls.Config(), f.name) for f in dataclasses.fields(cls.Config)}
+    if name not in PRESETS:
+        return cls.description, defaults
+    preset = PRESETS[name]
+    return preset.description, {**defaults, **preset.overrides}

@@ -40,10 +40,30 @@ def test_plugin_method_runs_through_the_whole_harness(tiny, tmp_path):
     assert within["correct"].all()
     offmap = trials[trials["set"] == "offmap"]
     assert offmap["true_x_px"].isna().all() and not offmap["correct"].any()
-    for name in ("tables.md", "summary.json", "maps/example_mean.gmap", "figures/map_example_mean.png",
+    for name in ("tables.md", "summary.json", "figures/map_example_mean.png",
                  "figures/error_cdf.png", "figures/table_5_1.png", "groups/data__example_mean.csv"):
         assert (out / name).exists(), name
+    assert len(list((out / "maps").glob("example_mean-*.gmap"))) == 1
     assert not (out / LOCK_NAME).exists()
+
+
+def test_locate_variants_of_a_method_share_one_map(tiny, tmp_path):
+    """``min_score`` is a locate-time field of the example method: a variant changing only it is
+    located in the same map, built once."""
+    matrix = tmp_path / "matrix.toml"
+    matrix.write_text('tolerance_mm = 3\ncrops = ["24x32"]\nparts = ["full"]\n'
+                      'methods = ["example_mean", {label = "strict", method = "example_mean", '
+                      'config = {min_score = 1.01}}]\n'
+                      f'[datasets.data]\nsurvey = "{tiny["survey"]}"\nqueries = "{tiny["queries"]}"\n'
+                      f'offmap = "{tiny["offmap"]}"\n')
+    out = tmp_path / "out"
+    assert groundmap(["bench", "--matrix", str(matrix), *TINY_ARGS, "--workers", "1", "--out", str(out),
+                      "--quiet", "--no-figures"]) == 0
+    assert len(list((out / "maps").glob("*.gmap"))) == 1
+    trials = pd.read_csv(out / "trials.csv")
+    plain, strict = (trials[trials["method"] == m].reset_index(drop=True) for m in ("example_mean", "strict"))
+    assert len(plain) == len(strict) == N_TRIALS and plain["located"].any() and not strict["located"].any()
+    assert (plain["score"] == strict["score"]).all() and (plain["build_s"] == strict["build_s"]).all()
 
 
 def test_mosaic_drift_does_not_count_but_shows_in_the_floor_error(tiny, tmp_path):
@@ -130,7 +150,7 @@ def test_sigkill_mid_run_leaves_no_torn_table_and_resumes(tiny, tmp_path, capsys
         child.wait()
         child.stderr.close()
     assert not (out / "trials.csv").exists() and (out / LOCK_NAME).exists()
-    slow_map = out / "maps" / "example_slow.gmap"
+    slow_map, = (out / "maps").glob("example_slow-*.gmap")
     built = slow_map.stat().st_mtime_ns
     assert groundmap(argv) == 0
     assert slow_map.stat().st_mtime_ns == built          # the interrupted group's map is reused

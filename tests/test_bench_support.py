@@ -13,9 +13,8 @@ import sys
 import tomllib
 from pathlib import Path
 
-import cv2
-import numpy as np
 
+from conftest import smooth_noise, to_uint8
 from groundmap.datasets import Frame, Pose, Session, SurveyPlan, write_session
 
 PLUGIN_DIR = Path(__file__).parent / "plugin_example"
@@ -28,14 +27,6 @@ WITHIN_TL = [(100, 108), (100, 140), (156, 112), (156, 150)]   # top-left (x, y)
 BETWEEN_TL = [(128, 115), (128, 145)]
 OFFMAP_TL = [(300, 250), (250, 320), (320, 320)]
 TINY_ARGS = ["--crops", "24x32,12x16", "--parts", "full,top,middle,bottom", "--tolerance-mm", "3"]
-
-
-def texture(shape=(400, 400), seed=0) -> np.ndarray:
-    """A smooth random uint8 texture: blurred noise stretched to 0–255."""
-    noise = np.random.default_rng(seed).normal(size=shape).astype(np.float32)
-    smooth = cv2.GaussianBlur(noise, (0, 0), 1.5)
-    smooth = (smooth - smooth.min()) / (smooth.max() - smooth.min())
-    return (smooth * 255).astype(np.uint8)
 
 
 def pose_of(top_left, shift_px=0.0) -> Pose:
@@ -69,7 +60,7 @@ def make_dataset(folder: Path, *, column_shift_px=(0.0, 0.0), true_poses=True, s
     (odometry error); the metadata's ``true_poses`` keep the real ones.
     """
     folder.mkdir(parents=True, exist_ok=True)
-    tex = texture(seed=seed)
+    tex = to_uint8(smooth_noise((400, 400), seed, sigma=1.5))
     tls = survey_top_lefts()
     shifts = [column_shift_px[k // STOPS] for k in range(len(tls))]
     meta = {"plan": tiny_plan().to_dict()}

@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from groundmap.datasets.errors import UserError
-from groundmap.methods.locate.calibration import (Calibration, calibrate, exceedance_rate, frame_crops,
-                                 min_null_samples, null_crop_scores, threshold_at_rate)
+from groundmap.methods.locate.calibration import (Calibration, calibrate, frame_crops, min_null_samples,
+                                                  null_crop_scores, threshold_at_rate)
+
+
+def exceedance_rate(scores, threshold: float) -> float:
+    """Fraction of finite ``scores`` strictly above ``threshold`` (the rate a threshold lets through)."""
+    values = np.asarray(scores, float).ravel()
+    values = values[np.isfinite(values)]
+    return float((values > threshold).mean()) if len(values) else 0.0
 
 
 @pytest.mark.parametrize("rate", [0.01, 0.05])

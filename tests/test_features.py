@@ -2,10 +2,10 @@
 
 import math
 
-import cv2
 import numpy as np
 import pytest
 
+from conftest import smooth_noise
 from groundmap.datasets import UserError
 from groundmap.methods.core.features import (as_feature, i20_angle, i20_ratio, log_enhance, log_kernel, normalize_gray,
                               orientation_tensor, to_gray)
@@ -16,9 +16,9 @@ THESIS_H[2, 2] = -30.6908
 THESIS_H[1, 2] = THESIS_H[3, 2] = THESIS_H[2, 1] = THESIS_H[2, 3] = 1.3413
 
 
-def _texture(shape=(96, 128), seed=0, sigma=1.5):
-    rng = np.random.default_rng(seed)
-    return cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigma) * 40 + 128
+def _gray_texture(shape=(96, 128), seed=0):
+    """A gray floor around 128 (σ ≈ 40 · blurred noise's)."""
+    return smooth_noise(shape, seed, sigma=1.5) * 40 + 128
 
 
 def _stripes(theta, shape=(96, 96), period=7.0):
@@ -79,14 +79,14 @@ def test_as_feature_refuses_complex_when_asked_and_converts_dtypes():
 
 @pytest.mark.parametrize("mean, std", [(128.0, 48.0), (0.0, 1.0), (100.0, 10.0)])
 def test_normalize_gray_hits_target_mean_and_std(mean, std):
-    out = normalize_gray(_texture() * 0.3 + 17, mean=mean, std=std)
+    out = normalize_gray(_gray_texture() * 0.3 + 17, mean=mean, std=std)
     assert out.dtype == np.float32
     assert out.mean(dtype=np.float64) == pytest.approx(mean, abs=1e-3 * std + 1e-4)
     assert out.std(dtype=np.float64) == pytest.approx(std, rel=1e-4)
 
 
 def test_normalize_gray_removes_brightness_and_contrast():
-    gray = _texture()
+    gray = _gray_texture()
     np.testing.assert_allclose(normalize_gray(gray * 0.5 + 40), normalize_gray(gray), atol=2e-3)
 
 
@@ -98,7 +98,7 @@ def test_normalize_gray_of_constant_image_is_the_target_mean():
 @pytest.mark.parametrize("kwargs", [{"std": 0.0}, {"std": -3.0}, {"mean": float("nan")}])
 def test_normalize_gray_refuses_bad_targets(kwargs):
     with pytest.raises(UserError, match="normalize_gray"):
-        normalize_gray(_texture(), **kwargs)
+        normalize_gray(_gray_texture(), **kwargs)
 
 
 # --- LoG (eq. 4.3, kernel H of 4.3.1) -------------------------------------------------------------
@@ -129,7 +129,7 @@ def test_log_kernel_refuses_bad_parameters(kwargs):
 
 
 def test_log_enhance_is_the_kernel_applied_with_reflected_borders():
-    gray = _texture((20, 24))
+    gray = _gray_texture((20, 24))
     kernel = log_kernel()
     padded = np.pad(gray.astype(np.float64), 2, mode="symmetric")
     expected = np.zeros(gray.shape)
@@ -159,7 +159,7 @@ def test_i20_angle_of_linear_symmetry_is_twice_the_direction(theta):
 
 
 def test_orientation_tensor_types_and_i11_bounds_i20():
-    i20, i11 = orientation_tensor(_texture(), sigma1=0.8, sigma2=2.0)
+    i20, i11 = orientation_tensor(_gray_texture(), sigma1=0.8, sigma2=2.0)
     assert i20.dtype == np.complex64 and i11.dtype == np.float32 and i20.shape == i11.shape == (96, 128)
     assert (i11 >= 0).all()
     assert (np.abs(i20) <= i11 * (1 + 1e-5) + 1e-6 * i11.max()).all()
@@ -178,11 +178,11 @@ def test_orientation_tensor_of_ramp_has_the_ramp_gradient():
 @pytest.mark.parametrize("s1, s2", [(2.0, 1.0), (1.0, 1.0), (0.0, 2.0), (float("nan"), 2.0)])
 def test_orientation_tensor_refuses_bad_scales(s1, s2):
     with pytest.raises(UserError, match="sigma1"):
-        orientation_tensor(_texture(), sigma1=s1, sigma2=s2)
+        orientation_tensor(_gray_texture(), sigma1=s1, sigma2=s2)
 
 
 def test_i20_ratio_is_contrast_invariant_and_bounded():
-    gray = _texture()
+    gray = _gray_texture()
     ratio = i20_ratio(gray)
     assert ratio.dtype == np.complex64
     assert np.abs(ratio).max() <= 1.0 + 1e-5
@@ -199,7 +199,7 @@ def test_i20_ratio_of_constant_image_is_zero_not_nan(eps):
 
 
 def test_i20_ratio_of_flat_patch_in_texture_is_zero_not_nan():
-    gray = _texture()
+    gray = _gray_texture()
     gray[30:70, 40:90] = 100.0
     ratio = i20_ratio(gray, eps=0.0)
     assert np.isfinite(ratio).all()
@@ -208,12 +208,12 @@ def test_i20_ratio_of_flat_patch_in_texture_is_zero_not_nan():
 
 def test_i20_ratio_refuses_negative_eps():
     with pytest.raises(UserError, match="eps"):
-        i20_ratio(_texture(), eps=-1.0)
+        i20_ratio(_gray_texture(), eps=-1.0)
 
 
 def test_the_fast_features_are_the_orientation_tensor_s():
     """i20_ratio and i20_angle skip the complex image of orientation_tensor; their values are its."""
-    gray = _texture((120, 160), seed=3)
+    gray = _gray_texture((120, 160), seed=3)
     i20, i11 = orientation_tensor(gray, sigma1=1.2, sigma2=3.0)
     low, high = float(gray.min()), float(gray.max())
     denominator = i11 + np.float32(1e-3 * float(i11.mean(dtype=np.float64)) + (1e-5 * (high - low)) ** 2)

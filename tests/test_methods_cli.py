@@ -50,6 +50,7 @@ def test_methods_text_marks_the_default(capsys):
     assert main(["methods"]) == 0
     out = capsys.readouterr().out
     assert "i20_ratio_global  (default)" in out and "config: " in out
+    assert "preset: i20_ratio with mosaic='global', robust=True, yaw_search='phase'" in out
 
 
 def test_map_build_writes_map_and_preview(built_map, capsys):
@@ -82,6 +83,17 @@ def test_locate_finds_crops_at_their_floor_position(survey, built_map, tmp_path,
     assert len(places) == 3 and places[0] == (result["x_px"], result["y_px"])
     assert all(max(abs(a[0] - b[0]), abs(a[1] - b[1])) > 8 for i, a in enumerate(places) for b in places[i + 1:])
     assert result["candidates"][0]["score"] >= max(c["score"] for c in result["candidates"][1:])
+
+
+def test_locate_takes_locate_time_settings_and_refuses_build_time_ones(survey, built_map, tmp_path, capsys):
+    query = tmp_path / "q.png"
+    cv2.imwrite(str(query), survey.crop(30, 40, 120, 160))
+    capsys.readouterr()
+    assert main(["locate", "--map", str(built_map), "--set", "candidates=1", "--set", "coarse_levels=0",
+                 str(query), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["results"][0]["located"]
+    assert main(["locate", "--map", str(built_map), "--set", "sigma2=3.0", str(query)]) == 2
+    assert "build-time option" in capsys.readouterr().err
 
 
 def test_map_build_with_settings(survey_file, tmp_path, capsys):

@@ -2,10 +2,10 @@
 
 import pickle
 
-import cv2
 import numpy as np
 import pytest
 
+from conftest import smooth_noise
 from groundmap.datasets import UserError
 from groundmap.methods.core.features import i20_ratio, log_enhance, normalize_gray
 from groundmap.methods.core.pyramid import phase_robustness, reduce
@@ -17,25 +17,15 @@ CROPS = [(60, 120), (120, 160), (200, 300)]
 MAP_SHAPE = (420, 520)
 
 
-def _texture(shape, seed, *, complex_=False, sigma=2.0):
-    """Smooth random texture (complex: independent real and imaginary parts)."""
-    rng = np.random.default_rng(seed)
-
-    def smooth():
-        return cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigma)
-
-    return (smooth() + 1j * smooth()).astype(np.complex64) if complex_ else smooth()
-
-
 @pytest.fixture(scope="module", params=[False, True], ids=["real", "complex"])
 def planted(request):
     """A map, its searcher, and crops cut at known places (one per crop size)."""
-    image = _texture(MAP_SHAPE, 1, complex_=request.param)
+    image = smooth_noise(MAP_SHAPE, 1, complex_=request.param)
     rng = np.random.default_rng(2)
     crops = []
     for h, w in CROPS:
         y, x = int(rng.integers(0, MAP_SHAPE[0] - h)), int(rng.integers(0, MAP_SHAPE[1] - w))
-        noise = _texture((h, w), 3, complex_=request.param, sigma=0.7) * 0.05
+        noise = smooth_noise((h, w), 3, complex_=request.param, sigma=0.7) * 0.05
         crops.append(((x, y), 1.7 * image[y:y + h, x:x + w] + noise))
     searcher = MapSearcher(image)
     assert searcher.levels == 2      # so the default locate really goes coarse-to-fine
@@ -115,7 +105,7 @@ def test_window_outside_the_map_scores_zero(planted):
 
 
 def test_duplicated_place_gives_a_second_peak_as_good_as_the_first():
-    image = _texture(MAP_SHAPE, 4)
+    image = smooth_noise(MAP_SHAPE, 4)
     image[250:370, 300:460] = image[20:140, 30:190]
     template = image[20:140, 30:190]
     peak = MapSearcher(image).locate(template)
@@ -128,7 +118,7 @@ def test_duplicated_place_gives_a_second_peak_as_good_as_the_first():
 @pytest.mark.parametrize("levels", [1, 2])
 def test_coarse_to_fine_agrees_on_thesis_features(feature, levels):
     """Features of a separately processed, re-lit crop: coarse-to-fine finds the exhaustive answer."""
-    gray = _texture((360, 440), 5, sigma=1.5) * 40 + 128
+    gray = smooth_noise((360, 440), 5, sigma=1.5) * 40 + 128
     searcher = MapSearcher(feature(gray), levels=levels)
     rng = np.random.default_rng(6)
     for _ in range(3):
@@ -141,7 +131,7 @@ def test_coarse_to_fine_agrees_on_thesis_features(feature, levels):
 
 
 def test_automatic_levels_follow_the_smoothness_of_the_features():
-    gray = _texture((360, 440), 12, sigma=1.0) * 40 + 128
+    gray = smooth_noise((360, 440), 12, sigma=1.0) * 40 + 128
     sharp, smooth = log_enhance(gray), i20_ratio(gray)
     assert phase_robustness(sharp, 2) < 0.6 < 0.8 < phase_robustness(smooth, 2)
     assert MapSearcher(sharp).levels == 0           # LoG: the coarse image depends on the sampling phase
@@ -151,7 +141,7 @@ def test_automatic_levels_follow_the_smoothness_of_the_features():
 
 
 def test_sharp_features_are_still_located_by_default():
-    gray = _texture((360, 440), 13, sigma=0.7) * 40 + 128
+    gray = smooth_noise((360, 440), 13, sigma=0.7) * 40 + 128
     searcher = MapSearcher(log_enhance(gray))
     rng = np.random.default_rng(14)
     for _ in range(3):
@@ -162,7 +152,7 @@ def test_sharp_features_are_still_located_by_default():
 
 
 def test_reduce_keeps_placements_aligned():
-    image = _texture((256, 320), 7, complex_=True)
+    image = smooth_noise((256, 320), 7, complex_=True)
     small = reduce(image, 2)
     assert small.shape == (64, 80) and small.dtype == np.complex64
     # a crop at a multiple of 4 reduces to the same coarse pixels, away from the crop's reflected border
@@ -170,7 +160,7 @@ def test_reduce_keeps_placements_aligned():
 
 
 def test_searcher_pickles_without_its_caches():
-    image = _texture(MAP_SHAPE, 8, complex_=True)
+    image = smooth_noise(MAP_SHAPE, 8, complex_=True)
     searcher = MapSearcher(image, levels=1)
     template = image[100:160, 200:320]
     before = searcher.locate(template, coarse=False)
@@ -190,7 +180,7 @@ def test_zero_energy_template_scores_zero_not_nan(planted):
 
 
 def test_constant_query_features_score_zero():
-    gray = _texture((200, 240), 9) * 40 + 128
+    gray = smooth_noise((200, 240), 9) * 40 + 128
     peak = MapSearcher(i20_ratio(gray)).locate(i20_ratio(np.full((60, 80), 90.0, np.float32)))
     assert peak.score == 0.0
 
@@ -203,7 +193,7 @@ def test_constant_query_features_score_zero():
     (np.ones((10, 10), np.complex64), "complex template but the map is real"),
 ])
 def test_locate_refuses_bad_templates(template, message):
-    searcher = MapSearcher(_texture((100, 120), 10))
+    searcher = MapSearcher(smooth_noise((100, 120), 10))
     with pytest.raises(UserError, match=message):
         searcher.locate(template)
 
@@ -216,9 +206,9 @@ def test_locate_refuses_bad_templates(template, message):
     ({"exclusion_px": -2}, "exclusion_px"),
 ])
 def test_locate_refuses_bad_options(kwargs, message):
-    searcher = MapSearcher(_texture((100, 120), 10))
+    searcher = MapSearcher(smooth_noise((100, 120), 10))
     with pytest.raises(UserError, match=message):
-        searcher.locate(_texture((20, 20), 11), **kwargs)
+        searcher.locate(smooth_noise((20, 20), 11), **kwargs)
 
 
 @pytest.mark.parametrize("image, kwargs, message", [

@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
+from conftest import smooth_noise
 from groundmap.methods.core import search
 from groundmap.methods.core.features import log_enhance
 from groundmap.methods.core.pyramid import shift_robustness
@@ -24,16 +25,9 @@ def _gray(shape, seed, sigma=1.5):
     return cv2.GaussianBlur(noise, (0, 0), sigma) * 40 + cv2.GaussianBlur(noise, (0, 0), 6) * 150 + 128
 
 
-def _smooth(shape, seed, sigma=5.0):
-    """Complex features as smooth as the default method's on a parquet floor (grain several px long)."""
-    rng = np.random.default_rng(seed)
-    parts = [cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigma) for _ in range(2)]
-    return (parts[0] + 1j * parts[1]).astype(np.complex64)
-
-
 @pytest.fixture(scope="module")
 def ratio_map():
-    image = _smooth(MAP_SHAPE, 1)
+    image = smooth_noise(MAP_SHAPE, 1, sigma=5.0, complex_=True)
     return image, MapSearcher(image, levels=2)
 
 
@@ -81,11 +75,11 @@ def test_climbing_and_boxes_refine_to_the_exhaustive_answer(ratio_map, monkeypat
 @pytest.fixture(scope="module")
 def periodic():
     """A floor repeating every 64 px: every period matches a crop equally well."""
-    return np.tile(_smooth((64, 64), 2, sigma=2.0), (8, 10))
+    return np.tile(smooth_noise((64, 64), 2, sigma=2.0, complex_=True), (8, 10))
 
 
 def test_the_candidate_level_is_kept_only_if_it_finds_its_own_crops(periodic):
-    assert MapSearcher(_smooth((720, 880), 4), levels=2)._seed_level is not None
+    assert MapSearcher(smooth_noise((720, 880), 4, sigma=5.0, complex_=True), levels=2)._seed_level is not None
     # Each crop of the periodic floor has 80 equal places: not among the candidate level's best few.
     assert MapSearcher(periodic, levels=2)._seed_level is None
 
@@ -111,7 +105,8 @@ def test_an_undecided_candidate_level_hands_the_search_to_the_coarse_level(perio
 
 def test_shift_robustness_tells_smooth_from_sharp_features():
     gray = _gray((360, 440), 5, sigma=1.0)
-    assert shift_robustness(log_enhance(gray), 1) < 0.5 < MIN_SHIFT_ROBUSTNESS <= shift_robustness(_smooth((360, 440), 5), 2)
+    smooth = smooth_noise((360, 440), 5, sigma=5.0, complex_=True)
+    assert shift_robustness(log_enhance(gray), 1) < 0.5 < MIN_SHIFT_ROBUSTNESS <= shift_robustness(smooth, 2)
     assert not MapSearcher(log_enhance(gray), levels=1)._climbable
     # A large constant part (gray values) makes every placement score high; that is not smoothness.
     assert shift_robustness(_gray((360, 440), 5, sigma=1.0), 2) < MIN_SHIFT_ROBUSTNESS
@@ -119,7 +114,7 @@ def test_shift_robustness_tells_smooth_from_sharp_features():
 
 @pytest.mark.parametrize("complex_", [False, True])
 def test_point_scores_are_the_schwartz_scores_at_those_places(complex_):
-    image = _smooth((120, 150), 6) if complex_ else _gray((120, 150), 6)
+    image = smooth_noise((120, 150), 6, sigma=5.0, complex_=True) if complex_ else _gray((120, 150), 6)
     template = image[30:70, 40:100] * 2 + 0.1
     searcher = MapSearcher(image, levels=0)
     places = np.array([(30, 40), (0, 0), (80, 90), (12, 7)])
@@ -130,7 +125,7 @@ def test_point_scores_are_the_schwartz_scores_at_those_places(complex_):
 
 def test_locating_does_not_hold_on_to_spectra():
     """A search's spectra are freed when it returns, without waiting for the garbage collector."""
-    image = _smooth((400, 500), 7)
+    image = smooth_noise((400, 500), 7, sigma=5.0, complex_=True)
     searcher = MapSearcher(image, levels=2)
     template = image[100:220, 150:310]
     searcher.locate(template, coarse=False)   # the map's own spectrum, cached once

@@ -1,9 +1,9 @@
 """Schwartz scores, peaks and phase correlation against planted truth (thesis eq. 4.11)."""
 
-import cv2
 import numpy as np
 import pytest
 
+from conftest import smooth_noise
 from groundmap.datasets import UserError
 from groundmap.methods.core.features import i20_ratio, log_enhance
 from groundmap.methods.core.peaks import Peak, find_peak
@@ -11,16 +11,6 @@ from groundmap.methods.core.scores import (box_energies, correlate, energy_integ
                                            phase_correlation_surface, schwartz_scores, spectrum, window_energy)
 
 CROPS = [(60, 120), (120, 160), (200, 300)]
-
-
-def _texture(shape, seed, *, complex_=False, sigma=2.0):
-    """Smooth random texture (complex: independent real and imaginary parts)."""
-    rng = np.random.default_rng(seed)
-
-    def smooth():
-        return cv2.GaussianBlur(rng.standard_normal(shape).astype(np.float32), (0, 0), sigma)
-
-    return (smooth() + 1j * smooth()).astype(np.complex64) if complex_ else smooth()
 
 
 def _fourier_shift(image, dx, dy):
@@ -47,16 +37,16 @@ def _brute_force(image, template):
 
 @pytest.mark.parametrize("complex_", [False, True])
 def test_schwartz_scores_equal_brute_force(complex_):
-    image = _texture((30, 41), 1, complex_=complex_, sigma=1.0)
+    image = smooth_noise((30, 41), 1, complex_=complex_, sigma=1.0)
     image[:12, :15] = 0                     # some windows without any energy
-    template = _texture((7, 9), 2, complex_=complex_, sigma=1.0)
+    template = smooth_noise((7, 9), 2, complex_=complex_, sigma=1.0)
     scores = schwartz_scores(image, template)
     assert scores.dtype == np.float32 and scores.shape == (24, 33)
     np.testing.assert_allclose(scores, _brute_force(image, template), atol=1e-4)
 
 
 def test_complex_conjugate_sits_on_the_template_side():
-    image = _texture((20, 24), 3, complex_=True)
+    image = smooth_noise((20, 24), 3, complex_=True)
     template = image[5:12, 6:15].copy()
     # a conjugated template is a different pattern: it must not score 1 at the true place
     assert schwartz_scores(image, template)[5, 6] == pytest.approx(1.0, abs=1e-5)
@@ -65,16 +55,16 @@ def test_complex_conjugate_sits_on_the_template_side():
 
 @pytest.mark.parametrize("c", [1.0, -2.5, 0.3 + 0.4j, -3j, 1e3 * (1 - 1j)])
 def test_score_is_one_when_window_is_a_multiple_of_the_template(c):
-    image = _texture((50, 60), 4, complex_=True)
+    image = smooth_noise((50, 60), 4, complex_=True)
     scores = schwartz_scores(image, c * image[10:30, 20:45])
     assert scores[10, 20] == pytest.approx(1.0, abs=1e-5)
     assert scores.max() <= 1.0
 
 
 def test_zero_energy_windows_and_zero_template_score_zero_not_nan():
-    image = _texture((60, 70), 5)
+    image = smooth_noise((60, 70), 5)
     image[:, :40] = 0.0
-    scores = schwartz_scores(image, _texture((10, 12), 6))
+    scores = schwartz_scores(image, smooth_noise((10, 12), 6))
     assert np.isfinite(scores).all()
     assert (scores[:, :40 - 12 + 1] == 0).all()     # windows wholly in the empty half
     assert scores[:, 40:].min() > 0
@@ -86,7 +76,7 @@ def test_zero_energy_windows_and_zero_template_score_zero_not_nan():
 @pytest.mark.parametrize("complex_", [False, True])
 @pytest.mark.parametrize("shift", [(0.0, 0.0), (0.3, -0.2), (-0.5, 0.5), (0.25, 0.75)])
 def test_planted_crop_is_recovered(size, complex_, shift):
-    image = _texture((320, 420), 7, complex_=complex_)
+    image = smooth_noise((320, 420), 7, complex_=complex_)
     dx, dy = shift
     y0, x0 = 57, 83
     template = _fourier_shift(image, dx, dy)[y0:y0 + size[0], x0:x0 + size[1]]
@@ -100,7 +90,7 @@ def test_planted_crop_is_recovered(size, complex_, shift):
 
 def test_features_of_a_separately_filtered_crop_are_located():
     """Realistic: the query's features are computed on the crop itself, not cut from the map."""
-    gray = _texture((300, 360), 8, sigma=1.5) * 40 + 128
+    gray = smooth_noise((300, 360), 8, sigma=1.5) * 40 + 128
     y0, x0 = 91, 133
     crop = gray[y0:y0 + 120, x0:x0 + 160] * 1.2 + 7
     for feature in (i20_ratio, log_enhance):
@@ -172,7 +162,7 @@ def test_find_peak_refuses_bad_input():
 @pytest.mark.parametrize("size", CROPS)
 @pytest.mark.parametrize("complex_", [False, True])
 def test_phase_correlation_surface_locates_a_crop(size, complex_):
-    image = _texture((320, 420), 12, complex_=complex_) + 3.0     # a mean the template must not need
+    image = smooth_noise((320, 420), 12, complex_=complex_) + 3.0     # a mean the template must not need
     y0, x0 = 71, 95
     template = image[y0:y0 + size[0], x0:x0 + size[1]]
     surface = phase_correlation_surface(image, template)
@@ -186,7 +176,7 @@ def test_phase_correlation_surface_locates_a_crop(size, complex_):
 
 @pytest.mark.parametrize("complex_", [False, True])
 def test_a_stack_of_blocks_correlates_like_each_block_alone(complex_):
-    image = _texture((90, 110), 21, complex_=complex_)
+    image = smooth_noise((90, 110), 21, complex_=complex_)
     template = image[10:40, 20:60] * 2
     origins = np.array([(0, 0), (13, 7), (40, 54)])
     count = (21, 17)

@@ -11,7 +11,7 @@ from groundmap import methods
 from groundmap.datasets.errors import UserError
 from groundmap.methods import GroundMap
 from groundmap.methods.locate.robust import warp_view
-from groundmap.methods.plugins.schwartz import GlobalRatioConfig, shape_label
+from groundmap.methods.plugins.schwartz import shape_label
 from test_mosaic_survey import make_survey, make_texture
 
 SHAPE = (120, 160)
@@ -73,6 +73,20 @@ def test_save_load_keeps_calibrated_thresholds(built, tmp_path):
     assert reloaded.config == method.config
 
 
+def test_located_threshold_is_keyed_on_the_locate_time_config(built, monkeypatch):
+    """A locate variant (another yaw grid) locates its null samples differently: it calibrates anew
+    in the same map; the build's own config reads the saved threshold."""
+    _, method, gmap = built
+    saved = gmap.meta["located_thresholds"][shape_label(SHAPE)]["threshold"]
+    variant = methods.get("i20_ratio_global", **{**gmap.config, "turn_degrees": [-1.0, 0.0, 1.0]})
+    assert variant.map_identity() == method.map_identity()           # the same map serves both
+    calls = []
+    monkeypatch.setattr(type(method), "calibrate", lambda self, g, shape: calls.append(shape) or
+                        type("C", (), {"threshold": -1.0})())
+    assert method.located_threshold(gmap, SHAPE) == saved and calls == []
+    assert variant.located_threshold(gmap, SHAPE) == -1.0 and calls == [SHAPE]
+
+
 def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
     expected = {"gray9": {"coarse_levels": 2}, "gray17": {"coarse_levels": 2}, "log": {"coarse_levels": 1},
                 "i20_angle": {"coarse_levels": 2}, "i20_ratio": {"coarse_levels": 2}}
@@ -85,9 +99,11 @@ def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
     for name in ("i20_ratio_global", "log_global", "gray17_global"):
         c = methods.get(name).config
         assert (c.mosaic, c.robust) == ("global", True)
-    base = {f.name: f.default for f in dataclasses.fields(methods.get("i20_ratio").Config)}
-    variant = {f.name: f.default for f in dataclasses.fields(GlobalRatioConfig)}
-    assert {k for k in base if base[k] != variant[k]} == {"mosaic", "robust", "yaw_search"}
+    base = dataclasses.asdict(methods.get("i20_ratio").config)
+    variant = methods.get("i20_ratio_global")
+    assert type(variant) is type(methods.get("i20_ratio")) and variant.name == "i20_ratio_global"
+    assert {k for k, v in dataclasses.asdict(variant.config).items() if base[k] != v} == {"mosaic", "robust",
+                                                                                          "yaw_search"}
 
 
 def test_too_few_null_queries_is_a_user_error():

@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from groundmap.datasets.errors import UserError
+from groundmap.methods.config import whole_number
 
 from .features import as_feature
 from .levels import Level, Query, level_range
@@ -102,10 +103,8 @@ class MapSearcher:
     """
 
     def __init__(self, image, *, levels: int | None = None):
-        if levels is not None and (isinstance(levels, bool) or not isinstance(levels, (int, np.integer))
-                                   or not 0 <= levels <= 4):
-            raise UserError(f"MapSearcher: levels={levels!r}; need an integer 0–4 (0 = no coarse level) "
-                            "or None to choose from the features")
+        if levels is not None:
+            whole_number("levels", levels, 0, MAX_LEVELS)   # 0: no coarse level; None: chosen from the features
         self.image = as_feature(image, name="map")
         self._requested_levels = None if levels is None else int(levels)
         self._build()
@@ -264,8 +263,7 @@ class MapSearcher:
         exclusion = 8.0 if exclusion_px is None else float(exclusion_px)
         if not (math.isfinite(exclusion) and exclusion >= 0):
             raise UserError(f"exclusion_px={exclusion_px}; need a finite radius ≥ 0 px")
-        if isinstance(candidates, bool) or not isinstance(candidates, (int, np.integer)) or candidates < 1:
-            raise UserError(f"candidates={candidates!r}; need an integer ≥ 1")
+        whole_number("candidates", candidates, 1)
         _, (rows, cols) = self._window(window, t.shape)
         query = Query(t)
         if exclude is not None:

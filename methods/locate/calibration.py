@@ -85,13 +85,6 @@ def threshold_at_rate(null_scores, rate: float, *, min_samples: int | None = Non
     return float(scores[len(scores) - 1 - allowed_above])
 
 
-def exceedance_rate(scores, threshold: float) -> float:
-    """Fraction of finite ``scores`` strictly above ``threshold`` (the rate a threshold lets through)."""
-    values = np.asarray(scores, float).ravel()
-    values = values[np.isfinite(values)]
-    return float((values > threshold).mean()) if len(values) else 0.0
-
-
 @dataclass(frozen=True)
 class Calibration:
     """A threshold and the null distribution it came from.

@@ -22,15 +22,15 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan, grid_plan
 from groundmap.datasets.session import Session, check_survey
-
 from groundmap.methods.base import Method
-from groundmap.methods.estimate import Estimate
+from groundmap.methods.config import whole_number
 from groundmap.methods.core.features import to_gray
+from groundmap.methods.core.peaks import Peak
+from groundmap.methods.estimate import Estimate
 from groundmap.methods.map import GroundMap
 from groundmap.methods.mosaic.compose import MosaicResult
 from groundmap.methods.mosaic.global_mosaic import mosaic_global
 from groundmap.methods.mosaic.sequential import free_path_refusal, mosaic_sequential
-from groundmap.methods.core.peaks import Peak
 
 #: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, every_other,
 #: stop_search_px, column_search_px, min_overlap, score) -> MosaicResult``: the thesis's
@@ -68,9 +68,7 @@ class MosaicConfig:
             raise UserError(f"mosaic={self.mosaic!r}: unknown mosaicing strategy; "
                             f"choose one of {', '.join(MOSAICS)}")
         for name in ("stop_search_px", "column_search_px"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise UserError(f"{name}={value!r}: need a whole number of pixels >= 0")
+            whole_number(name, getattr(self, name), 0)
         if not 0.0 < self.min_overlap <= 1.0:
             raise UserError(f"min_overlap={self.min_overlap!r}: need a fraction in (0, 1]")
 

@@ -37,13 +37,14 @@ import cv2
 import numpy as np
 
 from groundmap.datasets.errors import UserError
-
-from groundmap.methods.estimate import Estimate
+from groundmap.methods.config import locate_field, whole_number
 from groundmap.methods.core.features import normalize_gray
+from groundmap.methods.estimate import Estimate
 from groundmap.methods.map import GroundMap
 from groundmap.methods.mosaic.compose import MosaicResult, frame_transform
-from .feature_method import MosaicConfig, MosaicMethod, tracking_prior
 from groundmap.methods.registry import register
+
+from .feature_method import MosaicConfig, MosaicMethod, tracking_prior
 
 #: OpenCV's id of the LSH index in FLANN (``cvflann::FLANN_INDEX_LSH``).
 FLANN_INDEX_LSH = 6
@@ -103,33 +104,30 @@ class OrbConfig(MosaicConfig):
     """
 
     map_keypoints: int = 1_000_000
-    query_keypoints: int = 500
+    query_keypoints: int = locate_field(500)
     scale_factor: float = 1.2
     levels: int = 8
     patch_size: int = 31
     fast_threshold: int = 10
-    ratio: float = 0.8
-    lsh_tables: int = 16
-    lsh_key_bits: int = 16
-    angle_error_deg: float = 15.0
-    vote_peaks: int = 3
-    min_votes: int = 3
-    ransac_px: float = 3.0
-    min_inliers: int = 8
-    max_scale_change: float = 0.2
-    seed: int = 0
+    ratio: float = locate_field(0.8)
+    lsh_tables: int = locate_field(16)
+    lsh_key_bits: int = locate_field(16)
+    angle_error_deg: float = locate_field(15.0)
+    vote_peaks: int = locate_field(3)
+    min_votes: int = locate_field(3)
+    ransac_px: float = locate_field(3.0)
+    min_inliers: int = locate_field(8)
+    max_scale_change: float = locate_field(0.2)
+    seed: int = locate_field(0)
 
     def __post_init__(self):
         super().__post_init__()
         for name in ("map_keypoints", "query_keypoints", "levels", "patch_size", "min_inliers", "lsh_tables",
                      "vote_peaks", "min_votes"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise UserError(f"{name}={value!r}: need a whole number >= 1")
+            whole_number(name, getattr(self, name), 1)
         if self.min_inliers < 3:
             raise UserError(f"min_inliers={self.min_inliers}: a similarity needs at least 3 inliers")
-        if isinstance(self.lsh_key_bits, bool) or self.lsh_key_bits not in range(1, 33):
-            raise UserError(f"lsh_key_bits={self.lsh_key_bits!r}: need a whole number of bits in 1..32")
+        whole_number("lsh_key_bits", self.lsh_key_bits, 1, 32)
         if not self.scale_factor > 1.0:
             raise UserError(f"scale_factor={self.scale_factor}: need a pyramid step > 1")
         if not 0.0 < self.ratio <= 1.0:

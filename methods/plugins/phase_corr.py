@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 
+from groundmap.methods.config import locate_field
 from groundmap.methods.core.features import normalize_gray
 from groundmap.methods.core.peaks import Peak, candidate_places, find_peak
 from groundmap.methods.core.pyramid import MIN_COARSE_SIDE, reduce
@@ -54,8 +55,8 @@ class PhaseCorrConfig(SchwartzConfig):
     less than the coarse search, so 8 candidates are refined.
     """
 
-    coarse_levels: int = 1
-    candidates: int = 8
+    coarse_levels: int = locate_field(1)
+    candidates: int = locate_field(8)
 
 
 class PhaseSearcher:

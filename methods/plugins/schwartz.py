@@ -12,10 +12,10 @@ Each map is mosaiced in its own features (pairs placed by the best Schwartz
 score of the common area), and a query is located by the best Schwartz score
 of its features over the whole map or over a tracking window.
 
-Beyond the thesis (``docs/beyond-the-thesis.md``), the variants
-``i20_ratio_global``, ``log_global`` and ``gray17_global`` are the same
-features with the global pair-graph mosaic and the robust locate
-(``robust=True``): a small yaw/scale refinement around the first place, a
+Beyond the thesis (``docs/beyond-the-thesis.md``), the presets
+``i20_ratio_global``, ``log_global`` and ``gray17_global``
+(:mod:`methods.presets`) are the same features with the global pair-graph
+mosaic and the robust locate (``robust=True``): a small yaw/scale refinement around the first place, a
 sub-pixel answer with its yaw, and ``located`` decided by a threshold set
 from a null distribution of survey-frame crops at ``false_location_rate``.
 """
@@ -30,17 +30,18 @@ import numpy as np
 
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Session
-
-from groundmap.methods.locate.calibration import Calibration, calibrate as calibrate_scores, min_null_samples, null_crop_scores
-from groundmap.methods.estimate import Candidate, Estimate
+from groundmap.methods.config import flag, locate_field, locate_identity, whole_number
 from groundmap.methods.core.features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
-from groundmap.methods.map import GroundMap
-from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak
-from groundmap.methods.registry import register
-from groundmap.methods.locate.robust import Locator, TurnedMatch, overlapping_placements
 from groundmap.methods.core.search import MapSearcher
-from groundmap.methods.core.threads import core_budget, process_pool
-from groundmap.methods.core.threads import one_opencv_thread, set_fft_threads
+from groundmap.methods.core.threads import core_budget, one_opencv_thread, process_pool, set_fft_threads
+from groundmap.methods.estimate import Candidate, Estimate
+from groundmap.methods.locate.calibration import (Calibration, calibrate as calibrate_scores, min_null_samples,
+                                                  null_crop_scores)
+from groundmap.methods.locate.robust import Locator, TurnedMatch, overlapping_placements
+from groundmap.methods.map import GroundMap
+from groundmap.methods.registry import register
+
+from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak
 
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -108,38 +109,34 @@ class SchwartzConfig(MosaicConfig):
         yaw (docs/beyond-the-thesis.md).
     """
 
-    coarse_levels: int = 2
-    candidates: int = 4
+    coarse_levels: int = locate_field(2)
+    candidates: int = locate_field(4)
     robust: bool = False
-    false_location_rate: float = 0.01
-    null_queries: int = 200
-    null_confidence: float = 0.9
+    false_location_rate: float = locate_field(0.01)
+    null_queries: int = locate_field(200)
+    null_confidence: float = locate_field(0.9)
     calibrate_shapes: tuple = CALIBRATE_SHAPES
     null_frame_step: int = 1
-    turn_degrees: tuple = (-2.0, 0.0, 2.0)
-    scales: tuple = (0.98, 1.0, 1.02)
-    refine_radius_px: int = 6
-    fallback_degrees: tuple = (-3.0, 3.0)
-    yaw_search: str = "grid"
+    turn_degrees: tuple = locate_field((-2.0, 0.0, 2.0))
+    scales: tuple = locate_field((0.98, 1.0, 1.02))
+    refine_radius_px: int = locate_field(6)
+    fallback_degrees: tuple = locate_field((-3.0, 3.0))
+    yaw_search: str = locate_field("grid")
 
     def __post_init__(self):
         super().__post_init__()
         for name, low, high in (("coarse_levels", 0, 4), ("candidates", 1, 1000), ("null_frame_step", 1, 1000),
                                 ("refine_radius_px", 0, 64)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-                raise UserError(f"{name}={value!r}: need a whole number in {low}..{high}")
+            whole_number(name, getattr(self, name), low, high)
         if self.yaw_search not in ("grid", "phase"):
             raise UserError(f"yaw_search={self.yaw_search!r}: choose grid or phase")
-        if not isinstance(self.robust, bool):
-            raise UserError(f"robust={self.robust!r}: need true or false")
+        flag("robust", self.robust)
         if not 0.0 < self.false_location_rate < 1.0:
             raise UserError(f"false_location_rate={self.false_location_rate!r}: need a fraction in (0, 1)")
         if not 0.0 < self.null_confidence < 1.0:
             raise UserError(f"null_confidence={self.null_confidence!r}: need a probability in (0, 1)")
         fewest = min_null_samples(self.false_location_rate)
-        if isinstance(self.null_queries, bool) or not isinstance(self.null_queries, int) \
-                or self.null_queries < fewest:
+        if whole_number("null_queries", self.null_queries, 1) < fewest:
             raise UserError(f"null_queries={self.null_queries!r}: need at least {fewest} to show a "
                             f"false-location rate of {self.false_location_rate}")
         try:   # JSON (a saved map's config) turns tuples into lists: normalise back
@@ -177,7 +174,7 @@ class LogConfig(SchwartzConfig):
     The enhanced image is sharp, so the coarse search halves the map only once.
     """
 
-    coarse_levels: int = 1
+    coarse_levels: int = locate_field(1)
     log_sigma: float = 0.25
     log_size: int = 5
 
@@ -228,8 +225,8 @@ class SchwartzMethod(MosaicMethod):
             shapes = dict.fromkeys((*self.config.calibrate_shapes, frame))
             fits = [s for s in shapes if s[0] <= frame[0] and s[1] <= frame[1]
                     and (s != frame or len(kept) >= min_null_samples(self.config.false_location_rate, tail=True))]
-            confidence = self.config.null_confidence
-            gmap.meta["located_thresholds"] = {shape_label(s): {**c.to_dict(), "confidence": confidence}
+            stamp = {"confidence": self.config.null_confidence, "locate": locate_identity(self.config)}
+            gmap.meta["located_thresholds"] = {shape_label(s): {**c.to_dict(), **stamp}
                                                for s, c in zip(fits, self.calibrate_all(gmap, fits))}
             gmap.meta["calibrate_s"] = round(time.perf_counter() - start, 3)
         return gmap
@@ -347,13 +344,16 @@ class SchwartzMethod(MosaicMethod):
         return calibrate_scores(scores, self.config.false_location_rate, tail_confidence=self.config.null_confidence)
 
     def located_threshold(self, gmap: GroundMap, shape: tuple[int, int]) -> float:
-        """The threshold for ``shape``: saved with the map, else calibrated once per process."""
-        c = self.config
-        key = ("located_threshold", tuple(shape), c.false_location_rate, c.null_queries, c.null_confidence)
+        """The threshold for ``shape``: saved with the map, else calibrated once per process.
+
+        Either is keyed on the locate-time config (:func:`methods.config.locate_identity`): the null
+        samples are located with it, so another rate, grid or search breadth calibrates anew.
+        """
+        identity = locate_identity(self.config)
+        key = ("located_threshold", tuple(shape), identity)
         if key not in gmap.cache:
             saved = gmap.meta.get("located_thresholds", {}).get(shape_label(shape))
-            if saved and (saved["rate"], saved["samples"], saved.get("confidence")) == \
-                    (c.false_location_rate, self.null_count(gmap, shape), c.null_confidence):
+            if saved and saved.get("locate") == identity:
                 gmap.cache[key] = float(saved["threshold"])
             else:
                 gmap.cache[key] = self.calibrate(gmap, shape).threshold
@@ -434,53 +434,3 @@ class I20Ratio(SchwartzMethod):
 
     def features(self, gray):
         return i20_ratio(gray, sigma1=self.config.sigma1, sigma2=self.config.sigma2, eps=self.config.eps)
-
-
-# Beyond the thesis: the same features, globally mosaiced and located robustly (config subclasses).
-
-
-@dataclass(frozen=True)
-class GlobalGrayConfig(GrayConfig):
-    """``gray17`` with the global mosaic and the robust, calibrated locate."""
-
-    mosaic: str = "global"
-    robust: bool = True
-
-
-@dataclass(frozen=True)
-class GlobalLogConfig(LogConfig):
-    """``log`` with the global mosaic and the robust, calibrated locate."""
-
-    mosaic: str = "global"
-    robust: bool = True
-
-
-@dataclass(frozen=True)
-class GlobalRatioConfig(RatioConfig):
-    """``i20_ratio`` with the global mosaic and the robust, calibrated locate (yaw from the phase)."""
-
-    mosaic: str = "global"
-    robust: bool = True
-    yaw_search: str = "phase"
-
-
-@register
-class I20RatioGlobal(I20Ratio):
-    name = "i20_ratio_global"
-    description = ("I20/I11 on the global pair-graph mosaic; yaw/scale-refined, sub-pixel, "
-                   "calibrated located (1% false locations)")
-    Config = GlobalRatioConfig
-
-
-@register
-class LogGlobal(Log):
-    name = "log_global"
-    description = "LoG map on the global pair-graph mosaic; yaw/scale-refined, calibrated located"
-    Config = GlobalLogConfig
-
-
-@register
-class Gray17Global(Gray17):
-    name = "gray17_global"
-    description = "gray-normalized map on the global pair-graph mosaic; yaw/scale-refined, calibrated located"
-    Config = GlobalGrayConfig

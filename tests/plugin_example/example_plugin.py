@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from groundmap.methods import Estimate, GroundMap, Method
+from groundmap.methods import Estimate, GroundMap, Method, locate_field
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -29,10 +29,11 @@ class MeanConfig:
     Attributes
     ----------
     min_score : float
-        Below this best score the query is reported as not located.
+        Below this best score the query is reported as not located. Only
+        locating reads it (``locate_field``), so changing it needs no new map.
     """
 
-    min_score: float = 0.5
+    min_score: float = locate_field(0.5)
 
 
 class MeanMosaicNCC(Method):
