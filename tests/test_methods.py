@@ -45,7 +45,7 @@ def _truth(gmap, survey, x, y, h, w) -> np.ndarray:
 
 
 def test_registry_lists_every_method_and_default():
-    names = list(methods.available())
+    names = methods.names()
     assert names[:5] == METHODS[:5] and set(METHODS) <= set(names)
     assert methods.DEFAULT_METHOD == "i20_ratio_global" and methods.DEFAULT_METHOD in names
     assert all(cls.description for cls in methods.available().values())

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
+from groundmap import methods
 from groundmap.datasets import SurveyPlan, UserError
 from groundmap.datasets.plan import grid_plan
 from groundmap.datasets.synthetic.camera import Camera
 from groundmap.datasets.synthetic.drive_sessions import drive_floor, drive_session
 from groundmap.datasets.synthetic.drives import OdometryErrors, serpentine_drive
 from groundmap.methods.mosaic.free_path import footprint, free_pairs, rigid_placement_error, turned_canvas
-from groundmap.methods.plugins.schwartz import I20Ratio, I20RatioGlobal
 
 PLAN = SurveyPlan(columns=4, stops=5)
 # a robot whose odometry is off by 2 % and walks 0.5°/√m: centimetres on this small drive
@@ -40,7 +40,7 @@ def test_free_path_mosaic_places_frames_within_a_pixel_of_the_truth(serpentine):
     session, drive = serpentine
     drift = drive.drift_mm().max()
     assert drift > 15.0                   # the odometry alone is tens of pixels off
-    result = I20RatioGlobal().mosaic(session, None)
+    result = methods.get("i20_ratio_global").mosaic(session, None)
     report = result.report
     c = report["consistency"]
     assert report["path"] == "free" and report["pair_kinds"]["loop"] > len(session)
@@ -57,7 +57,7 @@ def test_free_path_mosaic_places_frames_within_a_pixel_of_the_truth(serpentine):
 def test_sequential_mosaic_refuses_a_free_path_naming_the_methods_that_map_it(serpentine):
     session, _ = serpentine
     with pytest.raises(UserError, match=r"free path.*i20_ratio_global.*mosaic=global") as err:
-        I20Ratio().build_map(session)
+        methods.get("i20_ratio").build_map(session)
     assert "\n" not in str(err.value)
 
 

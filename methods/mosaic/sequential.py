@@ -150,10 +150,9 @@ def merge_columns(columns: list[tuple[np.ndarray, np.ndarray, np.ndarray]], step
 
 def free_path_refusal() -> str:
     """The one-line refusal of a free-path survey by the thesis's grid mosaic, naming who maps it."""
-    from groundmap.methods.registry import available
+    from groundmap.methods.registry import describe, names
 
-    takers = sorted(name for name, cls in available().items()
-                    if getattr(getattr(cls, "Config", None), "mosaic", None) == "global")
+    takers = sorted(name for name in names() if describe(name)[1].get("mosaic") == "global")
     return ("the survey is a free path (no grid of columns and stops); the thesis's sequential mosaic needs the "
             f"grid: use {', '.join(takers)} or set mosaic=global")
 
