@@ -19,7 +19,8 @@ odometry, and scores every frame against the drive's true poses:
   confirmed in their window; **frames/s**: the whole loop (motion, locates,
   relocalisation), without writing a file.
 
-Results go to ``OUT/tracking.json`` and ``OUT/tracking.md``.
+Results go to ``OUT/tracking.json`` and ``OUT/tracking.md``, rewritten after each floor; rows of
+floors not run this time are kept, so floors can be run one at a time (or in parallel).
 """
 
 from __future__ import annotations
@@ -129,7 +130,7 @@ def track_floor(floor: str, folder: Path, *, quiet: bool) -> dict:
     """One row: prepare the floor, follow its drive, score it."""
     from groundmap import methods
     from groundmap.methods import GroundMap
-    from groundmap.methods.tracking.bank import HypothesisTracker
+    from groundmap.methods.tracking.bank import HypothesisTracker, crop_shape
     from groundmap.methods.tracking.motion import OdometryMotion
     from groundmap.methods.tracking.run import run_track
 
@@ -141,7 +142,7 @@ def track_floor(floor: str, folder: Path, *, quiet: bool) -> dict:
     frames, odometry, _, meta = read_track_source(drive)
     if odometry is None:
         raise UserError(f"{drive}: no odometry topic; record the drive again")
-    h, w = gmap.frame_size
+    h, w = crop_shape(gmap.frame_size)
     method.locate(gmap, np.ascontiguousarray(gmap.gray[:h, :w]))   # the searcher's caches, before the clock
     tracker = HypothesisTracker(method, gmap, motion=OdometryMotion(odometry))
     started = time.perf_counter()
@@ -176,16 +177,34 @@ def tracking_table_command(args) -> int:
         raise UserError("--floors: name at least one floor")
     outputs = [args.out / "tracking.json", args.out / "tracking.md"]
     if any(p.exists() for p in outputs) and not args.force:
-        raise UserError(f"{args.out}: holds a tracking table; pass --force to overwrite it")
+        raise UserError(f"{args.out}: holds a tracking table; pass --force to replace its rows of {args.floors}")
     rows = []
     for floor in floors:
         print(f"groundmap: tracking the {floor} drive", file=sys.stderr)
         rows.append(track_floor(floor, args.data / floor, quiet=args.quiet))
-    args.out.mkdir(parents=True, exist_ok=True)
-    outputs[0].write_text(json.dumps({"rows": rows, "tolerance_mm": TOLERANCE_MM,
-                                      "warm_up_frames": WARM_UP_FRAMES}, indent=1) + "\n")
-    table = format_table(rows)
-    outputs[1].write_text(f"# Tracking on simulated drives\n\n`groundmap tracking-table --floors {','.join(floors)} "
-                          f"--out {args.out}`\n\n{table}\n")
+        table = _merge_rows(args.out, rows)
     print(json.dumps(rows, indent=1) if args.json else table)
     return 0
+
+
+def _merge_rows(out: Path, rows: list[dict]) -> str:
+    """Write ``rows`` into OUT's table, keeping the rows of other floors (under a lock: runs of other
+    floors may write at the same time); returns the table."""
+    import fcntl
+
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / ".tracking.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        path = out / "tracking.json"
+        kept = json.loads(path.read_text())["rows"] if path.exists() else []
+        ours = {r["floor"] for r in rows}
+        merged = [r for r in kept if r["floor"] not in ours] + rows
+        order = {f: k for k, f in enumerate(DEFAULT_FLOORS)}
+        merged.sort(key=lambda r: order.get(r["floor"], len(order)))
+        path.write_text(json.dumps({"rows": merged, "tolerance_mm": TOLERANCE_MM,
+                                    "warm_up_frames": WARM_UP_FRAMES}, indent=1) + "\n")
+        table = format_table(merged)
+        floors = ",".join(r["floor"] for r in merged)
+        (out / "tracking.md").write_text(f"# Tracking on simulated drives\n\n`groundmap tracking-table --floors "
+                                         f"{floors} --out {out}`\n\n{table}\n")
+    return table
