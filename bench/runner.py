@@ -94,14 +94,19 @@ def ensure_recorded(spec: DatasetSpec, *, progress: bool = True) -> None:
     options = ", ".join(f"{k}={v!r}" for k, v in recipe.items())
     print(f"groundmap: recording the synthetic dataset {spec.name!r} into {out_dir}/ ({options}); "
           "this is done once", file=sys.stderr)
-    try:
-        plan = dataset_plan(recipe.get("floor", "parquet"), floor_size_mm=recipe.get("floor_size_mm"))
-        total = planned_frames(plan, offmap=int(recipe.get("offmap", 100)), queries=recipe.get("queries"),
-                               hard=bool(recipe.get("hard")))
-    except UserError:      # a recipe record_dataset will refuse, with its own message
-        total = None
-    with tqdm(total=total, desc="recording", unit="frame", file=sys.stderr, disable=not progress) as bar:
-        record_dataset(out_dir, progress=bar.update, **recipe)
+    if recipe.get("path", "grid") != "grid":
+        from groundmap.datasets.synthetic.drive_sessions import record_drive
+
+        record_drive(out_dir, progress=progress, **recipe)
+    else:
+        try:
+            plan = dataset_plan(recipe.get("floor", "parquet"), floor_size_mm=recipe.get("floor_size_mm"))
+            total = planned_frames(plan, offmap=int(recipe.get("offmap", 100)), queries=recipe.get("queries"),
+                                   hard=bool(recipe.get("hard")))
+        except UserError:      # a recipe record_dataset will refuse, with its own message
+            total = None
+        with tqdm(total=total, desc="recording", unit="frame", file=sys.stderr, disable=not progress) as bar:
+            record_dataset(out_dir, progress=bar.update, **recipe)
     still = [str(p) for p in spec.paths() if not p.exists()]
     if still:
         raise UserError(f"dataset {spec.name!r}: recording did not write {still}; fix the paths in the matrix")

@@ -28,7 +28,7 @@ import json
 import numpy as np
 
 from groundmap.datasets.errors import UserError
-from groundmap.datasets.plan import plan_of
+from groundmap.datasets.plan import grid_plan
 from groundmap.datasets.session import Session
 
 WITHIN, BETWEEN, OFFMAP = "within", "between", "offmap"
@@ -152,5 +152,13 @@ def split_of(x_m: np.ndarray, column_centres_m: np.ndarray) -> np.ndarray:
 
 
 def query_splits(survey: Session, query_poses: np.ndarray) -> np.ndarray:
-    """Split of each query (by its image centre) from the survey's plan (:func:`datasets.plan.plan_of`)."""
-    return split_of(np.asarray(query_poses, float)[:, 0], plan_of(survey).column_centres_m())
+    """Split of each query (by its image centre): within or between the survey's columns, or, for a
+    free path (:func:`datasets.plan.grid_plan` is None), on a lane or between lanes: nearer the
+    centre line of a lane (``meta["lanes"]``, floor y) than a midline between two. A free path
+    without lanes has every query ``within``."""
+    poses = np.asarray(query_poses, float)
+    plan = grid_plan(survey)
+    if plan is not None:
+        return split_of(poses[:, 0], plan.column_centres_m())
+    lanes = [float(lane["y_m"]) for lane in survey.meta.get("lanes") or []]
+    return split_of(poses[:, 1], np.array(lanes)) if lanes else np.full(len(poses), WITHIN, dtype=object)

@@ -38,7 +38,7 @@ class Preset:
 #: robustly; ``i20_ratio`` reads the yaw from the phase of its match.
 _ROBUST = {"mosaic": "global", "robust": True}
 PRESETS: dict[str, Preset] = {p.name: p for p in (
-    Preset("i20_ratio_global", "i20_ratio", {**_ROBUST, "yaw_search": "phase"},
+    Preset("i20_ratio_global", "i20_ratio", {**_ROBUST, "yaw_search": "phase", "any_heading": True},
            "I20/I11 on the global pair-graph mosaic; yaw/scale-refined, sub-pixel, "
            "calibrated located (1% false locations)"),
     Preset("log_global", "log", dict(_ROBUST),

@@ -103,7 +103,7 @@ def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
     variant = methods.get("i20_ratio_global")
     assert type(variant) is type(methods.get("i20_ratio")) and variant.name == "i20_ratio_global"
     assert {k for k, v in dataclasses.asdict(variant.config).items() if base[k] != v} == {"mosaic", "robust",
-                                                                                          "yaw_search"}
+                                                                                          "yaw_search", "any_heading"}
 
 
 def test_too_few_null_queries_is_a_user_error():

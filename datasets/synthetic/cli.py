@@ -17,9 +17,7 @@ from ..cli_args import count, fraction, jpeg_quality, non_negative, non_negative
 from ..outputs import check_output_folder
 from ..plan import SurveyPlan
 from .dataset import FLOORS, dataset_plan, planned_frames, record_dataset
-from .drive_sessions import (DRIVE_QUERIES, PATHS, drive_floor, make_drive, make_tracking_drive,
-                             planned_drive_frames, record_drive_dataset)
-from .drives import Motion, OdometryErrors
+from .drive_sessions import DRIVE_QUERIES, PATHS, record_drive
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -120,25 +118,16 @@ def run(args: argparse.Namespace) -> int:
 def _run_drive(args: argparse.Namespace, given: SurveyPlan | None, floor_size_mm: float | None) -> int:
     """Record a free-path survey (and, when asked, a tracking drive) with its queries."""
     started = time.perf_counter()
-    motion = Motion(speed_m_s=args.speed)
-    errors = OdometryErrors(scale_error_pct=args.odometry_scale_pct,
-                            heading_walk_deg_per_sqrt_m=args.heading_walk_deg)
-    floor, area = drive_floor(args.floor, plan=given, floor_size_mm=floor_size_mm, seed=args.seed)
-    drive = make_drive(args.path, area, seed=args.seed, overlap=args.overlap,
-                       lane_spacing_mm=args.lane_spacing_mm, length_m=args.length_m, motion=motion, errors=errors)
-    tracking = (make_tracking_drive(area, seed=args.seed, duration_s=args.tracking_seconds, motion=motion,
-                                    errors=errors) if args.tracking_seconds else None)
-    queries = DRIVE_QUERIES if args.queries is None else args.queries
-    total = planned_drive_frames(drive, queries=queries, offmap=args.offmap, tracking=tracking)
-    print(f"the {args.floor} floor (seed {args.seed}) and {total} frames of a {args.path} drive "
-          f"(odometry drift up to {drive.meta['odometry_drift_mm']:.0f} mm)", file=sys.stderr)
-    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False,
-              disable=args.quiet) as bar:
-        written = record_drive_dataset(args.out, drive, floor, seed=args.seed, queries=queries,
-                                       offmap=args.offmap, scale_pct=args.query_scale_pct, tracking=tracking,
-                                       image_format=args.image_format, jpeg_quality=args.jpeg_quality,
-                                       progress=bar.update)
+    print(f"rendering the {args.floor} floor (seed {args.seed}) and a {args.path} drive", file=sys.stderr)
+    written, drive = record_drive(
+        args.out, path=args.path, floor=args.floor, seed=args.seed, plan=given, floor_size_mm=floor_size_mm,
+        overlap=args.overlap, lane_spacing_mm=args.lane_spacing_mm, length_m=args.length_m, speed_m_s=args.speed,
+        odometry_scale_pct=args.odometry_scale_pct, heading_walk_deg=args.heading_walk_deg,
+        queries=DRIVE_QUERIES if args.queries is None else args.queries, offmap=args.offmap,
+        scale_pct=args.query_scale_pct, tracking_seconds=args.tracking_seconds, image_format=args.image_format,
+        jpeg_quality=args.jpeg_quality, progress=not args.quiet)
     for name, path in written.items():
         print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
-    print(f"recorded in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+    print(f"{len(drive.frames)} survey frames, odometry drift up to {drive.meta['odometry_drift_mm']:.0f} mm; "
+          f"recorded in {time.perf_counter() - started:.1f} s", file=sys.stderr)
     return 0

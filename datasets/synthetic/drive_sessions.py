@@ -11,6 +11,7 @@ written one at a time, so a two-minute 30 Hz drive never sits in memory.
 from __future__ import annotations
 
 import pathlib
+import sys
 from collections.abc import Callable, Iterator
 
 import cv2
@@ -260,5 +261,34 @@ def make_tracking_drive(area: Box, *, seed: int = 0, duration_s: float = 130.0, 
                           errors=errors, seed=seed, first_stamp_ns=_TRACK_START_NS)
 
 
-__all__ = ["PATHS", "default_area", "drive_floor", "drive_session", "make_drive", "make_tracking_drive",
-           "record_drive_dataset", "true_pose_session", "write_drive"]
+
+
+def record_drive(out_dir, *, path: str = "serpentine", floor: str = "parquet", seed: int = 0,
+                 plan: SurveyPlan | None = None, floor_size_mm: float | None = None, overlap: float = 0.5,
+                 lane_spacing_mm: float = 200.0, length_m: float = 30.0, speed_m_s: float = 0.3,
+                 odometry_scale_pct: float = 1.0, heading_walk_deg: float = 0.2, queries: int = DRIVE_QUERIES,
+                 offmap: int = 100, scale_pct: float = 1.0, tracking_seconds: float = 0.0,
+                 image_format: str = "jpeg", jpeg_quality: int = 90,
+                 progress: bool = True) -> tuple[dict[str, pathlib.Path], Drive]:
+    """Record a drive dataset from plain options (``record synthetic --path`` and the bench's recipes).
+
+    The floor is the grid dataset's for the same ``floor``, ``seed``, ``plan``
+    and ``floor_size_mm`` (:func:`drive_floor`); the drive covers its plan's
+    footprint. Returns what :func:`record_drive_dataset` wrote, and the drive.
+    """
+    from tqdm import tqdm
+
+    motion = Motion(speed_m_s=speed_m_s)
+    errors = OdometryErrors(scale_error_pct=odometry_scale_pct, heading_walk_deg_per_sqrt_m=heading_walk_deg)
+    truth, area = drive_floor(floor, plan=plan, floor_size_mm=floor_size_mm, seed=seed)
+    drive = make_drive(path, area, seed=seed, overlap=overlap, lane_spacing_mm=lane_spacing_mm, length_m=length_m,
+                       motion=motion, errors=errors)
+    tracking = (make_tracking_drive(area, seed=seed, duration_s=tracking_seconds, motion=motion, errors=errors)
+                if tracking_seconds else None)
+    total = planned_drive_frames(drive, queries=queries, offmap=offmap, tracking=tracking)
+    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False,
+              disable=not progress) as bar:
+        written = record_drive_dataset(out_dir, drive, truth, seed=seed, queries=queries, offmap=offmap,
+                                       scale_pct=scale_pct, tracking=tracking, image_format=image_format,
+                                       jpeg_quality=jpeg_quality, progress=bar.update)
+    return written, drive

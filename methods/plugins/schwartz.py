@@ -37,11 +37,12 @@ from groundmap.methods.core.threads import core_budget, one_opencv_thread, proce
 from groundmap.methods.estimate import Candidate, Estimate
 from groundmap.methods.locate.calibration import (Calibration, calibrate as calibrate_scores, min_null_samples,
                                                   null_crop_scores)
+from groundmap.methods.locate.any_heading import locate_any_heading
 from groundmap.methods.locate.robust import Locator, TurnedMatch, overlapping_placements
 from groundmap.methods.map import GroundMap
 from groundmap.methods.registry import register
 
-from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak
+from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak, search_window
 
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -107,6 +108,11 @@ class SchwartzConfig(MosaicConfig):
         :func:`methods.locate.robust.tensor_yaw`): no search, so a query that
         passes the threshold costs one global search, for a less precise
         yaw (docs/beyond-the-thesis.md).
+    any_heading : bool
+        Robust only: without a tracking prior, a query that the search
+        around its axes does not pass is looked for at any heading
+        (:mod:`methods.locate.any_heading`: keypoints propose places and
+        yaws, the Schwartz score verifies them).
     """
 
     coarse_levels: int = locate_field(2)
@@ -122,6 +128,7 @@ class SchwartzConfig(MosaicConfig):
     refine_radius_px: int = locate_field(6)
     fallback_degrees: tuple = locate_field((-3.0, 3.0))
     yaw_search: str = locate_field("grid")
+    any_heading: bool = locate_field(False)
 
     def __post_init__(self):
         super().__post_init__()
@@ -301,12 +308,19 @@ class SchwartzMethod(MosaicMethod):
         if c.yaw_search == "phase" and not self.phase_is_orientation:
             raise UserError(f"{self.name}: yaw_search='phase' needs orientation-tensor features "
                             "(i20_ratio); use yaw_search='grid'")
-        return Locator(self.searcher(gmap), self.features, gray, window=window,
-                       coarse=c.coarse_levels > 0, candidates=c.candidates,
-                       yaws=[math.radians(v) for v in c.turn_degrees], scales=c.scales,
-                       radius_px=c.refine_radius_px,
-                       fallback_yaws=[math.radians(v) for v in c.fallback_degrees], threshold=threshold,
-                       away_from=away_from, analytic_yaw=c.yaw_search == "phase").locate()
+        found = Locator(self.searcher(gmap), self.features, gray, window=window,
+                        coarse=c.coarse_levels > 0, candidates=c.candidates,
+                        yaws=[math.radians(v) for v in c.turn_degrees], scales=c.scales,
+                        radius_px=c.refine_radius_px,
+                        fallback_yaws=[math.radians(v) for v in c.fallback_degrees], threshold=threshold,
+                        away_from=away_from, analytic_yaw=c.yaw_search == "phase").locate()
+        whole_map = window is None or tuple(window) == search_window(gmap.shape, gray.shape, None, None)
+        if c.any_heading and whole_map and (found is None or threshold is None or found.score <= threshold):
+            turned = locate_any_heading(self.features, gmap.features, gmap, gray, threshold=threshold,
+                                        phase_yaw=self.phase_is_orientation, away_from=away_from)
+            if turned is not None and (found is None or turned.score > found.score):
+                return turned
+        return found
 
     def calibrate(self, gmap: GroundMap, shape: tuple[int, int]) -> Calibration:
         """Located threshold for queries of ``shape``, from :meth:`null_scores`."""
