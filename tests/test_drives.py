@@ -177,3 +177,14 @@ def test_record_synthetic_serpentine_writes_survey_queries_and_offmap(tmp_path, 
     assert (out / "floor.png").stat().st_size > 0
     assert main(["record", "synthetic", "--path", "serpentine", "--overlap", "1", "--out", str(tmp_path / "b")]) == 2
     assert "overlap" in capsys.readouterr().err
+
+
+def test_the_bench_splits_free_path_queries_on_lane_and_between_lanes():
+    from groundmap.bench.truth import query_splits
+    from groundmap.datasets import Session
+
+    survey = Session([], 1.25, "survey", {"path": "serpentine", "lanes": [{"y_m": 0.0}, {"y_m": 0.2}]})
+    splits = query_splits(survey, np.array([[1.0, 0.01, 0.0], [1.0, 0.11, 2.0], [0.3, 0.19, -1.0]]))
+    assert list(splits) == ["within", "between", "within"]
+    walk = Session([], 1.25, "survey", {"path": "random-walk"})
+    assert list(query_splits(walk, np.zeros((2, 3)))) == ["within", "within"]
