@@ -247,3 +247,14 @@ def test_laminate_is_lower_contrast_boards_along_x():
         return (g - cv2.GaussianBlur(g, (0, 0), 8.0)).std() / g.mean()
 
     assert within_board_contrast(laminate) < 0.6 * within_board_contrast(parquet)
+
+
+@pytest.mark.parametrize("kind", FLOOR_KINDS)
+def test_a_floor_rendered_in_strips_is_the_floor_rendered_whole(kind, monkeypatch):
+    """Large floors are rendered a strip of rows at a time; the pixels must not depend on the strips."""
+    import groundmap.datasets.synthetic.floors as floors
+
+    whole = render_floor(kind, width_mm=900, height_mm=800, seed=4)
+    monkeypatch.setattr(floors, "STRIP_ROWS", 97)     # cuts many planks, at odd rows
+    strips = render_floor(kind, width_mm=900, height_mm=800, seed=4)
+    assert np.array_equal(whole.image, strips.image)

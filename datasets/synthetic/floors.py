@@ -34,6 +34,10 @@ from .wood import JointStyle, WoodStyle, render_atlas
 FLOOR_KINDS = ("parquet", "laminate", "terrazzo")
 _TERRAZZO_WEAR = 0.03      # dirt in the pores of the cement, uneven polish
 
+#: Floor rows rendered at a time: a 10 m × 10 m floor (16 000 px wide) then needs ~0.6 GB of
+#: per-pixel maps per strip instead of ~40 GB for the whole floor at once.
+STRIP_ROWS = 1024
+
 
 @dataclass(frozen=True)
 class FloorKind:
@@ -138,7 +142,8 @@ def render_floor(kind: str = "parquet", *, width_mm: float, height_mm: float, mm
     # (the 1e-6: a float error in the size must not add a column of pixels)
     shape = (math.ceil(height_mm / mm_per_px - 1e-6), math.ceil(width_mm / mm_per_px - 1e-6))
     if kind == "terrazzo":
-        image, layout = _worn(render_terrazzo(shape, mm_per_px, rng), _TERRAZZO_WEAR, mm_per_px, rng), None
+        image, layout = render_terrazzo(shape, mm_per_px, rng), None
+        _wear(image, _TERRAZZO_WEAR, mm_per_px, rng)
     else:
         image, layout = _wood_floor(KINDS[kind], shape, width_mm, height_mm, mm_per_px, rng)
     return Floor(image, float(mm_per_px), float(origin_m[0]), float(origin_m[1]), kind, int(seed), layout)
@@ -153,16 +158,31 @@ def _wood_floor(spec: FloorKind, shape: tuple[int, int], width_mm: float, height
     else:
         layout = strips(width_mm, height_mm, plank_length_mm=spec.plank_length_mm,
                         plank_width_mm=spec.plank_width_mm, rng=rng)
-    labels = rasterize(layout, shape, mm_per_px)
-
     textures = spec.prints or len(layout)
     atlas = render_atlas(textures, spec.plank_length_mm, spec.plank_width_mm, spec.wood, spec.joints,
                          mm_per_px=mm_per_px, rng=rng)
     texture_of_plank = rng.integers(0, textures, len(layout)) if spec.prints else np.arange(len(layout))
     # A print may be laid either way round (turned by 180°).
     turn = rng.choice([-1.0, 1.0], len(layout)) if spec.prints else np.ones(len(layout))
+    image = np.empty((*shape, 3), np.uint8)
+    for row0 in range(0, shape[0], STRIP_ROWS):
+        _sample_planks(image[row0:row0 + STRIP_ROWS], row0, shape[0], layout, atlas, texture_of_plank, turn,
+                       mm_per_px)
+    del atlas
+    _wear(image, spec.wear_density, mm_per_px, rng)
+    return image, layout
 
-    along, across = local_coordinates(layout, labels, mm_per_px)
+
+def _sample_planks(strip: np.ndarray, row0: int, floor_rows: int, layout: PlankLayout, atlas,
+                   texture_of_plank: np.ndarray, turn: np.ndarray, mm_per_px: float) -> None:
+    """Fill ``strip`` (floor rows from ``row0``, of ``floor_rows``) with each plank's board from the atlas.
+
+    A strip at a time, so that the per-pixel maps (labels, plank coordinates,
+    ~40 bytes a pixel) stay small on a large floor; every pixel depends only
+    on its own maps, so the floor is the same as rendered in one piece.
+    """
+    labels = rasterize(layout, strip.shape[:2], mm_per_px, row0=row0, floor_rows=floor_rows)
+    along, across = local_coordinates(layout, labels, mm_per_px, row0=row0)
     index = labels.clip(0)
     del labels
     centres = atlas.centres[texture_of_plank].astype(np.float32)
@@ -172,18 +192,18 @@ def _wood_floor(spec: FloorKind, shape: tuple[int, int], width_mm: float, height
     along += centres[:, 0][index]
     across += centres[:, 1][index]
     del index, scale
-    image = cv2.remap(atlas.image, along, across, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
-    del along, across, atlas
-    return _worn(image, spec.wear_density, mm_per_px, rng), layout
+    cv2.remap(atlas.image, along, across, cv2.INTER_LINEAR, dst=strip, borderMode=cv2.BORDER_REFLECT)
 
 
-def _worn(image: np.ndarray, density: float, mm_per_px: float, rng: np.random.Generator) -> np.ndarray:
-    """Darken the floor by a smooth field (traffic wear, dirt, uneven lacquer) over ~15 cm."""
+def _wear(image: np.ndarray, density: float, mm_per_px: float, rng: np.random.Generator) -> None:
+    """Darken the floor in place by a smooth field (traffic wear, dirt, uneven lacquer) over ~15 cm."""
     rows, cols = image.shape[:2]
     step = max(1, int(20 / mm_per_px))                       # the field is smooth: draw it coarse
     small = smooth_noise((math.ceil(rows / step), math.ceil(cols / step)), 150 / mm_per_px / step,
                          150 / mm_per_px / step, rng)
     shade = cv2.resize(np.exp(-density * small).astype(np.float32), (cols, rows),
                        interpolation=cv2.INTER_LINEAR)
-    fixed = np.round(shade * 200).astype(np.uint8)            # ≤ 255 while the shade ≤ 1.27
-    return cv2.multiply(image, cv2.merge([fixed, fixed, fixed]), scale=1 / 200)
+    for row0 in range(0, rows, STRIP_ROWS):                  # pointwise: strips keep the memory small
+        fixed = np.round(shade[row0:row0 + STRIP_ROWS] * 200).astype(np.uint8)   # ≤ 255 while the shade ≤ 1.27
+        strip = image[row0:row0 + STRIP_ROWS]
+        cv2.multiply(strip, cv2.merge([fixed, fixed, fixed]), dst=strip, scale=1 / 200)

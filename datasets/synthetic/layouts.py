@@ -113,18 +113,37 @@ def strips(width_mm: float, height_mm: float, *, plank_length_mm: float = 1285.0
     return _visible(layout, width_mm, height_mm)
 
 
-def rasterize(layout: PlankLayout, shape: tuple[int, int], mm_per_px: float) -> np.ndarray:
-    """int32 image of plank indices (−1 where no plank lies) for a floor of ``shape`` pixels."""
-    labels = np.full(shape, -1, dtype=np.int32)
+def rasterize(layout: PlankLayout, shape: tuple[int, int], mm_per_px: float, *, row0: int = 0,
+              floor_rows: int | None = None) -> np.ndarray:
+    """int32 image of plank indices (−1 where no plank lies) for ``shape`` pixels of the floor.
+
+    ``row0`` is the floor row of the image's first row and ``floor_rows``
+    the floor's height, so that a large floor can be rasterised a strip at a
+    time with the labels of the whole image. OpenCV's fill of a polygon cut
+    by the image's edge differs by a pixel here and there from the same
+    polygon drawn whole, so a strip is drawn with as many rows above and
+    below it as a plank spans (up to the floor's edges, where the whole
+    image cuts the planks too), and the planks in the same order, shifted
+    by whole pixels.
+    """
     corners = np.round(layout.corners() / mm_per_px * 16).astype(np.int32)  # 4 fractional bits
-    for index, polygon in enumerate(corners):
-        cv2.fillPoly(labels, [polygon], int(index), lineType=cv2.LINE_8, shift=4)
-    return labels
+    top_px, bottom_px = corners[..., 1].min(axis=1) // 16, corners[..., 1].max(axis=1) // 16 + 1
+    reach = int((bottom_px - top_px).max(initial=0)) + 2
+    first = max(0, row0 - reach)
+    last = min(row0 + shape[0] if floor_rows is None else floor_rows, row0 + shape[0] + reach)
+    drawn = np.flatnonzero((bottom_px >= row0) & (top_px < row0 + shape[0]))
+    corners[..., 1] -= 16 * first
+    labels = np.full((last - first, shape[1]), -1, dtype=np.int32)
+    for index in drawn:
+        cv2.fillPoly(labels, [corners[index]], int(index), lineType=cv2.LINE_8, shift=4)
+    return labels[row0 - first:row0 - first + shape[0]]
 
 
-def local_coordinates(layout: PlankLayout, labels: np.ndarray,
-                      mm_per_px: float) -> tuple[np.ndarray, np.ndarray]:
+def local_coordinates(layout: PlankLayout, labels: np.ndarray, mm_per_px: float, *,
+                      row0: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Position (mm) of every pixel along and across its plank, from the plank centre.
+
+    ``labels`` are :func:`rasterize`'s, of a strip starting at floor row ``row0``.
 
     Returns
     -------
@@ -136,7 +155,7 @@ def local_coordinates(layout: PlankLayout, labels: np.ndarray,
     cos_l = np.cos(layout.angle).astype(np.float32)[index]
     sin_l = np.sin(layout.angle).astype(np.float32)[index]
     dx = np.arange(cols, dtype=np.float32)[None, :] * mm_per_px - layout.cx.astype(np.float32)[index]
-    dy = np.arange(rows, dtype=np.float32)[:, None] * mm_per_px - layout.cy.astype(np.float32)[index]
+    dy = np.arange(row0, row0 + rows, dtype=np.float32)[:, None] * mm_per_px - layout.cy.astype(np.float32)[index]
     along = dx * cos_l + dy * sin_l
     across = dy * cos_l - dx * sin_l
     return along, across
