@@ -49,7 +49,19 @@ def register(subparsers) -> None:
                        help="override a config field of the method (repeatable), e.g. --set stop_search_px=24")
     build.add_argument("--out", required=True, type=Path, help="map file to write, e.g. floor.gmap")
     build.add_argument("--force", action="store_true", help="overwrite --out and its preview if they exist")
+    build.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="register the mosaic's survey pairs on the Dask cluster of this scheduler, "
+                            "e.g. tcp://10.0.0.5:8786 (default: threads of this process; same answers)")
     build.set_defaults(func=_build_handler)
+
+    convert = map_commands.add_parser(
+        "convert", help="rewrite a map file in the current format (tiles on disk)",
+        description="Read a map file of any format version groundmap reads and write it in the current "
+                    "one (version 2: features and gray in zarr tiles, read lazily when large).")
+    convert.add_argument("old", type=Path, help="map file to read")
+    convert.add_argument("new", type=Path, help="map file to write")
+    convert.add_argument("--force", action="store_true", help="overwrite NEW if it exists")
+    convert.set_defaults(func=_convert_handler)
 
     locate = subparsers.add_parser(
         "locate", help="locate images in a map",
@@ -145,6 +157,7 @@ def _build_handler(args) -> int:
     from groundmap.datasets import read_session
     from groundmap.datasets.cli import plain_warnings
 
+    from groundmap.methods.mosaic.pair_pool import pair_scheduler
     from groundmap.methods.mosaic.preview import save_preview
 
     method = get(args.method, **parse_settings(args.method, args.settings))
@@ -155,7 +168,8 @@ def _build_handler(args) -> int:
                               pose_topic=args.pose_topic)
     check_survey(survey, str(args.survey))
     start = time.perf_counter()
-    gmap = method.build_map(survey)
+    with pair_scheduler(args.scheduler):
+        gmap = method.build_map(survey)
     seconds = time.perf_counter() - start
     gmap.save(args.out)
     preview = save_preview(gmap, preview_path(args.out))
@@ -181,6 +195,15 @@ def _build_handler(args) -> int:
         print(f"warning: {report['at_edge']} pair match(es) hit the edge of the search; "
               "consider --set stop_search_px=... / column_search_px=...", file=sys.stderr)
     print(f"map: {args.out}\npreview: {preview}")
+    return 0
+
+
+def _convert_handler(args) -> int:
+    from groundmap.methods.map import FORMAT_VERSION, GroundMap
+
+    check_output(args.new, force=args.force, inputs=[args.old], option="NEW", example="floor.gmap")
+    GroundMap.load(args.old, lazy_bytes=float("inf")).save(args.new)
+    print(f"map: {args.new} (format version {FORMAT_VERSION})")
     return 0
 
 

@@ -1,4 +1,13 @@
-"""GroundMap: a mosaic of the survey in one method's features, saved as one file."""
+"""GroundMap: a mosaic of the survey in one method's features, saved as one file.
+
+Format version 2 (this one writes it) is a zip of a zarr v3 group: the
+feature and gray mosaics in tiles (:mod:`methods.tiles`), the placements,
+poses and extras as whole arrays, the header as the group's attributes.
+A map larger than :data:`LAZY_BYTES` is read lazily, tile by tile; a
+smaller one whole, as before. Version 1 files (a zip of ``.npy`` arrays and
+``header.json``) still load; ``groundmap map convert OLD NEW`` rewrites one
+as version 2.
+"""
 
 from __future__ import annotations
 
@@ -13,8 +22,16 @@ import numpy as np
 from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
 
+from .tiles import TiledArray, open_store, write_store
+
 FORMAT = "groundmap-map"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions :meth:`GroundMap.load` reads (1: ``.npy`` arrays and ``header.json`` in a zip).
+READABLE_VERSIONS = (1, 2)
+
+#: Maps whose feature mosaic is larger than this (bytes) are read lazily, in tiles; smaller ones
+#: whole (the default 2040×2122 map's features are 35 MB; a 10 m × 10 m floor's 0.5 GB).
+LAZY_BYTES = 128 * 2 ** 20
 
 
 def fit_similarity(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -102,43 +119,68 @@ class GroundMap:
         return (float(m[0, 0] * x_px + m[0, 1] * y_px + m[0, 2]),
                 float(m[1, 0] * x_px + m[1, 1] * y_px + m[1, 2]))
 
+    def is_tiled(self) -> bool:
+        """Whether the features are read lazily from tiles (a large map loaded from a file)."""
+        return isinstance(self.features, TiledArray)
+
     def save(self, path: str | Path) -> None:
-        """Write the map to one file (a zip of ``.npy`` arrays and a JSON header), atomically."""
+        """Write the map to one file (format version 2: a zip of a zarr group in tiles), atomically."""
         header = {"format": FORMAT, "version": FORMAT_VERSION, "method": self.method,
                   "config": self.config, "mm_per_px": self.mm_per_px,
                   "frame_size": list(self.frame_size), "meta": self.meta,
                   "extras": sorted(self.extras)}
-        arrays = {"features": self.features, "gray": self.gray, "placements": self.placements,
-                  "frame_poses": self.frame_poses,
-                  **{f"extra_{k}": v for k, v in self.extras.items()}}
+        whole = {"placements": self.placements, "frame_poses": self.frame_poses,
+                 **{f"extra_{k}": v for k, v in self.extras.items()}}
         with atomic_path(path) as tmp:
-            with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as zf:
-                zf.writestr("header.json", json.dumps(header, indent=1))
-                for name, arr in arrays.items():
-                    buf = io.BytesIO()
-                    np.save(buf, np.ascontiguousarray(arr), allow_pickle=False)
-                    zf.writestr(f"{name}.npy", buf.getvalue())
+            write_store(tmp, json.loads(json.dumps(header)), {"features": self.features, "gray": self.gray}, whole)
 
     @classmethod
-    def load(cls, path: str | Path) -> "GroundMap":
-        """Read a map written by :meth:`save`; a foreign, truncated or newer file is a UserError."""
+    def load(cls, path: str | Path, *, lazy_bytes: int = LAZY_BYTES) -> "GroundMap":
+        """Read a map written by :meth:`save` (or a version 1 file); a foreign, truncated or newer
+        file is a UserError. Features larger than ``lazy_bytes`` stay on disk, read tile by tile."""
         path = Path(path)
         try:
             with zipfile.ZipFile(path) as zf:
-                header = json.loads(zf.read("header.json"))
-                if header.get("format") != FORMAT:
-                    raise UserError(f"{path}: not a groundmap map file (format {header.get('format')!r})")
-                if header.get("version") != FORMAT_VERSION:
-                    raise UserError(f"{path}: map format version {header.get('version')} is not "
-                                    f"{FORMAT_VERSION}; rebuild it with `groundmap map build`")
-                arrays = {n[:-4]: np.load(io.BytesIO(zf.read(n)), allow_pickle=False)
-                          for n in zf.namelist() if n.endswith(".npy")}
+                names = set(zf.namelist())
+                if "header.json" in names:
+                    return cls._load_version_1(path, zf)
         except FileNotFoundError as exc:
             raise UserError(f"{path}: no such map file") from exc
         except UserError:
             raise
         except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError) as exc:
             raise UserError(f"{path}: not a readable groundmap map file ({exc}); rebuild it") from exc
+        if "zarr.json" not in names:
+            raise UserError(f"{path}: not a groundmap map file (neither header.json nor zarr.json inside)")
+        try:
+            header, arrays, cache = open_store(path)
+        except (ValueError, OSError, KeyError) as exc:
+            raise UserError(f"{path}: not a readable groundmap map file ({exc}); rebuild it") from exc
+        _check_header(path, header)
+        try:
+            features = arrays["features"]
+            if features.nbytes > lazy_bytes:
+                features = TiledArray(features, cache, "features", path)
+                gray = TiledArray(arrays["gray"], cache, "gray", path)
+            else:
+                features, gray = np.asarray(features[...]), np.asarray(arrays["gray"][...])
+            small = {name: np.asarray(arrays[name][...]) for name in
+                     ("placements", "frame_poses", *(f"extra_{k}" for k in header["extras"]))}
+            gmap = cls(features=features, gray=gray, placements=small["placements"],
+                       frame_poses=small["frame_poses"], frame_size=tuple(header["frame_size"]),
+                       mm_per_px=float(header["mm_per_px"]), method=header["method"], config=header["config"],
+                       extras={k: small[f"extra_{k}"] for k in header["extras"]}, meta=header["meta"])
+        except KeyError as exc:
+            raise UserError(f"{path}: map file lacks {exc}; it is damaged, rebuild it") from exc
+        return gmap
+
+    @classmethod
+    def _load_version_1(cls, path: Path, zf: zipfile.ZipFile) -> "GroundMap":
+        """A version 1 file: ``header.json`` and ``.npy`` arrays, read whole."""
+        header = json.loads(zf.read("header.json"))
+        _check_header(path, header)
+        arrays = {n[:-4]: np.load(io.BytesIO(zf.read(n)), allow_pickle=False)
+                  for n in zf.namelist() if n.endswith(".npy")}
         try:
             extras = {k: arrays[f"extra_{k}"] for k in header["extras"]}
             return cls(features=arrays["features"], gray=arrays["gray"],
@@ -148,3 +190,13 @@ class GroundMap:
                        meta=header["meta"])
         except KeyError as exc:
             raise UserError(f"{path}: map file lacks {exc}; it is damaged, rebuild it") from exc
+
+
+def _check_header(path: Path, header: dict) -> None:
+    """A UserError unless ``header`` is a groundmap map's of a version this code reads."""
+    if header.get("format") != FORMAT:
+        raise UserError(f"{path}: not a groundmap map file (format {header.get('format')!r})")
+    version = header.get("version")
+    if version not in READABLE_VERSIONS:
+        raise UserError(f"{path}: map format version {version} is not one of {READABLE_VERSIONS}; "
+                        "update groundmap or rebuild the map with `groundmap map build`")

@@ -27,7 +27,6 @@ synthetic survey carries them). :func:`save_pair_graph` draws it.
 
 from __future__ import annotations
 
-import concurrent.futures
 import json
 from dataclasses import dataclass
 from typing import Callable
@@ -45,7 +44,7 @@ from groundmap.methods.core.features import to_gray
 from .compose import MosaicResult, compose, shift_to_canvas
 from .free_path import mosaic_free_path
 from .sequential import survey_layout
-from groundmap.methods.core.threads import thread_budget
+from .pair_pool import map_pairs
 from .pair_registration import register_pair
 from .pose_graph import solve_placements
 
@@ -179,19 +178,11 @@ def register_pairs(pairs: list[Pair], feats: dict, register, *, mask: np.ndarray
 
     ``mask`` is one mask for every frame, or a dict of each frame's (turned frames of a free path).
 
-    The pairs are shared among :func:`methods.core.threads.thread_budget` threads: a registration is
-    mostly FFTs and array arithmetic, which run without the GIL.
+    The pairs run on this process's threads, or on a Dask cluster inside
+    :func:`methods.mosaic.pair_pool.pair_scheduler` (same answers).
     """
-    def mask_of(frame: int) -> np.ndarray:
-        return mask[frame] if isinstance(mask, dict) else mask
-
-    def one(p: Pair):
-        return register(feats[p.a], feats[p.b], p.nominal, p.search_px, score=score, mask_a=mask_of(p.a),
-                        mask_b=mask_of(p.b), min_overlap=min_overlap)
-
-    with concurrent.futures.ThreadPoolExecutor(thread_budget()) as threads:
-        return list(tqdm(threads.map(one, pairs), total=len(pairs), desc=desc, unit="pair", leave=False,
-                         disable=None))
+    return map_pairs(register, [(p.a, p.b, p.nominal, p.search_px) for p in pairs], feats, mask,
+                     {"score": score, "min_overlap": min_overlap}, desc=desc)
 
 
 def accept(pair: Pair, match, threshold: float, max_deviation: float) -> str:

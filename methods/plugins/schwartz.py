@@ -33,16 +33,17 @@ from groundmap.datasets.session import Session
 from groundmap.methods.config import flag, locate_field, locate_identity, whole_number
 from groundmap.methods.core.features import i20_angle, i20_ratio, log_enhance, normalize_gray, to_gray
 from groundmap.methods.core.search import MapSearcher
+from groundmap.methods.core.tiled_search import TiledSearcher
 from groundmap.methods.core.threads import core_budget, one_opencv_thread, process_pool, set_fft_threads
 from groundmap.methods.estimate import Candidate, Estimate
 from groundmap.methods.locate.calibration import (Calibration, calibrate as calibrate_scores, min_null_samples,
                                                   null_crop_scores)
 from groundmap.methods.locate.any_heading import locate_any_heading
 from groundmap.methods.locate.robust import Locator, TurnedMatch, overlapping_placements
-from groundmap.methods.map import GroundMap
+from groundmap.methods.map import LAZY_BYTES, GroundMap
 from groundmap.methods.registry import register
 
-from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak, search_window
+from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak, search_window, tracking_prior
 
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -51,6 +52,10 @@ CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
 def shape_label(shape) -> str:
     """``"HxW"``: the key of a located threshold in the map's metadata."""
     return f"{int(shape[0])}x{int(shape[1])}"
+
+
+#: Values of ``SchwartzConfig.global_search``.
+GLOBAL_SEARCHES = ("auto", "whole", "index")
 
 
 @dataclass(frozen=True)
@@ -113,6 +118,13 @@ class SchwartzConfig(MosaicConfig):
         around its axes does not pass is looked for at any heading
         (:mod:`methods.locate.any_heading`: keypoints propose places and
         yaws, the Schwartz score verifies them).
+    global_search : {"auto", "whole", "index"}
+        How a locate without a tracking prior searches. ``"whole"``: every
+        placement of the map (coarse-to-fine); ``"index"``: the map's place
+        index (:mod:`methods.plugins.place_index`) proposes a few places and
+        each is searched in a window, so the cost does not grow with the
+        map; ``"auto"``: the index on a map read in tiles (a large map,
+        :data:`methods.map.LAZY_BYTES`), else the whole map.
     """
 
     coarse_levels: int = locate_field(2)
@@ -129,9 +141,12 @@ class SchwartzConfig(MosaicConfig):
     fallback_degrees: tuple = locate_field((-3.0, 3.0))
     yaw_search: str = locate_field("grid")
     any_heading: bool = locate_field(False)
+    global_search: str = locate_field("auto")
 
     def __post_init__(self):
         super().__post_init__()
+        if self.global_search not in GLOBAL_SEARCHES:
+            raise UserError(f"global_search={self.global_search!r}: choose one of {', '.join(GLOBAL_SEARCHES)}")
         for name, low, high in (("coarse_levels", 0, 4), ("candidates", 1, 1000), ("null_frame_step", 1, 1000),
                                 ("refine_radius_px", 0, 64)):
             whole_number(name, getattr(self, name), low, high)
@@ -209,12 +224,36 @@ class SchwartzMethod(MosaicMethod):
     #: match (:func:`methods.locate.robust.tensor_yaw`).
     phase_is_orientation = False
 
-    def searcher(self, gmap: GroundMap) -> MapSearcher:
-        """The map's searcher (spectra, energy sums), built on first use and kept in ``gmap.cache``."""
+    def searcher(self, gmap: GroundMap) -> MapSearcher | TiledSearcher:
+        """The map's searcher (spectra, energy sums), built on first use and kept in ``gmap.cache``;
+        on a map read in tiles, the windowed searcher of its tiles."""
+        if gmap.is_tiled():
+            if "tiled_searcher" not in gmap.cache:
+                gmap.cache["tiled_searcher"] = TiledSearcher(gmap.features)
+            return gmap.cache["tiled_searcher"]
         key = ("searcher", self.config.coarse_levels)
         if key not in gmap.cache:
             gmap.cache[key] = MapSearcher(gmap.features, levels=self.config.coarse_levels)
         return gmap.cache[key]
+
+    def uses_index(self, gmap: GroundMap) -> bool:
+        """Whether a global locate goes through the map's place index (``global_search``)."""
+        mode = self.config.global_search
+        return mode == "index" or (mode == "auto" and gmap.is_tiled())
+
+    def place_index(self, gmap: GroundMap) -> PlaceIndex:
+        """The map's place index: from the keypoints saved with it, else detected now (kept in ``gmap.cache``)."""
+        if "place_index" not in gmap.cache:
+            extras = gmap.extras if all(k in gmap.extras for k in PLACE_EXTRAS) else map_keypoints(gmap.gray)
+            gmap.cache["place_index"] = PlaceIndex(extras)
+        return gmap.cache["place_index"]
+
+    def map_extras(self, result, frame_size: tuple[int, int]) -> dict:
+        """A map read in tiles once saved (:data:`methods.map.LAZY_BYTES`) keeps its place index's keypoints."""
+        if self.config.global_search == "index" or (self.config.global_search == "auto"
+                                                     and result.features.nbytes > LAZY_BYTES):
+            return map_keypoints(result.gray)
+        return {}
 
     def build_map(self, survey: Session) -> GroundMap:
         """The mosaic map; robust methods also keep null frames and the located thresholds."""
@@ -262,6 +301,11 @@ class SchwartzMethod(MosaicMethod):
         if query is None:
             return Estimate.not_located()
         gray, window = query
+        if tracking_prior(near, radius_px) is None and self.uses_index(gmap):
+            return self._locate_by_index(gmap, gray)
+        return self._locate_in(gmap, gray, window)
+
+    def _locate_in(self, gmap: GroundMap, gray: np.ndarray, window) -> Estimate:
         if self.config.robust:
             estimate = self._locate_robust(gmap, gray, window)
         else:
@@ -300,6 +344,22 @@ class SchwartzMethod(MosaicMethod):
             found.append(Candidate(other.x_px, other.y_px, 0.0, other.score,
                                    other.score > threshold if self.config.robust else other.located))
         return tuple(found)
+
+    def _locate_by_index(self, gmap: GroundMap, gray: np.ndarray) -> Estimate:
+        """The first located answer in the windows the place index proposes, most votes first; else
+        the best (not located when the index proposes none)."""
+        best = Estimate.not_located()
+        (big_h, big_w), (h, w) = gmap.shape, gray.shape
+        for x0, y0, x1, y1 in self.place_index(gmap).windows(gray):
+            window = (max(0, math.floor(x0)), max(0, math.floor(y0)),
+                      min(big_w - w, math.ceil(x1)), min(big_h - h, math.ceil(y1)))
+            if window[0] > window[2] or window[1] > window[3]:
+                continue
+            found = self._locate_in(gmap, gray, window)
+            if found.located:
+                return found
+            best = max(best, found, key=lambda e: e.score)
+        return best
 
     def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, threshold: float | None = None,
               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:

@@ -1,0 +1,88 @@
+"""Where a mosaic's pair registrations run: threads of this process, or a Dask cluster.
+
+A survey of thousands of frames has thousands of overlapping pairs (3,800 on
+the 10 m × 10 m floor), each registered on its own: work to spread over a
+cluster. ``groundmap map build --scheduler tcp://HOST:PORT`` (or a program,
+``with pair_scheduler(address):``) sends them to the Dask scheduler there:
+every frame's features go to the workers once (``Client.scatter``), each pair
+is one task on the two frames' futures, and the answers come back in pair
+order, the same as in this process (a registration is a pure function of
+its two frames and options). Without a scheduler the pairs are shared among
+this process's threads (a registration's FFTs release the GIL).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import contextvars
+from typing import Callable
+
+from tqdm import tqdm
+
+from groundmap.datasets.errors import UserError
+from groundmap.methods.core.threads import thread_budget
+
+#: How long to try reaching a Dask scheduler.
+SCHEDULER_TIMEOUT = "10s"
+
+_SCHEDULER: contextvars.ContextVar[str | None] = contextvars.ContextVar("pair_scheduler", default=None)
+
+
+@contextlib.contextmanager
+def pair_scheduler(address: str | None):
+    """Register pairs on the Dask scheduler at ``address`` inside the block (None: in this process)."""
+    token = _SCHEDULER.set(address or None)
+    try:
+        yield
+    finally:
+        _SCHEDULER.reset(token)
+
+
+def map_pairs(register: Callable, pairs: list[tuple], feats: dict, mask, options: dict, *, desc: str) -> list:
+    """``register(feats[a], feats[b], nominal, search_px, mask_a=, mask_b=, **options)`` for each
+    ``(a, b, nominal, search_px)``; ``mask`` is every frame's mask, or a dict of each frame's.
+
+    Returns the answers in the order of ``pairs``.
+    """
+    address = _SCHEDULER.get()
+    if address is None:
+        def one(pair):
+            a, b, nominal, search = pair
+            mask_a, mask_b = (mask[a], mask[b]) if isinstance(mask, dict) else (mask, mask)
+            return register(feats[a], feats[b], nominal, search, mask_a=mask_a, mask_b=mask_b, **options)
+
+        with concurrent.futures.ThreadPoolExecutor(thread_budget()) as threads:
+            return list(tqdm(threads.map(one, pairs), total=len(pairs), desc=desc, unit="pair", leave=False,
+                             disable=None))
+    return _on_cluster(address, register, pairs, feats, mask, options, desc)
+
+
+def _on_cluster(address: str, register: Callable, pairs: list[tuple], feats: dict, mask, options: dict,
+                desc: str) -> list:
+    """:func:`map_pairs` on the Dask cluster of the scheduler at ``address``."""
+    from distributed import Client, as_completed
+
+    try:
+        client = Client(address, timeout=SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise UserError(f"--scheduler {address}: cannot connect ({exc}); start the scheduler or check "
+                        "the address (tcp://HOST:PORT)") from exc
+    with client:
+        used = sorted({frame for a, b, _, _ in pairs for frame in (a, b)})
+        remote = client.scatter({f"frame-{desc}-{k}": feats[k] for k in used}, hash=False)
+        if isinstance(mask, dict):
+            masks = client.scatter({f"mask-{desc}-{k}": mask[k] for k in used}, hash=False)
+            mask_of = {k: masks[f"mask-{desc}-{k}"] for k in used}
+        else:
+            shared = client.scatter(mask, hash=False)
+            mask_of = dict.fromkeys(used, shared)
+        futures = [client.submit(register, remote[f"frame-{desc}-{a}"], remote[f"frame-{desc}-{b}"], nominal,
+                                 search, mask_a=mask_of[a], mask_b=mask_of[b], pure=False, **options)
+                   for a, b, nominal, search in pairs]
+        position = {future.key: k for k, future in enumerate(futures)}
+        answers = [None] * len(futures)
+        for future in tqdm(as_completed(futures), total=len(futures), desc=desc, unit="pair", leave=False,
+                           disable=None):
+            answers[position[future.key]] = future.result()
+        return answers
