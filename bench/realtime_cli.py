@@ -39,6 +39,14 @@ def register(subparsers) -> None:
     s.add_argument("--repeat", type=count, default=DEFAULT_REPEAT,
                    help=f"query crops timed per method and crop; medians are reported (default: {DEFAULT_REPEAT})")
     s.add_argument("--no-track", action="store_true", help="skip the tracking-throughput run")
+    s.add_argument("--large", action="store_true",
+                   help="instead: build and locate a 10 m x 10 m floor (2,520 survey frames, recorded into "
+                        "--large-dir the first time) beside the default floor, each in child processes: build "
+                        "time and peak memory, global and tracking locate times and correct shares "
+                        "(first method of --methods, default i20_ratio), e.g. "
+                        "groundmap speed --large --repeat 40")
+    s.add_argument("--large-dir", type=Path, default=None, metavar="DIR",
+                   help="folder of the large floor's sessions (default: data/large)")
     s.add_argument("--json", action="store_true", help="print the report as one JSON object")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=speed_command)
@@ -59,6 +67,13 @@ def speed_command(args) -> int:
         queries = args.queries or survey.parent / "queries.mcap"
         if not Path(queries).exists():
             raise UserError(f"{queries}: no query session; give --queries (a session with true poses)")
+    if args.large:
+        from .speed_large import LARGE_DIR, format_large, measure_large
+
+        report = measure_large((Path(survey), Path(queries)), args.large_dir or LARGE_DIR,
+                               method=(args.methods or ["i20_ratio"])[0], repeat=args.repeat, progress=not args.quiet)
+        print(json.dumps(report, indent=1) if args.json else format_large(report))
+        return 0
     matrix = load_matrix()
     report = measure_speed(survey, queries, method_names=args.methods or default_methods(),
                            crops=args.crops or list(matrix.crops), repeat=args.repeat,

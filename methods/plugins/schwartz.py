@@ -241,8 +241,12 @@ class SchwartzMethod(MosaicMethod):
         mode = self.config.global_search
         return mode == "index" or (mode == "auto" and gmap.is_tiled())
 
-    def place_index(self, gmap: GroundMap) -> PlaceIndex:
+    def place_index(self, gmap: GroundMap):
         """The map's place index: from the keypoints saved with it, else detected now (kept in ``gmap.cache``)."""
+        # imported here: the index is ORB's vote, and importing the ORB plugin registers it, which
+        # must come after this module's methods (the registry lists built-ins in their order)
+        from .place_index import EXTRAS as PLACE_EXTRAS, PlaceIndex, map_keypoints
+
         if "place_index" not in gmap.cache:
             extras = gmap.extras if all(k in gmap.extras for k in PLACE_EXTRAS) else map_keypoints(gmap.gray)
             gmap.cache["place_index"] = PlaceIndex(extras)
@@ -250,6 +254,8 @@ class SchwartzMethod(MosaicMethod):
 
     def map_extras(self, result, frame_size: tuple[int, int]) -> dict:
         """A map read in tiles once saved (:data:`methods.map.LAZY_BYTES`) keeps its place index's keypoints."""
+        from .place_index import map_keypoints
+
         if self.config.global_search == "index" or (self.config.global_search == "auto"
                                                      and result.features.nbytes > LAZY_BYTES):
             return map_keypoints(result.gray)
