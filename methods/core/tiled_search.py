@@ -26,7 +26,7 @@ import numpy as np
 
 from groundmap.datasets.errors import UserError
 
-from .scores import Peak
+from .peaks import Peak
 from .search import MapSearcher
 
 
