@@ -117,7 +117,7 @@ def locate_child(map_path: str, crops_path: str, method_name: str, settings: str
     import resource
 
     from groundmap import methods
-    from groundmap.methods.core.scores import one_opencv_thread
+    from groundmap.methods.core.threads import one_opencv_thread
     from groundmap.methods.map import GroundMap
 
     data = np.load(crops_path)
