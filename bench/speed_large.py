@@ -151,7 +151,8 @@ def locate_child(map_path: str, crops_path: str, method_name: str, settings: str
     report = {"load_s": round(load_s, 2), "first_global_s": round(first_s, 2),
               "global_ms": round(float(np.median(global_ms)), 2), "tracking_ms": round(float(np.median(tracking_ms)), 3),
               "global_correct": share(found, truth, tolerance), "tracking_correct": share(tracked, truth, tolerance),
-              "queries": len(crops), "tiled": gmap.is_tiled(),
+              "queries": len(crops), "tiled": gmap.is_tiled(), "map_px": list(gmap.shape),
+              "index_keypoints": int(len(gmap.extras.get("place_xy", ()))),
               "tiles_read": gmap.features.cache.reads if gmap.is_tiled() else None,
               "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)}
     if exhaustive:
