@@ -74,7 +74,12 @@ class TiledSearcher:
 
     @staticmethod
     def _local(window, x0: int, y0: int):
-        return None if window is None else (window[0] - x0, window[1] - y0, window[2] - x0, window[3] - y0)
+        """``(x0, y0, x1, y1)`` — or a list of them (``exclude``) — in the region's pixels."""
+        if window is None:
+            return None
+        if np.ndim(window) == 2:
+            return [TiledSearcher._local(box, x0, y0) for box in window]
+        return (window[0] - x0, window[1] - y0, window[2] - x0, window[3] - y0)
 
     def locate(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
                exclusion_px: float | None = None, exclude=None) -> Peak:

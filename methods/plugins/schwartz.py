@@ -307,22 +307,23 @@ class SchwartzMethod(MosaicMethod):
         if query is None:
             return Estimate.not_located()
         gray, window = query
-        if tracking_prior(near, radius_px) is None and self.uses_index(gmap):
+        tracking = tracking_prior(near, radius_px) is not None
+        if not tracking and self.uses_index(gmap):
             return self._locate_by_index(gmap, gray)
-        return self._locate_in(gmap, gray, window)
-
-    def _locate_in(self, gmap: GroundMap, gray: np.ndarray, window) -> Estimate:
-        if self.config.robust:
-            estimate = self._locate_robust(gmap, gray, window)
-        else:
-            peak = self.searcher(gmap).locate(self.features(gray), window=window,
-                                              coarse=self.config.coarse_levels > 0,
-                                              candidates=self.config.candidates)
-            estimate = estimate_from_peak(peak, gray.shape, window=window if near is not None else None,
-                                          map_shape=gmap.shape)
+        estimate = self._locate_in(gmap, gray, window, edge_check=tracking)
         if candidates <= 1 or estimate.score <= 0.0:
             return estimate
         return replace(estimate, candidates=self._candidates(gmap, gray, window, estimate, candidates))
+
+    def _locate_in(self, gmap: GroundMap, gray: np.ndarray, window, *, edge_check: bool = False) -> Estimate:
+        """The method's search in ``window``; with ``edge_check`` (a tracking window) a plain search's
+        peak on the window's edge is not located."""
+        if self.config.robust:
+            return self._locate_robust(gmap, gray, window)
+        peak = self.searcher(gmap).locate(self.features(gray), window=window,
+                                          coarse=self.config.coarse_levels > 0,
+                                          candidates=self.config.candidates)
+        return estimate_from_peak(peak, gray.shape, window=window if edge_check else None, map_shape=gmap.shape)
 
     def _candidates(self, gmap: GroundMap, gray: np.ndarray, window, answer: Estimate, count: int
                     ) -> tuple[Candidate, ...]:
