@@ -20,7 +20,7 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Session
 
-from .config import build_identity, build_values
+from .config import build_identity, build_values, typed_value
 from .estimate import Estimate
 from .map import GroundMap
 
@@ -46,11 +46,15 @@ class Method(abc.ABC):
         if isinstance(base, dict):
             overrides = {**base, **overrides}
             base = self.Config()
-        known = {f.name for f in dataclasses.fields(self.Config)}
-        unknown = sorted(set(overrides) - known)
+        fields = {f.name: f for f in dataclasses.fields(self.Config)}
+        unknown = sorted(set(overrides) - set(fields))
         if unknown:
             raise UserError(f"method {self.name!r}: unknown config key(s) {unknown}; "
-                            f"known: {sorted(known) or 'none'}")
+                            f"known: {sorted(fields) or 'none'}")
+        try:
+            overrides = {key: typed_value(fields[key], value) for key, value in overrides.items()}
+        except UserError as exc:
+            raise UserError(f"method {self.name!r}: {exc}") from None
         try:
             self.config = dataclasses.replace(base, **overrides)
         except UserError:   # a config's own check: its message already names the field

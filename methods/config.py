@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 
 import numpy as np
 
@@ -109,3 +110,38 @@ def flag(name: str, value) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise UserError(f"{name}={value!r}: need true or false")
     return bool(value)
+
+
+def number(name: str, value) -> float:
+    """``value`` as a float if it is a finite real number (not a bool); else a UserError naming ``name``."""
+    if (isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating))
+            or not math.isfinite(value)):
+        raise UserError(f"{name}={value!r}: need a finite number")
+    return float(value)
+
+
+def typed_value(field: dataclasses.Field, value):
+    """``value`` for ``field`` checked against the field's type, as ``--set`` types it on the command line.
+
+    A library call such as ``methods.get("i20_ratio", sigma1="abc")`` must fail
+    as the command line does, with the field and what it takes, not deep in
+    NumPy. Whole numbers stand for floats (``2`` for ``2.0``); ranges are the
+    config's own ``__post_init__`` checks.
+
+    Raises
+    ------
+    UserError
+        Naming the field, the value and the type it needs.
+    """
+    kind = str(field.type).split("[")[0].strip()
+    if kind == "bool":
+        return flag(field.name, value)
+    if kind == "int":
+        return whole_number(field.name, value)
+    if kind == "float":
+        return number(field.name, value)
+    if kind == "str" and not isinstance(value, str):
+        raise UserError(f"{field.name}={value!r}: need text (the default is {field.default!r})")
+    if kind in ("tuple", "list") and not isinstance(value, (tuple, list, np.ndarray)):
+        raise UserError(f"{field.name}={value!r}: need a list (the default is {list(field.default)!r})")
+    return value

@@ -180,3 +180,22 @@ def test_corrupt_map_file_is_refused(tmp_path, content):
     path.write_bytes(content)
     with pytest.raises(UserError):
         GroundMap.load(path)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"sigma1": "abc"}, "sigma1='abc': need a finite number"),
+    ({"eps": float("nan")}, "eps=nan: need a finite number"),
+    ({"stop_search_px": 2.5}, "stop_search_px=2.5: need a whole number"),
+    ({"candidates": "4"}, "candidates='4': need a whole number"),
+    ({"robust": "yes"}, "robust='yes': need true or false"),
+    ({"scales": 3}, "scales=3: need a list"),
+    ({"mosaic": 3}, "mosaic=3: need text"),
+])
+def test_library_config_values_are_checked_like_the_command_line(overrides, message):
+    with pytest.raises(UserError, match=f"method 'i20_ratio': {message}".replace("(", r"\(").replace("[", r"\[")):
+        methods.get("i20_ratio", **overrides)
+
+
+def test_a_whole_number_stands_for_a_float_field():
+    assert methods.get("i20_ratio", sigma1=2).config.sigma1 == 2.0
+    assert isinstance(methods.get("i20_ratio", sigma1=2).config.sigma1, float)
