@@ -35,12 +35,14 @@ class Preset:
 
 
 #: Beyond the thesis (docs/beyond-the-thesis.md): the same features, globally mosaiced and located
-#: robustly; ``i20_ratio`` reads the yaw from the phase of its match.
+#: robustly; ``i20_ratio`` reads the yaw from the phase of its match and decides ``located`` by the
+#: distinct-peak test (docs/beyond-the-thesis.md, section 6).
 _ROBUST = {"mosaic": "global", "robust": True}
 PRESETS: dict[str, Preset] = {p.name: p for p in (
-    Preset("i20_ratio_global", "i20_ratio", {**_ROBUST, "yaw_search": "phase", "any_heading": True},
-           "I20/I11 on the global pair-graph mosaic; yaw/scale-refined, sub-pixel, "
-           "calibrated located (1% false locations)"),
+    Preset("i20_ratio_global", "i20_ratio", {**_ROBUST, "yaw_search": "phase", "any_heading": True,
+                                          "located_rule": "distinct"},
+           "I20/I11 on the global pair-graph mosaic; yaw-refined, sub-pixel, located when the peak "
+           "stands out from its rivals (1% false locations)"),
     Preset("log_global", "log", dict(_ROBUST),
            "LoG map on the global pair-graph mosaic; yaw/scale-refined, calibrated located"),
     Preset("gray17_global", "gray17", dict(_ROBUST),

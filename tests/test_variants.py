@@ -1,4 +1,4 @@
-"""The beyond-the-thesis variants: global mosaic, robust yaw-refined locate, calibrated ``located``."""
+"""The beyond-the-thesis variants: global mosaic, robust yaw-refined locate, decided ``located``."""
 
 from __future__ import annotations
 
@@ -15,13 +15,27 @@ from groundmap.methods.plugins.schwartz import shape_label
 from test_mosaic_survey import make_survey, make_texture
 
 SHAPE = (120, 160)
-# Few null samples keep the test fast; 20 at 20 % is the same order-statistic rule as 100 at 1 %.
-FAST = dict(calibrate_shapes=(SHAPE,), null_queries=20, false_location_rate=0.2, null_frame_step=2)
+# The threshold rule with few null samples keeps the test fast; 20 at 20 % is the same order-statistic
+# rule as 100 at 1 %.
+FAST = dict(located_rule="threshold", calibrate_shapes=(SHAPE,), null_queries=20, false_location_rate=0.2,
+            null_frame_step=2)
 
 
 @pytest.fixture(scope="module")
-def built():
-    survey = make_survey(columns=3, stops=5, seed=3)
+def survey():
+    return make_survey(columns=3, stops=5, seed=3)
+
+
+@pytest.fixture(scope="module")
+def built(survey):
+    """The default variant as registered: its located is the distinct-peak test."""
+    method = methods.get("i20_ratio_global")
+    return survey, method, method.build_map(survey.session)
+
+
+@pytest.fixture(scope="module")
+def calibrated(survey):
+    """The same variant deciding by a threshold calibrated on null crops."""
     method = methods.get("i20_ratio_global", **FAST)
     return survey, method, method.build_map(survey.session)
 
@@ -52,16 +66,40 @@ def test_planted_yaw_and_place_are_recovered(built):
         assert 0.0 <= est.confidence <= 1.0
 
 
-def test_off_map_texture_is_not_located(built):
-    _, method, gmap = built
+@pytest.mark.parametrize("which", ["built", "calibrated"])
+def test_off_map_texture_is_not_located(which, request):
+    _, method, gmap = request.getfixturevalue(which)
     other = make_texture((400, 400), seed=99)
     verdicts = [method.locate(gmap, other[y:y + SHAPE[0], x:x + SHAPE[1]]).located
                 for x, y in ((10, 10), (200, 60), (90, 250))]
     assert not any(verdicts)
 
 
-def test_save_load_keeps_calibrated_thresholds(built, tmp_path):
-    _, method, gmap = built
+def test_the_distinct_rule_keeps_no_null_frames_and_answers_whole_frames(built):
+    """Nothing is calibrated at build, so a small map answers every query size, whole frames included."""
+    survey, method, gmap = built
+    assert "null_frames" not in gmap.extras and "located_thresholds" not in gmap.meta
+    offset = _truth_offset(survey, gmap)
+    h, w = gmap.frame_size
+    x, y = 230, 170
+    est = method.locate(gmap, survey.crop(x, y, h, w))
+    assert est.located
+    assert np.hypot(est.x_px - (x + (w - 1) / 2.0 + offset[0]), est.y_px - (y + (h - 1) / 2.0 + offset[1])) < 1.0
+
+
+def test_a_tracking_window_answer_is_left_to_the_tracker(built):
+    """In a window there are no rivals: the first answer stands, located, at its place."""
+    survey, method, gmap = built
+    offset = _truth_offset(survey, gmap)
+    h, w = SHAPE
+    x, y = 300, 150
+    centre = (x + (w - 1) / 2.0 + offset[0], y + (h - 1) / 2.0 + offset[1])
+    est = method.locate(gmap, survey.crop(x, y, h, w), near=(centre[0] + 3, centre[1] - 2), radius_px=10)
+    assert est.located and np.hypot(est.x_px - centre[0], est.y_px - centre[1]) < 1.0
+
+
+def test_save_load_keeps_calibrated_thresholds(calibrated, tmp_path):
+    _, method, gmap = calibrated
     saved = gmap.meta["located_thresholds"][shape_label(SHAPE)]
     assert saved["samples"] == FAST["null_queries"]
     gmap.save(tmp_path / "m.gm")
@@ -103,7 +141,7 @@ def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
     variant = methods.get("i20_ratio_global")
     assert type(variant) is type(methods.get("i20_ratio")) and variant.name == "i20_ratio_global"
     assert {k for k, v in dataclasses.asdict(variant.config).items() if base[k] != v} == {"mosaic", "robust",
-                                                                                          "yaw_search", "any_heading"}
+                                                                                          "located_rule", "yaw_search", "any_heading"}
 
 
 def test_too_few_null_queries_is_a_user_error():
@@ -143,25 +181,25 @@ def workers_allowed(monkeypatch):
     monkeypatch.setattr(threads, "_workers_allowed", True)
 
 
-def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(built, workers_allowed):
+def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(calibrated, workers_allowed):
     from groundmap.methods.core.threads import core_budget
 
     if core_budget() < 2:
         pytest.skip("one usable core: calibration runs in process")
-    _, method, gmap = built
+    _, method, gmap = calibrated
     shapes = [SHAPE, (80, 100)]
     assert method.calibrate_all(gmap, shapes) == [method.calibrate(gmap, s) for s in shapes]
 
 
 @pytest.mark.parametrize("inside_bench_worker", [True, False])
-def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(built, monkeypatch, inside_bench_worker):
+def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(calibrated, monkeypatch, inside_bench_worker):
     """A bench worker (FFT threads capped to its share) and a library caller that did not allow it
     calibrate in process."""
     import groundmap.methods.plugins.schwartz as schwartz
     from groundmap.methods.core import threads
     from groundmap.methods.core.threads import fft_threads, set_fft_threads
 
-    _, method, gmap = built
+    _, method, gmap = calibrated
     monkeypatch.setattr(schwartz, "process_pool", None)   # would fail if used
     monkeypatch.setattr(threads, "_workers_allowed", inside_bench_worker)
     previous = fft_threads()
@@ -173,10 +211,10 @@ def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(built, monk
         set_fft_threads(previous)
 
 
-def test_whole_frames_need_as_many_kept_frames_as_the_rate_needs_samples(built):
+def test_whole_frames_need_as_many_kept_frames_as_the_rate_needs_samples(calibrated):
     """A whole frame has one null crop per kept survey frame: too few frames is a clear error, not a
     threshold from repeated samples."""
-    _, method, gmap = built
+    _, method, gmap = calibrated
     kept = len(gmap.extras["null_frames"])
     assert method.null_count(gmap, gmap.frame_size) == min(FAST["null_queries"], kept)
     strict = methods.get("i20_ratio_global", **{**FAST, "false_location_rate": 0.01, "null_queries": 100})

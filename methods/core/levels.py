@@ -29,6 +29,10 @@ class Query:
         self._energy: float | None = None
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
         self._reduced: dict[int, Query] = {}   # not {0: self}: a cycle would keep the spectra until a GC
+        #: keep the surface the search ranks its places on (:meth:`MapSearcher.locate_with_rivals`)
+        self.keep_surface = False
+        #: that surface, its level's factor and the placement of its pixel (0, 0) at that level
+        self.surface: tuple[np.ndarray, int, tuple[int, int]] | None = None
         #: boxes of full-resolution placements (y0, y1, x0, x1), half-open, that this search must not
         #: answer (a null sample's true place, the candidates already found); every level scores them 0
         self.banned: tuple[tuple[int, int, int, int], ...] = ()

@@ -155,6 +155,45 @@ def distinct_peaks(scores: np.ndarray, count: int, radius: int) -> tuple[np.ndar
     return np.column_stack([ys[chosen], xs[chosen]]).astype(np.intp), values[chosen].astype(np.float64)
 
 
+def distinct_rivals(surface: np.ndarray, best: tuple[int, int], template_shape: tuple[int, int],
+                    count: int) -> np.ndarray:
+    """Scores of the ``count`` best local maxima of ``surface`` that share no floor with ``best``.
+
+    A rival's window must not overlap the window at ``best`` (else it is the
+    same match seen a little off), and rivals lie at least half a window
+    apart from each other (else two of them are one peak's shoulders).
+
+    Parameters
+    ----------
+    surface : ndarray, (rows, cols)
+        Scores of the placements of one search, at any level.
+    best : (int, int)
+        ``(row, col)`` of the best placement in ``surface``.
+    template_shape : (int, int)
+        The template's size at that level.
+    count : int
+        Most rivals returned.
+
+    Returns
+    -------
+    ndarray of float64
+        Best first; fewer than ``count`` when the surface has no room for them.
+    """
+    h, w = (max(int(v), 1) for v in template_shape)
+    ys, xs = np.nonzero(local_maxima(surface) & (surface > 0))
+    values = surface[ys, xs].astype(np.float64)
+    apart = (np.abs(ys - best[0]) >= h) | (np.abs(xs - best[1]) >= w)
+    order = np.argsort(-values[apart], kind="stable")[:64 * count]
+    ys, xs, values = ys[apart][order], xs[apart][order], values[apart][order]
+    alive = np.ones(len(values), bool)
+    chosen: list[int] = []
+    while len(chosen) < count and alive.any():
+        first = int(np.argmax(alive))
+        chosen.append(first)
+        alive &= (np.abs(ys - ys[first]) >= max(h // 2, 1)) | (np.abs(xs - xs[first]) >= max(w // 2, 1))
+    return values[chosen]
+
+
 def candidate_places(scores: np.ndarray, count: int, radius: int) -> list[tuple[float, float]]:
     """Sub-pixel ``(y, x)`` of the ``count`` highest local maxima, pairwise farther than ``radius``."""
     places, _ = distinct_peaks(scores, count, radius)

@@ -25,6 +25,8 @@ def block_peak(full: Level, query: Query, rows, cols, exclusion: float) -> Peak:
     my0, mx0 = max(y0 - 1, 0), max(x0 - 1, 0)
     my1, mx1 = min(y1 + 1, valid_rows), min(x1 + 1, valid_cols)
     block = full.block_scores(query, (my0, my1), (mx0, mx1))
+    if query.keep_surface and query.surface is None:   # an exhaustive search's own block
+        query.surface = (block, 1, (my0, mx0))
     peak = peak_in(block, (y0 - my0, y1 - my0, x0 - mx0, x1 - mx0), exclusion_px=exclusion)
     return peak.shifted(x0, y0) if peak.score > 0 else peak
 

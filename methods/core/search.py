@@ -33,7 +33,7 @@ from groundmap.methods.config import whole_number
 
 from .features import as_feature
 from .levels import Level, Query, level_range
-from .peaks import Peak, distinct_peaks, subpixel_peak
+from .peaks import Peak, distinct_peaks, distinct_rivals, subpixel_peak
 from .pyramid import MIN_COARSE_SIDE, auto_levels, off_grid_crops, phase_robustness, reduce, shift_robustness
 from .refine import block_peak, climb_seeds, climb_template, refine_boxes
 from .scores import check_template
@@ -259,6 +259,48 @@ class MapSearcher:
             beside the best one or the runner-up's score at its place: a
             lower bound of the exhaustive ``second``.
         """
+        return self._search(template, window=window, coarse=coarse, candidates=candidates,
+                            exclusion_px=exclusion_px, exclude=exclude)[0]
+
+    def locate_with_rivals(self, template, *, rivals: int, window=None, coarse: bool = True,
+                           candidates: int = 4) -> tuple[Peak, float, np.ndarray]:
+        """:meth:`locate`, with the best peak's score and its distinct rivals' on one score surface.
+
+        The surface is the one the search ranks every place on: the map
+        reduced ``levels`` times (the candidate level's shortcut is not
+        taken: its coarser surface tells places apart less well), or the
+        full-resolution block of an exhaustive search. The located test
+        (:mod:`methods.locate.distinct`) compares the best with the rivals.
+
+        Parameters
+        ----------
+        template, window, coarse, candidates
+            As :meth:`locate`.
+        rivals : int
+            Most rivals (:func:`methods.core.peaks.distinct_rivals`).
+
+        Returns
+        -------
+        peak : Peak
+            As :meth:`locate`.
+        best : float
+            The surface's best score within one of its pixels of the answer (0 when none).
+        rival_scores : ndarray
+            Best first; empty when nothing matched.
+        """
+        peak, query = self._search(template, window=window, coarse=coarse, candidates=candidates, decide=True)
+        if peak.score <= 0.0 or query.surface is None:
+            return peak, 0.0, np.zeros(0)
+        surface, factor, (row0, col0) = query.surface
+        iy = min(max(int(round(peak.iy / factor)) - row0, 0), surface.shape[0] - 1)
+        ix = min(max(int(round(peak.ix / factor)) - col0, 0), surface.shape[1] - 1)
+        best = float(surface[max(iy - 1, 0):iy + 2, max(ix - 1, 0):ix + 2].max())
+        shape = query.reduced(self.levels).shape if factor > 1 else query.shape
+        return peak, best, distinct_rivals(surface, (iy, ix), shape, int(rivals))
+
+    def _search(self, template, *, window, coarse: bool, candidates: int, exclusion_px: float | None = None,
+                exclude=None, decide: bool = False) -> tuple[Peak, Query]:
+        """:meth:`locate`'s search; with ``decide`` the query keeps its ranking surface."""
         t = self._template(template)
         exclusion = 8.0 if exclusion_px is None else float(exclusion_px)
         if not (math.isfinite(exclusion) and exclusion >= 0):
@@ -266,17 +308,18 @@ class MapSearcher:
         whole_number("candidates", candidates, 1)
         _, (rows, cols) = self._window(window, t.shape)
         query = Query(t)
+        query.keep_surface = decide
         if exclude is not None:
             boxes = [exclude] if np.ndim(exclude) == 1 else exclude
             query.banned = tuple((int(y0), int(y1) + 1, int(x0), int(x1) + 1) for x0, y0, x1, y1 in boxes)
         if rows[1] <= rows[0] or cols[1] <= cols[0] or query.energy <= 0.0:
-            return Peak.none()
+            return Peak.none(), query
         factor = 2 ** self.levels
         exhaustive = (not coarse or self._coarse is None or min(t.shape) < MIN_COARSE_SIDE * factor
                       or (rows[1] - rows[0]) * (cols[1] - cols[0]) <= EXHAUSTIVE_PLACEMENTS)
         if exhaustive:
-            return block_peak(self._full, query, rows, cols, exclusion)
-        return self._coarse_to_fine(query, rows, cols, int(candidates), exclusion)
+            return block_peak(self._full, query, rows, cols, exclusion), query
+        return self._coarse_to_fine(query, rows, cols, int(candidates), exclusion), query
 
     def climb(self, template, place: Peak, *, window=None, stride: int = 1, steps: int = 4) -> Peak:
         """The full-resolution peak reached from ``place`` by climbing on single scalar products.
@@ -320,7 +363,9 @@ class MapSearcher:
     def _coarse_to_fine(self, query: Query, rows, cols, count: int, exclusion: float) -> Peak:
         # A null sample (its true place banned) starts at ``levels``: with the true place gone no
         # peak stands out on a floor that does not repeat, so the candidate level cannot decide.
-        seeds = None if query.banned else self._verified_seeds(query, rows, cols, count, exclusion)
+        # A search that keeps its surface for the located test starts there too (see locate_with_rivals).
+        shortcut = not query.banned and not query.keep_surface
+        seeds = self._verified_seeds(query, rows, cols, count, exclusion) if shortcut else None
         if seeds is None:
             seeds = self._level_seeds(query, rows, cols, count, exclusion)
         if seeds is None:   # no placement of the coarse level lies in the window
@@ -338,6 +383,8 @@ class MapSearcher:
         if crows[1] <= crows[0] or ccols[1] <= ccols[0]:
             return None
         surface = self._coarse.window_scores(small, crows, ccols)
+        if query.keep_surface:
+            query.surface = (surface, factor, (crows[0], ccols[0]))
         places, values = distinct_peaks(surface, SEEDS_PER_CANDIDATE * count, max(2, math.ceil(exclusion / factor)))
         if len(places) == 0:
             return None

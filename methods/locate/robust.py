@@ -3,9 +3,10 @@
 :class:`Locator` runs it for one query, one method per stage: the unturned
 search (:meth:`Locator.first_place`), the refinement of yaw and scale around
 it (:meth:`Locator.refine_by_phase` or :meth:`Locator.refine_by_grid`) and,
-only while nothing passes the located threshold, turned global searches
+only while nothing passes the located decision, turned global searches
 (:meth:`Locator.fallbacks`). The yaw tools are :mod:`methods.locate.yaw`; the
-threshold comes from :mod:`methods.locate.calibration`.
+decision is a threshold from :mod:`methods.locate.calibration` or the
+distinct-peak test of :mod:`methods.locate.distinct`.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 
 from groundmap.methods.core.climb import climb
 from groundmap.methods.core.peaks import Peak
+from groundmap.methods.locate.distinct import stand_out_probability
 
 from .yaw import SAMPLE_STRIDE, rotation_search, tensor_yaw, turn_features, warp_view
 
@@ -39,6 +41,10 @@ class TurnedMatch:
         Schwartz score of the turned-back query at its place.
     second : float
         Score of the next distinct place in the first (unturned) search.
+    chance : float
+        Probability that a chance peak stands out from its rivals as far as
+        the global search that found this place did
+        (:func:`methods.locate.distinct.stand_out_probability`); 1 when not tested.
     """
 
     x_px: float
@@ -47,6 +53,7 @@ class TurnedMatch:
     scale: float
     score: float
     second: float
+    chance: float = 1.0
 
 
 def _margin(shape: tuple[int, int], spread: float) -> int:
@@ -73,8 +80,13 @@ class Locator:
        its yaw comes from the phase of the match (:func:`tensor_yaw`), its
        place is polished by the features turned back by that yaw
        (:meth:`polished`; not for null samples, whose place does not
-       matter), and the answer is final when its score passes ``threshold``;
-    2. around it (± ``radius_px``) the query is turned back and searched in
+       matter), and the answer is final when it passes: its score beats
+       ``threshold``, or (``rate``) the global search's best peak stands out
+       from its ``rivals`` best distinct rivals with a chance probability
+       below ``rate`` (:mod:`methods.locate.distinct`);
+    2. with ``threshold`` (not with ``rate``: a window search raises the
+       score, not how far the global search's peak stood out), around it
+       (± ``radius_px``) the query is turned back and searched in
        that tiny window (each well under a millisecond; with ``analytic_yaw``
        its features are moved, :func:`turn_features`, instead of computed
        again from a warped picture):
@@ -87,15 +99,16 @@ class Locator:
          is the best of three and refined by their parabola, then the scale
          the same way over ``scales`` (at the evaluated yaw), and the query
          searched once more at the refined yaw and scale;
-    3. :meth:`fallbacks`: only when no score so far passes ``threshold`` (or
-       when ``threshold`` is None, as for null samples) the global search is
+    3. :meth:`fallbacks`: only when no match so far passes (or when neither
+       ``threshold`` nor ``rate`` is given, as for null samples) the global search is
        repeated with the query turned back by each of ``fallback_yaws``
        (bigger turns; moved features again with ``analytic_yaw``), each
        refined as in 2.
 
-    The answer (:meth:`locate`) is the best-scoring match of every stage
-    evaluated, and a stage is skipped only once a score has passed. So a
-    query passes exactly when the maximum over all stages passes, which is
+    The answer (:meth:`locate`) is the best-scoring passing match, else the
+    best-scoring match of every stage evaluated, and a stage is skipped only
+    once a match has passed. With ``threshold``, a query passes exactly when
+    the maximum over all stages passes, which is
     the score of a null sample (``away_from`` set, ``threshold`` None: every
     stage runs): a calibrated threshold keeps its false-location rate.
 
@@ -122,7 +135,15 @@ class Locator:
     fallback_yaws : sequence of float
         Yaws (radians) of the extra global searches.
     threshold : float, optional
-        Score above which the remaining stages are skipped.
+        Score above which a match passes and the remaining stages are skipped.
+    rate : float, optional
+        Instead of ``threshold``: a match passes when the global search
+        that found it stands out from its rivals with a chance probability
+        below ``rate`` (each global search is one test: the caller divides
+        its false-location rate among them); ``math.inf``: the first match
+        passes (a tracking window's answer, which has no rivals to test).
+    rivals : int
+        Rivals of that test (:data:`methods.locate.distinct.RIVALS`); 0 with ``threshold``.
     away_from : (float, float), optional
         True map position of the query's centre: every placement
         overlapping it is ignored (a null sample of a false location).
@@ -135,12 +156,13 @@ class Locator:
                  yaws: Sequence[float] = tuple(np.radians((-2.0, 0.0, 2.0))),
                  scales: Sequence[float] = (0.98, 1.0, 1.02), radius_px: int = 6,
                  fallback_yaws: Sequence[float] = tuple(np.radians((-3.0, 3.0))),
-                 threshold: float | None = None, away_from: tuple[float, float] | None = None,
-                 analytic_yaw: bool = False):
+                 threshold: float | None = None, rate: float | None = None, rivals: int = 0,
+                 away_from: tuple[float, float] | None = None, analytic_yaw: bool = False):
         self.searcher, self.features, self.gray = searcher, features, gray
         self.window, self.coarse, self.candidates = window, coarse, candidates
         self.yaws, self.scales, self.radius_px, self.fallback_yaws = yaws, scales, radius_px, fallback_yaws
         self.threshold, self.away_from, self.analytic_yaw = threshold, away_from, analytic_yaw
+        self.rate, self.rivals = rate, rivals
         self.spread = max(abs(float(v)) for v in yaws) + max(abs(float(s) - 1.0) for s in scales)
         self.step = 0.5 * (float(yaws[1]) - float(yaws[0])) if len(yaws) > 1 else 0.0
         self.max_turn = max(abs(float(v)) for v in yaws) + 3.0 * self.step
@@ -152,34 +174,49 @@ class Locator:
         self.first_place(self.query, 0, 0.0)
         self.fallbacks()
         matches = [m for m in self.offered if m.score > 0.0]
-        return max(matches, key=lambda m: m.score) if matches else None
+        return max(matches, key=lambda m: (self.passes(m), m.score)) if matches else None
+
+    def passes(self, match: TurnedMatch) -> bool:
+        """Whether ``match`` passes the threshold, or the distinct-peak test at ``rate``."""
+        if self.threshold is not None:
+            return match.score > self.threshold
+        return self.rate is not None and match.chance < self.rate
 
     def passed(self) -> bool:
-        """Whether a match offered so far passes the threshold (the remaining stages are skipped)."""
-        return self.threshold is not None and any(m.score > self.threshold for m in self.offered)
+        """Whether a match offered so far passes (the remaining stages are skipped)."""
+        return any(self.passes(m) for m in self.offered)
 
     def first_place(self, template: np.ndarray, margin: int, seed_yaw: float) -> None:
         """Stage 1 (and each fallback's start): search ``template`` (the query turned back by
         ``seed_yaw``, ``margin`` dropped) in the window or the whole map, then refine around it."""
         window = None if self.window is None else tuple(v + margin for v in self.window)
-        exclude = None if self.away_from is None else overlapping_placements(self.away_from, template.shape)
-        first = self.searcher.locate(template, window=window, coarse=self.coarse, candidates=self.candidates,
-                                     exclude=exclude)
+        first, chance = self.best_place(template, window)
         if first.score <= 0.0:
             return
         first_h, first_w = template.shape
         if not self.analytic_yaw:
-            self.refine_by_grid(first, first_w, first_h, seed_yaw)
+            self.refine_by_grid(first, first_w, first_h, seed_yaw, chance)
             return
         turn = min(max(tensor_yaw(template, self.searcher.image, first, stride=SAMPLE_STRIDE), -self.max_turn),
                    self.max_turn)
         yaw = seed_yaw + turn
         self.offered.append(TurnedMatch(first.x + (first_w - 1) / 2.0, first.y + (first_h - 1) / 2.0, yaw, 1.0,
-                                        float(first.score), float(first.second)))
+                                        float(first.score), float(first.second), chance))
         if self.away_from is None:   # the place only (a null sample needs only the score)
             self.offered[-1] = self.polished(template, first, turn, self.offered[-1], window)
-        if not self.passed():
-            self.refine_by_phase(first, first_w, first_h, yaw)
+        if not self.passed() and self.rate is None:
+            self.refine_by_phase(first, first_w, first_h, yaw, chance)
+
+    def best_place(self, template: np.ndarray, window) -> tuple[Peak, float]:
+        """Best top-left place of ``template`` in ``window`` (or away from ``away_from``: a null sample),
+        and the chance that it stands out so far from its ``rivals`` best distinct rivals (1 untested)."""
+        if self.rivals:
+            peak, best, rivals = self.searcher.locate_with_rivals(template, rivals=self.rivals, window=window,
+                                                                  coarse=self.coarse, candidates=self.candidates)
+            return peak, stand_out_probability(best, rivals)
+        exclude = None if self.away_from is None else overlapping_placements(self.away_from, template.shape)
+        return self.searcher.locate(template, window=window, coarse=self.coarse, candidates=self.candidates,
+                                    exclude=exclude), 1.0
 
     def polished(self, template: np.ndarray, first: Peak, turn: float, match: TurnedMatch,
                  window) -> TurnedMatch:
@@ -199,19 +236,20 @@ class Locator:
             return match
         return replace(match, x_px=peak.x - margin + (w - 1) / 2.0, y_px=peak.y - margin + (h - 1) / 2.0)
 
-    def refine_by_phase(self, first: Peak, first_w: int, first_h: int, yaw: float) -> None:
+    def refine_by_phase(self, first: Peak, first_w: int, first_h: int, yaw: float, chance: float) -> None:
         """Stage 2 with the phase's yaw: the query turned back by it, then the best of ``scales``."""
         h, w = self.gray.shape
-        match_at = self.window_search(first, first_w, first_h, _margin((h, w), abs(yaw) + self.spread))
+        match_at = self.window_search(first, first_w, first_h, _margin((h, w), abs(yaw) + self.spread), chance)
         self.offered.append(match_at(yaw, 1.0))
         if self.offered[-1].score > 0.0 and not self.passed():
             scale = rotation_search(lambda _a, s: match_at(yaw, s).score, [yaw], scales=self.scales).scale
             self.offered.append(match_at(yaw, scale))
 
-    def refine_by_grid(self, first: Peak, first_w: int, first_h: int, seed_yaw: float) -> None:
+    def refine_by_grid(self, first: Peak, first_w: int, first_h: int, seed_yaw: float, chance: float) -> None:
         """Stage 2 by search: the best of ``yaws`` around ``seed_yaw``, climbed at half the step, then of ``scales``."""
         h, w = self.gray.shape
-        match_at = self.window_search(first, first_w, first_h, _margin((h, w), abs(seed_yaw) + self.spread))
+        match_at = self.window_search(first, first_w, first_h, _margin((h, w), abs(seed_yaw) + self.spread),
+                                      chance)
         yaw = rotation_search(lambda a, _s: match_at(a, 1.0).score, [seed_yaw + float(v) for v in self.yaws]).yaw
         step = self.step
         fine_yaw = [yaw]
@@ -251,7 +289,7 @@ class Locator:
                   if (yaw or scale != 1.0) else self.gray)
         return self.features(warped)[margin:h - margin, margin:w - margin]
 
-    def window_search(self, first: Peak, first_w: int, first_h: int, margin: int):
+    def window_search(self, first: Peak, first_w: int, first_h: int, margin: int, chance: float):
         """``match_at(yaw, scale)``: the query turned back, searched ± ``radius_px`` around ``first``."""
         h, w = self.gray.shape
         th, tw = h - 2 * margin, w - 2 * margin
@@ -264,6 +302,6 @@ class Locator:
         def match_at(yaw: float, scale: float) -> TurnedMatch:
             peak = self.searcher.locate(self.turned_back(yaw, scale, margin), window=near, coarse=False)
             return TurnedMatch(peak.x + (tw - 1) / 2.0, peak.y + (th - 1) / 2.0, yaw, scale,
-                               float(max(peak.score, 0.0)), float(first.second))
+                               float(max(peak.score, 0.0)), float(first.second), chance)
 
         return match_at

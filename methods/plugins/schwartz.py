@@ -15,9 +15,11 @@ of its features over the whole map or over a tracking window.
 Beyond the thesis (``docs/beyond-the-thesis.md``), the presets
 ``i20_ratio_global``, ``log_global`` and ``gray17_global``
 (:mod:`methods.presets`) are the same features with the global pair-graph
-mosaic and the robust locate (``robust=True``): a small yaw/scale refinement around the first place, a
-sub-pixel answer with its yaw, and ``located`` decided by a threshold set
-from a null distribution of survey-frame crops at ``false_location_rate``.
+mosaic and the robust locate (``robust=True``): a small yaw/scale refinement
+around the first place, a sub-pixel answer with its yaw, and ``located``
+decided at ``false_location_rate``: for ``i20_ratio_global`` by how far the
+best peak stands out from its distinct rivals, for the other two by a
+threshold set from a null distribution of survey-frame crops.
 """
 
 from __future__ import annotations
@@ -39,11 +41,13 @@ from groundmap.methods.estimate import Candidate, Estimate
 from groundmap.methods.locate.calibration import (Calibration, calibrate as calibrate_scores, min_null_samples,
                                                   null_crop_scores)
 from groundmap.methods.locate.any_heading import locate_any_heading
+from groundmap.methods.locate.distinct import RIVALS
 from groundmap.methods.locate.robust import Locator, TurnedMatch, overlapping_placements
 from groundmap.methods.map import LAZY_BYTES, GroundMap
 from groundmap.methods.registry import register
 
 from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak, search_window, tracking_prior
+from .feature_method import MosaicConfig, MosaicMethod, estimate_from_peak, tracking_prior
 
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -74,12 +78,21 @@ class SchwartzConfig(MosaicConfig):
     robust : bool
         Locate beyond the thesis (:class:`methods.locate.robust.Locator`):
         refine yaw and scale around the first place, try turned global
-        searches when the score does not pass the located threshold, and
-        set ``located`` from that threshold. False: the thesis's locate.
+        searches when the answer does not pass the located decision, and
+        set ``located`` from it. False: the thesis's locate.
+    located_rule : {"threshold", "distinct"}
+        Robust only: how ``located`` is decided. ``"threshold"``: the score
+        passes a threshold set at build from a null distribution of
+        survey-frame crops located away from their true place (the fields
+        ``null_*`` and ``calibrate_shapes``). ``"distinct"``: the global
+        search's best peak stands out from its distinct rivals in the same
+        search (:mod:`methods.locate.distinct`): nothing to calibrate, any
+        query size, a tracking window's answer is left to the tracker's own
+        tests (docs/beyond-the-thesis.md, section 6).
     false_location_rate : float
         Robust only: accepted fraction of false locations; the located
-        threshold is set at it from a null distribution of survey-frame
-        crops located away from their true place.
+        threshold is set at it (``"threshold"``), or it is shared among the
+        global searches of a locate, each tested at its share (``"distinct"``).
     null_queries : int
         Robust only: null samples per query shape. At least ⌈1/rate⌉ (100
         at 1 %); with exactly that many the threshold is the null's maximum,
@@ -130,6 +143,7 @@ class SchwartzConfig(MosaicConfig):
     coarse_levels: int = locate_field(2)
     candidates: int = locate_field(4)
     robust: bool = False
+    located_rule: str = "threshold"
     false_location_rate: float = locate_field(0.01)
     null_queries: int = locate_field(200)
     null_confidence: float = locate_field(0.9)
@@ -150,6 +164,8 @@ class SchwartzConfig(MosaicConfig):
         for name, low, high in (("coarse_levels", 0, 4), ("candidates", 1, 1000), ("null_frame_step", 1, 1000),
                                 ("refine_radius_px", 0, 64)):
             whole_number(name, getattr(self, name), low, high)
+        if self.located_rule not in ("threshold", "distinct"):
+            raise UserError(f"located_rule={self.located_rule!r}: choose threshold or distinct")
         if self.yaw_search not in ("grid", "phase"):
             raise UserError(f"yaw_search={self.yaw_search!r}: choose grid or phase")
         flag("robust", self.robust)
@@ -262,9 +278,9 @@ class SchwartzMethod(MosaicMethod):
         return {}
 
     def build_map(self, survey: Session) -> GroundMap:
-        """The mosaic map; robust methods also keep null frames and the located thresholds."""
+        """The mosaic map; a robust method deciding by threshold also keeps null frames and the thresholds."""
         gmap = super().build_map(survey)
-        if self.config.robust:
+        if self.config.robust and self.config.located_rule == "threshold":
             start = time.perf_counter()
             kept = [k for k in range(0, len(survey), self.config.null_frame_step)
                     if not np.isnan(gmap.placements[k, 0])]
@@ -319,7 +335,7 @@ class SchwartzMethod(MosaicMethod):
         """The method's search in ``window``; with ``edge_check`` (a tracking window) a plain search's
         peak on the window's edge is not located."""
         if self.config.robust:
-            return self._locate_robust(gmap, gray, window)
+            return self._locate_robust(gmap, gray, window, tracked=edge_check)
         peak = self.searcher(gmap).locate(self.features(gray), window=window,
                                           coarse=self.config.coarse_levels > 0,
                                           candidates=self.config.candidates)
@@ -331,13 +347,16 @@ class SchwartzMethod(MosaicMethod):
         that bans every placement overlapping those found so far, as a null sample bans its true place.
 
         Its score is at most what the whole robust procedure would give there,
-        so a runner-up marked located surely passes the located threshold.
+        so a runner-up marked located surely passes the located threshold. With
+        the distinct-peak rule a runner-up is never marked located: the answer
+        alone stood out from its rivals (docs/beyond-the-thesis.md, section 6).
         After a located answer the search stops at the first runner-up that
         is not located (those after it score lower still): on a floor without
         copies a located answer costs one search more. An answer the threshold
         refuses (a floor whose copies raised it) gets all its runners-up.
         """
-        threshold = self.located_threshold(gmap, gray.shape) if self.config.robust else 0.0
+        by_threshold = self.config.robust and self.config.located_rule == "threshold"
+        threshold = self.located_threshold(gmap, gray.shape) if by_threshold else 0.0
         found = [Candidate(answer.x_px, answer.y_px, answer.yaw, answer.score, answer.located)]
         template = self.features(gray)
         searcher = self.searcher(gmap)
@@ -349,7 +368,8 @@ class SchwartzMethod(MosaicMethod):
             if other.score <= 0.0:
                 break
             found.append(Candidate(other.x_px, other.y_px, 0.0, other.score,
-                                   other.score > threshold if self.config.robust else other.located))
+                                   (other.score > threshold if by_threshold
+                                    else other.located and not self.config.robust)))
         return tuple(found)
 
     def _locate_by_index(self, gmap: GroundMap, gray: np.ndarray) -> Estimate:
@@ -369,6 +389,7 @@ class SchwartzMethod(MosaicMethod):
         return best
 
     def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, threshold: float | None = None,
+              rate: float | None = None, rivals: int = 0,
               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
         """The robust procedure (:class:`methods.locate.robust.Locator`) with this config's grids."""
         c = self.config
@@ -380,9 +401,11 @@ class SchwartzMethod(MosaicMethod):
                         yaws=[math.radians(v) for v in c.turn_degrees], scales=c.scales,
                         radius_px=c.refine_radius_px,
                         fallback_yaws=[math.radians(v) for v in c.fallback_degrees], threshold=threshold,
-                        away_from=away_from, analytic_yaw=c.yaw_search == "phase").locate()
+                        rate=rate, rivals=rivals, away_from=away_from,
+                        analytic_yaw=c.yaw_search == "phase").locate()
         whole_map = window is None or tuple(window) == search_window(gmap.shape, gray.shape, None, None)
-        if c.any_heading and whole_map and (found is None or threshold is None or found.score <= threshold):
+        if c.any_heading and whole_map and (found is None or (found.chance >= rate if rate is not None
+                                                                   else threshold is None or found.score <= threshold)):
             turned = locate_any_heading(self.features, gmap.features, gmap, gray, threshold=threshold,
                                         phase_yaw=self.phase_is_orientation, away_from=away_from)
             if turned is not None and (found is None or turned.score > found.score):
@@ -440,13 +463,25 @@ class SchwartzMethod(MosaicMethod):
                 gmap.cache[key] = self.calibrate(gmap, shape).threshold
         return gmap.cache[key]
 
-    def _locate_robust(self, gmap: GroundMap, gray: np.ndarray, window) -> Estimate:
-        threshold = self.located_threshold(gmap, gray.shape)
-        found = self.match(gmap, gray, window=window, threshold=threshold)
+    def _locate_robust(self, gmap: GroundMap, gray: np.ndarray, window, *, tracked: bool) -> Estimate:
+        if self.config.located_rule == "distinct" and tracked:
+            # A tracking window holds no rivals to stand out from: the prior made the claim, the first
+            # answer stands, and the tracker's own tests (score, confidence, edge) judge it.
+            found = self.match(gmap, gray, window=window, rate=math.inf)
+            located = found is not None
+        elif self.config.located_rule == "distinct":
+            # Each global search (unturned, then each fallback turn) is one test: together they keep the rate.
+            rate = self.config.false_location_rate / (1 + len(self.config.fallback_degrees))
+            found = self.match(gmap, gray, window=window, rate=rate, rivals=RIVALS)
+            located = found is not None and found.chance < rate
+        else:
+            threshold = self.located_threshold(gmap, gray.shape)
+            found = self.match(gmap, gray, window=window, threshold=threshold)
+            located = found is not None and found.score > threshold
         if found is None:
             return Estimate.not_located()
         confidence = min(max(1.0 - found.second / found.score, 0.0), 1.0)
-        return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, found.score > threshold)
+        return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, located)
 
 
 #: Null samples a calibration worker scores at a time (a tenth of a shape's at the default 200).
