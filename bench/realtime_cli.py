@@ -47,6 +47,8 @@ def register(subparsers) -> None:
                         "groundmap speed --large --repeat 40")
     s.add_argument("--large-dir", type=Path, default=None, metavar="DIR",
                    help="folder of the large floor's sessions (default: data/large)")
+    s.add_argument("--no-builds", action="store_true",
+                   help="skip timing the first method's map build through `groundmap map build` and a plain script")
     s.add_argument("--json", action="store_true", help="print the report as one JSON object")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=speed_command)
@@ -77,7 +79,8 @@ def speed_command(args) -> int:
     matrix = load_matrix()
     report = measure_speed(survey, queries, method_names=args.methods or default_methods(),
                            crops=args.crops or list(matrix.crops), repeat=args.repeat,
-                           tolerance_mm=matrix.tolerance_mm, track=not args.no_track, progress=not args.quiet)
+                           tolerance_mm=matrix.tolerance_mm, track=not args.no_track,
+                           builds=not args.no_builds, progress=not args.quiet)
     print(json.dumps(report, indent=1) if args.json else format_speed(report))
     return 0
 
@@ -114,11 +117,15 @@ def format_speed(report: dict) -> str:
               for r in {r["method"]: r for r in report["results"]}.values() if r.get("calibrate_s") is not None]
     if builds:
         lines += ["", "map builds with located thresholds: " + "; ".join(builds)]
+    if report.get("builds"):
+        b = report["builds"]
+        lines += ["", f"{b['method']} map build in a fresh process: {b['cli_s']:.1f} s through `groundmap map build`, "
+                      f"{b['library_s']:.1f} s through a plain script"]
     lines += ["", f"peak memory: {report['peak_rss_mb']:.0f} MB in this process (ru_maxrss), "
                   f"{report['peak_total_mb']:.0f} MB with its worker processes (resident memory summed every "
                   f"{MEMORY_SAMPLE_S * 1000:g} ms); total {report['seconds']:.0f} s"]
     if report["targets"]:
-        lines += ["", "targets (issue 6):"]
+        lines += ["", "targets (issues 6 and 16):"]
         lines += [f"- {t['target']}: {t['measured']} (target {t['limit']}): {'met' if t['met'] else 'NOT met'}"
                   for t in report["targets"]]
     return "\n".join(lines)

@@ -62,6 +62,7 @@ from groundmap.methods.tracking.writer import TrackWriter
 
 from .crops import centred_crop, parse_crop
 from .matrix import load_matrix
+from .build_timing import build_both_ways
 from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
 
 DEFAULT_REPEAT = 10
@@ -78,6 +79,8 @@ TARGET_RATIO = 0.1
 TARGET_TRACKING_MS = 1.0
 TARGET_FPS = 200.0
 TARGET_BUILD_S = 5.0
+#: Issue 16: the default survey's map build, through ``groundmap map build`` and through a plain script.
+TARGET_BUILD_BOTH_WAYS_S = 8.0
 TARGET_PEAK_MB = 2048.0
 SEED = 0
 #: How often (s) :class:`PeakMemory` sums the resident memory of this process and its workers.
@@ -383,6 +386,11 @@ def check_targets(report: dict) -> list[dict]:
             row["tracking_ms"] <= TARGET_TRACKING_MS)
     if rows:
         add("map build s", f"<= {TARGET_BUILD_S:g}", rows[0]["map_build_s"], rows[0]["map_build_s"] <= TARGET_BUILD_S)
+    for way, label in (("cli_s", "groundmap map build"), ("library_s", "a plain script")):
+        if report.get("builds"):
+            measured = report["builds"][way]
+            add(f"map build s through {label} ({report['builds']['method']})", f"<= {TARGET_BUILD_BOTH_WAYS_S:g}",
+                measured, measured <= TARGET_BUILD_BOTH_WAYS_S)
     if report["track"]:
         workers = report["track"].get("search_workers") or 0
         add("groundmap track frames/s" + (f" (--workers {workers})" if workers else ""), f">= {TARGET_FPS:g}",
@@ -393,7 +401,8 @@ def check_targets(report: dict) -> list[dict]:
 
 def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: list[str],
                   repeat: int = DEFAULT_REPEAT, tolerance_mm: float = 10.0,
-                  radius_px: float = TRACKING_RADIUS_PX, track: bool = True, progress: bool = True) -> dict:
+                  radius_px: float = TRACKING_RADIUS_PX, track: bool = True, builds: bool = True,
+                  progress: bool = True) -> dict:
     """Run the whole measurement; the JSON report of ``groundmap speed --json``.
 
     Parameters
@@ -413,6 +422,10 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
         tracker's window for a :data:`PRIOR_JITTER_PX` prediction error).
     track : bool
         Also measure the tracking throughput on the replayed path.
+    builds : bool
+        Also time the first method's map build through ``groundmap map build``
+        and through a plain script, each a fresh process
+        (:func:`bench.build_timing.build_both_ways`).
     progress : bool
         Progress bar on stderr.
 
@@ -431,6 +444,7 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
         process over the whole run, not of recording a missing default
         dataset), ``peak_total_mb`` (the run's peak with its worker
         processes, :class:`PeakMemory`; the target is read against it),
+        ``builds`` (or None: ``method, cli_s, library_s``),
         ``load_average_end``, ``seconds`` and ``targets``
         (:func:`check_targets`).
     """
@@ -485,6 +499,8 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
                   "repeat": len(indices), "tolerance_mm": tolerance_mm, "tracking_radius_px": radius_px,
                   "results": rows, "track": track_report, "peak_rss_mb": round(memory.overall_mb, 1),
                   "peak_total_mb": round(memory.total_mb, 1),
+                  "builds": ({"method": instances[0].name, **build_both_ways(instances[0].name, survey_path)}
+                             if builds and instances else None),
                   "load_average_end": round(os.getloadavg()[0], 2), "seconds": round(time.perf_counter() - start, 1)}
     report["targets"] = check_targets(report)
     return report

@@ -154,3 +154,15 @@ def test_map_build_prints_the_located_thresholds(survey_file, tmp_path, capsys):
     saved = GroundMap.load(out).meta["located_thresholds"]
     line = next(l for l in printed.splitlines() if l.startswith("located thresholds at 20% false locations"))
     assert saved and all(f"{size} {t['threshold']:.4f} (20 null samples)" in line for size, t in saved.items())
+
+
+def test_map_build_of_the_default_says_how_located_is_decided(survey_file, tmp_path, capsys):
+    """The default's located needs nothing calibrated: the build says so and saves no thresholds."""
+    out = tmp_path / "default.gmap"
+    # (this survey is too small for the global mosaic's pair threshold)
+    assert main(["map", "build", "--survey", str(survey_file), "--set", "mosaic=sequential", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    from groundmap.methods import GroundMap
+    assert "located_thresholds" not in GroundMap.load(out).meta
+    assert "located: the best peak of a global search must stand out from its 16 distinct rivals " \
+           "(1% false locations); nothing to calibrate" in printed

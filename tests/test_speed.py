@@ -26,7 +26,7 @@ TRACK_KEYS = {"method", "radius_px", "wide_radius_px", "min_confidence", "min_sc
               "track_radius_px", "wide_locate_ms", "global_locate_ms", "median_error_mm", "poses_with_truth",
               "stopped_by", "search_workers", "workers_start_s", "one_process"}
 REPORT_KEYS = {"machine", "survey", "queries", "repeat", "tolerance_mm", "tracking_radius_px", "results", "track",
-               "peak_rss_mb", "peak_total_mb", "load_average_end", "seconds", "targets"}
+               "peak_rss_mb", "peak_total_mb", "builds", "load_average_end", "seconds", "targets"}
 MACHINE_KEYS = {"cpus", "usable_cpus", "cpu_model", "load_average", "platform", "python", "numpy", "scipy", "opencv"}
 METHOD = "i20_ratio"   # the thesis's best; fast to build on the planted survey
 
@@ -73,17 +73,21 @@ def test_speed_json_prints_the_documented_keys(dataset, capsys):
                                                                 "search_workers", "workers_start_s", "one_process"}
     # No 120x160 row: only the targets that do not need it.
     workers = f" (--workers {cores})" if cores > 1 else ""
-    assert [t["target"] for t in report["targets"]] == ["map build s", f"groundmap track frames/s{workers}",
-                                                        "peak memory MB"]
+    assert [t["target"] for t in report["targets"]] == [
+        "map build s", f"map build s through groundmap map build ({METHOD})",
+        f"map build s through a plain script ({METHOD})", f"groundmap track frames/s{workers}", "peak memory MB"]
+    # The first method's build, each way in a fresh process, read back from what that process printed.
+    builds = report["builds"]
+    assert builds["method"] == METHOD and 0 < builds["cli_s"] < 60 and 0 < builds["library_s"] < 60
 
 
 def test_speed_text_report_and_refusals(dataset, capsys):
     assert main(["speed", "--survey", str(dataset / "survey.mcap"), "--methods", METHOD,
-                 "--crops", "60x80", "--repeat", "1", "--no-track", "--quiet"]) == 0
+                 "--crops", "60x80", "--repeat", "1", "--no-track", "--no-builds", "--quiet"]) == 0
     text = capsys.readouterr().out
     assert text.startswith("| method | crop |") and f"| {METHOD} | 60x80 |" in text
     assert "track (" not in text and f"machine: {cpu_model()}, " in text
-    assert "targets (issue 6):\n- map build s: " in text
+    assert "targets (issues 6 and 16):\n- map build s: " in text
     assert main(["speed", "--queries", str(dataset / "queries.mcap")]) == 2
     assert "--queries needs --survey" in capsys.readouterr().err
     assert main(["speed", "--survey", str(dataset / "nowhere" / "survey.mcap"), "--quiet"]) == 2
