@@ -30,11 +30,15 @@ def test_a_true_match_stands_out_and_unrelated_texture_does_not():
     texture = make_texture((600, 700), seed=5).astype(np.float32)
     other = make_texture((300, 300), seed=6).astype(np.float32)
     searcher = MapSearcher(texture, levels=2)
-    peak, best, rivals = searcher.locate_with_rivals(texture[200:320, 300:460], rivals=RIVALS)
+    peak, best, rivals, room = searcher.locate_with_rivals(texture[200:320, 300:460], rivals=RIVALS)
     assert (peak.iy, peak.ix) == (200, 300) and len(rivals) == RIVALS
-    assert stand_out_probability(best, rivals) < 1e-4
-    chances = [stand_out_probability(*searcher.locate_with_rivals(other[y:y + 120, x:x + 160], rivals=RIVALS)[1:])
-               for y, x in ((0, 0), (150, 100), (60, 130), (170, 10))]
+    assert stand_out_probability(best, rivals, room=room) < 1e-4
+
+    def chance(crop):
+        _, best, rivals, room = searcher.locate_with_rivals(crop, rivals=RIVALS)
+        return stand_out_probability(best, rivals, room=room)
+
+    chances = [chance(other[y:y + 120, x:x + 160]) for y, x in ((0, 0), (150, 100), (60, 130), (170, 10))]
     assert min(chances) > 0.01
 
 

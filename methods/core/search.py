@@ -263,7 +263,7 @@ class MapSearcher:
                             exclusion_px=exclusion_px, exclude=exclude)[0]
 
     def locate_with_rivals(self, template, *, rivals: int, window=None, coarse: bool = True,
-                           candidates: int = 4) -> tuple[Peak, float, np.ndarray]:
+                           candidates: int = 4) -> tuple[Peak, float, np.ndarray, float]:
         """:meth:`locate`, with the best peak's score and its distinct rivals' on one score surface.
 
         The surface is the one the search ranks every place on: the map
@@ -287,16 +287,20 @@ class MapSearcher:
             The surface's best score within one of its pixels of the answer (0 when none).
         rival_scores : ndarray
             Best first; empty when nothing matched.
+        room : float
+            How many distinct places the surface holds (its area over half a
+            window's): how deep into them the rivals reach.
         """
         peak, query = self._search(template, window=window, coarse=coarse, candidates=candidates, decide=True)
         if peak.score <= 0.0 or query.surface is None:
-            return peak, 0.0, np.zeros(0)
+            return peak, 0.0, np.zeros(0), 0.0
         surface, factor, (row0, col0) = query.surface
         iy = min(max(int(round(peak.iy / factor)) - row0, 0), surface.shape[0] - 1)
         ix = min(max(int(round(peak.ix / factor)) - col0, 0), surface.shape[1] - 1)
         best = float(surface[max(iy - 1, 0):iy + 2, max(ix - 1, 0):ix + 2].max())
-        shape = query.reduced(self.levels).shape if factor > 1 else query.shape
-        return peak, best, distinct_rivals(surface, (iy, ix), shape, int(rivals))
+        h, w = query.reduced(self.levels).shape if factor > 1 else query.shape
+        room = surface.size / (max(h // 2, 1) * max(w // 2, 1))
+        return peak, best, distinct_rivals(surface, (iy, ix), (h, w), int(rivals)), room
 
     def _search(self, template, *, window, coarse: bool, candidates: int, exclusion_px: float | None = None,
                 exclude=None, decide: bool = False) -> tuple[Peak, Query]:

@@ -39,6 +39,13 @@ RIVALS = 16
 #: Fewest rivals the test accepts (two spacings).
 MIN_RIVALS = 3
 
+#: Rivals are at most this share of the distinct places a surface holds (its ``room``), so that they
+#: stay in the chance peaks' upper tail, where the exponential form holds; but at least
+#: :data:`TAIL_RIVALS`. On a 40-frame map a whole frame has room for about 37 places: 16 rivals
+#: reached into its bulk and located 31 % of the whole-frame queries, 8 rivals 74 %.
+TAIL_SHARE = 1 / 8
+TAIL_RIVALS = 8
+
 
 def chance_z(scores) -> np.ndarray:
     """``−log(1 − s²)`` of Schwartz scores: exponentially distributed for chance matches."""
@@ -46,7 +53,7 @@ def chance_z(scores) -> np.ndarray:
     return -np.log1p(-s * s)
 
 
-def stand_out_probability(best: float, rivals) -> float:
+def stand_out_probability(best: float, rivals, *, room: float | None = None) -> float:
     """Probability that a chance peak stands out from ``rivals`` as far as ``best`` does.
 
     Parameters
@@ -55,7 +62,10 @@ def stand_out_probability(best: float, rivals) -> float:
         The best peak's score.
     rivals : array_like
         Scores of its distinct rivals on the same surface
-        (:func:`methods.core.search.distinct_rivals`), any order.
+        (:func:`methods.core.peaks.distinct_rivals`), any order.
+    room : float, optional
+        How many distinct places the surface holds; only the best
+        ``max(TAIL_RIVALS, TAIL_SHARE·room)`` rivals are then used.
 
     Returns
     -------
@@ -74,6 +84,8 @@ def stand_out_probability(best: float, rivals) -> float:
     True
     """
     ranked = np.sort(np.asarray(rivals, np.float64))[::-1]
+    if room is not None:
+        ranked = ranked[:max(TAIL_RIVALS, int(TAIL_SHARE * room))]
     if len(ranked) < MIN_RIVALS:
         return 1.0
     z = chance_z(np.concatenate([[best], ranked]))

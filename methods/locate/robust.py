@@ -211,9 +211,9 @@ class Locator:
         """Best top-left place of ``template`` in ``window`` (or away from ``away_from``: a null sample),
         and the chance that it stands out so far from its ``rivals`` best distinct rivals (1 untested)."""
         if self.rivals:
-            peak, best, rivals = self.searcher.locate_with_rivals(template, rivals=self.rivals, window=window,
-                                                                  coarse=self.coarse, candidates=self.candidates)
-            return peak, stand_out_probability(best, rivals)
+            peak, best, rivals, room = self.searcher.locate_with_rivals(
+                template, rivals=self.rivals, window=window, coarse=self.coarse, candidates=self.candidates)
+            return peak, stand_out_probability(best, rivals, room=room)
         exclude = None if self.away_from is None else overlapping_placements(self.away_from, template.shape)
         return self.searcher.locate(template, window=window, coarse=self.coarse, candidates=self.candidates,
                                     exclude=exclude), 1.0
