@@ -111,10 +111,10 @@ def test_save_load_keeps_calibrated_thresholds(calibrated, tmp_path):
     assert reloaded.config == method.config
 
 
-def test_located_threshold_is_keyed_on_the_locate_time_config(built, monkeypatch):
+def test_located_threshold_is_keyed_on_the_locate_time_config(calibrated, monkeypatch):
     """A locate variant (another yaw grid) locates its null samples differently: it calibrates anew
     in the same map; the build's own config reads the saved threshold."""
-    _, method, gmap = built
+    _, method, gmap = calibrated
     saved = gmap.meta["located_thresholds"][shape_label(SHAPE)]["threshold"]
     variant = methods.get("i20_ratio_global", **{**gmap.config, "turn_degrees": [-1.0, 0.0, 1.0]})
     assert variant.map_identity() == method.map_identity()           # the same map serves both
