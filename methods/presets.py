@@ -36,7 +36,7 @@ class Preset:
 
 #: Beyond the thesis (docs/beyond-the-thesis.md): the same features, globally mosaiced and located
 #: robustly; ``i20_ratio`` reads the yaw from the phase of its match and decides ``located`` by the
-#: distinct-peak test (docs/beyond-the-thesis.md, section 6).
+#: distinct-peak test (docs/beyond-the-thesis.md, section 7).
 _ROBUST = {"mosaic": "global", "robust": True}
 PRESETS: dict[str, Preset] = {p.name: p for p in (
     Preset("i20_ratio_global", "i20_ratio", {**_ROBUST, "yaw_search": "phase", "any_heading": True,

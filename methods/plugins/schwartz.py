@@ -88,7 +88,7 @@ class SchwartzConfig(MosaicConfig):
         search's best peak stands out from its distinct rivals in the same
         search (:mod:`methods.locate.distinct`): nothing to calibrate, any
         query size, a tracking window's answer is left to the tracker's own
-        tests (docs/beyond-the-thesis.md, section 6).
+        tests (docs/beyond-the-thesis.md, section 7).
     false_location_rate : float
         Robust only: accepted fraction of false locations; the located
         threshold is set at it (``"threshold"``), or it is shared among the
@@ -349,7 +349,7 @@ class SchwartzMethod(MosaicMethod):
         Its score is at most what the whole robust procedure would give there,
         so a runner-up marked located surely passes the located threshold. With
         the distinct-peak rule a runner-up is never marked located: the answer
-        alone stood out from its rivals (docs/beyond-the-thesis.md, section 6).
+        alone stood out from its rivals (docs/beyond-the-thesis.md, section 7).
         After a located answer the search stops at the first runner-up that
         is not located (those after it score lower still): on a floor without
         copies a located answer costs one search more. An answer the threshold
