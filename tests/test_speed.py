@@ -78,7 +78,7 @@ def test_speed_json_prints_the_documented_keys(dataset, capsys):
         f"map build s through a plain script ({METHOD})", f"groundmap track frames/s{workers}", "peak memory MB"]
     # The first method's build, each way in a fresh process, read back from what that process printed.
     builds = report["builds"]
-    assert builds["method"] == METHOD and 0 < builds["cli_s"] < 60 and 0 < builds["library_s"] < 60
+    assert builds["method"] == METHOD and 0 <= builds["cli_s"] < 60 and 0 < builds["library_s"] < 60   # printed to 0.1 s
 
 
 def test_speed_text_report_and_refusals(dataset, capsys):
