@@ -32,7 +32,7 @@ def load_map(path) -> GroundMap:
     return GroundMap.load(path)
 
 
-def locate(gmap: GroundMap, image, *, near=None, radius_px=None) -> Estimate:
+def locate(gmap: GroundMap, image, *, near=None, radius_px=None, candidates: int = 1) -> Estimate:
     """Where ``image`` lies in ``gmap``, with the method and config the map was built with.
 
     Parameters
@@ -43,6 +43,8 @@ def locate(gmap: GroundMap, image, *, near=None, radius_px=None) -> Estimate:
         uint8 gray (H×W) or BGR (H×W×3) picture of the floor.
     near, radius_px : optional
         A map-pixel prior ``(x_px, y_px)`` and the radius of the window searched around it.
+    candidates : int, optional
+        How many distinct places to list in ``Estimate.candidates`` (as ``groundmap locate --candidates``).
 
     Returns
     -------
@@ -50,7 +52,7 @@ def locate(gmap: GroundMap, image, *, near=None, radius_px=None) -> Estimate:
         Map-pixel position, yaw, score, confidence and whether it is located.
     """
     method = get_method(gmap.method, **gmap.config)
-    return method.locate(gmap, image, near=near, radius_px=radius_px)
+    return method.locate(gmap, image, near=near, radius_px=radius_px, candidates=candidates)
 
 
 __all__ = ["DEFAULT_METHOD", "Estimate", "Frame", "GroundMap", "Method", "Pose", "Session", "UserError",

@@ -32,3 +32,5 @@ def test_public_api_builds_loads_and_locates_like_the_method(tmp_path):
     query = survey.crop(300, 250, 120, 160)
     direct, via_api = method.locate(gmap, query), groundmap.locate(loaded, query)
     assert via_api.located and (via_api.x_px, via_api.y_px) == (direct.x_px, direct.y_px)
+    listed = groundmap.locate(loaded, query, candidates=3).candidates
+    assert len(listed) == 3 and (listed[0].x_px, listed[0].y_px) == (direct.x_px, direct.y_px)
