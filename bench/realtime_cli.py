@@ -14,7 +14,8 @@ from groundmap.datasets.cli_args import SESSION_HELP, count, names
 
 def register(subparsers) -> None:
     """Add the ``speed`` sub-command."""
-    from .speed import DEFAULT_REPEAT, PRIOR_JITTER_PX, TRACKING_RADIUS_PX
+    from .speed import DEFAULT_REPEAT
+    from .speed_crops import PRIOR_JITTER_PX, TRACKING_RADIUS_PX
 
     s = subparsers.add_parser(
         "speed", help="time map building, global and tracking locates against cv2.matchTemplate",
@@ -87,7 +88,7 @@ def speed_command(args) -> int:
 
 def format_speed(report: dict) -> str:
     """The speed report as a markdown table and a few lines, the targets last."""
-    from .speed import MEMORY_SAMPLE_S
+    from .machine import MEMORY_SAMPLE_S
     from .track_cli import format_track
 
     head = ("| method | crop | map build s | global ms | first global ms | tracking ms | cv2 ms | "

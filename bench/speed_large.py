@@ -22,7 +22,6 @@ first time (~2.5 min and ~2.7 GB here).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import subprocess
@@ -36,6 +35,8 @@ import psutil
 
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan
+
+from .machine import machine, tree_rss_mb, with_descendants
 
 #: The large floor's survey: the thesis's stop steps (280 mm × 140 mm) over 10 m × 10 m.
 LARGE_PLAN = SurveyPlan(columns=36, stops=70)
@@ -69,12 +70,7 @@ def run_child(argv: list[str]) -> tuple[str, float, float]:
         child = subprocess.Popen(argv, stdout=out, stderr=subprocess.PIPE, text=True)
         process, peak = psutil.Process(child.pid), 0.0
         while child.poll() is None:
-            total = 0
-            with contextlib.suppress(psutil.Error):
-                for p in [process, *process.children(recursive=True)]:
-                    with contextlib.suppress(psutil.Error):
-                        total += p.memory_info().rss
-            peak = max(peak, total / 2 ** 20)
+            peak = max(peak, tree_rss_mb(with_descendants(process)))
             time.sleep(SAMPLE_S)
         seconds = time.perf_counter() - start
         errors = child.stderr.read()
@@ -95,7 +91,7 @@ def prepare_crops(survey_path: Path, queries_path: Path, map_path: Path, repeat:
     from groundmap.methods.map import GroundMap
 
     from .crops import centred_crop
-    from .speed import sample_indices
+    from .speed_crops import sample_indices
     from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
 
     survey_poses, _ = survey_true_poses(read_session(survey_path))
@@ -184,8 +180,6 @@ def measure_floor(name: str, survey: Path, queries: Path, method: str, work: Pat
 def measure_large(default: tuple[Path, Path], large_dir: Path, *, method: str, repeat: int,
                   progress: bool) -> dict:
     """The report of ``groundmap speed --large``: one row per floor and global search."""
-    from .speed import machine
-
     large = ensure_large(large_dir, progress=progress)
     info = machine()
     start = time.perf_counter()

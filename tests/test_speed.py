@@ -12,8 +12,10 @@ import pytest
 from mcap_support import PlantedFloor, texture
 
 from groundmap.bench.main import main
-from groundmap.bench.speed import (TARGET_CROP, TRACKING_RADIUS_PX, PeakMemory, baseline_locate, check_targets, cpu_model, sample_indices,
-                         serpentine_order)
+from groundmap.bench.machine import PeakMemory, cpu_model
+from groundmap.bench.speed_crops import TRACKING_RADIUS_PX, baseline_locate, sample_indices
+from groundmap.bench.speed_replay import serpentine_order
+from groundmap.bench.speed_targets import TARGET_CROP, check_targets
 from groundmap.methods.tracking.tracker import Tracker
 from groundmap.datasets import write_session
 from groundmap.datasets.session import Session

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import pytest
 
-from groundmap.bench.speed import TRACKING_RADIUS_PX
+from groundmap.bench.speed_crops import TRACKING_RADIUS_PX
 from groundmap.methods.core.features import i20_ratio, log_enhance, orientation_tensor
 from groundmap.methods.mosaic.pair_registration import register_pair
 from groundmap.methods.locate.robust import Locator
