@@ -250,21 +250,24 @@ def _locate_handler(args) -> int:
         with one_opencv_thread():
             est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px, candidates=args.candidates)
         seconds = time.perf_counter() - start
-        floor = _floor(gmap, est.x_px, est.y_px) if est.located else None
-        results.append({"image": str(path), "x_px": est.x_px, "y_px": est.y_px,
+        floor = _floor(gmap, est.x_px, est.y_px)
+        results.append({"image": str(path), **est.to_dict(),
                         "x_m": floor[0] if floor else None, "y_m": floor[1] if floor else None,
-                        "yaw": est.yaw, "score": est.score, "confidence": est.confidence,
-                        "located": est.located, "seconds": round(seconds, 4),
-                        "candidates": [c.to_dict() for c in est.candidates]})
+                        "seconds": round(seconds, 4)})
     if args.json:
         print(json.dumps({"map": str(args.map_file), "method": gmap.method, "results": results}, indent=1))
         return 0
     for r in results:
-        if not r["located"]:
-            print(f"{r['image']}: not located (score {r['score']:.4f})")
-            continue
-        where = f"x_m={r['x_m']:.4f} y_m={r['y_m']:.4f} " if r["x_m"] is not None else ""
-        print(f"{r['image']}: x_px={r['x_px']:.2f} y_px={r['y_px']:.2f} {where}"
-              f"yaw_deg={math.degrees(r['yaw']):.2f} score={r['score']:.4f} "
-              f"confidence={r['confidence']:.3f} located=yes")
+        print(_answer_line(r))
+        for k, c in enumerate(r["candidates"], 1):
+            print(f"  candidate {k}: x_px={c['x_px']:.2f} y_px={c['y_px']:.2f} yaw_deg={math.degrees(c['yaw']):.2f} "
+                  f"score={c['score']:.4f}" + (" stands out" if c["located"] else ""))
     return 0
+
+
+def _answer_line(r: dict) -> str:
+    """One answer in text: the best place (also when not located), the verdict and why."""
+    where = f"x_m={r['x_m']:.4f} y_m={r['y_m']:.4f} " if r["x_m"] is not None else ""
+    return (f"{r['image']}: {r['verdict'].replace('_', ' ')} ({r['reason']}); best place x_px={r['x_px']:.2f} "
+            f"y_px={r['y_px']:.2f} {where}yaw_deg={math.degrees(r['yaw']):.2f} score={r['score']:.4f} "
+            f"confidence={r['confidence']:.3f} chance={r['chance']:.2g} located={'yes' if r['located'] else 'no'}")

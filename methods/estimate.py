@@ -1,9 +1,19 @@
-"""The answer of a localization: where the centre of the given image lies in the map."""
+"""The answer of a localization: where the centre of the given image lies in the map, and
+whether the located rule trusts it."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+
+VERDICTS = ("located", "ambiguous", "not_found", "window_edge")
+"""The located rule's verdicts: ``located`` (one place stands out), ``ambiguous`` (two or
+more places stand out: the floor holds copies, they are the candidates), ``not_found``
+(no place stands out from chance) and ``window_edge`` (the best place of a window search
+lies on the window's edge, so the true place may be outside it)."""
+
+_DEFAULT_REASON = {"located": "the method claims this place", "ambiguous": "more than one place matches",
+                   "not_found": "the method claims no place", "window_edge": "best place at the window's edge"}
 
 
 @dataclass(frozen=True)
@@ -19,8 +29,11 @@ class Candidate:
     score : float
         The method's score there.
     located : bool
-        Whether the score passes the method's located decision: a second
-        candidate that does is a copy the method cannot tell from the answer.
+        Whether this place stands out from chance on its own: a second candidate
+        that does is a copy the method cannot tell from the answer.
+    chance : float
+        Probability that an unrelated place stands out as far as this one (1 when
+        the method does not measure it).
     """
 
     x_px: float
@@ -28,14 +41,19 @@ class Candidate:
     yaw: float
     score: float
     located: bool
+    chance: float = 1.0
 
     def to_dict(self) -> dict:
-        return {"x_px": self.x_px, "y_px": self.y_px, "yaw": self.yaw, "score": self.score, "located": self.located}
+        return {"x_px": self.x_px, "y_px": self.y_px, "yaw": self.yaw, "score": self.score,
+                "located": self.located, "chance": self.chance}
 
 
 @dataclass(frozen=True)
 class Estimate:
-    """Where the centre of a located image lies in map pixels.
+    """The best place of a search and the located rule's verdict on it.
+
+    The best place is kept whatever the verdict, so a caller (and the benchmark)
+    can tell a right place that was declined from a wrong one.
 
     Attributes
     ----------
@@ -49,12 +67,19 @@ class Estimate:
     confidence : float
         In [0, 1]; how much the best peak stands out from the next distinct one.
     located : bool
-        False when the method does not claim a place (then the position is
-        meaningless but still finite).
+        True exactly when ``verdict == "located"``. Given alone (older callers)
+        it sets the verdict to ``located`` or ``not_found``.
     candidates : tuple of Candidate
-        When ``locate`` was asked for ``candidates=k`` > 1: up to k best
-        distinct places, best first (the answer's place first), so a caller
-        sees a floor's copies instead of one guess. Empty otherwise.
+        Best distinct places, best first (the answer's place first): for an
+        ``ambiguous`` verdict the places that stand out; otherwise up to the
+        ``candidates=k`` the caller asked for. Empty when none were asked for.
+    verdict : str
+        One of `VERDICTS`.
+    reason : str
+        One line saying why the rule gave this verdict.
+    chance : float
+        In [0, 1]; probability that chance (an unrelated place) stands out as far
+        as the best place does. Smaller is surer.
     """
 
     x_px: float
@@ -62,31 +87,55 @@ class Estimate:
     yaw: float = 0.0
     score: float = 0.0
     confidence: float = 0.0
-    located: bool = True
+    located: bool | None = None
     candidates: tuple[Candidate, ...] = ()
+    verdict: str = ""
+    reason: str = ""
+    chance: float | None = None
 
     def __post_init__(self):
-        for name in ("x_px", "y_px", "yaw", "score", "confidence"):
+        verdict = self.verdict or ("not_found" if self.located is False else "located")
+        if verdict not in VERDICTS:
+            raise ValueError(f"Estimate.verdict is {verdict!r}; use one of {', '.join(VERDICTS)}")
+        if self.located is not None and bool(self.located) != (verdict == "located"):
+            raise ValueError(f"Estimate.located={self.located} contradicts verdict {verdict!r}")
+        chance = self.chance if self.chance is not None else (0.0 if verdict == "located" else 1.0)
+        object.__setattr__(self, "verdict", verdict)
+        object.__setattr__(self, "located", verdict == "located")
+        object.__setattr__(self, "reason", self.reason or _DEFAULT_REASON[verdict])
+        object.__setattr__(self, "chance", float(chance))
+        object.__setattr__(self, "candidates", tuple(self.candidates))
+        for name in ("x_px", "y_px", "yaw", "score", "confidence", "chance"):
             value = getattr(self, name)
             if not math.isfinite(value):
                 raise ValueError(f"Estimate.{name} is {value}; methods must return finite values "
                                  "(use Estimate.not_located())")
+        if not 0.0 <= self.chance <= 1.0:
+            raise ValueError(f"Estimate.chance is {self.chance}; it is a probability in [0, 1]")
 
     def to_dict(self) -> dict:
         """Plain JSON values (the candidates as a list of objects)."""
         return {"x_px": self.x_px, "y_px": self.y_px, "yaw": self.yaw, "score": self.score,
-                "confidence": self.confidence, "located": self.located,
+                "confidence": self.confidence, "located": self.located, "verdict": self.verdict,
+                "reason": self.reason, "chance": self.chance,
                 "candidates": [c.to_dict() for c in self.candidates]}
+
+    def decided(self, verdict: str, reason: str, chance: float,
+                candidates: tuple[Candidate, ...] | None = None) -> "Estimate":
+        """This best place with the located rule's ``verdict`` (and its candidates, if given)."""
+        return replace(self, located=None, verdict=verdict, reason=reason, chance=chance,
+                       candidates=self.candidates if candidates is None else tuple(candidates))
 
     def answer_as_candidates(self, candidates: int) -> "Estimate":
         """This estimate, listing its own place as the only candidate when ``candidates`` > 1
         (for a method that finds no other)."""
         if candidates <= 1 or self.candidates:
             return self
-        return replace(self, candidates=(Candidate(self.x_px, self.y_px, self.yaw, self.score, self.located),))
+        return replace(self, located=None, candidates=(
+            Candidate(self.x_px, self.y_px, self.yaw, self.score, self.located, self.chance),))
 
     @classmethod
-    def not_located(cls, score: float = 0.0) -> "Estimate":
-        """An estimate that claims no place."""
+    def not_located(cls, score: float = 0.0, reason: str = "") -> "Estimate":
+        """An estimate that claims no place and has none to keep (no search could run)."""
         score = float(score) if math.isfinite(score) else 0.0
-        return cls(0.0, 0.0, 0.0, score, 0.0, False)
+        return cls(0.0, 0.0, 0.0, score, 0.0, False, reason=reason)

@@ -108,3 +108,21 @@ def test_unwritable_folder_is_a_user_error(tmp_path):
     blocker.write_text("x")
     with pytest.raises(UserError, match="cannot write"):
         _tiny_map().save(blocker / "sub" / "m.gmap")
+
+
+def test_estimate_verdict_and_located_agree():
+    from groundmap.methods.estimate import VERDICTS
+    assert Estimate(1.0, 2.0).verdict == "located" and Estimate(1.0, 2.0, located=False).verdict == "not_found"
+    edge = Estimate(3.0, 4.0, 0.1, 0.7, verdict="window_edge", reason="at the edge", chance=0.5)
+    assert not edge.located and (edge.x_px, edge.y_px, edge.score) == (3.0, 4.0, 0.7)
+    assert edge.to_dict()["verdict"] == "window_edge" and edge.to_dict()["reason"] == "at the edge"
+    two = edge.decided("ambiguous", "2 places match", 0.001)
+    assert two.verdict == "ambiguous" and not two.located and two.x_px == 3.0
+    assert edge.decided("located", "stands out", 1e-6).located
+    assert set(VERDICTS) == {"located", "ambiguous", "not_found", "window_edge"}
+    with pytest.raises(ValueError):
+        Estimate(0.0, 0.0, located=True, verdict="ambiguous")
+    with pytest.raises(ValueError):
+        Estimate(0.0, 0.0, verdict="maybe")
+    with pytest.raises(ValueError):
+        Estimate(0.0, 0.0, chance=1.5)

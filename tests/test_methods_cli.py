@@ -70,7 +70,7 @@ def test_locate_finds_crops_at_their_floor_position(survey, built_map, tmp_path,
     report = json.loads(capsys.readouterr().out)
     assert report["method"] == "i20_ratio" and len(report["results"]) == 2
     for (x, y, h, w), r in zip(places, report["results"]):
-        assert r["located"] and 0 <= r["confidence"] <= 1
+        assert r["located"] and r["verdict"] == "located" and r["reason"] and 0 <= r["confidence"] <= 1
         truth_m = survey.floor_of(x + (w - 1) / 2, y + (h - 1) / 2)
         # Survey poses are nominal and frames a few px off, so the floor fit is good to a few mm.
         assert np.hypot(r["x_m"] - truth_m[0], r["y_m"] - truth_m[1]) < 0.008

@@ -145,15 +145,17 @@ def estimate_from_peak(peak: Peak, query_shape: tuple[int, int], *, window=None,
     ``confidence = 1 − second/best`` (clipped to [0, 1]): 0 when another
     place matches as well, 1 when nothing else matches at all. With a
     tracking ``window`` (and the ``map_shape``) a peak on the window's edge
-    is not located (:func:`on_window_edge`).
+    gets the verdict ``window_edge`` (:func:`on_window_edge`).
     """
     h, w = query_shape
     x, y, score = peak.x + (w - 1) / 2.0, peak.y + (h - 1) / 2.0, float(peak.score)
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(score)) or score <= 0.0:
         return Estimate.not_located(score)
     confidence = float(np.clip(1.0 - peak.second / score, 0.0, 1.0))
-    located = window is None or not on_window_edge(peak, window, map_shape, query_shape)
-    return Estimate(x, y, 0.0, score, confidence, located)
+    if window is not None and on_window_edge(peak, window, map_shape, query_shape):
+        return Estimate(x, y, 0.0, score, confidence, verdict="window_edge",
+                        reason="best place on the search window's edge: the true place may lie outside it")
+    return Estimate(x, y, 0.0, score, confidence, True)
 
 
 class MosaicMethod(Method):

@@ -479,9 +479,16 @@ class SchwartzMethod(MosaicMethod):
             found = self.match(gmap, gray, window=window, threshold=threshold)
             located = found is not None and found.score > threshold
         if found is None:
-            return Estimate.not_located()
+            return Estimate.not_located(reason="no placement of the query scores above 0")
         confidence = min(max(1.0 - found.second / found.score, 0.0), 1.0)
-        return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, located)
+        chance = min(max(float(found.chance), 0.0), 1.0)
+        if self.config.located_rule == "distinct" and not tracked:
+            reason = (f"best peak {'stands' if located else 'does not stand'} out from its {RIVALS} rivals "
+                      f"(chance {chance:.2g})")
+        else:
+            reason = ""
+        return Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, located,
+                        reason=reason, chance=chance if self.config.located_rule == "distinct" else None)
 
 
 #: Null samples a calibration worker scores at a time (a tenth of a shape's at the default 200).
