@@ -23,6 +23,7 @@ from groundmap.datasets.session import Session
 from .config import build_identity, build_values, typed_value
 from .estimate import Estimate
 from .map import GroundMap
+from .registry import get
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,8 +86,6 @@ class Method(abc.ABC):
         (Method, GroundMap)
             Ready for ``method.locate(gmap, image)``.
         """
-        from .registry import get   # the registry imports this module
-
         gmap = GroundMap.load(path)
         method = get(gmap.method, **gmap.config)
         if not isinstance(method, cls):

@@ -6,6 +6,10 @@ is imported (``methods/__init__.py`` imports them all); presets
 Third-party packages add classes through the ``groundmap.methods``
 entry-point group, loaded on first use; one that fails to load is skipped
 with a warning naming its entry point, so the others keep working.
+
+The registry knows a method by its contract (:class:`MethodClass`), not by the
+base class, so that :mod:`methods.base` can look methods up here
+(``Method.from_map``) without an import circle.
 """
 
 from __future__ import annotations
@@ -13,14 +17,14 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from importlib.metadata import entry_points
+from typing import Protocol, runtime_checkable
 
 from groundmap.datasets.errors import UserError
 
-from .base import Method
 from .presets import PRESETS
 
 ENTRY_POINT_GROUP = "groundmap.methods"
-_REGISTRY: dict[str, type[Method]] = {}
+_REGISTRY: dict[str, type] = {}
 _plugins_loaded = False
 DEFAULT_METHOD = "i20_ratio_global"
 
@@ -29,7 +33,23 @@ class PluginWarning(UserWarning):
     """A method plugin could not be loaded and was skipped."""
 
 
-def register(cls: type[Method]) -> type[Method]:
+@runtime_checkable
+class MethodClass(Protocol):
+    """What the registry needs of a method class: the phases and map checks of ``methods.base.Method``
+    (every subclass of it has them; a plugin is expected to subclass it)."""
+
+    def build_map(self, survey): ...
+
+    def locate(self, gmap, image, *, near=None, radius_px=None, candidates=1): ...
+
+    def check_map(self, gmap): ...
+
+    def map_identity(self): ...
+
+    def config_dict(self): ...
+
+
+def register(cls: type) -> type:
     """Class decorator: add a method class to the registry under ``cls.name``."""
     if not cls.name:
         raise ValueError(f"{cls.__qualname__} has no name")
@@ -41,7 +61,8 @@ def register(cls: type[Method]) -> type[Method]:
 
 def _load_plugin(ep) -> None:
     cls = ep.load()
-    if not (isinstance(cls, type) and issubclass(cls, Method)):
+    if not (isinstance(cls, type) and issubclass(cls, MethodClass)
+            and dataclasses.is_dataclass(getattr(cls, "Config", None))):
         raise TypeError("not a groundmap Method class")
     if not cls.name:
         cls.name = ep.name
@@ -62,7 +83,7 @@ def _load_plugins() -> None:
                           PluginWarning, stacklevel=3)
 
 
-def available() -> dict[str, type[Method]]:
+def available() -> dict[str, type]:
     """All registered method classes by name, built-ins first (presets: :func:`names`)."""
     _load_plugins()
     return dict(_REGISTRY)
@@ -73,7 +94,7 @@ def names() -> list[str]:
     return [*available(), *PRESETS]
 
 
-def _method_class(name: str) -> type[Method]:
+def _method_class(name: str) -> type:
     classes = available()
     base = PRESETS[name].base if name in PRESETS else name
     if base not in classes:
@@ -81,7 +102,7 @@ def _method_class(name: str) -> type[Method]:
     return classes[base]
 
 
-def get(name: str, **config) -> Method:
+def get(name: str, **config):
     """Instantiate the method or preset ``name`` with config overrides (over a preset's own)."""
     cls = _method_class(name)
     if name not in PRESETS:

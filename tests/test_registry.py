@@ -11,19 +11,31 @@ from groundmap.methods import GroundMap, Method, registry
 from groundmap.methods.config import build_values, locate_values, whole_number
 
 
+class BuildsOnly:
+    """A class with a build phase and a config but no locate: not a method."""
+
+    name = "builds_only"
+    Config = methods.SchwartzConfig
+
+    def build_map(self, survey):
+        return None
+
+
 def test_a_broken_plugin_is_skipped_with_one_line_naming_its_entry_point(monkeypatch):
     group = registry.ENTRY_POINT_GROUP
     broken = [EntryPoint("missing", "no_such_module_for_groundmap:Method", group),
-              EntryPoint("not_a_method", "json:dumps", group)]
+              EntryPoint("not_a_method", "json:dumps", group),
+              EntryPoint("builds_only", f"{__name__}:BuildsOnly", group)]
     monkeypatch.setattr(registry, "entry_points", lambda group: broken)
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     monkeypatch.setattr(registry, "_plugins_loaded", False)
     with pytest.warns(registry.PluginWarning) as caught:
         names = methods.names()
     lines = [str(w.message) for w in caught]
-    assert len(lines) == 2 and all("\n" not in line for line in lines)
+    assert len(lines) == 3 and all("\n" not in line for line in lines)
     assert "missing = no_such_module_for_groundmap:Method" in lines[0]
     assert "not_a_method = json:dumps" in lines[1] and "not a groundmap Method" in lines[1]
+    assert "builds_only = " in lines[2] and "not a groundmap Method" in lines[2] and "builds_only" not in names
     assert {"i20_ratio", "orb", methods.DEFAULT_METHOD} <= set(names)
     assert methods.get("gray9").name == "gray9"          # the built-ins keep working
 
