@@ -9,8 +9,13 @@ MCAP, so a live run and the file played back afterwards look the same.
 
 The last message of every channel is kept and sent again when a client
 subscribes to it: a viewer that connects late (or reconnects) gets the map,
-which is sent once, and the current pose at once, as ROS 2's
-``transient_local`` durability would give it.
+which is sent once, the current pose and the clock at once, as ROS 2's
+``transient_local`` durability would give it. The SDK's Python binding does
+not say which sink a client is (its ``Client`` carries only a client id), so
+a message cannot be addressed to one client: the last message is sent again
+only while the new subscriber is the channel's only one (nobody else sees it
+twice); a viewer that joins a channel others already watch gets its next
+message.
 """
 
 from __future__ import annotations
@@ -57,11 +62,13 @@ class LiveView:
         self._context = foxglove.Context()
         self._channels: dict[str, object] = {}                 # topic -> foxglove.Channel
         self._latest: dict[int, tuple[bytes, int]] = {}        # channel id -> (data, stamp_ns)
+        self._subscribers: dict[int, set[int]] = {}             # channel id -> client ids
+        self._time_ns: int | None = None                        # the last time broadcast
         self._lock = threading.Lock()
         try:
             self._server = foxglove.start_server(name=name, host=host, port=int(port), context=self._context,
                                                  capabilities=[Capability.Time],
-                                                 server_listener=_Resend(self))
+                                                 server_listener=_listener(self))
         except RuntimeError as exc:
             raise UserError(f"--port {port}: cannot serve the live view on {host}:{port} ({exc}); choose "
                             "another --port, or 0 for any free one") from None
@@ -92,15 +99,35 @@ class LiveView:
 
     def broadcast_time(self, stamp_ns: int) -> None:
         """Tell the clients the current time (Foxglove's clock then follows the frames' stamps)."""
+        with self._lock:
+            self._time_ns = int(stamp_ns)
         self._server.broadcast_time(int(stamp_ns))
 
-    def resend(self, channel_id: int) -> None:
-        """Send the last message of a channel again (a client has just subscribed to it)."""
+    def subscribed(self, client_id: int, channel_id: int) -> None:
+        """A client has subscribed to a channel: give it the clock, and the channel's last message
+        when no other client watches the channel (the others have it already)."""
         with self._lock:
+            watchers = self._subscribers.setdefault(channel_id, set())
+            watchers.add(client_id)
+            alone = watchers == {client_id}
             latest = self._latest.get(channel_id)
             channel = next((c for c in self._channels.values() if c.id() == channel_id), None)
-        if latest is not None and channel is not None:
+            time_ns = self._time_ns
+        if time_ns is not None:
+            self._server.broadcast_time(time_ns)   # the same time again changes no one's clock
+        if alone and latest is not None and channel is not None:
             channel.log(latest[0], log_time=latest[1])
+
+    def watchers(self, topic: str) -> int:
+        """How many clients are subscribed to ``topic`` now."""
+        channel = self._channels.get(topic)
+        with self._lock:
+            return 0 if channel is None else len(self._subscribers.get(channel.id(), ()))
+
+    def unsubscribed(self, client_id: int, channel_id: int) -> None:
+        """A client has unsubscribed from a channel (or disconnected)."""
+        with self._lock:
+            self._subscribers.get(channel_id, set()).discard(client_id)
 
     def _channel(self, topic: str, type_name: str):
         channel = self._channels.get(topic)
@@ -137,14 +164,20 @@ class LiveView:
         self.close()
 
 
-class _Resend:
-    """The server's listener: a new subscription gets the channel's last message at once."""
+def _listener(view: LiveView):
+    """The server's listener, a :class:`foxglove.websocket.ServerListener` (whose protocol class answers
+    every callback not named here) that keeps the view's subscriptions; made here so that importing this
+    module does not import the SDK."""
+    from foxglove.websocket import ServerListener
 
-    def __init__(self, view: LiveView):
-        self._view = view
+    class Listener(ServerListener):
+        def on_subscribe(self, client, channel) -> None:
+            view.subscribed(client.id, channel.id)
 
-    def on_subscribe(self, client, channel) -> None:
-        self._view.resend(channel.id)
+        def on_unsubscribe(self, client, channel) -> None:
+            view.unsubscribed(client.id, channel.id)
+
+    return Listener()
 
 
 def paced(frames: Iterable[Frame], speed: float) -> Iterator[Frame]:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import logging
 import struct
+import time
 
 import numpy as np
 import pytest
@@ -16,8 +18,8 @@ from groundmap.datasets.message_decoding import typestore
 from groundmap.datasets.ros_encoding import Ros2Encoder
 from groundmap.datasets.session import Pose, quaternion_to_yaw
 
-#: Binary opcode of a message on a subscription (Foxglove WebSocket protocol).
-MESSAGE_DATA = 1
+#: Binary opcodes of a message on a subscription and of the server's time (Foxglove WebSocket protocol).
+MESSAGE_DATA, TIME = 1, 2
 
 
 class FoxgloveClient:
@@ -28,6 +30,7 @@ class FoxgloveClient:
         self.ws = ws
         self.channels: dict[str, dict] = {}
         self.server_info = None
+        self.early: list[int] = []   # log times of messages received while waiting for the time
 
     def wait_for_topics(self, *topics: str) -> None:
         while not set(topics) <= set(self.channels):
@@ -49,6 +52,22 @@ class FoxgloveClient:
                 sub, stamp = struct.unpack_from("<IQ", data, 1)
                 if sub == subscription_id:
                     return stamp, data[13:]
+
+    def next_time(self) -> int:
+        """The next time the server broadcasts (ns); messages before it are kept for :meth:`stamps`."""
+        while True:
+            data = self.ws.recv(timeout=10)
+            if isinstance(data, bytes) and data[0] == TIME:
+                return struct.unpack_from("<Q", data, 1)[0]
+            if isinstance(data, bytes) and data[0] == MESSAGE_DATA:
+                self.early.append(struct.unpack_from("<Q", data, 5)[0])
+
+    def stamps(self, subscription_id: int, until: int) -> list[int]:
+        """Log times of every message received on the subscription up to the one stamped ``until``."""
+        got = list(self.early)
+        while until not in got:
+            got.append(self.next_message(subscription_id)[0])
+        return got
 
 
 def foxglove_client(url: str):
@@ -94,3 +113,49 @@ def test_a_port_in_use_is_one_clear_error():
     with LiveView(port=0) as view:
         with pytest.raises(UserError, match=f"--port {view.port}: cannot serve"):
             LiveView(port=view.port)
+
+
+def _pose(stamp: int, x: float) -> bytes:
+    return Ros2Encoder().pose_with_covariance(stamp, Pose(x, 0.0, 0.0), np.eye(3) * 1e-6, "floor")
+
+
+def _wait_for(condition, what: str) -> None:
+    for _ in range(200):
+        if condition():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"gave up waiting for {what}")
+
+
+TOPIC = "/groundmap/pose_cov"
+
+
+def test_a_client_that_disconnects_logs_no_error_and_a_second_viewer_duplicates_nothing(caplog):
+    caplog.set_level(logging.INFO)
+    with LiveView(port=0) as view:
+        view.broadcast_time(10)
+        view.publish(TOPIC, ros_messages.POSE_WITH_COVARIANCE_STAMPED, 10, _pose(10, 1.0))
+        with foxglove_client(view.url) as first_ws, foxglove_client(view.url) as second_ws:
+            first, second = FoxgloveClient(first_ws), FoxgloveClient(second_ws)
+            first.wait_for_topics(TOPIC)
+            first.subscribe(TOPIC, 1)
+            assert first.next_time() == 10   # the clock, to a client that joins after it was set
+            second.wait_for_topics(TOPIC)
+            second.subscribe(TOPIC, 7)
+            assert second.next_time() == 10   # its subscription is in place
+            view.broadcast_time(11)
+            view.publish(TOPIC, ros_messages.POSE_WITH_COVARIANCE_STAMPED, 11, _pose(11, 2.0))
+            # the first viewer saw each pose once; the second, which joined a watched channel, the new one
+            assert first.stamps(1, until=11) == [10, 11]
+            assert second.stamps(7, until=11) == [11]
+            assert view.watchers(TOPIC) == 2
+        # both gone: a viewer that comes now is the channel's only one and gets the last pose at once
+        _wait_for(lambda: view.watchers(TOPIC) == 0,
+                  "the server to see both clients leave")
+        with foxglove_client(view.url) as ws:
+            late = FoxgloveClient(ws)
+            late.wait_for_topics(TOPIC)
+            late.subscribe(TOPIC, 2)
+            assert late.next_message(2)[0] == 11
+    # (the SDK logs a listener's failures, such as a missing on_unsubscribe, as errors)
+    assert [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING] == []

@@ -96,14 +96,17 @@ def test_live_view_serves_the_pose_to_a_websocket_client(drive):
             client.wait_for_topics(POSE_COV_TOPIC, POSE_TOPIC)
             assert client.channels[POSE_COV_TOPIC]["schemaName"] == ros_messages.POSE_WITH_COVARIANCE_STAMPED
             client.subscribe(POSE_COV_TOPIC, 1)
+            clock = client.next_time()   # the clock, to a viewer that comes after the drive
             stamp, payload = client.next_message(1)   # the last pose, served to a viewer that comes late
-        process.send_signal(signal.SIGINT)
-        stdout, _ = process.communicate(timeout=30)
+            # Ctrl-C while the viewer is still connected: the server stops and the run ends
+            process.send_signal(signal.SIGINT)
+            stdout, stderr = process.communicate(timeout=20)
     finally:
         if process.poll() is None:
             process.kill()
+    assert "Callback failed" not in stderr and "Traceback" not in stderr
     assert process.returncode == 0 and f"{len(frames)} frames in" in stdout
     message = typestore().deserialize_cdr(payload, ros_messages.POSE_WITH_COVARIANCE_STAMPED)
-    assert stamp == frames[-1].stamp_ns
+    assert stamp == clock == frames[-1].stamp_ns
     assert message.pose.pose.position.x == pytest.approx(frames[-1].pose.x_m, abs=PlantedFloor.MM_PER_PX / 1000)
     assert read_back(out)[POSE_COV_TOPIC][-1][0] == stamp   # the file got what the viewer saw
