@@ -7,6 +7,7 @@ from distributed import Client, LocalCluster, get_task_stream
 from groundmap.datasets.errors import UserError
 from groundmap.methods.core.features import i20_ratio
 from groundmap.methods.mosaic.global_mosaic import mosaic_global
+from groundmap.methods.mosaic import pair_pool
 from groundmap.methods.mosaic.pair_pool import pair_scheduler
 from test_mosaic_global import _survey
 
@@ -26,7 +27,8 @@ def test_pairs_registered_on_a_loopback_cluster_give_the_same_mosaic():
     assert np.array_equal(local.features, remote.features)
 
 
-def test_an_unreachable_scheduler_is_one_clear_error():
+def test_an_unreachable_scheduler_is_one_clear_error(monkeypatch):
+    monkeypatch.setattr(pair_pool, "SCHEDULER_TIMEOUT", "0.5s")     # nothing listens there: no need to wait long
     survey, _ = _survey(seed=3)
     with pair_scheduler("tcp://127.0.0.1:9"), pytest.raises(UserError, match="--scheduler tcp://127.0.0.1:9"):
         mosaic_global(survey, i20_ratio, null_samples=150)

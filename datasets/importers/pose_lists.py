@@ -140,18 +140,6 @@ def pose_from_transform(transform: np.ndarray, width: int, height: int, mm_per_p
                 math.atan2(float(transform[1, 0]), float(transform[0, 0])))
 
 
-def transform_from_pose(pose: Pose, width: int, height: int, mm_per_px: float) -> np.ndarray:
-    """The image-to-map transform (map pixels) of an image at ``pose``: the inverse of
-    :func:`pose_from_transform`."""
-    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-    rotation = np.array([[c, -s], [s, c]])
-    centre = np.array([pose.x_m, pose.y_m]) * 1000.0 / mm_per_px
-    out = np.eye(3)
-    out[:2, :2] = rotation
-    out[:2, 2] = centre - rotation @ np.array([(width - 1) / 2.0, (height - 1) / 2.0])
-    return out
-
-
 def microgps_scale(folder, calibration=None) -> float | None:
     """``mm_per_pixel`` from Micro-GPS's calibration file (``calibration`` or the folder's), None if absent.
 

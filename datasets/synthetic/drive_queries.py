@@ -91,11 +91,6 @@ def _scales(rng: np.random.Generator, count: int, scale_pct: float) -> np.ndarra
     return 1.0 + (np.clip(rng.normal(0.0, sigma, count), -3 * sigma, 3 * sigma) if sigma else np.zeros(count))
 
 
-def lane_distance_m(y_m: float, lanes: list[dict]) -> float:
-    """Distance (m) from a floor y to the nearest lane's centre line."""
-    return float(min(abs(y_m - lane["y_m"]) for lane in lanes))
-
-
 def free_query_poses(coverage: Coverage, *, seed: int, count: int, lanes: list[dict] | None = None,
                      band_mm: float = 15.0, scale_pct: float = 1.0,
                      inside_margin_mm: float = 10.0) -> tuple[list[Pose], np.ndarray, list[str]]:
