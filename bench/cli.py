@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from groundmap.datasets.cli_args import SESSION_HELP, count, names
+from groundmap.datasets.cli_args import SESSION_HELP, count, names, positive
 from groundmap.datasets.errors import UserError
 
 
@@ -37,8 +37,8 @@ def register(subparsers) -> None:
                    help="centred test areas (default: the matrix's 200x300,120x160,60x120)")
     p.add_argument("--parts", type=names, metavar="P,...",
                    help="any of full,top,middle,bottom; full runs the crops (default: all four)")
-    p.add_argument("--mm-per-px", type=float, metavar="X", help="scale of sessions that do not record it")
-    p.add_argument("--tolerance-mm", type=float, metavar="MM",
+    p.add_argument("--mm-per-px", type=positive, metavar="X", help="scale of sessions that do not record it")
+    p.add_argument("--tolerance-mm", type=positive, metavar="MM",
                    help="a location is correct within this map-relative distance (default: the matrix's 10)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: results/default, with --suite results/suite)")
@@ -81,6 +81,35 @@ def suite_command(args) -> int:
     return 0
 
 
+def check_offmap_set(offmap: Path, surveys: list[Path], mm_per_px: float | None = None) -> None:
+    """Refuse an ``--offmap`` session that is not off the map: it would be scored as false locations.
+
+    A session that says it is on-map (a survey, or queries whose metadata
+    says ``offmap`` false) is refused; so is one whose recorded poses lie
+    mostly among the survey's frame centres.
+    """
+    import numpy as np
+
+    from groundmap.datasets import read_session
+
+    session = read_session(offmap, mm_per_px=mm_per_px)
+    if session.role == "survey" or session.meta.get("offmap") is False:
+        what = "a survey" if session.role == "survey" else "on-map queries (metadata offmap false)"
+        raise UserError(f"--offmap {offmap}: is {what}; give queries of floor the survey did not see, "
+                        "or leave --offmap out")
+    poses = session.poses_array()[:, :2]
+    poses = poses[~np.isnan(poses).any(axis=1)]
+    for survey in surveys:
+        centres = read_session(survey, mm_per_px=mm_per_px).poses_array()[:, :2]
+        centres = centres[~np.isnan(centres).any(axis=1)]
+        if not len(poses) or not len(centres):
+            continue
+        inside = ((poses >= centres.min(axis=0)) & (poses <= centres.max(axis=0))).all(axis=1)
+        if inside.mean() > 0.5:
+            raise UserError(f"--offmap {offmap}: {int(inside.sum())} of its {len(poses)} queries lie among the "
+                            f"survey {survey}'s frames, so they are on the map; give off-map queries")
+
+
 def bench_command(args) -> int:
     from .matrix import load_matrix, with_overrides
     from .plots import write_figures
@@ -94,6 +123,9 @@ def bench_command(args) -> int:
                             parts=args.parts, tolerance_mm=args.tolerance_mm, datasets=args.datasets,
                             survey=args.survey, queries=args.queries, offmap=args.offmap,
                             mm_per_px=args.mm_per_px)
+    if args.offmap is not None:
+        surveys = [Path(d.survey) for d in matrix.datasets if Path(d.survey).exists()]
+        check_offmap_set(args.offmap, surveys, args.mm_per_px)
     for run, trials in run_matrix(matrix, args.out, workers=args.workers, scheduler=args.scheduler,
                                   force=args.force, progress=not args.quiet):
         summary = write_tables(run.folder, trials, matrix.tolerance_mm)

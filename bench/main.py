@@ -21,9 +21,9 @@ CLI_MODULES = ["groundmap.datasets.cli", "groundmap.datasets.importers.cli", "gr
 EXAMPLE = "example:"
 # One example per command, shown at the end of its --help (a command may set its own epilog instead).
 EXAMPLES = {
-    "record camera": "groundmap record camera 0 --out survey.mcap",
-    "record images": "groundmap record images shots/ --poses poses.csv --role queries --out queries.mcap",
-    "record video": "groundmap record video drive.mp4 --trigger interval --every 1 --out survey.mcap",
+    "record camera": "groundmap record camera 0 --mm-per-px 1.25 --out survey.mcap",
+    "record images": "groundmap record images shots/ --poses poses.csv --mm-per-px 1.25 --out survey.mcap",
+    "record video": "groundmap record video drive.mp4 --mm-per-px 1.25 --trigger interval --every 1 --out survey.mcap",
     "record synthetic": "groundmap record synthetic --out data/tiny --columns 2 --stops 3 --offmap 5",
     "import hdground": "groundmap import hdground office_carpet/database.txt --mm-per-px 0.2 --out office.mcap",
     "import microgps": "groundmap import microgps fc_hallway_long_packed --out hallway.mcap",
@@ -99,7 +99,24 @@ def build_parser() -> argparse.ArgumentParser:
     for path, command in leaf_commands(parser).items():
         if command.epilog is None and path in EXAMPLES:
             command.epilog = f"{EXAMPLE}\n  {EXAMPLES[path]}"
+        options = {s for action in command._actions for s in action.option_strings}
+        if "--quiet" in options and "--progress" not in options:
+            command.add_argument("--progress", action="store_true",
+                                 help="show progress bars also when stderr is not a terminal (a log file)")
     return parser
+
+
+def progress_only_on_a_terminal(args: argparse.Namespace, stream=None) -> None:
+    """Turn progress bars off (``args.quiet``) when stderr is not a terminal, unless ``--progress``.
+
+    A bar redrawn with carriage returns is noise in a log file or a CI job's
+    output; every command that draws one has ``--quiet`` and reads it.
+    """
+    stream = stream or sys.stderr
+    if hasattr(args, "quiet") and not getattr(args, "progress", False):
+        isatty = getattr(stream, "isatty", None)
+        if not (isatty and isatty()):
+            args.quiet = True
 
 
 def quiet_opencv() -> None:
@@ -120,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as stop:   # --help, --version, or an argument mistake already printed
         return stop.code if isinstance(stop.code, int) else 2
+    progress_only_on_a_terminal(args)
     try:
         return int(args.func(args) or 0)
     except UserError as exc:

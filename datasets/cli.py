@@ -11,8 +11,14 @@ import warnings
 from pathlib import Path
 
 from .cli_args import SESSION_HELP, count, jpeg_quality, positive
+from .errors import UserError
 from .outputs import check_output
+from .path_kind import check_grid_count, grid_size
 from .plan import SurveyPlan
+
+#: How to find a camera's scale, for the refusal to guess it.
+MEASURE_SCALE = ("photograph a ruler lying on the floor and divide its length in mm by its length in "
+                 "pixels, or use camera height / focal length in pixels (docs/your-robot.md)")
 
 _SYNTHETIC_CLI = "groundmap.datasets.synthetic.cli"
 
@@ -56,23 +62,25 @@ def _add_recording_options(parser: argparse.ArgumentParser) -> None:
     out.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     out.add_argument("--role", choices=("survey", "queries"), default="survey",
                      help="what the session is for (default: survey)")
-    out.add_argument("--mm-per-px", type=positive, default=1.25,
-                     help="ground sampling distance of the camera (default: 1.25, the thesis's)")
+    out.add_argument("--mm-per-px", type=positive, default=None,
+                     help="floor millimetres per image pixel of your camera (required: measure it with a "
+                          "ruler shot, see docs/your-robot.md)")
     out.add_argument("--format", choices=("jpeg", "png"), default="jpeg", dest="image_format",
                      help="image compression in the file (default: jpeg)")
     out.add_argument("--jpeg-quality", type=jpeg_quality, default=95, help="JPEG quality 1-100 (default: 95)")
     out.add_argument("--floor", default=None, help="name of the floor, stored in the metadata")
     out.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    plan = parser.add_argument_group("survey plan (nominal pose of each stop, taken column by column)")
+    plan = parser.add_argument_group("survey plan (nominal pose of each stop, taken column by column; "
+                                     "not with --poses)")
     defaults = SurveyPlan()
-    plan.add_argument("--columns", type=count, default=defaults.columns,
+    plan.add_argument("--columns", type=count, default=None,
                       help=f"columns of the grid (default: {defaults.columns})")
-    plan.add_argument("--stops", type=count, default=defaults.stops,
+    plan.add_argument("--stops", type=count, default=None,
                       help=f"stops per column (default: {defaults.stops})")
-    plan.add_argument("--column-step-mm", type=positive, default=defaults.column_step_mm,
+    plan.add_argument("--column-step-mm", type=positive, default=None,
                       help=f"spacing of columns along x (default: {defaults.column_step_mm:g})")
-    plan.add_argument("--stop-step-mm", type=positive, default=defaults.stop_step_mm,
+    plan.add_argument("--stop-step-mm", type=positive, default=None,
                       help=f"spacing of stops along y (default: {defaults.stop_step_mm:g})")
 
     when = parser.add_argument_group("trigger")
@@ -109,8 +117,11 @@ def _register_record(subparsers) -> None:
                                 description="Record from image files, in natural order.")
     images.add_argument("path", metavar="IMAGES", help="folder of images or a glob such as 'shots/*.png'")
     images.add_argument("--poses", type=Path, default=None,
-                        help="CSV with columns file,x_m,y_m[,yaw][,stamp_ns] giving each image's pose "
-                             "(default: the plan's nominal poses)")
+                        help="CSV with columns file,x_m,y_m[,yaw][,stamp_ns] giving each image's pose; the "
+                             "images are then a free path unless --grid (default: the plan's nominal poses)")
+    images.add_argument("--grid", type=grid_size, default=None, metavar="CxS",
+                        help="with --poses: the images are a grid of C columns of S stops, taken column by "
+                             "column (default: a free path)")
     _add_recording_options(images)
     images.set_defaults(func=_record_handler, trigger="every-frame")
 
@@ -158,14 +169,49 @@ def _source_for(args):
     return VideoSource(args.path)
 
 
+_PLAN_OPTIONS = ("columns", "stops", "column_step_mm", "stop_step_mm")
+
+
+def _plan(args) -> SurveyPlan | None:
+    """The nominal grid of a recording without poses; None for posed images (their poses are the truth)."""
+    given = [f"--{name.replace('_', '-')}" for name in _PLAN_OPTIONS if getattr(args, name) is not None]
+    if getattr(args, "poses", None) is not None:
+        if given:
+            raise UserError(f"{given[0]}: the images' poses come from --poses; say the grid they were taken on "
+                            "with --grid CxS, or leave it out for a free path")
+        return None
+    defaults = SurveyPlan()
+    return SurveyPlan(*(getattr(args, name) if getattr(args, name) is not None else getattr(defaults, name)
+                        for name in _PLAN_OPTIONS))
+
+
+def _path_meta(args) -> dict:
+    """Grid or free path: posed images are a free path unless ``--grid``; nominal poses are the plan's grid."""
+    grid = getattr(args, "grid", None)
+    if getattr(args, "poses", None) is None:
+        if grid is not None:
+            raise UserError("--grid: goes with --poses (without poses the frames take the plan's grid: "
+                            "give --columns and --stops)")
+        return {}
+    if grid is None:
+        return {"path": "free"}
+    return {"path": "grid", "grid": {"columns": grid[0], "stops": grid[1]}}
+
+
 def _record_handler(args) -> int:
     from .recorder import Trigger, record
 
+    if args.mm_per_px is None:
+        raise UserError(f"--mm-per-px: the scale of the camera is not known and groundmap will not guess it; "
+                        f"{MEASURE_SCALE}")
     check_output(args.out, force=args.force, inputs=_inputs_of(args))
-    plan = SurveyPlan(args.columns, args.stops, args.column_step_mm, args.stop_step_mm)
+    plan = _plan(args)
     trigger = Trigger(args.trigger, args.every)
     meta = {"floor": args.floor} if args.floor else {}
+    meta.update(_path_meta(args))
     with _source_for(args) as source:
+        if meta.get("grid"):
+            check_grid_count(args.grid, len(source), str(args.poses))
         print(f"groundmap: recording from {source.description} into {args.out}", file=sys.stderr)
         result = record(source, args.out, plan=plan, trigger=trigger, role=args.role,
                         mm_per_px=args.mm_per_px, max_frames=args.frames, image_format=args.image_format,

@@ -77,6 +77,43 @@ def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | 
     return out
 
 
+def check_outputs(outputs: Iterable[tuple[str, str | os.PathLike | None]], *, force: bool,
+                  inputs: Iterable[str | os.PathLike] = (), example: str = "survey.mcap") -> list[Path]:
+    """Refuse a set of outputs of one command: each as :func:`check_output`, and no two the same file.
+
+    A command that writes two files (a track MCAP and its TUM text, a map and
+    its preview) would otherwise write the second over the first; that is
+    refused whatever ``force`` says.
+
+    Parameters
+    ----------
+    outputs : iterable of (str, path-like or None)
+        ``(option, path)`` of every file the command writes; a None path (an
+        output not asked for) is skipped.
+    force, inputs, example
+        As for :func:`check_output`.
+
+    Returns
+    -------
+    list of Path
+        The paths given, in order.
+
+    Raises
+    ------
+    UserError
+        Two outputs name one file, or one of them fails :func:`check_output`.
+    """
+    named = [(option, Path(path)) for option, path in outputs if path is not None]
+    inputs = list(inputs)
+    for k, (option, path) in enumerate(named):
+        for other_option, other in named[:k]:
+            if same_file(path, other):
+                raise UserError(f"{option} {path}: is also {other_option}; give each output its own file "
+                                "(even --force never writes one output over another)")
+    return [check_output(path, force=force, inputs=inputs, option=option, example=example)
+            for option, path in named]
+
+
 def check_output_folder(folder: str | os.PathLike, names: Iterable[str], *, force: bool,
                         option: str = "--out") -> Path:
     """Refuse an output folder that is a file, or whose files ``names`` exist without ``force``.

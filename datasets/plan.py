@@ -73,10 +73,12 @@ class SurveyPlan:
 
 
 def plan_of(session: Session) -> SurveyPlan:
-    """The survey plan of a session: from its metadata, else inferred from its poses.
+    """The survey plan of a session: from its metadata, else fitted to its poses.
 
-    Inference clusters the recorded x positions into columns (a gap larger
-    than half the median in-column step starts a new column), so sessions
+    A ``grid`` entry in the metadata (``record images --grid C×S``, an
+    import's ``--grid``) names the columns and stops and the poses give the
+    steps and origin. Otherwise inference clusters the recorded x positions
+    into columns (a gap larger than 5 cm starts a new column), so sessions
     this project did not write work too, provided they were taken column by
     column.
     """
@@ -86,6 +88,9 @@ def plan_of(session: Session) -> SurveyPlan:
     if len(poses) == 0 or np.isnan(poses[:, :2]).any():
         raise UserError("survey has no plan in its metadata and not every frame has a pose; "
                         "record it with a plan or with poses")
+    grid = session.meta.get("grid")
+    if grid:
+        return fit_grid(poses, int(grid["columns"]), int(grid["stops"]))
     xs = poses[:, 0]
     column_starts = [0] + [k for k in range(1, len(xs)) if abs(xs[k] - xs[k - 1]) > 0.05]
     stops = column_starts[1] - column_starts[0] if len(column_starts) > 1 else len(xs)
@@ -93,11 +98,27 @@ def plan_of(session: Session) -> SurveyPlan:
     if columns * stops != len(xs):
         raise UserError(f"survey of {len(xs)} frames is not a regular grid of columns "
                         f"(first column has {stops} stops); give a plan")
+    return fit_grid(poses, columns, stops)
+
+
+def fit_grid(poses: np.ndarray, columns: int, stops: int) -> SurveyPlan:
+    """The plan of ``columns`` × ``stops`` stops taken column by column at ``poses`` (N×3, metres).
+
+    Raises
+    ------
+    UserError
+        When the poses are not ``columns × stops`` in number.
+    """
+    if columns * stops != len(poses):
+        raise UserError(f"a grid of {columns}×{stops} is {columns * stops} stops but the survey has "
+                        f"{len(poses)} frames; give the grid it was taken on, or none (a free path)")
     grid = poses[:, :2].reshape(columns, stops, 2)
     col_step = float(np.median(np.diff(grid[:, 0, 0]))) * 1000 if columns > 1 else 280.0
     stop_step = float(np.median(np.diff(grid[0, :, 1]))) * 1000 if stops > 1 else 140.0
-    return SurveyPlan(columns, stops, abs(col_step), abs(stop_step),
-                      float(grid[0, 0, 0]), float(grid[0, 0, 1]))
+    if col_step == 0 or stop_step == 0:
+        raise UserError(f"the poses do not step from column to column and stop to stop as a {columns}×{stops} "
+                        "grid taken column by column; give the right grid, or none (a free path)")
+    return SurveyPlan(columns, stops, abs(col_step), abs(stop_step), float(grid[0, 0, 0]), float(grid[0, 0, 1]))
 
 
 #: Recorded yaws beyond this (degrees) are not a grid of stops taken facing one way.

@@ -68,8 +68,8 @@ def interrupts_deferred():
             raise KeyboardInterrupt
 
 
-def _prompt(plan: SurveyPlan, k: int, planned: int) -> str:
-    if k < len(plan):
+def _prompt(plan: SurveyPlan | None, k: int, planned: int) -> str:
+    if plan is not None and k < len(plan):
         col, stop = plan.grid_position(k)
         pose = plan.nominal_pose(k)
         where = (f"column {col + 1}/{plan.columns}, stop {stop + 1}/{plan.stops} "
@@ -79,8 +79,8 @@ def _prompt(plan: SurveyPlan, k: int, planned: int) -> str:
     return f"{where}: press Enter to take frame {k + 1}/{planned}, Ctrl-C to finish"
 
 
-def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan, trigger: Trigger,
-           role: str = "survey", mm_per_px: float = 1.25, max_frames: int | None = None,
+def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan | None, trigger: Trigger,
+           role: str = "survey", mm_per_px: float, max_frames: int | None = None,
            image_format: str = "jpeg", jpeg_quality: int = 95, meta: dict | None = None,
            stdin: TextIO | None = None, stderr: TextIO | None = None, progress: bool = True) -> RecordResult:
     """Record frames from ``source`` into the MCAP file ``out``.
@@ -90,14 +90,16 @@ def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan, trigger: T
     source : FrameSource
     out : path-like
         Written in place as frames come (so a crash keeps them).
-    plan : SurveyPlan
+    plan : SurveyPlan or None
         Frame ``k`` gets the plan's nominal pose of stop ``k`` unless the
-        source knows the pose (an images CSV).
+        source knows the pose (an images CSV). None: the source gives every
+        pose (posed images, a free path unless ``meta`` says ``grid``).
     trigger : Trigger
     role : {"survey", "queries"}
     mm_per_px : float
     max_frames : int, optional
-        Stop after this many frames; default the plan's size.
+        Stop after this many frames; default the plan's size (without a
+        plan, the source's).
     image_format, jpeg_quality
         See :class:`datasets.mcap_io.SessionWriter`.
     meta : dict, optional
@@ -113,10 +115,12 @@ def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan, trigger: T
     """
     stdin = stdin or sys.stdin
     stderr = stderr or sys.stderr
-    planned = int(max_frames) if max_frames else len(plan)
+    planned = int(max_frames) if max_frames else len(plan if plan is not None else source)
     if planned < 1:
         raise UserError(f"--frames {max_frames}: must be at least 1")
-    meta = {**(meta or {}), "plan": plan.to_dict(), "source": source.description}
+    meta = {**(meta or {}), "source": source.description}
+    if plan is not None:
+        meta["plan"] = plan.to_dict()
     # Slow triggers flush every frame: only the frame being written can be lost.
     flush_each = trigger.kind != "every-frame"
     stopped_by = "plan"
@@ -154,8 +158,8 @@ def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan, trigger: T
     return RecordResult(writer.frames_written, planned, stopped_by)
 
 
-def _frame(k: int, stamp_ns: int, capture: Capture, plan: SurveyPlan) -> Frame:
+def _frame(k: int, stamp_ns: int, capture: Capture, plan: SurveyPlan | None) -> Frame:
     pose = capture.pose
-    if pose is None and k < len(plan):
+    if pose is None and plan is not None and k < len(plan):
         pose = plan.nominal_pose(k)
     return Frame(index=k, stamp_ns=stamp_ns, image=capture.image, pose=pose)

@@ -5,19 +5,33 @@ most SLAM evaluation tools, and the one PathTex ships its paths in.
 ``timestamp`` is in seconds (any number of decimals), the position in
 metres, the orientation a unit quaternion; lines starting with ``#`` and
 blank lines are comments. groundmap keeps the floor-plane part: ``tx``,
-``ty`` and the yaw of the quaternion (``tz`` and any roll and pitch are
-dropped). Timestamps are read digit by digit, so nanoseconds survive.
+``ty`` and the heading of the image's column axis (``tz`` dropped).
+
+Which way the camera looks decides the floor plane. groundmap's floor frame
+has +z into the floor (image rows run along +y, as seen from the camera), so
+a camera whose optical axis (its +z) is the world's +z is read as it stands.
+A downward camera in a z-up world, in the optical-frame convention, is the
+same camera rolled 180°: its optical axis is the world's -z, and the image
+seen from above is mirrored; its floor pose is ``(tx, -ty)`` and the
+heading of its column axis mirrored the same way. That is detected from the
+quaternion (not assumed), must hold for the whole file, and a camera tilted
+more than :data:`MAX_TILT_DEG` from either is refused by line. Timestamps are
+read digit by digit, so nanoseconds survive.
 """
 
 from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 from .atomic import atomic_path
 from .errors import UserError
-from .session import Pose, quaternion_to_yaw, yaw_to_quaternion
+from .session import Pose, yaw_to_quaternion
+
+#: A camera whose optical axis is further than this from the floor's normal is not looking down.
+MAX_TILT_DEG = 30.0
 
 _STAMP = re.compile(r"^([+-]?)(\d*)(?:\.(\d*))?$")
 
@@ -47,23 +61,32 @@ def format_stamp(stamp_ns: int) -> str:
     return f"{sign}{seconds}.{ns:09d}"
 
 
-def read_tum(path) -> list[tuple[int, Pose]]:
-    """Read a TUM trajectory.
+@dataclass
+class TumTrajectory:
+    """A TUM file read: ``(stamp_ns, Pose)`` in file order, and whether its world was z-up (mirrored)."""
 
-    Parameters
-    ----------
-    path : path-like
+    poses: list[tuple[int, Pose]]
+    mirrored: bool = False
 
-    Returns
-    -------
-    list of (int, Pose)
-        Header stamp in nanoseconds and the floor-plane pose, in file order.
+
+def _axes(qx: float, qy: float, qz: float, qw: float) -> tuple[tuple[float, float], float]:
+    """The floor-plane direction of the camera's column axis (its +x) and the z part of its optical axis."""
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    x, y, z, w = qx / n, qy / n, qz / n, qw / n
+    column = (1 - 2 * (y * y + z * z), 2 * (x * y + w * z))
+    optical_z = 1 - 2 * (x * x + y * y)
+    return column, optical_z
+
+
+def read_tum_trajectory(path) -> TumTrajectory:
+    """Read a TUM trajectory with the way its camera looks (see the module's docstring).
 
     Raises
     ------
     UserError
-        Missing file, a line without 8 numbers, a zero quaternion; the
-        message names the file and line.
+        Missing file, a line without 8 numbers, a zero quaternion, a camera
+        not looking down, a file mixing z-up and z-down cameras; the message
+        names the file and line.
     """
     path = Path(path)
     try:
@@ -73,7 +96,8 @@ def read_tum(path) -> list[tuple[int, Pose]]:
     except UnicodeDecodeError:
         raise UserError(f"{path}: not a text file; a TUM trajectory has lines "
                         "'timestamp tx ty tz qx qy qz qw'") from None
-    out = []
+    out, mirrored, first = [], None, None
+    limit = math.cos(math.radians(MAX_TILT_DEG))
     for number, line in enumerate(text.splitlines(), start=1):
         fields = line.replace(",", " ").split()
         if not fields or fields[0].startswith("#"):
@@ -90,8 +114,43 @@ def read_tum(path) -> list[tuple[int, Pose]]:
             raise UserError(f"{where}: a position or quaternion is not finite")
         if qx * qx + qy * qy + qz * qz + qw * qw < 1e-12:
             raise UserError(f"{where}: the quaternion is zero; a TUM orientation is a unit quaternion")
-        out.append((stamp, Pose(tx, ty, quaternion_to_yaw(qx, qy, qz, qw))))
-    return out
+        (cx, cy), optical_z = _axes(qx, qy, qz, qw)
+        if abs(optical_z) < limit:
+            tilt = math.degrees(math.acos(min(1.0, abs(optical_z))))
+            raise UserError(f"{where}: the camera is tilted {tilt:.0f}° from the floor's normal; groundmap "
+                            f"needs a camera looking down (within {MAX_TILT_DEG:g}°)")
+        flipped = optical_z < 0
+        if mirrored is None:
+            mirrored, first = flipped, number
+        elif flipped != mirrored:
+            raise UserError(f"{where}: the camera looks {'up' if flipped else 'down'} the world's z axis but "
+                            f"at line {first} {'down' if flipped else 'up'} it; one trajectory has one floor")
+        if flipped:
+            ty, cy = -ty, -cy
+        out.append((stamp, Pose(tx, ty, math.atan2(cy, cx))))
+    return TumTrajectory(out, bool(mirrored))
+
+
+def read_tum(path) -> list[tuple[int, Pose]]:
+    """Read a TUM trajectory's floor poses.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    list of (int, Pose)
+        Header stamp in nanoseconds and the floor-plane pose, in file order
+        (mirrored into groundmap's floor when the file's world is z-up,
+        :func:`read_tum_trajectory`).
+
+    Raises
+    ------
+    UserError
+        As :func:`read_tum_trajectory`.
+    """
+    return read_tum_trajectory(path).poses
 
 
 def write_tum(path, poses, *, comment: str | None = None) -> Path:

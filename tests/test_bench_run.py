@@ -195,7 +195,6 @@ synthetic = {{ floor = "laminate", seed = 3 }}
     (["--crops", "24by32"], "HxW"),
     (["--parts", "left"], "choose one or more"),
     (["--out", "/proc/forbidden"], "cannot write"),
-    (["--tolerance-mm", "0"], "must be > 0"),
 ])
 def test_bad_arguments_are_one_line_errors(tiny, tmp_path, capsys, extra, message):
     argv = ["bench", *dataset_args(tiny), "--methods", "example_mean", "--out", str(tmp_path / "o"), *extra]

@@ -2,8 +2,9 @@
 
 Each row must end with exit status 2 and exactly one line on stderr naming
 the file or value, and must leave every file of the folder byte-identical
-(no file replaced, none left half-written). The rows are the mistakes a new
-user made (issue 14) and the earlier fuzz of the readers, in one place.
+(no file replaced, none left half-written). The rows are the mistakes new
+users made (outputs over inputs, numbers out of range, options that do not
+fit together) and the earlier fuzz of the readers, in one place.
 """
 
 from __future__ import annotations
@@ -35,14 +36,53 @@ CASES = [
     ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/queries.mcap --force", "is the input"),
     ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/floor.gmap --force", "is the input"),
     ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/survey.mcap", "survey.mcap: exists"),
-    ("record images {d}/shots --out {d}/shots/shot_1.png --force", "is the input"),
-    ("record images {d}/shots --out {d}/survey.mcap", "survey.mcap: exists"),
-    ("record video {d}/clip.avi --out {d}/clip.avi --force", "is the input"),
+    ("record images {d}/shots --mm-per-px 1.25 --out {d}/shots/shot_1.png --force", "is the input"),
+    ("record images {d}/shots --mm-per-px 1.25 --poses {d}/poses.csv --out {d}/poses.csv --force", "is the input"),
+    ("record images {d}/shots --mm-per-px 1.25 --out {d}/survey.mcap", "survey.mcap: exists"),
+    ("record video {d}/clip.avi --mm-per-px 1.25 --out {d}/clip.avi --force", "is the input"),
+    ("import hdground {d}/hd/database.txt --mm-per-px 0.2 --out {d}/hd/imgs/a.png --force", "is the input"),
+    ("import hdground {d}/hd/query.test --mm-per-px 0.2 --out {d}/hd/imgs/b.png --force", "is the input"),
+    ("import tum {d}/tumds --mm-per-px 0.1 --out {d}/tumds/groundtruth.txt --force", "is the input"),
+    ("import tum {d}/tumds --mm-per-px 0.1 --out {d}/tumds/times.txt --force", "is the input"),
+    ("import tum {d}/tumds --mm-per-px 0.1 --out {d}/tumds/rgb/0.png --force", "is the input"),
+    ("import microgps {d}/hd --mm-per-px 0.2 --out {d}/hd/database.txt --force", "is the input"),
     ("record synthetic --out {d}/notes.txt", "notes.txt: is a file"),
     ("record synthetic --out {d}/data --columns 2 --stops 2", "already holds survey.mcap"),
     ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --out {d}/survey.mcap", "is the session"),
     ("import hdground {d}/notes.txt --mm-per-px 0.2 --out {d}/notes.txt --force", "is the input"),
     ("import tum {d}/nothing --mm-per-px 0.1 --out {d}/survey.mcap", "survey.mcap: exists"),
+    # numbers out of range, or implying more memory than the machine has
+    ("record synthetic --out {d}/new --floor-size-m 1e9", "--floor-size-m 1e+09: rendering the floor needs"),
+    ("record synthetic --out {d}/new --floor-size-m 1e300", "--floor-size-m 1e+300"),
+    ("record synthetic --out {d}/new --floor-size-m inf", "'inf' is not a finite number"),
+    ("record synthetic --out {d}/new --columns 2 --stops 100000", "2x100000 survey needs about"),
+    ("record synthetic --out {d}/new --queries 100000000", "needs about"),
+    ("record synthetic --out {d}/new --path serpentine --length-m 1e12", "needs about"),
+    ("record synthetic --out {d}/new --path serpentine --overlap 1", "--overlap 1"),
+    ("record synthetic --out {d}/new --seed -1", "'-1' must be a whole number >= 0"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --tolerance-mm nan --out {d}/run", "'nan'"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --tolerance-mm 0 --out {d}/run", "'0' must be"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --mm-per-px -1 --out {d}/run", "'-1' must be"),
+    # options that do not fit together: refused, never ignored
+    ("record synthetic --out {d}/new --tracking-seconds 5", "--tracking-seconds: the tracking drive"),
+    ("record synthetic --out {d}/new --hard --path serpentine", "--hard: the hard query set"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --offmap {d}/queries.mcap --out {d}/run",
+     "is on-map queries"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --offmap {d}/survey.mcap --out {d}/run",
+     "is a survey"),
+    ("record images {d}/shots --mm-per-px 1.25 --poses {d}/poses.csv --columns 2 --out {d}/m.mcap", "--columns"),
+    ("record images {d}/shots --mm-per-px 1.25 --poses {d}/poses.csv --grid 3x3 --out {d}/m.mcap",
+     "--grid 3x3: is 9 stops but"),
+    ("record images {d}/shots --mm-per-px 1.25 --grid 2x2 --out {d}/m.mcap", "--grid: goes with --poses"),
+    ("import hdground {d}/hd/database.txt --mm-per-px 0.2 --grid 3x3 --out {d}/n.mcap", "--grid 3x3"),
+    ("import hdground {d}/hd/query.test --mm-per-px 0.2 --role survey --out {d}/n.mcap", "without poses"),
+    ("import microgps {d}/hd --calibration {d}/nope.txt --mm-per-px 0.2 --out {d}/n.mcap",
+     "nope.txt: no such calibration file"),
+    # a scale is measured, never guessed
+    ("record images {d}/shots --out {d}/m.mcap", "--mm-per-px: the scale of the camera is not known"),
+    ("record video {d}/clip.avi --out {d}/v.mcap", "--mm-per-px: the scale"),
+    ("record camera 0 --out {d}/c.mcap", "--mm-per-px: the scale"),
+    ("import tum {d}/tumds --out {d}/n.mcap", "the scale is unknown; pass --mm-per-px"),
     # sessions that are not what the command needs
     ("map build --survey {d}/queries.mcap --out {d}/new.gmap", "'queries' session, not a survey"),
     ("map build --survey {d}/offmap.mcap --out {d}/new.gmap", "off-map query session"),
@@ -57,21 +97,21 @@ CASES = [
     ("doctor {d}/survey.mcap --pose-topic /nope", "'/nope'"),
     ("info {d}/survey.mcap --mm-per-px 0", "'0' must be a positive number"),
     # recording sources
-    ("record video {d}/query.png --out {d}/v.mcap", "query.png: is a picture, not a video"),
-    ("record video {d}/notes.txt --out {d}/v.mcap", "notes.txt"),
-    ("record video {d}/missing.mp4 --out {d}/v.mcap", "missing.mp4: no such video file"),
-    ("record images {d}/mixed --out {d}/m.mcap", "mixed size or depth"),
-    ("record images {d}/depths --out {d}/m.mcap", "16-bit"),
-    ("record images {d}/nothing --out {d}/m.mcap", "no image files found"),
-    ("record images {d}/shots --poses {d}/notes.txt --out {d}/m.mcap", "notes.txt: needs a header"),
-    ("record images {d}/shots --poses {d}/missing.csv --out {d}/m.mcap", "missing.csv: cannot read"),
-    ("record camera 7 --out {d}/c.mcap", "camera 7: cannot open it"),
-    ("record camera {d}/frame_%04d.png --api images --out {d}/c.mcap", "frame_%04d.png"),
+    ("record video {d}/query.png --mm-per-px 1 --out {d}/v.mcap", "query.png: is a picture, not a video"),
+    ("record video {d}/notes.txt --mm-per-px 1 --out {d}/v.mcap", "notes.txt"),
+    ("record video {d}/missing.mp4 --mm-per-px 1 --out {d}/v.mcap", "missing.mp4: no such video file"),
+    ("record images {d}/mixed --mm-per-px 1 --out {d}/m.mcap", "mixed size or depth"),
+    ("record images {d}/depths --mm-per-px 1 --out {d}/m.mcap", "16-bit"),
+    ("record images {d}/nothing --mm-per-px 1 --out {d}/m.mcap", "no image files found"),
+    ("record images {d}/shots --mm-per-px 1 --poses {d}/notes.txt --out {d}/m.mcap", "notes.txt: needs a header"),
+    ("record images {d}/shots --mm-per-px 1 --poses {d}/missing.csv --out {d}/m.mcap", "missing.csv: cannot read"),
+    ("record camera 7 --mm-per-px 1 --out {d}/c.mcap", "camera 7: cannot open it"),
+    ("record camera {d}/frame_%04d.png --api images --mm-per-px 1 --out {d}/c.mcap", "frame_%04d.png"),
     ("record synthetic --out {d}/new --columns 0", "'0' must be at least 1"),
     ("record synthetic --out {d}/new --floor marble", "'marble'"),
     ("record synthetic --out {d}/new --queries -3", "'-3' must be a whole number >= 0"),
     ("record synthetic --out {d}/new --jpeg-quality 0", "'0' must be a whole number from 1 to 100"),
-    ("record images {d}/shots --jpeg-quality 500 --out {d}/m.mcap", "500"),
+    ("record images {d}/shots --mm-per-px 1 --jpeg-quality 500 --out {d}/m.mcap", "500"),
     # methods, maps and locating
     ("map build --survey {d}/survey.mcap --method sift --out {d}/new.gmap", "unknown method 'sift'"),
     ("map build --survey {d}/survey.mcap --set colour=red --out {d}/new.gmap", "no config field 'colour'"),
@@ -128,10 +168,27 @@ def folder(tmp_path_factory) -> Path:
     for image in frames:
         video.write(image)
     video.release()
+    (d / "poses.csv").write_text("file,x_m,y_m,yaw\n" + "".join(f"shot_{k}.png,{0.1 * k},0,0\n" for k in range(4)))
+    _pose_lists(d, frames)
     (d / "notes.txt").write_text("not a session, a picture, a video or a CSV\n")
     (d / "empty.mcap").write_bytes(b"")
     (d / "junk.mcap").write_bytes(np.random.default_rng(0).bytes(4000))
     return d
+
+
+def _pose_lists(d: Path, frames) -> None:
+    """An HD Ground / Micro-GPS folder (posed database and a pose-less query list) and a TUM data root."""
+    (d / "hd" / "imgs").mkdir(parents=True)
+    for name, image in zip("ab", frames):
+        cv2.imwrite(str(d / "hd" / "imgs" / f"{name}.png"), image)
+    (d / "hd" / "database.txt").write_text("imgs/a.png\n1 0 0 0 1 0 0 0 1\nimgs/b.png\n1 0 40 0 1 0 0 0 1\n")
+    (d / "hd" / "query.test").write_text("imgs/b.png\n")
+    (d / "tumds" / "rgb").mkdir(parents=True)
+    for k, image in enumerate(frames[:2]):
+        cv2.imwrite(str(d / "tumds" / "rgb" / f"{k}.png"), image)
+    (d / "tumds" / "image_names.txt").write_text("0.png\n1.png\n")
+    (d / "tumds" / "times.txt").write_text("1.0\n2.0\n")
+    (d / "tumds" / "groundtruth.txt").write_text("1.0 0 0 0 0 0 0 1\n2.0 0.01 0 0 0 0 0 1\n")
 
 
 @pytest.mark.parametrize("argv, message", CASES, ids=[argv for argv, _ in CASES])
@@ -148,13 +205,13 @@ def test_bad_input_is_one_line_exit_2_and_touches_nothing(folder, capfd, argv, m
 
 
 def test_the_table_is_long_enough():
-    assert len(CASES) >= 40
+    assert len(CASES) >= 90
 
 
 def test_the_installed_command_prints_one_line_and_its_version(folder):
     """The real entry point: argparse mistakes are one line pointing at --help; --version answers."""
     command = Path(sys.executable).with_name("groundmap")
-    done = subprocess.run([str(command), "record", "camera", "7", "--out", str(folder / "c.mcap")],
+    done = subprocess.run([str(command), "record", "camera", "7", "--mm-per-px", "1", "--out", str(folder / "c.mcap")],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "[ WARN" not in done.stderr
     done = subprocess.run([str(command), "map", "build", "--survey"], capture_output=True, text=True, timeout=120)

@@ -114,7 +114,8 @@ def test_tum_trajectory_with_an_image_list_imports_by_time(tmp_path, floor_map, 
     ("images/a.png\n1 0 0 0 1 0 0 0\n", "database.txt:2: 8 numbers"),
     ("images/a.png\n2 0 0 0 2 0 0 0 1\n", "database.txt:2: .*not a rotation"),
     ("1 0 0 0 1 0 0 0 1\n", "database.txt:1: a pose without an image path"),
-    ("images/a.png\n", "database.txt:1: image images/a.png has no pose"),
+    ("images/a.png\n1 0 0 0 1 0 0 0 1\nimages/b.png\n", "database.txt:3: image images/b.png has no pose"),
+    ("images/a.png\n", "images/a.png: no such image"),
 ])
 def test_bad_pose_files_name_the_line(tmp_path, capsys, content, why):
     (tmp_path / "database.txt").write_text(content)

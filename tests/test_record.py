@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from groundmap.bench.main import main
+from groundmap.datasets.plan import grid_plan
 from groundmap.datasets import SurveyPlan, UserError, read_session
 from groundmap.datasets.mcap_io import SessionWarning
 from groundmap.datasets.recorder import Trigger, record
@@ -54,10 +55,26 @@ def test_images_with_a_pose_csv(tmp_path, shots):
                  "--format", "png", "--role", "queries", "--mm-per-px", "2", "--quiet"]) == 0
     got = _read_quietly(out)
     assert len(got) == 8 and got.role == "queries" and got.mm_per_px == 2.0
+    assert got.meta["path"] == "free" and "plan" not in got.meta   # posed images are a free path
+    assert grid_plan(got) is None
     for k, frame in enumerate(got.frames):
         np.testing.assert_array_equal(frame.image, images[k])
         assert (frame.pose.x_m, frame.pose.y_m) == pytest.approx((0.1 * k, -0.05 * k))
         assert frame.pose.yaw == pytest.approx(0.01 * k)
+
+
+def test_posed_images_are_a_grid_only_when_told(tmp_path, shots):
+    """``--grid 2x4``: the poses' steps and origin make the plan; a free path otherwise (above)."""
+    folder, _ = shots
+    csv = tmp_path / "poses.csv"
+    rows = ["file,x_m,y_m"] + [f"shot_{4 * k}.png,{0.3 * (k // 4) + 0.5},{0.1 * (k % 4)}" for k in range(8)]
+    csv.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "g.mcap"
+    assert main(["record", "images", str(folder), "--poses", str(csv), "--grid", "2x4",
+                 "--mm-per-px", "1.25", "--out", str(out), "--quiet"]) == 0
+    plan = grid_plan(_read_quietly(out))
+    assert (plan.columns, plan.stops) == (2, 4)
+    assert (plan.column_step_mm, plan.stop_step_mm, plan.origin_x_m) == pytest.approx((300, 100, 0.5))
 
 
 def test_images_take_the_plan_poses_and_stop_when_the_plan_is_done(tmp_path, shots):
@@ -65,7 +82,7 @@ def test_images_take_the_plan_poses_and_stop_when_the_plan_is_done(tmp_path, sho
     out = tmp_path / "s.mcap"
     assert main(["record", "images", str(folder / "*.png"), "--out", str(out), "--columns", "2",
                  "--stops", "3", "--column-step-mm", "300", "--stop-step-mm", "100", "--format", "png",
-                 "--quiet"]) == 0
+                 "--mm-per-px", "1.25", "--quiet"]) == 0
     got = _read_quietly(out)
     plan = SurveyPlan(2, 3, 300, 100)
     assert got.meta["plan"] == plan.to_dict()
@@ -78,7 +95,7 @@ def test_interval_trigger_keeps_every_nth_image(tmp_path, shots):
     folder, images = shots
     out = tmp_path / "s.mcap"
     assert main(["record", "images", str(folder), "--out", str(out), "--trigger", "interval",
-                 "--every", "3", "--format", "png", "--quiet"]) == 0
+                 "--every", "3", "--format", "png", "--mm-per-px", "1.25", "--quiet"]) == 0
     got = _read_quietly(out)
     assert len(got) == 3  # images 0, 3, 6 (one second apart)
     for frame, k in zip(got.frames, (0, 3, 6)):
@@ -91,7 +108,7 @@ def test_camera_path_with_an_image_sequence_as_the_device(tmp_path, shots, capsy
         cv2.imwrite(str(tmp_path / f"cam_{k:04d}.png"), image)
     out = tmp_path / "cam.mcap"
     assert main(["record", "camera", str(tmp_path / "cam_%04d.png"), "--api", "images", "--trigger",
-                 "every-frame", "--frames", "5", "--format", "png", "--quiet", "--out", str(out)]) == 0
+                 "every-frame", "--frames", "5", "--format", "png", "--quiet", "--mm-per-px", "1.25", "--out", str(out)]) == 0
     assert "camera" in capsys.readouterr().err
     got = _read_quietly(out)
     assert len(got) == 5
@@ -105,7 +122,7 @@ def test_enter_trigger_takes_one_frame_per_line_and_stops_at_end_of_input(tmp_pa
     folder, images = shots
     prompts = io.StringIO()
     with ImageFolderSource(str(folder)) as source:
-        result = record(source, tmp_path / "s.mcap", plan=SurveyPlan(2, 3), trigger=Trigger("enter"),
+        result = record(source, tmp_path / "s.mcap", plan=SurveyPlan(2, 3), trigger=Trigger("enter"), mm_per_px=1.25,
                         image_format="png", stdin=io.StringIO("\n\n\n"), stderr=prompts, progress=False)
     assert (result.frames, result.planned, result.stopped_by) == (3, 6, "input")
     assert "column 1/2, stop 3/3" in prompts.getvalue()
@@ -130,14 +147,14 @@ class _InterruptedSource(FrameSource):
 
 def test_ctrl_c_finishes_the_file_and_keeps_the_frames(tmp_path):
     result = record(_InterruptedSource(), tmp_path / "s.mcap", plan=SurveyPlan(), trigger=Trigger("every-frame"),
-                    image_format="png", progress=False)
+                    image_format="png", progress=False, mm_per_px=1.25)
     assert result.stopped_by == "interrupt" and result.frames == 3
     got = _read_quietly(tmp_path / "s.mcap")  # finished: no warning
     assert [int(f.image[0, 0]) for f in got.frames] == [10, 20, 30]
 
 
 def test_a_missing_camera_is_one_line_and_exit_2(tmp_path, capsys):
-    assert main(["record", "camera", "57", "--out", str(tmp_path / "c.mcap")]) == 2
+    assert main(["record", "camera", "57", "--mm-per-px", "1.25", "--out", str(tmp_path / "c.mcap")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("groundmap: error: camera 57: cannot open")
     assert not (tmp_path / "c.mcap").exists()
@@ -149,13 +166,15 @@ def test_record_refuses_to_overwrite_and_names_bad_inputs(tmp_path, shots, capsy
     folder, _ = shots
     out = tmp_path / "s.mcap"
     out.write_bytes(b"an hour of survey")
-    assert main(["record", "images", str(folder), "--out", str(out)]) == 2
+    assert main(["record", "images", str(folder), "--mm-per-px", "1.25", "--out", str(out)]) == 2
     assert "--force" in capsys.readouterr().err and out.read_bytes() == b"an hour of survey"
     csv = tmp_path / "p.csv"
     csv.write_text("file,x_m,y_m\nshot_0.png,0,0\n")
-    assert main(["record", "images", str(folder), "--poses", str(csv), "--out", str(tmp_path / "t.mcap")]) == 2
+    assert main(["record", "images", str(folder), "--poses", str(csv), "--mm-per-px", "1",
+                 "--out", str(tmp_path / "t.mcap")]) == 2
     assert "p.csv: no pose for 7 image(s)" in capsys.readouterr().err
-    assert main(["record", "images", str(tmp_path / "none*.png"), "--out", str(tmp_path / "t.mcap")]) == 2
+    assert main(["record", "images", str(tmp_path / "none*.png"), "--mm-per-px", "1",
+                 "--out", str(tmp_path / "t.mcap")]) == 2
     assert "no image files" in capsys.readouterr().err
 
 
@@ -166,7 +185,8 @@ def test_video_file(tmp_path):
         writer.write(np.full((48, 64, 3), 40 * k, np.uint8))
     writer.release()
     out = tmp_path / "v.mcap"
-    assert main(["record", "video", str(path), "--frames", "4", "--out", str(out), "--quiet"]) == 0
+    assert main(["record", "video", str(path), "--frames", "4", "--mm-per-px", "1.25", "--out", str(out),
+                 "--quiet"]) == 0
     got = _read_quietly(out)
     assert len(got) == 4
     assert [round(float(f.image.mean()) / 40) for f in got.frames] == [0, 1, 2, 3]
@@ -181,7 +201,7 @@ def test_sigkilled_recording_keeps_its_flushed_frames(tmp_path, shots):
     out = tmp_path / "killed.mcap"
     env = {**os.environ, "PYTHONPATH": str(REPO), "OPENCV_LOG_LEVEL": "ERROR"}
     proc = subprocess.Popen([sys.executable, "-m", "groundmap.bench.main", "record", "camera", str(tmp_path / "cam_%04d.png"),
-                             "--api", "images", "--format", "png", "--quiet", "--out", str(out)],
+                             "--api", "images", "--format", "png", "--quiet", "--mm-per-px", "1.25", "--out", str(out)],
                             stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     try:
         proc.stdin.write(b"\n\n\n")

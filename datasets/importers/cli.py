@@ -11,6 +11,7 @@ from tqdm import tqdm
 from ..cli_args import jpeg_quality, positive
 from ..errors import UserError
 from ..outputs import check_output
+from ..path_kind import add_grid_option, check_grid_count, free_path_meta
 from .pose_lists import microgps_scale, pose_from_transform, read_pose_list
 from .session_file import write_imported
 from .tum_images import DEFAULT_TRAJECTORY, read_timed_images
@@ -57,17 +58,23 @@ def _common(parser: argparse.ArgumentParser, *, scale_help: str) -> None:
     parser.add_argument("--out", type=Path, required=True, help="MCAP file to write")
     parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     parser.add_argument("--mm-per-px", type=positive, default=None, help=scale_help)
-    parser.add_argument("--role", choices=("survey", "queries"), default="survey",
-                        help="what the session is for (default: survey)")
+    parser.add_argument("--role", choices=("survey", "queries"), default=None,
+                        help="what the session is for (default: survey, queries for a list without poses)")
+    add_grid_option(parser)
     parser.add_argument("--format", dest="image_format", choices=("png", "jpeg"), default="png",
                         help="image compression in the file (default: png, the dataset's pixels kept exactly)")
     parser.add_argument("--jpeg-quality", type=jpeg_quality, default=95, help="JPEG quality 1-100 (default: 95)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _check_out(args, *inputs: Path) -> None:
-    """Refuse an existing --out without --force, and the files the import reads even with it."""
-    check_output(args.out, force=args.force, inputs=[args.source, *inputs])
+def _check_out(args, *inputs: Path, images: list[Path]) -> None:
+    """Refuse a listed image that is missing, an existing --out without --force, and every file the
+    import reads (its images too) even with it: all before the first frame is written."""
+    missing = [path for path in images if not path.is_file()]
+    if missing:
+        raise UserError(f"{missing[0]}: no such image ({len(missing)} of the {len(images)} listed are missing); "
+                        "image paths are relative to the list's folder")
+    check_output(args.out, force=args.force, inputs=[args.source, *inputs, *images])
 
 
 def _write(args, entries, count: int, meta: dict, mm_per_px: float) -> int:
@@ -79,17 +86,38 @@ def _write(args, entries, count: int, meta: dict, mm_per_px: float) -> int:
     return written
 
 
-def _pose_list_import(args, *, dataset: str, pose_file: Path, mm_per_px: float | None, unverified_ok: bool) -> int:
+def _role(args, posed: bool, where: Path) -> str:
+    """``--role`` or, when not given, survey for a list with poses and queries for a pose-less one."""
+    if args.role is None:
+        return "survey" if posed else "queries"
+    if args.role == "survey" and not posed:
+        raise UserError(f"{where}: lists images without poses (a query list); a survey needs poses, "
+                        "so import it with --role queries or leave --role out")
+    return args.role
+
+
+def _pose_list_import(args, *, dataset: str, pose_file: Path, mm_per_px: float | None, unverified_ok: bool,
+                      extra_inputs: tuple = ()) -> int:
     if mm_per_px is None:
         raise UserError(f"{pose_file}: the scale is unknown; pass --mm-per-px")
-    _check_out(args, pose_file)
+    _check_out(args, pose_file, *extra_inputs, images=[])
     poses = read_pose_list(pose_file, allow_unverified_marker=unverified_ok)
-    entries = ((image, None, lambda im, t=t: pose_from_transform(t, im.shape[1], im.shape[0], mm_per_px))
-               for image, t in zip(poses.images, poses.transforms))
+    _check_out(args, pose_file, *extra_inputs, images=poses.images)
+    args.role = _role(args, poses.posed, pose_file)
+    check_grid_count(args.grid, len(poses.images), str(pose_file))
+
+    def pose_of(transform):
+        if transform is None:
+            return lambda im: None
+        return lambda im: pose_from_transform(transform, im.shape[1], im.shape[0], mm_per_px)
+
+    entries = ((image, None, pose_of(t)) for image, t in zip(poses.images, poses.transforms))
     meta = {"source": {"dataset": dataset, "file": str(pose_file), "unverified_skipped": poses.unverified}}
+    meta.update(free_path_meta(args))
     written = _write(args, entries, len(poses.images), meta, mm_per_px)
     skipped = f"; skipped {poses.unverified} unverified pose(s)" if poses.unverified else ""
-    print(f"groundmap: wrote {written} frames to {args.out}{skipped}", file=sys.stderr)
+    kind = "" if poses.posed else " (a query list without poses)"
+    print(f"groundmap: wrote {written} frames{kind} to {args.out}{skipped}", file=sys.stderr)
     return 0
 
 
@@ -100,25 +128,40 @@ def _hdground(args) -> int:
 
 def _microgps(args) -> int:
     pose_file = args.source / "database.txt" if args.source.is_dir() else args.source
-    scale = args.mm_per_px or microgps_scale(pose_file.parent, args.calibration)
-    return _pose_list_import(args, dataset="microgps", pose_file=pose_file, mm_per_px=scale, unverified_ok=False)
+    if args.calibration is not None and not args.calibration.is_file():
+        raise UserError(f"--calibration {args.calibration}: no such calibration file"
+                        + ("; leave it out, --mm-per-px gives the scale" if args.mm_per_px else ""))
+    calibrated = microgps_scale(pose_file.parent, args.calibration)
+    scale = args.mm_per_px or calibrated
+    calibration = [args.calibration] if args.calibration else []
+    return _pose_list_import(args, dataset="microgps", pose_file=pose_file, mm_per_px=scale, unverified_ok=False,
+                             extra_inputs=tuple(calibration))
 
 
 def _tum(args) -> int:
     if args.mm_per_px is None:
         raise UserError(f"{args.source}: the scale is unknown; pass --mm-per-px")
-    _check_out(args, *([args.trajectory] if args.trajectory else []))
+    _check_out(args, *([args.trajectory] if args.trajectory else []), images=[])
     timed = read_timed_images(args.source, trajectory=args.trajectory, max_dt_ms=args.max_dt_ms)
+    _check_out(args, *timed.files, *timed.images,
+               images=[timed.images[k] for k, p in enumerate(timed.poses) if p is not None])
+    args.role = _role(args, True, args.source)
     keep = [k for k, pose in enumerate(timed.poses) if pose is not None]
     if not keep:
         raise UserError(f"{args.source}: no image time lies within {args.max_dt_ms:g} ms of a trajectory pose; "
                         "check the trajectory or --max-dt-ms")
+    check_grid_count(args.grid, len(keep), f"{args.source} (images with a pose)")
     entries = ((timed.images[k], timed.stamps_ns[k], lambda im, p=timed.poses[k]: p) for k in keep)
     meta = {"source": {"dataset": "tum", "root": str(args.source),
                        "trajectory": str(args.trajectory or args.source / DEFAULT_TRAJECTORY),
-                       "without_pose_skipped": len(timed.images) - len(keep)}}
+                       "without_pose_skipped": len(timed.images) - len(keep),
+                       "y_mirrored": timed.mirrored}}
+    meta.update(free_path_meta(args))
     written = _write(args, entries, len(keep), meta, args.mm_per_px)
     skipped = len(timed.images) - len(keep)
     note = f"; skipped {skipped} image(s) without a trajectory pose within {args.max_dt_ms:g} ms" if skipped else ""
+    if timed.mirrored:
+        note += ("; the trajectory's camera looks down a z-up world (rolled 180°, optical frame), "
+                 "so floor y is its -y and yaw its -yaw")
     print(f"groundmap: wrote {written} frames to {args.out}{note}", file=sys.stderr)
     return 0

@@ -13,7 +13,10 @@ camera's scale ``s`` (mm per pixel) a map pixel ``(X, Y)`` is the floor point
 position and the transform's rotation.
 
 HD Ground marks poses it could not verify with a leading ``* ``; they are
-skipped and counted. Micro-GPS keeps its scale in
+skipped and counted. Both datasets also ship query lists without poses
+(Micro-GPS's ``*.test``: one image path a line, ``src/image_dataset.cpp``
+``loadTestSequenceByName``); such a list is read as images without poses, to
+import as queries. The path and its pose may be separated by spaces or a tab. Micro-GPS keeps its scale in
 ``robot_camera_calibration.txt`` (two rows of the camera-to-robot transform,
 then ``mm_per_pixel``; ``src/util.h``).
 """
@@ -41,15 +44,21 @@ class PoseList:
     ----------
     images : list of Path
         Image files, in file order.
-    transforms : list of ndarray
-        The 3×3 image-to-map transform (map pixels) of each image.
+    transforms : list of ndarray or None
+        The 3×3 image-to-map transform (map pixels) of each image; None
+        every one in a list without poses.
     unverified : int
         Entries skipped because their pose was marked unverified (``* ``).
     """
 
     images: list[Path]
-    transforms: list[np.ndarray]
+    transforms: list[np.ndarray | None]
     unverified: int = 0
+
+    @property
+    def posed(self) -> bool:
+        """Whether the list gives poses (a query list of bare paths does not)."""
+        return bool(self.transforms) and self.transforms[0] is not None
 
 
 def _numbers(text: str) -> list[float] | None:
@@ -74,8 +83,20 @@ def _transform(values: list[float], where: str) -> np.ndarray:
     return matrix
 
 
+def _entries(path: Path, lines: list[str]) -> list[tuple[int, str]]:
+    """``(line number, text)`` of the lines that are not blank or comments."""
+    return [(k, line.strip()) for k, line in enumerate(lines, start=1)
+            if line.strip() and not line.strip().startswith("#")]
+
+
+def _is_pose_less(entries: list[tuple[int, str]]) -> bool:
+    """A list of bare image paths: no line holds numbers or a '* ' mark, none has text after its path."""
+    return all(_numbers(text) is None and not text.startswith("*") and len(text.split(None, 1)) == 1
+               for _, text in entries)
+
+
 def read_pose_list(path, *, allow_unverified_marker: bool) -> PoseList:
-    """Read a pose file: an image path, then its 9 numbers (on its line or the next).
+    """Read a pose file: an image path, then its 9 numbers (on its line or the next), or bare paths.
 
     Parameters
     ----------
@@ -93,27 +114,28 @@ def read_pose_list(path, *, allow_unverified_marker: bool) -> PoseList:
     """
     path = Path(path)
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
+        entries = _entries(path, path.read_text(encoding="utf-8").splitlines())
     except OSError as exc:
         raise UserError(f"{path}: cannot read the pose file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise UserError(f"{path}: not a text file") from None
+    if entries and _is_pose_less(entries):
+        return PoseList([path.parent / text for _, text in entries], [None] * len(entries))
     out = PoseList([], [])
     k = 0
-    while k < len(lines):
-        line = lines[k].strip()
+    while k < len(entries):
+        number, line = entries[k]
         k += 1
-        if not line or line.startswith("#"):
-            continue
-        where = f"{path}:{k}"
+        where = f"{path}:{number}"
         if _numbers(line) is not None or line.startswith("*"):
             raise UserError(f"{where}: a pose without an image path before it")
-        name, _, rest = line.partition(" ")
-        pose_text, pose_where = rest.strip(), where
+        name, *rest = line.split(None, 1)
+        pose_text, pose_where = (rest[0].strip() if rest else ""), where
         if not pose_text:
-            if k >= len(lines):
+            if k >= len(entries):
                 raise UserError(f"{where}: image {name} has no pose after it")
-            pose_text, pose_where = lines[k].strip(), f"{path}:{k + 1}"
+            pose_number, pose_text = entries[k]
+            pose_where = f"{path}:{pose_number}"
             k += 1
         if pose_text.startswith("*"):
             if not allow_unverified_marker:

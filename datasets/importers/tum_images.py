@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..session import Pose
-from ..tum import parse_stamp_ns, read_tum
+from ..tum import parse_stamp_ns, read_tum_trajectory
 
 IMAGE_FOLDERS = ("rgb", "images")
 DEFAULT_TRAJECTORY = "groundtruth.txt"
@@ -26,11 +26,17 @@ DEFAULT_TRAJECTORY = "groundtruth.txt"
 
 @dataclass
 class TimedImages:
-    """Images with a stamp and the trajectory's pose at it (None: none near enough)."""
+    """Images with a stamp and the trajectory's pose at it (None: none near enough).
+
+    ``files`` are the lists and the trajectory read; ``mirrored`` says the
+    trajectory's camera looks down a z-up world (:func:`datasets.tum.read_tum`).
+    """
 
     images: list[Path]
     stamps_ns: list[int]
     poses: list[Pose | None]
+    files: list[Path]
+    mirrored: bool = False
 
 
 def _lines(path: Path) -> list[tuple[int, str]]:
@@ -75,7 +81,9 @@ def read_timed_images(root, *, trajectory=None, max_dt_ms: float = 20.0) -> Time
             stamps.append(parse_stamp_ns(text))
         except ValueError:
             raise UserError(f"{root / 'times.txt'}:{number}: {text!r} is not a time in seconds") from None
-    track = sorted(read_tum(Path(trajectory) if trajectory else root / DEFAULT_TRAJECTORY), key=lambda p: p[0])
+    trajectory = Path(trajectory) if trajectory else root / DEFAULT_TRAJECTORY
+    read = read_tum_trajectory(trajectory)
+    track = sorted(read.poses, key=lambda p: p[0])
     track_stamps = [s for s, _ in track]
     tolerance = int(max_dt_ms * 1e6)
     poses = []
@@ -83,4 +91,5 @@ def read_timed_images(root, *, trajectory=None, max_dt_ms: float = 20.0) -> Time
         i = bisect.bisect_left(track_stamps, stamp)
         near = [j for j in (i - 1, i) if 0 <= j < len(track) and abs(track_stamps[j] - stamp) <= tolerance]
         poses.append(track[min(near, key=lambda j: abs(track_stamps[j] - stamp))][1] if near else None)
-    return TimedImages([folder / name for _, name in names], stamps, poses)
+    return TimedImages([folder / name for _, name in names], stamps, poses,
+                       [root / "image_names.txt", root / "times.txt", trajectory], read.mirrored)

@@ -14,9 +14,21 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..cli_args import count, fraction, jpeg_quality, non_negative, non_negative_int, positive
+from ..errors import UserError
+from ..memory import check_memory
 from ..outputs import check_output_folder
 from ..plan import SurveyPlan
+from .camera import Camera
 from .dataset import FLOORS, dataset_plan, planned_frames, record_dataset
+from .geometry import floor_extent, survey_footprint
+from .textured import TEXTURES, texture_size_mm
+
+#: Floor render resolution (mm per pixel) and its peak bytes per pixel while rendering (measured on the
+#: default parquet floor: image, plank labels and coordinates, wear field).
+FLOOR_MM_PER_PX = 0.625
+FLOOR_BYTES_PER_PX = 48
+#: A tracking drive's camera rate.
+TRACKING_HZ = 30
 from .drive_sessions import DRIVE_QUERIES, PATHS, record_drive
 
 
@@ -38,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hard", action="store_true",
                         help="also write hard.mcap: the queries' places under the hard set's nuisances "
                              "(docs/synthetic-data.md)")
-    parser.add_argument("--seed", type=int, default=0, help="seeds the floor and every session (default 0)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seeds the floor and every session (default 0)")
     parser.add_argument("--query-rotation-deg", type=non_negative, default=1.0, metavar="DEG",
                         help="standard deviation of the queries' yaw in degrees (default 1)")
     parser.add_argument("--query-scale-pct", type=non_negative, default=1.0, metavar="PCT",
@@ -81,23 +93,69 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def output_names(args: argparse.Namespace) -> list[str]:
     """The files ``record synthetic`` writes into ``--out`` with these options."""
-    hard = args.hard and args.path == "grid"
-    tracking = args.path != "grid" and args.tracking_seconds
     return (["survey.mcap", "queries.mcap"] + (["offmap.mcap"] if args.offmap else [])
-            + (["hard.mcap"] if hard else []) + (["tracking.mcap"] if tracking else []) + ["floor.png"])
+            + (["hard.mcap"] if args.hard else []) + (["tracking.mcap"] if args.tracking_seconds else [])
+            + ["floor.png"])
+
+
+def _check_combination(args: argparse.Namespace) -> None:
+    """Options that belong to the other kind of survey are refused, not ignored."""
+    if args.path == "grid" and args.tracking_seconds:
+        raise UserError("--tracking-seconds: the tracking drive is recorded with a free-path survey; "
+                        "add --path serpentine (or random-walk), or leave --tracking-seconds out")
+    if args.path != "grid" and args.hard:
+        raise UserError(f"--hard: the hard query set is made for the grid survey, not --path {args.path}; "
+                        "leave --hard out or use the grid")
+    if args.overlap >= 0.95:
+        raise UserError(f"--overlap {args.overlap:g}: successive frames would barely move; give less than 0.95")
+
+
+def _memory_needed(args: argparse.Namespace, plan: SurveyPlan, floor_size_mm: float | None) -> float:
+    """Bytes the recording holds at its peak: the rendered floor and every frame it renders."""
+    camera = Camera()
+    if args.floor in TEXTURES:
+        width_mm, height_mm = texture_size_mm(args.floor)
+    elif floor_size_mm:
+        width_mm = height_mm = floor_size_mm
+    else:
+        _, width_mm, height_mm = floor_extent(plan, camera)
+    floor_bytes = width_mm * height_mm / FLOOR_MM_PER_PX ** 2 * FLOOR_BYTES_PER_PX
+    frames = planned_frames(plan, offmap=args.offmap, queries=args.queries, hard=args.hard)
+    if args.path != "grid":
+        step_mm = (1.0 - args.overlap) * camera.footprint_mm[0]
+        x0, y0, x1, y1 = survey_footprint(plan, camera)
+        lanes = (y1 - y0) * 1000.0 / args.lane_spacing_mm + 1
+        frames += lanes * ((x1 - x0) * 1000.0 / step_mm + 1) + args.length_m * 1000.0 / step_mm
+        frames += args.tracking_seconds * TRACKING_HZ
+    return floor_bytes + frames * camera.width * camera.height * 3 * 2
+
+
+def _checked_plan(args: argparse.Namespace, given: SurveyPlan | None, floor_size_mm: float | None) -> SurveyPlan:
+    """The survey plan, after every option's combination and the memory it implies were checked."""
+    _check_combination(args)
+    if floor_size_mm:
+        side_px = floor_size_mm / FLOOR_MM_PER_PX
+        check_memory(side_px * side_px * FLOOR_BYTES_PER_PX,
+                     f"--floor-size-m {args.floor_size_m:g}: rendering the floor", "use a smaller --floor-size-m")
+    plan = dataset_plan(args.floor, floor_size_mm=floor_size_mm, plan=given)
+    check_memory(_memory_needed(args, plan, floor_size_mm),
+                 f"the {args.floor} floor with a {plan.columns}x{plan.stops} survey",
+                 "use a smaller --floor-size-m, fewer --columns/--stops/--queries/--offmap"
+                 + (" or a shorter drive" if args.path != "grid" else ""))
+    return plan
 
 
 def run(args: argparse.Namespace) -> int:
     """Record the synthetic dataset; print what was written. Returns the exit status."""
-    check_output_folder(args.out, output_names(args), force=args.force)
     given = None
     if args.columns is not None or args.stops is not None:
         defaults = SurveyPlan()
         given = SurveyPlan(columns=args.columns or defaults.columns, stops=args.stops or defaults.stops)
     floor_size_mm = args.floor_size_m * 1000.0 if args.floor_size_m else None
+    plan = _checked_plan(args, given, floor_size_mm)
+    check_output_folder(args.out, output_names(args), force=args.force)
     if args.path != "grid":
         return _run_drive(args, given, floor_size_mm)
-    plan = dataset_plan(args.floor, floor_size_mm=floor_size_mm, plan=given)
     total = planned_frames(plan, offmap=args.offmap, queries=args.queries, hard=args.hard)
     started = time.perf_counter()
     print(f"rendering the {args.floor} floor (seed {args.seed}) and {total} frames", file=sys.stderr)
