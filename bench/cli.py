@@ -128,7 +128,8 @@ def bench_command(args) -> int:
         check_offmap_set(args.offmap, surveys, args.mm_per_px)
     for run, trials in run_matrix(matrix, args.out, workers=args.workers, scheduler=args.scheduler,
                                   force=args.force, progress=not args.quiet):
-        summary = write_tables(run.folder, trials, matrix.tolerance_mm)
+        summary = write_tables(run.folder, trials, matrix.tolerance_mm, failures=run.failures,
+                               free_path=run.free_path)
         if not args.no_figures:
             write_figures(run.folder, trials, summary, {g.method.label: run.map_file(g) for g in matrix.groups()
                                                         if g.dataset.name == run.spec.name})

@@ -10,6 +10,10 @@ group's last chunk returns, its rows are joined with the truth and written atomi
 a later run skips every group whose identity is unchanged, unless forced.
 ``trials.csv`` is then re-assembled atomically from the group files, so a
 killed run loses only unfinished groups and never leaves a torn table.
+A method that refuses a survey (a ``UserError`` from its map build: a grid
+method given a free path) leaves its groups out with its one-line reason in
+``DatasetRun.failures``; the tables show it as a dash. Off-map views whose
+texture the map also holds are found once per dataset (:mod:`bench.copies`).
 Metrics and tables are computed afterwards from ``trials.csv``
 (:mod:`bench.tables`), never here.
 
@@ -33,9 +37,11 @@ from tqdm import tqdm
 from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.outputs import same_file
+from groundmap.datasets.plan import grid_plan
 from groundmap.datasets.session import Session
 
 from . import worker
+from .copies import cached_copies, offmap_copies, truth_floor
 from .crops import Cut, cuts_for
 from .lock import run_lock
 from .matrix import HARD_SET, OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup, check_runnable
@@ -43,13 +49,16 @@ from .pool import task_pool
 from .trials import RAW_COLUMNS, read_table, trial_table, with_correct, write_table
 from .truth import query_splits, survey_true_poses
 
+
 @dataclass
 class DatasetRun:
     """One dataset as the parent sees it: its sessions, splits, cuts and output folder.
 
-    ``splits`` gives the within/between split of each on-map set's queries;
-    ``failures`` the reason of each group (by method label) that failed in a
-    run that keeps going.
+    ``splits`` gives the within/between split of each on-map set's queries
+    (on a lane / between lanes when ``free_path``); ``failures`` the reason of
+    each group (by method label) that failed in a run that keeps going, or
+    whose method cannot map the survey; ``copies`` the off-map trials whose
+    texture the map also holds (:mod:`bench.copies`), None when unknown.
     """
 
     spec: DatasetSpec
@@ -59,7 +68,9 @@ class DatasetRun:
     survey_poses: np.ndarray
     full: tuple[Cut, ...]
     partial: tuple[Cut, ...]
+    free_path: bool = False
     failures: dict = field(default_factory=dict)
+    copies: pd.DataFrame | None = None
 
     def group_file(self, group: RunGroup) -> Path:
         return self.folder / "groups" / f"{group.name}.csv"
@@ -152,7 +163,23 @@ def prepare(spec: DatasetSpec, folder: Path, matrix: Matrix) -> DatasetRun:
         print(f"groundmap: {spec.survey} has no true_poses; the map-relative truth uses its recorded "
               "poses, so their odometry error counts as localization error", file=sys.stderr)
     full, partial = cuts_for(matrix.crops, matrix.parts, size)
-    return DatasetRun(spec, folder, sets, splits, survey_poses, full, partial)
+    return DatasetRun(spec, folder, sets, splits, survey_poses, full, partial, free_path=grid_plan(survey) is None)
+
+
+def find_copies(run: DatasetRun) -> None:
+    """Set ``run.copies``: which off-map trials show texture the map also holds (cached in ``groups/``)."""
+    if OFFMAP_SET not in run.sets:
+        return
+    survey = worker.load_session(run.spec.survey, run.spec.mm_per_px)
+
+    def compute():
+        truth = truth_floor(run.spec)
+        if truth is None:
+            return None
+        return offmap_copies(truth, run.sets[OFFMAP_SET], run.full, run.survey_poses,
+                             survey.frames[0].image.shape[:2], survey.mm_per_px)
+
+    run.copies = cached_copies(run.folder / "groups", run.spec, compute)
 
 
 def make_scratch_folder(folder: Path) -> None:
@@ -174,12 +201,13 @@ def _identity_file(run: DatasetRun, group: RunGroup) -> Path:
 
 
 def is_finished(run: DatasetRun, group: RunGroup) -> bool:
-    """Whether the group's rows are stored for exactly this definition and these files."""
+    """Whether the group's rows are stored for exactly this definition, these files and today's columns."""
     try:
         stored = json.loads(_identity_file(run, group).read_text())
     except (OSError, ValueError):
         return False
-    return run.group_file(group).exists() and stored.get("identity") == group.identity()
+    return (run.group_file(group).exists() and stored.get("identity") == group.identity()
+            and stored.get("columns") == RAW_COLUMNS)
 
 
 def _finish_group(run: DatasetRun, group: RunGroup, trials, rows: list[tuple], build_s: float) -> None:
@@ -188,7 +216,7 @@ def _finish_group(run: DatasetRun, group: RunGroup, trials, rows: list[tuple], b
                         splits=run.splits, survey_poses=run.survey_poses, gmap=gmap, build_s=build_s)
     write_table(table, run.group_file(group))
     with atomic_path(_identity_file(run, group)) as tmp:
-        tmp.write_text(json.dumps({"identity": group.identity(), "rows": len(table)}))
+        tmp.write_text(json.dumps({"identity": group.identity(), "rows": len(table), "columns": RAW_COLUMNS}))
 
 
 def _chunks(run: DatasetRun, group: RunGroup, width: int) -> tuple[tuple, list[tuple]]:
@@ -206,6 +234,13 @@ def failure_reason(exc: BaseException) -> str:
     return (f"{text} ({notes[0]})" if notes else text)[:300]
 
 
+def _refuse(members: list[tuple[DatasetRun, RunGroup]], reason: str) -> None:
+    """Record that the method of ``members`` cannot map their survey: a dash in the tables, not a stop."""
+    for run, group in members:
+        run.failures[group.method.label] = reason
+        print(f"groundmap: {group.method.label} cannot map {run.spec.name}: {reason}", file=sys.stderr)
+
+
 def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, force, progress,
              keep_going: bool = False) -> None:
     """Build every pending group's map and locate its trials, pipelined over the pool.
@@ -216,7 +251,8 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
     returns, the group is finished (:func:`_finish_group`). With
     ``keep_going``, a task that raises fails its groups only (a build, every
     group on its map): the reason goes to ``run.failures``, those groups'
-    other tasks are dropped, the rest runs on.
+    other tasks are dropped, the rest runs on. A build the method refuses
+    (:func:`bench.worker.build_map`) is recorded the same way, always.
     """
     on_map: dict[Path, list[tuple[DatasetRun, RunGroup]]] = defaultdict(list)
     for run, group in pending:
@@ -247,8 +283,11 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
                         other.cancel()
                     continue
                 if kind == "build":
-                    seconds = future.result()[1]
+                    _, seconds, refusal = future.result()
                     maps_bar.update()
+                    if refusal is not None:
+                        _refuse(members, refusal)
+                        continue
                     for run, group in members:
                         name = group.name
                         build_s[name] = seconds
@@ -275,7 +314,7 @@ def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd
     """Re-assemble ``trials.csv`` of one dataset from its group files, atomically."""
     tables = [read_table(run.group_file(g)) for g in groups]
     rows = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=RAW_COLUMNS)
-    table = with_correct(rows, tolerance_mm)
+    table = with_correct(rows, tolerance_mm, run.copies)
     write_table(table, run.trials_file())
     return table
 
@@ -328,6 +367,8 @@ def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: st
         if pending:
             _execute(pending, workers=workers, scheduler=scheduler, force=force, progress=progress,
                      keep_going=keep_going)
+        for run in runs:
+            find_copies(run)
         return [(run, assemble(run, [g for g in groups if g.dataset.name == run.spec.name
                                      and g.method.label not in run.failures], matrix.tolerance_mm))
                 for run in runs]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 import os
 import time
 
@@ -18,6 +19,7 @@ from groundmap.datasets.errors import UserError
 from groundmap.methods.map import GroundMap
 
 from .matrix import MethodSpec, RunGroup, Trial
+from .trials import estimate_row
 
 
 def _stamp(path: str) -> tuple[int, int]:
@@ -71,12 +73,16 @@ def _limit_threads(threads: int | None) -> None:
 
 
 def build_map(group: RunGroup, map_path: str, *, reuse: bool = True,
-              threads: int | None = None) -> tuple[str, float]:
-    """Build the group's map and save it to ``map_path``; return the group name and the build seconds.
+              threads: int | None = None) -> tuple[str, float, str | None]:
+    """Build the group's map and save it to ``map_path``.
 
-    With ``reuse``, a map already at ``map_path`` built for the same map
-    identity (an interrupted run, or another locate variant of the method) is
-    kept and its recorded build time returned.
+    Returns the group name, the build seconds and ``None``; or, when the
+    method refuses the survey (a ``UserError`` from ``build_map``, e.g. a grid
+    method given a free path), the name, NaN and the method's one-line
+    reason, so that the method is a dash in the tables instead of stopping
+    the run. With ``reuse``, a map already at ``map_path`` built for the same
+    map identity (an interrupted run, or another locate variant of the
+    method) is kept and its recorded build time returned.
     """
     _limit_threads(threads)
     digest = map_digest(group)
@@ -86,22 +92,25 @@ def build_map(group: RunGroup, map_path: str, *, reuse: bool = True,
         except UserError:  # a damaged leftover is simply rebuilt
             bench_meta = {}
         if bench_meta.get("identity") == digest:
-            return group.name, float(bench_meta["build_s"])
+            return group.name, float(bench_meta["build_s"]), None
     survey = load_session(group.dataset.survey, group.dataset.mm_per_px)
     start = time.perf_counter()
-    gmap = _method(group.method).build_map(survey)
+    try:
+        gmap = _method(group.method).build_map(survey)
+    except UserError as exc:
+        return group.name, math.nan, " ".join(str(exc).split())
     build_s = time.perf_counter() - start
     gmap.meta = {**gmap.meta, "bench": {"identity": digest, "build_s": build_s}}
     gmap.save(map_path)
-    return group.name, build_s
+    return group.name, build_s, None
 
 
 def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial], ...],
                  threads: int | None = None) -> tuple[str, list[tuple]]:
     """Locate every ``(index, trial)`` of a chunk; return the group name and one row per trial.
 
-    A row is ``(index, x_px, y_px, yaw, score, confidence, located, locate_ms)``;
-    ``locate_ms`` times ``Method.locate`` alone.
+    A row is :func:`bench.trials.estimate_row` of the estimate (its best
+    place whatever the verdict); ``locate_ms`` times ``Method.locate`` alone.
     """
     _limit_threads(threads)
     method = _method(group.method)
@@ -118,5 +127,5 @@ def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial]
                          f"with {group.method.label} on {group.dataset.name}")
             raise
         ms = (time.perf_counter() - start) * 1000.0
-        rows.append((index, est.x_px, est.y_px, est.yaw, est.score, est.confidence, bool(est.located), ms))
+        rows.append(estimate_row(index, est, ms))
     return group.name, rows

@@ -95,6 +95,16 @@ def dataset_floor(plan: SurveyPlan, camera: Camera, *, floor: str = "parquet", s
     return render_floor(floor, width_mm=width_mm, height_mm=height_mm, seed=seed, origin_m=origin)
 
 
+def dataset_truth(floor: str, camera: Camera, *, seed: int = 0, floor_size_mm: float | None = None,
+                  plan: SurveyPlan | None = None) -> tuple[Floor, SurveyPlan]:
+    """The floor :func:`record_dataset` renders for these arguments, and its plan (the benchmark
+    reads the truth from it, e.g. to find off-map views whose texture the map also holds)."""
+    if floor in TEXTURES or floor_size_mm:
+        return fitted_floor(floor, camera, seed=seed, floor_size_mm=floor_size_mm)
+    plan = plan or SurveyPlan()
+    return dataset_floor(plan, camera, floor=floor, seed=seed), plan
+
+
 def record_dataset(out_dir, *, floor: str = "parquet", seed: int = 0, query_rotation_deg: float = 1.0,
                    query_scale_pct: float = 1.0, offmap: int = 100, image_format: str = "jpeg",
                    jpeg_quality: int = 90, plan: SurveyPlan | None = None, camera: Camera = Camera(),
@@ -150,11 +160,7 @@ def record_dataset(out_dir, *, floor: str = "parquet", seed: int = 0, query_rota
     if sittings < 1:
         raise UserError(f"--sittings {sittings}: must be 1 or more")
     out = pathlib.Path(out_dir)
-    if floor in TEXTURES or floor_size_mm:
-        truth, plan = fitted_floor(floor, camera, seed=seed, floor_size_mm=floor_size_mm)
-    else:
-        plan = plan or SurveyPlan()
-        truth = dataset_floor(plan, camera, floor=floor, seed=seed)
+    truth, plan = dataset_truth(floor, camera, seed=seed, floor_size_mm=floor_size_mm, plan=plan)
     within, between = query_split(plan, queries)
     survey = make_survey(truth, plan, seed=seed, camera=camera, lighting=lighting, sittings=sittings,
                          progress=progress)
