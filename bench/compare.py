@@ -1,7 +1,9 @@
 """Per-cell differences between two runs' tables, from their ``summary.json``.
 
 A run folder holds ``summary.json`` (one dataset) or sub-folders that do
-(several datasets); datasets are matched by folder name.
+(several datasets); datasets are matched by folder name. A summary written
+before search and decision were counted apart has no such cells: those
+tables show only the other run's side (an en dash for the missing one).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from pathlib import Path
 
 from groundmap.datasets.errors import UserError
 
+from .outcomes import OUTCOME_HEADERS, OUTCOMES
 from .tables import TABLE_TITLES, fmt, markdown_table
 
 
@@ -38,6 +41,8 @@ def delta(a, b) -> str:
 
 
 def _cells(summary: dict, key: str) -> dict:
+    if key in OUTCOMES:
+        return {m: {c: d[key] for c, d in per.items()} for m, per in summary.get("outcomes", {}).items()}
     if key == "offmap":
         return {m: {c: d["false_location_pct"] for c, d in per.items()} for m, per in summary["offmap"].items()}
     if key == "median":
@@ -47,8 +52,11 @@ def _cells(summary: dict, key: str) -> dict:
 
 
 def compare_summaries(a: dict, b: dict) -> str:
-    """Markdown tables of ``a → b (±pp)`` for Tables 5.1–5.4, median error and false locations."""
+    """Markdown tables of ``a → b (±pp)`` for Tables 5.1–5.4, search right, false and declined, median
+    error and false locations."""
     titles = {**{k: TABLE_TITLES[k].split(":")[0] + " (% correct)" for k in ("5.1", "5.2", "5.3", "5.4")},
+              **{k: f"{OUTCOME_HEADERS[k].removesuffix(' %').capitalize()} (% of on-map queries)"
+                 for k in ("search_right", "false", "declined")},
               "median": "Median error of correct locations (mm)",
               "offmap": "False locations on off-map queries (%)"}
     lines = []

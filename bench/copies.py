@@ -40,9 +40,12 @@ from .truth import cut_centres_floor
 #: stays far below it (docs/benchmark.md, "Copies").
 COPY_NCC = 0.8
 #: The correlation compares the texture's detail: the gray floor less its
-#: Gaussian blur of this sigma (camera pixels), so that the broad grain of
-#: wood, which any two planks share, does not pass for a copy.
-DETAIL_SIGMA_PX = 3.0
+#: Gaussian blur of this sigma (pixels of the judged scale), so that the broad
+#: grain of wood, which any two planks share, does not pass for a copy.
+DETAIL_SIGMA_PX = 1.5
+#: Copies are judged at this many camera pixels per pixel (a copy is a copy
+#: at any scale; the search over the map costs the square less).
+COARSER = 2
 COPY_COLUMNS = ["set", "query", "crop", "copy", "copy_ncc"]
 
 
@@ -148,13 +151,14 @@ def offmap_copies(truth: TruthFloor, offmap, cuts: tuple[Cut, ...], survey_poses
     survey_frame_size : (int, int)
         ``(H, W)`` of the survey frames.
     survey_mm_per_px : float
-        Scale of the survey frames (the copies are judged at it).
+        Scale of the survey frames (copies are judged at :data:`COARSER` times it).
     """
-    scaled = truth.at_scale(survey_mm_per_px)
+    judged_mm = survey_mm_per_px * COARSER
+    scaled = truth.at_scale(judged_mm)
     mask = mapped_mask(scaled, survey_poses, survey_frame_size, survey_mm_per_px)
     poses = offmap.poses_array()
     image_size = offmap.frames[0].image.shape[:2]
-    ratio = offmap.mm_per_px / survey_mm_per_px
+    ratio = offmap.mm_per_px / judged_mm
     rows = []
     for cut in cuts:
         centres = cut_centres_floor(poses, np.array(cut.centre_offset(image_size)), offmap.mm_per_px)

@@ -3,12 +3,16 @@
 Written into ``<folder>/figures/``:
 
 - ``map_<method>.png``: the gray mosaic with each on-map query's true
-  position (the largest crop) and the estimate, joined by a line; green when
-  correct, red when wrong; grey crosses where the method claimed no place.
+  position (the largest crop) and its best place, joined by a line: green
+  located right, red located wrong, blue declined although the best place
+  was right; grey crosses where it declined a wrong best place.
 - ``error_cdf.png``: per crop, the share of on-map queries located within a
   given map-relative error, one line per method.
 - ``table_5_1.png``: Table 5.1 as bars, with the thesis's numbers as markers
   (a down-pointing triangle at 50 for its "lower than 50%").
+- ``precision_recall.png``: at the first crop, every answer swept in the
+  order of the method's own probability and score, the located decision
+  marked (:func:`bench.suite_plots.precision_recall`).
 """
 
 from __future__ import annotations
@@ -42,23 +46,25 @@ def _full_on_map(trials: pd.DataFrame) -> pd.DataFrame:
 
 
 def plot_map(gray: np.ndarray, rows: pd.DataFrame, title: str, path: Path) -> None:
-    """The gray mosaic with true (dot) and estimated (line end) positions of ``rows``."""
+    """The gray mosaic with true (dot) and best (line end) positions of ``rows``."""
     step = max(1, int(np.ceil(max(gray.shape) / MAX_MAP_PX)))
     shown = gray[::step, ::step]
     fig, ax = plt.subplots(figsize=(shown.shape[1] / 100, shown.shape[0] / 100 + 0.3))
     fig.subplots_adjust(left=0, right=1, bottom=0, top=1 - 0.3 / (shown.shape[0] / 100 + 0.3))
     ax.imshow(shown, cmap="gray", extent=(-0.5, gray.shape[1] - 0.5, gray.shape[0] - 0.5, -0.5))
-    for correct, colour in ((True, "limegreen"), (False, "red")):
-        sel = rows[rows["located"] & (rows["correct"] == correct)]
+    right = rows["search_right"].astype(bool)
+    located = rows["located"].astype(bool)
+    for sel, colour, label in ((located & right, "limegreen", "located right"), (located & ~right, "red", "false"),
+                               (~located & right, "tab:blue", "declined, best place right")):
+        sel = rows[sel]
         if len(sel):
             ax.plot(np.stack([sel["true_x_px"], sel["est_x_px"]]), np.stack([sel["true_y_px"], sel["est_y_px"]]),
                     color=colour, linewidth=0.8)
-            ax.scatter(sel["true_x_px"], sel["true_y_px"], s=8, color=colour,
-                       label=f"{'correct' if correct else 'wrong'} ({len(sel)})")
-    missed = rows[~rows["located"]]
+            ax.scatter(sel["true_x_px"], sel["true_y_px"], s=8, color=colour, label=f"{label} ({len(sel)})")
+    missed = rows[~located & ~right]
     if len(missed):
         ax.scatter(missed["true_x_px"], missed["true_y_px"], s=14, marker="x", color="0.6",
-                   label=f"not located ({len(missed)})")
+                   label=f"declined, best place wrong ({len(missed)})")
     ax.set_xlim(-0.5, gray.shape[1] - 0.5)
     ax.set_ylim(gray.shape[0] - 0.5, -0.5)
     ax.set_title(title, fontsize=9)
@@ -138,4 +144,8 @@ def write_figures(folder: Path, trials: pd.DataFrame, summary: dict, maps: dict[
         plot_error_cdf(trials, summary["tolerance_mm"], written[-1])
         written.append(figures / "table_5_1.png")
         plot_table_5_1(summary, written[-1])
+        from .suite_plots import plot_precision_recall
+
+        written.append(figures / "precision_recall.png")
+        plot_precision_recall(trials, first_crop, written[-1], title=f"{summary['dataset']}: all sets")
     return written

@@ -1,12 +1,13 @@
 """The suite's pictures: precision–recall per method, accuracy against time with Pareto fronts, each floor.
 
 - ``precision_recall.png``: per method, over all floors and both on-map
-  sets plus the off-map queries, at the leaderboard crop. The method's
-  located answers are ranked by its own ``confidence`` and the threshold
-  swept: recall = correct answers above it / on-map queries, precision =
-  correct / all answers above it (off-map answers count as wrong). A
-  method's unlocated answers have no position, so the curve ends at the
-  method's own decision, its operating point (marked).
+  sets plus the off-map queries (copies left out), at the leaderboard crop.
+  Every answer, located or not, carries its best place; the answers are
+  ranked by the method's own probability and score (:func:`answer_order`:
+  ``chance`` first, smaller surer, then ``score``) and the threshold swept
+  over all of them: recall = answers above it whose best place is right /
+  on-map queries, precision = those / all answers above it (off-map answers
+  count as wrong). The method's own ``located`` decision is marked.
 - ``accuracy_vs_ms.png``: one point per (method, crop): % correct of all
   on-map queries of all floors against the median ms per locate; each
   method's Pareto front (no other of its crops both faster and more
@@ -31,22 +32,36 @@ from .matrix import OFFMAP_SET  # noqa: E402
 from .plots import _save  # noqa: E402
 
 
+def answer_order(rows: pd.DataFrame) -> np.ndarray:
+    """Positions of ``rows`` from surest to least sure: by ``chance`` (smaller is surer), ties by
+    ``score`` (higher is surer). A method without a probability gives chance 0 to located answers and
+    1 to the others, so its located answers come first, each group by its score."""
+    return np.lexsort((-rows["score"].to_numpy(float), rows["chance"].to_numpy(float)))
+
+
 def precision_recall(rows: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
-    """The swept curve ``(recall, precision)`` and the operating point of ``rows`` (one method, one crop)."""
-    on_map = int((rows["set"] != OFFMAP_SET).sum())
-    located = rows[rows["located"]].sort_values("confidence", ascending=False, kind="stable")
-    hits = np.cumsum(located["correct"].to_numpy(bool))
-    claimed = np.arange(1, len(located) + 1)
-    # a threshold keeps every answer of at least its confidence: take the last of each tied run
-    last = np.r_[located["confidence"].to_numpy()[1:] != located["confidence"].to_numpy()[:-1], True]
-    recall = hits[last] / max(on_map, 1)
-    precision = hits[last] / claimed[last]
-    point = (hits[-1] / max(on_map, 1), hits[-1] / len(located)) if len(located) else (0.0, 0.0)
-    return recall, precision, point
+    """The swept curve ``(recall, precision)`` over all answers of ``rows`` (one method, one crop), and
+    the operating point of its own ``located`` decision."""
+    rows = rows[~rows["copy"].astype(bool)]
+    on_map = (rows["set"] != OFFMAP_SET).to_numpy()
+    right = rows["search_right"].to_numpy(bool) & on_map
+    order = answer_order(rows)
+    hits = np.cumsum(right[order])
+    claimed = np.arange(1, len(rows) + 1)
+    # a threshold keeps every answer at least as sure: take the last of each tied run
+    keys = np.column_stack([rows["chance"].to_numpy(float)[order], rows["score"].to_numpy(float)[order]])
+    last = np.r_[(keys[1:] != keys[:-1]).any(axis=1), True] if len(rows) else np.zeros(0, bool)
+    n_on = max(int(on_map.sum()), 1)
+    located = rows["located"].to_numpy(bool)
+    kept = int(located.sum())
+    point = (float((located & right).sum()) / n_on, float((located & right).sum()) / kept) if kept else (0.0, 0.0)
+    return hits[last] / n_on, hits[last] / claimed[last], point
 
 
-def plot_precision_recall(trials: pd.DataFrame, crop: str, path: Path) -> None:
-    """Precision against recall per method, swept over its confidence; its ``located`` decision marked."""
+def plot_precision_recall(trials: pd.DataFrame, crop: str, path: Path,
+                          title: str = "All floors, normal + hard + off-map") -> None:
+    """Precision against recall per method, swept over all its answers in :func:`answer_order`; its
+    ``located`` decision marked."""
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     cell = trials[trials["crop"] == crop]
     for i, method in enumerate(pd.unique(cell["method"])):
@@ -55,11 +70,12 @@ def plot_precision_recall(trials: pd.DataFrame, crop: str, path: Path) -> None:
         ax.plot(np.r_[0.0, recall] * 100, np.r_[precision[:1] if len(precision) else [1.0], precision] * 100,
                 color=colour, linewidth=1.2, label=method)
         ax.scatter([point[0] * 100], [point[1] * 100], color=colour, edgecolor="black", zorder=3, s=30)
-    ax.set_xlabel("recall: correct / on-map queries (%)")
-    ax.set_ylabel("precision: correct / located (%)")
+    ax.set_xlabel("recall: right answers kept / on-map queries (%)")
+    ax.set_ylabel("precision: right / answers kept (%)")
     ax.set_xlim(0, 101)
     ax.set_ylim(0, 101)
-    ax.set_title(f"All floors, normal + hard + off-map, crop {crop}; dots: the method's own decision", fontsize=9)
+    ax.set_title(f"{title} (copies left out), crop {crop}; swept over chance, then score; "
+                 "dots: the method's own decision", fontsize=8)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     _save(fig, path)

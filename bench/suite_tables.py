@@ -3,10 +3,12 @@
 Everything is computed from the trial rows (``<floor>/trials.csv``), as
 :mod:`bench.tables` does for one dataset, and uses its definitions:
 correct = located within the tolerance of the map-relative truth; the
-false-location rate = share of a floor's off-map queries located;
-precision = correct / all located (on- and off-map); recall = correct /
-on-map queries. A (method, floor) whose map or locates failed is shown as
-"—" with the reason beneath the table.
+false-location rate = share of a floor's off-map queries located, copies
+left out (:mod:`bench.copies`); precision = correct / all located (on- and
+off-map); recall = correct / on-map queries; search and decision apart as
+:mod:`bench.outcomes` counts them. A (method, floor) whose map or locates
+failed, or whose method cannot map the floor's survey, is shown as "—" with
+the reason beneath the table.
 """
 
 from __future__ import annotations
@@ -17,12 +19,14 @@ from pathlib import Path
 import pandas as pd
 
 from groundmap.datasets.atomic import atomic_path
+from groundmap.methods.registry import DEFAULT_METHOD
 
+from .fair_recall import fair_recall, fair_recall_table
 from .matrix import HARD_SET, OFFMAP_SET, QUERIES
-from .tables import fmt, markdown_table
+from .outcomes import OUTCOME_HEADERS, OUTCOMES, offmap_outcomes, outcomes, precision
+from .tables import MISSING, fmt, markdown_table
 
 ON_MAP_SETS = {QUERIES: "normal", HARD_SET: "hard"}
-MISSING = "—"
 
 
 def _pct(flags: pd.Series) -> float | None:
@@ -30,10 +34,11 @@ def _pct(flags: pd.Series) -> float | None:
 
 
 def cell_metrics(trials: pd.DataFrame, method: str, crop: str) -> dict:
-    """% correct of each on-map set, and the off-map false-location rate, of one method and crop."""
+    """% correct of each on-map set, and the off-map false-location rate (copies left out), of one
+    method and crop."""
     rows = trials[(trials["method"] == method) & (trials["crop"] == crop)]
     out = {name: _pct(rows.loc[rows["set"] == key, "correct"]) for key, name in ON_MAP_SETS.items()}
-    out["false_location"] = _pct(rows.loc[rows["set"] == OFFMAP_SET, "located"])
+    out["false_location"] = offmap_outcomes(rows[rows["set"] == OFFMAP_SET])["false_location_pct"]
     return out
 
 
@@ -49,6 +54,42 @@ def leaderboard(floors: dict[str, pd.DataFrame], methods: list[str], crop: str) 
                                           {"correct": cells[name], "false_location": cells["false_location"]})
         board[method] = row
     return board
+
+
+def decisions(floors: dict[str, pd.DataFrame], methods: list[str], crop: str, failures: dict) -> dict:
+    """``{method: {floor: outcomes}}`` at ``crop``: search and decision over the floor's normal and hard
+    queries (:func:`bench.outcomes.outcomes`), with the off-map false-location rate and copies; None
+    where the method failed."""
+    board = {}
+    for method in methods:
+        row = {}
+        for floor, trials in floors.items():
+            rows = trials[(trials["method"] == method) & (trials["crop"] == crop)]
+            on, off = rows[rows["set"] != OFFMAP_SET], rows[rows["set"] == OFFMAP_SET]
+            row[floor] = (None if (floor, method) in failures or not len(on)
+                          else {**outcomes(on), "offmap": offmap_outcomes(off)})
+        board[method] = row
+    return board
+
+
+def render_decisions(board: dict, crop: str) -> list[str]:
+    """The leaderboard's second table: per method and floor, search and decision apart."""
+    header = ["method", "floor", *(OUTCOME_HEADERS[k] for k in OUTCOMES), "off-map located %", "copies"]
+    rows = []
+    for method, row in board.items():
+        for floor, cell in row.items():
+            if cell is None:
+                rows.append([method, floor, *[MISSING] * (len(OUTCOMES) + 2)])
+                continue
+            off = cell["offmap"]
+            rows.append([method, floor, *(fmt(cell[k]) for k in OUTCOMES), fmt(off["false_location_pct"]),
+                         f"{off['copies']} ({off['copies_located']} located)" if off["copies"] else "0"])
+    return [f"## Search and decision apart: normal + hard queries, crop {crop}", "",
+            "Search right: the best place lies within the tolerance whatever the verdict. Located right, false "
+            "(located, wrong) and declined add up to 100; ambiguous, truth among: declined as ambiguous with "
+            "the truth among the candidates. Off-map located: % of the off-map views located, copies (views "
+            "whose texture the map also holds) left out and counted beside.", "",
+            *markdown_table(header, rows)]
 
 
 def extremes(board: dict) -> dict:
@@ -72,8 +113,9 @@ def _notes(failures: dict[tuple[str, str], str]) -> list[str]:
 
 
 def render_leaderboard(board: dict, floors: list[str], crop: str, tolerance_mm: float, counts: dict,
-                       failures: dict) -> str:
-    """``leaderboard.md``: methods × (floor, set), the best cell of each column in bold."""
+                       failures: dict, extra: list[str] = ()) -> str:
+    """``leaderboard.md``: methods × (floor, set), the best cell of each column in bold; then the
+    lines of ``extra`` (search and decision, the fair comparison)."""
     columns = [f"{floor}/{name}" for floor in floors for name in ON_MAP_SETS.values()]
     best = {}
     for column in columns:
@@ -102,7 +144,7 @@ def render_leaderboard(board: dict, floors: list[str], crop: str, tolerance_mm: 
              "Per floor tables: `<floor>/tables.md`; plots: `precision_recall.png`, `accuracy_vs_ms.png`.",
              "", f"Queries per floor: {count_text}.", ""]
     lines += markdown_table(["method", *columns], rows)
-    return "\n".join(lines + _notes(failures))
+    return "\n".join(lines + list(extra) + _notes(failures))
 
 
 def _set_table(trials: pd.DataFrame, methods: list[str], crops: list[str], key: str, failed: set) -> list[str]:
@@ -123,8 +165,12 @@ def _set_table(trials: pd.DataFrame, methods: list[str], crops: list[str], key: 
                          fmt(cell["locate_ms"].median() if len(cell) else None),
                          fmt(mine["build_s"].median() if len(mine) else None)])
     n = trials.loc[trials["set"] == key, "query"].nunique()
+    decided = [[m, c, *(fmt(d[k]) for k in OUTCOMES)] for m in methods if m not in failed for c in crops
+               for d in [outcomes(trials[(trials["method"] == m) & (trials["set"] == key) & (trials["crop"] == c)])]]
     return ([f"## {ON_MAP_SETS[key]}: all {n} queries (the form of Table 5.1)", "",
              *markdown_table(["method", *crops], rows),
+             f"### {ON_MAP_SETS[key]}: search and decision apart", "",
+             *markdown_table(["method", "crop", *(OUTCOME_HEADERS[k] for k in OUTCOMES)], decided),
              f"### {ON_MAP_SETS[key]}: errors of correct locations and cost", "",
              *markdown_table(["method", "crop", "located %", "correct %", "median mm", "p95 mm", "ms/locate",
                               "build s"], cost)])
@@ -139,13 +185,15 @@ def _offmap_table(trials: pd.DataFrame, methods: list[str], crops: list[str], fa
         for crop in crops:
             cell = mine[mine["crop"] == crop]
             on, off = cell[cell["set"] != OFFMAP_SET], cell[cell["set"] == OFFMAP_SET]
-            claimed = int(on["located"].sum() + off["located"].sum())
-            hits = int(on["correct"].sum())
-            rows.append([method, crop, fmt(_pct(off["located"])),
-                         fmt(100.0 * hits / claimed if claimed else None), fmt(_pct(on["correct"]))])
+            away = offmap_outcomes(off)
+            rows.append([method, crop, fmt(away["false_location_pct"]), fmt(precision(on, off)),
+                         fmt(_pct(on["correct"])), str(away["copies"]), str(away["copies_located"])])
     n = trials.loc[trials["set"] == OFFMAP_SET, "query"].nunique()
     return [f"## Off-map queries ({n}): false locations, and precision and recall over both on-map sets", "",
-            *markdown_table(["method", "crop", "false locations %", "precision %", "recall %"], rows)]
+            "Copies (views whose texture the map also holds) are left out of the false locations and the "
+            "precision and counted beside.", "",
+            *markdown_table(["method", "crop", "false locations %", "precision %", "recall %", "copies",
+                             "copies located"], rows)]
 
 
 def render_floor_tables(floor: str, trials: pd.DataFrame, methods: list[str], crops: list[str],
@@ -179,10 +227,14 @@ def write_suite_tables(out: Path, floors: dict[str, pd.DataFrame], methods: list
     for floor, trials in floors.items():
         with atomic_path(out / floor / "tables.md") as tmp:
             tmp.write_text(render_floor_tables(floor, trials, methods, crops, tolerance_mm, failures))
+    decided = decisions(floors, methods, crop, failures)
+    fair = fair_recall(floors, methods, crop, DEFAULT_METHOD)
+    extra = render_decisions(decided, crop) + fair_recall_table(fair, DEFAULT_METHOD, crop)
     with atomic_path(out / "leaderboard.md") as tmp:
-        tmp.write_text(render_leaderboard(board, list(floors), crop, tolerance_mm, counts, failures))
+        tmp.write_text(render_leaderboard(board, list(floors), crop, tolerance_mm, counts, failures, extra))
     summary = {"crop": crop, "tolerance_mm": tolerance_mm, "methods": methods, "floors": list(floors),
-               "counts": counts, "leaderboard": board, "extremes": extremes(board),
+               "counts": counts, "leaderboard": board, "decisions": decided, "fair_recall": fair,
+               "extremes": extremes(board),
                "failures": [{"floor": f, "method": m, "reason": r} for (f, m), r in sorted(failures.items())]}
     with atomic_path(out / "summary.json") as tmp:
         tmp.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")

@@ -98,7 +98,9 @@ def build_map(group: RunGroup, map_path: str, *, reuse: bool = True,
     try:
         gmap = _method(group.method).build_map(survey)
     except UserError as exc:
-        return group.name, math.nan, " ".join(str(exc).split())
+        reason = " ".join(str(exc).split())
+        prefix = f"{group.method.method}: "
+        return group.name, math.nan, reason[len(prefix):] if reason.startswith(prefix) else reason
     build_s = time.perf_counter() - start
     gmap.meta = {**gmap.meta, "bench": {"identity": digest, "build_s": build_s}}
     gmap.save(map_path)

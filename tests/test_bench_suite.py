@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from groundmap.bench.suite import load_suite, parse_suite
-from groundmap.bench.suite_plots import pareto_front, precision_recall
+from groundmap.bench.suite_plots import pareto_front
 from groundmap.datasets import UserError
 from test_bench_support import groundmap, make_dataset, register_test_methods, use_plugin
 
@@ -73,17 +73,6 @@ def test_bad_suite_is_one_clear_error(tmp_path):
     with pytest.raises(UserError, match="missing key"):
         parse_suite({k: v for k, v in base.items() if k != "data"})
     assert groundmap(["bench", "--suite", str(tmp_path / "none.toml")]) == 2
-
-
-def test_precision_recall_sweeps_confidence_and_ends_at_the_operating_point():
-    rows = pd.DataFrame({"set": ["queries"] * 4 + ["offmap"] * 2,
-                         "located": [True, True, True, False, True, False],
-                         "correct": [True, False, True, False, False, False],
-                         "confidence": [0.9, 0.5, 0.8, 0.1, 0.3, 0.0]})
-    recall, precision, point = precision_recall(rows)
-    # thresholds at 0.9, 0.8, 0.5, 0.3: hits 1, 2, 2, 2 of 4 on-map; claimed 1, 2, 3, 4
-    assert np.allclose(recall, [0.25, 0.5, 0.5, 0.5]) and np.allclose(precision, [1, 1, 2 / 3, 0.5])
-    assert point == pytest.approx((0.5, 0.5))
 
 
 def test_pareto_front_keeps_only_points_nothing_beats():

@@ -53,17 +53,19 @@ def tiny_plan() -> SurveyPlan:
     return SurveyPlan(COLUMNS, STOPS, COLUMN_STEP * MM_PER_PX, STOP_STEP * MM_PER_PX, first.x_m, first.y_m)
 
 
-def make_dataset(folder: Path, *, column_shift_px=(0.0, 0.0), true_poses=True, seed=0) -> dict[str, Path]:
+def make_dataset(folder: Path, *, column_shift_px=(0.0, 0.0), true_poses=True, seed=0,
+                 free_path=False) -> dict[str, Path]:
     """Write survey.mcap, queries.mcap and offmap.mcap into ``folder``.
 
     ``column_shift_px[c]`` moves the *recorded* x of column c's survey frames
-    (odometry error); the metadata's ``true_poses`` keep the real ones.
+    (odometry error); the metadata's ``true_poses`` keep the real ones. With
+    ``free_path`` the survey says it is a drive (no grid plan).
     """
     folder.mkdir(parents=True, exist_ok=True)
     tex = to_uint8(smooth_noise((400, 400), seed, sigma=1.5))
     tls = survey_top_lefts()
     shifts = [column_shift_px[k // STOPS] for k in range(len(tls))]
-    meta = {"plan": tiny_plan().to_dict()}
+    meta = {"path": "drive"} if free_path else {"plan": tiny_plan().to_dict()}
     if true_poses:
         meta["true_poses"] = [[p.x_m, p.y_m, p.yaw] for p in (pose_of(tl) for tl in tls)]
     sessions = {

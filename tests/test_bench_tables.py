@@ -7,17 +7,21 @@ import pandas as pd
 
 from groundmap.bench.compare import compare_runs
 from groundmap.bench.tables import render_markdown, summarize, write_tables
-from groundmap.bench.trials import COLUMNS, with_correct
+from groundmap.bench.trials import COLUMNS, RAW_COLUMNS, with_correct
 from test_bench_support import groundmap
 
 CROPS = ["200x300", "60x120"]
 
 
-def row(method, crop, part, split, query, located, error_mm, *, set_="queries", floor_mm=None, ms=2.0):
+def row(method, crop, part, split, query, located, error_mm, *, set_="queries", floor_mm=None, ms=2.0,
+        verdict=None, candidate_mm=None):
+    error_mm = error_mm if set_ != "offmap" else np.nan
     return {"dataset": "demo", "method": method, "set": set_, "crop": crop, "part": part, "split": split,
-            "query": query, "located": located, "error_mm": error_mm if set_ == "queries" else np.nan,
+            "query": query, "located": located, "error_mm": error_mm,
             "floor_error_mm": floor_mm if floor_mm is not None else error_mm, "locate_ms": ms,
-            "build_s": 4.0}
+            "build_s": 4.0, "verdict": verdict or ("located" if located else "not_found"),
+            "candidates": 1, "candidate_error_mm": error_mm if candidate_mm is None else candidate_mm,
+            "chance": 0.0 if located else 1.0}
 
 
 def trials_frame(good_a=(0, 1, 2, 3, 4, 5, 8), good_b=(0, 1, 2, 3, 4, 5, 6, 7, 8, 9)) -> pd.DataFrame:
@@ -46,7 +50,7 @@ def trials_frame(good_a=(0, 1, 2, 3, 4, 5, 8), good_b=(0, 1, 2, 3, 4, 5, 6, 7, 8
     for column in COLUMNS:
         if column not in frame:
             frame[column] = 0.0
-    return with_correct(frame[[c for c in COLUMNS if c != "correct"]], 10.0)
+    return with_correct(frame[RAW_COLUMNS], 10.0)
 
 
 def test_tables_give_the_planted_percentages():
@@ -64,7 +68,8 @@ def test_tables_give_the_planted_percentages():
     assert summary["details"]["gray9"]["build_s"] == 4.0
     off = summary["offmap"]["gray9"]["200x300"]
     # 9 on-map + 1 off-map claims, 7 correct; 7 of 10 on-map queries found.
-    assert off == {"false_location_pct": 25.0, "precision_pct": 70.0, "recall_pct": 70.0}
+    assert off == {"views": 4, "false_location_pct": 25.0, "precision_pct": 70.0, "recall_pct": 70.0,
+                   "copies": 0, "copies_located": 0}
     assert summary["offmap"]["mine"]["60x120"]["false_location_pct"] == 0.0
 
 
@@ -107,3 +112,21 @@ def test_an_empty_cell_is_a_dash_not_nan():
     assert summary["tables"]["5.3"]["mine"] == {"200x300": None, "60x120": None}
     text = render_markdown(summary)
     assert "| mine | – |  | – |  |" in text and "nan" not in text.lower()
+
+
+def test_compare_reads_a_summary_written_before_outcomes_were_counted(tmp_path):
+    old, new = tmp_path / "old", tmp_path / "new"
+    old.mkdir(), new.mkdir()
+    write_tables(new, trials_frame(), 10.0)
+    summary = json.loads((new / "summary.json").read_text())
+    for key in ("outcomes", "failures", "split_words"):
+        summary.pop(key)
+    for per in summary["offmap"].values():
+        for cell in per.values():
+            for key in ("views", "copies", "copies_located"):
+                cell.pop(key)
+    (old / "summary.json").write_text(json.dumps(summary))
+    text = compare_runs(old, new)
+    assert "| gray9 | 70.0 → 70.0 (+0.0) | 70.0 → 70.0 (+0.0) |" in text
+    # search right: gray9 finds 7 of 10 best places; the old run has no such cell
+    assert "## Search right (% of on-map queries)" in text and "| gray9 | – → 70.0 | – → 70.0 |" in text
