@@ -9,7 +9,7 @@ from pathlib import Path
 
 from groundmap.datasets.cli_args import SESSION_HELP, count, fraction, non_negative, non_negative_int, positive
 from groundmap.datasets.errors import UserError
-from groundmap.datasets.outputs import check_output
+from groundmap.datasets.outputs import check_output, same_file
 from groundmap.datasets.session import Frame
 
 CAMERA_PREFIX = "camera:"
@@ -221,7 +221,11 @@ def track_command(args) -> int:
     inputs = [args.map_file, *([] if camera else [args.source])]
     check_output(args.out, force=args.force, inputs=inputs, example="track.mcap")
     if args.tum is not None:
+        if same_file(args.tum, args.out):
+            raise UserError(f"--tum {args.tum}: is --out too; give the TUM trajectory a file of its own, "
+                            "such as track.tum")
         check_output(args.tum, force=args.force, inputs=inputs, option="--tum", example="track.tum")
+        _check_writable(args.tum)
     if camera and args.workers:
         raise UserError(f"--workers {args.workers}: a live camera is tracked frame by frame (reading it ahead "
                         "would delay every answer); leave --workers out")
@@ -270,6 +274,19 @@ def track_command(args) -> int:
         return 0
     print(format_track(report))
     return 0
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse, before any tracking, a file that cannot be written (a missing or read-only folder)."""
+    existed = path.exists()
+    try:
+        with open(path, "a"):
+            pass
+    except OSError as exc:
+        raise UserError(f"--tum {path}: cannot be written ({exc.strerror}); choose a file in a folder "
+                        "you can write to") from None
+    if not existed:
+        path.unlink()
 
 
 def _write_tum(args, gmap, summary) -> None:

@@ -289,13 +289,27 @@ def _print_summary(s: dict) -> None:
             print(f"  {key}:{' ' * (7 - len(key))}{s['meta'][key]}")
 
 
+def _named_pose_topic(bag) -> str | None:
+    """The pose topic the file's own ``groundmap`` metadata names, if the file has it (a track output
+    names its floor poses among its several pose topics)."""
+    from .mcap_io import METADATA_NAME
+
+    text = bag.metadata.get(METADATA_NAME, {}).get("pose_topic")
+    try:
+        topic = json.loads(text) if text else None
+    except ValueError:
+        topic = text
+    return topic if isinstance(topic, str) and topic in bag.topics else None
+
+
 def _info_handler(args) -> int:
     from .mcap_io import load_bag, session_from_bag, warn_about
 
     with plain_warnings():
         bag = load_bag(args.path)
         session, report = session_from_bag(bag, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
-                                           pose_topic=args.pose_topic, require_poses=False)
+                                           pose_topic=args.pose_topic or _named_pose_topic(bag),
+                                           require_poses=False)
         warn_about(bag, report)
     summary = session_summary(bag, session, report)
     if args.json:

@@ -126,19 +126,37 @@ def test_a_kidnap_is_noticed_at_once_and_recovered_within_a_few_frames(floor, gm
     assert (errors[kidnap + recovered:] < 1.0).all() and confident[kidnap + recovered:].all()
 
 
+class AmbiguousCopies:
+    """A method whose global answers follow the located rule's contract for copies: when its two best
+    distinct places score alike, the answer is ``ambiguous`` with both as candidates."""
+
+    def __init__(self, method):
+        self.method = method
+
+    def __getattr__(self, name):
+        return getattr(self.method, name)
+
+    def locate(self, gmap, image, **options):
+        found = self.method.locate(gmap, image, **options)
+        if "near" in options or found.verdict == "ambiguous" or len(found.candidates) < 2:
+            return found
+        first, second = found.candidates[:2]
+        if second.score < CONFIRM_RATIO * first.score:
+            return found
+        return found.decided("ambiguous", "two places match", 1.0, (first, second))
+
+
 def test_a_copy_keeps_the_pose_unconfident_until_driving_tells_them_apart():
     source, copy = (95.5, 120.5), (215.5, 120.5)
     floor = copied_floor(source, copy)
-    method = robust_method()
+    method = AmbiguousCopies(robust_method())
     gmap = method.build_map(floor.survey)
-    # The method's candidates name both places, scoring alike; the copies raised its located threshold
-    # (its null samples found them) above both, so it claims neither.
+    # The method's candidates name both places, scoring alike: the answer is ambiguous.
     found = method.locate(gmap, floor.cut(copy)[24:96, 32:128], candidates=3)
-    first, second = found.candidates[:2]
-    places = sorted((c.x_px, c.y_px) for c in (first, second))
+    assert found.verdict == "ambiguous"
+    places = sorted((c.x_px, c.y_px) for c in found.candidates)
     assert np.allclose(places, sorted(floor.to_map(gmap, p) for p in (source, copy)), atol=1.0)
-    assert second.score >= CONFIRM_RATIO * first.score and not found.located
-    # The robot starts on the copy and drives down, out of the repeated block.
+    # The robot starts on the copy, stays on the repeated block for a while, then drives down out of it.
     centres = [(copy[0], copy[1] + 2 * k) for k in range(30)]
     frames = floor.path(centres)
     tracker = HypothesisTracker(method, gmap, motion=OdometryMotion([(f.stamp_ns, f.pose) for f in frames]))
@@ -148,17 +166,58 @@ def test_a_copy_keeps_the_pose_unconfident_until_driving_tells_them_apart():
     assert len(steps[0].hypotheses) == 2 and not steps[0].confident
     confident = np.array([s.confident for s in steps])
     assert not confident[errors > 1.0].any()
-    ambiguous = [k for k, s in enumerate(steps) if len(s.hypotheses) > 1]
-    assert ambiguous and not confident[ambiguous].any()
+    # While both places explain the frames, both are listed and the answer is ambiguous, never located.
+    ambiguous = [k for k, s in enumerate(steps) if s.estimate.verdict == "ambiguous"]
+    assert len(ambiguous) >= MIN_SUPPORT and all(len(steps[k].hypotheses) == 2 for k in ambiguous)
+    assert not any(steps[k].estimate.located or confident[k] for k in ambiguous)
     # Out of the block the copy fails its window, and the true place is trusted again.
     assert confident[-5:].all() and (errors[-5:] < 1.0).all() and len(steps[-1].hypotheses) == 1
+    assert [s.estimate.located for s in steps] == list(confident)
+
+
+def test_a_place_that_no_answer_locates_is_never_followed(floor, gmap):
+    """A global answer the located rule does not trust (not found) gives no hypothesis, however well it
+    scores: the tracker reports lost rather than follow a guess."""
+    class NeverLocated(AmbiguousCopies):
+        def locate(self, gmap, image, **options):
+            found = self.method.locate(gmap, image, **options)
+            return found if "near" in options else found.decided("not_found", "planted", 1.0)
+
+    frames = floor.path(loop(8))
+    summary = run_track(frames, HypothesisTracker(NeverLocated(robust_method()), gmap), progress=False)
+    assert [s.mode for s in summary.steps] == [LOST] * len(frames)
+    assert not any(s.estimate.located or s.hypotheses for s in summary.steps)
 
 
 def test_a_frame_without_texture_loses_the_tracker(floor, gmap):
-    frames = floor.path(loop(6))
+    frames = floor.path(loop(10))
     flat = np.full_like(frames[0].image, 128)
-    frames += [Frame(len(frames) + k, frames[-1].stamp_ns + (k + 1) * STEP, flat, None) for k in range(4)]
-    summary = run_track(frames, HypothesisTracker(robust_method(), gmap), progress=False)
+    frames = frames[:6] + [Frame(f.index, f.stamp_ns, flat, f.pose) for f in frames[6:]]
+    odometry = OdometryMotion([(f.stamp_ns, f.pose) for f in frames])
+    summary = run_track(frames, HypothesisTracker(robust_method(), gmap, motion=odometry), progress=False)
     modes = [s.mode for s in summary.steps]
     assert modes[-1] == LOST and not summary.steps[-1].estimate.located and not summary.steps[-1].confident
-    assert summary.lost >= 1
+    assert not any(s.confident for s in summary.steps[6:])
+
+
+def test_off_the_map_the_odometry_carries_the_pose_until_the_map_confirms_it_again(floor, gmap):
+    """A robot that drives off the map and back: no pose is vouched for off the map, and back on it the
+    hypothesis carried by the odometry is confirmed at once, right, with no global search."""
+    on = loop(12)
+    off = [(on[-1][0], on[-1][1] + 2 * k) for k in range(1, 9)]
+    back = [(on[-1][0], on[-1][1] + 16 - 2 * k) for k in range(1, 13)]
+    centres = on + off + back
+    frames = floor.path(centres)
+    blank = np.zeros_like(frames[0].image)   # what the camera sees where no survey went
+    frames = [Frame(f.index, f.stamp_ns, blank if len(on) <= k < len(on) + len(off) else f.image, f.pose)
+              for k, f in enumerate(frames)]
+    tracker = HypothesisTracker(robust_method(), gmap,
+                                motion=OdometryMotion(drifting_odometry([f.pose for f in frames])))
+    tracker._on_map = lambda h, shape, n=len(on), m=len(off): not n <= tracker.frame < n + m   # planted: off the map
+    summary = run_track(frames, tracker, progress=False)
+    steps = summary.steps
+    errors = errors_px(floor, gmap, summary, centres)
+    confident = np.array([s.confident for s in steps])
+    assert not confident[len(on):len(on) + len(off)].any() and not confident[errors > 1.0].any()
+    assert summary.lost == 0 and all(s.mode != "global" for s in steps[len(on):])
+    assert confident[len(on) + len(off) + MIN_SUPPORT:].all()

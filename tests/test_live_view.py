@@ -30,7 +30,7 @@ class FoxgloveClient:
         self.ws = ws
         self.channels: dict[str, dict] = {}
         self.server_info = None
-        self.early: list[int] = []   # log times of messages received while waiting for the time
+        self.early: list[bytes] = []   # messages received while waiting for the time
 
     def wait_for_topics(self, *topics: str) -> None:
         while not set(topics) <= set(self.channels):
@@ -47,24 +47,25 @@ class FoxgloveClient:
     def next_message(self, subscription_id: int) -> tuple[int, bytes]:
         """``(log time ns, payload)`` of the next message on the subscription (text messages skipped)."""
         while True:
-            data = self.ws.recv(timeout=10)
+            data = self.early.pop(0) if self.early else self.ws.recv(timeout=10)
             if isinstance(data, bytes) and data[0] == MESSAGE_DATA:
                 sub, stamp = struct.unpack_from("<IQ", data, 1)
                 if sub == subscription_id:
                     return stamp, data[13:]
 
     def next_time(self) -> int:
-        """The next time the server broadcasts (ns); messages before it are kept for :meth:`stamps`."""
+        """The next time the server broadcasts (ns); messages that come first are kept for later (the
+        server sends the time and the data on queues of their own)."""
         while True:
             data = self.ws.recv(timeout=10)
             if isinstance(data, bytes) and data[0] == TIME:
                 return struct.unpack_from("<Q", data, 1)[0]
             if isinstance(data, bytes) and data[0] == MESSAGE_DATA:
-                self.early.append(struct.unpack_from("<Q", data, 5)[0])
+                self.early.append(data)
 
     def stamps(self, subscription_id: int, until: int) -> list[int]:
         """Log times of every message received on the subscription up to the one stamped ``until``."""
-        got = list(self.early)
+        got: list[int] = []
         while until not in got:
             got.append(self.next_message(subscription_id)[0])
         return got

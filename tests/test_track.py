@@ -13,6 +13,7 @@ from rosbags.highlevel import AnyReader
 
 from groundmap import methods
 from groundmap.bench.main import main
+from groundmap.methods.tracking.bank import MIN_SUPPORT
 from groundmap.methods.tracking.pool import GlobalSearches
 from groundmap.methods.tracking.run import run_track
 from groundmap.methods.tracking.tracker import GLOBAL, MOTION_MEMORY, TRACK, WIDE, Tracker
@@ -272,10 +273,11 @@ def test_track_command_follows_a_camera(on_disk, floor, capsys):
     status = main(["track", "--map", str(on_disk / "floor.gmap"), f"camera:{shots}/frame_%04d.png",
                    "--camera-api", "images", "--out", str(out), "--radius-px", "24", "--json", "--quiet"])
     report = json.loads(capsys.readouterr().out)
-    assert status == 0 and report["frames"] == 6 and report["located"] == 6
+    # the hypothesis tracker vouches for a pose from the frame its place has been confirmed in a row
+    assert status == 0 and report["frames"] == 6 and report["located"] == 6 - (MIN_SUPPORT - 1)
     assert report["median_error_mm"] is None          # a camera gives no truth
     stamps = [ns for ns, _, _ in read_back(out)[POSE_TOPIC]]
-    assert len(stamps) == 6 and stamps == sorted(set(stamps))
+    assert len(stamps) == report["located"] and stamps == sorted(set(stamps))
 
 
 def test_track_command_refuses_bad_options(on_disk, capsys):

@@ -21,7 +21,8 @@ from groundmap.datasets import ros_messages
 from groundmap.datasets.mcap_io import ODOMETRY_TOPIC, SessionWriter
 from groundmap.datasets.message_decoding import typestore
 from groundmap.datasets.tum import read_tum
-from groundmap.methods.tracking.writer import HYPOTHESES_TOPIC, POSE_COV_TOPIC, POSE_TOPIC
+from groundmap.methods.tracking.bank import MIN_SUPPORT
+from groundmap.methods.tracking.writer import HYPOTHESES_TOPIC, MAP_TOPIC, POSE_COV_TOPIC, POSE_TOPIC
 
 
 @pytest.fixture(scope="module")
@@ -55,25 +56,34 @@ def test_track_fuses_the_sessions_odometry_and_writes_tum_and_covariances(drive,
                    "--tum", str(tum), "--json", "--quiet"])
     report = json.loads(capsys.readouterr().out)
     assert status == 0 and report["odometry"] and report["tracker"] == "hypotheses"
-    assert report["frames"] == report["located"] == len(frames) and report["lost"] == 0
-    assert report["median_error_mm"] < PlantedFloor.MM_PER_PX and report["poses_with_truth"] == len(frames)
+    # Only confident poses are reported: from the frame the place has been confirmed MIN_SUPPORT times.
+    vouched = frames[MIN_SUPPORT - 1:]
+    assert report["frames"] == len(frames) and report["located"] == len(vouched) and report["lost"] == 0
+    assert report["median_error_mm"] < PlantedFloor.MM_PER_PX and report["poses_with_truth"] == len(vouched)
     messages = read_back(out)
     poses = [(stamp, m.pose.position.x, m.pose.position.y) for stamp, m in messages[POSE_TOPIC]]
     # The TUM file holds the same poses, to the nanosecond and the micrometre.
     trajectory = read_tum(tum)
-    assert [s for s, _ in trajectory] == [s for s, _, _ in poses] == [f.stamp_ns for f in frames]
+    assert [s for s, _ in trajectory] == [s for s, _, _ in poses] == [f.stamp_ns for f in vouched]
     assert np.allclose([(p.x_m, p.y_m) for _, p in trajectory], [(x, y) for _, x, y in poses], atol=1e-6)
     # Beside each pose, its covariance (floor metres: a pixel, 2.5 mm, for the global search's answer,
     # a fraction of one once matches have been fused) and the hypotheses.
     covariances = messages[POSE_COV_TOPIC]
     assert [s for s, _ in covariances] == [s for s, _, _ in poses]
-    for _, m in covariances[1:]:
+    for _, m in covariances:
         assert m.header.frame_id == "floor"
         assert 0 < np.sqrt(m.pose.covariance.reshape(6, 6)[0, 0]) < PlantedFloor.MM_PER_PX / 1000
+    # the hypotheses are listed every frame, vouched for or not
+    assert [s for s, _ in messages[HYPOTHESES_TOPIC]] == [f.stamp_ns for f in frames]
     assert all(len(m.poses) == 1 for _, m in messages[HYPOTHESES_TOPIC])
     assert main(["track", "--map", str(folder / "floor.gmap"), str(folder / "drive.mcap"), "--out",
                  str(folder / "other.mcap"), "--tum", str(tum), "--quiet"]) == 2
     assert f"{tum}: exists; pass --force" in capsys.readouterr().err
+    # groundmap info reads the output: its floor poses are the pose topic its metadata names
+    assert main(["info", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["role"] == "track" and info["pose_topic"] == POSE_TOPIC
+    assert {t["topic"]: t["count"] for t in info["topics"]}[POSE_TOPIC] == len(vouched)
 
 
 def test_live_view_serves_the_pose_to_a_websocket_client(drive):
@@ -110,3 +120,41 @@ def test_live_view_serves_the_pose_to_a_websocket_client(drive):
     assert stamp == clock == frames[-1].stamp_ns
     assert message.pose.pose.position.x == pytest.approx(frames[-1].pose.x_m, abs=PlantedFloor.MM_PER_PX / 1000)
     assert read_back(out)[POSE_COV_TOPIC][-1][0] == stamp   # the file got what the viewer saw
+
+
+def test_a_tum_file_that_cannot_be_written_is_refused_before_tracking(drive, capsys):
+    folder, _ = drive
+    base = ["track", "--map", str(folder / "floor.gmap"), str(folder / "drive.mcap"), "--quiet"]
+    out = folder / "refused.mcap"
+    assert main(base + ["--out", str(out), "--tum", str(out), "--force"]) == 2
+    assert f"--tum {out}: is --out too" in capsys.readouterr().err
+    assert main(base + ["--out", str(out), "--tum", str(folder / "no-such-folder" / "t.tum")]) == 2
+    assert "cannot be written (No such file or directory)" in capsys.readouterr().err
+    assert not out.exists() and not (folder / "no-such-folder").exists()
+
+
+def test_ctrl_c_at_the_start_leaves_a_finished_file_or_none(drive, monkeypatch, capsys):
+    from mcap.reader import make_reader
+
+    from groundmap.datasets.mcap_io import load_bag
+    from groundmap.methods.tracking import bank, writer
+
+    folder, _ = drive
+    base = ["track", "--map", str(folder / "floor.gmap"), str(folder / "drive.mcap"), "--quiet", "--force"]
+
+    def interrupted(*_args, **_kw):
+        raise KeyboardInterrupt
+
+    # while the map is encoded: no file is begun
+    with monkeypatch.context() as m:
+        m.setattr(writer, "map_png", interrupted)
+        assert main(base + ["--out", str(folder / "early.mcap")]) == 130
+    assert not (folder / "early.mcap").exists()
+    # on the first frame: the file is finished (footer, summary) and shows the map
+    with monkeypatch.context() as m:
+        m.setattr(bank.HypothesisTracker, "step", interrupted)
+        assert main(base + ["--out", str(folder / "first.mcap")]) == 0
+    assert "stopped by Ctrl-C" in capsys.readouterr().out
+    with open(folder / "first.mcap", "rb") as f:
+        assert make_reader(f).get_summary() is not None   # the summary the footer points to
+    assert MAP_TOPIC in load_bag(folder / "first.mcap").topics

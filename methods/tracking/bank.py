@@ -15,29 +15,34 @@ Each frame (:meth:`HypothesisTracker.step`):
    picture's own shift) and its covariance grows by the motion's noise;
 2. the frame, turned back by the hypothesis's yaw, is matched in a window
    of three standard deviations around it (``Method.locate(near=…,
-   radius_px=…)``); a match off the window's edge that the method calls
-   ``located``, or that scores at least :data:`CONFIRM_RATIO` of the
-   hypothesis's best match so far, confirms and corrects it, otherwise it misses
-   (a window holds a few hundred placements, not the whole map's: the
-   whole map's threshold, raised by a floor's copies, would refuse true
-   matches there);
-3. when no hypothesis is confirmed, the map is searched globally for the
-   best distinct candidates (``Estimate.candidates``); the located ones
-   become hypotheses, or, when the method locates none (on a repeated floor
-   the copies raise its threshold above a true match), those scoring at
-   least :data:`CONFIRM_RATIO` of the best. They stay in the bank until
-   driving tells them apart: a copy soon fails its window, the true place
-   keeps matching. A turned robot is searched at the predicted yaw first,
-   then at yaws around it, a few per frame;
-4. hypotheses that missed :data:`MAX_MISSES` frames in a row are dropped.
+   radius_px=…)``); a match off the window's edge that the located rule
+   calls ``located``, or that scores at least :data:`CONFIRM_RATIO` of the
+   hypothesis's best match so far, confirms and corrects it, otherwise it
+   misses (a window holds a few hundred placements, not the whole map's);
+   a hypothesis whose view lies off the map is carried by the motion alone,
+   neither confirmed nor missed, so that a robot that leaves the map for a
+   while is found again where its odometry says;
+3. when no hypothesis is confirmed (a kidnap: the odometry saw nothing and
+   the picture no longer matches), the map is searched globally at once,
+   and every :data:`GLOBAL_EVERY` frames while no hypothesis is anchored.
+   Hypotheses are born **only** of the located rule's verdicts: a
+   ``located`` answer gives one, *anchored* (the rule found its place
+   unique in the whole map); an ``ambiguous`` answer gives one per place
+   that stands out (the copies of a repeated floor), none anchored;
+   ``not_found`` and ``window_edge`` give none. A turned robot is searched
+   at the predicted yaw first, then at yaws around it, a few per frame;
+4. hypotheses that missed :data:`MAX_MISSES` frames in a row are dropped; a
+   hypothesis born ambiguous becomes anchored once driving has refuted every
+   place born with it while it kept matching.
 
-The answer is the hypothesis confirmed longest, with its covariance widened
-by the spread of the other confirmed ones. It is **confident** only when it
-is *anchored* (one of its matches passed the method's located decision, a
-test of uniqueness over the whole map, and it has been followed since), was
-confirmed in :data:`MIN_SUPPORT` frames in a row, and no other hypothesis (a
-copy) was confirmed in this frame: a place the tracker cannot tell from a
-copy is reported, but never as confident. With no hypothesis left the
+The answer is the hypothesis confirmed longest. It is **confident** only
+when exactly one hypothesis explains the recent frames: it is anchored, was
+confirmed in this frame and :data:`MIN_SUPPORT` frames in a row, and no
+other hypothesis was confirmed in the last :data:`MIN_SUPPORT` frames. Only
+then does the estimate carry the verdict ``located`` (the pose a consumer may
+use); while two places explain the frames it is ``ambiguous`` with both as
+candidates, otherwise ``not_found`` — the hypotheses are listed either way.
+The covariance is the answer's Kalman filter's. With no hypothesis left the
 tracker is **lost** and reports no pose until a global search finds one.
 """
 
@@ -60,8 +65,10 @@ from .tracker import GLOBAL, LOST, PREDICTED, TRACK, Step
 #: window that misses the true place still has a best peak, but far below a true match (on the
 #: default floor true matches score ~0.99, the best of a window missing them ~0.55-0.7).
 CONFIRM_RATIO = 0.9
-#: A hypothesis not confirmed this many frames in a row is dropped.
+#: A hypothesis not confirmed this many frames in a row is dropped...
 MAX_MISSES = 3
+#: ... and one carried off the map (neither confirmed nor refuted) this many (3 s at 30 Hz).
+MAX_COAST = 90
 #: Frames in a row a hypothesis must be confirmed before its pose is called confident.
 MIN_SUPPORT = 3
 #: The window is this many standard deviations of the hypothesis's position...
@@ -86,6 +93,9 @@ CANDIDATES = 4
 YAW_STEP = math.radians(8.0)
 #: ... at most this many global searches a frame (a lost robot still answers every frame).
 SEARCHES_PER_FRAME = 3
+#: While no hypothesis is anchored, the map is searched globally every this many frames (a place
+#: born ambiguous, or carried through a span off the map, is checked against the whole map).
+GLOBAL_EVERY = 10
 
 
 def turned_crop(gray: np.ndarray, yaw: float, shape: tuple[int, int]) -> np.ndarray:
@@ -138,6 +148,7 @@ class HypothesisTracker:
         self._sweep = 0            # yaws of the global sweep tried since the last relocalisation
         self._sweep_yaw = 0.0      # the yaw the sweep is centred on
         self._turn_rate = 0.0      # rad per frame, carried on when the motion measures no turn
+        self._last_global = 0      # frame of the last global search
 
     def expects_global(self, ahead: int) -> bool:
         """Never known ahead (a miss is seen only when its window is searched): no search workers."""
@@ -158,81 +169,128 @@ class HypothesisTracker:
             if motion is not None:
                 h.predict(motion, self.motion.noise, self.px_per_m)
             prior = prior or (h.x, h.y)
+            if not self._on_map(h, shape):
+                h.coast()
+                continue
             radius = min(max(WINDOW_SIGMAS * h.sigma_px + WINDOW_MARGIN_PX, MIN_WINDOW_PX), MAX_WINDOW_PX)
             windows[id(h)] = radius
             start = time.perf_counter()
             found = self.method.locate(self.gmap, turned_crop(gray, h.yaw, shape), near=(h.x, h.y),
                                        radius_px=radius)
             spent += time.perf_counter() - start
-            reach = max(abs(found.x_px - h.x), abs(found.y_px - h.y))
-            matches = found.located or (found.score > 0 and found.score >= CONFIRM_RATIO * h.best_score)
-            if matches and reach < radius - EDGE_PX:
+            if self._confirms(h, found, radius):
                 if motion is not None and not motion.measured_yaw and h is self.hypotheses[0]:
                     self._turn_rate += found.yaw   # the turn the carried rate missed
-                h.correct(found.x_px, found.y_px, h.yaw + found.yaw, found.score, found.located)
+                h.correct(found.x_px, found.y_px, h.yaw + found.yaw, found.score, self.frame)
                 confirmed.append(h)
             else:
                 h.miss()
         born, searches = [], 0
-        if not confirmed:
-            born, searches, seconds = self._relocalise(gray, shape)
+        unanchored = not any(h.anchored for h in self.hypotheses)
+        if not confirmed or (unanchored and self.frame - self._last_global >= GLOBAL_EVERY):
+            born, searches, seconds = self._relocalise(gray, shape, sweep=not confirmed)
             spent += seconds
         self.hypotheses = self._pruned(self.hypotheses + born)
+        self._anchor_survivors()
         self.frame += 1
         return self._answer(confirmed, born, windows, spent, searches, prior)
 
-    def _relocalise(self, gray: np.ndarray, shape) -> tuple[list[Hypothesis], int, float]:
-        """Global searches at the yaws of the sweep: the predicted yaw first, then around it."""
-        if self._sweep == 0 and self.hypotheses:
+    @staticmethod
+    def _confirms(h: Hypothesis, found: Estimate, radius: float) -> bool:
+        """Whether a windowed match bears the hypothesis out: not on the window's edge, and located or
+        scoring as well as its earlier matches."""
+        if found.verdict == "window_edge" or max(abs(found.x_px - h.x), abs(found.y_px - h.y)) >= radius - EDGE_PX:
+            return False
+        return found.located or (found.score > 0 and found.score >= CONFIRM_RATIO * h.best_score)
+
+    def _on_map(self, h: Hypothesis, shape) -> bool:
+        """Whether the view of ``h`` lies on the map (a window search there can confirm or refute it)."""
+        half = max(shape) / 2
+        height, width = self.gmap.gray.shape[:2]
+        return half <= h.x <= width - 1 - half and half <= h.y <= height - 1 - half
+
+    def _relocalise(self, gray: np.ndarray, shape, *, sweep: bool) -> tuple[list[Hypothesis], int, float]:
+        """Global searches: with ``sweep`` (nothing confirmed) at the yaws of the sweep, the predicted yaw
+        first, then around it, until one gives a hypothesis; otherwise one search at the answer's yaw."""
+        self._last_global = self.frame
+        if (self._sweep == 0 or not sweep) and self.hypotheses:
             self._sweep_yaw = self.hypotheses[0].yaw
         born, spent, searches = [], 0.0, 0
-        while searches < SEARCHES_PER_FRAME and not born:
-            k = self._sweep
+        while searches < (SEARCHES_PER_FRAME if sweep else 1) and not born:
+            k = self._sweep if sweep else 0
             yaw = self._sweep_yaw + (k + 1) // 2 * YAW_STEP * (1 if k % 2 else -1)
-            self._sweep = 0 if (k + 2) // 2 * YAW_STEP > math.pi else k + 1
+            if sweep:
+                self._sweep = 0 if (k + 2) // 2 * YAW_STEP > math.pi else k + 1
             start = time.perf_counter()
             found = self.method.locate(self.gmap, turned_crop(gray, yaw, shape), candidates=self.candidates)
             spent += time.perf_counter() - start
             searches += 1
-            places = found.candidates or (Candidate(found.x_px, found.y_px, found.yaw, found.score,
-                                                    found.located),)
-            located = [c for c in places if c.located]
-            chosen = located or [c for c in places if c.score > 0 and c.score >= CONFIRM_RATIO * places[0].score]
-            for c in chosen:
-                h = Hypothesis(c.x_px, c.y_px, yaw + c.yaw, born=self.frame, score=c.score, best_score=c.score, support=1,
-                               anchored=c.located)
-                h.cov = np.diag([BORN_SIGMA_PX ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
-                born.append(h)
-        if born:
+            born = self._born(found, yaw)
+        if born and sweep:
             self._sweep = 0
         return born, searches, spent
 
+    def _born(self, found: Estimate, yaw: float) -> list[Hypothesis]:
+        """The hypotheses a global answer gives: its place when located (anchored), the places that
+        stand out when ambiguous (none anchored), none otherwise."""
+        if found.verdict == "located":
+            places = [Candidate(found.x_px, found.y_px, found.yaw, found.score, True, found.chance)]
+        elif found.verdict == "ambiguous":
+            places = list(found.candidates)
+        else:
+            return []
+        anchored = found.verdict == "located"
+        family = self.frame if not anchored else -1
+        born = []
+        for c in places:
+            h = Hypothesis(c.x_px, c.y_px, yaw + c.yaw, born=self.frame, score=c.score, best_score=c.score,
+                           support=1, anchored=anchored, family=family, last_confirmed=self.frame)
+            h.cov = np.diag([BORN_SIGMA_PX ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
+            born.append(h)
+        return born
+
+    def _anchor_survivors(self) -> None:
+        """A place born ambiguous whose every sibling driving has refuted, while it kept matching, is
+        the one place left that explains the frames: anchored."""
+        for h in self.hypotheses:
+            if (not h.anchored and h.family >= 0 and h.support >= MIN_SUPPORT
+                    and not any(o is not h and o.family == h.family for o in self.hypotheses)
+                    and self.frame - h.family >= MIN_SUPPORT):
+                h.anchored = True
+
     def _pruned(self, hypotheses: list[Hypothesis]) -> list[Hypothesis]:
         """Drop the hypotheses that missed too often, merge those at one place, keep the best few."""
-        alive = [h for h in hypotheses if h.misses < MAX_MISSES]
+        alive = [h for h in hypotheses if h.misses < MAX_MISSES and h.coasted < MAX_COAST]
         alive.sort(key=lambda h: (-h.support, h.misses, -h.score))
         kept: list[Hypothesis] = []
         for h in alive:
-            if all(h.distance_px(k) > MERGE_PX for k in kept):
+            same = next((k for k in kept if h.distance_px(k) <= MERGE_PX), None)
+            if same is None:
                 kept.append(h)
+            elif h.anchored and not same.anchored:   # one place: what is known of it is kept
+                same.anchored, same.family = True, -1
         return kept[:MAX_HYPOTHESES]
 
     def _answer(self, confirmed, born, windows, spent, searches, prior) -> Step:
         listed = tuple((h.x, h.y, h.yaw, h.support) for h in self.hypotheses)
         if not self.hypotheses:
-            return Step(Estimate.not_located(), LOST, searches > 0, prior, spent, None,
-                        covariance=None, confident=False, hypotheses=listed)
+            return Step(Estimate.not_located(reason="no hypothesis left"), LOST, searches > 0, prior, spent,
+                        None, covariance=None, confident=False, hypotheses=listed)
         best = self.hypotheses[0]
-        seen = [h for h in self.hypotheses if any(h is c for c in confirmed + born)]
-        cov = best.cov.copy()
-        for h in seen:
-            if h is not best:
-                d = np.array([h.x - best.x, h.y - best.y, math.remainder(h.yaw - best.yaw, math.tau)])
-                cov += np.outer(d, d) / len(seen)
-        copies = [h for h in seen if h is not best and h.distance_px(best) > MERGE_PX]
+        recent = [h for h in self.hypotheses if self.frame - 1 - h.last_confirmed < MIN_SUPPORT]
+        rivals = [h for h in recent if h is not best and h.distance_px(best) > MERGE_PX]
         is_confirmed = any(best is c for c in confirmed)
-        confident = is_confirmed and best.anchored and best.support >= MIN_SUPPORT and not copies
+        confident = is_confirmed and best.anchored and best.support >= MIN_SUPPORT and not rivals
         mode = TRACK if is_confirmed else GLOBAL if any(best is b for b in born) else PREDICTED
-        estimate = Estimate(best.x, best.y, best.yaw, best.score, 1.0 / max(len(seen), 1), True)
+        candidates = tuple(Candidate(h.x, h.y, h.yaw, h.score, False) for h in [best, *rivals])
+        if confident:
+            verdict, reason = "located", "the one hypothesis that explains the recent frames"
+        elif rivals:
+            verdict, reason = "ambiguous", f"{len(rivals) + 1} places explain the recent frames"
+        else:
+            verdict, reason = "not_found", ("not yet confirmed against the whole map" if not best.anchored
+                                            else "not confirmed in this frame")
+        estimate = Estimate(best.x, best.y, best.yaw, best.score, 1.0 / (len(rivals) + 1), verdict=verdict,
+                            reason=reason, chance=0.0 if confident else 1.0, candidates=candidates)
         return Step(estimate, mode, searches > 0 and bool(windows), prior, spent, windows.get(id(best)),
-                    covariance=cov, confident=confident, hypotheses=listed)
+                    covariance=best.cov.copy(), confident=confident, hypotheses=listed)

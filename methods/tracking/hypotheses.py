@@ -46,8 +46,16 @@ class Hypothesis:
     born : int
         Frame index at which it was made (a global candidate).
     anchored : bool
-        One of its matches passed the method's located decision (a global
-        uniqueness test), and it has been followed without a break since.
+        It was born of a global answer the located rule called ``located``
+        (a uniqueness test over the whole map), or is the last of the places
+        an ``ambiguous`` answer gave, and it has been followed since.
+    family : int
+        Frame of the ambiguous answer it was born of (its siblings share it);
+        -1 when born located.
+    last_confirmed : int
+        Frame of its last confirming match.
+    coasted : int
+        Frames in a row it was carried off the map.
     """
 
     x: float
@@ -60,6 +68,9 @@ class Hypothesis:
     best_score: float = 0.0
     born: int = 0
     anchored: bool = False
+    family: int = -1
+    last_confirmed: int = -1
+    coasted: int = 0
 
     @property
     def sigma_px(self) -> float:
@@ -77,7 +88,7 @@ class Hypothesis:
         var_t, var_r = noise.variances(motion)
         self.cov = jac @ self.cov @ jac.T + np.diag([var_t * px_per_m ** 2] * 2 + [var_r])
 
-    def correct(self, x: float, y: float, yaw: float, score: float, located: bool) -> None:
+    def correct(self, x: float, y: float, yaw: float, score: float, frame: int) -> None:
         """Fuse a map match at ``(x, y, yaw)`` (Kalman update, measurement of the whole state)."""
         meas = np.diag([MATCH_SIGMA_PX ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
         gain = self.cov @ np.linalg.inv(self.cov + meas)
@@ -86,14 +97,19 @@ class Hypothesis:
         self.cov = (np.eye(3) - gain) @ self.cov
         self.cov = 0.5 * (self.cov + self.cov.T)
         self.support += 1
-        self.misses = 0
+        self.misses = self.coasted = 0
         self.score = float(score)
         self.best_score = max(self.best_score, self.score)
-        self.anchored = self.anchored or bool(located)
+        self.last_confirmed = int(frame)
 
     def miss(self) -> None:
         self.support = 0
         self.misses += 1
+
+    def coast(self) -> None:
+        """Its view lies off the map: carried by the motion alone, neither confirmed nor refuted."""
+        self.support = 0
+        self.coasted += 1
 
     def distance_px(self, other: "Hypothesis") -> float:
         return math.hypot(self.x - other.x, self.y - other.y)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
+import cv2
 import numpy as np
 
 from groundmap.datasets import ros_messages
@@ -60,6 +61,14 @@ def floor_covariance(gmap: GroundMap, covariance: np.ndarray) -> np.ndarray:
     return jac @ np.asarray(covariance, float) @ jac.T
 
 
+def map_png(gmap: GroundMap) -> np.ndarray:
+    """The map's gray mosaic as PNG bytes."""
+    ok, encoded = cv2.imencode(".png", np.ascontiguousarray(gmap.gray))
+    if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
+        raise RuntimeError("OpenCV could not encode the map mosaic as PNG")
+    return encoded
+
+
 class TrackWriter(Ros2Writer):
     """The MCAP file of ``groundmap track``: poses in floor metres and map pixels, the map, a drawing.
 
@@ -79,15 +88,16 @@ class TrackWriter(Ros2Writer):
 
     def __init__(self, path, gmap: GroundMap, *, meta: dict | None = None, live_view=None):
         gmap.floor_transform()   # a map without floor poses fails here, before the file is begun
+        # encoded before the file is begun (a 2000×2000 PNG takes ~0.1 s; a Ctrl-C meanwhile leaves no
+        # file without its footer), written with the first frame's stamp
+        self._map_png = map_png(gmap)
         super().__init__(path, role="track", mm_per_px=gmap.mm_per_px,
-                         meta={"method": gmap.method, **(meta or {})}, image_format="png",
+                         meta={"method": gmap.method, "pose_topic": POSE_TOPIC, **(meta or {})}, image_format="png",
                          mirror=live_view.publish if live_view is not None else None)
         self.gmap = gmap
         self.live_view = live_view
         self.poses_written = 0
         self._map_written = False
-        # encoded now (a 2000×2000 PNG takes ~0.1 s), written with the first frame's stamp
-        self._map_png = self.encode_image(gmap.gray, "png", what="map mosaic")
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LENGTH)
         self._trail_points: deque = deque(maxlen=TRAIL_LENGTH)   # the same as Point2 messages, made once
 
