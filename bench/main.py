@@ -14,7 +14,7 @@ from groundmap.methods.core.threads import allow_worker_processes
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
-CLI_MODULES = ["groundmap.datasets.cli", "groundmap.datasets.importers.cli", "groundmap.bench.map_cli",
+CLI_MODULES = ["groundmap.datasets.cli", "groundmap.datasets.importers.cli", "groundmap.datasets.export", "groundmap.bench.map_cli",
                "groundmap.bench.cli", "groundmap.bench.track_cli", "groundmap.bench.realtime_cli",
                "groundmap.bench.tracking_table"]
 
@@ -29,6 +29,7 @@ EXAMPLES = {
     "import microgps": "groundmap import microgps fc_hallway_long_packed --out hallway.mcap",
     "import tum": "groundmap import tum Fine_asphalt_seq1 --mm-per-px 0.1 --out asphalt.mcap",
     "info": "groundmap info data/default/survey.mcap --json",
+    "export": "groundmap export data/default/survey.mcap --out survey-frames",
     "doctor": "groundmap doctor data/default/survey.mcap",
     "recover": "groundmap recover damaged.mcap --out fixed.mcap",
     "methods": "groundmap methods --json",

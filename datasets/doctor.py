@@ -119,14 +119,48 @@ def diagnose(path, *, mm_per_px: float | None = None, image_topic: str | None = 
     ok, detail = _increasing([f.stamp_ns for f in session.frames])
     report.add("image stamps", ok, detail)
 
+    mixed = mixed_roles(bag)
+    if not mixed:
+        _check_plan(report, session)
     if session.mm_per_px is not None:
         report.add("scale", True, f"{session.mm_per_px:g} mm/px (from {read.mm_per_px_source})")
     else:
         report.add("scale", False, "unknown: the file has no groundmap metadata; pass --mm-per-px")
-    mixed = mixed_roles(bag)
     report.add("role", not mixed, f"its files are different sessions ({mixed}); give one file" if mixed else
                session.role or "not recorded (fine for bags from other tools)")
     return report
+
+
+def _check_plan(report: DoctorReport, session) -> None:
+    """A stored grid must fit the frames (count, and poses near its stops); a free path has no grid."""
+    from .errors import UserError
+    from .plan import grid_plan
+
+    if session.role not in ("survey", ""):
+        return
+    stored = session.meta.get("plan") or session.meta.get("grid")
+    try:
+        plan = grid_plan(session)
+    except UserError as exc:
+        report.add("plan", False, f"{exc}")
+        return
+    if plan is None:
+        report.add("plan", True, "a free path (no grid plan): `map build` mosaics it from its poses")
+        return
+    if len(plan) != len(session):
+        report.add("plan", False, f"the stored grid is {plan.columns}×{plan.stops} = {len(plan)} stops but the "
+                                  f"session has {len(session)} frames; `map build` refuses it — record again with "
+                                  "the right grid, or with --poses and no --grid (a free path)")
+        return
+    poses = session.poses_array()
+    nominal = np.array([[plan.nominal_pose(k).x_m, plan.nominal_pose(k).y_m] for k in range(len(plan))])
+    posed = ~np.isnan(poses[:, 0])
+    off_mm = np.hypot(*(poses[posed, :2] - nominal[posed]).T) * 1000.0 if posed.any() else np.zeros(0)
+    far = int((off_mm > min(plan.column_step_mm, plan.stop_step_mm) / 2).sum())
+    source = "stored" if stored else "fitted to the poses"
+    report.add("plan", far == 0,
+               f"grid of {plan.columns}×{plan.stops} stops ({source}) for {len(session)} frames"
+               + (f"; {far} pose(s) lie more than half a step from their stop" if far else ""))
 
 
 def _depth(image: np.ndarray) -> str:

@@ -164,10 +164,12 @@ def list_images(spec: str) -> list[Path]:
     return sorted(files, key=_natural_key)
 
 
-def read_pose_csv(path: str | Path) -> dict[str, tuple[Pose, int | None]]:
+def read_pose_csv(path: str | Path) -> dict[str, tuple[Pose | None, int | None]]:
     """Poses by image file name from a CSV with columns ``file,x_m,y_m[,yaw][,stamp_ns]``.
 
     ``yaw`` is in radians (0 when the column is absent); ``stamp_ns`` is optional.
+    A row whose ``x_m`` and ``y_m`` are both empty is an image without a pose
+    (as ``groundmap export`` writes such a frame).
     """
     path = Path(path)
     try:
@@ -181,6 +183,10 @@ def read_pose_csv(path: str | Path) -> dict[str, tuple[Pose, int | None]]:
         raise UserError(f"{path}: needs a header with columns file,x_m,y_m (optional yaw, stamp_ns)")
     poses = {}
     for line, row in enumerate(rows, start=2):
+        if not (row.get("x_m") or "").strip() and not (row.get("y_m") or "").strip():
+            stamp = row.get("stamp_ns")
+            poses[Path(row["file"]).name] = (None, int(stamp) if stamp and stamp.isdigit() else None)
+            continue
         try:
             pose = Pose(float(row["x_m"]), float(row["y_m"]), float(row.get("yaw") or 0.0))
             stamp = int(row["stamp_ns"]) if row.get("stamp_ns") else None

@@ -46,6 +46,8 @@ CASES = [
     ("import tum {d}/tumds --mm-per-px 0.1 --out {d}/tumds/times.txt --force", "is the input"),
     ("import tum {d}/tumds --mm-per-px 0.1 --out {d}/tumds/rgb/0.png --force", "is the input"),
     ("import microgps {d}/hd --mm-per-px 0.2 --out {d}/hd/database.txt --force", "is the input"),
+    ("export {d}/survey.mcap --out {d} --force", "holds the input"),
+    ("export {d}/survey.mcap --out {d}/notes.txt", "notes.txt: is a file"),
     ("record synthetic --out {d}/notes.txt", "notes.txt: is a file"),
     ("record synthetic --out {d}/data --columns 2 --stops 2", "already holds survey.mcap"),
     ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --out {d}/survey.mcap", "is the session"),

@@ -17,7 +17,7 @@ def _failed(report) -> set[str]:
 
 
 def test_a_session_we_wrote_is_sound(tmp_path, capsys):
-    write_session(planted_session(5, height=24, width=32), tmp_path / "s.mcap")
+    write_session(planted_session(6, height=24, width=32), tmp_path / "s.mcap")
     assert diagnose(tmp_path / "s.mcap").sound
     assert main(["doctor", str(tmp_path / "s.mcap")]) == 0
     assert capsys.readouterr().out.startswith(f"{tmp_path / 's.mcap'}: sound")
@@ -88,7 +88,7 @@ def test_doctor_flags_a_rosbag2_folder_mixing_a_survey_and_queries(tmp_path):
     bag = tmp_path / "bag"
     bag.mkdir()
     (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
-    write_session(planted_session(3, height=24, width=32), bag / "bag_0.mcap")
+    write_session(planted_session(4, height=24, width=32), bag / "bag_0.mcap")
     queries = planted_session(3, height=24, width=32, role="queries", seed=1)
     for frame in queries.frames:
         frame.stamp_ns += 10 * STEP

@@ -85,7 +85,21 @@ def test_microgps_folder_imports_with_the_scale_of_its_calibration(tmp_path, flo
     assert session.role == "queries"
 
 
-def test_tum_trajectory_with_an_image_list_imports_by_time(tmp_path, floor_map, capsys):
+def _tum_line(stamp: float, x: float, y: float, yaw: float, optical: bool) -> str:
+    """A TUM pose of the camera that sees the image at floor pose (x, y, yaw) in map pixels.
+
+    ``optical``: a z-up world and an optical-frame camera looking down it, rolled 180° about x, so the
+    world's y is the floor's -y and the quaternion is Rz(-yaw)·Rx(180°).
+    """
+    mm = MM_PER_PX / 1000
+    if optical:
+        return (f"{stamp:.6f} {x * mm:.12g} {-y * mm:.12g} 0.3 "
+                f"{math.cos(-yaw / 2):.15g} {math.sin(-yaw / 2):.15g} 0 0")
+    return f"{stamp:.6f} {x * mm:.12g} {y * mm:.12g} 0.1 0 0 {math.sin(yaw / 2):.15g} {math.cos(yaw / 2):.15g}"
+
+
+@pytest.mark.parametrize("optical", [False, True], ids=["z-down world", "optical camera in a z-up world"])
+def test_tum_trajectory_with_an_image_list_imports_by_time(tmp_path, floor_map, capsys, optical):
     (tmp_path / "rgb").mkdir()
     names, times, lines = [], [], ["# timestamp tx ty tz qx qy qz qw"]
     for k, (x, y, yaw) in enumerate(PLANTED + [(250.0, 250.0, 0.0)]):
@@ -95,19 +109,34 @@ def test_tum_trajectory_with_an_image_list_imports_by_time(tmp_path, floor_map, 
         stamp = 1700000000.0 + 0.1 * k
         times.append(f"{stamp:.6f}")
         if k < len(PLANTED):       # the last image has no pose near its time
-            mm = MM_PER_PX / 1000
-            lines.append(f"{stamp + 0.004:.6f} {x * mm:.12g} {y * mm:.12g} 0.1 0 0 "
-                         f"{math.sin(yaw / 2):.15g} {math.cos(yaw / 2):.15g}")
-    lines.append("1700000009.0 0 0 0 0 0 0 1")
+            lines.append(_tum_line(stamp + 0.004, x, y, yaw, optical))
+    lines.append(_tum_line(1700000009.0, 0, 0, 0, optical))
     (tmp_path / "image_names.txt").write_text("\n".join(names) + "\n")
     (tmp_path / "times.txt").write_text("\n".join(times) + "\n")
     (tmp_path / "groundtruth.txt").write_text("\n".join(lines) + "\n")
     out = tmp_path / "tum.mcap"
     assert main(["import", "tum", str(tmp_path), "--mm-per-px", str(MM_PER_PX), "--out", str(out), "--quiet"]) == 0
-    assert "skipped 1 image(s) without a trajectory pose" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "skipped 1 image(s) without a trajectory pose" in err
+    assert ("rolled 180°" in err) == optical
     session = read_session(out)
     _check_poses(session, PLANTED, floor_map)
     assert session.frames[1].stamp_ns == 1_700_000_000_100_000_000
+    assert session.meta["source"]["y_mirrored"] == optical and session.meta["path"] == "free"
+
+
+def test_tum_refuses_a_camera_that_does_not_look_down_and_a_mixed_file(tmp_path):
+    from groundmap.datasets import UserError
+    from groundmap.datasets.tum import read_tum
+
+    tilted = tmp_path / "tilted.txt"   # 45° pitch
+    tilted.write_text(f"1.0 0 0 0 0 {math.sin(math.pi / 8):.12g} 0 {math.cos(math.pi / 8):.12g}\n")
+    with pytest.raises(UserError, match="tilted.txt:1: the camera is tilted 45°"):
+        read_tum(tilted)
+    mixed = tmp_path / "mixed.txt"
+    mixed.write_text("1.0 0 0 0 0 0 0 1\n2.0 0 0 0 1 0 0 0\n")
+    with pytest.raises(UserError, match="mixed.txt:2: .*at line 1"):
+        read_tum(mixed)
 
 
 @pytest.mark.parametrize("content, why", [

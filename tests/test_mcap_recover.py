@@ -44,7 +44,8 @@ def test_recover_keeps_every_intact_frame_and_makes_a_sound_file(tmp_path, capsy
         np.testing.assert_array_equal(frame.image, by_stamp[frame.stamp_ns].image)
         want = by_stamp[frame.stamp_ns].pose
         assert (frame.pose.x_m, frame.pose.y_m, frame.pose.yaw) == pytest.approx((want.x_m, want.y_m, want.yaw))
-    assert fixed.meta["plan"] == session.meta["plan"] and fixed.mm_per_px == 1.25
+    # frames lost inside columns: the grid no longer fits, so the copy is a free path a map builds from
+    assert "plan" not in fixed.meta and fixed.meta["path"] == "free" and fixed.mm_per_px == 1.25
     assert main(["doctor", str(tmp_path / "fixed.mcap")]) == 0
 
 
