@@ -74,7 +74,7 @@ def plot_precision_recall(trials: pd.DataFrame, crop: str, path: Path,
     ax.set_ylabel("precision: right / answers kept (%)")
     ax.set_xlim(0, 101)
     ax.set_ylim(0, 101)
-    ax.set_title(f"{title} (copies left out), crop {crop}; swept over chance, then score; "
+    ax.set_title(f"{title} (copies left out), crop {crop}\nevery answer swept by chance, then score; "
                  "dots: the method's own decision", fontsize=8)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
