@@ -145,7 +145,9 @@ def recover(source, out) -> RecoverResult:
     schemas, channels, header = _definitions(source)
     result = RecoverResult(source, out)
     with atomic_path(out) as tmp, open(tmp, "wb") as f, McapScan(source) as scan:
-        writer = Writer(f, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)
+        images = any(s.name in _IMAGE_SCHEMAS for s in schemas.values())   # JPEG/PNG: zstd gains nothing
+        writer = Writer(f, chunk_size=DEFAULT_CHUNK_SIZE,
+                        compression=CompressionType.NONE if images else CompressionType.ZSTD)
         writer.start(profile=header.profile if header else "", library=header.library if header else "")
         new_schema: dict[int, int] = {0: 0}
         new_channel: dict[int, int] = {}

@@ -102,6 +102,18 @@ class Ros2Encoder:
             pose=self._PoseWithCovariance(pose=self.pose(pose), covariance=full.reshape(-1)))
         return self.serialize(msg, ros_messages.POSE_WITH_COVARIANCE_STAMPED)
 
+    def tf_message(self, stamp_ns: int, transforms) -> bytes:
+        """A ``tf2_msgs/msg/TFMessage`` of ``(parent, child, (x, y, z), (qx, qy, qz, qw))`` transforms."""
+        types = self._store.types
+        vector, transform = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Transform"]
+        stamped = types["geometry_msgs/msg/TransformStamped"]
+        items = [stamped(header=self.header(stamp_ns, parent), child_frame_id=child,
+                         transform=transform(translation=vector(x=float(t[0]), y=float(t[1]), z=float(t[2])),
+                                             rotation=self._Quaternion(x=float(q[0]), y=float(q[1]),
+                                                                       z=float(q[2]), w=float(q[3]))))
+                 for parent, child, t, q in transforms]
+        return self.serialize(types[ros_messages.TF_MESSAGE](transforms=items), ros_messages.TF_MESSAGE)
+
     def pose_array(self, stamp_ns: int, poses: list[Pose], frame_id: str) -> bytes:
         msg = self._PoseArray(header=self.header(stamp_ns, frame_id), poses=[self.pose(p) for p in poses])
         return self.serialize(msg, ros_messages.POSE_ARRAY)

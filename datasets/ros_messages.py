@@ -31,6 +31,9 @@ _DEPENDENCIES = {
     "geometry_msgs/PoseWithCovariance": "geometry_msgs/Pose pose\nfloat64[36] covariance\n",
     "geometry_msgs/Twist": "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n",
     "geometry_msgs/TwistWithCovariance": "geometry_msgs/Twist twist\nfloat64[36] covariance\n",
+    "geometry_msgs/Transform": "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n",
+    "geometry_msgs/TransformStamped": ("std_msgs/Header header\nstring child_frame_id\n"
+                                       "geometry_msgs/Transform transform\n"),
     "foxglove_msgs/Point2": "float64 x\nfloat64 y\n",
     "foxglove_msgs/Color": "float64 r\nfloat64 g\nfloat64 b\nfloat64 a\n",
     "foxglove_msgs/CircleAnnotation": (
@@ -62,6 +65,8 @@ POSE_WITH_COVARIANCE_STAMPED = "geometry_msgs/msg/PoseWithCovarianceStamped"
 #: Several poses in one frame (a tracker's hypotheses); Foxglove's 3D panel draws them as arrows.
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 ODOMETRY = "nav_msgs/msg/Odometry"
+#: Transforms between frames; on ``/tf_static`` (latched) the frames that do not move.
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 #: Foxglove's drawing on an image (its Image panel overlays it): circles, lines and labels in
 #: image pixels whose origin is the top-left CORNER of the top-left pixel.
 IMAGE_ANNOTATIONS = "foxglove_msgs/msg/ImageAnnotations"
@@ -95,6 +100,10 @@ DEFINITIONS: dict[str, str] = {
         ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/PoseWithCovariance",
          "geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion",
          "geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist", "geometry_msgs/Vector3"]),
+    TF_MESSAGE: _definition(
+        "geometry_msgs/TransformStamped[] transforms\n",
+        ["geometry_msgs/TransformStamped", "std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Transform",
+         "geometry_msgs/Vector3", "geometry_msgs/Quaternion"]),
     IMAGE_ANNOTATIONS: _definition(
         "foxglove_msgs/CircleAnnotation[] circles\nfoxglove_msgs/PointsAnnotation[] points\n"
         "foxglove_msgs/TextAnnotation[] texts\n",

@@ -438,3 +438,47 @@ def test_poses_with_covariance_and_pose_arrays_decode_with_mcap_ros2(tmp_path):
     assert full[np.ix_((0, 1, 5), (0, 1, 5))] == pytest.approx(covariance)
     name, hyp = decoded["/hyp"]
     assert name == ros_messages.POSE_ARRAY and [p.position.y for p in hyp.poses] == [0.2, 0.4]
+
+
+def test_image_chunks_are_stored_uncompressed_and_every_channel_offers_its_qos(tmp_path):
+    """JPEG frames are not zstd-compressed again; each channel says its QoS as rosbag2 does."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2.metadata import parse_qos
+
+    out = write_session(planted_session(6), tmp_path / "s.mcap")
+    with open(out, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {""}
+    for channel in summary.channels.values():
+        (qos,) = parse_qos(channel.metadata["offered_qos_profiles"])
+        assert qos.durability.name == "VOLATILE" and qos.reliability.name == "RELIABLE"
+
+
+def test_static_transforms_are_a_latched_tf_message_of_a_camera_looking_down(tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2.metadata import parse_qos
+
+    from groundmap.datasets.frames import camera_tf_chain
+
+    with Ros2Writer(tmp_path / "t.mcap", role="track", mm_per_px=1.25) as writer:
+        writer.add_static_transforms(T0, camera_tf_chain(height_m=0.33, start=Pose(0.5, 0.2, 0.3)))
+    with AnyReader([tmp_path / "t.mcap"]) as reader:
+        (connection,) = [c for c in reader.connections if c.topic == "/tf_static"]
+        assert connection.msgtype == ros_messages.TF_MESSAGE
+        (_, _, raw), = list(reader.messages([connection]))
+        msg = reader.deserialize(raw, connection.msgtype)
+    chain = [(t.header.frame_id, t.child_frame_id) for t in msg.transforms]
+    assert chain == [("floor", "odom"), ("odom", "base_link"), ("base_link", "camera")]
+    base = msg.transforms[1].transform
+    assert (base.translation.x, base.translation.y) == pytest.approx((0.5, 0.2))
+    assert 2 * math.atan2(base.rotation.z, base.rotation.w) == pytest.approx(0.3)
+    camera = msg.transforms[2].transform
+    q = camera.rotation
+    optical_z = 1 - 2 * (q.x * q.x + q.y * q.y)      # the camera's view axis in base_link: straight down
+    assert camera.translation.z == pytest.approx(0.33) and optical_z == pytest.approx(-1.0)
+    with open(tmp_path / "t.mcap", "rb") as f:
+        from mcap.reader import make_reader
+
+        channels = make_reader(f).get_summary().channels.values()
+    (qos,) = parse_qos(next(c for c in channels if c.topic == "/tf_static").metadata["offered_qos_profiles"])
+    assert qos.durability.name == "TRANSIENT_LOCAL"

@@ -59,7 +59,7 @@ def test_recovered_file_passes_pymcap_cli_doctor(tmp_path):
     done = subprocess.run([str(exe), "doctor", str(tmp_path / "fixed.mcap")], capture_output=True, text=True,
                           timeout=60)
     assert done.returncode == 0, done.stdout
-    assert re.search(r"\b0\s+errors", done.stdout), done.stdout
+    assert re.search(r"\b0\s+errors|passed MCAP doctor checks", done.stdout), done.stdout
 
 
 def test_recover_refuses_to_overwrite(tmp_path, capsys):

@@ -50,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hard", action="store_true",
                         help="also write hard.mcap: the queries' places under the hard set's nuisances "
                              "(docs/synthetic-data.md)")
-    parser.add_argument("--seed", type=non_negative_int, default=0, help="seeds the floor and every session (default 0)")
+    parser.add_argument("--seed", type=non_negative_int, default=0,
+                        help="seeds the floor and every session (default 0)")
     parser.add_argument("--query-rotation-deg", type=non_negative, default=1.0, metavar="DEG",
                         help="standard deviation of the queries' yaw in degrees (default 1)")
     parser.add_argument("--query-scale-pct", type=non_negative, default=1.0, metavar="PCT",

@@ -127,7 +127,8 @@ def write_drive(drive: Drive, floor: Floor, path, *, role: str = "survey", camer
     pending = next(frames, None)
     with atomic_path(path) as tmp:
         with Ros2Writer(tmp, role=role, mm_per_px=camera.mm_per_px, image_format=image_format,
-                        jpeg_quality=jpeg_quality, meta=drive_meta(drive, floor, camera, seed, light)) as writer:
+                        compression="none", jpeg_quality=jpeg_quality,
+                        meta=drive_meta(drive, floor, camera, seed, light)) as writer:
             for tick, stamp in enumerate(drive.stamps_ns):
                 odometry = Pose(*map(float, drive.odometry[tick]))
                 writer.add_odometry(ODOMETRY_TOPIC, int(stamp), odometry, speed_m_s=float(drive.twist[tick, 0]),
