@@ -26,19 +26,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from groundmap.datasets.atomic import atomic_path  # noqa: E402
-
 from . import thesis  # noqa: E402
 from .crops import FULL  # noqa: E402
+from .figure_file import save_figure  # noqa: E402
 from .matrix import QUERIES  # noqa: E402
 
 MAX_MAP_PX = 800
-
-
-def _save(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
-    plt.close(fig)
 
 
 def _full_on_map(trials: pd.DataFrame) -> pd.DataFrame:
@@ -70,7 +63,7 @@ def plot_map(gray: np.ndarray, rows: pd.DataFrame, title: str, path: Path) -> No
     ax.set_title(title, fontsize=9)
     ax.legend(loc="lower right", fontsize=7)
     ax.set_axis_off()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_error_cdf(trials: pd.DataFrame, tolerance_mm: float, path: Path) -> None:
@@ -93,7 +86,7 @@ def plot_error_cdf(trials: pd.DataFrame, tolerance_mm: float, path: Path) -> Non
     axes[0][0].set_ylabel("share of queries")
     axes[0][-1].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_table_5_1(summary: dict, path: Path) -> None:
@@ -118,7 +111,7 @@ def plot_table_5_1(summary: dict, path: Path) -> None:
     ax.set_title(f"Table 5.1: all {summary['counts']['queries']} queries")
     ax.legend(fontsize=7, ncols=len(crops) + 2, loc="upper center")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def write_figures(folder: Path, trials: pd.DataFrame, summary: dict, maps: dict[str, Path]) -> list[Path]:

@@ -28,8 +28,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from .figure_file import save_figure  # noqa: E402
 from .matrix import OFFMAP_SET  # noqa: E402
-from .plots import _save  # noqa: E402
 
 
 def answer_order(rows: pd.DataFrame) -> np.ndarray:
@@ -78,7 +78,7 @@ def plot_precision_recall(trials: pd.DataFrame, crop: str, path: Path,
                  "dots: the method's own decision", fontsize=8)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def pareto_front(points: np.ndarray) -> np.ndarray:
@@ -113,7 +113,7 @@ def plot_accuracy_vs_ms(trials: pd.DataFrame, path: Path) -> None:
     ax.set_title("Accuracy against time: a point per crop, lines join each method's Pareto front", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_floor(floor: str, truth_picture: np.ndarray | None, frames: dict[str, np.ndarray], path: Path) -> None:
@@ -132,4 +132,4 @@ def plot_floor(floor: str, truth_picture: np.ndarray | None, frames: dict[str, n
         ax.set_title(name, fontsize=7)
         ax.set_axis_off()
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
