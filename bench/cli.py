@@ -38,6 +38,10 @@ def register(subparsers) -> None:
     p.add_argument("--parts", type=names, metavar="P,...",
                    help="any of full,top,middle,bottom; full runs the crops (default: all four)")
     p.add_argument("--mm-per-px", type=positive, metavar="X", help="scale of sessions that do not record it")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", dest="settings",
+                   help="a config variant: set FIELD of every method of the run that has it (repeatable; VALUE "
+                        "as in a matrix file: 24, 0.5, true, [1, 2], 'text'); its rows are labelled "
+                        "method[FIELD=VALUE]")
     p.add_argument("--tolerance-mm", type=positive, metavar="MM",
                    help="a location is correct within this map-relative distance (default: the matrix's 10)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
@@ -69,9 +73,9 @@ def suite_command(args) -> int:
     if clashing:
         raise UserError(f"{', '.join(clashing)}: not with --suite (the suite file names its floors and sets)")
     suite = load_suite(args.suite)
-    suite = with_suite_overrides(suite, with_overrides(suite.matrix, methods=args.methods, crops=args.crops,
-                                                       tolerance_mm=args.tolerance_mm, datasets=args.datasets,
-                                                       mm_per_px=args.mm_per_px))
+    matrix = with_overrides(suite.matrix, methods=args.methods, crops=args.crops, tolerance_mm=args.tolerance_mm,
+                            datasets=args.datasets, mm_per_px=args.mm_per_px)
+    suite = with_suite_overrides(suite, with_settings(matrix, args.settings))
     out = args.out or Path("results/suite")
     summary = run_suite(suite, out, workers=args.workers, scheduler=args.scheduler, force=args.force,
                         progress=not args.quiet, figures=not args.no_figures)
@@ -79,6 +83,58 @@ def suite_command(args) -> int:
     print(f"suite: {len(summary['floors'])} floors x {len(summary['methods'])} methods{failed} -> "
           f"{out}/leaderboard.md, summary.json, <floor>/tables.md", file=sys.stderr)
     return 0
+
+
+def _setting(item: str) -> tuple[str, object]:
+    """``FIELD=VALUE`` with VALUE read as a TOML value, as a matrix file's ``config`` table reads it."""
+    import tomllib
+
+    key, sep, text = item.partition("=")
+    key, text = key.strip(), text.strip()
+    if not sep or not key or not text:
+        raise UserError(f"--set {item!r}: write FIELD=VALUE, e.g. --set stop_search_px=24")
+    try:
+        return key, tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return key, text          # a bare word is text, as on `map build --set`
+
+
+def with_settings(matrix, settings: list[str]):
+    """The matrix with ``--set FIELD=VALUE`` applied to every method that has FIELD, each typed by the
+    field (:func:`methods.config.typed_value`) and labelled ``label[FIELD=VALUE]``.
+
+    Raises
+    ------
+    UserError
+        A FIELD no method of the run has, or a VALUE of the wrong type.
+    """
+    import dataclasses
+    import json
+    from dataclasses import replace
+
+    from groundmap import methods
+    from groundmap.methods.config import typed_value
+
+    if not settings:
+        return matrix
+    pairs = [_setting(item) for item in settings]
+    specs, used = [], set()
+    for spec in matrix.methods:
+        fields = {f.name: f for f in dataclasses.fields(methods.get(spec.method).Config)}
+        try:
+            mine = {key: typed_value(fields[key], value) for key, value in pairs if key in fields}
+        except UserError as exc:
+            raise UserError(f"--set {exc}") from None
+        used |= set(mine)
+        if mine:
+            label = spec.label + "[" + ",".join(f"{k}={v}" for k, v in mine.items()) + "]"
+            spec = replace(spec, label=label, config=json.dumps({**spec.config_dict(), **mine}, sort_keys=True))
+        specs.append(spec)
+    unused = [key for key, _ in pairs if key not in used]
+    if unused:
+        raise UserError(f"--set {unused[0]}: no method of this run ({', '.join(m.label for m in matrix.methods)}) "
+                        f"has a config field {unused[0]!r}; see `groundmap methods`")
+    return replace(matrix, methods=tuple(specs))
 
 
 def check_offmap_set(offmap: Path, surveys: list[Path], mm_per_px: float | None = None) -> None:
@@ -123,6 +179,7 @@ def bench_command(args) -> int:
                             parts=args.parts, tolerance_mm=args.tolerance_mm, datasets=args.datasets,
                             survey=args.survey, queries=args.queries, offmap=args.offmap,
                             mm_per_px=args.mm_per_px)
+    matrix = with_settings(matrix, args.settings)
     if args.offmap is not None:
         surveys = [Path(d.survey) for d in matrix.datasets if Path(d.survey).exists()]
         check_offmap_set(args.offmap, surveys, args.mm_per_px)

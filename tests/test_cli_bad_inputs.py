@@ -65,6 +65,11 @@ CASES = [
     ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --tolerance-mm nan --out {d}/run", "'nan'"),
     ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --tolerance-mm 0 --out {d}/run", "'0' must be"),
     ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --mm-per-px -1 --out {d}/run", "'-1' must be"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --methods i20_ratio --set nope=1 --out {d}/run",
+     "--set nope: no method of this run (i20_ratio) has a config field 'nope'"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --methods i20_ratio --set sigma1=abc --out {d}/run",
+     "--set sigma1='abc': need a finite number"),
+    ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --set sigma1 --out {d}/run", "write FIELD=VALUE"),
     # options that do not fit together: refused, never ignored
     ("record synthetic --out {d}/new --tracking-seconds 5", "--tracking-seconds: the tracking drive"),
     ("record synthetic --out {d}/new --hard --path serpentine", "--hard: the hard query set"),

@@ -96,3 +96,17 @@ def test_a_pose_less_query_list_and_a_tab_import(tiny, tmp_path):
                  "--out", str(tmp_path / "d.mcap"), "--quiet"]) == 0
     pose = read_session(tmp_path / "d.mcap").frames[0].pose
     assert (pose.x_m, pose.y_m) == pytest.approx(((8 + 159.5) * 1.25e-3, (4 + 119.5) * 1.25e-3))
+
+
+def test_bench_set_runs_a_labelled_config_variant(tiny, tmp_path):
+    """``bench --set sigma1=1.5``: the rows say the variant, and its map was built with it."""
+    import pandas as pd
+
+    folder, survey = tiny
+    out = tmp_path / "run"
+    assert main(["bench", "--survey", str(survey), "--queries", str(folder / "data" / "queries.mcap"),
+                 "--methods", "i20_ratio,log", "--set", "sigma1=1.5", "--crops", "120x160", "--parts", "full",
+                 "--out", str(out), "--no-figures", "--workers", "1", "--quiet"]) == 0
+    assert set(pd.read_csv(out / "trials.csv")["method"]) == {"i20_ratio[sigma1=1.5]", "log"}
+    configs = {GroundMap.load(path).method: GroundMap.load(path).config for path in (out / "maps").glob("*.gmap")}
+    assert configs["i20_ratio"]["sigma1"] == 1.5 and "sigma1" not in configs["log"]
