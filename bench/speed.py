@@ -30,6 +30,7 @@ from .machine import PeakMemory, machine
 from .matrix import load_matrix
 from .speed_crops import TRACKING_RADIUS_PX, exhaustive_twin, measure_crop, sample_indices, timed
 from .speed_replay import track_throughput
+from .speed_tracking import hypothesis_tracking_speed
 from .speed_targets import check_targets
 from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
 
@@ -125,6 +126,8 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
                 if track and position == 0:
                     bar.set_postfix_str(f"{method.name}: track")
                     track_report = track_throughput(method, gmap, survey, queries)
+                    track_report["hypotheses"] = hypothesis_tracking_speed(method, gmap, survey_path, survey,
+                                                                           progress=progress)
                     bar.update(1)
                 del gmap
                 method_peak = round(memory.peak_mb(), 1)

@@ -13,8 +13,8 @@ from groundmap.datasets.synthetic.camera import Camera
 from groundmap.datasets.synthetic.drive_queries import Coverage, free_offmap_poses, free_query_poses
 from groundmap.datasets.synthetic.drive_sessions import (default_area, drive_floor, drive_session,
                                                          true_pose_session, write_drive)
-from groundmap.datasets.synthetic.drives import (OdometryErrors, integrate_odometry, random_walk_drive,
-                                                 serpentine_drive, tracking_drive)
+from groundmap.datasets.synthetic.drives import OdometryErrors, integrate_odometry, random_walk_drive, serpentine_drive
+from groundmap.datasets.synthetic.tracking_drive import tracking_drive
 from groundmap.datasets.synthetic.geometry import view_corners
 
 CAMERA = Camera()
@@ -88,7 +88,7 @@ def test_random_walk_loops_and_takes_frames_at_every_heading():
         assert (corners.max(axis=0) <= np.array(AREA[2:]) + 1e-9).all()
 
 
-def test_tracking_drive_has_a_stop_a_turn_and_a_kidnap_the_odometry_does_not_see():
+def test_tracking_drive_stops_turns_hurries_leaves_the_map_and_is_kidnapped():
     drive = tracking_drive(AREA, duration_s=125.0, seed=5)
     assert (drive.stamps_ns[-1] - drive.stamps_ns[0]) / 1e9 >= 120.0
     assert np.diff(drive.stamps_ns) == pytest.approx(1e9 / 30, abs=1)
@@ -105,6 +105,17 @@ def test_tracking_drive_has_a_stop_a_turn_and_a_kidnap_the_odometry_does_not_see
     assert math.hypot(*(true[k, :2] - true[k - 1, :2])) >= 1.0
     assert math.hypot(*(odo[k, :2] - odo[k - 1, :2])) < 0.02
     assert (np.diff(drive.stamps_ns[drive.frames])[k - 1]) / 1e9 >= 2.0
+    # a fast stretch at 0.5 m/s
+    fast = events["fast"]
+    moved = np.hypot(*np.diff(true[fast["first_frame"]:fast["last_frame"] + 1, :2], axis=0).T) * 30
+    assert np.median(moved) == pytest.approx(0.5, rel=0.05)
+    # an excursion off the mapped area and back: only its frames have views outside the area
+    outside = [not ((c := view_corners(CAMERA, Pose(*p))).min(axis=0) >= AREA[:2]).all()
+               or not (c.max(axis=0) <= AREA[2:]).all() for p in true]
+    (first, last), = drive.meta["off_map_frames"]
+    assert np.flatnonzero(outside).tolist() == list(range(first, last + 1))
+    assert events["offmap"]["first_frame"] <= first <= last <= events["offmap"]["last_frame"]
+    assert 1.0 <= (last - first + 1) / 30 <= 5.0
 
 
 def test_a_drive_file_is_a_robots_bag_with_odometry_on_odom(tmp_path):
@@ -188,3 +199,25 @@ def test_the_bench_splits_free_path_queries_on_lane_and_between_lanes():
     assert list(splits) == ["within", "between", "within"]
     walk = Session([], 1.25, "survey", {"path": "random-walk"})
     assert list(query_splits(walk, np.zeros((2, 3)))) == ["within", "within"]
+
+
+def test_a_tracking_drive_is_smeared_by_its_speed_and_shows_no_mapped_floor_off_the_map():
+    from groundmap.datasets.synthetic.tracking_render import motion_smear, off_map_views
+
+    floor, area = drive_floor(plan=SurveyPlan(columns=3, stops=4), seed=4)
+    drive = tracking_drive(area, duration_s=40.0, seed=2)
+    events = {e["kind"]: e for e in drive.meta["events"]}
+    stop, fast = events["stop"], events["fast"]
+    still = motion_smear(drive, int(drive.frames[(stop["first_frame"] + stop["last_frame"]) // 2]), CAMERA)
+    hurried = max(motion_smear(drive, int(t), CAMERA).motion_blur_px
+                  for t in drive.frames[fast["first_frame"]:fast["last_frame"] + 1])
+    # 0.5 m/s over a 4 ms exposure: 2 mm, 1.6 px
+    assert still.motion_blur_px == 0.0 and hurried == pytest.approx(0.5 * 4.0 / 1.25, rel=0.05)
+    views = off_map_views(drive, floor, CAMERA)
+    (first, last), = drive.meta["off_map_frames"]
+    assert sorted(views) == list(range(first, last + 1))
+    x0, y0, x1, y1 = floor.extent_m()
+    for pose, shown in views.values():   # rendered inside the mirrored floor, not the mapped one
+        corners = view_corners(CAMERA, pose)
+        assert (corners.min(axis=0) >= (x0, y0)).all() and (corners.max(axis=0) <= (x1, y1)).all()
+        assert np.array_equal(shown.image, floor.image[:, ::-1])

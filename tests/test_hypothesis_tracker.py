@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from mcap_support import STEP, T0, PlantedFloor
 
 from groundmap import methods
 from groundmap.datasets.session import Frame, Pose, Session
+from groundmap.methods.tracking.hypotheses import MATCH_SIGMA_PX
 from groundmap.methods.tracking.bank import CONFIRM_RATIO, MIN_SUPPORT, HypothesisTracker, crop_shape
 from groundmap.methods.tracking.motion import OdometryMotion, VisualMotion, relative_motion
 from groundmap.methods.tracking.run import run_track
@@ -221,3 +223,56 @@ def test_off_the_map_the_odometry_carries_the_pose_until_the_map_confirms_it_aga
     assert not confident[len(on):len(on) + len(off)].any() and not confident[errors > 1.0].any()
     assert summary.lost == 0 and all(s.mode != "global" for s in steps[len(on):])
     assert confident[len(on) + len(off) + MIN_SUPPORT:].all()
+
+
+class NoisyMatches(AmbiguousCopies):
+    """The method, its windowed answers moved by planted noise of the standard deviation the tracker's
+    filter assumes for a map match."""
+
+    def __init__(self, method, rng):
+        super().__init__(method)
+        self.rng = rng
+
+    def locate(self, gmap, image, **options):
+        found = self.method.locate(gmap, image, **options)
+        if "near" not in options:
+            return found
+        dx, dy = self.rng.normal(0.0, MATCH_SIGMA_PX, 2)
+        return replace(found, x_px=found.x_px + dx, y_px=found.y_px + dy, located=None)
+
+
+def _coverage_drive(floor, gmap, seed: int) -> list[bool]:
+    """Whether the truth lies in the 95 % ellipse of the published covariance, per confident frame of a
+    drive whose odometry and matches are exactly as noisy as the filter says."""
+    rng = np.random.default_rng(seed)
+    (x0, x1), (y0, y1) = floor.x_range, floor.y_range
+    cx, cy, rx, ry = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2 - 4, (y1 - y0) / 2 - 4
+    centres = [(cx + rx * math.sin(k / 12), cy + ry * math.sin(k / 19)) for k in range(240)]
+    frames = floor.path(centres)
+    noise = OdometryMotion.noise
+    odometry, pose = [(frames[0].stamp_ns, frames[0].pose)], frames[0].pose
+    for before, after in zip(frames, frames[1:]):   # each step as wrong as the filter's motion noise says
+        step = relative_motion(before.pose, after.pose)
+        var_t, var_r = noise.variances(step)
+        du, dv = step.du_m + rng.normal(0, math.sqrt(var_t)), step.dv_m + rng.normal(0, math.sqrt(var_t))
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        pose = Pose(pose.x_m + c * du - s * dv, pose.y_m + s * du + c * dv,
+                    pose.yaw + step.dyaw + rng.normal(0, math.sqrt(var_r)))
+        odometry.append((after.stamp_ns, pose))
+    tracker = HypothesisTracker(NoisyMatches(robust_method(), rng), gmap, motion=OdometryMotion(odometry))
+    summary = run_track(frames, tracker, progress=False)
+    inside = []
+    for step, centre in zip(summary.steps, centres):
+        if step.confident:
+            error = np.array([step.estimate.x_px, step.estimate.y_px]) - floor.to_map(gmap, centre)
+            inside.append(bool(error @ np.linalg.solve(step.covariance[:2, :2], error) <= 5.991))
+    return inside
+
+
+def test_the_published_covariance_holds_the_truth_at_its_stated_rate(floor, gmap):
+    """Odometry and matches as noisy as the filter says: the truth lies inside the 95 % ellipse of the
+    covariance in about 95 % of the frames (neither far more, too cautious, nor far fewer, overconfident;
+    the map's own sub-pixel offset from the planted truth makes it a few points fewer)."""
+    inside = sum((_coverage_drive(floor, gmap, seed) for seed in (1, 2, 3)), [])
+    assert len(inside) > 600
+    assert 0.88 <= np.mean(inside) <= 0.99

@@ -26,7 +26,7 @@ ROW_KEYS = {"method", "crop", "queries", "map_build_s", "first_global_ms", "glob
 TRACK_KEYS = {"method", "radius_px", "wide_radius_px", "min_confidence", "min_score_ratio", "frames", "located",
               "tracked", "widened", "global_searches", "fallbacks", "confident", "lost", "seconds", "fps", "track_locate_ms",
               "track_radius_px", "wide_locate_ms", "global_locate_ms", "median_error_mm", "poses_with_truth",
-              "stopped_by", "search_workers", "workers_start_s", "one_process"}
+              "stopped_by", "search_workers", "workers_start_s", "one_process", "hypotheses"}
 REPORT_KEYS = {"machine", "survey", "queries", "repeat", "tolerance_mm", "tracking_radius_px", "results", "track",
                "peak_rss_mb", "peak_total_mb", "builds", "load_average_end", "seconds", "targets"}
 MACHINE_KEYS = {"cpus", "usable_cpus", "cpu_model", "load_average", "platform", "python", "numpy", "scipy", "opencv"}
@@ -66,13 +66,15 @@ def test_speed_json_prints_the_documented_keys(dataset, capsys):
     assert set(report["track"]) == TRACK_KEYS
     assert report["track"]["frames"] == report["track"]["located"] == 8
     assert report["track"]["median_error_mm"] < PlantedFloor.MM_PER_PX
+    assert "not synthetic" in report["track"]["hypotheses"]["skipped"]   # a planted survey names no floor
     # As `groundmap track --workers N` runs: a whole-map search worker per core (the same answers
     # are checked inside), and as its default does, in one process.
     cores = report["machine"]["usable_cpus"]
     assert report["track"]["search_workers"] == (cores if cores > 1 else 0)
     assert cores == 1 or set(report["track"]["one_process"]) == TRACK_KEYS - {"method", "radius_px", "wide_radius_px",
                                                                 "min_confidence", "min_score_ratio",
-                                                                "search_workers", "workers_start_s", "one_process"}
+                                                                "search_workers", "workers_start_s", "one_process",
+                                                                "hypotheses"}
     # No 120x160 row: only the targets that do not need it.
     workers = f" (--workers {cores})" if cores > 1 else ""
     assert [t["target"] for t in report["targets"]] == [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from groundmap.bench.tracking_table import WARM_UP_FRAMES, kidnap_frame, score_run
+from groundmap.bench.tracking_table import kidnap_frame, score_run
 from groundmap.datasets.session import Pose
 from groundmap.methods import Estimate, GroundMap
 from groundmap.methods.tracking.run import TrackSummary
@@ -19,23 +19,31 @@ def planted_map() -> GroundMap:
 
 
 def test_the_figures_count_what_the_tracker_reported():
-    n, kidnap = WARM_UP_FRAMES + 70, WARM_UP_FRAMES + 40
+    n, fix, kidnap, off = 100, 5, 60, (30, 39)
     truth = [Pose(0.001 * k, 0.0, 0.0) for k in range(n)]
     summary = TrackSummary()
     for k in range(n):
-        off = 0.0
-        if kidnap <= k < kidnap + 3:     # three frames 50 mm off, the first of them (wrongly) confident
-            off = 50.0
-        lost = k == kidnap + 3           # then one frame lost
-        estimate = Estimate.not_located() if lost else Estimate(k + off, 0.0, 0.0, 0.99, 0.5, True)
-        confident = not lost and (off == 0.0 or k == kidnap) and not kidnap < k <= kidnap + 5
+        off_by = 50.0 if kidnap <= k < kidnap + 3 else 0.0   # three frames 50 mm off, the first (wrongly) confident
+        lost = k == kidnap + 3 or k < fix                     # lost before the first fix and once after the kidnap
+        confident = not lost and (off_by == 0.0 or k == kidnap) and not kidnap < k <= kidnap + 5
+        confident = confident and not off[0] <= k <= off[1] + 2   # off the map, and two frames to come back
+        estimate = (Estimate.not_located() if lost else
+                    Estimate(k + off_by, 0.0, 0.0, 0.99, 0.5, verdict="located" if confident else "not_found"))
         summary.add(Step(estimate, LOST if lost else TRACK, False, None, 0.002, confident=confident), None)
-    row = score_run(summary, truth, planted_map(), kidnap)
-    assert row["frames"] == n and row["within_10mm_pct"] == round(100 * (n - WARM_UP_FRAMES - 4) / (n - WARM_UP_FRAMES), 2)
+    meta = {"events": [{"kind": "kidnap", "frame": kidnap}], "off_map_frames": [list(off)]}
+    row = score_run(summary, truth, planted_map(), meta)
+    scored = n - fix - (off[1] - off[0] + 1)                  # from the first fix, off-map frames not counted
+    missed = 2 + 6                                            # two frames back on the map, six after the kidnap
+    assert row["frames"] == n and row["first_fix"] == fix and row["off_map_frames"] == 10
+    assert row["within_10mm_pct"] == round(100 * (scored - missed) / scored, 2)
     assert row["confident_errors"] == 1 and row["max_confident_error_mm"] == 50.0
-    assert row["frames_to_recover"] == 6 and row["lost_frames"] == 1 and row["tracker_locate_ms"] == 2.0
+    assert row["frames_to_recover"] == 6 and row["frames_to_recover_off_map"] == 2 and row["lost_frames"] == fix + 1
+    assert [(s["first"], s["last"]) for s in row["missed_spans"]] == [(40, 41), (60, 65)]
+    assert row["missed_spans"][1]["answers"] == {"located": 1, "lost": 1, "not_found": 4}
+    assert "kidnap" in row["missed_spans"][1]["near"] and row["tracker_ms_median"] == 2.0
 
 
 def test_the_kidnap_frame_comes_from_the_drive_events():
-    assert kidnap_frame({"events": [{"kind": "stop", "first_frame": 3}, {"kind": "kidnap", "frame": 812}]}) == 812
+    assert kidnap_frame({"events": [{"kind": "stop", "first_frame": 3, "last_frame": 9},
+                                    {"kind": "kidnap", "frame": 812}]}) == 812
     assert kidnap_frame({}) is None

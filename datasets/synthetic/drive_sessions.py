@@ -26,7 +26,10 @@ from ..session import Frame, Pose, Session
 from .camera import Camera, render_view
 from .drive_picture import drive_picture
 from .drive_queries import Coverage, free_offmap_poses, free_query_poses
-from .drives import Drive, Motion, OdometryErrors, random_walk_drive, serpentine_drive, tracking_drive
+from .drives import Drive, Motion, OdometryErrors, random_walk_drive, serpentine_drive
+from .optics import Optics
+from .tracking_drive import tracking_drive
+from .tracking_render import motion_smear, off_map_views
 from .dataset import dataset_floor, dataset_plan, fitted_floor
 from .floors import Floor
 from .geometry import Box, survey_footprint
@@ -74,10 +77,16 @@ def day_light(area: Box, *, seed: int, stream: int, lighting: LightingModel = Li
 def drive_frames(drive: Drive, floor: Floor, *, camera: Camera, light: DayLight,
                  rng: np.random.Generator) -> Iterator[tuple[int, Frame]]:
     """``(tick, frame)`` for every picture of the drive, rendered at the true pose; the frame's
-    pose is the odometry."""
+    pose is the odometry. A tracking drive's pictures are smeared by the motion during the exposure,
+    and those whose view leaves the mapped area show floor the map does not hold
+    (:func:`.tracking_render.off_map_view`)."""
+    tracking = drive.meta.get("path") == "tracking"
+    off_map = off_map_views(drive, floor, camera) if tracking else {}
     for index, tick in enumerate(drive.frames):
         true = Pose(*map(float, drive.true_poses[tick]))
-        image = render_view(floor, true, camera=camera, lighting=light, rng=rng)
+        optics = motion_smear(drive, int(tick), camera) if tracking else Optics()
+        where, shown = off_map.get(index, (true, floor))
+        image = render_view(shown, where, camera=camera, lighting=light, rng=rng, optics=optics)
         yield int(tick), Frame(index, int(drive.stamps_ns[tick]), image, Pose(*map(float, drive.odometry[tick])))
 
 
@@ -257,11 +266,27 @@ def record_drive_dataset(out_dir, drive: Drive, floor: Floor, *, camera: Camera 
 def make_tracking_drive(area: Box, *, seed: int = 0, duration_s: float = 130.0, rate_hz: float = 30.0,
                         camera: Camera = Camera(), motion: Motion = Motion(),
                         errors: OdometryErrors = OdometryErrors()) -> Drive:
-    """The tracking drive of a dataset: :func:`.drives.tracking_drive` on the tracking day."""
+    """The tracking drive of a dataset: :func:`.tracking_drive.tracking_drive` on the tracking day."""
     return tracking_drive(area, camera=camera, duration_s=duration_s, rate_hz=rate_hz, motion=motion,
                           errors=errors, seed=seed, first_stamp_ns=_TRACK_START_NS)
 
 
+def record_tracking_drive(path, *, floor: str = "parquet", plan: SurveyPlan | None = None,
+                          floor_size_mm: float | None = None, seed: int = 0, duration_s: float = 60.0,
+                          image_format: str = "jpeg", jpeg_quality: int = 90,
+                          progress: bool = True) -> tuple[pathlib.Path, Drive]:
+    """Record the tracking drive alone (role ``queries``) over the floor and area of the grid dataset
+    of the same ``floor``, ``plan``, ``floor_size_mm`` and ``seed``: the drive a map of that dataset is
+    tracked on."""
+    from tqdm import tqdm
+
+    truth, area = drive_floor(floor, plan=plan, floor_size_mm=floor_size_mm, seed=seed)
+    drive = make_tracking_drive(area, seed=seed, duration_s=duration_s)
+    with tqdm(total=len(drive.frames), unit="frame", desc="tracking drive", file=sys.stderr, leave=False,
+              disable=not progress) as bar:
+        written = write_drive(drive, truth, path, role="queries", seed=seed, stream=_TRACK_DAY,
+                              image_format=image_format, jpeg_quality=jpeg_quality, progress=bar.update)
+    return written, drive
 
 
 def record_drive(out_dir, *, path: str = "serpentine", floor: str = "parquet", seed: int = 0,

@@ -15,8 +15,9 @@ Three drives:
   alternate lanes, frames at a chosen overlap;
 - :func:`random_walk_drive` — random waypoints over the area: a path that
   crosses itself (loops), frames at any heading;
-- :func:`tracking_drive` — a camera at 30 Hz for two minutes or more, with
-  a stop, a turn on the spot and one kidnap (lifted and put down elsewhere).
+- :func:`.tracking_drive.tracking_drive` — a camera at 30 Hz, with a stop,
+  a turn on the spot, a fast stretch, an excursion off the mapped area and
+  one kidnap (lifted and put down elsewhere).
 
 Rendering and writing them is :mod:`.drive_sessions`.
 """
@@ -195,8 +196,9 @@ class _Robot:
         self.anchor = (self.x, self.y)
         self._tick()
 
-    def drive_to(self, target: Point, *, segment: int = -1) -> None:
-        """Drive from the last waypoint to ``target`` by pure pursuit, the heading wandering."""
+    def drive_to(self, target: Point, *, segment: int = -1, speed_m_s: float | None = None) -> None:
+        """Drive from the last waypoint to ``target`` by pure pursuit, the heading wandering (at
+        ``speed_m_s``, default the motion's speed)."""
         ax, ay = self.anchor
         length = math.hypot(target[0] - ax, target[1] - ay)
         self.anchor = target
@@ -211,7 +213,7 @@ class _Robot:
 
         if abs(float(_wrap(course() - self.yaw))) > math.radians(TURN_ON_SPOT_DEG):
             self.turn_to(course())
-        step = self.motion.speed_m_s * self.dt
+        step = (speed_m_s or self.motion.speed_m_s) * self.dt
         while (self.x - ax) * dx + (self.y - ay) * dy < length - 1e-9:
             self._step_wander()
             turned = float(_wrap(course() - self.yaw))
@@ -431,63 +433,3 @@ def random_walk_drive(area: Box, *, camera: Camera = Camera(), length_m: float =
     frames = _distance_frames(odometry[0], ticks, (1.0 - overlap) * camera.footprint_mm[0] / 1000.0)
     return _finish(robot, np.array(frames), errors, rng, first_stamp_ns, odometry,
                    {"path": "random-walk", "overlap": overlap, "waypoints": [list(p) for p in waypoints]})
-
-
-def tracking_drive(area: Box, *, camera: Camera = Camera(), duration_s: float = 130.0, rate_hz: float = 30.0,
-                   motion: Motion = Motion(), errors: OdometryErrors = OdometryErrors(), seed: int = 0,
-                   first_stamp_ns: int = 0, stop_s: float = 3.0, turn_deg: float = 360.0,
-                   lift_s: float = 2.0) -> Drive:
-    """A camera at ``rate_hz`` on a robot wandering the area: one stop, one turn on the spot, one kidnap.
-
-    The drive is cut in four: wander, stop for ``stop_s``, wander, turn on
-    the spot by ``turn_deg``, wander, lifted for ``lift_s`` and put down at
-    least 1 m away at a random heading (odometry does not see it), wander
-    until ``duration_s``. Every tick on the floor is a frame. (In an area too small for that,
-    waypoints and the put-down are as far apart as it allows.)
-
-    Returns
-    -------
-    Drive
-        ``meta["path"] = "tracking"``; ``meta["events"]`` lists ``stop``,
-        ``turn`` and ``kidnap`` with their first and last frame numbers
-        (``kidnap``: the first frame after the put-down, and where from/to).
-    """
-    if duration_s < 4 * (stop_s + lift_s):
-        raise UserError(f"tracking drive of {duration_s} s: too short for its stop and kidnap")
-    motion = Motion(**{**asdict(motion), "rate_hz": rate_hz})
-    rng = np.random.default_rng([seed, 13])
-    inner = _inner_box(area, camera)
-    start = _random_point(rng, inner)
-    robot = _Robot((*start, float(rng.uniform(-math.pi, math.pi))), motion, rng)
-    events, spans = [], []
-
-    def wander_until(seconds: float) -> None:
-        while len(robot.poses) * robot.dt < seconds:
-            robot.drive_to(_random_point(rng, inner, robot.anchor, min_distance=_hop_m(inner, 0.3)))
-
-    def mark(kind: str, action, **extra) -> None:
-        first_tick = len(robot.poses)
-        action()
-        spans.append((kind, first_tick, len(robot.poses) - 1, extra))
-
-    quarter = duration_s / 4
-    wander_until(quarter)
-    mark("stop", lambda: robot.wait(stop_s))
-    wander_until(2 * quarter)
-    mark("turn", lambda: robot.turn_by(math.radians(turn_deg)), degrees=turn_deg)
-    wander_until(3 * quarter)
-    before = (robot.x, robot.y, robot.yaw)
-    where = _random_point(rng, inner, (robot.x, robot.y), min_distance=_hop_m(inner, 1.0))
-    after = (*where, float(rng.uniform(-math.pi, math.pi)))
-    mark("kidnap", lambda: robot.lift_to(after, lift_s), origin=list(before), to=list(after))
-    wander_until(duration_s)
-    lifted = np.array(robot.lifted)
-    frames = np.flatnonzero(~lifted)
-    frame_of_tick = np.cumsum(~lifted) - 1
-    for kind, first_tick, last_tick, extra in spans:
-        if kind == "kidnap":
-            events.append({"kind": kind, "frame": int(frame_of_tick[last_tick]), **extra})
-        else:
-            events.append({"kind": kind, "first_frame": int(frame_of_tick[first_tick]),
-                           "last_frame": int(frame_of_tick[last_tick]), **extra})
-    return _finish(robot, frames, errors, rng, first_stamp_ns, None, {"path": "tracking", "events": events})

@@ -54,11 +54,40 @@ def map_to_floor(gmap: GroundMap, x_px: float, y_px: float, yaw: float) -> Pose:
     return Pose(x_m, y_m, yaw + math.atan2(m[1, 0], m[0, 0]))
 
 
-def floor_covariance(gmap: GroundMap, covariance: np.ndarray) -> np.ndarray:
-    """A covariance of ``(x_px, y_px, yaw)`` carried to floor metres by the map's floor transform."""
+def floor_covariance(gmap: GroundMap, covariance: np.ndarray, at: tuple[float, float] | None = None) -> np.ndarray:
+    """A covariance of ``(x_px, y_px, yaw)`` carried to floor metres by the map's floor transform, plus
+    the uncertainty of that transform at map pixel ``at`` (:func:`map_frame_variance`): the tracker
+    knows where the robot is on the map; where the map lies on the floor is known only as well as the
+    survey's recorded poses placed it."""
     jac = np.eye(3)
     jac[:2, :2] = gmap.floor_transform()[:, :2]
-    return jac @ np.asarray(covariance, float) @ jac.T
+    out = jac @ np.asarray(covariance, float) @ jac.T
+    if at is not None:
+        out[:2, :2] += np.eye(2) * map_frame_variance(gmap, at)
+    return out
+
+
+def map_frame_variance(gmap: GroundMap, at: tuple[float, float]) -> float:
+    """Variance (m², per axis) of the floor position the map's floor transform gives map pixel ``at``.
+
+    The transform is a similarity fitted to the survey frames' placements and recorded poses; as for
+    a line fit, its error at a place is the residuals' variance times ``1/n + d²/Σd_i²`` (``d`` the
+    distance from the frames' centroid), with the four parameters of a similarity taken out.
+    """
+    key = "map_frame_variance"
+    if key not in gmap.cache:
+        m = gmap.floor_transform()
+        placed = gmap.placements[:, :2]
+        fitted = placed @ m[:, :2].T + m[:, 2]
+        residuals = np.asarray(gmap.frame_poses)[:, :2] - fitted
+        n = len(placed)
+        sigma2 = float((residuals ** 2).sum()) / max(2 * n - 4, 1)
+        centroid = placed.mean(axis=0)
+        spread = float(((placed - centroid) ** 2).sum())
+        gmap.cache[key] = (sigma2, n, centroid, spread)
+    sigma2, n, centroid, spread = gmap.cache[key]
+    d2 = float(((np.asarray(at, float) - centroid) ** 2).sum())
+    return sigma2 * (1.0 / n + (d2 / spread if spread > 0 else 0.0))
 
 
 def map_png(gmap: GroundMap) -> np.ndarray:
@@ -121,7 +150,8 @@ class TrackWriter(Ros2Writer):
             self.add_pose(POSE_TOPIC, stamp_ns, pose, frame_id=FLOOR_FRAME_ID)
             if step.covariance is not None:
                 self.add_pose_with_covariance(POSE_COV_TOPIC, stamp_ns, pose,
-                                              floor_covariance(self.gmap, step.covariance),
+                                              floor_covariance(self.gmap, step.covariance,
+                                                               at=(estimate.x_px, estimate.y_px)),
                                               frame_id=FLOOR_FRAME_ID)
             self.add_pose(POSE_PX_TOPIC, stamp_ns, Pose(estimate.x_px, estimate.y_px, estimate.yaw),
                           frame_id=MAP_FRAME_ID)
