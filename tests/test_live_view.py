@@ -136,20 +136,22 @@ def test_a_client_that_disconnects_logs_no_error_and_a_second_viewer_duplicates_
     with LiveView(port=0) as view:
         view.broadcast_time(10)
         view.publish(TOPIC, ros_messages.POSE_WITH_COVARIANCE_STAMPED, 10, _pose(10, 1.0))
-        with foxglove_client(view.url) as first_ws, foxglove_client(view.url) as second_ws:
-            first, second = FoxgloveClient(first_ws), FoxgloveClient(second_ws)
+        with foxglove_client(view.url) as first_ws:
+            first = FoxgloveClient(first_ws)
             first.wait_for_topics(TOPIC)
             first.subscribe(TOPIC, 1)
             assert first.next_time() == 10   # the clock, to a client that joins after it was set
-            second.wait_for_topics(TOPIC)
-            second.subscribe(TOPIC, 7)
-            assert second.next_time() == 10   # its subscription is in place
-            view.broadcast_time(11)
-            view.publish(TOPIC, ros_messages.POSE_WITH_COVARIANCE_STAMPED, 11, _pose(11, 2.0))
-            # the first viewer saw each pose once; the second, which joined a watched channel, the new one
-            assert first.stamps(1, until=11) == [10, 11]
-            assert second.stamps(7, until=11) == [11]
-            assert view.watchers(TOPIC) == 2
+            with foxglove_client(view.url) as second_ws:   # (connected now: the first's clock was not for it)
+                second = FoxgloveClient(second_ws)
+                second.wait_for_topics(TOPIC)
+                second.subscribe(TOPIC, 7)
+                assert second.next_time() == 10   # its subscription is in place
+                view.broadcast_time(11)
+                view.publish(TOPIC, ros_messages.POSE_WITH_COVARIANCE_STAMPED, 11, _pose(11, 2.0))
+                # the first viewer saw each pose once; the second, which joined a watched channel, the new one
+                assert first.stamps(1, until=11) == [10, 11]
+                assert second.stamps(7, until=11) == [11]
+                assert view.watchers(TOPIC) == 2
         # both gone: a viewer that comes now is the channel's only one and gets the last pose at once
         _wait_for(lambda: view.watchers(TOPIC) == 0,
                   "the server to see both clients leave")
