@@ -102,6 +102,7 @@ def test_tracking_drive_stops_turns_hurries_leaves_the_map_and_is_kidnapped():
     assert abs(turned[-1] - turned[0]) == pytest.approx(2 * math.pi, abs=0.1)
     assert np.ptp(true[turn["first_frame"]:turn["last_frame"] + 1, :2], axis=0).max() < 1e-12
     k = events["kidnap"]["frame"]
+    assert len(true) - k >= 125 * 30 / 6 - 1   # a sixth of the drive left after the put-down
     assert math.hypot(*(true[k, :2] - true[k - 1, :2])) >= 1.0
     assert math.hypot(*(odo[k, :2] - odo[k - 1, :2])) < 0.02
     assert (np.diff(drive.stamps_ns[drive.frames])[k - 1]) / 1e9 >= 2.0
@@ -216,8 +217,11 @@ def test_a_tracking_drive_is_smeared_by_its_speed_and_shows_no_mapped_floor_off_
     views = off_map_views(drive, floor, CAMERA)
     (first, last), = drive.meta["off_map_frames"]
     assert sorted(views) == list(range(first, last + 1))
-    x0, y0, x1, y1 = floor.extent_m()
-    for pose, shown in views.values():   # rendered inside the mirrored floor, not the mapped one
+    for k, (pose, shown) in views.items():   # at its true pose, on the floor extended by its mirror image
+        assert pose == Pose(*drive.true_poses[drive.frames[k]])
+        x0, y0, x1, y1 = shown.extent_m()
         corners = view_corners(CAMERA, pose)
         assert (corners.min(axis=0) >= (x0, y0)).all() and (corners.max(axis=0) <= (x1, y1)).all()
-        assert np.array_equal(shown.image, floor.image[:, ::-1])
+    col, row = shown.to_pixel(*floor.extent_m()[:2])
+    assert np.array_equal(shown.image[int(np.ceil(row)):int(np.ceil(row)) + floor.image.shape[0],
+                                      int(np.ceil(col)):int(np.ceil(col)) + floor.image.shape[1]], floor.image)

@@ -54,7 +54,8 @@ def tracking_drive(area: Box, *, camera: Camera = Camera(), duration_s: float = 
     edge of the area until the view's centre is ``offmap_beyond_m`` beyond
     it and back (``offmap_beyond_m`` 0: no excursion), wander, lifted for
     ``lift_s`` and put down at least 1 m away at a random heading (odometry
-    does not see it), wander until ``duration_s``. Every tick on the floor
+    does not see it), wander until ``duration_s`` (and at least a sixth of it
+    after the put-down, when the events ran late). Every tick on the floor
     is a frame. (In an area too small for that, waypoints and the put-down
     are as far apart as it allows.)
 
@@ -108,7 +109,7 @@ def tracking_drive(area: Box, *, camera: Camera = Camera(), duration_s: float = 
     where = _random_point(rng, inner, (robot.x, robot.y), min_distance=_hop_m(inner, 1.0))
     after = (*where, float(rng.uniform(-math.pi, math.pi)))
     mark("kidnap", lambda: robot.lift_to(after, lift_s), origin=list(before), to=list(after))
-    wander_until(duration_s)
+    wander_until(max(duration_s, len(robot.poses) * robot.dt + sixth))   # a sixth after the kidnap, however late
     return _tracking_finish(robot, spans, area, camera, errors, rng, first_stamp_ns)
 
 

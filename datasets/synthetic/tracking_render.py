@@ -3,9 +3,9 @@
 A robot driving at 0.5 m/s under room light smears its picture over the
 exposure (:data:`EXPOSURE_S`); a robot that leaves the mapped area sees floor
 the map does not hold. Beyond a simulated floor there is no floor to render,
-so such a view shows the same floor mirrored (same texture statistics, never
-in the map of a floor without mirror symmetry), moved so that the excursion
-lies inside it.
+so the floor is extended by its own mirror image at its edges (same texture
+statistics, never in the map of a floor without mirror symmetry), and a view
+that crosses the edge shows both.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from ..session import Pose
 from .camera import Camera
 from .drives import Drive
 from .floors import Floor
-from .geometry import shrink
 from .optics import Optics
 
 #: Exposure of a ground camera under room light (1/250 s): at 0.5 m/s the floor moves 2 mm, 1.6 px at
@@ -42,23 +41,28 @@ def motion_smear(drive: Drive, tick: int, camera: Camera) -> Optics:
 
 
 def off_map_views(drive: Drive, floor: Floor, camera: Camera) -> dict[int, tuple[Pose, Floor]]:
-    """For each frame whose view leaves the mapped area (``meta["off_map_frames"]``), where it is shown
-    and on what: the mirrored floor, each excursion moved so that its farthest point is the floor's
-    centre (views that would still reach beyond it are held at its edge)."""
+    """For each frame whose view leaves the mapped area (``meta["off_map_frames"]``), its true pose on the
+    floor extended beyond its edges by its own mirror image (:func:`extended_floor`): the part of the
+    view over the mapped floor shows it, the rest shows floor the map does not hold."""
     spans = drive.meta.get("off_map_frames", [])
     if not spans:
         return {}
-    beyond = replace(floor, image=np.ascontiguousarray(floor.image[:, ::-1]), layout=None)
+    poses = [drive.true_poses[drive.frames[k]] for first, last in spans for k in range(first, last + 1)]
     x0, y0, x1, y1 = floor.extent_m()
-    half = math.hypot(*camera.footprint_mm) / 2000.0 + 0.002
-    lo_x, lo_y, hi_x, hi_y = shrink((x0, y0, x1, y1), half, half)
-    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    half = math.hypot(*camera.footprint_mm) / 2000.0
+    reach = max(max(x0 - p[0], p[0] - x1, y0 - p[1], p[1] - y1) for p in poses) + half + 0.01
+    wider = extended_floor(floor, max(reach, 0.0))
     views = {}
     for first, last in spans:
-        poses = drive.true_poses[drive.frames[first:last + 1]]
-        outward = np.hypot(*(poses[:, :2] - centre).T)
-        shift = centre - poses[int(np.argmax(outward)), :2]
-        for k, pose in enumerate(poses):
-            x, y = np.clip(pose[:2] + shift, (lo_x, lo_y), (hi_x, hi_y))
-            views[first + k] = (Pose(float(x), float(y), float(pose[2])), beyond)
+        for k in range(first, last + 1):
+            views[k] = (Pose(*map(float, drive.true_poses[drive.frames[k]])), wider)
     return views
+
+
+def extended_floor(floor: Floor, margin_m: float) -> Floor:
+    """``floor`` with ``margin_m`` more on every side, filled by the floor mirrored at its edges (the same
+    texture statistics; a mirrored patch is no turned or shifted copy of any patch of the map)."""
+    pad = int(math.ceil(margin_m * 1000.0 / floor.mm_per_px))
+    image = np.pad(floor.image, ((pad, pad), (pad, pad), (0, 0)), mode="symmetric")
+    shift = pad * floor.mm_per_px / 1000.0
+    return replace(floor, image=image, x0_m=floor.x0_m - shift, y0_m=floor.y0_m - shift, layout=None)

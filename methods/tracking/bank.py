@@ -204,8 +204,9 @@ class HypothesisTracker:
         return found.located or (found.score > 0 and found.score >= CONFIRM_RATIO * h.best_score)
 
     def _on_map(self, h: Hypothesis, shape) -> bool:
-        """Whether the view of ``h`` lies on the map (a window search there can confirm or refute it)."""
-        half = max(shape) / 2
+        """Whether the crop of ``h`` lies on the map at any turn (a window search there can confirm or
+        refute it)."""
+        half = math.hypot(*shape) / 2
         height, width = self.gmap.gray.shape[:2]
         return half <= h.x <= width - 1 - half and half <= h.y <= height - 1 - half
 
