@@ -33,7 +33,8 @@ def planted(method="mine", rows=None) -> pd.DataFrame:
         "dataset": "demo", "method": method, "set": s, "crop": "120x160", "part": "full",
         "split": "offmap" if s == "offmap" else "within", "query": q, "verdict": v, "located": v == "located",
         "error_mm": e, "floor_error_mm": e, "candidate_error_mm": c, "candidates": 2 if v == "ambiguous" else 1,
-        "score": sc, "chance": ch, "confidence": 0.0, "locate_ms": 1.0, "build_s": 1.0} for s, q, v, e, c, sc, ch in rows])
+        "score": sc, "chance": ch, "confidence": 0.0, "locate_ms": 1.0, "build_s": 1.0}
+        for s, q, v, e, c, sc, ch in rows])
     for column in RAW_COLUMNS:
         if column not in frame:
             frame[column] = 0.0
