@@ -28,7 +28,7 @@ def register(subparsers) -> None:
                     "frames/s of `groundmap track` with the first method over the queries replayed as a "
                     "serpentine path; peak memory (ru_maxrss, worker processes included); the machine "
                     "(CPU model, cores, load); and "
-                    "issue 6's targets read against it. See docs/performance.md.")
+                    "the speed targets read against it. See docs/performance.md.")
     s.add_argument("--survey", type=Path, default=None, metavar="SESSION",
                    help=f"survey session, {SESSION_HELP} (default: the bench's data/default/, recorded when missing)")
     s.add_argument("--queries", type=Path, default=None, metavar="SESSION",
@@ -126,7 +126,7 @@ def format_speed(report: dict) -> str:
                   f"{report['peak_total_mb']:.0f} MB with its worker processes (resident memory summed every "
                   f"{MEMORY_SAMPLE_S * 1000:g} ms); total {report['seconds']:.0f} s"]
     if report["targets"]:
-        lines += ["", "targets (issues 6 and 16):"]
+        lines += ["", "targets:"]
         lines += [f"- {t['target']}: {t['measured']} (target {t['limit']}): {'met' if t['met'] else 'NOT met'}"
                   for t in report["targets"]]
     return "\n".join(lines)

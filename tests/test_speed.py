@@ -91,7 +91,7 @@ def test_speed_text_report_and_refusals(dataset, capsys):
     text = capsys.readouterr().out
     assert text.startswith("| method | crop |") and f"| {METHOD} | 60x80 |" in text
     assert "track (" not in text and f"machine: {cpu_model()}, " in text
-    assert "targets (issues 6 and 16):\n- map build s: " in text
+    assert "targets:\n- map build s: " in text
     assert main(["speed", "--queries", str(dataset / "queries.mcap")]) == 2
     assert "--queries needs --survey" in capsys.readouterr().err
     assert main(["speed", "--survey", str(dataset / "nowhere" / "survey.mcap"), "--quiet"]) == 2
