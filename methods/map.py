@@ -3,8 +3,8 @@
 Format version 2 (this one writes it) is a zip of a zarr v3 group: the
 feature and gray mosaics in tiles (:mod:`methods.tiles`), the placements,
 poses and extras as whole arrays, the header as the group's attributes.
-A map larger than :data:`LAZY_BYTES` is read lazily, tile by tile; a
-smaller one whole, as before. Version 1 files (a zip of ``.npy`` arrays and
+A map larger than :data:`LAZY_BYTES` is built into tiles and read lazily,
+tile by tile; a smaller one whole, as before. Version 1 files (a zip of ``.npy`` arrays and
 ``header.json``) still load; ``groundmap map convert OLD NEW`` rewrites one
 as version 2.
 """
@@ -22,16 +22,14 @@ import numpy as np
 from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
 
-from .tiles import TiledArray, open_store, write_store
+from .tiles import LAZY_BYTES, TiledArray, open_store, tiling, write_store
 
 FORMAT = "groundmap-map"
 FORMAT_VERSION = 2
 #: Versions :meth:`GroundMap.load` reads (1: ``.npy`` arrays and ``header.json`` in a zip).
 READABLE_VERSIONS = (1, 2)
 
-#: Maps whose feature mosaic is larger than this (bytes) are read lazily, in tiles; smaller ones
-#: whole (the default 2040×2122 map's features are 35 MB; a 10 m × 10 m floor's 0.5 GB).
-LAZY_BYTES = 128 * 2 ** 20
+__all__ = ["FORMAT", "FORMAT_VERSION", "LAZY_BYTES", "GroundMap", "fit_similarity"]
 
 
 def fit_similarity(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -135,10 +133,12 @@ class GroundMap:
             write_store(tmp, json.loads(json.dumps(header)), {"features": self.features, "gray": self.gray}, whole)
 
     @classmethod
-    def load(cls, path: str | Path, *, lazy_bytes: int = LAZY_BYTES) -> "GroundMap":
+    def load(cls, path: str | Path, *, lazy_bytes: float | None = None) -> "GroundMap":
         """Read a map written by :meth:`save` (or a version 1 file); a foreign, truncated or newer
-        file is a UserError. Features larger than ``lazy_bytes`` stay on disk, read tile by tile."""
+        file is a UserError. Features larger than ``lazy_bytes`` (default: :func:`methods.tiles.tiling`'s,
+        :data:`LAZY_BYTES`) stay on disk, read tile by tile."""
         path = Path(path)
+        lazy_bytes = tiling().lazy_bytes if lazy_bytes is None else lazy_bytes
         try:
             with zipfile.ZipFile(path) as zf:
                 names = set(zf.namelist())

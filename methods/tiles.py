@@ -23,8 +23,14 @@ index format.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import os
+import tempfile
 import threading
+import weakref
 from collections import OrderedDict
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -34,6 +40,49 @@ TILE_PX = 512
 
 #: Default bound of the decoded tiles a process keeps (bytes): ~128 feature tiles, 1/2 m² of floor.
 CACHE_BYTES = 256 * 2 ** 20
+
+#: Maps whose feature mosaic is larger than this (bytes) are built and read in tiles; smaller ones
+#: whole (the default 2040×2122 map's features are 35 MB; a 10 m × 10 m floor's 0.5 GB).
+LAZY_BYTES = 128 * 2 ** 20
+
+
+@dataclass(frozen=True)
+class Tiling:
+    """How maps are tiled: the tile side, and above what feature size a map lives in tiles.
+
+    Attributes
+    ----------
+    tile_px : int
+        Side of a tile, in files written and in mosaics composed tile by tile.
+    lazy_bytes : float
+        Feature mosaics larger than this are composed into a tiled file while
+        built and read lazily when loaded; smaller ones are held whole.
+    """
+
+    tile_px: int = TILE_PX
+    lazy_bytes: float = LAZY_BYTES
+
+
+_TILING: contextvars.ContextVar[Tiling] = contextvars.ContextVar("tiling", default=Tiling())
+
+
+def tiling() -> Tiling:
+    """The tiling in force (:func:`map_tiling`), else the defaults."""
+    return _TILING.get()
+
+
+@contextlib.contextmanager
+def map_tiling(*, tile_px: int | None = None, lazy_bytes: float | None = None):
+    """Build, save and load maps with another tile side or size bound inside the block (e.g. a small
+    map in tiles of 64 px, ``lazy_bytes=0``, to see a large map's code paths on it)."""
+    changes = {k: v for k, v in (("tile_px", tile_px), ("lazy_bytes", lazy_bytes)) if v is not None}
+    if "tile_px" in changes and not (isinstance(tile_px, int) and tile_px >= 16):
+        raise ValueError(f"tile_px={tile_px!r}: need a whole number of at least 16")
+    token = _TILING.set(replace(_TILING.get(), **changes))
+    try:
+        yield
+    finally:
+        _TILING.reset(token)
 
 
 class TileCache:
@@ -104,6 +153,7 @@ class TiledArray:
         self.dtype = np.dtype(array.dtype)
         self.tile = tuple(int(n) for n in array.chunks)
         self.ndim = 2
+        self.scratch = None       # a build's scratch file is kept while this array is (TileCanvas)
 
     @property
     def nbytes(self) -> int:
@@ -122,13 +172,16 @@ class TiledArray:
 
         return self.cache.get((self.name, ty, tx), read)
 
-    def region(self, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
-        """``array[y0:y1, x0:x1]`` (clipped to the array) assembled from its tiles."""
+    def region(self, y0: int, y1: int, x0: int, x1: int, *, cached: bool = True) -> np.ndarray:
+        """``array[y0:y1, x0:x1]`` (clipped to the array) assembled from its tiles (``cached=False``:
+        read straight from the store, the cache left as it is: a copy of the whole array)."""
         y0, x0 = max(y0, 0), max(x0, 0)
         y1, x1 = min(y1, self.shape[0]), min(x1, self.shape[1])
         out = np.empty((max(y1 - y0, 0), max(x1 - x0, 0)), self.dtype)
         if out.size == 0:
             return out
+        if not cached:
+            return np.asarray(self._array[y0:y1, x0:x1])
         th, tw = self.tile
         for ty in range(y0 // th, (y1 - 1) // th + 1):
             for tx in range(x0 // tw, (x1 - 1) // tw + 1):
@@ -161,10 +214,25 @@ class TiledArray:
         (ys, xs) = parts
         if ys.step < 0 or xs.step < 0:
             return np.asarray(self)[key]
-        out = self.region(ys.start, max(ys.stop, ys.start), xs.start, max(xs.stop, xs.start))
-        out = out[::ys.step, ::xs.step]
+        if ys.step == xs.step == 1:
+            out = self.region(ys.start, max(ys.stop, ys.start), xs.start, max(xs.stop, xs.start))
+        else:
+            out = self._strided(np.arange(ys.start, ys.stop, ys.step), np.arange(xs.start, xs.stop, xs.step))
         if squeeze[0] or squeeze[1]:
             out = out[0 if squeeze[0] else slice(None), 0 if squeeze[1] else slice(None)]
+        return out
+
+    def _strided(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """``array[rows][:, cols]`` for increasing rows and columns, read tile by tile (a strided look at
+        a large map holds its tiles one at a time, not the region they span)."""
+        out = np.empty((len(rows), len(cols)), self.dtype)
+        th, tw = self.tile
+        for ty in np.unique(rows // th):
+            r = np.flatnonzero(rows // th == ty)
+            for tx in np.unique(cols // tw):
+                c = np.flatnonzero(cols // tw == tx)
+                tile = self.read_tile(int(ty), int(tx))
+                out[np.ix_(r, c)] = tile[np.ix_(rows[r] - ty * th, cols[c] - tx * tw)]
         return out
 
     def __array__(self, dtype=None, copy=None):
@@ -178,23 +246,34 @@ class TiledArray:
         return f"TiledArray({self.name!r}, shape={self.shape}, dtype={self.dtype}, tile={self.tile})"
 
 
-def write_store(path, attributes: dict, tiled: dict, whole: dict, *, tile_px: int = TILE_PX) -> None:
+def write_store(path, attributes: dict, tiled: dict, whole: dict, *, tile_px: int | None = None) -> None:
     """Write a zarr v3 group into the zip file ``path``: ``tiled`` 2-D arrays in tiles, ``whole`` in one chunk.
 
     ``attributes`` (JSON) become the group's attributes. The zip is stored
-    uncompressed, so that every chunk is read by one seek.
+    uncompressed, so that every chunk is read by one seek. A
+    :class:`TiledArray` is copied tile by tile (a large map is never held
+    whole); ``tile_px`` defaults to :func:`tiling`'s.
     """
     import zarr
     from zarr.storage import ZipStore
 
+    tile_px = tile_px or tiling().tile_px
     store = ZipStore(path, mode="w")
     try:
         group = zarr.open_group(store, mode="w", attributes=attributes)
         for name, values in tiled.items():
-            values = np.asarray(values)
+            if not isinstance(values, TiledArray):
+                values = np.asarray(values)
             array = group.create_array(name, shape=values.shape, dtype=values.dtype,
                                        chunks=(tile_px, tile_px), compressors=None, fill_value=0)
-            array[...] = values
+            if isinstance(values, TiledArray):
+                for y in range(0, values.shape[0], tile_px):
+                    for x in range(0, values.shape[1], tile_px):
+                        block = values.region(y, y + tile_px, x, x + tile_px, cached=False)
+                        if block.any():
+                            array[y:y + block.shape[0], x:x + block.shape[1]] = block
+            else:
+                array[...] = values
         for name, values in whole.items():
             values = np.ascontiguousarray(values)
             chunks = tuple(max(n, 1) for n in values.shape)
@@ -204,6 +283,67 @@ def write_store(path, attributes: dict, tiled: dict, whole: dict, *, tile_px: in
                 array[...] = values
     finally:
         store.close()
+
+
+class TileCanvas:
+    """2-D arrays a map build writes tile by tile: in memory for a small map, else in a scratch file.
+
+    The build composes the mosaic one tile at a time (:mod:`methods.mosaic.compose_tiles`) and
+    hands each tile to :meth:`write`; :meth:`finish` returns the arrays, whole (ndarray) when the
+    first array's size is at most :func:`tiling`'s ``lazy_bytes``, else :class:`TiledArray` on a
+    zarr zip in the temporary folder, removed once no array of it is left.
+
+    Parameters
+    ----------
+    shape : (int, int)
+        ``(height, width)`` of every array.
+    dtypes : dict of str to dtype
+        The arrays' names and dtypes; the first decides where they live.
+    """
+
+    def __init__(self, shape: tuple[int, int], dtypes: dict):
+        self.shape, self.tile_px = tuple(int(n) for n in shape), tiling().tile_px
+        first = np.dtype(next(iter(dtypes.values())))
+        self.in_memory = self.shape[0] * self.shape[1] * first.itemsize <= tiling().lazy_bytes
+        if self.in_memory:
+            self._arrays = {name: np.zeros(self.shape, dtype) for name, dtype in dtypes.items()}
+            return
+        import zarr
+        from zarr.storage import ZipStore
+
+        handle, self.path = tempfile.mkstemp(prefix="groundmap-map-", suffix=".zarr.zip")
+        os.close(handle)
+        self._store = ZipStore(self.path, mode="w")
+        group = zarr.open_group(self._store, mode="w")
+        self._arrays = {name: group.create_array(name, shape=self.shape, dtype=dtype, compressors=None,
+                                                 chunks=(self.tile_px, self.tile_px), fill_value=0)
+                        for name, dtype in dtypes.items()}
+
+    def write(self, name: str, y0: int, x0: int, tile: np.ndarray) -> None:
+        """Put ``tile`` at ``(y0, x0)`` of array ``name`` (in a file: one whole tile, written once)."""
+        self._arrays[name][y0:y0 + tile.shape[0], x0:x0 + tile.shape[1]] = tile
+
+    def finish(self) -> dict:
+        """The arrays: ndarrays in memory, or :class:`TiledArray` sharing one cache."""
+        if self.in_memory:
+            return self._arrays
+        self._store.close()
+        _, arrays, cache = open_store(self.path)
+        out = {name: TiledArray(arrays[name], cache, name, self.path) for name in self._arrays}
+        scratch = _Scratch()
+        weakref.finalize(scratch, _remove, self.path)
+        for array in out.values():
+            array.scratch = scratch           # the file lives as long as one of its arrays
+        return out
+
+
+class _Scratch:
+    """Kept by the arrays of a scratch file; when the last is gone, the file is removed."""
+
+
+def _remove(path: str) -> None:
+    with contextlib.suppress(OSError):
+        os.unlink(path)
 
 
 def open_store(path, *, cache: TileCache | None = None):

@@ -9,7 +9,7 @@ import pytest
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan
 from groundmap.datasets.session import Frame, Session
-from groundmap.methods.core.features import i20_ratio
+from groundmap.methods.core.features import i20_ratio, to_gray
 from groundmap.methods.mosaic.global_mosaic import mosaic_global, save_pair_graph
 from groundmap.methods.mosaic.pair_registration import register_pair
 from groundmap.methods.mosaic.pose_graph import solve_placements
@@ -53,19 +53,17 @@ def _error(placements, truth):
 @pytest.fixture(scope="module")
 def built():
     survey, truth = _survey()
-    feats = []  # in survey order: mosaic_global computes each frame's features once, in order
-
-    def features(gray):
-        feats.append(i20_ratio(gray))
-        return feats[-1]
+    # the bad pair's frames told by their features (a frame's features are computed when needed,
+    # maybe more than once: equal arrays, not the same object)
+    bad = [i20_ratio(to_gray(survey.frames[k].image)) for k in BAD]
 
     def register(feat_a, feat_b, nominal, search_px, **kw):
         match = register_pair(feat_a, feat_b, nominal, search_px, **kw)
-        if feat_a is feats[BAD[0]] and feat_b is feats[BAD[1]]:
+        if np.array_equal(feat_a, bad[0]) and np.array_equal(feat_b, bad[1]):
             return dataclasses.replace(match, dx=match.dx + BAD_ERROR[0], dy=match.dy + BAD_ERROR[1])
         return match
 
-    result = mosaic_global(survey, features, null_samples=150, register=register)
+    result = mosaic_global(survey, i20_ratio, null_samples=150, register=register)
     return survey, truth, result
 
 

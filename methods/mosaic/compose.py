@@ -93,7 +93,7 @@ def _warp(image: np.ndarray, m: np.ndarray, shape: tuple[int, int], interpolatio
     return cv2.warpAffine(image, m, shape[::-1], flags=interpolation)
 
 
-def _frame_roi(m: np.ndarray, frame_size: tuple[int, int], shape: tuple[int, int]):
+def frame_roi(m: np.ndarray, frame_size: tuple[int, int], shape: tuple[int, int]):
     """Canvas slices covering a warped frame (one pixel of margin) and the warp relative to them."""
     h, w = frame_size
     corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]], float) @ m[:, :2].T + m[:, 2]
@@ -105,6 +105,91 @@ def _frame_roi(m: np.ndarray, frame_size: tuple[int, int], shape: tuple[int, int
     m_roi = m.copy()
     m_roi[:, 2] -= (x0, y0)
     return (slice(y0, y1), slice(x0, x1)), m_roi
+
+
+@dataclass
+class WarpedFrame:
+    """One frame's layers warped onto its box of the canvas, ready to be added.
+
+    Attributes
+    ----------
+    roi : (slice, slice)
+        The canvas rows and columns the frame covers (one pixel of margin).
+    layers : list of ndarray
+        Each layer warped into ``roi``: times ``weight`` (feather), or as is
+        (juxtapose).
+    weight : ndarray
+        float32 weight of each pixel of ``roi`` (juxtapose: 0 or 1).
+    """
+
+    roi: tuple[slice, slice]
+    layers: list
+    weight: np.ndarray
+
+
+def warp_frame(layers: list[np.ndarray], placement: np.ndarray, shape: tuple[int, int], *, mode: str,
+               weight: np.ndarray | None = None, dtypes: list | None = None) -> WarpedFrame | None:
+    """A frame's layers (same size) warped to its placement on a canvas of ``shape``; None when off it.
+
+    ``weight`` is the frame's own weight (default: :func:`_feather_weight` for
+    ``feather``, ones for ``juxtapose``); ``dtypes`` the canvas's dtype of each
+    layer (default: its own).
+    """
+    frame_size = layers[0].shape[:2]
+    if weight is None:
+        weight = _feather_weight(frame_size) if mode == "feather" else np.ones(frame_size, np.float32)
+    m = frame_transform(placement, frame_size)
+    exact = abs(placement[2]) < 1e-9 and np.allclose(m[:, 2], np.round(m[:, 2]))
+    interp = cv2.INTER_NEAREST if exact else cv2.INTER_LINEAR
+    # Warp into the frame's bounding box only: the cost stays per frame, not per canvas.
+    roi, m_roi = frame_roi(m, frame_size, shape)
+    if roi is None:
+        return None
+    roi_shape = (roi[0].stop - roi[0].start, roi[1].stop - roi[1].start)
+    warped_weight = cv2.warpAffine(weight, m_roi, roi_shape[::-1], flags=interp)
+    out = []
+    for layer, dtype in zip(layers, dtypes or [layer.dtype for layer in layers]):
+        warped = _warp(layer.astype(dtype, copy=False), m_roi, roi_shape, interp)
+        out.append(warped * warped_weight if mode == "feather" else warped)
+    if mode == "juxtapose":
+        warped_weight = (warped_weight > 0.5).astype(np.float32)
+    return WarpedFrame(roi, out, warped_weight)
+
+
+def add_frame(canvases: list[np.ndarray], weight_sum: np.ndarray, frame: WarpedFrame, *, mode: str,
+              origin: tuple[int, int] = (0, 0)) -> None:
+    """Add a warped frame to canvases whose pixel (0, 0) is canvas pixel ``origin`` (y, x): the part
+    of the frame's box that lies on them (feather: summed; juxtapose: the frame replaces what was there)."""
+    (ys, xs), (oy, ox) = frame.roi, origin
+    h, w = weight_sum.shape
+    y0, y1 = max(ys.start - oy, 0), min(ys.stop - oy, h)
+    x0, x1 = max(xs.start - ox, 0), min(xs.stop - ox, w)
+    if y1 <= y0 or x1 <= x0:
+        return
+    cut = (slice(y0 + oy - ys.start, y1 + oy - ys.start), slice(x0 + ox - xs.start, x1 + ox - xs.start))
+    here = (slice(y0, y1), slice(x0, x1))
+    if mode == "juxtapose":
+        inside = frame.weight[cut] > 0
+        for canvas, layer in zip(canvases, frame.layers):
+            canvas[here][inside] = layer[cut][inside]
+        weight_sum[here][inside] = 1.0
+    else:
+        for canvas, layer in zip(canvases, frame.layers):
+            canvas[here] += layer[cut]
+        weight_sum[here] += frame.weight[cut]
+
+
+def finish_feather(canvases: list[np.ndarray], weight_sum: np.ndarray) -> None:
+    """Divide feathered sums by their summed weights, where any frame covers the canvas."""
+    covered = weight_sum > 0
+    for canvas in canvases:
+        canvas[covered] /= weight_sum[covered]
+
+
+def check_mode(mode: str) -> None:
+    """A ValueError unless ``mode`` is a compose mode."""
+    if mode not in ("juxtapose", "feather"):
+        raise ValueError(f"compose mode must be 'juxtapose' or 'feather', not {mode!r}")
 
 
 def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, int], *,
@@ -134,38 +219,24 @@ def compose(images: list[np.ndarray], placements: np.ndarray, shape: tuple[int, 
         The canvas, dtype of the images; 0 where no frame covers it.
     coverage : ndarray
         float32 canvas of summed weights (juxtapose: 1 where covered).
+
+    See Also
+    --------
+    methods.mosaic.compose_tiles.compose_tiles : the same canvas, tile by tile.
     """
-    if mode not in ("juxtapose", "feather"):
-        raise ValueError(f"compose mode must be 'juxtapose' or 'feather', not {mode!r}")
+    check_mode(mode)
     dtype = np.complex64 if any(np.iscomplexobj(im) for im in images) else np.float32
     acc = np.zeros(shape, dtype)
     weight_sum = np.zeros(shape, np.float32)
-    frame_size = images[0].shape[:2]
-    base_weight = _feather_weight(frame_size) if mode == "feather" else np.ones(frame_size, np.float32)
     for k, (image, placement) in enumerate(zip(images, placements)):
         if np.isnan(placement[0]):
             continue
-        frame_weight = base_weight if weights is None else weights[k]
-        m = frame_transform(placement, frame_size)
-        exact = abs(placement[2]) < 1e-9 and np.allclose(m[:, 2], np.round(m[:, 2]))
-        interp = cv2.INTER_NEAREST if exact else cv2.INTER_LINEAR
-        # Warp into the frame's bounding box only: the cost stays per frame, not per canvas.
-        roi, m_roi = _frame_roi(m, frame_size, shape)
-        if roi is None:
-            continue
-        roi_shape = (roi[0].stop - roi[0].start, roi[1].stop - roi[1].start)
-        weight = cv2.warpAffine(frame_weight, m_roi, roi_shape[::-1], flags=interp)
-        warped = _warp(image.astype(dtype, copy=False), m_roi, roi_shape, interp)
-        if mode == "juxtapose":
-            inside = weight > 0.5
-            acc[roi][inside] = warped[inside]
-            weight_sum[roi][inside] = 1.0
-        else:
-            acc[roi] += warped * weight
-            weight_sum[roi] += weight
+        frame = warp_frame([image], placement, shape, mode=mode, weight=None if weights is None else weights[k],
+                           dtypes=[dtype])
+        if frame is not None:
+            add_frame([acc], weight_sum, frame, mode=mode)
     if mode == "feather":
-        covered = weight_sum > 0
-        acc[covered] /= weight_sum[covered]
+        finish_feather([acc], weight_sum)
     return acc, weight_sum
 
 

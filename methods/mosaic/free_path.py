@@ -32,7 +32,6 @@ from typing import Callable
 
 import cv2
 import numpy as np
-from tqdm import tqdm
 
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Session
@@ -40,9 +39,12 @@ from groundmap.datasets.session import Session
 from groundmap.methods.core.features import to_gray
 from groundmap.methods.locate.calibration import calibrate
 
-from .compose import MosaicResult, compose, feather_weights, shift_to_canvas
+from .compose import MosaicResult, feather_weights, shift_to_canvas
+from .compose_tiles import compose_map
+from .frame_stream import Prepared, PreparedFrames, register_streamed
 from .pair_registration import register_pair
 from .pose_graph import solve_placements
+from .survey_pairs import Pair, pairs_within
 
 FeatureFn = Callable[[np.ndarray], np.ndarray]
 
@@ -97,30 +99,26 @@ def free_pairs(centres: np.ndarray, yaws: np.ndarray, frame_size: tuple[int, int
     list of :class:`.global_mosaic.Pair`
         ``kind`` ``"path"`` for successive frames, ``"loop"`` for the others.
     """
-    from .global_mosaic import Pair
-
     area = float(frame_size[0] * frame_size[1])
     corners = [footprint(c, y, frame_size) for c, y in zip(centres, yaws)]
     reach = math.hypot(*frame_size)
     travelled = path_lengths(centres)
     pairs = []
-    for a in range(len(centres)):
-        near = np.flatnonzero(np.hypot(*(centres[a + 1:] - centres[a]).T) < reach) + a + 1
-        for b in near:
-            share = cv2.intersectConvexConvex(corners[a], corners[b])[0] / area
-            successive = b == a + 1
-            if share >= min_pair_overlap or (successive and share > 0):
-                search = int(min(max_search_px, math.ceil(base_search_px + drift * abs(travelled[b] - travelled[a]))))
-                offset = centres[b] - centres[a]
-                pairs.append(Pair(int(a), int(b), "path" if successive else "loop",
-                                  (float(offset[0]), float(offset[1])), search))
+    for a, b in pairs_within(centres, reach):
+        if not np.hypot(*(centres[b] - centres[a])) < reach:
+            continue
+        share = cv2.intersectConvexConvex(corners[a], corners[b])[0] / area
+        successive = b == a + 1
+        if share >= min_pair_overlap or (successive and share > 0):
+            search = int(min(max_search_px, math.ceil(base_search_px + drift * abs(travelled[b] - travelled[a]))))
+            offset = centres[b] - centres[a]
+            pairs.append(Pair(int(a), int(b), "path" if successive else "loop",
+                              (float(offset[0]), float(offset[1])), search))
     return pairs
 
 
 def free_null_pairs(centres: np.ndarray, pairs: list, side: int, count: int, *, seed: int) -> list:
     """Frames whose canvases cannot overlap, each registered at a real pair's offset and search."""
-    from .global_mosaic import Pair
-
     if not pairs:
         return []
     reach = max(p.search_px for p in pairs)
@@ -183,7 +181,7 @@ def mosaic_free_path(survey: Session, features: FeatureFn, *, min_overlap: float
         Placements ``(x, y, yaw)`` of every frame (the recorded yaw plus the
         solved correction), the feathered mosaics, the report.
     """
-    from .global_mosaic import _report, _true_centres, accept, register_pairs
+    from .global_mosaic import _report, _true_centres, accept
 
     if survey.mm_per_px is None or not survey.mm_per_px > 0:
         raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
@@ -201,24 +199,26 @@ def mosaic_free_path(survey: Session, features: FeatureFn, *, min_overlap: float
     side = int(math.ceil(math.hypot(*frame_size))) + 2 * border_px + 2
     used = list(range(len(survey)))
 
-    grays, feats, masks, weights = {}, {}, {}, {}
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * border_px + 3, 2 * border_px + 3))
-    for i in tqdm(used, desc="features", unit="frame", leave=False, disable=None):
-        grays[i], inside = turned_canvas(to_gray(survey.frames[i].image), float(yaws[i]), side)
-        feats[i] = features(grays[i])
-        masks[i] = cv2.erode(inside.astype(np.uint8), kernel).astype(bool)
-        weights[i] = feather_weights(inside)
 
+    def turned(i: int):
+        return turned_canvas(to_gray(survey.frames[i].image), float(yaws[i]), side)
+
+    def prepared(i: int) -> Prepared:
+        gray, inside = turned(i)
+        return Prepared(features(gray), cv2.erode(inside.astype(np.uint8), kernel).astype(bool))
+
+    frames = PreparedFrames(prepared)
     pairs = free_pairs(centres, yaws, frame_size, min_pair_overlap=min_pair_overlap, base_search_px=base_search_px,
                        drift=odometry_drift_pct / 100.0, max_search_px=max_search_px)
     nulls = free_null_pairs(centres, pairs, side, null_samples, seed=seed)
-    null_matches = register_pairs(nulls, feats, register, mask=masks, score=score, min_overlap=min_overlap,
-                                  desc="null pairs")
+    options = {"score": score, "min_overlap": min_overlap}
+    null_matches = register_streamed(nulls, frames, register, options, desc="null pairs")
     try:
         pair_threshold = calibrate([m.score for m in null_matches], false_match_rate)
     except UserError as exc:
         raise UserError(f"free-path mosaic: survey too small to calibrate the pair threshold ({exc})") from exc
-    matches = register_pairs(pairs, feats, register, mask=masks, score=score, min_overlap=min_overlap, desc="pairs")
+    matches = register_streamed(pairs, frames, register, options, desc="pairs")
     verdicts = [accept(p, m, pair_threshold.threshold, max_deviation) for p, m in zip(pairs, matches)]
     rows = [(p.a, p.b, m.dx, m.dy, max(m.overlap_px, 1) / float(np.prod(frame_size)))
             for p, m, v in zip(pairs, matches, verdicts) if not v]
@@ -230,10 +230,12 @@ def mosaic_free_path(survey: Session, features: FeatureFn, *, min_overlap: float
     placements[:, 2] = np.angle(np.exp(1j * (yaws + solved.placements[:, 2])))
     placements, shape = shift_to_canvas(placements, frame_size)
     on_canvas = np.column_stack([placements[:, :2], solved.placements[:, 2]])
-    images = [feats[i] for i in used]
-    feature_mosaic, _ = compose(images, on_canvas, shape, mode="feather", weights=[weights[i] for i in used])
-    gray_mosaic, _ = compose([grays[i] for i in used], on_canvas, shape, mode="feather",
-                             weights=[weights[i] for i in used])
+
+    def layers(i: int):
+        gray, inside = turned(i)
+        return [features(gray), gray], feather_weights(inside)
+
+    feature_mosaic, gray_mosaic = compose_map(used, layers, on_canvas[used], shape, frame_size=(side, side))
 
     true_centres = _true_centres(survey)
     report = _report(pairs, matches, verdicts, solved, placements, used, centres, true_centres, survey.mm_per_px)
@@ -245,5 +247,4 @@ def mosaic_free_path(survey: Session, features: FeatureFn, *, min_overlap: float
                    "max_search_px": max_search_px, "border_px": border_px,
                    "pair_kinds": {k: sum(p.kind == k for p in pairs) for k in ("path", "loop")},
                    "pair_threshold": pair_threshold.to_dict(), "solver": solved.report})
-    return MosaicResult(placements=placements, features=feature_mosaic,
-                        gray=np.clip(np.rint(gray_mosaic), 0, 255).astype(np.uint8), report=report)
+    return MosaicResult(placements=placements, features=feature_mosaic, gray=gray_mosaic, report=report)

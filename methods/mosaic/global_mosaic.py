@@ -28,11 +28,9 @@ synthetic survey carries them). :func:`save_pair_graph` draws it.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from tqdm import tqdm
 
 from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
@@ -41,118 +39,16 @@ from groundmap.datasets.session import Session
 
 from groundmap.methods.locate.calibration import calibrate
 from groundmap.methods.core.features import to_gray
-from .compose import MosaicResult, compose, shift_to_canvas
+from .compose import MosaicResult, shift_to_canvas
+from .compose_tiles import compose_map
+from .frame_stream import Prepared, PreparedFrames, register_streamed
 from .free_path import mosaic_free_path
 from .sequential import survey_layout
-from .pair_pool import map_pairs
 from .pair_registration import register_pair
 from .pose_graph import solve_placements
+from .survey_pairs import Pair, nominal_centres, null_pairs, overlapping_pairs
 
 FeatureFn = Callable[[np.ndarray], np.ndarray]
-
-
-@dataclass(frozen=True)
-class Pair:
-    """Two frames expected to overlap (or, for the null, known not to).
-
-    Attributes
-    ----------
-    a, b : int
-        Survey indices.
-    kind : str
-        ``"stop"`` (same column), ``"column"`` (same stop) or ``"diagonal"``.
-    nominal : (float, float)
-        Expected offset of b's centre from a's, map pixels.
-    search_px : int
-        Half-width of the search around ``nominal``.
-    """
-
-    a: int
-    b: int
-    kind: str
-    nominal: tuple[float, float]
-    search_px: int
-
-
-def nominal_centres(survey: Session, plan: SurveyPlan) -> tuple[np.ndarray, str]:
-    """Map-pixel centres the survey meant to take: recorded poses when every frame has one, else the plan.
-
-    Returns
-    -------
-    centres : ndarray, shape (N, 2)
-    source : str
-        ``"recorded"`` or ``"plan"``.
-    """
-    scale = 1000.0 / survey.mm_per_px
-    poses = survey.poses_array()
-    if len(poses) and not np.isnan(poses[:, :2]).any():
-        return poses[:, :2] * scale, "recorded"
-    return np.array([[p.x_m, p.y_m] for p in map(plan.nominal_pose, range(len(plan)))]) * scale, "plan"
-
-
-def _overlap_fraction(offset: np.ndarray, frame_size: tuple[int, int]) -> float:
-    h, w = frame_size
-    return max(0.0, w - abs(offset[0])) * max(0.0, h - abs(offset[1])) / float(w * h)
-
-
-def _kind(plan: SurveyPlan, a: int, b: int) -> str:
-    (ca, sa), (cb, sb) = plan.grid_position(a), plan.grid_position(b)
-    return "stop" if ca == cb else ("column" if sa == sb else "diagonal")
-
-
-def overlapping_pairs(centres: np.ndarray, columns: list[list[int]], plan: SurveyPlan,
-                      frame_size: tuple[int, int], *, min_pair_overlap: float, stop_search_px: int,
-                      column_search_px: int) -> list[Pair]:
-    """The pairs to register: successive stops of a column (the thesis's seams, however narrow)
-    and every other pair of used frames whose nominal footprints share at least
-    ``min_pair_overlap`` of a frame (more stops down a column, across columns, diagonals)."""
-    successive = {(a, b) for col in columns for a, b in zip(col, col[1:])}
-    used = [i for col in columns for i in col]
-    pairs = []
-    for k, a in enumerate(used):
-        for b in used[k + 1:]:
-            offset = centres[b] - centres[a]
-            share = _overlap_fraction(offset, frame_size)
-            if share >= min_pair_overlap or ((a, b) in successive and share > 0):
-                kind = _kind(plan, a, b)
-                pairs.append(Pair(a, b, kind, (float(offset[0]), float(offset[1])),
-                                  stop_search_px if kind == "stop" else column_search_px))
-    return pairs
-
-
-def null_pairs(centres: np.ndarray, used: list[int], neighbours: list[Pair], plan: SurveyPlan,
-               frame_size: tuple[int, int], count: int, *, seed: int) -> list[Pair]:
-    """Frames that cannot overlap, each to be registered at a real neighbour's nominal offset.
-
-    A pair is "known not to overlap" when its nominal footprints stay apart
-    even after the widest search. Each such ordered pair is combined with one
-    neighbour offset per grid step (the median nominal offset of, e.g., all
-    "one stop down" pairs) and ``count`` combinations are drawn without
-    replacement, so the null sees every kind of seam the real pairs have.
-    """
-    h, w = frame_size
-    reach = max((p.search_px for p in neighbours), default=0)
-    groups: dict[tuple[int, int], list[Pair]] = {}
-    for p in neighbours:
-        (ca, sa), (cb, sb) = plan.grid_position(p.a), plan.grid_position(p.b)
-        groups.setdefault((cb - ca, sb - sa), []).append(p)
-    templates = [(g[0].kind, tuple(np.median([q.nominal for q in g], axis=0)), g[0].search_px)
-                 for g in groups.values()]
-    xy = centres[used]
-    far = ((np.abs(xy[None, :, 0] - xy[:, None, 0]) >= w + 2 * reach)
-           | (np.abs(xy[None, :, 1] - xy[:, None, 1]) >= h + 2 * reach))
-    ia, ib = np.nonzero(far)
-    total = len(ia) * len(templates)
-    if total == 0:
-        return []
-    rng = np.random.default_rng(seed)
-    picked = np.sort(rng.choice(total, size=min(count, total), replace=False))
-    out = []
-    for k in picked:
-        pair, t = divmod(int(k), len(templates))
-        kind, nominal, search = templates[t]
-        out.append(Pair(used[ia[pair]], used[ib[pair]], kind, (float(nominal[0]), float(nominal[1])), search))
-    return out
 
 
 def interior_mask(frame_size: tuple[int, int], border_px: int) -> np.ndarray:
@@ -170,19 +66,6 @@ def interior_mask(frame_size: tuple[int, int], border_px: int) -> np.ndarray:
     mask = np.zeros(frame_size, bool)
     mask[border_px:h - border_px, border_px:w - border_px] = True
     return mask
-
-
-def register_pairs(pairs: list[Pair], feats: dict, register, *, mask: np.ndarray | dict, score: str,
-                   min_overlap: float, desc: str) -> list:
-    """``register(feat_a, feat_b, nominal, search_px, score=, mask_a=, mask_b=, min_overlap=)`` per pair.
-
-    ``mask`` is one mask for every frame, or a dict of each frame's (turned frames of a free path).
-
-    The pairs run on this process's threads, or on a Dask cluster inside
-    :func:`methods.mosaic.pair_pool.pair_scheduler` (same answers).
-    """
-    return map_pairs(register, [(p.a, p.b, p.nominal, p.search_px) for p in pairs], feats, mask,
-                     {"score": score, "min_overlap": min_overlap}, desc=desc)
 
 
 def accept(pair: Pair, match, threshold: float, max_deviation: float) -> str:
@@ -291,24 +174,19 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
     plan, columns, used, frame_size = survey_layout(survey, plan, every_other)
     centres, nominal_source = nominal_centres(survey, plan)
 
-    grays, feats = {}, {}
-    for i in tqdm(used, desc="features", unit="frame", leave=False, disable=None):
-        grays[i] = to_gray(survey.frames[i].image)
-        feats[i] = features(grays[i])
-
+    mask = interior_mask(frame_size, border_px)
+    frames = PreparedFrames(lambda i: Prepared(features(to_gray(survey.frames[i].image)), mask))
     pairs = overlapping_pairs(centres, columns, plan, frame_size, min_pair_overlap=min_pair_overlap,
                               stop_search_px=stop_search_px, column_search_px=column_search_px)
     nulls = null_pairs(centres, used, pairs, plan, frame_size, null_samples, seed=seed)
-    mask = interior_mask(frame_size, border_px)
-    null_matches = register_pairs(nulls, feats, register, mask=mask, score=score, min_overlap=min_overlap,
-                                  desc="null pairs")
+    options = {"score": score, "min_overlap": min_overlap}
+    null_matches = register_streamed(nulls, frames, register, options, desc="null pairs")
     try:
         pair_threshold = calibrate([m.score for m in null_matches], false_match_rate)
     except UserError as exc:
         raise UserError(f"global mosaic: survey too small to calibrate the pair threshold ({exc}); "
                         "use mosaic='sequential' for it") from exc
-    matches = register_pairs(pairs, feats, register, mask=mask, score=score, min_overlap=min_overlap,
-                             desc="pairs")
+    matches = register_streamed(pairs, frames, register, options, desc="pairs")
     verdicts = [accept(p, m, pair_threshold.threshold, max_deviation) for p, m in zip(pairs, matches)]
 
     index = {frame: k for k, frame in enumerate(used)}
@@ -322,8 +200,12 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
     placements = np.full((len(survey), 3), np.nan)
     placements[used] = solved.placements
     placements, shape = shift_to_canvas(placements, frame_size)
-    feature_mosaic, _ = compose([feats[i] for i in used], placements[used], shape, mode="feather")
-    gray_mosaic, _ = compose([grays[i] for i in used], placements[used], shape, mode="feather")
+
+    def layers(i):
+        gray = to_gray(survey.frames[i].image)
+        return [features(gray), gray], None
+
+    feature_mosaic, gray_mosaic = compose_map(used, layers, placements[used], shape, frame_size=frame_size)
 
     report = _report(pairs, matches, verdicts, solved, placements, used, centres, _true_centres(survey),
                      survey.mm_per_px)
@@ -331,8 +213,7 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
                    "nominal_source": nominal_source, "stop_search_px": stop_search_px,
                    "column_search_px": column_search_px, "border_px": border_px, "pair_threshold": pair_threshold.to_dict(),
                    "solver": solved.report})
-    return MosaicResult(placements=placements, features=feature_mosaic,
-                        gray=np.clip(np.rint(gray_mosaic), 0, 255).astype(np.uint8), report=report)
+    return MosaicResult(placements=placements, features=feature_mosaic, gray=gray_mosaic, report=report)
 
 
 def _report(pairs, matches, verdicts, solved, placements, used, centres, true_centres, mm_per_px) -> dict:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import contextvars
+import uuid
 from typing import Callable
 
 from tqdm import tqdm
@@ -39,27 +40,36 @@ def pair_scheduler(address: str | None):
         _SCHEDULER.reset(token)
 
 
-def map_pairs(register: Callable, pairs: list[tuple], feats: dict, mask, options: dict, *, desc: str) -> list:
+def map_pairs(register: Callable, pairs: list[tuple], feats: dict, mask, options: dict, *, desc: str,
+              bar: tqdm | None = None) -> list:
     """``register(feats[a], feats[b], nominal, search_px, mask_a=, mask_b=, **options)`` for each
     ``(a, b, nominal, search_px)``; ``mask`` is every frame's mask, or a dict of each frame's.
 
-    Returns the answers in the order of ``pairs``.
+    Returns the answers in the order of ``pairs``. ``bar`` (a progress bar the caller keeps over
+    several calls) counts the pairs; without it the call shows its own, labelled ``desc``.
     """
-    address = _SCHEDULER.get()
-    if address is None:
+    with contextlib.ExitStack() as stack:
+        if bar is None:
+            bar = stack.enter_context(tqdm(total=len(pairs), desc=desc, unit="pair", leave=False, disable=None))
+        address = _SCHEDULER.get()
+        if address is not None:
+            return _on_cluster(address, register, pairs, feats, mask, options, bar)
+
         def one(pair):
             a, b, nominal, search = pair
             mask_a, mask_b = (mask[a], mask[b]) if isinstance(mask, dict) else (mask, mask)
             return register(feats[a], feats[b], nominal, search, mask_a=mask_a, mask_b=mask_b, **options)
 
+        answers = []
         with concurrent.futures.ThreadPoolExecutor(thread_budget()) as threads:
-            return list(tqdm(threads.map(one, pairs), total=len(pairs), desc=desc, unit="pair", leave=False,
-                             disable=None))
-    return _on_cluster(address, register, pairs, feats, mask, options, desc)
+            for answer in threads.map(one, pairs):
+                answers.append(answer)
+                bar.update(1)
+        return answers
 
 
 def _on_cluster(address: str, register: Callable, pairs: list[tuple], feats: dict, mask, options: dict,
-                desc: str) -> list:
+                bar: tqdm) -> list:
     """:func:`map_pairs` on the Dask cluster of the scheduler at ``address``."""
     from distributed import Client, as_completed
 
@@ -69,20 +79,21 @@ def _on_cluster(address: str, register: Callable, pairs: list[tuple], feats: dic
         raise UserError(f"--scheduler {address}: cannot connect ({exc}); start the scheduler or check "
                         "the address (tcp://HOST:PORT)") from exc
     with client:
+        tag = uuid.uuid4().hex[:12]          # keys of this call's frames: a frame may come again in the next
         used = sorted({frame for a, b, _, _ in pairs for frame in (a, b)})
-        remote = client.scatter({f"frame-{desc}-{k}": feats[k] for k in used}, hash=False)
+        remote = client.scatter({f"frame-{tag}-{k}": feats[k] for k in used}, hash=False)
         if isinstance(mask, dict):
-            masks = client.scatter({f"mask-{desc}-{k}": mask[k] for k in used}, hash=False)
-            mask_of = {k: masks[f"mask-{desc}-{k}"] for k in used}
+            masks = client.scatter({f"mask-{tag}-{k}": mask[k] for k in used}, hash=False)
+            mask_of = {k: masks[f"mask-{tag}-{k}"] for k in used}
         else:
             shared = client.scatter(mask, hash=False)
             mask_of = dict.fromkeys(used, shared)
-        futures = [client.submit(register, remote[f"frame-{desc}-{a}"], remote[f"frame-{desc}-{b}"], nominal,
+        futures = [client.submit(register, remote[f"frame-{tag}-{a}"], remote[f"frame-{tag}-{b}"], nominal,
                                  search, mask_a=mask_of[a], mask_b=mask_of[b], pure=False, **options)
                    for a, b, nominal, search in pairs]
         position = {future.key: k for k, future in enumerate(futures)}
         answers = [None] * len(futures)
-        for future in tqdm(as_completed(futures), total=len(futures), desc=desc, unit="pair", leave=False,
-                           disable=None):
+        for future in as_completed(futures):
             answers[position[future.key]] = future.result()
+            bar.update(1)
         return answers

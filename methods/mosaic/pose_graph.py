@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import splu, spsolve
 
 LOSSES = ("huber", "cauchy")
 
@@ -162,16 +162,17 @@ class _Problem:
                 rhs.append(values[known])
                 sqrt_w.append(np.full(len(k), np.sqrt(self.prior_weight) * lever))
                 row += len(k)
+        pin = None
         if self.rotation and self.prior is not None and np.isfinite(self.prior[:, 2]).any():
             # Pin the mean yaw to the prior's: a weak prior alone leaves the whole map
             # free to turn, and Gauss–Newton then creeps along that turn for many steps.
+            # The pin is one row over every yaw; as a row of the matrix it would make the
+            # normal equations' yaw block dense (n² entries: 11 s a solve for 2,520 frames),
+            # so it is added as a rank-one term (:func:`_solve_with_row`).
             known = np.flatnonzero(np.isfinite(self.prior[:, 2]))
-            rows.append(np.full(len(known), row))
-            cols.append(2 * n + known)
-            vals.append(np.full(len(known), 1.0 / len(known)))
-            rhs.append(np.array([self.prior[known, 2].mean()]))
-            sqrt_w.append(np.array([self.lever]))
-            row += 1
+            pin = np.zeros(self.unknowns)
+            pin[2 * n + known] = self.lever / len(known)
+            pin = (pin, self.lever * self.prior[known, 2].mean())
         # Gauge: a connected component that no prior reaches is centred on the origin
         # (its mean is otherwise undetermined), so the system is always regular.
         linked = pair_weights > 0
@@ -195,7 +196,19 @@ class _Problem:
                        shape=(row, self.unknowns)).tocsr()
         b = np.concatenate(rhs) * sqrt_w
         # Normal equations, solved directly (sparse LU): exact and fast at survey sizes.
-        return spsolve((a.T @ a).tocsc(), a.T @ b)
+        normal, rhs_n = (a.T @ a).tocsc(), a.T @ b
+        if pin is None:
+            return spsolve(normal, rhs_n)
+        return _solve_with_row(normal, rhs_n, *pin)
+
+
+def _solve_with_row(normal, rhs: np.ndarray, row: np.ndarray, value: float) -> np.ndarray:
+    """Least squares with one more equation ``row · x = value``: ``(N + r rᵀ) x = rhs + r·value``, by the
+    Sherman–Morrison formula on one sparse LU of ``N`` (which the priors keep regular)."""
+    lu = splu(normal)
+    y = lu.solve(rhs + row * value)
+    z = lu.solve(row)
+    return y - z * (row @ y) / (1.0 + row @ z)
 
 
 def solve_placements(n: int, pairs, *, prior: np.ndarray | None = None, prior_weight: float = 1e-3,

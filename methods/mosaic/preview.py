@@ -37,13 +37,14 @@ def feature_picture(features: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2BGR)
 
 
-def _draw_placements(picture: np.ndarray, gmap: GroundMap) -> np.ndarray:
+def _draw_placements(picture: np.ndarray, gmap: GroundMap, step: int = 1) -> np.ndarray:
+    """The frames' outlines on a picture of the map (shown every ``step``-th pixel)."""
     h, w = gmap.frame_size
     corners = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], float)
     overlay = picture.copy()
     for placement in gmap.placements[~np.isnan(gmap.placements[:, 0])]:
         m = frame_transform(placement, gmap.frame_size)
-        outline = corners @ m[:, :2].T + m[:, 2]
+        outline = (corners @ m[:, :2].T + m[:, 2]) / step
         cv2.polylines(overlay, [np.rint(outline).astype(np.int32)], True, OUTLINE_BGR, 1, cv2.LINE_AA)
     return cv2.addWeighted(overlay, OUTLINE_ALPHA, picture, 1.0 - OUTLINE_ALPHA, 0.0)
 
@@ -51,16 +52,22 @@ def _draw_placements(picture: np.ndarray, gmap: GroundMap) -> np.ndarray:
 def preview_image(gmap: GroundMap, *, max_side: int = 2400) -> np.ndarray:
     """The preview as a BGR uint8 array: gray mosaic | feature mosaic, outlines on both.
 
+    A map several times larger than ``max_side`` is first read every
+    ``step``-th pixel (a map in tiles a tile at a time), so the preview
+    never holds the whole map.
+
     Parameters
     ----------
     gmap : GroundMap
     max_side : int, optional
         Longest side of the result in pixels; larger previews are shrunk.
     """
-    gray = cv2.cvtColor(gmap.gray, cv2.COLOR_GRAY2BGR)
+    rows, cols = gmap.shape
+    step = max(1, int(max(rows, 2 * cols + 8) / max_side))
+    gray = cv2.cvtColor(np.asarray(gmap.gray[::step, ::step]), cv2.COLOR_GRAY2BGR)
     gap = np.full((gray.shape[0], 8, 3), 255, np.uint8)
-    both = np.hstack([_draw_placements(gray, gmap), gap,
-                      _draw_placements(feature_picture(gmap.features), gmap)])
+    both = np.hstack([_draw_placements(gray, gmap, step), gap,
+                      _draw_placements(feature_picture(np.asarray(gmap.features[::step, ::step])), gmap, step)])
     scale = max_side / max(both.shape[:2])
     if scale < 1.0:
         both = cv2.resize(both, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
