@@ -41,13 +41,15 @@ def register(subparsers) -> None:
                    help=f"query crops timed per method and crop; medians are reported (default: {DEFAULT_REPEAT})")
     s.add_argument("--no-track", action="store_true", help="skip the tracking-throughput run")
     s.add_argument("--large", action="store_true",
-                   help="instead: build and locate a 10 m x 10 m floor (2,520 survey frames, recorded into "
-                        "--large-dir the first time) beside the default floor, each in child processes: build "
-                        "time and peak memory, global and tracking locate times and correct shares "
-                        "(first method of --methods, default i20_ratio), e.g. "
-                        "groundmap speed --large --repeat 40")
+                   help="instead: the default floor and square floors of --large-sides (recorded into "
+                        "--large-dir the first time), each built and located in child processes: build time "
+                        "and peak memory, locate peak memory, global (map heading and any heading) and "
+                        "tracking locate times, right and false answers, and the targets (first method of "
+                        "--methods, default the default method), e.g. groundmap speed --large --repeat 40")
     s.add_argument("--large-dir", type=Path, default=None, metavar="DIR",
-                   help="folder of the large floor's sessions (default: data/large)")
+                   help="folder of the large floors' sessions (default: data/large)")
+    s.add_argument("--large-sides", type=names, default=None, metavar="M,M",
+                   help="sides (m) of the square floors measured with --large (default: 5,10: 25 and 100 m²)")
     s.add_argument("--no-builds", action="store_true",
                    help="skip timing the first method's map build through `groundmap map build` and a plain script")
     s.add_argument("--json", action="store_true", help="print the report as one JSON object")
@@ -71,10 +73,14 @@ def speed_command(args) -> int:
         if not Path(queries).exists():
             raise UserError(f"{queries}: no query session; give --queries (a session with true poses)")
     if args.large:
-        from .speed_large import LARGE_DIR, format_large, measure_large
+        from groundmap.methods import DEFAULT_METHOD
 
+        from .speed_large import DEFAULT_SIDES, LARGE_DIR, format_large, measure_large
+
+        sides = DEFAULT_SIDES if args.large_sides is None else tuple(_side(v) for v in args.large_sides)
         report = measure_large((Path(survey), Path(queries)), args.large_dir or LARGE_DIR,
-                               method=(args.methods or ["i20_ratio"])[0], repeat=args.repeat, progress=not args.quiet)
+                               method=(args.methods or [DEFAULT_METHOD])[0], repeat=args.repeat, sides=sides,
+                               progress=not args.quiet)
         print(json.dumps(report, indent=1) if args.json else format_large(report))
         return 0
     matrix = load_matrix()
@@ -84,6 +90,13 @@ def speed_command(args) -> int:
                            builds=not args.no_builds, progress=not args.quiet)
     print(json.dumps(report, indent=1) if args.json else format_speed(report))
     return 0
+
+
+def _side(value: str) -> float:
+    try:
+        return float(value)
+    except ValueError:
+        raise UserError(f"--large-sides {value}: need sides in metres, e.g. 5,10") from None
 
 
 def format_speed(report: dict) -> str:

@@ -1,28 +1,24 @@
-"""``groundmap speed --large``: a 10 m × 10 m floor beside the default floor, in the same run (issue 19).
+"""``groundmap speed --large``: the default method's cost as the floor grows, each floor in child processes.
 
-For each floor the map is built by ``groundmap map build`` in a child
-process (wall time, and the peak resident memory of that process and its
-workers, sampled every :data:`SAMPLE_S`), then located in another child
-process, which reads the map file as a user's program would (a large map
-lazily, in tiles): ``repeat`` crops of 120×160 centred on query images
-spread over the queries, each located over the whole map (``global_ms``)
-and in the ±10 px tracking window of ``groundmap speed`` around the true
-place moved by a few pixels (``tracking_ms``), and judged against the
-bench's map-relative truth (within 10 mm). The first global locate, which
-builds the per-map caches (the place index's LSH tables, the reduced maps),
-is timed apart. On the default floor the map is located both ways, with
-the place index and over the whole map, and the index's answers are
-compared with the exhaustive search's (``= exhaustive``, as ``groundmap
-speed`` checks it).
-
-The large floor (:data:`LARGE_PLAN`: 36 columns × 70 stops, 2,520 survey
-frames, 10.1 m × 9.9 m of stops) is recorded into ``--large-dir`` the
-first time (~2.5 min and ~2.7 GB here).
+Floors: the bench's default floor (9 × 17 stops, about 6 m²) and square
+synthetic floors of the sides asked for (``--large-sides``, default 5 and
+10 m: 25 m² and 100 m²), recorded into ``--large-dir`` the first time with
+the thesis's stop steps (:func:`plan_for_side`: 36 × 70 stops, 2,520 survey
+frames at 10 m). For each floor the map is built by ``groundmap map build``
+in a child process (wall time, and the peak resident memory of the process
+and its workers, sampled every :data:`SAMPLE_S`), then located in another
+child (:mod:`bench.large_locate`) that reads the map file as a user's
+program does: ``repeat`` crops of 120×160 centred on query images spread
+over the queries, each over the whole map at the map's heading, over the
+whole map turned to a seeded heading, and in the ±10 px tracking window,
+judged within 10 mm of the map-relative truth. :func:`large_targets` reads
+the table against the targets, the growth of the global locate included.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -30,36 +26,51 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import psutil
 
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan
 
+from .large_locate import TRACKING_RADIUS_PX, prepare_crops
 from .machine import machine, tree_rss_mb, with_descendants
 
-#: The large floor's survey: the thesis's stop steps (280 mm × 140 mm) over 10 m × 10 m.
-LARGE_PLAN = SurveyPlan(columns=36, stops=70)
 LARGE_DIR = Path("data/large")
+#: Sides (m) of the square floors measured beside the default one.
+DEFAULT_SIDES = (5.0, 10.0)
 CROP = (120, 160)
 TOLERANCE_MM = 10.0
-TRACKING_RADIUS_PX = 10.0
-PRIOR_JITTER_PX = 3
 #: How often a child's resident memory (with its own children) is sampled.
 SAMPLE_S = 0.05
+#: Targets on the largest floor: build s and GB, locate GB, global ms (map heading, any heading),
+#: tracking ms, share right, false locations; and the growth of the global locate per doubled side.
+TARGETS = {"build_s": 300.0, "build_gb": 2.0, "locate_gb": 1.0, "global_ms": 15.0, "any_heading_ms": 50.0,
+           "tracking_ms": 1.5, "right": 0.99, "false": 0, "growth": 2.0}
 
 
-def ensure_large(directory: Path, *, progress: bool) -> tuple[Path, Path]:
-    """Survey and queries of the large floor in ``directory``, recorded when missing."""
+def plan_for_side(side_m: float) -> SurveyPlan:
+    """The survey of a square floor of ``side_m``: the thesis's steps of 280 mm × 140 mm, 3.6 columns
+    and 7 stops per metre (36 × 70 at 10 m)."""
+    if not 1.0 <= side_m <= 40.0:
+        raise UserError(f"--large-sides {side_m:g}: need sides of 1 to 40 m")
+    return SurveyPlan(columns=round(3.6 * side_m), stops=round(7.0 * side_m))
+
+
+def surveyed_m2(plan: SurveyPlan) -> float:
+    """Floor area a grid survey covers: its columns times its stops, each a step wide."""
+    return plan.columns * plan.column_step_mm / 1000.0 * plan.stops * plan.stop_step_mm / 1000.0
+
+
+def ensure_floor(directory: Path, plan: SurveyPlan, *, progress: bool) -> tuple[Path, Path]:
+    """Survey and queries of a floor of ``plan`` in ``directory``, recorded when missing."""
     from tqdm import tqdm
 
     from groundmap.datasets.synthetic.dataset import planned_frames, record_dataset
 
     survey, queries = directory / "survey.mcap", directory / "queries.mcap"
     if not (survey.exists() and queries.exists()):
-        with tqdm(total=planned_frames(LARGE_PLAN, offmap=0), unit="frame", desc="large floor", file=sys.stderr,
-                  disable=not progress) as bar:
-            record_dataset(directory, plan=LARGE_PLAN, offmap=0, progress=bar.update)
+        with tqdm(total=planned_frames(plan, offmap=0), unit="frame", desc=f"floor {directory.name}",
+                  file=sys.stderr, disable=not progress) as bar:
+            record_dataset(directory, plan=plan, offmap=0, progress=bar.update)
     return survey, queries
 
 
@@ -85,132 +96,88 @@ def groundmap_argv(*args: str) -> list[str]:
     return [sys.executable, "-c", "import sys; from groundmap.bench.main import main; sys.exit(main())", *args]
 
 
-def prepare_crops(survey_path: Path, queries_path: Path, map_path: Path, repeat: int, out: Path) -> None:
-    """Query crops, their map-relative truth and tracking priors, for the locate child (``.npz``)."""
-    from groundmap.datasets import read_session
-    from groundmap.methods.map import GroundMap
-
-    from .crops import centred_crop
-    from .speed_crops import sample_indices
-    from .truth import cut_centres_floor, map_relative_truth, survey_true_poses
-
-    survey_poses, _ = survey_true_poses(read_session(survey_path))
-    queries = read_session(queries_path)
-    gmap = GroundMap.load(map_path)
-    shape = queries.frames[0].image.shape[:2]
-    cut = centred_crop(*CROP, shape)
-    centres = cut_centres_floor(queries.poses_array(), cut.centre_offset(shape), queries.mm_per_px)
-    truth = map_relative_truth(centres, survey_poses, gmap.placements, gmap.frame_size, gmap.mm_per_px)
-    indices = sample_indices(len(queries), repeat)
-    rng = np.random.default_rng(0)
-    np.savez(out, crops=np.stack([cut.apply(queries.frames[i].image) for i in indices]), truth=truth[indices],
-             priors=truth[indices] + rng.integers(-PRIOR_JITTER_PX, PRIOR_JITTER_PX + 1, (len(indices), 2)),
-             tolerance_px=TOLERANCE_MM / gmap.mm_per_px)
-
-
-def locate_child(map_path: str, crops_path: str, method_name: str, settings: str, exhaustive: bool) -> dict:
-    """In the locate child: times and correct shares of global and tracking locates (see module docstring)."""
-    import resource
-
-    from groundmap import methods
-    from groundmap.methods.core.threads import one_opencv_thread
-    from groundmap.methods.map import GroundMap
-
-    data = np.load(crops_path)
-    crops, truth, priors, tolerance = data["crops"], data["truth"], data["priors"], float(data["tolerance_px"])
-    method = methods.get(method_name, **json.loads(settings))
-    start = time.perf_counter()
-    gmap = GroundMap.load(map_path)
-    load_s = time.perf_counter() - start
-
-    def place(estimate):
-        return (estimate.x_px, estimate.y_px) if estimate.located else (np.nan, np.nan)
-
-    def timed(call):
-        answers, ms = [], []
-        for k in range(len(crops)):
-            begin = time.perf_counter()
-            answers.append(place(call(k)))
-            ms.append((time.perf_counter() - begin) * 1e3)
-        return np.array(answers), ms
-
-    def share(answers, reference, within):
-        return round(float(np.mean(np.hypot(*(answers - reference).T) <= within)), 3)
-
-    with one_opencv_thread():
-        begin = time.perf_counter()
-        method.locate(gmap, crops[0])
-        first_s = time.perf_counter() - begin
-        found, global_ms = timed(lambda k: method.locate(gmap, crops[k]))
-        tracked, tracking_ms = timed(lambda k: method.locate(gmap, crops[k], near=tuple(priors[k]),
-                                                             radius_px=TRACKING_RADIUS_PX))
-    report = {"load_s": round(load_s, 2), "first_global_s": round(first_s, 2),
-              "global_ms": round(float(np.median(global_ms)), 2), "tracking_ms": round(float(np.median(tracking_ms)), 3),
-              "global_correct": share(found, truth, tolerance), "tracking_correct": share(tracked, truth, tolerance),
-              "queries": len(crops), "tiled": gmap.is_tiled(), "map_px": list(gmap.shape),
-              "index_keypoints": int(len(gmap.extras.get("place_xy", ()))),
-              "tiles_read": gmap.features.cache.reads if gmap.is_tiled() else None,
-              "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)}
-    if exhaustive:
-        twin = methods.get(method_name, **{**json.loads(settings), "coarse_levels": 0, "global_search": "whole"})
-        full = np.array([place(twin.locate(gmap, crop)) for crop in crops])
-        report["exhaustive_agreement"] = share(found, full, 0.5)
-    return report
-
-
-def measure_floor(name: str, survey: Path, queries: Path, method: str, work: Path, repeat: int,
-                  locates: list[tuple[str, dict, bool]]) -> list[dict]:
-    """Build one floor's map in a child process, then locate it in one child per ``(label, settings, exhaustive)``."""
+def measure_floor(name: str, area_m2: float, survey: Path, queries: Path, method: str, work: Path,
+                  repeat: int) -> dict:
+    """Build one floor's map in a child process, then locate on it in another (one row of the report)."""
     map_path = work / f"{name}.gmap"
     _, build_s, build_mb = run_child(groundmap_argv("map", "build", "--method", method, "--survey", str(survey),
-                                                    "--out", str(map_path), "--set", "global_search=index"))
+                                                    "--out", str(map_path)))
     crops = work / f"{name}-crops.npz"
-    prepare_crops(survey, queries, map_path, repeat, crops)
-    rows = []
-    for label, settings, exhaustive in locates:
-        argv = [sys.executable, "-m", "groundmap.bench.speed_large", str(map_path), str(crops), method,
-                json.dumps(settings), "1" if exhaustive else "0"]
-        out, _, locate_mb = run_child(argv)
-        rows.append({"floor": name, "search": label, "method": method, "build_s": round(build_s, 1),
-                     "build_peak_mb": round(build_mb, 1), "locate_peak_mb": round(locate_mb, 1),
-                     "map_mb": round(map_path.stat().st_size / 2 ** 20, 1), **json.loads(out)})
-    return rows
+    prepare_crops(survey, queries, map_path, repeat, CROP, TOLERANCE_MM, crops)
+    out, _, locate_mb = run_child([sys.executable, "-m", "groundmap.bench.large_locate", str(map_path),
+                                   str(crops), method])
+    return {"floor": name, "area_m2": round(area_m2, 1), "method": method, "build_s": round(build_s, 1),
+            "build_peak_mb": round(build_mb, 1), "locate_peak_mb": round(locate_mb, 1),
+            "map_mb": round(map_path.stat().st_size / 2 ** 20, 1), **json.loads(out)}
 
 
 def measure_large(default: tuple[Path, Path], large_dir: Path, *, method: str, repeat: int,
-                  progress: bool) -> dict:
-    """The report of ``groundmap speed --large``: one row per floor and global search."""
-    large = ensure_large(large_dir, progress=progress)
+                  sides: tuple[float, ...] = DEFAULT_SIDES, progress: bool) -> dict:
+    """The report of ``groundmap speed --large``: one row per floor, the default floor first, and the targets."""
+    from groundmap.datasets import read_session
+    from groundmap.datasets.plan import plan_of
+
+    floors = [("default", surveyed_m2(plan_of(read_session(default[0]))), *default)]
+    for side in sides:
+        plan = plan_for_side(side)
+        floors.append((f"{side:g} m", surveyed_m2(plan),
+                       *ensure_floor(large_dir / f"{side:g}m", plan, progress=progress)))
     info = machine()
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="groundmap-large-") as tmp:
-        work = Path(tmp)
-        rows = measure_floor("default", *default, method, work, repeat,
-                             [("index", {"global_search": "index"}, True), ("whole", {"global_search": "whole"}, False)])
-        rows += measure_floor("large", *large, method, work, repeat, [("index", {"global_search": "auto"}, False)])
-    return {"machine": info, "method": method, "crop": f"{CROP[0]}x{CROP[1]}", "repeat": repeat,
-            "tolerance_mm": TOLERANCE_MM, "tracking_radius_px": TRACKING_RADIUS_PX, "rows": rows,
-            "load_average_end": round(os.getloadavg()[0], 2), "seconds": round(time.perf_counter() - start, 1)}
+        rows = [measure_floor(name, area, survey, queries, method, Path(tmp), repeat)
+                for name, area, survey, queries in floors]
+    report = {"machine": info, "method": method, "crop": f"{CROP[0]}x{CROP[1]}", "repeat": repeat,
+              "tolerance_mm": TOLERANCE_MM, "tracking_radius_px": TRACKING_RADIUS_PX, "rows": rows,
+              "load_average_end": round(os.getloadavg()[0], 2), "seconds": round(time.perf_counter() - start, 1)}
+    report["targets"] = large_targets(rows)
+    return report
+
+
+def large_targets(rows: list[dict]) -> list[dict]:
+    """The targets read against the largest floor (the last row), and the global locate's growth from the
+    floor before it: ``{"target", "limit", "measured", "met"}`` each."""
+    big, t = rows[-1], TARGETS
+    right = min(big[kind]["right"] for kind in ("global", "any_heading", "tracking"))
+    false = sum(big[kind]["false"] for kind in ("global", "any_heading", "tracking"))
+    out = [("build s", f"<= {t['build_s']:g}", big["build_s"], big["build_s"] <= t["build_s"]),
+           ("build peak GB", f"<= {t['build_gb']:g}", round(big["build_peak_mb"] / 1024, 2),
+            big["build_peak_mb"] <= t["build_gb"] * 1024),
+           ("locate peak GB", f"<= {t['locate_gb']:g}", round(big["locate_peak_mb"] / 1024, 2),
+            big["locate_peak_mb"] <= t["locate_gb"] * 1024),
+           ("global ms (map heading)", f"<= {t['global_ms']:g}", big["global"]["ms"], big["global"]["ms"] <= t["global_ms"]),
+           ("global ms (any heading)", f"<= {t['any_heading_ms']:g}", big["any_heading"]["ms"],
+            big["any_heading"]["ms"] <= t["any_heading_ms"]),
+           ("tracking ms", f"<= {t['tracking_ms']:g}", big["tracking"]["ms"], big["tracking"]["ms"] <= t["tracking_ms"]),
+           ("share right within 10 mm (every kind)", f">= {t['right']:g}", right, right >= t["right"]),
+           ("false locations", f"= {t['false']}", false, false == t["false"])]
+    if len(rows) >= 2:
+        before = rows[-2]
+        doublings = max(0.5 * math.log2(big["area_m2"] / before["area_m2"]), 1e-9)   # of the side
+        growth = (big["global"]["ms"] / before["global"]["ms"]) ** (1.0 / doublings)
+        out.append((f"global ms growth per doubled side ({before['floor']} to {big['floor']})",
+                    f"<= {t['growth']:g}", round(growth, 2), growth <= t["growth"]))
+    return [{"target": name, "limit": limit, "measured": value, "met": bool(met)} for name, limit, value, met in out]
 
 
 def format_large(report: dict) -> str:
-    """The large-floor report as a markdown table."""
-    head = ("| floor | global search | build s | build peak GB | map MB | locate peak GB | global ms | "
-            "first global s | global correct | tracking ms | tracking correct | = exhaustive |")
+    """The report as a markdown table, a line on the run, and the targets."""
+    head = ("| floor | m² | build s | build peak GB | map MB | locate peak GB | first global s | global ms | "
+            "any heading ms | tracking ms | right: global | any heading | tracking | false | tile reads |")
     lines = [head, "|" + " --- |" * (head.count("|") - 1)]
     for r in report["rows"]:
-        agreement = r.get("exhaustive_agreement")
-        lines.append(f"| {r['floor']} | {r['search']} | {r['build_s']:.0f} | {r['build_peak_mb'] / 1024:.2f} | "
-                     f"{r['map_mb']:.0f} | {r['locate_peak_mb'] / 1024:.2f} | {r['global_ms']:.2f} | "
-                     f"{r['first_global_s']:.1f} | {r['global_correct']:.3f} | {r['tracking_ms']:.2f} | "
-                     f"{r['tracking_correct']:.3f} | {'-' if agreement is None else f'{agreement:.3f}'} |")
+        g, a, k = r["global"], r["any_heading"], r["tracking"]
+        lines.append(f"| {r['floor']} | {r['area_m2']:g} | {r['build_s']:.0f} | {r['build_peak_mb'] / 1024:.2f} | "
+                     f"{r['map_mb']:.0f} | {r['locate_peak_mb'] / 1024:.2f} | {r['first_global_s']:.1f} | "
+                     f"{g['ms']:.2f} | {a['ms']:.2f} | {k['ms']:.2f} | {g['right']:.3f} | {a['right']:.3f} | "
+                     f"{k['right']:.3f} | {g['false'] + a['false'] + k['false']} | {k.get('tile_reads', '-')} |")
     m = report["machine"]
-    lines += ["", f"{report['method']}, {report['repeat']} crops of {report['crop']} per row (medians); tracking "
-                  f"window ±{report['tracking_radius_px']:g} px; correct = within {report['tolerance_mm']:g} mm",
+    lines += ["", f"{report['method']}, {report['repeat']} crops of {report['crop']} per floor (medians); any "
+                  f"heading: the same crops turned to seeded headings; tracking window "
+                  f"±{report['tracking_radius_px']:g} px; right = located within {report['tolerance_mm']:g} mm",
               f"machine: {m['cpu_model']}, {m['cpus']} CPUs, load average {m['load_average']:g} at the start and "
-              f"{report['load_average_end']:g} at the end; total {report['seconds']:.0f} s"]
+              f"{report['load_average_end']:g} at the end; total {report['seconds']:.0f} s", "",
+              "targets (largest floor):"]
+    lines += [f"- {t['target']}: {t['measured']} ({t['limit']}) {'met' if t['met'] else 'NOT met'}"
+              for t in report["targets"]]
     return "\n".join(lines)
-
-
-if __name__ == "__main__":      # the locate child of :func:`measure_floor`
-    print(json.dumps(locate_child(*sys.argv[1:5], sys.argv[5] == "1")))
