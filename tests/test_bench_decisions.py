@@ -121,3 +121,28 @@ def test_a_grid_only_method_on_a_free_path_is_a_dash_with_its_reason(tmp_path, m
     summary = json.loads((out / "summary.json").read_text())
     assert "free path" in summary["failures"]["gray9"]
     assert set(pd.read_csv(out / "trials.csv")["method"]) == {"example_mean"}
+
+
+def test_an_offmap_view_cloned_from_the_map_is_counted_as_a_copy(tmp_path, monkeypatch):
+    from groundmap.bench import runner
+    from groundmap.bench.copies import TruthFloor
+    from test_bench_support import MM_PER_PX, texture
+
+    use_plugin(monkeypatch, tmp_path)
+    truth = TruthFloor(texture(clone_offmap=True), MM_PER_PX, 0.0, 0.0)     # gray, pixel (x, y) at (x, y)·s
+    monkeypatch.setattr(runner, "truth_floor", lambda spec: truth)
+    paths = make_dataset(tmp_path / "data", clone_offmap=True)
+    out = tmp_path / "out"
+    argv = ["bench", *dataset_args(paths), "--methods", "example_mean", "--crops", "48x64,24x32",
+            "--parts", "full", "--tolerance-mm", "3", "--workers", "1", "--out", str(out), "--quiet",
+            "--no-figures"]
+    assert groundmap(argv) == 0
+    trials = pd.read_csv(out / "trials.csv")
+    off = trials[trials["set"] == "offmap"]
+    assert off.loc[off["query"] == 0, "copy"].all() and not off.loc[off["query"] != 0, "copy"].any()
+    assert off.loc[off["query"] == 0, "located"].all()          # the method finds the copy's place
+    summary = json.loads((out / "summary.json").read_text())
+    cell = summary["offmap"]["example_mean"]["48x64"]
+    assert cell["copies"] == 1 and cell["copies_located"] == 1 and cell["views"] == 2
+    assert (out / "groups" / "copies.csv").exists()
+    assert groundmap(argv) == 0                                  # kept from the cache on a rerun

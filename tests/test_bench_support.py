@@ -53,16 +53,27 @@ def tiny_plan() -> SurveyPlan:
     return SurveyPlan(COLUMNS, STOPS, COLUMN_STEP * MM_PER_PX, STOP_STEP * MM_PER_PX, first.x_m, first.y_m)
 
 
+def texture(seed=0, clone_offmap=False):
+    """The tiny dataset's floor (texture pixel (x, y) lies at floor (x, y)·s); with ``clone_offmap`` the
+    first off-map view's patch is a clone of the first within query's (a copy inside the map)."""
+    tex = to_uint8(smooth_noise((400, 400), seed, sigma=1.5))
+    if clone_offmap:
+        (x, y), (cx, cy), (h, w) = OFFMAP_TL[0], WITHIN_TL[0], FRAME
+        tex[y:y + h, x:x + w] = tex[cy:cy + h, cx:cx + w]
+    return tex
+
+
 def make_dataset(folder: Path, *, column_shift_px=(0.0, 0.0), true_poses=True, seed=0,
-                 free_path=False) -> dict[str, Path]:
+                 free_path=False, clone_offmap=False) -> dict[str, Path]:
     """Write survey.mcap, queries.mcap and offmap.mcap into ``folder``.
 
     ``column_shift_px[c]`` moves the *recorded* x of column c's survey frames
     (odometry error); the metadata's ``true_poses`` keep the real ones. With
-    ``free_path`` the survey says it is a drive (no grid plan).
+    ``free_path`` the survey says it is a drive (no grid plan); ``clone_offmap``
+    as for :func:`texture`.
     """
     folder.mkdir(parents=True, exist_ok=True)
-    tex = to_uint8(smooth_noise((400, 400), seed, sigma=1.5))
+    tex = texture(seed, clone_offmap)
     tls = survey_top_lefts()
     shifts = [column_shift_px[k // STOPS] for k in range(len(tls))]
     meta = {"path": "drive"} if free_path else {"plan": tiny_plan().to_dict()}
