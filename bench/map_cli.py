@@ -194,8 +194,8 @@ def _build_handler(args) -> int:
     preview = save_preview(gmap, preview_path(args.out))
     placed = int((~np.isnan(gmap.placements[:, 0])).sum())
     report = gmap.meta.get("mosaic", {})
-    print(f"built {method.name} map of {gmap.shape[0]}×{gmap.shape[1]} px from {placed}/{len(survey)} frames "
-          f"in {seconds:.1f} s")
+    print(f"built {method.name} map of {gmap.shape[1]}×{gmap.shape[0]} px (width × height) "
+          f"from {placed}/{len(survey)} frames in {seconds:.1f} s")
     consistency = report.get("consistency")
     if consistency:
         line = (f"mosaic consistency: {consistency['accepted']}/{consistency['pairs']} pairs accepted, "
