@@ -174,7 +174,6 @@ def _build_handler(args) -> int:
 
     from groundmap.methods.mosaic.pair_pool import pair_scheduler
     from groundmap.methods.mosaic.preview import save_preview
-    from groundmap.methods.locate.distinct import RIVALS
 
     method = get(args.method, **parse_settings(args.method, args.settings))
     check_output(args.out, force=args.force, inputs=[args.survey], example="floor.gmap")
@@ -210,9 +209,9 @@ def _build_handler(args) -> int:
         print(f"located thresholds at {rate:.0%} false locations ({gmap.meta['calibrate_s']:.1f} s): "
               + ", ".join(f"{size} {t['threshold']:.4f} ({t['samples']} null samples)"
                           for size, t in thresholds.items()))
-    if getattr(method.config, "robust", False) and getattr(method.config, "located_rule", None) == "distinct":
-        print(f"located: the best peak of a global search must stand out from its {RIVALS} distinct rivals "
-              f"({method.config.false_location_rate:.0%} false locations); nothing to calibrate")
+    if getattr(method.config, "robust", False) and getattr(method.config, "located_rule", None) == "null":
+        print("located: the best peak of every search must stand out from the same search with the query "
+              f"turned by 180° ({method.config.false_location_rate:.0%} false locations); nothing to calibrate")
     if scale_warning:
         print(f"warning: {scale_warning}", file=sys.stderr)
     if report.get("at_edge"):

@@ -35,16 +35,16 @@ class Preset:
 
 
 #: Beyond the thesis (docs/beyond-the-thesis.md): the same features, globally mosaiced and located
-#: robustly; ``i20_ratio`` reads the yaw from the phase of its match and decides ``located`` by the
-#: distinct-peak test (docs/beyond-the-thesis.md, section 7).
+#: robustly, every search decided by the null rule (:mod:`methods.locate.rules`, section 8);
+#: ``i20_ratio`` reads the yaw from the phase of its match and also looks at any heading.
 _ROBUST = {"mosaic": "global", "robust": True}
 PRESETS: dict[str, Preset] = {p.name: p for p in (
-    Preset("i20_ratio_global", "i20_ratio", {**_ROBUST, "yaw_search": "phase", "any_heading": True,
-                                          "located_rule": "distinct"},
-           "I20/I11 on the global pair-graph mosaic; yaw-refined, sub-pixel, located when the peak "
-           "stands out from its rivals (1% false locations)"),
+    Preset("i20_ratio_global", "i20_ratio", {**_ROBUST, "yaw_search": "phase", "any_heading": True},
+           "I20/I11 on the global pair-graph mosaic; yaw-refined, sub-pixel, any heading, located when the "
+           "peak stands out from the search of the query turned by 180° (1% false locations)"),
     Preset("log_global", "log", dict(_ROBUST),
-           "LoG map on the global pair-graph mosaic; yaw/scale-refined, calibrated located"),
+           "LoG map on the global pair-graph mosaic; yaw/scale-refined, located by the turned-query null"),
     Preset("gray17_global", "gray17", dict(_ROBUST),
-           "gray-normalized map on the global pair-graph mosaic; yaw/scale-refined, calibrated located"),
+           "gray-normalized map on the global pair-graph mosaic; yaw/scale-refined, located by the "
+           "turned-query null"),
 )}

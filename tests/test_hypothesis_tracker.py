@@ -24,7 +24,7 @@ COPY_HALF = (52, 40)
 def robust_method():
     """The default method's family with the located decision the tracker relies on, calibrated for
     the crop the tracker cuts from 120×160 frames."""
-    return methods.get("i20_ratio", robust=True, yaw_search="phase",
+    return methods.get("i20_ratio", robust=True, yaw_search="phase", located_rule="threshold",
                        calibrate_shapes=(crop_shape(PlantedFloor.FRAME),), null_queries=100)
 
 

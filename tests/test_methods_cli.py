@@ -148,7 +148,7 @@ def test_map_build_prints_the_located_thresholds(survey_file, tmp_path, capsys):
     """A robust map's thresholds, with their sample counts, are what a user checks first."""
     out = tmp_path / "robust.gmap"
     assert main(["map", "build", "--method", "i20_ratio", "--survey", str(survey_file), "--set", "robust=true",
-                 "--set", "null_queries=20", "--set", "false_location_rate=0.2", "--out", str(out)]) == 0
+                 "--set", "located_rule=threshold", "--set", "null_queries=20", "--set", "false_location_rate=0.2", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     from groundmap.methods import GroundMap
     saved = GroundMap.load(out).meta["located_thresholds"]
@@ -164,5 +164,5 @@ def test_map_build_of_the_default_says_how_located_is_decided(survey_file, tmp_p
     printed = capsys.readouterr().out
     from groundmap.methods import GroundMap
     assert "located_thresholds" not in GroundMap.load(out).meta
-    assert "located: the best peak of a global search must stand out from its 16 distinct rivals " \
-           "(1% false locations); nothing to calibrate" in printed
+    assert "located: the best peak of every search must stand out from the same search with the query " \
+           "turned by 180° (1% false locations); nothing to calibrate" in printed

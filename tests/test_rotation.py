@@ -9,6 +9,7 @@ from groundmap.methods.core.peaks import find_peak
 from groundmap.methods.core.scores import schwartz_scores
 from groundmap.methods.core.search import MapSearcher
 from groundmap.methods.locate.robust import Locator
+from groundmap.methods.locate.rules import ThresholdRule
 from groundmap.methods.locate.yaw import rotation_search, tensor_yaw, turn_features, warp_view
 
 H, W = 240, 320
@@ -135,10 +136,10 @@ def test_phase_yaw_locate_stops_at_a_passing_stage_and_nulls_see_every_stage(yaw
             return searcher.locate(template, **options)
 
     counted = Counting()
-    quick = Locator(counted, i20_ratio, query, analytic_yaw=True, threshold=0.5 * plain.score).locate()
+    quick = Locator(counted, i20_ratio, query, analytic_yaw=True, rule=ThresholdRule(0.5 * plain.score)).locate()
     assert counted.global_searches == 1      # the first stage passed: no fallback search
     counted.global_searches = 0
-    thorough = Locator(counted, i20_ratio, query, analytic_yaw=True, threshold=None).locate()
+    thorough = Locator(counted, i20_ratio, query, analytic_yaw=True, rule=None).locate()
     assert counted.global_searches == 3      # a null sample runs every stage (unturned and ±3°)
     assert quick.score >= plain.score - 1e-6             # the polished place scores at least the first
     assert thorough.score >= quick.score - 1e-6

@@ -53,7 +53,7 @@ def test_the_candidate_level_answers_as_the_exhaustive_search(ratio_map, monkeyp
 
     exhaustive = searcher.locate(template, coarse=False)
     assert (exhaustive.ix, exhaustive.iy) == (x, y)
-    monkeypatch.setattr(MapSearcher, "_level_seeds", not_needed)
+    monkeypatch.setattr(search, "level_seeds", not_needed)
     peak = searcher.locate(template)
     assert (peak.ix, peak.iy) == (x, y)
     assert (peak.x, peak.y, peak.score) == pytest.approx((exhaustive.x, exhaustive.y, exhaustive.score), abs=1e-4)
@@ -85,17 +85,17 @@ def test_the_candidate_level_is_kept_only_if_it_finds_its_own_crops(periodic):
 
 
 def test_an_undecided_candidate_level_hands_the_search_to_the_coarse_level(periodic, monkeypatch):
-    monkeypatch.setattr(MapSearcher, "_ranks_its_crops", lambda *args: True)   # keep the candidate level
+    monkeypatch.setattr(search, "ranks_its_crops", lambda *args: True)   # keep the candidate level
     searcher = MapSearcher(periodic, levels=2)
     assert searcher._seed_level is not None
     called = []
-    original = MapSearcher._level_seeds
+    original = search.level_seeds
 
-    def spy(self, *args, **kwargs):
+    def spy(*args, **kwargs):
         called.append(True)
-        return original(self, *args, **kwargs)
+        return original(*args, **kwargs)
 
-    monkeypatch.setattr(MapSearcher, "_level_seeds", spy)
+    monkeypatch.setattr(search, "level_seeds", spy)
     peak = searcher.locate(periodic[70:190, 30:190])
     # More equal peaks than it verifies: any could win, so the coarse level searches.
     assert called
@@ -151,13 +151,13 @@ def test_small_templates_skip_the_candidate_level(ratio_map, monkeypatch):
     gray, searcher = ratio_map
     template = _query(gray, 301, 222, 60, 120, seed=9)   # 60 rows: under 8 px once reduced thrice
     called = []
-    original = MapSearcher._level_seeds
+    original = search.level_seeds
 
-    def spy(self, *args, **kwargs):
+    def spy(*args, **kwargs):
         called.append(True)
-        return original(self, *args, **kwargs)
+        return original(*args, **kwargs)
 
-    monkeypatch.setattr(MapSearcher, "_level_seeds", spy)
+    monkeypatch.setattr(search, "level_seeds", spy)
     peak = searcher.locate(template)
     assert called and (peak.ix, peak.iy) == (301, 222)
     assert search.MIN_COARSE_SIDE * 2 ** (searcher.levels + 1) > 60

@@ -11,14 +11,15 @@ from groundmap import methods
 from groundmap.datasets.errors import UserError
 from groundmap.methods import GroundMap
 from groundmap.methods.locate.robust import warp_view
-from groundmap.methods.plugins.schwartz import shape_label
+from groundmap.methods.plugins.schwartz_threshold import shape_label
 from test_mosaic_survey import make_survey, make_texture
 
 SHAPE = (120, 160)
 # The threshold rule with few null samples keeps the test fast; 20 at 20 % is the same order-statistic
-# rule as 100 at 1 %.
+# rule as 100 at 1 %. Without the any-heading stage: at 20 % false locations its extra global search
+# would locate one of three off-map crops about as often as not.
 FAST = dict(located_rule="threshold", calibrate_shapes=(SHAPE,), null_queries=20, false_location_rate=0.2,
-            null_frame_step=2)
+            null_frame_step=2, any_heading=False)
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +29,7 @@ def survey():
 
 @pytest.fixture(scope="module")
 def built(survey):
-    """The default variant as registered: its located is the distinct-peak test."""
+    """The default variant as registered: its located rule is the mirrored-query null."""
     method = methods.get("i20_ratio_global")
     return survey, method, method.build_map(survey.session)
 
@@ -141,7 +142,7 @@ def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
     variant = methods.get("i20_ratio_global")
     assert type(variant) is type(methods.get("i20_ratio")) and variant.name == "i20_ratio_global"
     assert {k for k, v in dataclasses.asdict(variant.config).items() if base[k] != v} == {"mosaic", "robust",
-                                                                                          "located_rule", "yaw_search", "any_heading"}
+                                                                                          "yaw_search", "any_heading"}
 
 
 def test_too_few_null_queries_is_a_user_error():
@@ -195,7 +196,7 @@ def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(calibra
 def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(calibrated, monkeypatch, inside_bench_worker):
     """A bench worker (FFT threads capped to its share) and a library caller that did not allow it
     calibrate in process."""
-    import groundmap.methods.plugins.schwartz as schwartz
+    import groundmap.methods.plugins.schwartz_threshold as schwartz
     from groundmap.methods.core import threads
     from groundmap.methods.core.threads import fft_threads, set_fft_threads
 

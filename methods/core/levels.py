@@ -29,7 +29,7 @@ class Query:
         self._energy: float | None = None
         self._spectra: dict[tuple[int, int], np.ndarray] = {}
         self._reduced: dict[int, Query] = {}   # not {0: self}: a cycle would keep the spectra until a GC
-        #: keep the surface the search ranks its places on (:meth:`MapSearcher.locate_with_rivals`)
+        #: keep the surface the search ranks its places on (:meth:`MapSearcher.locate_with_evidence`)
         self.keep_surface = False
         #: that surface, its level's factor and the placement of its pixel (0, 0) at that level
         self.surface: tuple[np.ndarray, int, tuple[int, int]] | None = None

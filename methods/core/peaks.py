@@ -156,7 +156,7 @@ def distinct_peaks(scores: np.ndarray, count: int, radius: int) -> tuple[np.ndar
 
 
 def distinct_rivals(surface: np.ndarray, best: tuple[int, int], template_shape: tuple[int, int],
-                    count: int) -> np.ndarray:
+                    count: int, *, places: bool = False):
     """Scores of the ``count`` best local maxima of ``surface`` that share no floor with ``best``.
 
     A rival's window must not overlap the window at ``best`` (else it is the
@@ -173,11 +173,14 @@ def distinct_rivals(surface: np.ndarray, best: tuple[int, int], template_shape: 
         The template's size at that level.
     count : int
         Most rivals returned.
+    places : bool
+        Also return their ``(row, col)`` placements in ``surface``.
 
     Returns
     -------
     ndarray of float64
-        Best first; fewer than ``count`` when the surface has no room for them.
+        Best first; fewer than ``count`` when the surface has no room for them
+        (with ``places``: and a (K, 2) integer array of their placements).
     """
     h, w = (max(int(v), 1) for v in template_shape)
     ys, xs = np.nonzero(local_maxima(surface) & (surface > 0))
@@ -191,6 +194,8 @@ def distinct_rivals(surface: np.ndarray, best: tuple[int, int], template_shape: 
         first = int(np.argmax(alive))
         chosen.append(first)
         alive &= (np.abs(ys - ys[first]) >= max(h // 2, 1)) | (np.abs(xs - xs[first]) >= max(w // 2, 1))
+    if places:
+        return values[chosen], np.column_stack([ys[chosen], xs[chosen]]).astype(np.intp).reshape(-1, 2)
     return values[chosen]
 
 

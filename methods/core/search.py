@@ -31,12 +31,14 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.methods.config import whole_number
 
+from .evidence import RIVALS, Evidence, null_surface, surface_evidence
 from .features import as_feature
-from .levels import Level, Query, level_range
-from .peaks import Peak, distinct_peaks, distinct_rivals, subpixel_peak
-from .pyramid import MIN_COARSE_SIDE, auto_levels, off_grid_crops, phase_robustness, reduce, shift_robustness
+from .levels import Level, Query
+from .peaks import Peak
+from .pyramid import MIN_COARSE_SIDE, auto_levels, phase_robustness, reduce, shift_robustness
 from .refine import block_peak, climb_seeds, climb_template, refine_boxes
 from .scores import check_template
+from .seeds import SEEDS_PER_CANDIDATE, level_seeds, ranks_its_crops, verified_seeds
 
 __all__ = ["MapSearcher"]
 
@@ -48,10 +50,6 @@ MIN_SHIFT_ROBUSTNESS = 0.9
 
 #: The most halvings of the map: ``levels`` ≤ 4, so a candidate level exists for ``levels`` ≤ 3.
 MAX_LEVELS = 4
-
-#: A coarse level hands this many times ``candidates`` peaks to the level below (each of its
-#: placements stands for 2 × 2 placements there); the bound decides how many of them are examined.
-SEEDS_PER_CANDIDATE = 4
 
 #: Windows with at most this many placements (radius ≤ 64 px) are searched exhaustively: one FFT
 #: of the sub-image is then cheaper than the coarse level plus the refinement of its candidates.
@@ -128,29 +126,8 @@ class MapSearcher:
             robustness = phase_robustness(self.image, self.levels + 1, coarse=seeds)
             if robustness > 0.0:
                 upper = Level(seeds, eager=True, factor=2 ** (self.levels + 1))
-                if self._ranks_its_crops(upper, self.levels + 1):
+                if ranks_its_crops(self.image, upper, self.levels + 1):
                     self._seed_level, self._seed_robustness = upper, robustness
-
-    def _ranks_its_crops(self, level: "Level", levels: int, samples: int = 8) -> bool:
-        """Whether a search at ``levels`` finds map crops cut off its grid among its best few peaks.
-
-        The crops of :func:`phase_robustness` are searched over the reduced
-        map ``level``; each must be among its :data:`SEEDS_PER_CANDIDATE` best
-        distinct peaks. Features whose reduced image stops telling places
-        apart (the angle image, whose averages mean little where the angle
-        wraps) fail, and the candidate level is not used.
-        """
-        crops = off_grid_crops(self.image, levels, samples, seed=0)
-        if crops is None:
-            return False
-        for i, j, crop in crops:
-            query = Query(reduce(crop, levels))
-            if query.energy <= 0.0:
-                continue
-            places, _ = distinct_peaks(level.scores(query), SEEDS_PER_CANDIDATE, 2)
-            if not any(i <= py <= i + 1 and j <= px <= j + 1 for py, px in places):
-                return False
-        return True
 
     def __getstate__(self) -> dict:
         return {"image": self.image, "levels": self._requested_levels}
@@ -262,15 +239,16 @@ class MapSearcher:
         return self._search(template, window=window, coarse=coarse, candidates=candidates,
                             exclusion_px=exclusion_px, exclude=exclude)[0]
 
-    def locate_with_rivals(self, template, *, rivals: int, window=None, coarse: bool = True,
-                           candidates: int = 4) -> tuple[Peak, float, np.ndarray, float]:
-        """:meth:`locate`, with the best peak's score and its distinct rivals' on one score surface.
+    def locate_with_evidence(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
+                             rivals: int = RIVALS) -> tuple[Peak, Evidence]:
+        """:meth:`locate`, with what the located rule (:mod:`methods.locate.rules`) decides on.
 
-        The surface is the one the search ranks every place on: the map
-        reduced ``levels`` times (the candidate level's shortcut is not
+        The evidence is read from the surface the search ranks every place on:
+        the map reduced ``levels`` times (the candidate level's shortcut is not
         taken: its coarser surface tells places apart less well), or the
-        full-resolution block of an exhaustive search. The located test
-        (:mod:`methods.locate.distinct`) compares the best with the rivals.
+        full-resolution block of an exhaustive search (a window); the same
+        placements are scored once more with the query turned by 180°, the null
+        (:func:`methods.core.evidence.null_surface`).
 
         Parameters
         ----------
@@ -283,24 +261,17 @@ class MapSearcher:
         -------
         peak : Peak
             As :meth:`locate`.
-        best : float
-            The surface's best score within one of its pixels of the answer (0 when none).
-        rival_scores : ndarray
-            Best first; empty when nothing matched.
-        room : float
-            How many distinct places the surface holds (its area over half a
-            window's): how deep into them the rivals reach.
+        evidence : Evidence
+            Best, rivals, null peaks and whether the best lies on the window's edge.
         """
         peak, query = self._search(template, window=window, coarse=coarse, candidates=candidates, decide=True)
+        (h, w), valid = query.shape, self._full.valid(query.shape)
         if peak.score <= 0.0 or query.surface is None:
-            return peak, 0.0, np.zeros(0), 0.0
-        surface, factor, (row0, col0) = query.surface
-        iy = min(max(int(round(peak.iy / factor)) - row0, 0), surface.shape[0] - 1)
-        ix = min(max(int(round(peak.ix / factor)) - col0, 0), surface.shape[1] - 1)
-        best = float(surface[max(iy - 1, 0):iy + 2, max(ix - 1, 0):ix + 2].max())
-        h, w = query.reduced(self.levels).shape if factor > 1 else query.shape
-        room = surface.size / (max(h // 2, 1) * max(w // 2, 1))
-        return peak, best, distinct_rivals(surface, (iy, ix), (h, w), int(rivals)), room
+            return peak, Evidence(0.0, (peak.x + (w - 1) / 2.0, peak.y + (h - 1) / 2.0))
+        _, (rows, cols) = self._window(window, query.shape)
+        factor = query.surface[1]
+        null = null_surface(query, self._full if factor == 1 else self._coarse, 0 if factor == 1 else self.levels)
+        return peak, surface_evidence(query, peak, null, rows=rows, cols=cols, valid=valid, rivals=rivals)
 
     def _search(self, template, *, window, coarse: bool, candidates: int, exclusion_px: float | None = None,
                 exclude=None, decide: bool = False) -> tuple[Peak, Query]:
@@ -367,93 +338,14 @@ class MapSearcher:
     def _coarse_to_fine(self, query: Query, rows, cols, count: int, exclusion: float) -> Peak:
         # A null sample (its true place banned) starts at ``levels``: with the true place gone no
         # peak stands out on a floor that does not repeat, so the candidate level cannot decide.
-        # A search that keeps its surface for the located test starts there too (see locate_with_rivals).
+        # A search that keeps its surface for the located test starts there too (see locate_with_evidence).
         shortcut = not query.banned and not query.keep_surface
-        seeds = self._verified_seeds(query, rows, cols, count, exclusion) if shortcut else None
+        seeds = verified_seeds(self, query, rows, cols, count, exclusion) if shortcut else None
         if seeds is None:
-            seeds = self._level_seeds(query, rows, cols, count, exclusion)
+            seeds = level_seeds(self, query, rows, cols, count, exclusion)
         if seeds is None:   # no placement of the coarse level lies in the window
             return block_peak(self._full, query, rows, cols, exclusion)
         return self._refine(query, *seeds, rows, cols, exclusion)
-
-    def _level_seeds(self, query: Query, rows, cols, count: int, exclusion: float):
-        """Sub-pixel ``(y, x)`` placements at ``levels`` of the best ``SEEDS_PER_CANDIDATE × count``
-        coarse peaks in the window, and their scores (best first); None when the window holds no
-        coarse placement. :meth:`_refine` examines them while they could still win."""
-        factor = 2 ** self.levels
-        small = query.reduced(self.levels)
-        valid_rows, valid_cols = self._coarse.valid(small.shape)
-        crows, ccols = level_range(rows, factor, valid_rows), level_range(cols, factor, valid_cols)
-        if crows[1] <= crows[0] or ccols[1] <= ccols[0]:
-            return None
-        surface = self._coarse.window_scores(small, crows, ccols)
-        if query.keep_surface:
-            query.surface = (surface, factor, (crows[0], ccols[0]))
-        places, values = distinct_peaks(surface, SEEDS_PER_CANDIDATE * count, max(2, math.ceil(exclusion / factor)))
-        if len(places) == 0:
-            return None
-        seeds = np.array([subpixel_peak(surface, iy, ix)[::-1] for iy, ix in places]) + (crows[0], ccols[0])
-        return seeds, values
-
-    def _verified_seeds(self, query: Query, rows, cols, count: int, exclusion: float):
-        """Seeds at ``levels`` (as :meth:`_level_seeds`) from the candidate level one halving coarser,
-        or None to start at ``levels``.
-
-        The best ``SEEDS_PER_CANDIDATE × count`` peaks of the candidate level
-        are scored at ``levels`` in small boxes. Reducing a template sharpens
-        nothing: a place scores at a finer level at most about its coarse score
-        divided by the phase robustness ρ of the candidate level (a true match
-        cut off the coarse grid loses a factor ρ there). So when the best
-        verified score is at least the first unverified peak's score / ρ, no
-        peak left out could have won, and the verified best ``count`` are the
-        seeds. Otherwise (flat coarse surfaces: features that differ between
-        query and map at low frequencies, such as gray values under other
-        light) the candidate level cannot decide, and the search starts at
-        ``levels`` as if it did not exist.
-        """
-        upper = self._seed_level
-        factor = 2 ** (self.levels + 1)
-        if upper is None or min(query.shape) < MIN_COARSE_SIDE * factor:
-            return None
-        small = query.reduced(self.levels + 1)
-        valid_rows, valid_cols = upper.valid(small.shape)
-        srows, scols = level_range(rows, factor, valid_rows), level_range(cols, factor, valid_cols)
-        if srows[1] <= srows[0] or scols[1] <= scols[0]:
-            return None
-        surface = upper.window_scores(small, srows, scols)
-        wanted = SEEDS_PER_CANDIDATE * count
-        places, values = distinct_peaks(surface, wanted + 1, max(2, math.ceil(exclusion / factor)))
-        if len(places) == 0:
-            return None
-        middle = query.reduced(self.levels)
-        valid_rows, valid_cols = self._coarse.valid(middle.shape)
-        lrows = level_range(rows, factor // 2, valid_rows)
-        lcols = level_range(cols, factor // 2, valid_cols)
-        if lrows[1] <= lrows[0] or lcols[1] <= lcols[0]:
-            return None
-        # Verify best first, ``count`` at a time, until no unverified peak could win.
-        found: list[tuple[float, int, int, float, float]] = []   # (score, row, column, y, x) at ``levels``
-        for start in range(0, min(wanted, len(places)), count):
-            coarse = np.array([subpixel_peak(surface, iy, ix)[::-1] for iy, ix in places[start:start + count]])
-            centres = np.rint(2.0 * (coarse + (srows[0], scols[0]))).astype(np.intp)
-            boxes = self._coarse.boxes(middle, centres, 2 + 2, lrows, lcols)
-            iy, ix, scores = boxes.maxima()
-            found += [(float(scores[k]), int(iy[k]), int(ix[k]), *boxes.subpixel(k, iy[k], ix[k]))
-                      for k in range(len(scores)) if scores[k] > 0]
-            following = start + count
-            bound = float(values[following]) if following < len(values) else 0.0
-            if found and bound <= self._seed_robustness * max(f[0] for f in found):
-                break
-        else:
-            return None
-        radius = max(2, math.ceil(exclusion / (factor // 2)))
-        chosen: list[tuple[float, int, int, float, float]] = []
-        for item in sorted(found, key=lambda f: -f[0]):
-            if all(max(abs(item[1] - c[1]), abs(item[2] - c[2])) > radius for c in chosen):
-                chosen.append(item)
-                if len(chosen) == count:
-                    break
-        return np.array([(c[3], c[4]) for c in chosen]), np.array([c[0] for c in chosen])
 
     def _refine(self, query: Query, seeds: np.ndarray, seed_scores: np.ndarray, rows, cols,
                 exclusion: float) -> Peak:

@@ -15,17 +15,21 @@ empty canvas) is the region's mean instead of the map's.
 
 A whole-map search has no window; the method proposes windows first (a
 place index, :mod:`methods.plugins.place_index`), so this searcher refuses
-``window=None``.
+``window=None``. Otherwise it answers as :class:`MapSearcher` does, the
+located rule's evidence (:meth:`locate_with_evidence`) included: both are a
+:class:`methods.core.protocol.Searcher`.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from groundmap.datasets.errors import UserError
 
+from .evidence import RIVALS, Evidence, widened
 from .peaks import Peak
 from .search import MapSearcher
 
@@ -95,6 +99,25 @@ class TiledSearcher:
         peak = searcher.locate(template, window=local, coarse=False, candidates=candidates,
                                exclusion_px=exclusion_px, exclude=self._local(exclude, x0, y0))
         return peak.shifted(x0, y0) if peak.score > 0 else peak
+
+    def locate_with_evidence(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
+                             rivals: int = RIVALS) -> tuple[Peak, Evidence]:
+        """:meth:`MapSearcher.locate_with_evidence` in ``window`` (required), on the region it covers."""
+        size = np.shape(template)
+        rows, cols = self._rows_cols(window, size)
+        valid = (self.shape[0] - size[0] + 1, self.shape[1] - size[1] + 1)
+        # the region holds the widened null of a small window too (methods.core.evidence.null_surface)
+        searcher, y0, x0 = ((None, 0, 0) if rows[1] <= rows[0] or cols[1] <= cols[0]
+                            else self._region(widened(rows, valid[0]), widened(cols, valid[1]), size))
+        if searcher is None:
+            return Peak.none(), Evidence(0.0, ((size[1] - 1) / 2.0, (size[0] - 1) / 2.0))
+        local = (cols[0] - x0, rows[0] - y0, cols[1] - 1 - x0, rows[1] - 1 - y0)
+        peak, evidence = searcher.locate_with_evidence(template, window=local, coarse=False, candidates=candidates,
+                                                       rivals=rivals)
+        if peak.score <= 0:
+            return peak, evidence
+        return peak.shifted(x0, y0), replace(evidence, place=(evidence.place[0] + x0, evidence.place[1] + y0),
+                                             rival_places=evidence.rival_places + (x0, y0))
 
     def climb(self, template, place: Peak, *, window=None, stride: int = 1, steps: int = 4) -> Peak:
         """:meth:`MapSearcher.climb` on the region a climb of ``steps`` moves from ``place`` can reach."""

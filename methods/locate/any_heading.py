@@ -19,8 +19,10 @@ take some sixty turned global searches. Instead:
    for orientation features the yaw left over is read from the phase of the
    match, as :func:`.yaw.tensor_yaw` does, and the query matched once more at it.
 
-The answer is the best verified match; whether it counts as located is the
-caller's located threshold (the same score the robust locate reports).
+The answer is the best verified match. It only proposes the heading: the
+robust locate then searches the whole map with the query turned back by it
+(:meth:`methods.locate.robust.Locator.turned_searches`), and the located rule
+decides on that search as on any other.
 """
 
 from __future__ import annotations
@@ -217,7 +219,7 @@ def _weights(h: int, w: int) -> np.ndarray:
     return centre_weights((h, w)).astype(np.float32)
 
 
-def locate_any_heading(features, map_features: np.ndarray, gmap, gray: np.ndarray, *, phase_yaw: bool, threshold: float | None = None,
+def locate_any_heading(features, map_features: np.ndarray, gmap, gray: np.ndarray, *, phase_yaw: bool,
                        away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
     """The best verified hypothesis for a query at any heading, or None when none verifies.
 
@@ -234,8 +236,6 @@ def locate_any_heading(features, map_features: np.ndarray, gmap, gray: np.ndarra
     phase_yaw : bool
         The features' phase is ``arg I20``: refine the yaw from it, else by a
         parabola over ±2°.
-    threshold : float, optional
-        Stop at the first hypothesis whose score passes it.
     away_from : (float, float), optional
         A null sample's true centre: hypotheses and answers overlapping it are ignored.
     """
@@ -270,6 +270,4 @@ def locate_any_heading(features, map_features: np.ndarray, gmap, gray: np.ndarra
             continue
         if best is None or match.score > best.score:
             best = match
-        if threshold is not None and best.score > threshold:
-            break
     return best

@@ -3,10 +3,11 @@
 :class:`Locator` runs it for one query, one method per stage: the unturned
 search (:meth:`Locator.first_place`), the refinement of yaw and scale around
 it (:meth:`Locator.refine_by_phase` or :meth:`Locator.refine_by_grid`) and,
-only while nothing passes the located decision, turned global searches
-(:meth:`Locator.fallbacks`). The yaw tools are :mod:`methods.locate.yaw`; the
-decision is a threshold from :mod:`methods.locate.calibration` or the
-distinct-peak test of :mod:`methods.locate.distinct`.
+only while nothing passes the located rule, turned global searches
+(:meth:`Locator.fallbacks`), and global searches at given headings
+(:meth:`Locator.turned_searches`, the any-heading stage's). The yaw tools are
+:mod:`methods.locate.yaw`; every search's verdict comes from one located
+rule (:mod:`methods.locate.rules`).
 """
 
 from __future__ import annotations
@@ -21,9 +22,15 @@ import numpy as np
 
 from groundmap.methods.core.climb import climb
 from groundmap.methods.core.peaks import Peak
-from groundmap.methods.locate.distinct import stand_out_probability
+from .rules import Decision, NullRule, ThresholdRule
+from .yaw import SAMPLE_STRIDE, rotation_search, tensor_yaw, turn_features, upright_view, warp_view
 
-from .yaw import SAMPLE_STRIDE, rotation_search, tensor_yaw, turn_features, warp_view
+#: Turns (radians) above which a turned search's template is the query's upright view
+#: (:func:`methods.locate.yaw.upright_view`) rather than its features moved with a margin.
+UPRIGHT_TURN = math.radians(10.0)
+
+#: How settled a match's verdict is: a located or ambiguous search ends the stages.
+_SETTLED = {"located": 2, "ambiguous": 1}
 
 
 @dataclass(frozen=True)
@@ -41,10 +48,9 @@ class TurnedMatch:
         Schwartz score of the turned-back query at its place.
     second : float
         Score of the next distinct place in the first (unturned) search.
-    chance : float
-        Probability that a chance peak stands out from its rivals as far as
-        the global search that found this place did
-        (:func:`methods.locate.distinct.stand_out_probability`); 1 when not tested.
+    decision : Decision, optional
+        The located rule's verdict on the global (or window) search that
+        found this place (:mod:`methods.locate.rules`); None when not tested.
     """
 
     x_px: float
@@ -53,7 +59,12 @@ class TurnedMatch:
     scale: float
     score: float
     second: float
-    chance: float = 1.0
+    decision: Decision | None = None
+
+    @property
+    def chance(self) -> float:
+        """The decision's chance probability (1 when not tested)."""
+        return 1.0 if self.decision is None else self.decision.chance
 
 
 def _margin(shape: tuple[int, int], spread: float) -> int:
@@ -80,11 +91,10 @@ class Locator:
        its yaw comes from the phase of the match (:func:`tensor_yaw`), its
        place is polished by the features turned back by that yaw
        (:meth:`polished`; not for null samples, whose place does not
-       matter), and the answer is final when it passes: its score beats
-       ``threshold``, or (``rate``) the global search's best peak stands out
-       from its ``rivals`` best distinct rivals with a chance probability
-       below ``rate`` (:mod:`methods.locate.distinct`);
-    2. with ``threshold`` (not with ``rate``: a window search raises the
+       matter), and the answer is final when it passes: its score beats a
+       :class:`ThresholdRule`, or a :class:`NullRule` finds the search's
+       best located or ambiguous (:mod:`methods.locate.rules`);
+    2. with a threshold (not with the null rule: a window search raises the
        score, not how far the global search's peak stood out), around it
        (± ``radius_px``) the query is turned back and searched in
        that tiny window (each well under a millisecond; with ``analytic_yaw``
@@ -107,9 +117,9 @@ class Locator:
 
     The answer (:meth:`locate`) is the best-scoring passing match, else the
     best-scoring match of every stage evaluated, and a stage is skipped only
-    once a match has passed. With ``threshold``, a query passes exactly when
+    once a match has passed. With a threshold, a query passes exactly when
     the maximum over all stages passes, which is
-    the score of a null sample (``away_from`` set, ``threshold`` None: every
+    the score of a null sample (``away_from`` set, no rule: every
     stage runs): a calibrated threshold keeps its false-location rate.
 
     Parameters
@@ -134,16 +144,11 @@ class Locator:
         Half-width of the window searched around a first place.
     fallback_yaws : sequence of float
         Yaws (radians) of the extra global searches.
-    threshold : float, optional
-        Score above which a match passes and the remaining stages are skipped.
-    rate : float, optional
-        Instead of ``threshold``: a match passes when the global search
-        that found it stands out from its rivals with a chance probability
-        below ``rate`` (each global search is one test: the caller divides
-        its false-location rate among them); ``math.inf``: the first match
-        passes (a tracking window's answer, which has no rivals to test).
-    rivals : int
-        Rivals of that test (:data:`methods.locate.distinct.RIVALS`); 0 with ``threshold``.
+    rule : NullRule or ThresholdRule, optional
+        The located rule (:mod:`methods.locate.rules`): a search whose
+        verdict is located (or ambiguous) ends the stages. Each global search
+        is one test of a :class:`NullRule`: the caller divides its rate among
+        them. None: nothing passes and every stage runs (a null sample).
     away_from : (float, float), optional
         True map position of the query's centre: every placement
         overlapping it is ignored (a null sample of a false location).
@@ -156,13 +161,13 @@ class Locator:
                  yaws: Sequence[float] = tuple(np.radians((-2.0, 0.0, 2.0))),
                  scales: Sequence[float] = (0.98, 1.0, 1.02), radius_px: int = 6,
                  fallback_yaws: Sequence[float] = tuple(np.radians((-3.0, 3.0))),
-                 threshold: float | None = None, rate: float | None = None, rivals: int = 0,
+                 rule: NullRule | ThresholdRule | None = None,
                  away_from: tuple[float, float] | None = None, analytic_yaw: bool = False):
         self.searcher, self.features, self.gray = searcher, features, gray
         self.window, self.coarse, self.candidates = window, coarse, candidates
         self.yaws, self.scales, self.radius_px, self.fallback_yaws = yaws, scales, radius_px, fallback_yaws
-        self.threshold, self.away_from, self.analytic_yaw = threshold, away_from, analytic_yaw
-        self.rate, self.rivals = rate, rivals
+        self.rule, self.away_from, self.analytic_yaw = rule, away_from, analytic_yaw
+        self.by_null = isinstance(rule, NullRule)
         self.spread = max(abs(float(v)) for v in yaws) + max(abs(float(s) - 1.0) for s in scales)
         self.step = 0.5 * (float(yaws[1]) - float(yaws[0])) if len(yaws) > 1 else 0.0
         self.max_turn = max(abs(float(v)) for v in yaws) + 3.0 * self.step
@@ -173,14 +178,22 @@ class Locator:
         """Run the stages; the best match offered, or None when nothing matched at all (zero score)."""
         self.first_place(self.query, 0, 0.0)
         self.fallbacks()
+        return self.answer()
+
+    def answer(self) -> TurnedMatch | None:
+        """The best match offered so far: the most settled verdict, then the best score (None: nothing)."""
         matches = [m for m in self.offered if m.score > 0.0]
-        return max(matches, key=lambda m: (self.passes(m), m.score)) if matches else None
+        return max(matches, key=lambda m: (self.settled(m), m.score)) if matches else None
+
+    def settled(self, match: TurnedMatch) -> int:
+        """2 when ``match`` passes the rule (located), 1 when its search was ambiguous, else 0."""
+        if isinstance(self.rule, ThresholdRule):
+            return 2 if match.score > self.rule.threshold else 0
+        return 0 if match.decision is None else _SETTLED.get(match.decision.verdict, 0)
 
     def passes(self, match: TurnedMatch) -> bool:
-        """Whether ``match`` passes the threshold, or the distinct-peak test at ``rate``."""
-        if self.threshold is not None:
-            return match.score > self.threshold
-        return self.rate is not None and match.chance < self.rate
+        """Whether ``match`` ends the stages: located, or its floor's copies found (ambiguous)."""
+        return self.settled(match) > 0
 
     def passed(self) -> bool:
         """Whether a match offered so far passes (the remaining stages are skipped)."""
@@ -190,33 +203,33 @@ class Locator:
         """Stage 1 (and each fallback's start): search ``template`` (the query turned back by
         ``seed_yaw``, ``margin`` dropped) in the window or the whole map, then refine around it."""
         window = None if self.window is None else tuple(v + margin for v in self.window)
-        first, chance = self.best_place(template, window)
+        first, decision = self.best_place(template, window)
         if first.score <= 0.0:
             return
         first_h, first_w = template.shape
         if not self.analytic_yaw:
-            self.refine_by_grid(first, first_w, first_h, seed_yaw, chance)
+            self.refine_by_grid(first, first_w, first_h, seed_yaw, decision)
             return
         turn = min(max(tensor_yaw(template, self.searcher.image, first, stride=SAMPLE_STRIDE), -self.max_turn),
                    self.max_turn)
         yaw = seed_yaw + turn
         self.offered.append(TurnedMatch(first.x + (first_w - 1) / 2.0, first.y + (first_h - 1) / 2.0, yaw, 1.0,
-                                        float(first.score), float(first.second), chance))
+                                        float(first.score), float(first.second), decision))
         if self.away_from is None:   # the place only (a null sample needs only the score)
             self.offered[-1] = self.polished(template, first, turn, self.offered[-1], window)
-        if not self.passed() and self.rate is None:
-            self.refine_by_phase(first, first_w, first_h, yaw, chance)
+        if not self.passed() and not self.by_null:
+            self.refine_by_phase(first, first_w, first_h, yaw, decision)
 
-    def best_place(self, template: np.ndarray, window) -> tuple[Peak, float]:
+    def best_place(self, template: np.ndarray, window) -> tuple[Peak, Decision | None]:
         """Best top-left place of ``template`` in ``window`` (or away from ``away_from``: a null sample),
-        and the chance that it stands out so far from its ``rivals`` best distinct rivals (1 untested)."""
-        if self.rivals:
-            peak, best, rivals, room = self.searcher.locate_with_rivals(
-                template, rivals=self.rivals, window=window, coarse=self.coarse, candidates=self.candidates)
-            return peak, stand_out_probability(best, rivals, room=room)
+        and the null rule's decision on that search (None without one)."""
+        if self.by_null:
+            peak, evidence = self.searcher.locate_with_evidence(template, window=window, coarse=self.coarse,
+                                                                candidates=self.candidates)
+            return peak, self.rule.decide(evidence)
         exclude = None if self.away_from is None else overlapping_placements(self.away_from, template.shape)
         return self.searcher.locate(template, window=window, coarse=self.coarse, candidates=self.candidates,
-                                    exclude=exclude), 1.0
+                                    exclude=exclude), None
 
     def polished(self, template: np.ndarray, first: Peak, turn: float, match: TurnedMatch,
                  window) -> TurnedMatch:
@@ -236,20 +249,20 @@ class Locator:
             return match
         return replace(match, x_px=peak.x - margin + (w - 1) / 2.0, y_px=peak.y - margin + (h - 1) / 2.0)
 
-    def refine_by_phase(self, first: Peak, first_w: int, first_h: int, yaw: float, chance: float) -> None:
+    def refine_by_phase(self, first: Peak, first_w: int, first_h: int, yaw: float, decision) -> None:
         """Stage 2 with the phase's yaw: the query turned back by it, then the best of ``scales``."""
         h, w = self.gray.shape
-        match_at = self.window_search(first, first_w, first_h, _margin((h, w), abs(yaw) + self.spread), chance)
+        match_at = self.window_search(first, first_w, first_h, _margin((h, w), abs(yaw) + self.spread), decision)
         self.offered.append(match_at(yaw, 1.0))
         if self.offered[-1].score > 0.0 and not self.passed():
             scale = rotation_search(lambda _a, s: match_at(yaw, s).score, [yaw], scales=self.scales).scale
             self.offered.append(match_at(yaw, scale))
 
-    def refine_by_grid(self, first: Peak, first_w: int, first_h: int, seed_yaw: float, chance: float) -> None:
+    def refine_by_grid(self, first: Peak, first_w: int, first_h: int, seed_yaw: float, decision) -> None:
         """Stage 2 by search: the best of ``yaws`` around ``seed_yaw``, climbed at half the step, then of ``scales``."""
         h, w = self.gray.shape
         match_at = self.window_search(first, first_w, first_h, _margin((h, w), abs(seed_yaw) + self.spread),
-                                      chance)
+                                      decision)
         yaw = rotation_search(lambda a, _s: match_at(a, 1.0).score, [seed_yaw + float(v) for v in self.yaws]).yaw
         step = self.step
         fine_yaw = [yaw]
@@ -269,13 +282,21 @@ class Locator:
 
     def fallbacks(self) -> None:
         """Stage 3: while nothing passes, the global search with the query turned back by each fallback yaw."""
+        self.turned_searches(self.fallback_yaws)
+
+    def turned_searches(self, yaws) -> None:
+        """While nothing passes, the global (or window) search of the query turned back by each of
+        ``yaws``: by moved features (small turns), or its upright view (:func:`upright_view`)."""
         h, w = self.gray.shape
-        for seed_yaw in self.fallback_yaws:
+        for seed_yaw in (float(v) for v in yaws):
             if self.passed():
                 break
-            m = _margin((h, w), abs(float(seed_yaw)))
-            turned = self.turned_back(float(seed_yaw), 1.0, m, phase=True, interpolation=cv2.INTER_LANCZOS4)
-            self.first_place(turned, m, float(seed_yaw))
+            if abs(seed_yaw) > UPRIGHT_TURN:
+                self.first_place(self.features(upright_view(self.gray, seed_yaw)), 0, seed_yaw)
+                continue
+            m = _margin((h, w), abs(seed_yaw))
+            turned = self.turned_back(seed_yaw, 1.0, m, phase=True, interpolation=cv2.INTER_LANCZOS4)
+            self.first_place(turned, m, seed_yaw)
 
     def turned_back(self, yaw: float, scale: float, margin: int, *, phase: bool = False,
                     interpolation: int = cv2.INTER_CUBIC) -> np.ndarray:
@@ -289,7 +310,7 @@ class Locator:
                   if (yaw or scale != 1.0) else self.gray)
         return self.features(warped)[margin:h - margin, margin:w - margin]
 
-    def window_search(self, first: Peak, first_w: int, first_h: int, margin: int, chance: float):
+    def window_search(self, first: Peak, first_w: int, first_h: int, margin: int, decision):
         """``match_at(yaw, scale)``: the query turned back, searched ± ``radius_px`` around ``first``."""
         h, w = self.gray.shape
         th, tw = h - 2 * margin, w - 2 * margin
@@ -302,6 +323,6 @@ class Locator:
         def match_at(yaw: float, scale: float) -> TurnedMatch:
             peak = self.searcher.locate(self.turned_back(yaw, scale, margin), window=near, coarse=False)
             return TurnedMatch(peak.x + (tw - 1) / 2.0, peak.y + (th - 1) / 2.0, yaw, scale,
-                               float(max(peak.score, 0.0)), float(first.second), chance)
+                               float(max(peak.score, 0.0)), float(first.second), decision)
 
         return match_at

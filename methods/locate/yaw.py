@@ -22,6 +22,7 @@ camera at the same place would see the floor, so searching with
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -72,6 +73,25 @@ def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0, *,
     lin = np.array([[cos, -sin], [sin, cos]])
     m = np.hstack([lin, (c - lin @ c)[:, None]])
     return cv2.warpAffine(image, m, (w, h), flags=interpolation | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_REFLECT_101)
+
+
+def upright_view(image: np.ndarray, yaw: float, *, interpolation: int = cv2.INTER_CUBIC) -> np.ndarray:
+    """A query turned by ``yaw`` (any angle) turned back into the map's axes: the largest rectangle of
+    the query's shape, or of its shape turned by 90°, that lies inside the query.
+
+    Output pixel ``p`` shows the query at ``c_q + R(−yaw)(p − c_p)`` (``c`` the
+    centres), as :func:`warp_view` with ``−yaw`` does, without reflected borders.
+    """
+    h, w = image.shape[:2]
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    base_w, base_h = (w, h) if c >= s else (h, w)
+    k = min(1.0, w / (c * base_w + s * base_h), h / (s * base_w + c * base_h))
+    out_w, out_h = max(8, int(k * base_w) - 2), max(8, int(k * base_h) - 2)
+    rotation = np.array([[math.cos(-yaw), -math.sin(-yaw)], [math.sin(-yaw), math.cos(-yaw)]])
+    centre_in, centre_out = np.array([(w - 1) / 2.0, (h - 1) / 2.0]), np.array([(out_w - 1) / 2.0, (out_h - 1) / 2.0])
+    m = np.hstack([rotation, (centre_in - rotation @ centre_out)[:, None]])
+    return cv2.warpAffine(image, m, (out_w, out_h), flags=interpolation | cv2.WARP_INVERSE_MAP,
                           borderMode=cv2.BORDER_REFLECT_101)
 
 

@@ -24,9 +24,11 @@ from groundmap.datasets.plan import SurveyPlan, grid_plan
 from groundmap.datasets.session import Session, check_survey
 from groundmap.methods.base import Method
 from groundmap.methods.config import whole_number
+from groundmap.methods.core.evidence import Evidence
 from groundmap.methods.core.features import to_gray
 from groundmap.methods.core.peaks import Peak
 from groundmap.methods.estimate import Estimate
+from groundmap.methods.locate.rules import BestPeakRule
 from groundmap.methods.map import GroundMap
 from groundmap.methods.mosaic.compose import MosaicResult
 from groundmap.methods.mosaic.global_mosaic import mosaic_global
@@ -152,10 +154,10 @@ def estimate_from_peak(peak: Peak, query_shape: tuple[int, int], *, window=None,
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(score)) or score <= 0.0:
         return Estimate.not_located(score)
     confidence = float(np.clip(1.0 - peak.second / score, 0.0, 1.0))
-    if window is not None and on_window_edge(peak, window, map_shape, query_shape):
-        return Estimate(x, y, 0.0, score, confidence, verdict="window_edge",
-                        reason="best place on the search window's edge: the true place may lie outside it")
-    return Estimate(x, y, 0.0, score, confidence, True)
+    edge = window is not None and on_window_edge(peak, window, map_shape, query_shape)
+    decision = BestPeakRule().decide(Evidence(score, (x, y), at_edge=edge))
+    return Estimate(x, y, 0.0, score, confidence, verdict=decision.verdict, reason=decision.reason,
+                    chance=decision.chance)
 
 
 class MosaicMethod(Method):
