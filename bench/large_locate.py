@@ -9,7 +9,8 @@ the whole map as cut (at the map's heading, up to the queries' own turn of
 a degree or so), over the whole map turned by a seeded heading (any
 heading), and in the tracking window around the true place moved by a few
 pixels. An answer is right when located within the tolerance of the truth,
-false when located elsewhere.
+false when located elsewhere; its search is right when its best place is
+within the tolerance, whatever the verdict.
 """
 
 from __future__ import annotations
@@ -67,12 +68,12 @@ def prepare_crops(survey_path, queries_path, map_path, repeat: int, shape: tuple
 
 
 def _judged(answers: list, truth: np.ndarray, tolerance_px: float, ms: list[float]) -> dict:
-    """Median ms, share right (located within tolerance) and count false (located elsewhere)."""
+    """Median ms; shares whose best place is within tolerance (``search_right``, whatever the verdict) and
+    that are located there (``right``); count located elsewhere (``false``)."""
     located = np.array([a.located for a in answers])
-    error = np.hypot(*(np.array([(a.x_px, a.y_px) for a in answers], float) - truth).T)
-    right = located & (error <= tolerance_px)
-    return {"ms": round(float(np.median(ms)), 3), "right": round(float(right.mean()), 3),
-            "false": int((located & ~(error <= tolerance_px)).sum())}
+    near = np.hypot(*(np.array([(a.x_px, a.y_px) for a in answers], float) - truth).T) <= tolerance_px
+    return {"ms": round(float(np.median(ms)), 3), "search_right": round(float(near.mean()), 3),
+            "right": round(float((located & near).mean()), 3), "false": int((located & ~near).sum())}
 
 
 def locate_child(map_path: str, crops_path: str, method_name: str) -> dict:

@@ -163,14 +163,16 @@ def large_targets(rows: list[dict]) -> list[dict]:
 def format_large(report: dict) -> str:
     """The report as a markdown table, a line on the run, and the targets."""
     head = ("| floor | m² | build s | build peak GB | map MB | locate peak GB | first global s | global ms | "
-            "any heading ms | tracking ms | right: global | any heading | tracking | false | tile reads |")
+            "any heading ms | tracking ms | right: global | any heading | tracking | search right: global | any heading "
+            "| false | tile reads |")
     lines = [head, "|" + " --- |" * (head.count("|") - 1)]
     for r in report["rows"]:
         g, a, k = r["global"], r["any_heading"], r["tracking"]
         lines.append(f"| {r['floor']} | {r['area_m2']:g} | {r['build_s']:.0f} | {r['build_peak_mb'] / 1024:.2f} | "
                      f"{r['map_mb']:.0f} | {r['locate_peak_mb'] / 1024:.2f} | {r['first_global_s']:.1f} | "
                      f"{g['ms']:.2f} | {a['ms']:.2f} | {k['ms']:.2f} | {g['right']:.3f} | {a['right']:.3f} | "
-                     f"{k['right']:.3f} | {g['false'] + a['false'] + k['false']} | {k.get('tile_reads', '-')} |")
+                     f"{k['right']:.3f} | {g['search_right']:.3f} | {a['search_right']:.3f} | "
+                     f"{g['false'] + a['false'] + k['false']} | {k.get('tile_reads', '-')} |")
     m = report["machine"]
     lines += ["", f"{report['method']}, {report['repeat']} crops of {report['crop']} per floor (medians); any "
                   f"heading: the same crops turned to seeded headings; tracking window "

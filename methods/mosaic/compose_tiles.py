@@ -26,6 +26,7 @@ from groundmap.methods.core.threads import thread_budget
 from groundmap.methods.tiles import TileCanvas
 
 from .compose import WarpedFrame, add_frame, check_mode, finish_feather, frame_roi, frame_transform, warp_frame
+from .memory import return_freed_memory
 
 #: ``prepare(frame) -> (layers, weight)``: the frame's layers (one H×W array each) and its own
 #: weight (None: the mode's rectangle).
@@ -148,5 +149,6 @@ def compose_map(frames: list[int], prepare: Prepare, placements: np.ndarray, sha
 
     compose_tiles(frames, prepare, placements, shape, [dtype, np.float32], write, frame_size=frame_size,
                   tile_px=canvas.tile_px)
+    return_freed_memory()
     arrays = canvas.finish()
     return arrays["features"], arrays["gray"]

@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from groundmap.methods.core.threads import thread_budget
 
+from .memory import return_freed_memory
 from .pair_pool import map_pairs
 
 #: Pairs registered per chunk: enough for every thread (and cluster worker) to stay busy.
@@ -98,4 +99,5 @@ def register_streamed(pairs: list, frames: PreparedFrames, register: Callable, o
                     left[frame] -= 1
                     if not left[frame]:
                         frames.drop(frame)
+    return_freed_memory()
     return answers

@@ -31,6 +31,8 @@ import math
 import cv2
 import numpy as np
 
+from groundmap.methods.mosaic.memory import return_freed_memory
+
 from .orb import MIN_VOTE_BIN_PX, Keypoints, OrbConfig, vote_centres, vote_peaks
 
 #: The index's options: the ORB method's, with two votes enough for a peak (a window costs one
@@ -94,6 +96,7 @@ def map_keypoints(gray, config: OrbConfig = INDEX_CONFIG) -> dict[str, np.ndarra
             core = ((xy[:, 0] >= x) & (xy[:, 0] < x + DETECT_BLOCK_PX)
                     & (xy[:, 1] >= y) & (xy[:, 1] < y + DETECT_BLOCK_PX))
             parts.append((xy[core], kp.angle[core], kp.octave[core], kp.descriptors[core]))
+    return_freed_memory()
     if not parts:
         return {"place_xy": np.zeros((0, 2), np.float32), "place_angle": np.zeros(0, np.float32),
                 "place_octave": np.zeros(0, np.int16), "place_descriptors": np.zeros((0, 32), np.uint8)}
