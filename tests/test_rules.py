@@ -113,3 +113,46 @@ def test_rivals_share_no_floor_with_the_best_and_come_best_first():
     surface[6, 7] = 0.55              # half a window from (5, 5) or nearer: the same rival
     rivals, places = distinct_rivals(surface, (50, 60), (20, 30), count=8, places=True)
     assert np.allclose(rivals, [0.7, 0.6, 0.55]) and places.tolist() == [[90, 110], [5, 100], [6, 7]]
+
+
+@pytest.fixture(scope="module")
+def default_map():
+    from groundmap import methods
+    from test_mosaic_survey import make_survey
+
+    survey = make_survey(columns=3, stops=5, seed=11)
+    method = methods.get("i20_ratio_global")
+    gmap = method.build_map(survey.session)
+    offset = np.nanmedian(gmap.placements[:, :2] - survey.true_centres(), axis=0)
+    return survey, method, gmap, offset
+
+
+def test_a_wrong_near_is_never_located(default_map):
+    """``near`` far from the truth (the window holds only other floor) or just missing it (the best
+    lies on the window's edge) is not located; a window around the truth is, at the truth."""
+    survey, method, gmap, offset = default_map
+    x, y = 240, 160
+    query = survey.crop(x, y, 120, 160)
+    truth = np.array([x + 79.5, y + 59.5]) + offset
+    est = method.locate(gmap, query, near=tuple(truth + (30.0, -20.0)), radius_px=60)
+    assert est.located and np.hypot(*(np.array([est.x_px, est.y_px]) - truth)) < 1.0
+    far = method.locate(gmap, query, near=tuple(truth + (250.0, 150.0)), radius_px=60)
+    assert far.verdict in ("not_found", "window_edge") and not far.located
+    edge = method.locate(gmap, query, near=tuple(truth + (66.0, 0.0)), radius_px=60)
+    assert edge.verdict == "window_edge" and edge.reason
+    assert edge.x_px == pytest.approx(truth[0] + 6.0, abs=1.5)   # the best place is kept: the window's edge
+
+
+def test_any_heading_is_decided_by_the_same_rule(default_map):
+    from groundmap.methods.locate.yaw import warp_view
+
+    survey, method, gmap, offset = default_map
+    x, y = 300, 200
+    view = survey.crop(x - 60, y - 60, 240, 280).astype(np.float32)
+    for yaw_deg in (90.0, 170.0, -120.0):
+        turned = warp_view(view, np.radians(yaw_deg))[60:180, 60:220]
+        est = method.locate(gmap, np.clip(turned, 0, 255).astype(np.uint8))
+        truth = np.array([x + 79.5, y + 59.5]) + offset
+        assert est.located, (yaw_deg, est.reason)
+        assert np.hypot(est.x_px - truth[0], est.y_px - truth[1]) < 2.0
+        assert abs(np.angle(np.exp(1j * (est.yaw - np.radians(yaw_deg))))) < np.radians(1.0)

@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 
 from groundmap.methods.core.peaks import find_peak
+from groundmap.methods.core.votes import vote_centres, vote_peaks
 
 from .robust import TurnedMatch, overlapping_placements
 from .yaw import centre_weights
@@ -124,9 +125,6 @@ def map_keypoints(gmap) -> KeypointIndex:
 
 def hypotheses(index: KeypointIndex, gray: np.ndarray, *, count: int = HYPOTHESES) -> list[Hypothesis]:
     """The densest vote peaks of the query's keypoint matches, each with its votes' mean turn."""
-    # ORB's vote (imported here: importing the plugin registers it, after the registry's own order)
-    from groundmap.methods.plugins.orb import vote_centres, vote_peaks
-
     image = np.clip(np.rint(gray), 0, 255).astype(np.uint8)
     query = KeypointIndex.of_image(image)
     q, m = index.matches(query)

@@ -221,3 +221,22 @@ class BestPeakRule:
         if evidence.best <= 0.0:
             return Decision("not_found", "nothing matches (score 0)", 1.0)
         return Decision("located", "the best peak is the answer (no located test)", 0.0)
+
+
+@dataclass(frozen=True)
+class InlierRule:
+    """A keypoint method's answer (ORB): a similarity fitted to enough inlier matches, at the map's
+    scale, inside its window."""
+
+    min_inliers: int
+    max_scale_change: float
+
+    def decide(self, inliers: int, scale: float, inside: bool) -> Decision:
+        if inliers < self.min_inliers:
+            return Decision("not_found", f"{inliers} inlier matches, fewer than {self.min_inliers}", 1.0)
+        if abs(scale - 1.0) > self.max_scale_change:
+            return Decision("not_found", f"the fitted scale {scale:.3f} is more than {self.max_scale_change:.0%} "
+                                         "off the map's", 1.0)
+        if not inside:
+            return Decision("window_edge", "the fitted place lies outside the search window", 1.0)
+        return Decision("located", f"{inliers} inlier matches agree on the place", 0.0)

@@ -39,7 +39,9 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.methods.config import locate_field, whole_number
 from groundmap.methods.core.features import normalize_gray
+from groundmap.methods.core.votes import vote_centres, vote_peaks
 from groundmap.methods.estimate import Estimate
+from groundmap.methods.locate.rules import InlierRule
 from groundmap.methods.map import GroundMap
 from groundmap.methods.mosaic.compose import MosaicResult, frame_transform
 from groundmap.methods.registry import register
@@ -164,62 +166,6 @@ def _covered(placements: np.ndarray, frame_size: tuple[int, int], shape: tuple[i
 def _ratio_pairs(pairs, ratio: float) -> list[tuple[int, int]]:
     """``(query, train)`` indices of the k=2 matches that pass Lowe's ratio test."""
     return [(m.queryIdx, m.trainIdx) for m, n in (p for p in pairs if len(p) == 2) if m.distance < ratio * n.distance]
-
-
-def vote_centres(query_xy, query_angle, map_xy, map_angle, query_shape) -> np.ndarray:
-    """Map position of the query centre that each keypoint match implies, ``(N, 2)``.
-
-    A match ties a query keypoint to a map keypoint; the difference of their
-    ORB angles (degrees, from +x towards +y) is the query's rotation, and the
-    query centre lies at the keypoint's offset from it turned by that rotation.
-
-    Parameters
-    ----------
-    query_xy, map_xy : (N, 2) ndarray
-        Matched keypoint positions (px) in the query and in the map.
-    query_angle, map_angle : (N,) ndarray
-        Their ORB angles, degrees.
-    query_shape : (int, int)
-        ``(h, w)`` of the query.
-    """
-    h, w = query_shape
-    theta = np.deg2rad(np.asarray(map_angle, np.float64) - np.asarray(query_angle, np.float64))
-    cos, sin = np.cos(theta), np.sin(theta)
-    arm = np.array([(w - 1) / 2.0, (h - 1) / 2.0]) - np.asarray(query_xy, np.float64)
-    map_xy = np.asarray(map_xy, np.float64)
-    return np.column_stack([map_xy[:, 0] + cos * arm[:, 0] - sin * arm[:, 1],
-                            map_xy[:, 1] + sin * arm[:, 0] + cos * arm[:, 1]])
-
-
-def vote_peaks(centres: np.ndarray, bin_px: float, *, peaks: int, min_votes: int) -> list[tuple[float, float, float]]:
-    """The densest places among vote ``centres``: windows ``(x, y, radius)``, most votes first.
-
-    Votes fall into square bins of ``bin_px``; a peak is the 2×2 block of
-    bins with the most votes (so a cluster split by a bin edge still counts
-    whole), its window centred on the mean of those votes with radius
-    ``bin_px``. Blocks overlapping a chosen one are not chosen again; blocks
-    with fewer than ``min_votes`` votes are not peaks.
-    """
-    centres = np.asarray(centres, np.float64).reshape(-1, 2)
-    # Bins start one bin before 0 (a centre may lie just off the map); votes further off are dropped.
-    bins = np.floor(centres / bin_px).astype(np.int64) + 1
-    keep = (bins >= 0).all(axis=1)
-    centres, bins = centres[keep], bins[keep]
-    if len(centres) < min_votes:
-        return []
-    cols, rows = int(bins[:, 0].max()) + 2, int(bins[:, 1].max()) + 2
-    votes = np.bincount(bins[:, 1] * cols + bins[:, 0], minlength=rows * cols).reshape(rows, cols)
-    blocks = votes[:-1, :-1] + votes[1:, :-1] + votes[:-1, 1:] + votes[1:, 1:]
-    windows = []
-    for _ in range(peaks):
-        iy, ix = np.unravel_index(int(np.argmax(blocks)), blocks.shape)
-        if blocks[iy, ix] < min_votes:
-            break
-        inside = ((bins[:, 0] - ix) // 2 == 0) & ((bins[:, 1] - iy) // 2 == 0)
-        x, y = centres[inside].mean(axis=0)
-        windows.append((float(x), float(y), float(bin_px)))
-        blocks[max(iy - 1, 0):iy + 2, max(ix - 1, 0):ix + 2] = 0
-    return windows
 
 
 class OrbIndex:
@@ -354,7 +300,7 @@ class Orb(MosaicMethod):
         query_image = np.clip(np.rint(gray), 0, 255).astype(np.uint8)
         query, _ = self._detect(query_image, np.full(query_image.shape, 255, np.uint8), self.config.query_keypoints)
         if len(query) < self.config.min_inliers:
-            return Estimate.not_located()
+            return Estimate.not_located(reason=f"{len(query)} query keypoints, fewer than {self.config.min_inliers}")
         windows = [prior] if prior is not None else self._vote(index, query, gray.shape)
         best = Estimate.not_located()
         for window in windows:
@@ -394,21 +340,19 @@ class Orb(MosaicMethod):
                 src.append(rows[q])
                 dst.append(candidates[m])
         if len(src) < c.min_inliers:
-            return Estimate.not_located()
+            return Estimate.not_located(reason=f"{len(src)} keypoint matches, fewer than {c.min_inliers}")
         cv2.setRNGSeed(c.seed)
         transform, inliers = cv2.estimateAffinePartial2D(query.xy[src], index.keypoints.xy[dst], method=cv2.RANSAC,
                                                          ransacReprojThreshold=c.ransac_px,
                                                          maxIters=2000, confidence=0.995)
         count = int(inliers.sum()) if inliers is not None else 0
         score = count / len(src)
-        if transform is None or count < c.min_inliers:
-            return Estimate.not_located(score)
+        if transform is None:
+            return Estimate.not_located(score, reason="no similarity fits the keypoint matches")
         scale = math.hypot(transform[0, 0], transform[1, 0])
-        if abs(scale - 1.0) > c.max_scale_change:
-            return Estimate.not_located(score)
         x, y = transform @ np.array([(w - 1) / 2.0, (h - 1) / 2.0, 1.0])
-        if max(abs(x - cx), abs(y - cy)) > radius:
-            return Estimate.not_located(score)  # the query is elsewhere, outside the window
+        decision = InlierRule(c.min_inliers, c.max_scale_change).decide(
+            count, scale, max(abs(x - cx), abs(y - cy)) <= radius)
         yaw = math.atan2(transform[1, 0], transform[0, 0])
-        confidence = count / (count + c.min_inliers)
-        return Estimate(float(x), float(y), yaw, score, confidence, True)
+        return Estimate(float(x), float(y), yaw, score, count / (count + c.min_inliers), verdict=decision.verdict,
+                        reason=decision.reason, chance=decision.chance)
