@@ -15,13 +15,15 @@ Each frame (:meth:`HypothesisTracker.step`):
    picture's own shift) and its covariance grows by the motion's noise;
 2. the frame, turned back by the hypothesis's yaw, is matched in a window
    of three standard deviations around it (``Method.locate(near=…,
-   radius_px=…)``); a match off the window's edge that the located rule
-   calls ``located``, or that scores at least :data:`CONFIRM_RATIO` of the
-   hypothesis's best match so far, confirms and corrects it, otherwise it
-   misses (a window holds a few hundred placements, not the whole map's);
+   radius_px=…)``); a match off the window's edge that scores at least
+   :data:`CONFIRM_RATIO` of the hypothesis's best match so far, or that the
+   located rule calls ``located`` and scores at least :data:`LOCATED_RATIO`
+   of it, confirms and corrects it, otherwise it misses (a window holds a
+   few hundred placements, not the whole map's);
    a hypothesis whose view lies off the map is carried by the motion alone,
    neither confirmed nor missed, so that a robot that leaves the map for a
-   while is found again where its odometry says;
+   while is found again where its odometry says (no global search runs
+   meanwhile, and it remains a rival to any other place);
 3. when no hypothesis is confirmed (a kidnap: the odometry saw nothing and
    the picture no longer matches), the map is searched globally at once,
    and every :data:`GLOBAL_EVERY` frames while no hypothesis is anchored.
@@ -67,8 +69,11 @@ from .tracker import GLOBAL, LOST, PREDICTED, TRACK, Step
 CONFIRM_RATIO = 0.9
 #: A hypothesis not confirmed this many frames in a row is dropped...
 MAX_MISSES = 3
-#: ... and one carried off the map (neither confirmed nor refuted) this many (3 s at 30 Hz).
-MAX_COAST = 90
+#: ... and one carried off the map (neither confirmed nor refuted) this many (5 s at 30 Hz: the
+#: odometry's 4 % over 1.5 m at 0.3 m/s, 60 mm, still fits the largest window at 1.25 mm/px).
+MAX_COAST = 150
+#: A windowed match the located rule calls located confirms from this share of the hypothesis's best.
+LOCATED_RATIO = 0.75
 #: Frames in a row a hypothesis must be confirmed before its pose is called confident.
 MIN_SUPPORT = 3
 #: The window is this many standard deviations of the hypothesis's position...
@@ -164,13 +169,14 @@ class HypothesisTracker:
         spent = 0.0
         confirmed: list[Hypothesis] = []
         windows: dict[int, float] = {}
-        prior = None
+        prior, coasting = None, False
         for h in self.hypotheses:
             if motion is not None:
                 h.predict(motion, self.motion.noise, self.px_per_m)
             prior = prior or (h.x, h.y)
             if not self._on_map(h, shape):
                 h.coast()
+                coasting = True
                 continue
             radius = min(max(WINDOW_SIGMAS * h.sigma_px + WINDOW_MARGIN_PX, MIN_WINDOW_PX), MAX_WINDOW_PX)
             windows[id(h)] = radius
@@ -187,7 +193,9 @@ class HypothesisTracker:
                 h.miss()
         born, searches = [], 0
         unanchored = not any(h.anchored for h in self.hypotheses)
-        if not confirmed or (unanchored and self.frame - self._last_global >= GLOBAL_EVERY):
+        # no search while a hypothesis is carried off the map: there is nothing of the map to find
+        due = not confirmed or (unanchored and self.frame - self._last_global >= GLOBAL_EVERY)
+        if due and not coasting:
             born, searches, seconds = self._relocalise(gray, shape, sweep=not confirmed)
             spent += seconds
         self.hypotheses = self._pruned(self.hypotheses + born)
@@ -197,11 +205,15 @@ class HypothesisTracker:
 
     @staticmethod
     def _confirms(h: Hypothesis, found: Estimate, radius: float) -> bool:
-        """Whether a windowed match bears the hypothesis out: not on the window's edge, and located or
-        scoring as well as its earlier matches."""
+        """Whether a windowed match bears the hypothesis out: not on the window's edge, scoring as well as
+        its earlier matches, or located by the rule and not far below them (a window holds a few hundred
+        placements: a place that stands out among them is no proof on its own, as after a kidnap)."""
         if found.verdict == "window_edge" or max(abs(found.x_px - h.x), abs(found.y_px - h.y)) >= radius - EDGE_PX:
             return False
-        return found.located or (found.score > 0 and found.score >= CONFIRM_RATIO * h.best_score)
+        if found.score <= 0:
+            return False
+        return found.score >= CONFIRM_RATIO * h.best_score or (found.located and
+                                                                found.score >= LOCATED_RATIO * h.best_score)
 
     def _on_map(self, h: Hypothesis, shape) -> bool:
         """Whether the crop of ``h`` lies on the map at any turn (a window search there can confirm or
@@ -278,7 +290,7 @@ class HypothesisTracker:
             return Step(Estimate.not_located(reason="no hypothesis left"), LOST, searches > 0, prior, spent,
                         None, covariance=None, confident=False, hypotheses=listed)
         best = self.hypotheses[0]
-        recent = [h for h in self.hypotheses if self.frame - 1 - h.last_confirmed < MIN_SUPPORT]
+        recent = [h for h in self.hypotheses if self.frame - 1 - h.last_confirmed < MIN_SUPPORT or h.coasted]
         rivals = [h for h in recent if h is not best and h.distance_px(best) > MERGE_PX]
         is_confirmed = any(best is c for c in confirmed)
         confident = is_confirmed and best.anchored and best.support >= MIN_SUPPORT and not rivals
