@@ -269,7 +269,7 @@ def _locate_handler(args) -> int:
         with one_opencv_thread():
             est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px, candidates=args.candidates)
         seconds = time.perf_counter() - start
-        floor = _floor(gmap, est.x_px, est.y_px)
+        floor = _floor(gmap, est.x_px, est.y_px) if est.score > 0 else None   # a score 0 answer has no place
         results.append({"image": str(path), **est.to_dict(),
                         "x_m": floor[0] if floor else None, "y_m": floor[1] if floor else None,
                         "seconds": round(seconds, 4)})

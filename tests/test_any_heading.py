@@ -10,8 +10,7 @@ from test_mosaic_survey import make_survey
 
 from groundmap import methods
 from groundmap.methods.core.features import to_gray
-from groundmap.methods.locate.any_heading import (hypotheses, locate_any_heading, map_keypoints, map_patch,
-                                                  window_schwartz)
+from groundmap.methods.locate.any_heading import hypotheses, locate_any_heading, map_keypoints, map_patch
 
 
 @pytest.fixture(scope="module")
@@ -65,15 +64,6 @@ def test_a_null_sample_ignores_its_true_place(gmap, survey):
     found = locate_any_heading(method.features, gmap.features, gmap, query, phase_yaw=True,
                                away_from=(float(truth[0]), float(truth[1])))
     assert found is None or math.hypot(found.x_px - truth[0], found.y_px - truth[1]) > 100
-
-
-def test_window_schwartz_peaks_at_the_planted_shift_with_score_one():
-    rng = np.random.default_rng(3)
-    patch = (rng.normal(size=(60, 70)) + 1j * rng.normal(size=(60, 70))).astype(np.complex64)
-    template = patch[7:47, 11:61] * np.complex64(np.exp(0.7j))      # a common phase does not matter
-    scores = window_schwartz(patch, template)
-    iy, ix = np.unravel_index(np.argmax(scores), scores.shape)
-    assert (iy, ix) == (7, 11) and scores[iy, ix] == pytest.approx(1.0, abs=1e-4)
 
 
 def test_map_patch_turns_the_map_into_the_query_axes():

@@ -85,6 +85,26 @@ def test_locate_finds_crops_at_their_floor_position(survey, built_map, tmp_path,
     assert result["candidates"][0]["score"] >= max(c["score"] for c in result["candidates"][1:])
 
 
+def test_locate_says_why_also_when_not_located(survey_file, tmp_path, capsys):
+    """Unrelated texture: the text names the verdict, its reason and the best place all the same."""
+    built_map = tmp_path / "default.gmap"   # the default method (this survey is too small for its global mosaic)
+    assert main(["map", "build", "--survey", str(survey_file), "--set", "mosaic=sequential", "--out",
+                 str(built_map)]) == 0
+    rng = np.random.default_rng(3)
+    query = tmp_path / "other.png"
+    cv2.imwrite(str(query), np.clip(128 + 40 * cv2.GaussianBlur(rng.standard_normal((120, 160)), (0, 0), 2),
+                                    0, 255).astype(np.uint8))
+    capsys.readouterr()
+    assert main(["locate", "--map", str(built_map), str(query), "--candidates", "2"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "best place x_px=" in lines[0] and "located=no" in lines[0] and "(" in lines[0]
+    assert lines[0].split(": ", 1)[1].startswith(("not found (", "ambiguous ("))
+    assert [l.strip().split(":")[0] for l in lines[1:]] == ["candidate 1", "candidate 2"]
+    assert main(["locate", "--map", str(built_map), str(query), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)["results"][0]
+    assert result["verdict"] in ("not_found", "ambiguous") and result["reason"] and 0 <= result["chance"] <= 1
+
+
 def test_locate_takes_locate_time_settings_and_refuses_build_time_ones(survey, built_map, tmp_path, capsys):
     query = tmp_path / "q.png"
     cv2.imwrite(str(query), survey.crop(30, 40, 120, 160))

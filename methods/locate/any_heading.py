@@ -15,7 +15,7 @@ take some sixty turned global searches. Instead:
    uniform heading on the default floor, SIFT's for 100.)
 2. *Verify*: around each hypothesis the map's features are turned into the
    query's axes (:func:`map_patch`) and the query is matched there with the
-   Schwartz score over a small window (:func:`methods.mosaic.pair_registration.register_pair`);
+   Schwartz score over a small window (:func:`methods.core.scores.schwartz_scores`, the one score kernel);
    for orientation features the yaw left over is read from the phase of the
    match, as :func:`.yaw.tensor_yaw` does, and the query matched once more at it.
 
@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 
 from groundmap.methods.core.peaks import find_peak
+from groundmap.methods.core.scores import schwartz_scores
 from groundmap.methods.core.votes import vote_centres, vote_peaks
 
 from .robust import TurnedMatch, overlapping_placements
@@ -158,40 +159,13 @@ def map_patch(features: np.ndarray, centre: tuple[float, float], yaw: float, sha
                           flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT)
 
 
-def window_schwartz(patch: np.ndarray, template: np.ndarray) -> np.ndarray:
-    """Schwartz score (thesis eq. 4.11, ``|<m, q>| / (‖m‖ ‖q‖)``) of ``template`` at every placement
-    inside ``patch``; complex features as their real and imaginary parts (OpenCV's template matching)."""
-    def parts(a):
-        return (a.real, a.imag) if np.iscomplexobj(a) else (a, None)
-
-    (pr, pi), (tr, ti) = parts(np.asarray(patch)), parts(np.asarray(template))
-
-    def ccorr(a, b):
-        return cv2.matchTemplate(np.ascontiguousarray(a, np.float32), np.ascontiguousarray(b, np.float32),
-                                 cv2.TM_CCORR)
-
-    real = ccorr(pr, tr)
-    imag = np.zeros_like(real)
-    if pi is not None and ti is not None:
-        real += ccorr(pi, ti)
-        imag = ccorr(pi, tr) - ccorr(pr, ti)
-    power = np.abs(patch).astype(np.float32) ** 2
-    energy = ccorr(power, np.ones(template.shape, np.float32))
-    norm = float(np.sqrt(np.sum(np.abs(template) ** 2)))
-    den = np.sqrt(np.maximum(energy, 0.0)) * norm
-    out = np.zeros_like(real)
-    ok = den > 1e-12
-    out[ok] = np.hypot(real[ok], imag[ok]) / den[ok]
-    return np.clip(out, 0.0, 1.0)
-
-
 def _match_near(features: np.ndarray, template: np.ndarray, centre: tuple[float, float], yaw: float,
                 radius: int):
     """The template searched ± ``radius`` px around ``centre`` in the map turned to ``yaw``: the match,
     the turned patch and the peak in it, or None when nothing scores."""
     h, w = template.shape
     patch = map_patch(features, centre, yaw, (h + 2 * radius, w + 2 * radius))
-    peak = find_peak(window_schwartz(patch, template))
+    peak = find_peak(schwartz_scores(patch, template))
     if peak.score <= 0.0:
         return None
     # the template's centre in patch pixels, relative to the patch centre, back into map axes
