@@ -10,7 +10,9 @@ a degree or so), over the whole map turned by a seeded heading (any
 heading), and in the tracking window around the true place moved by a few
 pixels. An answer is right when located within the tolerance of the truth,
 false when located elsewhere; its search is right when its best place is
-within the tolerance, whatever the verdict.
+within the tolerance, whatever the verdict. On a map read in tiles the
+tracking locates are run once more with the tile cache emptied before each,
+counting the feature tiles each reads from the file.
 """
 
 from __future__ import annotations
@@ -76,6 +78,18 @@ def _judged(answers: list, truth: np.ndarray, tolerance_px: float, ms: list[floa
             "right": round(float((located & near).mean()), 3), "false": int((located & ~near).sum())}
 
 
+def cold_tile_reads(method, gmap, crops, priors) -> float:
+    """Median feature tiles a tracking locate reads from the file with the tile cache emptied first
+    (untimed): the tiles under its window, out of the map's."""
+    reads = []
+    for crop, prior in zip(crops, priors):
+        gmap.features.cache.clear()
+        before = gmap.features.cache.reads
+        method.locate(gmap, crop, near=tuple(prior), radius_px=TRACKING_RADIUS_PX)
+        reads.append(gmap.features.cache.reads - before)
+    return float(np.median(reads))
+
+
 def locate_child(map_path: str, crops_path: str, method_name: str) -> dict:
     """Times and judgements of the global, any-heading and tracking locates (see the module docstring)."""
     from groundmap import methods
@@ -103,11 +117,10 @@ def locate_child(map_path: str, crops_path: str, method_name: str) -> dict:
         report["first_global_s"] = round(time.perf_counter() - begin, 2)
         report["global"] = each(lambda k, image: method.locate(gmap, image), data["crops"])
         report["any_heading"] = each(lambda k, image: method.locate(gmap, image), data["turned"])
-        reads = gmap.features.cache.reads if gmap.is_tiled() else None
         report["tracking"] = each(lambda k, image: method.locate(gmap, image, near=tuple(priors[k]),
                                                                  radius_px=TRACKING_RADIUS_PX), data["crops"])
-        if reads is not None:
-            report["tracking"]["tile_reads"] = gmap.features.cache.reads - reads
+        if gmap.is_tiled():
+            report["tracking"]["tile_reads"] = cold_tile_reads(method, gmap, data["crops"], priors)
     report.update({"queries": len(truth), "tiled": gmap.is_tiled(), "map_px": list(gmap.shape),
                    "index_keypoints": int(len(gmap.extras.get("place_xy", ()))),
                    "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)})

@@ -106,9 +106,18 @@ def measure_floor(name: str, area_m2: float, survey: Path, queries: Path, method
     prepare_crops(survey, queries, map_path, repeat, CROP, TOLERANCE_MM, crops)
     out, _, locate_mb = run_child([sys.executable, "-m", "groundmap.bench.large_locate", str(map_path),
                                    str(crops), method])
-    return {"floor": name, "area_m2": round(area_m2, 1), "method": method, "build_s": round(build_s, 1),
+    return {"floor": name, "area_m2": round(area_m2, 1), "method": method, "tiles": _tiles(map_path), "build_s": round(build_s, 1),
             "build_peak_mb": round(build_mb, 1), "locate_peak_mb": round(locate_mb, 1),
             "map_mb": round(map_path.stat().st_size / 2 ** 20, 1), **json.loads(out)}
+
+
+def _tiles(map_path: Path) -> int:
+    """How many feature tiles the map file holds."""
+    from groundmap.methods.map import GroundMap
+
+    gmap = GroundMap.load(map_path, lazy_bytes=0)
+    rows, cols = gmap.features.tile_grid()
+    return rows * cols
 
 
 def measure_large(default: tuple[Path, Path], large_dir: Path, *, method: str, repeat: int,
@@ -164,7 +173,7 @@ def format_large(report: dict) -> str:
     """The report as a markdown table, a line on the run, and the targets."""
     head = ("| floor | m² | build s | build peak GB | map MB | locate peak GB | first global s | global ms | "
             "any heading ms | tracking ms | right: global | any heading | tracking | search right: global | any heading "
-            "| false | tile reads |")
+            "| false | tile reads (of) |")
     lines = [head, "|" + " --- |" * (head.count("|") - 1)]
     for r in report["rows"]:
         g, a, k = r["global"], r["any_heading"], r["tracking"]
@@ -172,7 +181,7 @@ def format_large(report: dict) -> str:
                      f"{r['map_mb']:.0f} | {r['locate_peak_mb'] / 1024:.2f} | {r['first_global_s']:.1f} | "
                      f"{g['ms']:.2f} | {a['ms']:.2f} | {k['ms']:.2f} | {g['right']:.3f} | {a['right']:.3f} | "
                      f"{k['right']:.3f} | {g['search_right']:.3f} | {a['search_right']:.3f} | "
-                     f"{g['false'] + a['false'] + k['false']} | {k.get('tile_reads', '-')} |")
+                     f"{g['false'] + a['false'] + k['false']} | {k.get('tile_reads', '-')} ({r['tiles']}) |")
     m = report["machine"]
     lines += ["", f"{report['method']}, {report['repeat']} crops of {report['crop']} per floor (medians); any "
                   f"heading: the same crops turned to seeded headings; tracking window "
