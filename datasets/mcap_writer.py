@@ -23,6 +23,7 @@ import numpy as np
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from . import ros_messages
+from .ros_messages import qos_profile_yaml
 from .atomic import atomic_path
 from .errors import UserError
 from .plan import SurveyPlan
@@ -57,20 +58,6 @@ def _library() -> str:
     except Exception:  # noqa: BLE001 - not installed as a distribution (running from a checkout)
         ours = "dev"
     return f"groundmap/{ours} {LIBRARY_IDENTIFIER}"
-
-
-def qos_profile_yaml(*, latched: bool = False) -> str:
-    """A channel's ``offered_qos_profiles`` as rosbag2 stores it (YAML, its numeric enums).
-
-    Reliable, keep last 1; ``latched`` gives transient-local durability (a late
-    subscriber still gets the last message, as for a map), else volatile.
-    Zero durations mean the defaults (no deadline, lifespan or lease).
-    """
-    durability = 1 if latched else 2
-    zero = "\n    sec: 0\n    nsec: 0"
-    return (f"- history: 1\n  depth: 1\n  reliability: 1\n  durability: {durability}\n"
-            f"  deadline:{zero}\n  lifespan:{zero}\n  liveliness: 1\n"
-            f"  liveliness_lease_duration:{zero}\n  avoid_ros_namespace_conventions: false")
 
 
 def _metadata_strings(role: str, mm_per_px: float | None, meta: dict) -> dict[str, str]:

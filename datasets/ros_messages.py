@@ -6,7 +6,8 @@ and Foxglove use: the type's own fields, then every dependency after a line of
 80 ``=`` and a ``MSG: pkg/Type`` header. The header stamp is spelled
 ``builtin_interfaces/Time stamp`` (ROS 1's ``time stamp`` is refused by
 ``mcap_ros2``). Comments and constants are left out; they do not change the
-wire format.
+wire format. :func:`qos_profile_yaml` is the QoS a channel offers, in the
+form rosbag2 stores it.
 """
 
 from __future__ import annotations
@@ -121,3 +122,17 @@ def definition(type_name: str) -> bytes:
         Full type name such as ``"sensor_msgs/msg/CompressedImage"``.
     """
     return DEFINITIONS[type_name].encode()
+
+
+def qos_profile_yaml(*, latched: bool = False) -> str:
+    """A channel's ``offered_qos_profiles`` as rosbag2 stores it (YAML, its numeric enums).
+
+    Reliable, keep last 1; ``latched`` gives transient-local durability (a late
+    subscriber still gets the last message, as for a map), else volatile.
+    Zero durations mean the defaults (no deadline, lifespan or lease).
+    """
+    durability = 1 if latched else 2
+    zero = "\n    sec: 0\n    nsec: 0"
+    return (f"- history: 1\n  depth: 1\n  reliability: 1\n  durability: {durability}\n"
+            f"  deadline:{zero}\n  lifespan:{zero}\n  liveliness: 1\n"
+            f"  liveliness_lease_duration:{zero}\n  avoid_ros_namespace_conventions: false")
