@@ -169,6 +169,12 @@ def large_targets(rows: list[dict]) -> list[dict]:
     return [{"target": name, "limit": limit, "measured": value, "met": bool(met)} for name, limit, value, met in out]
 
 
+def _tile_reads(row: dict) -> str:
+    """``reads (of tiles)`` of a tiled map's tracking locate, ``-`` for a map read whole."""
+    reads = row["tracking"].get("tile_reads")
+    return "-" if reads is None else f"{reads:g} ({row['tiles']})"
+
+
 def format_large(report: dict) -> str:
     """The report as a markdown table, a line on the run, and the targets."""
     head = ("| floor | m² | build s | build peak GB | map MB | locate peak GB | first global s | global ms | "
@@ -181,7 +187,7 @@ def format_large(report: dict) -> str:
                      f"{r['map_mb']:.0f} | {r['locate_peak_mb'] / 1024:.2f} | {r['first_global_s']:.1f} | "
                      f"{g['ms']:.2f} | {a['ms']:.2f} | {k['ms']:.2f} | {g['right']:.3f} | {a['right']:.3f} | "
                      f"{k['right']:.3f} | {g['search_right']:.3f} | {a['search_right']:.3f} | "
-                     f"{g['false'] + a['false'] + k['false']} | {k.get('tile_reads', '-')} ({r['tiles']}) |")
+                     f"{g['false'] + a['false'] + k['false']} | {_tile_reads(r)} |")
     m = report["machine"]
     lines += ["", f"{report['method']}, {report['repeat']} crops of {report['crop']} per floor (medians); any "
                   f"heading: the same crops turned to seeded headings; tracking window "
