@@ -26,6 +26,7 @@ from groundmap.bench.speed_crops import TRACKING_RADIUS_PX
 from groundmap.methods.core.features import i20_ratio, log_enhance, orientation_tensor
 from groundmap.methods.mosaic.pair_registration import register_pair
 from groundmap.methods.locate.robust import Locator
+from groundmap.methods.locate.rules import NullRule
 from groundmap.methods.locate.yaw import SAMPLE_STRIDE, tensor_yaw, turn_features, warp_view
 from groundmap.methods.core.search import MapSearcher
 from groundmap.methods.core.peaks import find_peak
@@ -153,7 +154,7 @@ def test_robust_tracking_locate(benchmark, searcher, turned, threads):
     pool = one_opencv_thread() if threads == "opencv-1-thread" else contextlib.nullcontext()
     with pool:
         found = benchmark(lambda: Locator(searcher, i20_ratio, turned[0], window=(x - r, y - r, x + r, y + r),
-                                          threshold=0.5, analytic_yaw=True).locate())
+                                          rule=NullRule(0.01 / 4), analytic_yaw=True).locate())
     assert np.hypot(found.x_px - TRUTH[0] - (CROP[1] - 1) / 2, found.y_px - TRUTH[1] - (CROP[0] - 1) / 2) < 0.5
 
 
