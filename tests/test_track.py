@@ -9,7 +9,9 @@ import cv2
 import numpy as np
 import pytest
 from mcap_support import STEP, T0, PlantedFloor
+from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
+from rosbags.rosbag2.metadata import parse_qos
 
 from groundmap import methods
 from groundmap.bench.main import main
@@ -178,9 +180,19 @@ def test_the_track_file_reads_back_with_rosbags_and_with_groundmap(tmp_path, flo
         q = msg.pose.orientation
         assert abs(quaternion_to_yaw(q.x, q.y, q.z, q.w)) < 0.01
     for (_, msg, _), step in zip(topics[POSE_PX_TOPIC], summary.steps):
-        assert msg.header.frame_id == "map"
+        assert msg.header.frame_id == "map_px"        # pixels, not REP 105's metric map frame
         assert (msg.pose.position.x, msg.pose.position.y) == pytest.approx(
             (step.estimate.x_px, step.estimate.y_px))
+    (_, tf, _), = topics["/tf_static"]
+    assert [(t.header.frame_id, t.child_frame_id) for t in tf.transforms] == [
+        ("floor", "odom"), ("odom", "base_link"), ("base_link", "camera")]
+    assert topics[MAP_TOPIC][0][1].header.frame_id == "map_px"
+    with open(path, "rb") as f:
+        channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
+    for topic, durability in ((MAP_TOPIC, "TRANSIENT_LOCAL"), ("/tf_static", "TRANSIENT_LOCAL"),
+                              (POSE_TOPIC, "VOLATILE")):
+        (qos,) = parse_qos(channels[topic].metadata["offered_qos_profiles"])
+        assert qos.durability.name == durability, topic
     drawing = topics[ANNOTATIONS_TOPIC][-1][1]
     assert len(drawing.points[0].points) == len(frames)           # the trail
     assert drawing.circles[0].position.x == pytest.approx(summary.steps[-1].estimate.x_px + 0.5)

@@ -19,7 +19,8 @@ import cv2
 import numpy as np
 
 from groundmap.datasets import ros_messages
-from groundmap.datasets.mcap_io import Ros2Writer
+from groundmap.datasets.frames import camera_tf_chain
+from groundmap.datasets.mcap_io import PIXEL_FRAME_ID, Ros2Writer
 from groundmap.datasets.session import Pose
 from groundmap.methods import Estimate, GroundMap
 
@@ -32,7 +33,7 @@ POSE_PX_TOPIC = "/groundmap/pose_px"
 MAP_TOPIC = "/groundmap/map"
 ANNOTATIONS_TOPIC = "/groundmap/annotations"
 FLOOR_FRAME_ID = "floor"
-MAP_FRAME_ID = "map"
+MAP_FRAME_ID = PIXEL_FRAME_ID
 #: How many past positions the drawn trail keeps.
 TRAIL_LENGTH = 300
 
@@ -166,7 +167,10 @@ class TrackWriter(Ros2Writer):
                          self._drawing(stamp_ns, step, image_size))
 
     def write_map(self, stamp_ns: int) -> None:
-        """Write the map's gray mosaic on :data:`MAP_TOPIC` (done by the first :meth:`add`)."""
+        """Write the map's gray mosaic on :data:`MAP_TOPIC`, latched, and the static frames
+        ``floor → odom → base_link → camera`` on ``/tf_static`` (done by the first :meth:`add`)."""
+        self.channel(MAP_TOPIC, ros_messages.COMPRESSED_IMAGE, latched=True)
+        self.add_static_transforms(stamp_ns, camera_tf_chain())
         self.add_encoded_image(MAP_TOPIC, stamp_ns, "png", self._map_png, frame_id=MAP_FRAME_ID)
         self._map_written = True
 
