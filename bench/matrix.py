@@ -180,7 +180,27 @@ def _method_spec(entry, where: str) -> MethodSpec:
     raise UserError(f"{where}: a method is a name or a table {{label, method, config}}, got {entry!r}")
 
 
-def _dataset_spec(name: str, table, where: str) -> DatasetSpec:
+def files_folder(source) -> Path | None:
+    """The folder that relative paths of the matrix or suite file ``source`` start from.
+
+    A user's file names its recordings relative to itself, so it runs from
+    any working directory; the files shipped with groundmap (``bench/*.toml``)
+    name folders relative to the working directory (``None``), where
+    ``make bench`` records its data.
+    """
+    folder = Path(str(source)).resolve().parent
+    shipped = Path(str(resources.files("groundmap.bench"))).resolve()
+    return None if folder == shipped else folder
+
+
+def relative_to(folder: Path | None, path) -> str:
+    """``path`` as given when absolute or ``folder`` is None, else inside ``folder``."""
+    if path is None or folder is None or Path(str(path)).is_absolute():
+        return path if path is None else str(path)
+    return str(folder / str(path))
+
+
+def _dataset_spec(name: str, table, where: str, folder: Path | None = None) -> DatasetSpec:
     if not isinstance(table, dict):
         raise UserError(f"{where}: [datasets.{name}] must be a table")
     unknown = set(table) - _DATASET_KEYS
@@ -193,13 +213,14 @@ def _dataset_spec(name: str, table, where: str) -> DatasetSpec:
     scale = table.get("mm_per_px")
     if scale is not None and (not isinstance(scale, (int, float)) or scale <= 0):
         raise UserError(f"{where}: [datasets.{name}] mm_per_px must be a positive number")
-    return DatasetSpec(name, str(table["survey"]), str(table["queries"]), table.get("offmap"),
-                       None if scale is None else float(scale), _frozen(table.get("synthetic", {})),
-                       table.get("hard"))
+    return DatasetSpec(name, relative_to(folder, table["survey"]), relative_to(folder, table["queries"]),
+                       relative_to(folder, table.get("offmap")), None if scale is None else float(scale),
+                       _frozen(table.get("synthetic", {})), relative_to(folder, table.get("hard")))
 
 
-def parse_matrix(data: dict, where: str = "matrix") -> Matrix:
-    """Build a :class:`Matrix` from the parsed TOML ``data``; ``where`` names the source in errors."""
+def parse_matrix(data: dict, where: str = "matrix", folder: Path | None = None) -> Matrix:
+    """Build a :class:`Matrix` from the parsed TOML ``data``; ``where`` names the source in errors,
+    relative dataset paths start from ``folder`` (:func:`files_folder`; None: the working directory)."""
     unknown = set(data) - _TOP_KEYS
     if unknown:
         raise UserError(f"{where}: unknown key(s) {sorted(unknown)}; known: {sorted(_TOP_KEYS)}")
@@ -219,7 +240,7 @@ def parse_matrix(data: dict, where: str = "matrix") -> Matrix:
     tolerance = data["tolerance_mm"]
     if not isinstance(tolerance, (int, float)) or tolerance <= 0:
         raise UserError(f"{where}: tolerance_mm must be a positive number")
-    return Matrix(tuple(_dataset_spec(n, t, where) for n, t in datasets.items()), methods, crops,
+    return Matrix(tuple(_dataset_spec(n, t, where, folder) for n, t in datasets.items()), methods, crops,
                   check_parts(data["parts"]), float(tolerance))
 
 
@@ -263,7 +284,7 @@ def read_toml(source, kind: str) -> dict:
 def load_matrix(path=None) -> Matrix:
     """Read a matrix file (default: the packaged ``bench/matrix.toml``)."""
     source = default_matrix_path() if path is None else Path(path)
-    return parse_matrix(read_toml(source, "matrix"), str(source))
+    return parse_matrix(read_toml(source, "matrix"), str(source), files_folder(source))
 
 
 def with_overrides(matrix: Matrix, *, methods=None, crops=None, parts=None, tolerance_mm=None,

@@ -37,7 +37,7 @@ from groundmap.datasets.errors import UserError
 
 from . import worker
 from .crops import FULL, parse_crop
-from .matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, parse_matrix, read_toml
+from .matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, files_folder, parse_matrix, read_toml, relative_to
 from .runner import run_matrix
 from .suite_tables import write_suite_tables
 
@@ -72,8 +72,9 @@ def _floor_dataset(name: str, table, data: Path, where: str) -> dict:
             "synthetic": recipe}
 
 
-def parse_suite(data: dict, where: str = "suite") -> Suite:
-    """Build a :class:`Suite` from the parsed TOML ``data``; ``where`` names the source in errors."""
+def parse_suite(data: dict, where: str = "suite", folder: Path | None = None) -> Suite:
+    """Build a :class:`Suite` from the parsed TOML ``data``; ``where`` names the source in errors,
+    a relative ``data`` folder starts from ``folder`` (:func:`bench.matrix.files_folder`)."""
     unknown, missing = set(data) - _KEYS, _KEYS - set(data)
     if unknown or missing:
         raise UserError(f"{where}: unknown key(s) {sorted(unknown)} / missing key(s) {sorted(missing)}; "
@@ -81,10 +82,11 @@ def parse_suite(data: dict, where: str = "suite") -> Suite:
     floors = data["floors"]
     if not isinstance(floors, dict) or not floors:
         raise UserError(f"{where}: [floors] must hold at least one [floors.NAME] table")
-    folder = Path(str(data["data"]))
+    recordings = Path(relative_to(folder, data["data"]))
     matrix = parse_matrix({"tolerance_mm": data["tolerance_mm"], "crops": data["crops"], "parts": [FULL],
                            "methods": data["methods"],
-                           "datasets": {n: _floor_dataset(n, t, folder, where) for n, t in floors.items()}}, where)
+                           "datasets": {n: _floor_dataset(n, t, recordings, where) for n, t in floors.items()}},
+                          where)
     crop = str(data["leaderboard_crop"])
     parse_crop(crop)
     if crop not in matrix.crops:
@@ -95,7 +97,7 @@ def parse_suite(data: dict, where: str = "suite") -> Suite:
 def load_suite(path=None) -> Suite:
     """Read a suite file (default: the packaged ``bench/suite.toml``)."""
     source = default_suite_path() if path is None else Path(path)
-    return parse_suite(read_toml(source, "suite"), str(source))
+    return parse_suite(read_toml(source, "suite"), str(source), files_folder(source))
 
 
 def with_suite_overrides(suite: Suite, matrix: Matrix) -> Suite:

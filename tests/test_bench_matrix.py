@@ -90,3 +90,20 @@ def test_default_matrix_is_found_from_the_installed_package(tmp_path):
     done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert int(done.stdout) == 9
+
+
+def test_relative_paths_of_a_users_matrix_start_from_its_folder(tmp_path, monkeypatch):
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "m.toml").write_text('tolerance_mm = 10\ncrops = ["20x30"]\nparts = ["full"]\nmethods = ["gray9"]\n'
+                                   '[datasets.d]\nsurvey = "rec/s.mcap"\nqueries = "rec/q.mcap"\n'
+                                   f'offmap = "{tmp_path / "abs" / "o.mcap"}"\n')
+    monkeypatch.chdir(tmp_path)                     # run from elsewhere: the file's own folder counts
+    (dataset,) = load_matrix("study/m.toml").datasets
+    assert dataset.survey == str(folder / "rec" / "s.mcap") and dataset.queries == str(folder / "rec" / "q.mcap")
+    assert dataset.offmap == str(tmp_path / "abs" / "o.mcap") and dataset.hard is None   # absolute: as given
+
+
+def test_the_shipped_matrix_names_its_data_from_the_working_directory():
+    (dataset,) = [d for d in load_matrix().datasets if d.name == "default"]
+    assert dataset.survey == "data/default/survey.mcap"      # where `make bench` records it

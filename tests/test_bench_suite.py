@@ -78,3 +78,14 @@ def test_bad_suite_is_one_clear_error(tmp_path):
 def test_pareto_front_keeps_only_points_nothing_beats():
     points = np.array([[1.0, 50.0], [2.0, 40.0], [3.0, 70.0], [0.5, 10.0], [4.0, 70.0]])
     assert pareto_front(points).tolist() == [3, 0, 2]
+
+
+def test_a_users_suite_records_beside_itself_and_the_shipped_one_in_the_working_directory(tmp_path, monkeypatch):
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "s.toml").write_text('tolerance_mm = 10\ncrops = ["120x160"]\nleaderboard_crop = "120x160"\n'
+                                   'methods = ["gray9"]\ndata = "recordings"\n[floors.asphalt]\n')
+    monkeypatch.chdir(tmp_path)
+    (spec,) = load_suite("study/s.toml").matrix.datasets
+    assert spec.survey == str(folder / "recordings" / "asphalt" / "survey.mcap")
+    assert all(d.survey.startswith("data/suite/") for d in load_suite().matrix.datasets)
