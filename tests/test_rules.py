@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from groundmap.methods.core.evidence import Evidence, null_view
+from groundmap.methods.core.evidence import Evidence, full_null_peaks, null_view
+from groundmap.methods.core.levels import Level, Query
 from groundmap.methods.core.peaks import distinct_rivals
 from groundmap.methods.core.search import MapSearcher
 from groundmap.methods.core.features import i20_ratio
@@ -156,3 +157,20 @@ def test_any_heading_is_decided_by_the_same_rule(default_map):
         assert est.located, (yaw_deg, est.reason)
         assert np.hypot(est.x_px - truth[0], est.y_px - truth[1]) < 2.0
         assert abs(np.angle(np.exp(1j * (est.yaw - np.radians(yaw_deg))))) < np.radians(1.0)
+
+
+def test_a_coarse_search_is_decided_on_full_resolution_scores(texture):
+    """The best is the search's refined score, and the rivals come best first at full resolution."""
+    searcher = MapSearcher(i20_ratio(texture), levels=2)
+    peak, evidence = searcher.locate_with_evidence(i20_ratio(texture[200:320, 300:460]))
+    assert evidence.best == pytest.approx(peak.score) and peak.score > 0.95
+    assert np.all(np.diff(evidence.rivals) <= 0) and np.all(np.diff(evidence.null) <= 0)
+
+
+def test_full_resolution_null_peaks_that_climb_to_one_maximum_count_once(texture):
+    """Two coarse peaks one coarse pixel apart around a planted exact match climb to it: counted once."""
+    features = i20_ratio(texture)
+    full, query = Level(features, eager=True), Query(features[42:162, 42:202])
+    rows, cols = full.valid(query.shape)
+    scores = full_null_peaks(full, query, np.array([[10, 10], [10, 11], [60, 80]]), 4, (0, rows), (0, cols))
+    assert len(scores) == 2 and scores[0] == pytest.approx(1.0, abs=1e-4) and scores[1] < 0.9

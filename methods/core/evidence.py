@@ -23,6 +23,9 @@ RIVALS = 16
 NULL_SPACING_PX = 8
 #: Null peaks taken from the surface (the rule uses the upper tail of them).
 NULL_COUNT = 64
+#: Null peaks read again at full resolution (:func:`surface_evidence`): more than the rule's upper
+#: tail (its ``TRIM + NULL_PEAKS``), for the order the finer reading changes.
+NULL_REFINED = 24
 #: A window's null covers at least this many placements a side (a window of radius 64 px).
 NULL_MIN_SIDE = 129
 
@@ -66,21 +69,47 @@ def null_view(template: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(template[::-1, ::-1])
 
 
-def null_peaks(surface: np.ndarray, factor: int) -> np.ndarray:
-    """The best local maxima of a null surface, :data:`NULL_SPACING_PX` apart, best first."""
+def null_peaks(surface: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """The best local maxima of a null surface, :data:`NULL_SPACING_PX` apart, best first: their
+    placements in ``surface`` (K, 2) and scores."""
     radius = max(2, -(-NULL_SPACING_PX // factor))
-    return distinct_peaks(surface, NULL_COUNT, radius)[1]
+    return distinct_peaks(surface, NULL_COUNT, radius)
+
+
+def full_scores(full: Level, query: Query, places: np.ndarray, factor: int, rows, cols):
+    """The best full-resolution score within one coarse pixel of each coarse placement (rows, columns
+    of a level ``factor`` times coarser), inside the searched ``rows × cols``: a peak read at the
+    resolution the best's score is read at (a coarse surface blurs a true match's peak down to
+    the chance peaks' level, more on a fine texture). Returns the maxima's rows, columns (full
+    resolution) and scores."""
+    return full.boxes(query, factor * np.asarray(places), factor, rows, cols).maxima()
+
+
+def full_null_peaks(full: Level, query: Query, places: np.ndarray, factor: int, rows, cols) -> np.ndarray:
+    """The null's coarse peaks read at full resolution (:func:`full_scores`), best first, kept
+    :data:`NULL_SPACING_PX` apart: two coarse peaks whose boxes meet may climb to one maximum,
+    which counted twice would shrink the tail's spacings (and the chance it gives)."""
+    ys, xs, scores = full_scores(full, query, places, factor, rows, cols)
+    order = np.argsort(scores, kind="stable")[::-1]
+    kept: list[int] = []
+    for i in order:
+        if all(max(abs(ys[i] - ys[j]), abs(xs[i] - xs[j])) > NULL_SPACING_PX for j in kept):
+            kept.append(int(i))
+    return scores[kept].astype(np.float64)
 
 
 def surface_evidence(query: Query, peak: Peak, null: tuple[np.ndarray, float], *, rows, cols,
-                     valid: tuple[int, int], rivals: int = RIVALS) -> Evidence:
+                     valid: tuple[int, int], rivals: int = RIVALS, full: Level | None = None) -> Evidence:
     """The evidence of a search that kept its ranking surface (``query.surface``).
 
     ``best`` is the surface's score within one of its pixels of the answer (0
     when nothing matched); ``rows × cols`` (half-open, full resolution) are the
     placements searched, the map's whole range when no window was given,
     ``valid`` the map's placement rows and columns, and ``null`` the null
-    surface and its share (:func:`null_surface`).
+    surface and its share (:func:`null_surface`). With the map's ``full``
+    resolution level and a coarse surface, the best, the rivals and the
+    null's upper tail are each read at full resolution (:func:`full_scores`),
+    the best's score being the search's refined one.
     """
     fh, fw = query.shape
     centre = (peak.x + (fw - 1) / 2.0, peak.y + (fh - 1) / 2.0)
@@ -92,10 +121,18 @@ def surface_evidence(query: Query, peak: Peak, null: tuple[np.ndarray, float], *
     best = float(surface[max(iy - 1, 0):iy + 2, max(ix - 1, 0):ix + 2].max())
     h, w = query.reduced(_levels(factor)).shape
     scores, places = distinct_rivals(surface, (iy, ix), (h, w), int(rivals), places=True)
-    centres = np.column_stack([factor * (places[:, 1] + col0) + (fw - 1) / 2.0,
-                               factor * (places[:, 0] + row0) + (fh - 1) / 2.0])
-    return Evidence(best, centre, scores, centres, null_peaks(null[0], factor), on_edge(peak, rows, cols, valid),
-                    null[1])
+    null_places, null_scores = null_peaks(null[0], factor)
+    places = places + np.array([row0, col0])
+    if full is not None and factor > 1:
+        best = float(peak.score)
+        if len(places):
+            scores = full_scores(full, query, places, factor, rows, cols)[2]
+            order = np.argsort(scores, kind="stable")[::-1]
+            scores, places = scores[order], places[order]
+        tail = null_places[:NULL_REFINED] + np.array([row0, col0])
+        null_scores = full_null_peaks(full, Query(null_view(query.template)), tail, factor, rows, cols)
+    centres = np.column_stack([factor * places[:, 1] + (fw - 1) / 2.0, factor * places[:, 0] + (fh - 1) / 2.0])
+    return Evidence(best, centre, scores, centres, null_scores, on_edge(peak, rows, cols, valid), null[1])
 
 
 def on_edge(peak: Peak, rows, cols, valid: tuple[int, int]) -> bool:

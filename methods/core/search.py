@@ -271,7 +271,8 @@ class MapSearcher:
         _, (rows, cols) = self._window(window, query.shape)
         factor = query.surface[1]
         null = null_surface(query, self._full if factor == 1 else self._coarse, 0 if factor == 1 else self.levels)
-        return peak, surface_evidence(query, peak, null, rows=rows, cols=cols, valid=valid, rivals=rivals)
+        return peak, surface_evidence(query, peak, null, rows=rows, cols=cols, valid=valid, rivals=rivals,
+                                      full=self._full)
 
     def _search(self, template, *, window, coarse: bool, candidates: int, exclusion_px: float | None = None,
                 exclude=None, decide: bool = False) -> tuple[Peak, Query]:

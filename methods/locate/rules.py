@@ -13,7 +13,10 @@ the query's scale, or the query itself is turned by about 180°; then the
 turned query's few high peaks are left out, :func:`chance_tail`). The null
 does not depend on how many distinct places the map holds: a map of 12
 frames and a tracking window (its null widened around it) give as many null
-peaks as they have placements, where the rivals run out.
+peaks as they have placements, where the rivals run out. On a coarse
+surface the searcher reads the best, the rivals and the null's upper tail
+again at full resolution (:func:`methods.core.evidence.surface_evidence`),
+so that all three are compared at one resolution.
 
 Scores become ``z = −log(1 − s²)`` (:func:`chance_z`): for the normalized
 correlation of a template with unrelated texture of ``n`` independent
