@@ -174,3 +174,30 @@ def test_full_resolution_null_peaks_that_climb_to_one_maximum_count_once(texture
     rows, cols = full.valid(query.shape)
     scores = full_null_peaks(full, query, np.array([[10, 10], [10, 11], [60, 80]]), 4, (0, rows), (0, cols))
     assert len(scores) == 2 and scores[0] == pytest.approx(1.0, abs=1e-4) and scores[1] < 0.9
+
+
+def _chance_peaks(rng, scale, count=16):
+    return _scores(np.sort(rng.exponential(scale, 3000))[::-1][:count])
+
+
+def test_a_turned_retry_beside_a_standing_upright_best_is_ambiguous_with_both():
+    """Planted: the upright search's best (0.9906, the true place) does not pass its own null; the
+    ±3° retry finds a turned copy elsewhere (0.9956) and reads the true place at the wrong heading
+    (0.98, 4.5× more unexplained: a partial copy alone). Beside the upright best it is ambiguous with
+    both; a retry whose upright best is chance, or the same place, keeps its verdict."""
+    rng = np.random.default_rng(3)
+    rule = NullRule(0.01 / 3)
+    upright = Evidence(0.9906, (100.0, 100.0), null=_scores(np.sort(rng.exponential(0.6, 3000))[::-1][:24]))
+    assert rule.decide(upright).verdict == "not_found"
+    chance_rivals = _chance_peaks(rng, 0.1, 15)
+    retry = Evidence(0.9956, (900.0, 100.0), rivals=np.r_[0.98, chance_rivals],
+                     rival_places=np.r_[[[101.0, 99.0]], rng.uniform(0, 800, (15, 2))],
+                     null=_chance_peaks(rng, 0.1, 24))
+    decision = rule.decide(retry)
+    assert decision.verdict == "located"   # alone, the true place at the wrong heading is a partial copy
+    beside = rule.beside_upright(decision, retry, upright, apart=True)
+    assert beside.verdict == "ambiguous" and len(beside.copies) == 1
+    assert beside.copies[0][:3] == (100.0, 100.0, 0.9906) and beside.copies[0][3] < rule.rate
+    # an upright best that is chance on the retry's surface, or the retry's own place, changes nothing
+    assert rule.beside_upright(decision, retry, Evidence(0.7, (100.0, 100.0)), apart=True) == decision
+    assert rule.beside_upright(decision, retry, upright, apart=False) == decision

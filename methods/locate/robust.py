@@ -173,6 +173,7 @@ class Locator:
         self.max_turn = max(abs(float(v)) for v in yaws) + 3.0 * self.step
         self.query = features(gray)
         self.offered: list[TurnedMatch] = []   # every answer a stage offers; the best is returned
+        self.upright = None   # the first (upright) search's evidence, beside which each retry is judged
 
     def locate(self) -> TurnedMatch | None:
         """Run the stages; the best match offered, or None when nothing matched at all (zero score)."""
@@ -226,7 +227,13 @@ class Locator:
         if self.by_null:
             peak, evidence = self.searcher.locate_with_evidence(template, window=window, coarse=self.coarse,
                                                                 candidates=self.candidates)
-            return peak, self.rule.decide(evidence)
+            decision = self.rule.decide(evidence)
+            if self.upright is None:
+                self.upright = evidence
+                return peak, decision
+            h, w = self.gray.shape
+            dx, dy = (abs(a - b) for a, b in zip(evidence.place, self.upright.place))
+            return peak, self.rule.beside_upright(decision, evidence, self.upright, apart=dx >= w or dy >= h)
         exclude = None if self.away_from is None else overlapping_placements(self.away_from, template.shape)
         return self.searcher.locate(template, window=window, coarse=self.coarse, candidates=self.candidates,
                                     exclude=exclude), None

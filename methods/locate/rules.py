@@ -35,7 +35,10 @@ The verdicts:
   does leaves :data:`COPY_RATIO` times more of the query unexplained (a
   partial copy);
 * ``ambiguous``: the best and one or more rivals stand out alike: the floor
-  holds copies; they are the candidates.
+  holds copies; they are the candidates. A turned retry (run when the upright
+  search did not pass) is also ambiguous when the upright search's best lies
+  elsewhere and, at its own heading's score, stands out beside the retry's
+  (:meth:`NullRule.beside_upright`).
 
 docs/beyond-the-thesis.md (section 8) says what this assumes and where it breaks.
 """
@@ -168,15 +171,10 @@ class NullRule:
                                            "lie outside it", 1.0)
         if evidence.best <= 0.0:
             return Decision("not_found", "nothing matches (score 0)", 1.0)
-        tails = [(t, share) for t, share in ((chance_tail(evidence.null), evidence.null_share),
-                                             (chance_tail(evidence.rivals), 1.0)) if t is not None]
-        if not tails:
+        chance = self.chance_of(evidence)
+        if chance is None:
             return Decision("not_found", f"too few null peaks ({len(evidence.null)}) and rivals "
                                          f"({len(evidence.rivals)}) to read chance from", 1.0)
-
-        def chance(score: float) -> float:   # the surer of the two tests, each at half the rate
-            return min(1.0, len(tails) * min(t.chance(score, share) for t, share in tails))
-
         best = chance(evidence.best)
         if best >= self.rate:
             return Decision("not_found", f"best peak does not stand out from chance (chance {best:.2g})", best)
@@ -193,9 +191,42 @@ class NullRule:
         if ratio >= COPY_RATIO:
             return Decision("located", f"best peak stands out from chance (chance {best:.2g}); the next place "
                                        f"that does leaves {ratio:.0f}× more of the query unexplained", best)
-        copies = copies[:MAX_CANDIDATES - 1]
-        places = " and ".join(f"({x:.0f}, {y:.0f})" for x, y in [evidence.place, *[c[:2] for c in copies]])
-        return Decision("ambiguous", f"{1 + len(copies)} places match: {places}", best, tuple(copies))
+        return _ambiguous(evidence.place, best, copies)
+
+    def chance_of(self, evidence: Evidence):
+        """``chance(score)`` on ``evidence``'s surface: the surer of the null's and the rivals' tests,
+        each at half the rate (None when neither has enough peaks)."""
+        tails = [(t, share) for t, share in ((chance_tail(evidence.null), evidence.null_share),
+                                             (chance_tail(evidence.rivals), 1.0)) if t is not None]
+        if not tails:
+            return None
+        return lambda score: min(1.0, len(tails) * min(t.chance(score, share) for t, share in tails))
+
+    def beside_upright(self, decision: Decision, evidence: Evidence, upright: Evidence, apart: bool) -> Decision:
+        """A turned retry's verdict (``decision`` on ``evidence``) beside the upright search's best.
+
+        A retry runs only when the upright search did not pass. Turned by a few
+        degrees, the query can match a turned copy of a print better than its
+        own place, which the retry then reads at the wrong heading and takes for
+        a partial copy. So the upright best (``apart``: sharing no floor with
+        the retry's) is judged at its own heading's score: when it stands out on
+        the retry's chance and does not leave :data:`COPY_RATIO` times more of
+        the query unexplained, the retry is ambiguous with both places.
+        """
+        chance = self.chance_of(evidence)
+        if not decision.located or not apart or chance is None or upright.best <= 0.0:
+            return decision
+        rival = chance(upright.best)
+        if rival >= self.rate or unexplained_ratio(evidence.best, upright.best) >= COPY_RATIO:
+            return decision
+        return _ambiguous(evidence.place, decision.chance, [(*map(float, upright.place), upright.best, rival)])
+
+
+def _ambiguous(place, chance: float, copies: list) -> Decision:
+    """The ``ambiguous`` verdict on the best at ``place`` and the ``copies`` that stand out with it."""
+    copies = copies[:MAX_CANDIDATES - 1]
+    places = " and ".join(f"({x:.0f}, {y:.0f})" for x, y in [place, *[c[:2] for c in copies]])
+    return Decision("ambiguous", f"{1 + len(copies)} places match: {places}", chance, tuple(copies))
 
 
 @dataclass(frozen=True)
