@@ -195,9 +195,9 @@ def test_a_turned_retry_beside_a_standing_upright_best_is_ambiguous_with_both():
                      null=_chance_peaks(rng, 0.1, 24))
     decision = rule.decide(retry)
     assert decision.verdict == "located"   # alone, the true place at the wrong heading is a partial copy
-    beside = rule.beside_upright(decision, retry, upright, apart=True)
+    beside = rule.beside_earlier(decision, retry, upright, apart=True)
     assert beside.verdict == "ambiguous" and len(beside.copies) == 1
     assert beside.copies[0][:3] == (100.0, 100.0, 0.9906) and beside.copies[0][3] < rule.rate
     # an upright best that is chance on the retry's surface, or the retry's own place, changes nothing
-    assert rule.beside_upright(decision, retry, Evidence(0.7, (100.0, 100.0)), apart=True) == decision
-    assert rule.beside_upright(decision, retry, upright, apart=False) == decision
+    assert rule.beside_earlier(decision, retry, Evidence(0.7, (100.0, 100.0)), apart=True) == decision
+    assert rule.beside_earlier(decision, retry, upright, apart=False) == decision

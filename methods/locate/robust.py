@@ -173,7 +173,7 @@ class Locator:
         self.max_turn = max(abs(float(v)) for v in yaws) + 3.0 * self.step
         self.query = features(gray)
         self.offered: list[TurnedMatch] = []   # every answer a stage offers; the best is returned
-        self.upright = None   # the first (upright) search's evidence, beside which each retry is judged
+        self.earlier = None   # the best-scoring earlier search's evidence, beside which each retry is judged
 
     def locate(self) -> TurnedMatch | None:
         """Run the stages; the best match offered, or None when nothing matched at all (zero score)."""
@@ -228,12 +228,15 @@ class Locator:
             peak, evidence = self.searcher.locate_with_evidence(template, window=window, coarse=self.coarse,
                                                                 candidates=self.candidates)
             decision = self.rule.decide(evidence)
-            if self.upright is None:
-                self.upright = evidence
+            earlier = self.earlier
+            if earlier is None or evidence.best > earlier.best:
+                self.earlier = evidence
+            if earlier is None:
                 return peak, decision
             h, w = self.gray.shape
-            dx, dy = (abs(a - b) for a, b in zip(evidence.place, self.upright.place))
-            return peak, self.rule.beside_upright(decision, evidence, self.upright, apart=dx >= w or dy >= h)
+            places = [evidence.place, *[c[:2] for c in decision.copies]]
+            apart = all(abs(x - earlier.place[0]) >= w or abs(y - earlier.place[1]) >= h for x, y in places)
+            return peak, self.rule.beside_earlier(decision, evidence, earlier, apart=apart)
         exclude = None if self.away_from is None else overlapping_placements(self.away_from, template.shape)
         return self.searcher.locate(template, window=window, coarse=self.coarse, candidates=self.candidates,
                                     exclude=exclude), None

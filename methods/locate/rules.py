@@ -36,9 +36,9 @@ The verdicts:
   partial copy);
 * ``ambiguous``: the best and one or more rivals stand out alike: the floor
   holds copies; they are the candidates. A turned retry (run when the upright
-  search did not pass) is also ambiguous when the upright search's best lies
+  search did not pass) is also ambiguous when the earlier searches' best lies
   elsewhere and, at its own heading's score, stands out beside the retry's
-  (:meth:`NullRule.beside_upright`).
+  (:meth:`NullRule.beside_earlier`).
 
 docs/beyond-the-thesis.md (section 8) says what this assumes and where it breaks.
 """
@@ -202,24 +202,25 @@ class NullRule:
             return None
         return lambda score: min(1.0, len(tails) * min(t.chance(score, share) for t, share in tails))
 
-    def beside_upright(self, decision: Decision, evidence: Evidence, upright: Evidence, apart: bool) -> Decision:
-        """A turned retry's verdict (``decision`` on ``evidence``) beside the upright search's best.
+    def beside_earlier(self, decision: Decision, evidence: Evidence, earlier: Evidence, apart: bool) -> Decision:
+        """A turned retry's verdict (``decision`` on ``evidence``) beside the best of the earlier searches.
 
-        A retry runs only when the upright search did not pass. Turned by a few
-        degrees, the query can match a turned copy of a print better than its
-        own place, which the retry then reads at the wrong heading and takes for
-        a partial copy. So the upright best (``apart``: sharing no floor with
-        the retry's) is judged at its own heading's score: when it stands out on
-        the retry's chance and does not leave :data:`COPY_RATIO` times more of
-        the query unexplained, the retry is ambiguous with both places.
+        A retry runs only when the earlier searches did not pass. Turned by a
+        few degrees, the query can match a turned copy of a print better than
+        its own place, which the retry then reads at the wrong heading and takes
+        for a partial copy. So the earlier best (``apart``: sharing no floor with
+        the retry's places) is judged at its own heading's score: when it stands
+        out on the retry's chance and does not leave :data:`COPY_RATIO` times
+        more of the query unexplained, it is one more place of an ambiguous answer.
         """
         chance = self.chance_of(evidence)
-        if not decision.located or not apart or chance is None or upright.best <= 0.0:
+        if decision.verdict not in ("located", "ambiguous") or not apart or chance is None or earlier.best <= 0.0:
             return decision
-        rival = chance(upright.best)
-        if rival >= self.rate or unexplained_ratio(evidence.best, upright.best) >= COPY_RATIO:
+        rival = chance(earlier.best)
+        if rival >= self.rate or unexplained_ratio(evidence.best, earlier.best) >= COPY_RATIO:
             return decision
-        return _ambiguous(evidence.place, decision.chance, [(*map(float, upright.place), upright.best, rival)])
+        copy = (*map(float, earlier.place), float(earlier.best), rival)
+        return _ambiguous(evidence.place, decision.chance, sorted([*decision.copies, copy], key=lambda c: -c[2]))
 
 
 def _ambiguous(place, chance: float, copies: list) -> Decision:
