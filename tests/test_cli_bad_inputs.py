@@ -72,6 +72,8 @@ CASES = [
     ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --set sigma1 --out {d}/run", "write FIELD=VALUE"),
     # options that do not fit together: refused, never ignored
     ("record synthetic --out {d}/new --tracking-seconds 5", "--tracking-seconds: the tracking drive"),
+    ("record synthetic --out {d}/new --path serpentine --tracking-seconds 5",
+     "--tracking-seconds 5: too short for the drive's stop and kidnap; give at least 20"),
     ("record synthetic --out {d}/new --hard --path serpentine", "--hard: the hard query set"),
     ("bench --survey {d}/survey.mcap --queries {d}/queries.mcap --offmap {d}/queries.mcap --out {d}/run",
      "is on-map queries"),

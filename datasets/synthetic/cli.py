@@ -22,6 +22,7 @@ from .camera import Camera
 from .dataset import FLOORS, dataset_plan, planned_frames, record_dataset
 from .geometry import floor_extent, survey_footprint
 from .textured import TEXTURES, texture_size_mm
+from .tracking_drive import shortest_duration_s
 
 #: Floor render resolution (mm per pixel) and its peak bytes per pixel while rendering (measured on the
 #: default parquet floor: image, plank labels and coordinates, wear field).
@@ -104,6 +105,9 @@ def _check_combination(args: argparse.Namespace) -> None:
     if args.path == "grid" and args.tracking_seconds:
         raise UserError("--tracking-seconds: the tracking drive is recorded with a free-path survey; "
                         "add --path serpentine (or random-walk), or leave --tracking-seconds out")
+    if 0 < args.tracking_seconds < shortest_duration_s():
+        raise UserError(f"--tracking-seconds {args.tracking_seconds:g}: too short for the drive's stop and kidnap; "
+                        f"give at least {shortest_duration_s():g}")
     if args.path != "grid" and args.hard:
         raise UserError(f"--hard: the hard query set is made for the grid survey, not --path {args.path}; "
                         "leave --hard out or use the grid")

@@ -41,6 +41,11 @@ def _frame_spans(mask: np.ndarray) -> list[list[int]]:
     return [[int(a), int(b) - 1] for a, b in zip(edges[::2], edges[1::2])]
 
 
+def shortest_duration_s(*, stop_s: float = 3.0, lift_s: float = 2.0) -> float:
+    """The shortest tracking drive that holds its stop and its kidnap with room to wander between them."""
+    return 4 * (stop_s + lift_s)
+
+
 def tracking_drive(area: Box, *, camera: Camera = Camera(), duration_s: float = 130.0, rate_hz: float = 30.0,
                    motion: Motion = Motion(), errors: OdometryErrors = OdometryErrors(), seed: int = 0,
                    first_stamp_ns: int = 0, stop_s: float = 3.0, turn_deg: float = 360.0,
@@ -68,8 +73,9 @@ def tracking_drive(area: Box, *, camera: Camera = Camera(), duration_s: float = 
         where from/to); ``meta["off_map_frames"]`` the ``[first, last]`` spans
         of frames whose view is not wholly inside the area.
     """
-    if duration_s < 4 * (stop_s + lift_s):
-        raise UserError(f"tracking drive of {duration_s} s: too short for its stop and kidnap")
+    if duration_s < shortest_duration_s(stop_s=stop_s, lift_s=lift_s):
+        raise UserError(f"tracking drive of {duration_s} s: too short for its stop and kidnap; give at least "
+                        f"{shortest_duration_s(stop_s=stop_s, lift_s=lift_s):g} s")
     motion = Motion(**{**asdict(motion), "rate_hz": rate_hz})
     rng = np.random.default_rng([seed, 13])
     inner = _inner_box(area, camera)
