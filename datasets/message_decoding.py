@@ -1,6 +1,6 @@
 """Turn image and pose messages of any supported type into arrays and poses.
 
-Types are recognised by schema name (DESIGN.md): ROS 2 messages in CDR are
+Types are recognised by schema name (docs/sessions.md): ROS 2 messages in CDR are
 decoded with the ``rosbags`` type store (the wire format of these standard
 types does not depend on who wrote the schema text); Foxglove's schemas in
 JSON encoding are decoded from their documented JSON form (bytes as base64).

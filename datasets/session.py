@@ -1,6 +1,6 @@
 """Session types: frames with poses and a scale, as recorded by a robot.
 
-Pose convention (DESIGN.md, binding): floor frame ``floor`` in metres. With
+Pose convention (binding; docs/sessions.md): floor frame ``floor`` in metres. With
 yaw 0 the image's column axis (u, right) is floor +x and the row axis (v, down)
 is floor +y. A pose is the floor position of the image centre and the yaw of
 the image axes.
@@ -85,7 +85,7 @@ def pixel_to_floor(pose: Pose, u: float, v: float, width: int, height: int,
                    mm_per_px: float) -> tuple[float, float]:
     """Floor position (m) of pixel ``(u, v)`` of a W×H image taken at ``pose``.
 
-    Implements the DESIGN.md formula
+    Implements the pose convention above,
     ``x = px + s(cosθ(u − (W−1)/2) − sinθ(v − (H−1)/2))`` and likewise for y.
     """
     s = mm_per_px / 1000.0

@@ -1,4 +1,4 @@
-"""Maps in tiles (issue 19): format version 2, lazy tiles with a bounded cache, old files, windowed search."""
+"""Maps in tiles: format version 2, lazy tiles with a bounded cache, old files, windowed search."""
 
 import io
 import json

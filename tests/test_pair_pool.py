@@ -1,4 +1,4 @@
-"""Pair registration on a Dask cluster: the same mosaic as in this process (issue 19)."""
+"""Pair registration on a Dask cluster: the same mosaic as in this process."""
 
 import numpy as np
 import pytest

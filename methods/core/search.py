@@ -1,4 +1,4 @@
-"""Fast Schwartz-score search of one map for many templates (issue 6).
+"""Fast Schwartz-score search of one map for many templates.
 
 :class:`MapSearcher` keeps what every query reuses — the map and its
 reductions, their spectra at fast FFT sizes, the integral images of their

@@ -1,4 +1,4 @@
-"""Follow a sequence of frames through a map, searching near the last answer (issue 6).
+"""Follow a sequence of frames through a map, searching near the last answer.
 
 A robot that knows where it was a frame ago need not search the whole map.
 :class:`Tracker` predicts where the frame lies (the last estimate moved on by

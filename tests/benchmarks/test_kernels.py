@@ -1,4 +1,4 @@
-"""Speed of the numeric kernels (issue 6), with cv2.matchTemplate as the baseline.
+"""Speed of the numeric kernels, with cv2.matchTemplate as the baseline.
 
 ``make test`` runs these once each with ``--benchmark-disable`` (a quick smoke
 test that they still find the planted crop); ``make speed`` times them:
