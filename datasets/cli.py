@@ -134,7 +134,7 @@ def _register_record(subparsers) -> None:
 
 
 def _register_synthetic(sources) -> None:
-    """``record synthetic``: engineer B's simulated robot, if its module is there."""
+    """``record synthetic``: the simulated robot (datasets.synthetic), if its module is there."""
     try:
         synthetic = importlib.import_module(_SYNTHETIC_CLI)
     except ModuleNotFoundError as exc:

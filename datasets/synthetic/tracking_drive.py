@@ -17,9 +17,9 @@ import numpy as np
 from ..errors import UserError
 from ..session import Pose
 from .camera import Camera
-from .drives import (Drive, Motion, OdometryErrors, Point, _finish, _hop_m, _inner_box, _random_point,
-                     _Robot)
+from .drives import Drive, _finish, _hop_m, _inner_box, _random_point
 from .geometry import Box, view_corners
+from .robot_motion import Motion, OdometryErrors, Point, _Robot
 
 
 def _outside_point(robot: _Robot, area: Box, beyond_m: float) -> Point:
