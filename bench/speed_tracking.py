@@ -58,15 +58,14 @@ def time_drive(method, gmap, drive) -> dict:
         ``drive``, ``frames``, ``median_ms``, ``p99_ms``, ``frames_per_s``,
         ``confident_pct`` (a check that it tracked).
     """
-    from groundmap.methods.tracking.bank import HypothesisTracker, crop_shape
+    from groundmap.methods.tracking.bank import HypothesisTracker
     from groundmap.methods.tracking.motion import OdometryMotion
 
     from .track_cli import read_track_source
 
     frames, odometry, _, _ = read_track_source(drive)
-    h, w = crop_shape(gmap.frame_size)
-    method.locate(gmap, np.ascontiguousarray(gmap.gray[:h, :w]))   # the searcher's caches, before the clock
     tracker = HypothesisTracker(method, gmap, motion=OdometryMotion(odometry))
+    tracker.prepare()   # the map's caches, before the clock
     times, confident = [], 0
     with one_opencv_thread():
         start = time.perf_counter()

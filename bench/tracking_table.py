@@ -215,7 +215,7 @@ def track_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quiet:
     """One row: prepare the floor, follow its drive, score it (and draw it to ``picture``)."""
     from groundmap import methods
     from groundmap.methods import GroundMap
-    from groundmap.methods.tracking.bank import HypothesisTracker, crop_shape
+    from groundmap.methods.tracking.bank import HypothesisTracker
     from groundmap.methods.tracking.motion import OdometryMotion
     from groundmap.methods.tracking.run import run_track
 
@@ -228,9 +228,8 @@ def track_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quiet:
     frames, odometry, _, meta = read_track_source(drive)
     if odometry is None:
         raise UserError(f"{drive}: no odometry topic; record the drive again")
-    h, w = crop_shape(gmap.frame_size)
-    method.locate(gmap, np.ascontiguousarray(gmap.gray[:h, :w]))   # the searcher's caches, before the clock
     tracker = HypothesisTracker(method, gmap, motion=OdometryMotion(odometry))
+    tracker.prepare()   # the map's caches, before the clock
     started = time.perf_counter()
     summary = run_track(frames, tracker, total=len(frames), progress=not quiet)
     truth = [f.pose for f in frames]

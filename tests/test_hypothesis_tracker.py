@@ -215,7 +215,9 @@ def test_off_the_map_the_odometry_carries_the_pose_until_the_map_confirms_it_aga
               for k, f in enumerate(frames)]
     tracker = HypothesisTracker(robust_method(), gmap,
                                 motion=OdometryMotion(drifting_odometry([f.pose for f in frames])))
-    tracker._on_map = lambda h, shape, n=len(on), m=len(off): not n <= tracker.frame < n + m   # planted: off the map
+    on_map = tracker._on_map   # planted: off the map
+    tracker._on_map = lambda h, shape, radius, n=len(on), m=len(off): (None if n <= tracker.frame < n + m
+                                                                       else on_map(h, shape, radius))
     summary = run_track(frames, tracker, progress=False)
     steps = summary.steps
     errors = errors_px(floor, gmap, summary, centres)

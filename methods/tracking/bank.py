@@ -20,7 +20,9 @@ Each frame (:meth:`HypothesisTracker.step`):
    located rule calls ``located`` and scores at least :data:`LOCATED_RATIO`
    of it, confirms and corrects it, otherwise it misses (a window holds a
    few hundred placements, not the whole map's);
-   a hypothesis whose view lies off the map is carried by the motion alone,
+   the window is one small correlation (:mod:`.window`), of the part of the
+   crop that lies on the map; a hypothesis with too little of its view on
+   the map is carried by the motion alone,
    neither confirmed nor missed, so that a robot that leaves the map for a
    while is found again where its odometry says (no global search runs
    meanwhile, and it remains a rival to any other place);
@@ -58,10 +60,13 @@ import numpy as np
 from groundmap.methods import Estimate, GroundMap, Method
 from groundmap.methods.estimate import Candidate
 from groundmap.methods.core.features import to_gray
+from groundmap.methods.locate.any_heading import map_keypoints
+from groundmap.methods.plugins.schwartz import SchwartzMethod
 
 from .hypotheses import MATCH_SIGMA_YAW, Hypothesis
 from .motion import Motion, OdometryMotion, VisualMotion
 from .tracker import GLOBAL, LOST, PREDICTED, TRACK, Step
+from .window import Part, enough_on_map, on_map_part, window_match
 
 #: A windowed match scoring at least this share of the hypothesis's best match confirms it: a
 #: window that misses the true place still has a best peak, but far below a true match (on the
@@ -119,6 +124,19 @@ def turned_crop(gray: np.ndarray, yaw: float, shape: tuple[int, int]) -> np.ndar
                           borderMode=cv2.BORDER_REPLICATE)
 
 
+class TurnedCrops:
+    """A frame's turned crops (:func:`turned_crop`), each yaw resampled once however many hypotheses
+    and searches ask for it."""
+
+    def __init__(self, gray: np.ndarray, shape: tuple[int, int]):
+        self.gray, self.shape, self._made = gray, shape, {}
+
+    def get(self, yaw: float) -> np.ndarray:
+        if yaw not in self._made:
+            self._made[yaw] = turned_crop(self.gray, yaw, self.shape)
+        return self._made[yaw]
+
+
 def crop_shape(frame_shape: tuple[int, int]) -> tuple[int, int]:
     """The largest 3:4 crop (multiples of 8 px) that stays inside the frame at any turn."""
     diagonal = min(frame_shape[:2])
@@ -155,6 +173,14 @@ class HypothesisTracker:
         self._turn_rate = 0.0      # rad per frame, carried on when the motion measures no turn
         self._last_global = 0      # frame of the last global search
 
+    def prepare(self) -> None:
+        """Build the map's search caches now (the searcher's spectra; the any-heading keypoints), so the
+        first frame that needs them is not held up by minutes of one-off work."""
+        h, w = crop_shape(self.gmap.frame_size)
+        self.method.locate(self.gmap, np.ascontiguousarray(self.gmap.gray[:h, :w]))
+        if isinstance(self.method, SchwartzMethod) and self.method.config.any_heading and not self.gmap.is_tiled():
+            map_keypoints(self.gmap)
+
     def expects_global(self, ahead: int) -> bool:
         """Never known ahead (a miss is seen only when its window is searched): no search workers."""
         return False
@@ -166,6 +192,7 @@ class HypothesisTracker:
         if motion is not None and not motion.measured_yaw:
             motion = Motion(motion.du_m, motion.dv_m, self._turn_rate, False)
         shape = crop_shape(gray.shape)
+        crops = TurnedCrops(gray, shape)
         spent = 0.0
         confirmed: list[Hypothesis] = []
         windows: dict[int, float] = {}
@@ -174,15 +201,15 @@ class HypothesisTracker:
             if motion is not None:
                 h.predict(motion, self.motion.noise, self.px_per_m)
             prior = prior or (h.x, h.y)
-            if not self._on_map(h, shape):
+            radius = min(max(WINDOW_SIGMAS * h.sigma_px + WINDOW_MARGIN_PX, MIN_WINDOW_PX), MAX_WINDOW_PX)
+            part = self._on_map(h, shape, radius)
+            if part is None:
                 h.coast()
                 coasting = True
                 continue
-            radius = min(max(WINDOW_SIGMAS * h.sigma_px + WINDOW_MARGIN_PX, MIN_WINDOW_PX), MAX_WINDOW_PX)
             windows[id(h)] = radius
             start = time.perf_counter()
-            found = self.method.locate(self.gmap, turned_crop(gray, h.yaw, shape), near=(h.x, h.y),
-                                       radius_px=radius)
+            found = window_match(self.method, self.gmap, crops.get(h.yaw), (h.x, h.y), radius, part)
             spent += time.perf_counter() - start
             if self._confirms(h, found, radius):
                 if motion is not None and not motion.measured_yaw and h is self.hypotheses[0]:
@@ -196,7 +223,7 @@ class HypothesisTracker:
         # no search while a hypothesis is carried off the map: there is nothing of the map to find
         due = not confirmed or (unanchored and self.frame - self._last_global >= GLOBAL_EVERY)
         if due and not coasting:
-            born, searches, seconds = self._relocalise(gray, shape, sweep=not confirmed)
+            born, searches, seconds = self._relocalise(crops, sweep=not confirmed)
             spent += seconds
         self.hypotheses = self._pruned(self.hypotheses + born)
         self._anchor_survivors()
@@ -215,14 +242,13 @@ class HypothesisTracker:
         return found.score >= CONFIRM_RATIO * h.best_score or (found.located and
                                                                 found.score >= LOCATED_RATIO * h.best_score)
 
-    def _on_map(self, h: Hypothesis, shape) -> bool:
-        """Whether the crop of ``h`` lies on the map at any turn (a window search there can confirm or
-        refute it)."""
-        half = math.hypot(*shape) / 2
-        height, width = self.gmap.gray.shape[:2]
-        return half <= h.x <= width - 1 - half and half <= h.y <= height - 1 - half
+    def _on_map(self, h: Hypothesis, shape, radius: float) -> Part | None:
+        """The part of the crop of ``h`` on the map at every placement of its window, or None when too
+        little is left to confirm or refute it (:func:`methods.tracking.window.enough_on_map`)."""
+        part = on_map_part(self.gmap.shape, shape, (h.x, h.y), radius)
+        return part if enough_on_map(part, shape) else None
 
-    def _relocalise(self, gray: np.ndarray, shape, *, sweep: bool) -> tuple[list[Hypothesis], int, float]:
+    def _relocalise(self, crops: "TurnedCrops", *, sweep: bool) -> tuple[list[Hypothesis], int, float]:
         """Global searches: with ``sweep`` (nothing confirmed) at the yaws of the sweep, the predicted yaw
         first, then around it, until one gives a hypothesis; otherwise one search at the answer's yaw."""
         self._last_global = self.frame
@@ -235,7 +261,7 @@ class HypothesisTracker:
             if sweep:
                 self._sweep = 0 if (k + 2) // 2 * YAW_STEP > math.pi else k + 1
             start = time.perf_counter()
-            found = self.method.locate(self.gmap, turned_crop(gray, yaw, shape), candidates=self.candidates)
+            found = self.method.locate(self.gmap, crops.get(yaw), candidates=self.candidates)
             spent += time.perf_counter() - start
             searches += 1
             born = self._born(found, yaw)
