@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import os
 import sys
@@ -10,6 +11,7 @@ import sys
 import cv2
 
 from groundmap.datasets.errors import UserError
+from groundmap.datasets.lock import release_claims
 from groundmap.methods.core.threads import allow_worker_processes
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
@@ -149,6 +151,19 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:   # a folder or disk the user gave that cannot take the output
+        print(f"groundmap: error: {os_error_line(exc)}", file=sys.stderr)
+        return 2
+    finally:
+        release_claims()
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for an OS error no writer turned into a UserError: the path, then the reason."""
+    where = exc.filename if exc.filename is not None else "a file"
+    reason = {errno.ENOSPC: "the disk is full", errno.EROFS: "the file system is read-only"}.get(
+        exc.errno, exc.strerror or str(exc))
+    return f"{where}: {reason}; free space or choose another folder you can write to"
 
 
 if __name__ == "__main__":

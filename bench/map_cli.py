@@ -13,6 +13,7 @@ import numpy as np
 
 from groundmap.datasets.cli_args import SESSION_HELP, count, finite, positive
 from groundmap.datasets.errors import UserError
+from groundmap.datasets.atomic import output_set
 from groundmap.datasets.outputs import check_output
 from groundmap.datasets.session import check_survey
 from groundmap.methods import DEFAULT_METHOD, PRESETS, Method, describe, get, names
@@ -189,8 +190,9 @@ def _build_handler(args) -> int:
     scale_warning = few_pairs_warning(gmap.meta.get("mosaic", {}), survey.mm_per_px)
     if scale_warning:
         gmap.meta.setdefault("mosaic", {})["warnings"] = [scale_warning]
-    gmap.save(args.out)
-    preview = save_preview(gmap, preview_path(args.out))
+    with output_set():   # the map and its preview, both from this run or neither
+        gmap.save(args.out)
+        preview = save_preview(gmap, preview_path(args.out))
     placed = int((~np.isnan(gmap.placements[:, 0])).sum())
     report = gmap.meta.get("mosaic", {})
     print(f"built {method.name} map of {gmap.shape[1]}×{gmap.shape[0]} px (width × height) "

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from groundmap.datasets.cli_args import SESSION_HELP, count, fraction, non_negative, non_negative_int, positive
+from groundmap.datasets.cli_args import SESSION_HELP, count, fraction, non_negative, non_negative_int, port, positive
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.outputs import check_output, same_file
 from groundmap.datasets.session import Frame
@@ -92,7 +92,7 @@ def register(subparsers) -> None:
                       help="serve the run over the Foxglove WebSocket protocol (open ws://HOST:PORT in Foxglove); "
                            "a recorded session is played at the pace of its stamps and its last state served "
                            "until Ctrl-C")
-    live.add_argument("--port", type=non_negative_int, default=DEFAULT_PORT,
+    live.add_argument("--port", type=port, default=DEFAULT_PORT,
                       help=f"live view port; 0 picks a free one (default: {DEFAULT_PORT})")
     live.add_argument("--host", default=DEFAULT_HOST,
                       help=f"live view address; 0.0.0.0 for other machines (default: {DEFAULT_HOST})")
@@ -213,6 +213,7 @@ def track_command(args) -> int:
     from groundmap.methods import GroundMap
     from groundmap.methods.tracking.pool import GlobalSearches
     from groundmap.methods.tracking.run import run_track
+    from groundmap.datasets.recorder import written_as_it_comes
     from groundmap.methods.tracking.writer import TrackWriter
 
     from .live_view import LiveView, paced
@@ -255,7 +256,8 @@ def track_command(args) -> int:
                       file=sys.stderr, flush=True)
                 if not camera:
                     frames = paced(frames, args.playback_speed)
-            with TrackWriter(args.out, gmap, meta=meta, live_view=view) as writer, \
+            with written_as_it_comes(args.out, camera) as target, \
+                    TrackWriter(target, gmap, meta=meta, live_view=view) as writer, \
                     (GlobalSearches(method, gmap, workers, map_path=args.map_file) if workers
                      else contextlib.nullcontext()) as searches:
                 summary = run_track(frames, tracker, writer=writer, total=total, progress=not args.quiet,
@@ -269,11 +271,12 @@ def track_command(args) -> int:
     report = {"source": args.source, "map": str(args.map_file), "method": gmap.method, "tracker": args.tracker,
               "odometry": odometry is not None, "out": str(args.out), "poses_written": writer.poses_written,
               "search_workers": workers, **summary.to_dict()}
+    status = 130 if summary.stopped_by == "interrupt" else 0   # Ctrl-C: the file is whole, the run was not
     if args.json:
         print(json.dumps(report, indent=1))
-        return 0
+        return status
     print(format_track(report))
-    return 0
+    return status
 
 
 def _check_writable(path: Path) -> None:

@@ -219,7 +219,7 @@ def _record_handler(args) -> int:
     why = {"plan": "plan complete", "source": "the source ran out", "input": "input ended",
            "interrupt": "stopped by Ctrl-C"}[result.stopped_by]
     print(f"groundmap: wrote {result.frames}/{result.planned} frames to {args.out} ({why})", file=sys.stderr)
-    return 0
+    return 130 if result.stopped_by == "interrupt" else 0
 
 
 # ---------------------------------------------------------------- info

@@ -67,6 +67,14 @@ def jpeg_quality(text: str) -> int:
     return value
 
 
+def port(text: str) -> int:
+    """A TCP port, 0 (any free one) to 65535."""
+    value = _number(text, int)
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a TCP port from 0 (any free one) to 65535")
+    return value
+
+
 def count(text: str) -> int:
     """A whole number >= 1."""
     value = _number(text, int)

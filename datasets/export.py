@@ -16,7 +16,7 @@ from pathlib import Path
 
 import cv2
 
-from .atomic import atomic_path
+from .atomic import atomic_path, output_set
 from .cli_args import SESSION_HELP, jpeg_quality
 from .errors import UserError
 from .outputs import check_output_folder, same_file
@@ -46,7 +46,6 @@ def export_session(session, folder, *, image_format: str = "png", jpeg_quality: 
     Each file is written atomically (a temporary name, then renamed).
     """
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)] if image_format == "jpeg" else []
     written = []
     for frame in session.frames:
@@ -103,7 +102,9 @@ def _export_handler(args) -> int:
     session = read_session(args.session)
     names = [frame_name(f.index, args.image_format) for f in session.frames] + [POSES_CSV]
     check_output_folder(args.out, names, force=args.force)
-    written = export_session(session, args.out, image_format=args.image_format, jpeg_quality=args.jpeg_quality)
+    with output_set():   # every picture and poses.csv, or none of them
+        written = export_session(session, args.out, image_format=args.image_format,
+                                 jpeg_quality=args.jpeg_quality)
     posed = sum(f.pose is not None for f in session.frames)
     print(f"groundmap: wrote {len(written) - 1} images and {POSES_CSV} ({posed} with a pose) to {args.out}",
           file=sys.stderr)

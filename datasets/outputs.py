@@ -4,7 +4,9 @@ A survey can be an hour of robot time: no command may replace it by accident.
 So an existing output needs ``--force``, and an output that is one of the
 command's own inputs is refused even with ``--force``. Both are checked before
 the work starts, so a mistake costs nothing and a refusal leaves every file
-as it was.
+as it was. A checked output is also claimed (:func:`datasets.lock.claim`):
+a second command writing it at the same time is refused, naming the first's
+pid, and a folder that cannot be written is found before any work.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from .errors import UserError
+from .lock import claim
 
 
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
@@ -74,6 +77,7 @@ def check_output(out: str | os.PathLike, *, force: bool, inputs: Iterable[str | 
         raise UserError(f"{name}: is a folder; give a file name such as {out / example}")
     if out.exists() and not force:
         raise UserError(f"{name}: exists; pass --force to overwrite it or choose another {option}")
+    claim(out, name=name, option=option)
     return out
 
 
@@ -118,6 +122,9 @@ def check_output_folder(folder: str | os.PathLike, names: Iterable[str], *, forc
                         option: str = "--out") -> Path:
     """Refuse an output folder that is a file, or whose files ``names`` exist without ``force``.
 
+    The folder is claimed as a whole (:func:`datasets.lock.claim`): one
+    command at a time writes into it.
+
     Returns
     -------
     Path
@@ -131,4 +138,5 @@ def check_output_folder(folder: str | os.PathLike, names: Iterable[str], *, forc
     if existing and not force:
         raise UserError(f"{option} {folder}: already holds {', '.join(existing)}; pass --force to "
                         f"overwrite them or choose another {option}")
+    claim(folder, name=f"{option} {folder}", option=option)
     return folder

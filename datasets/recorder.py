@@ -20,6 +20,7 @@ from typing import TextIO
 
 from tqdm import tqdm
 
+from .atomic import atomic_path
 from .errors import UserError
 from .mcap_io import SessionWriter
 from .plan import SurveyPlan
@@ -89,7 +90,8 @@ def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan | None, tri
     ----------
     source : FrameSource
     out : path-like
-        Written in place as frames come (so a crash keeps them).
+        Written in place as frames come from a live source (so a crash keeps
+        them), else whole or not at all (:func:`written_as_it_comes`).
     plan : SurveyPlan or None
         Frame ``k`` gets the plan's nominal pose of stop ``k`` unless the
         source knows the pose (an images CSV). None: the source gives every
@@ -124,8 +126,9 @@ def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan | None, tri
     # Slow triggers flush every frame: only the frame being written can be lost.
     flush_each = trigger.kind != "every-frame"
     stopped_by = "plan"
-    with SessionWriter(out, role=role, mm_per_px=mm_per_px, meta=meta, image_format=image_format,
-                       jpeg_quality=jpeg_quality, fsync=source.live) as writer, \
+    with written_as_it_comes(out, source.live) as target, \
+            SessionWriter(target, role=role, mm_per_px=mm_per_px, meta=meta, image_format=image_format,
+                          jpeg_quality=jpeg_quality, fsync=source.live) as writer, \
             tqdm(total=planned, unit="frame", desc="recording", file=stderr, disable=not progress,
                  dynamic_ncols=True) as bar:
         last_taken: int | None = None
@@ -156,6 +159,13 @@ def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan | None, tri
         except KeyboardInterrupt:
             stopped_by = "interrupt"
     return RecordResult(writer.frames_written, planned, stopped_by)
+
+
+def written_as_it_comes(out: str | Path, live: bool):
+    """Where a recording writes: ``out`` itself for a live source (a killed recorder keeps every
+    flushed frame of the operator's time), a temporary sibling renamed at the end otherwise (a file
+    source can be read again, so a failed or concurrent recording never leaves half a file)."""
+    return contextlib.nullcontext(Path(out)) if live else atomic_path(out)
 
 
 def _frame(k: int, stamp_ns: int, capture: Capture, plan: SurveyPlan | None) -> Frame:

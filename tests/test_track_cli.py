@@ -128,9 +128,9 @@ def test_a_tum_file_that_cannot_be_written_is_refused_before_tracking(drive, cap
     out = folder / "refused.mcap"
     assert main(base + ["--out", str(out), "--tum", str(out), "--force"]) == 2
     assert f"--tum {out}: is --out too" in capsys.readouterr().err
-    assert main(base + ["--out", str(out), "--tum", str(folder / "no-such-folder" / "t.tum")]) == 2
-    assert "cannot be written (No such file or directory)" in capsys.readouterr().err
-    assert not out.exists() and not (folder / "no-such-folder").exists()
+    assert main(base + ["--out", str(out), "--tum", str(folder / "drive.mcap" / "t.tum")]) == 2
+    assert "t.tum: cannot write here (a folder on its path is a file)" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_ctrl_c_at_the_start_leaves_a_finished_file_or_none(drive, monkeypatch, capsys):
@@ -153,7 +153,7 @@ def test_ctrl_c_at_the_start_leaves_a_finished_file_or_none(drive, monkeypatch, 
     # on the first frame: the file is finished (footer, summary) and shows the map
     with monkeypatch.context() as m:
         m.setattr(bank.HypothesisTracker, "step", interrupted)
-        assert main(base + ["--out", str(folder / "first.mcap")]) == 0
+        assert main(base + ["--out", str(folder / "first.mcap")]) == 130   # Ctrl-C: exit 130, the file whole
     assert "stopped by Ctrl-C" in capsys.readouterr().out
     with open(folder / "first.mcap", "rb") as f:
         assert make_reader(f).get_summary() is not None   # the summary the footer points to

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..atomic import output_set
 from ..cli_args import count, fraction, jpeg_quality, non_negative, non_negative_int, positive
 from ..errors import UserError
 from ..memory import check_memory
@@ -150,6 +151,12 @@ def _checked_plan(args: argparse.Namespace, given: SurveyPlan | None, floor_size
     return plan
 
 
+def _say(args: argparse.Namespace, line: str) -> None:
+    """A progress line on stderr, which ``--quiet`` silences with the bar."""
+    if not args.quiet:
+        print(line, file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     """Record the synthetic dataset; print what was written. Returns the exit status."""
     given = None
@@ -163,9 +170,9 @@ def run(args: argparse.Namespace) -> int:
         return _run_drive(args, given, floor_size_mm)
     total = planned_frames(plan, offmap=args.offmap, queries=args.queries, hard=args.hard)
     started = time.perf_counter()
-    print(f"rendering the {args.floor} floor (seed {args.seed}) and {total} frames", file=sys.stderr)
-    with tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False,
-              disable=args.quiet) as bar:
+    _say(args, f"rendering the {args.floor} floor (seed {args.seed}) and {total} frames")
+    with output_set(), tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False,
+                            disable=args.quiet) as bar:
         written = record_dataset(args.out, floor=args.floor, seed=args.seed,
                                  query_rotation_deg=args.query_rotation_deg,
                                  query_scale_pct=args.query_scale_pct, offmap=args.offmap,
@@ -174,23 +181,24 @@ def run(args: argparse.Namespace) -> int:
                                  queries=args.queries, hard=args.hard)
     for name, path in written.items():
         print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
-    print(f"recorded in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+    _say(args, f"recorded in {time.perf_counter() - started:.1f} s")
     return 0
 
 
 def _run_drive(args: argparse.Namespace, given: SurveyPlan | None, floor_size_mm: float | None) -> int:
     """Record a free-path survey (and, when asked, a tracking drive) with its queries."""
     started = time.perf_counter()
-    print(f"rendering the {args.floor} floor (seed {args.seed}) and a {args.path} drive", file=sys.stderr)
-    written, drive = record_drive(
-        args.out, path=args.path, floor=args.floor, seed=args.seed, plan=given, floor_size_mm=floor_size_mm,
-        overlap=args.overlap, lane_spacing_mm=args.lane_spacing_mm, length_m=args.length_m, speed_m_s=args.speed,
-        odometry_scale_pct=args.odometry_scale_pct, heading_walk_deg=args.heading_walk_deg,
-        queries=DRIVE_QUERIES if args.queries is None else args.queries, offmap=args.offmap,
-        scale_pct=args.query_scale_pct, tracking_seconds=args.tracking_seconds, image_format=args.image_format,
-        jpeg_quality=args.jpeg_quality, progress=not args.quiet)
+    _say(args, f"rendering the {args.floor} floor (seed {args.seed}) and a {args.path} drive")
+    with output_set():   # the survey, its queries and the off-map set, or none of them
+        written, drive = record_drive(
+            args.out, path=args.path, floor=args.floor, seed=args.seed, plan=given, floor_size_mm=floor_size_mm,
+            overlap=args.overlap, lane_spacing_mm=args.lane_spacing_mm, length_m=args.length_m, speed_m_s=args.speed,
+            odometry_scale_pct=args.odometry_scale_pct, heading_walk_deg=args.heading_walk_deg,
+            queries=DRIVE_QUERIES if args.queries is None else args.queries, offmap=args.offmap,
+            scale_pct=args.query_scale_pct, tracking_seconds=args.tracking_seconds, image_format=args.image_format,
+            jpeg_quality=args.jpeg_quality, progress=not args.quiet)
     for name, path in written.items():
         print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
-    print(f"{len(drive.frames)} survey frames, odometry drift up to {drive.meta['odometry_drift_mm']:.0f} mm; "
-          f"recorded in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+    _say(args, f"{len(drive.frames)} survey frames, odometry drift up to {drive.meta['odometry_drift_mm']:.0f} mm; "
+               f"recorded in {time.perf_counter() - started:.1f} s")
     return 0
