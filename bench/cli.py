@@ -7,6 +7,7 @@ from pathlib import Path
 
 from groundmap.datasets.cli_args import SESSION_HELP, count, names, positive
 from groundmap.datasets.errors import UserError
+from groundmap.datasets.outputs import same_file
 
 
 def register(subparsers) -> None:
@@ -175,6 +176,9 @@ def bench_command(args) -> int:
     if args.suite is not None:
         return suite_command(args)
     args.out = args.out or Path("results/default")
+    if args.survey is not None and args.queries is not None and same_file(args.survey, args.queries):
+        raise UserError(f"--queries {args.queries}: is the survey; locating the survey's own pictures measures "
+                        "nothing, give queries taken on another pass (a session recorded with --role queries)")
     matrix = with_overrides(load_matrix(args.matrix), methods=args.methods, crops=args.crops,
                             parts=args.parts, tolerance_mm=args.tolerance_mm, datasets=args.datasets,
                             survey=args.survey, queries=args.queries, offmap=args.offmap,

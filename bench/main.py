@@ -6,6 +6,7 @@ import argparse
 import errno
 import importlib
 import os
+import re
 import sys
 
 import cv2
@@ -45,6 +46,9 @@ EXAMPLES = {
 }
 
 
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 class _HelpFormatter(argparse.HelpFormatter):
     """Wraps descriptions as usual but prints the example epilog line for line."""
 
@@ -60,6 +64,8 @@ class OneLineParser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", _HelpFormatter)
         super().__init__(*args, **kwargs)
+        # ``-inf``, ``-nan`` and ``-1e3`` are values (refused by the option's type, naming them), not options
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message: str):
         message = " ".join(message.split())

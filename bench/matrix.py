@@ -27,6 +27,7 @@ Relative paths are relative to the current directory.
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -200,6 +201,13 @@ def relative_to(folder: Path | None, path) -> str:
     return str(folder / str(path))
 
 
+def _positive_number(value, what: str) -> float:
+    """``value`` as a float when it is a finite number > 0 (not a bool, nan or inf), else a UserError."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise UserError(f"{what} = {value!r}: must be a finite positive number")
+    return float(value)
+
+
 def _dataset_spec(name: str, table, where: str, folder: Path | None = None) -> DatasetSpec:
     if not isinstance(table, dict):
         raise UserError(f"{where}: [datasets.{name}] must be a table")
@@ -211,8 +219,8 @@ def _dataset_spec(name: str, table, where: str, folder: Path | None = None) -> D
         if key not in table:
             raise UserError(f"{where}: [datasets.{name}] lacks {key!r}")
     scale = table.get("mm_per_px")
-    if scale is not None and (not isinstance(scale, (int, float)) or scale <= 0):
-        raise UserError(f"{where}: [datasets.{name}] mm_per_px must be a positive number")
+    if scale is not None:
+        _positive_number(scale, f"{where}: [datasets.{name}] mm_per_px")
     return DatasetSpec(name, relative_to(folder, table["survey"]), relative_to(folder, table["queries"]),
                        relative_to(folder, table.get("offmap")), None if scale is None else float(scale),
                        _frozen(table.get("synthetic", {})), relative_to(folder, table.get("hard")))
@@ -237,9 +245,7 @@ def parse_matrix(data: dict, where: str = "matrix", folder: Path | None = None) 
     datasets = data["datasets"]
     if not isinstance(datasets, dict) or not datasets:
         raise UserError(f"{where}: [datasets] must hold at least one [datasets.NAME] table")
-    tolerance = data["tolerance_mm"]
-    if not isinstance(tolerance, (int, float)) or tolerance <= 0:
-        raise UserError(f"{where}: tolerance_mm must be a positive number")
+    tolerance = _positive_number(data["tolerance_mm"], f"{where}: tolerance_mm")
     return Matrix(tuple(_dataset_spec(n, t, where, folder) for n, t in datasets.items()), methods, crops,
                   check_parts(data["parts"]), float(tolerance))
 
@@ -266,6 +272,9 @@ def check_runnable(matrix: Matrix) -> None:
         unknown = [] if open_ended else sorted(set(recipe) - allowed)
         if unknown:
             raise UserError(f"[datasets.{spec.name}] synthetic: unknown key(s) {unknown}; known: {sorted(allowed)}")
+        odd = [key for key, value in recipe.items() if isinstance(value, float) and not math.isfinite(value)]
+        if odd:
+            raise UserError(f"[datasets.{spec.name}] synthetic: {odd[0]} = {recipe[odd[0]]!r}: must be a finite number")
         if recipe and recipe.get("floor", "parquet") not in FLOORS:
             raise UserError(f"[datasets.{spec.name}] synthetic: floor {recipe['floor']!r} is not one of "
                             f"{', '.join(FLOORS)}")

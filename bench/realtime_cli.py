@@ -4,6 +4,7 @@ is :mod:`bench.track_cli`)."""
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -65,6 +66,7 @@ def speed_command(args) -> int:
 
     if args.queries is not None and args.survey is None:
         raise UserError("--queries needs --survey (the map is built from the survey)")
+    _check_before_recording(args)
     if args.survey is None:
         survey, queries = default_dataset_paths(progress=not args.quiet)
     else:
@@ -92,11 +94,28 @@ def speed_command(args) -> int:
     return 0
 
 
+def _check_before_recording(args) -> None:
+    """Methods, crops and sides refused before the default dataset is recorded (minutes) for them."""
+    from groundmap import methods
+
+    from .crops import parse_crop
+
+    for name in args.methods or []:
+        methods.get(name)
+    for crop in args.crops or []:
+        parse_crop(crop)
+    for value in args.large_sides or []:
+        _side(value)
+
+
 def _side(value: str) -> float:
     try:
-        return float(value)
+        side = float(value)
     except ValueError:
-        raise UserError(f"--large-sides {value}: need sides in metres, e.g. 5,10") from None
+        side = math.nan
+    if not (math.isfinite(side) and side > 0):
+        raise UserError(f"--large-sides {value}: need positive sides in metres, e.g. 5,10")
+    return side
 
 
 def format_speed(report: dict) -> str:

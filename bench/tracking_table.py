@@ -39,12 +39,15 @@ from pathlib import Path
 
 import numpy as np
 
+from groundmap.datasets.cli_args import positive
 from groundmap.datasets.errors import UserError
 
 #: The default dataset's floor (the thesis's parquet, at its size), besides the suite's floors.
 DEFAULT_FLOOR = "default"
 TOLERANCE_MM = 10.0
 TRACKING_SECONDS = 60
+#: The longest drive the table records (seconds).
+MAX_SECONDS = 3600
 RECOVERY_TARGET, REPEATING_RECOVERY_TARGET = 15, 60
 #: Floors whose texture repeats (prints, cloned patches): their recovery target is 2 s.
 REPEATING_FLOORS = ("laminate", "wood_planks", "asphalt", "warehouse_concrete")
@@ -76,7 +79,7 @@ def register(subparsers) -> None:
     t.add_argument("--floors", default=",".join(suite_floors()),
                    help=f"comma-separated floors: {DEFAULT_FLOOR} (the default dataset's parquet) and the "
                         "suite's floors (default: all of them)")
-    t.add_argument("--seconds", type=float, default=TRACKING_SECONDS,
+    t.add_argument("--seconds", type=positive, default=TRACKING_SECONDS,
                    help=f"length of each drive (default: {TRACKING_SECONDS})")
     t.add_argument("--data", type=Path, default=DEFAULT_DATA,
                    help=f"where the recordings and maps are kept, one folder per floor (default: {DEFAULT_DATA})")
@@ -232,6 +235,8 @@ def track_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quiet:
     tracker.prepare()   # the map's caches, before the clock
     started = time.perf_counter()
     summary = run_track(frames, tracker, total=len(frames), progress=not quiet)
+    if summary.stopped_by == "interrupt":   # a drive cut short is no row: the table keeps its old one
+        raise KeyboardInterrupt
     truth = [f.pose for f in frames]
     row = {"floor": name, "method": gmap.method, **score_run(summary, truth, gmap, meta)}
     row["seconds"] = round(time.perf_counter() - started, 1)
@@ -280,6 +285,9 @@ def tracking_table_command(args) -> int:
     if args.seconds < 40:
         raise UserError(f"--seconds {args.seconds:g}: a drive needs at least 40 s for its stop, turn, fast "
                         "stretch, excursion and kidnap")
+    if args.seconds > MAX_SECONDS:
+        raise UserError(f"--seconds {args.seconds:g}: at most {MAX_SECONDS} (an hour of 30 Hz frames is "
+                        "108,000 pictures a floor); give 40 to 3600")
     outputs = [args.out / "tracking.json", args.out / "tracking.md"]
     if any(p.exists() for p in outputs) and not args.force:
         raise UserError(f"{args.out}: holds a tracking table; pass --force to replace its rows of {args.floors}")

@@ -180,18 +180,26 @@ def _plan(args) -> SurveyPlan | None:
             raise UserError(f"{given[0]}: the images' poses come from --poses; say the grid they were taken on "
                             "with --grid CxS, or leave it out for a free path")
         return None
+    if args.source == "images" and not given:
+        return None   # pictures without poses: a free path without poses, never a guessed grid
     defaults = SurveyPlan()
     return SurveyPlan(*(getattr(args, name) if getattr(args, name) is not None else getattr(defaults, name)
                         for name in _PLAN_OPTIONS))
 
 
-def _path_meta(args) -> dict:
-    """Grid or free path: posed images are a free path unless ``--grid``; nominal poses are the plan's grid."""
+def _path_meta(args, plan: SurveyPlan | None) -> dict:
+    """Grid or free path: posed images are a free path unless ``--grid``, pictures without poses or plan a
+    free path without poses; nominal poses are the plan's grid."""
     grid = getattr(args, "grid", None)
     if getattr(args, "poses", None) is None:
         if grid is not None:
             raise UserError("--grid: goes with --poses (without poses the frames take the plan's grid: "
                             "give --columns and --stops)")
+        if plan is None:
+            if args.role == "queries":
+                raise UserError("--role queries: pictures without --poses have no true pose to score a query "
+                                "against; give --poses CSV (file,x_m,y_m[,yaw]) or record them as a survey")
+            return {"path": "free"}
         return {}
     if grid is None:
         return {"path": "free"}
@@ -208,16 +216,19 @@ def _record_handler(args) -> int:
     plan = _plan(args)
     trigger = Trigger(args.trigger, args.every)
     meta = {"floor": args.floor} if args.floor else {}
-    meta.update(_path_meta(args))
+    meta.update(_path_meta(args, plan))
     with _source_for(args) as source:
         if meta.get("grid"):
             check_grid_count(args.grid, len(source), str(args.poses))
+        pictures = len(source) if args.source == "images" and args.trigger == "every-frame" else None
         print(f"groundmap: recording from {source.description} into {args.out}", file=sys.stderr)
         result = record(source, args.out, plan=plan, trigger=trigger, role=args.role,
                         mm_per_px=args.mm_per_px, max_frames=args.frames, image_format=args.image_format,
                         jpeg_quality=args.jpeg_quality, meta=meta, progress=not args.quiet)
-    why = {"plan": "plan complete", "source": "the source ran out", "input": "input ended",
-           "interrupt": "stopped by Ctrl-C"}[result.stopped_by]
+    why = {"plan": "plan complete" if plan is not None else "every frame asked for",
+           "source": "the source ran out", "input": "input ended", "interrupt": "stopped by Ctrl-C"}[result.stopped_by]
+    if pictures is not None and pictures > result.frames and result.stopped_by != "interrupt":
+        why += f"; {pictures - result.frames} of the {pictures} pictures left out"
     print(f"groundmap: wrote {result.frames}/{result.planned} frames to {args.out} ({why})", file=sys.stderr)
     return 130 if result.stopped_by == "interrupt" else 0
 

@@ -148,7 +148,9 @@ def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: s
                         + (f" ({report.bad_images[0]})" if report.bad_images else ""))
     if require_poses and not poses:
         raise UserError(f"{bag.path}: topic {report.pose_topic} holds no readable pose"
-                        + (f" ({report.bad_poses[0]})" if report.bad_poses else ""))
+                        + (f" ({report.bad_poses[0]})" if report.bad_poses else
+                           "; this needs a session with poses (record pictures with --poses, or the robot's "
+                           "odometry on a pose topic)"))
 
     pair = _pairing(poses)
     frames = []

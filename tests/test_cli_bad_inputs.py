@@ -23,6 +23,37 @@ from groundmap.bench.main import main
 from groundmap.datasets import SurveyPlan, read_session
 from groundmap.datasets.synthetic import record_dataset
 
+# Every numeric option, each with the values a slip of the keyboard gives: one line naming the value.
+NUMERIC_OPTIONS = [
+    "record synthetic --out {d}/new --floor-size-m",
+    "record synthetic --out {d}/new --query-rotation-deg",
+    "record synthetic --out {d}/new --query-scale-pct",
+    "record synthetic --out {d}/new --columns",
+    "record synthetic --out {d}/new --stops",
+    "record synthetic --out {d}/new --offmap",
+    "record synthetic --out {d}/new --jpeg-quality",
+    "record images {d}/shots --out {d}/m.mcap --mm-per-px",
+    "record images {d}/shots --mm-per-px 1 --out {d}/m.mcap --frames",
+    "record images {d}/shots --mm-per-px 1 --out {d}/m.mcap --every",
+    "record images {d}/shots --mm-per-px 1 --out {d}/m.mcap --column-step-mm",
+    "record camera 0 --mm-per-px 1 --out {d}/c.mcap --width",
+    "map build --survey {d}/survey.mcap --out {d}/new.gmap --mm-per-px",
+    "locate --map {d}/floor.gmap {d}/query.png --near 10 10 --radius-px",
+    "locate --map {d}/floor.gmap {d}/query.png --candidates",
+    "track --map {d}/floor.gmap {d}/queries.mcap --out {d}/t.mcap --min-confidence",
+    "track --map {d}/floor.gmap {d}/queries.mcap --out {d}/t.mcap --radius-px",
+    "track --map {d}/floor.gmap {d}/queries.mcap --out {d}/t.mcap --playback-speed",
+    "track --map {d}/floor.gmap {d}/queries.mcap --out {d}/t.mcap --port",
+    "bench --survey {d}/survey.mcap --queries {d}/queries.mcap --out {d}/run --tolerance-mm",
+    "bench --survey {d}/survey.mcap --queries {d}/queries.mcap --out {d}/run --workers",
+    "speed --repeat",
+    "tracking-table --floors parquet --out {d}/tt --seconds",
+    "info {d}/survey.mcap --mm-per-px",
+    "doctor {d}/survey.mcap --mm-per-px",
+]
+NUMBER_CASES = [(f"{option} {value}", f"{value!r}") for option in NUMERIC_OPTIONS
+                for value in ("nan", "inf", "-inf", "abc", "1e999", "-7")]
+
 # (argv with {d} for the folder, text stderr must contain)
 CASES = [
     # an output that is an input, or exists
@@ -143,6 +174,37 @@ CASES = [
     ("speed --queries {d}/queries.mcap", "--queries needs --survey"),
     ("bogus", "invalid choice: 'bogus'"),
     ("map", "the following arguments are required"),
+    # every number checked before any work (nothing recorded first), in options and in matrix files
+    ("speed --methods nope", "unknown method 'nope'"),
+    ("speed --crops 0x0", "crop '0x0'"),
+    ("speed --large --large-sides nan", "--large-sides nan: need positive sides"),
+    ("speed --large --large-sides -5", "--large-sides -5"),
+    ("tracking-table --floors parquet --seconds nan --out {d}/tt", "'nan' is not a finite number"),
+    ("tracking-table --floors parquet --seconds inf --out {d}/tt", "'inf' is not a finite number"),
+    ("tracking-table --floors parquet --seconds 1e9 --out {d}/tt", "--seconds 1e+09: at most 3600"),
+    ("tracking-table --floors parquet --seconds 10 --out {d}/tt", "needs at least 40 s"),
+    ("tracking-table --floors parquet --seconds -1 --out {d}/tt", "'-1' must be a positive number"),
+    ("record synthetic --out {d}/new --query-scale-pct 100", "--query-scale-pct 100: at most 10"),
+    ("record synthetic --out {d}/new --query-scale-pct 101", "--query-scale-pct 101: at most 10"),
+    ("record synthetic --out {d}/new --query-scale-pct 150", "--query-scale-pct 150: at most 10"),
+    ("record synthetic --out {d}/new --query-scale-pct 99", "--query-scale-pct 99: at most 10"),
+    ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/t.mcap --live-view --port 99999", "TCP port"),
+    ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/t.mcap --live-view --port -1", "TCP port"),
+    ("bench --matrix {d}/tolerance-nan.toml --out {d}/run", "tolerance_mm = nan: must be a finite positive"),
+    ("bench --matrix {d}/tolerance-inf.toml --out {d}/run", "tolerance_mm = inf"),
+    ("bench --matrix {d}/tolerance-true.toml --out {d}/run", "tolerance_mm = True"),
+    ("bench --matrix {d}/tolerance-neg.toml --out {d}/run", "tolerance_mm = -1"),
+    ("bench --matrix {d}/scale-nan.toml --out {d}/run", "mm_per_px = nan"),
+    # no invented data
+    ("record images {d}/shots --mm-per-px 1.25 --role queries --out {d}/q.mcap", "no true pose to score a query"),
+    ("bench --survey {d}/survey.mcap --queries {d}/survey.mcap --out {d}/run", "is the survey"),
+    # outputs that cannot be written: refused before any work
+    ("map build --survey {d}/survey.mcap --out {d}/notes.txt/floor.gmap", "a folder on its path is a file"),
+    ("track --map {d}/floor.gmap {d}/queries.mcap --out {d}/notes.txt/t.mcap", "a folder on its path is a file"),
+    ("export {d}/survey.mcap --out {d}/notes.txt/frames", "a folder on its path is a file"),
+    ("record images {d}/shots --mm-per-px 1 --out {d}/notes.txt/s.mcap", "a folder on its path is a file"),
+    ("record synthetic --out {d}/notes.txt/set", "a folder on its path is a file"),
+    *NUMBER_CASES,
 ]
 
 
@@ -180,9 +242,23 @@ def folder(tmp_path_factory) -> Path:
     (d / "poses.csv").write_text("file,x_m,y_m,yaw\n" + "".join(f"shot_{k}.png,{0.1 * k},0,0\n" for k in range(4)))
     _pose_lists(d, frames)
     (d / "notes.txt").write_text("not a session, a picture, a video or a CSV\n")
+    _matrices(d)
     (d / "empty.mcap").write_bytes(b"")
     (d / "junk.mcap").write_bytes(np.random.default_rng(0).bytes(4000))
     return d
+
+
+def _matrices(d: Path) -> None:
+    """Matrix files with one number that is not a number a benchmark can use."""
+    from groundmap.bench.matrix import default_matrix_path
+
+    text = default_matrix_path().read_text()
+    for name, value in (("tolerance-nan", "nan"), ("tolerance-inf", "inf"), ("tolerance-true", "true"),
+                        ("tolerance-neg", "-1")):
+        (d / f"{name}.toml").write_text(text.replace("tolerance_mm = 10", f"tolerance_mm = {value}"))
+    datasets = text.index("[datasets.default]")
+    (d / "scale-nan.toml").write_text(text[:datasets] + "[datasets.default]\nsurvey = 'survey.mcap'\n"
+                                      "queries = 'queries.mcap'\nmm_per_px = nan\n")
 
 
 def _pose_lists(d: Path, frames) -> None:
@@ -214,7 +290,7 @@ def test_bad_input_is_one_line_exit_2_and_touches_nothing(folder, capfd, argv, m
 
 
 def test_the_table_is_long_enough():
-    assert len(CASES) >= 90
+    assert len(CASES) >= 250
 
 
 def test_the_installed_command_prints_one_line_and_its_version(folder):

@@ -45,6 +45,26 @@ def _read_quietly(path):
         return read_session(path)
 
 
+def test_pictures_without_poses_are_a_free_path_without_poses_and_refused_as_queries(tmp_path, shots, capsys):
+    """No grid is guessed for pictures without poses; as queries they could not be scored, so they are refused."""
+    from groundmap.datasets.mcap_io import load_bag, session_from_bag
+
+    folder, _ = shots
+    out = tmp_path / "s.mcap"
+    assert main(["record", "images", str(folder), "--out", str(out), "--mm-per-px", "1.25", "--quiet"]) == 0
+    assert "wrote 8/8 frames" in capsys.readouterr().err
+    session, _ = session_from_bag(load_bag(out), require_poses=False)
+    assert len(session) == 8 and all(f.pose is None for f in session.frames)
+    assert session.meta["path"] == "free" and "plan" not in session.meta
+    assert main(["record", "images", str(folder), "--out", str(tmp_path / "q.mcap"), "--mm-per-px", "1.25",
+                 "--role", "queries"]) == 2
+    assert "no true pose to score a query against" in capsys.readouterr().err
+    assert main(["record", "images", str(folder), "--out", str(tmp_path / "g.mcap"), "--mm-per-px", "1.25",
+                 "--columns", "2", "--stops", "3", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "6/6 frames" in err and "2 of the 8 pictures left out" in err
+
+
 def test_images_with_a_pose_csv(tmp_path, shots):
     folder, images = shots
     csv = tmp_path / "poses.csv"
@@ -94,8 +114,8 @@ def test_images_take_the_plan_poses_and_stop_when_the_plan_is_done(tmp_path, sho
 def test_interval_trigger_keeps_every_nth_image(tmp_path, shots):
     folder, images = shots
     out = tmp_path / "s.mcap"
-    assert main(["record", "images", str(folder), "--out", str(out), "--trigger", "interval",
-                 "--every", "3", "--format", "png", "--mm-per-px", "1.25", "--quiet"]) == 0
+    assert main(["record", "images", str(folder), "--out", str(out), "--trigger", "interval", "--columns", "1",
+                 "--stops", "8", "--every", "3", "--format", "png", "--mm-per-px", "1.25", "--quiet"]) == 0
     got = _read_quietly(out)
     assert len(got) == 3  # images 0, 3, 6 (one second apart)
     for frame, k in zip(got.frames, (0, 3, 6)):

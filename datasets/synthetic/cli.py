@@ -101,6 +101,10 @@ def output_names(args: argparse.Namespace) -> list[str]:
             + ["floor.png"])
 
 
+#: The largest standard deviation of the queries' scale (percent) a recording takes.
+MAX_QUERY_SCALE_PCT = 10
+
+
 def _check_combination(args: argparse.Namespace) -> None:
     """Options that belong to the other kind of survey are refused, not ignored."""
     if args.path == "grid" and args.tracking_seconds:
@@ -112,6 +116,10 @@ def _check_combination(args: argparse.Namespace) -> None:
     if args.path != "grid" and args.hard:
         raise UserError(f"--hard: the hard query set is made for the grid survey, not --path {args.path}; "
                         "leave --hard out or use the grid")
+    if args.query_scale_pct > MAX_QUERY_SCALE_PCT:
+        raise UserError(f"--query-scale-pct {args.query_scale_pct:g}: at most {MAX_QUERY_SCALE_PCT} (the scale is "
+                        f"drawn up to 3 standard deviations, so {MAX_QUERY_SCALE_PCT} % already scales a query by "
+                        "0.7 to 1.3, far more than a tilted camera's few percent)")
     if args.overlap >= 0.95:
         raise UserError(f"--overlap {args.overlap:g}: successive frames would barely move; give less than 0.95")
 
