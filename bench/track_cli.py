@@ -210,6 +210,7 @@ def _tracker(args, method, gmap, odometry):
 
 def track_command(args) -> int:
     from groundmap import methods
+    from groundmap.datasets.cli import plain_warnings
     from groundmap.methods import GroundMap
     from groundmap.methods.tracking.pool import GlobalSearches
     from groundmap.methods.tracking.run import run_track
@@ -259,7 +260,7 @@ def track_command(args) -> int:
             with written_as_it_comes(args.out, camera) as target, \
                     TrackWriter(target, gmap, meta=meta, live_view=view) as writer, \
                     (GlobalSearches(method, gmap, workers, map_path=args.map_file) if workers
-                     else contextlib.nullcontext()) as searches:
+                     else contextlib.nullcontext()) as searches, plain_warnings():
                 summary = run_track(frames, tracker, writer=writer, total=total, progress=not args.quiet,
                                     searches=searches)
             if view is not None and not camera and summary.stopped_by == "end":

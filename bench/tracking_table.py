@@ -6,7 +6,8 @@ the command records (when missing) the grid survey of the floor's dataset
 over the same floor (:func:`datasets.synthetic.drive_sessions.record_tracking_drive`:
 odometry with 1 % scale error and a heading walk, a stop, a turn on the spot
 through 360°, a fast stretch at 0.5 m/s whose pictures are smeared, an
-excursion off the map and back, one kidnap), builds the map with the
+a run along the map's edge with 30 % of the view past it, an excursion off
+the map and back, one kidnap), builds the map with the
 default method, follows the drive with ``groundmap track``'s default tracker
 and odometry, and scores every frame against the drive's true poses:
 
@@ -71,7 +72,8 @@ def register(subparsers) -> None:
     t = subparsers.add_parser(
         "tracking-table", help="the hypothesis tracker on simulated drives: a table per floor",
         description="Record (when missing) a grid survey and a 30 Hz tracking drive per floor (odometry drift, a "
-                    "stop, a turn on the spot, a fast smeared stretch, an excursion off the map, one kidnap), "
+                    "stop, a turn on the spot, a fast smeared stretch, a run along the map's edge with 30 % of the "
+                    "view past it, an excursion off the map, one kidnap), "
                     "build each map with the default method, follow the drive with odometry and report per "
                     f"floor: % of on-map frames after the first fix within {TOLERANCE_MM:g} mm, confident frames "
                     f"more than {TOLERANCE_MM:g} mm off, frames to recover after the kidnap and the excursion, "
@@ -96,7 +98,7 @@ def prepare_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quie
 
     from .main import main
 
-    grid, map_file, drive = folder / "grid", folder / "floor.gmap", folder / f"drive-{seconds:g}s.mcap"
+    grid, map_file, drive = folder / "grid", folder / "floor.gmap", folder / f"drive-{seconds:g}s-edge.mcap"
     size = recipe.get("floor_size_mm")
     record = ["record", "synthetic", "--floor", recipe["floor"], "--queries", "1", "--offmap", "0",
               "--out", str(grid), *(["--floor-size-m", f"{size / 1000:g}"] if size else []),
@@ -123,12 +125,29 @@ def kidnap_frame(meta: dict) -> int | None:
     return None if kidnap is None else int(kidnap["frame"])
 
 
-def off_map_mask(meta: dict, frames: int) -> np.ndarray:
-    """Frames whose view leaves the map (the drive's ``off_map_frames``)."""
+def off_map_mask(meta: dict, frames: int, key: str = "off_map_frames") -> np.ndarray:
+    """Frames whose view leaves the map (the drive's ``off_map_frames``; with ``key``
+    ``"beyond_edge_frames"``, more of it than the edge run's share)."""
     mask = np.zeros(frames, bool)
-    for first, last in meta.get("off_map_frames", []) or []:
+    for first, last in meta.get(key, []) or []:
         mask[first:last + 1] = True
     return mask
+
+
+def unscored_mask(meta: dict, frames: int) -> np.ndarray:
+    """Frames not scored: those with more of the view past the map's edge than the edge run's share (a
+    drive recorded before the edge run: every frame whose view leaves the map)."""
+    key = "beyond_edge_frames" if "beyond_edge_frames" in meta else "off_map_frames"
+    return off_map_mask(meta, frames, key)
+
+
+def edge_mask(meta: dict, frames: int) -> np.ndarray:
+    """Frames of the edge run whose view lies partly past the map's edge (none on an older drive)."""
+    mask = np.zeros(frames, bool)
+    edge = _events(meta).get("edge")
+    if edge is not None:
+        mask[edge["first_frame"]:edge["last_frame"] + 1] = True
+    return mask & off_map_mask(meta, frames)
 
 
 def frame_errors(summary, truth: list, gmap) -> np.ndarray:
@@ -190,18 +209,23 @@ def score_run(summary, truth: list, gmap, meta: dict) -> dict:
     confident = np.array([bool(s.confident) for s in summary.steps])
     right = errors <= TOLERANCE_MM
     off_map = off_map_mask(meta, len(errors))
+    unscored = unscored_mask(meta, len(errors))
     fixed = np.flatnonzero(confident)
     first_fix = int(fixed[0]) if len(fixed) else len(errors)
-    scored = (np.arange(len(errors)) >= first_fix) & ~off_map
+    scored = (np.arange(len(errors)) >= first_fix) & ~unscored
+    edge = scored & edge_mask(meta, len(errors))
     kidnap = kidnap_frame(meta)
     excursion = meta.get("off_map_frames") or []
     back = int(excursion[-1][1]) + 1 if excursion else None
     seconds = np.array([s.seconds * 1e3 for s in summary.steps])
     return {"frames": int(len(errors)), "first_fix": first_fix, "off_map_frames": int(off_map.sum()),
+            "unscored_frames": int(unscored.sum()),
             "within_10mm_pct": round(100.0 * float(right[scored].mean()), 2) if scored.any() else 0.0,
+            "edge_frames": int(edge.sum()),
+            "edge_within_10mm_pct": round(100.0 * float(right[edge].mean()), 2) if edge.any() else None,
             "confident_pct": round(100.0 * float(confident[scored].mean()), 2) if scored.any() else 0.0,
             "confident_errors": int((confident & ~right).sum()),
-            "confident_off_map": int((confident & off_map).sum()),
+            "confident_off_map": int((confident & unscored).sum()),
             "ellipse95_pct": ellipse_coverage(summary, truth, gmap),
             "max_confident_error_mm": round(float(errors[confident].max()), 2) if confident.any() else None,
             "median_error_mm": round(float(np.median(errors[np.isfinite(errors)])), 3) if right.any() else None,
@@ -249,21 +273,28 @@ def track_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quiet:
 
 def format_table(rows: list[dict]) -> str:
     """The rows as a markdown table, the targets and the spans that miss below it."""
+    from groundmap.datasets.synthetic.tracking_drive import EDGE_SHARE, EDGE_WANDER
+
     def show(value, suffix=""):
         return "-" if value is None else f"{value}{suffix}"
 
+    edge = round(100 * (EDGE_SHARE + EDGE_WANDER))
+
     head = (f"| floor | frames | within {TOLERANCE_MM:g} mm after the first fix | confident | confident errors "
-            "(max mm) | frames to recover after the kidnap | after the excursion off the map | truth inside "
+            "(max mm) | within 10 mm along the edge | frames to recover after the kidnap | after the excursion "
+            "off the map | truth inside "
             "the 95 % ellipse | ms per frame (median / p99) | frames/s |")
     lines = [head, "|" + " --- |" * (head.count("|") - 1)]
     for r in rows:
         lines.append(f"| {r['floor']} | {r['frames']} | {r['within_10mm_pct']:.2f} % | {r['confident_pct']:.1f} % | "
-                     f"{r['confident_errors']} ({show(r['max_confident_error_mm'])}) | {show(r['frames_to_recover'])} | "
+                     f"{r['confident_errors']} ({show(r['max_confident_error_mm'])}) | "
+                     f"{show(r.get('edge_within_10mm_pct'), ' %')} | {show(r['frames_to_recover'])} | "
                      f"{show(r['frames_to_recover_off_map'])} | {show(r['ellipse95_pct'], ' %')} | "
                      f"{r['tracker_ms_median']} / {r['tracker_ms_p99']} | "
                      f"{r['frames_per_s']} |")
-    lines += ["", f"Targets: ≥ 99 % within {TOLERANCE_MM:g} mm after the first fix (frames whose view is off the map "
-                  f"not counted), no confident error, back to a confident right pose ≤ {RECOVERY_TARGET} frames after "
+    lines += ["", f"Targets: ≥ 99 % within {TOLERANCE_MM:g} mm after the first fix (frames with more than "
+                  f"{edge:g} % of the view past the map's edge not counted; the edge run's, up to {edge:g} %, counted "
+                  f"and also shown apart), no confident error, back to a confident right pose ≤ {RECOVERY_TARGET} frames after "
                   f"a kidnap (≤ {REPEATING_RECOVERY_TARGET} on the repeating {', '.join(REPEATING_FLOORS)}), ≥ 200 "
                   "frames/s and p99 ≤ 5 ms per frame. The ms and frames/s are valid only from a run on an otherwise "
                   "idle machine.", "", "Spans of scored frames not within the tolerance (frame numbers; events "

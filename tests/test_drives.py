@@ -14,7 +14,7 @@ from groundmap.datasets.synthetic.drive_queries import Coverage, free_offmap_pos
 from groundmap.datasets.synthetic.drive_sessions import (default_area, drive_floor, drive_session,
                                                          true_pose_session, write_drive)
 from groundmap.datasets.synthetic.drives import OdometryErrors, integrate_odometry, random_walk_drive, serpentine_drive
-from groundmap.datasets.synthetic.tracking_drive import tracking_drive
+from groundmap.datasets.synthetic.tracking_drive import EDGE_WANDER, tracking_drive, view_share_outside
 from groundmap.datasets.synthetic.geometry import view_corners
 
 CAMERA = Camera()
@@ -102,7 +102,7 @@ def test_tracking_drive_stops_turns_hurries_leaves_the_map_and_is_kidnapped():
     assert abs(turned[-1] - turned[0]) == pytest.approx(2 * math.pi, abs=0.1)
     assert np.ptp(true[turn["first_frame"]:turn["last_frame"] + 1, :2], axis=0).max() < 1e-12
     k = events["kidnap"]["frame"]
-    assert len(true) - k >= 125 * 30 / 6 - 1   # a sixth of the drive left after the put-down
+    assert len(true) - k >= 125 * 30 / 7 - 1   # a seventh of the drive left after the put-down
     assert math.hypot(*(true[k, :2] - true[k - 1, :2])) >= 1.0
     assert math.hypot(*(odo[k, :2] - odo[k - 1, :2])) < 0.02
     assert (np.diff(drive.stamps_ns[drive.frames])[k - 1]) / 1e9 >= 2.0
@@ -110,11 +110,19 @@ def test_tracking_drive_stops_turns_hurries_leaves_the_map_and_is_kidnapped():
     fast = events["fast"]
     moved = np.hypot(*np.diff(true[fast["first_frame"]:fast["last_frame"] + 1, :2], axis=0).T) * 30
     assert np.median(moved) == pytest.approx(0.5, rel=0.05)
-    # an excursion off the mapped area and back: only its frames have views outside the area
+    # a run along the edge with about 30 % of the view past it for seconds, then an excursion off the
+    # mapped area and back: only their frames have views outside the area
     outside = [not ((c := view_corners(CAMERA, Pose(*p))).min(axis=0) >= AREA[:2]).all()
                or not (c.max(axis=0) <= AREA[2:]).all() for p in true]
-    (first, last), = drive.meta["off_map_frames"]
-    assert np.flatnonzero(outside).tolist() == list(range(first, last + 1))
+    (e0, e1), (first, last) = drive.meta["off_map_frames"]
+    assert np.flatnonzero(outside).tolist() == list(range(e0, e1 + 1)) + list(range(first, last + 1))
+    edge = events["edge"]
+    assert edge["first_frame"] <= e0 <= e1 <= edge["last_frame"] and (e1 - e0 + 1) / 30 >= 3.0
+    shares = np.array([view_share_outside(CAMERA, p, AREA) for p in true[e0:e1 + 1]])
+    assert 0.3 - 0.03 <= np.median(shares[shares > 0.2]) <= 0.3 + 0.07 and shares.max() <= 0.3 + EDGE_WANDER
+    assert edge["max_share"] == pytest.approx(shares.max(), abs=1e-3)
+    beyond = drive.meta["beyond_edge_frames"]
+    assert all(first <= a <= b <= last for a, b in beyond)   # only the excursion goes further past
     assert events["offmap"]["first_frame"] <= first <= last <= events["offmap"]["last_frame"]
     assert 1.0 <= (last - first + 1) / 30 <= 5.0
 
@@ -215,8 +223,7 @@ def test_a_tracking_drive_is_smeared_by_its_speed_and_shows_no_mapped_floor_off_
     # 0.5 m/s over a 4 ms exposure: 2 mm, 1.6 px
     assert still.motion_blur_px == 0.0 and hurried == pytest.approx(0.5 * 4.0 / 1.25, rel=0.05)
     views = off_map_views(drive, floor, CAMERA)
-    (first, last), = drive.meta["off_map_frames"]
-    assert sorted(views) == list(range(first, last + 1))
+    assert sorted(views) == [k for first, last in drive.meta["off_map_frames"] for k in range(first, last + 1)]
     for k, (pose, shown) in views.items():   # at its true pose, on the floor extended by its mirror image
         assert pose == Pose(*drive.true_poses[drive.frames[k]])
         x0, y0, x1, y1 = shown.extent_m()

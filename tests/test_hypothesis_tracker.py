@@ -13,6 +13,7 @@ from groundmap import methods
 from groundmap.datasets.session import Frame, Pose, Session
 from groundmap.methods.tracking.hypotheses import MATCH_SIGMA_PX
 from groundmap.methods.tracking.bank import CONFIRM_RATIO, MIN_SUPPORT, HypothesisTracker, crop_shape
+from groundmap.methods.tracking.budget import WARN_AFTER_S, SearchBudget
 from groundmap.methods.tracking.motion import OdometryMotion, VisualMotion, relative_motion
 from groundmap.methods.tracking.run import run_track
 from groundmap.methods.tracking.tracker import LOST, TRACK
@@ -278,3 +279,39 @@ def test_the_published_covariance_holds_the_truth_at_its_stated_rate(floor, gmap
     inside = sum((_coverage_drive(floor, gmap, seed) for seed in (1, 2, 3)), [])
     assert len(inside) > 600
     assert 0.88 <= np.mean(inside) <= 0.99
+
+
+def test_a_drive_over_another_floor_warns_once_and_goes_on(floor, gmap):
+    """Frames of a floor the map does not hold: nothing is followed, one warning says so within a few
+    seconds of stamps (naming what the searches saw), and the tracker still answers every frame."""
+    other = PlantedFloor(seed=11)
+    centres = [(other.x_range[0] + 20.5 + k, other.y_range[0] + 20.5) for k in range(45)]   # 4.5 s at 10 Hz
+    frames = other.path(centres)
+    tracker = HypothesisTracker(robust_method(), gmap, motion=OdometryMotion([(f.stamp_ns, f.pose) for f in frames]))
+    with pytest.warns(UserWarning) as caught:
+        summary = run_track(frames, tracker, progress=False)
+    messages = [str(w.message) for w in caught if "may not match this map" in str(w.message)]
+    assert len(messages) == 1 and "whole-map searches" in messages[0] and "\n" not in messages[0]
+    assert summary.frames == len(frames) and not any(s.confident for s in summary.steps)
+    warned_after_s = float(messages[0].split("nothing located in ")[1].split(" s")[0])
+    assert WARN_AFTER_S <= warned_after_s < WARN_AFTER_S + 2 * STEP * 1e-9
+
+
+def test_the_search_budget_follows_the_camera_clock():
+    """Global searches may take SEARCH_SHARE of the stamps' time: a search that overdraws the budget holds
+    the next ones back until the camera's clock has paid it off; saved time is capped."""
+    budget = SearchBudget(share=0.5, saved_s=0.5)
+    stamp = 0
+    budget.tick(stamp)
+    assert budget.allows()
+    budget.spend(0.8)                     # one slow search overdraws the saved 0.5 s by 0.3 s
+    waited = 0
+    while not budget.allows():
+        stamp += 33_333_333
+        budget.tick(stamp)
+        waited += 1
+    assert waited == 19                   # 0.3 s at half of 33.3 ms a frame: 18 frames and a bit
+    for _ in range(1000):                 # a long tracked stretch saves at most saved_s
+        stamp += 33_333_333
+        budget.tick(stamp)
+    assert budget.credit == pytest.approx(0.5)

@@ -66,6 +66,7 @@ from groundmap.methods.plugins.schwartz import SchwartzMethod
 from .hypotheses import MATCH_SIGMA_YAW, Hypothesis
 from .motion import Motion, OdometryMotion, VisualMotion
 from .tracker import GLOBAL, LOST, PREDICTED, TRACK, Step
+from .budget import MismatchWatch, SearchBudget
 from .window import Part, enough_on_map, on_map_part, window_match
 
 #: A windowed match scoring at least this share of the hypothesis's best match confirms it: a
@@ -172,6 +173,8 @@ class HypothesisTracker:
         self._sweep_yaw = 0.0      # the yaw the sweep is centred on
         self._turn_rate = 0.0      # rad per frame, carried on when the motion measures no turn
         self._last_global = 0      # frame of the last global search
+        self.budget = SearchBudget()   # global searches within the camera's time
+        self.watch = MismatchWatch()   # one warning when nothing is ever located
 
     def prepare(self) -> None:
         """Build the map's search caches now (the searcher's spectra; the any-heading keypoints), so the
@@ -218,13 +221,16 @@ class HypothesisTracker:
                 confirmed.append(h)
             else:
                 h.miss()
-        born, searches = [], 0
+        born, searches, answers = [], 0, []
         unanchored = not any(h.anchored for h in self.hypotheses)
         # no search while a hypothesis is carried off the map: there is nothing of the map to find
         due = not confirmed or (unanchored and self.frame - self._last_global >= GLOBAL_EVERY)
-        if due and not coasting:
-            born, searches, seconds = self._relocalise(crops, sweep=not confirmed)
+        self.budget.tick(int(stamp_ns))
+        if due and not coasting and self.budget.allows():
+            born, answers, seconds = self._relocalise(crops, sweep=not confirmed)
+            searches = len(answers)
             spent += seconds
+        self.watch.frame(int(stamp_ns), bool(confirmed or born or coasting), answers)
         self.hypotheses = self._pruned(self.hypotheses + born)
         self._anchor_survivors()
         self.frame += 1
@@ -248,26 +254,29 @@ class HypothesisTracker:
         part = on_map_part(self.gmap.shape, shape, (h.x, h.y), radius)
         return part if enough_on_map(part, shape) else None
 
-    def _relocalise(self, crops: "TurnedCrops", *, sweep: bool) -> tuple[list[Hypothesis], int, float]:
+    def _relocalise(self, crops: "TurnedCrops", *, sweep: bool) -> tuple[list[Hypothesis], list[Estimate], float]:
         """Global searches: with ``sweep`` (nothing confirmed) at the yaws of the sweep, the predicted yaw
-        first, then around it, until one gives a hypothesis; otherwise one search at the answer's yaw."""
+        first, then around it, until one gives a hypothesis or the budget is spent; otherwise one search
+        at the answer's yaw. Returns the hypotheses born, the answers and the seconds."""
         self._last_global = self.frame
         if (self._sweep == 0 or not sweep) and self.hypotheses:
             self._sweep_yaw = self.hypotheses[0].yaw
-        born, spent, searches = [], 0.0, 0
-        while searches < (SEARCHES_PER_FRAME if sweep else 1) and not born:
+        born, spent, answers = [], 0.0, []
+        while len(answers) < (SEARCHES_PER_FRAME if sweep else 1) and not born and self.budget.allows():
             k = self._sweep if sweep else 0
             yaw = self._sweep_yaw + (k + 1) // 2 * YAW_STEP * (1 if k % 2 else -1)
             if sweep:
                 self._sweep = 0 if (k + 2) // 2 * YAW_STEP > math.pi else k + 1
             start = time.perf_counter()
             found = self.method.locate(self.gmap, crops.get(yaw), candidates=self.candidates)
-            spent += time.perf_counter() - start
-            searches += 1
+            took = time.perf_counter() - start
+            spent += took
+            self.budget.spend(took)
+            answers.append(found)
             born = self._born(found, yaw)
         if born and sweep:
             self._sweep = 0
-        return born, searches, spent
+        return born, answers, spent
 
     def _born(self, found: Estimate, yaw: float) -> list[Hypothesis]:
         """The hypotheses a global answer gives: its place when located (anchored), the places that
