@@ -31,7 +31,7 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.methods.config import whole_number
 
-from .evidence import RIVALS, Evidence, null_surface, surface_evidence
+from .evidence import RIVALS, Evidence, surface_evidence
 from .features import as_feature
 from .levels import Level, Query
 from .peaks import Peak
@@ -240,39 +240,40 @@ class MapSearcher:
                             exclusion_px=exclusion_px, exclude=exclude)[0]
 
     def locate_with_evidence(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
-                             rivals: int = RIVALS) -> tuple[Peak, Evidence]:
+                             rivals: int = RIVALS, margin=None) -> tuple[Peak, Evidence]:
         """:meth:`locate`, with what the located rule (:mod:`methods.locate.rules`) decides on.
 
         The evidence is read from the surface the search ranks every place on:
         the map reduced ``levels`` times (the candidate level's shortcut is not
         taken: its coarser surface tells places apart less well), or the
-        full-resolution block of an exhaustive search (a window); the same
-        placements are scored once more with the query turned by 180°, the null
-        (:func:`methods.core.evidence.null_surface`).
+        full-resolution block of an exhaustive search (a window). Nothing more
+        is searched: only the few rivals within ``margin`` of the best are read
+        again at full resolution (:func:`methods.core.evidence.surface_evidence`).
 
         Parameters
         ----------
         template, window, coarse, candidates
             As :meth:`locate`.
         rivals : int
-            Most rivals (:func:`methods.core.peaks.distinct_rivals`).
+            Most rivals looked at (:func:`methods.core.peaks.distinct_rivals`).
+        margin : callable, optional
+            ``margin(levels)``: how far (in ``z = −log(1 − s²)``) below the best a
+            rival on a surface of that level may lie and still be a copy (the
+            rule's true-match spread); None: every rival.
 
         Returns
         -------
         peak : Peak
             As :meth:`locate`.
         evidence : Evidence
-            Best, rivals, null peaks and whether the best lies on the window's edge.
+            Best, near rivals, placements searched, the query's chance scale
+            and whether the best lies on the window's edge.
         """
         peak, query = self._search(template, window=window, coarse=coarse, candidates=candidates, decide=True)
-        (h, w), valid = query.shape, self._full.valid(query.shape)
-        if peak.score <= 0.0 or query.surface is None:
-            return peak, Evidence(0.0, (peak.x + (w - 1) / 2.0, peak.y + (h - 1) / 2.0))
+        valid = self._full.valid(query.shape)
         _, (rows, cols) = self._window(window, query.shape)
-        factor = query.surface[1]
-        null = null_surface(query, self._full if factor == 1 else self._coarse, 0 if factor == 1 else self.levels)
-        return peak, surface_evidence(query, peak, null, rows=rows, cols=cols, valid=valid, rivals=rivals,
-                                      full=self._full)
+        return peak, surface_evidence(query, peak, rows=rows, cols=cols, valid=valid, margin=margin,
+                                      full=self._full, rivals=rivals)
 
     def _search(self, template, *, window, coarse: bool, candidates: int, exclusion_px: float | None = None,
                 exclude=None, decide: bool = False) -> tuple[Peak, Query]:
