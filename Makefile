@@ -2,7 +2,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench suite speed clean
+.PHONY: setup test bench suite speed report browser clean
 
 setup: $(STAMP)
 
@@ -20,6 +20,17 @@ bench: setup
 
 suite: setup
 	$(VENV)/bin/groundmap bench --suite bench/suite.toml --out results/suite
+
+# The results site of the committed runs, and a picture of its index (needs chromium: make browser).
+report: setup
+	$(VENV)/bin/groundmap report results/default results/suite results/tracking --out results/site \
+		--screenshot results/site/screenshot.png --quiet
+
+# Headless Chromium from the system's packages, for the browser test of the site and make report.
+# (apt-get through sudo when not root.)
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+browser:
+	command -v chromium >/dev/null 2>&1 || { $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq chromium; }
 
 speed: setup
 	$(VENV)/bin/groundmap speed

@@ -170,6 +170,7 @@ def check_offmap_set(offmap: Path, surveys: list[Path], mm_per_px: float | None 
 def bench_command(args) -> int:
     from .matrix import load_matrix, with_overrides
     from .plots import write_figures
+    from .provenance import provenance
     from .runner import run_matrix
     from .tables import write_tables
 
@@ -190,7 +191,7 @@ def bench_command(args) -> int:
     for run, trials in run_matrix(matrix, args.out, workers=args.workers, scheduler=args.scheduler,
                                   force=args.force, progress=not args.quiet):
         summary = write_tables(run.folder, trials, matrix.tolerance_mm, failures=run.failures,
-                               free_path=run.free_path)
+                               free_path=run.free_path, provenance=provenance(matrix))
         if not args.no_figures:
             write_figures(run.folder, trials, summary, {g.method.label: run.map_file(g) for g in matrix.groups()
                                                         if g.dataset.name == run.spec.name})

@@ -19,7 +19,7 @@ from groundmap.methods.core.threads import allow_worker_processes
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
 CLI_MODULES = ["groundmap.datasets.cli", "groundmap.datasets.importers.cli", "groundmap.datasets.export", "groundmap.bench.map_cli",
                "groundmap.bench.cli", "groundmap.bench.track_cli", "groundmap.bench.realtime_cli",
-               "groundmap.bench.tracking_table"]
+               "groundmap.bench.tracking_table", "groundmap.bench.report.cli"]
 
 EXAMPLE = "example:"
 # One example per command, shown at the end of its --help (a command may set its own epilog instead).
@@ -42,6 +42,7 @@ EXAMPLES = {
     "compare": "groundmap compare results/default results/quick",
     "track": "groundmap track --map floor.gmap drive/tracking.mcap --out track.mcap --tum track.tum --live-view",
     "tracking-table": "groundmap tracking-table --floors parquet,laminate,ring_concrete --out results/tracking",
+    "report": "groundmap report results/default results/suite results/tracking --out results/site",
     "speed": "groundmap speed --methods i20_ratio --crops 120x160 --repeat 20 --no-track",
 }
 

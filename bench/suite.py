@@ -38,6 +38,7 @@ from groundmap.datasets.errors import UserError
 from . import worker
 from .crops import FULL, parse_crop
 from .matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, files_folder, parse_matrix, read_toml, relative_to
+from .provenance import provenance
 from .runner import run_matrix
 from .suite_tables import write_suite_tables
 
@@ -154,7 +155,8 @@ def run_suite(suite: Suite, out, *, workers: int | None = None, scheduler: str |
     floors = {run.spec.name: trials for run, trials in results}
     failures = {(run.spec.name, label): reason for run, _ in results for label, reason in run.failures.items()}
     summary = write_suite_tables(out, floors, [m.label for m in suite.matrix.methods], list(suite.matrix.crops),
-                                 suite.leaderboard_crop, suite.matrix.tolerance_mm, failures)
+                                 suite.leaderboard_crop, suite.matrix.tolerance_mm, failures,
+                                 provenance(suite.matrix))
     if figures:
         _write_figures(out, suite, [run for run, _ in results], floors)
     return summary

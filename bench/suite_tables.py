@@ -217,8 +217,9 @@ def set_counts(trials: pd.DataFrame) -> dict:
 
 
 def write_suite_tables(out: Path, floors: dict[str, pd.DataFrame], methods: list[str], crops: list[str],
-                       crop: str, tolerance_mm: float, failures: dict) -> dict:
-    """Write ``leaderboard.md``, ``summary.json`` and every ``<floor>/tables.md``; return the summary."""
+                       crop: str, tolerance_mm: float, failures: dict, provenance: dict | None = None) -> dict:
+    """Write ``leaderboard.md``, ``summary.json`` and every ``<floor>/tables.md``; return the summary
+    (with ``provenance``, :func:`bench.provenance.provenance`, when given)."""
     board = leaderboard(floors, methods, crop)
     for (floor, method) in failures:
         for name in ON_MAP_SETS.values():
@@ -236,6 +237,8 @@ def write_suite_tables(out: Path, floors: dict[str, pd.DataFrame], methods: list
                "counts": counts, "leaderboard": board, "decisions": decided, "fair_recall": fair,
                "extremes": extremes(board),
                "failures": [{"floor": f, "method": m, "reason": r} for (f, m), r in sorted(failures.items())]}
+    if provenance is not None:
+        summary["provenance"] = provenance
     with atomic_path(out / "summary.json") as tmp:
         tmp.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     return summary

@@ -224,10 +224,13 @@ def render_markdown(summary: dict) -> str:
 
 
 def write_tables(folder, trials: pd.DataFrame, tolerance_mm: float, *, failures: dict | None = None,
-                 free_path: bool = False) -> dict:
+                 free_path: bool = False, provenance: dict | None = None) -> dict:
     """Write ``tables.md`` and ``summary.json`` into ``folder``, atomically; return the summary
-    (``failures`` and ``free_path`` as for :func:`summarize`)."""
+    (``failures`` and ``free_path`` as for :func:`summarize`; ``provenance``, from
+    :func:`bench.provenance.provenance`, is kept in the summary as it is)."""
     summary = summarize(trials, tolerance_mm, failures=failures, free_path=free_path)
+    if provenance is not None:
+        summary["provenance"] = provenance
     with atomic_path(folder / "summary.json") as tmp:
         tmp.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     with atomic_path(folder / "tables.md") as tmp:

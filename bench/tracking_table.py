@@ -43,6 +43,8 @@ import numpy as np
 from groundmap.datasets.cli_args import positive
 from groundmap.datasets.errors import UserError
 
+from .provenance import provenance
+
 #: The default dataset's floor (the thesis's parquet, at its size), besides the suite's floors.
 DEFAULT_FLOOR = "default"
 TOLERANCE_MM = 10.0
@@ -235,7 +237,9 @@ def score_run(summary, truth: list, gmap, meta: dict) -> dict:
             "missed_spans": missed_spans(scored, right, summary.steps, meta),
             "tracker_ms_median": round(float(np.median(seconds)), 3),
             "tracker_ms_p99": round(float(np.percentile(seconds, 99)), 3),
-            "frames_per_s": round(summary.fps, 1)}
+            "frames_per_s": round(summary.fps, 1),
+            "error_mm": [round(float(e), 2) if np.isfinite(e) else None for e in errors],
+            "events": meta.get("events") or []}
 
 
 def track_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quiet: bool, picture: Path | None) -> dict:
@@ -345,8 +349,8 @@ def _merge_rows(out: Path, rows: list[dict], seconds: float, order: list[str]) -
         ours = {r["floor"] for r in rows}
         merged = [r for r in kept if r["floor"] not in ours] + rows
         merged.sort(key=lambda r: order.index(r["floor"]) if r["floor"] in order else len(order))
-        path.write_text(json.dumps({"rows": merged, "tolerance_mm": TOLERANCE_MM, "seconds": seconds},
-                                   indent=1) + "\n")
+        path.write_text(json.dumps({"rows": merged, "tolerance_mm": TOLERANCE_MM, "seconds": seconds,
+                                    "provenance": provenance()}, indent=1) + "\n")
         table = format_table(merged)
         floors = ",".join(r["floor"] for r in merged)
         (out / "tracking.md").write_text(f"# Tracking on simulated drives\n\n`groundmap tracking-table --floors "

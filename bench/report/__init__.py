@@ -1,0 +1,1 @@
+"""The results site of ``groundmap report``: static pages made from run folders (:mod:`.site`)."""

@@ -1,0 +1,76 @@
+"""A method's page: its configuration as each run recorded it, every floor, and its cost.
+
+The configuration (the registered method or preset and every option) is the
+run's own record (``provenance.config.methods``); a run that did not record
+it says so. Build time is the map's whole build (the runs time no stages
+apart); locate time the median and 95th percentile of one locate call;
+memory is not measured by a benchmark run.
+"""
+
+from __future__ import annotations
+
+from . import charts, metrics
+from .floor_page import headline_crop
+from .html import missing
+from .pages import Page, floor_page, method_page
+from .runs import BenchRun
+from .tables import Cell, Table
+
+
+def _config_table(run: BenchRun, label: str) -> Table | None:
+    config = ((run.provenance or {}).get("config") or {}).get("methods", {}).get(label)
+    if not config:
+        return None
+    rows = [["method or preset", config["method"]]] + [[k, str(v)] for k, v in config["options"].items()]
+    return Table(f"config-{run.name}", f"Configuration in {run.name}", ["option", "value"], rows)
+
+
+def _floor_rows(run: BenchRun, label: str) -> tuple[list, list[dict]]:
+    rows, bars = [], []
+    for floor in run.floors:
+        if label not in floor.methods:
+            continue
+        href = floor_page(floor.key)
+        for c in floor.crops:
+            d = metrics.cell_outcomes(floor.cell(label, c))
+            if d is None:
+                continue
+            cost = metrics.cost(floor.cell(label, c))
+            rows.append([run.name, Cell(floor.name, href), c, d["queries"], d["search_right"], d["located_right"],
+                         d["false"], d["declined"], cost["build_s"], cost["locate_ms_median"], cost["locate_ms_p95"]])
+            bars.append({"floor": floor.key, "crop": c, "correct": d["located_right"], "href": href})
+    return rows, bars
+
+
+def build(benches: list[BenchRun], label: str, preferred_crop: str | None) -> Page:
+    """The page of the method (row label) ``label`` over every run that has it."""
+    mine = [r for r in benches if any(label in f.methods for f in r.floors)]
+    page = Page(method_page(label), f"Method {label}", [(str(r.folder), r.provenance) for r in mine])
+    page.heading("Configuration")
+    for run in mine:
+        table = _config_table(run, label)
+        if table is None:
+            page.add(missing(f"configuration in {run.name}", "this run's summary.json has no provenance; runs "
+                                                               "of groundmap bench record it"))
+        else:
+            page.table(table)
+    table = Table("floors", "Every floor: search and decision, and cost",
+                  ["run", "floor", "crop", "queries", "search right %", "located right %", "false %", "declined %",
+                   "build s", "ms/locate median", "ms/locate p95"],
+                  note="On-map queries, full crops. build s: the whole map build (the run times no stages apart); "
+                       "ms/locate: one locate call. Timings are from whatever else the machine was doing then.")
+    bars = []
+    for run in mine:
+        rows, more = _floor_rows(run, label)
+        table.rows += rows
+        bars += more
+    page.heading("Every floor")
+    page.table(table)
+    if bars:
+        page.plot("floors", charts.method_floors(bars), f"{label}: located right % on every floor and crop")
+    page.add(missing("build and locate time per stage", "a benchmark run times the whole build and each locate "
+                                                        "call, not their stages"))
+    page.add(missing("memory", "a benchmark run does not measure memory; groundmap speed does"))
+    crops = {headline_crop(f, preferred_crop) for r in mine for f in r.floors}
+    page.add(f'<p class="note">The index shows this method at crop {", ".join(sorted(crops))}.</p>')
+    return page

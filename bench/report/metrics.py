@@ -1,0 +1,112 @@
+"""The report's figures that a run's summary does not hold, computed from its ``trials.csv``.
+
+Definitions as in :mod:`bench.tables`: a query is within e mm when it was
+located and its map-relative error is at most e (a declined query never
+is); shares are % of the cell's on-map queries, full crops. Precision and
+recall are swept as :func:`bench.suite_plots.precision_recall` sweeps them.
+Every share is rounded to two decimals, as the summaries are.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..crops import FULL
+from ..matrix import HARD_SET, OFFMAP_SET, QUERIES
+from ..outcomes import outcomes
+from ..suite_plots import pareto_front, precision_recall
+from .runs import Floor
+
+#: The thresholds of the threshold table, mm.
+THRESHOLDS_MM = (1.0, 5.0, 10.0)
+#: The cumulative error curve's abscissae: 0.1 to 100 mm, evenly on a log axis.
+CURVE_MM = np.round(np.logspace(-1, 2, 61), 4)
+#: The on-map sets as the suite names them.
+SET_NAMES = {QUERIES: "normal", HARD_SET: "hard"}
+
+
+def pct(flags) -> float | None:
+    """% of true ``flags`` (two decimals), None for none."""
+    flags = np.asarray(flags, bool)
+    return None if flags.size == 0 else round(100.0 * float(flags.mean()), 2)
+
+
+def on_map(rows: pd.DataFrame) -> pd.DataFrame:
+    """The on-map rows of full crops (both on-map sets)."""
+    return rows[(rows["set"] != OFFMAP_SET) & (rows["part"] == FULL)]
+
+
+def within(rows: pd.DataFrame, mm: float) -> np.ndarray:
+    """Which rows were located within ``mm`` of the truth."""
+    return rows["located"].astype(bool).to_numpy() & (rows["error_mm"].to_numpy(float) <= mm)
+
+
+def threshold_row(rows: pd.DataFrame) -> dict:
+    """% of on-map ``rows`` within each of :data:`THRESHOLDS_MM`."""
+    return {f"{mm:g} mm": pct(within(rows, mm)) for mm in THRESHOLDS_MM}
+
+
+def error_curve(floor: Floor) -> list[dict]:
+    """The cumulative error curve of every method and crop: ``{method, crop, mm, pct}`` rows."""
+    out = []
+    for method in floor.methods:
+        for crop in floor.crops:
+            mine = on_map(floor.cell(method, crop))
+            if len(mine):
+                out += [{"method": method, "crop": crop, "mm": float(mm), "pct": pct(within(mine, mm))}
+                        for mm in CURVE_MM]
+    return out
+
+
+def pr_curve(floor: Floor, crop: str, points: int = 120) -> tuple[list, list]:
+    """Precision–recall of each method at ``crop`` (every answer swept; copies left out): the curve
+    (at most ``points`` per method, the ends kept) and each method's own operating point, in %."""
+    curve, marks = [], []
+    for method in floor.methods:
+        mine = floor.cell(method, crop)
+        mine = mine[mine["part"] == FULL]
+        if not len(mine):
+            continue
+        recall, precision, point = precision_recall(mine)
+        keep = np.unique(np.linspace(0, len(recall) - 1, min(points, len(recall))).astype(int))
+        curve += [{"method": method, "recall": round(100 * float(recall[k]), 2),
+                   "precision": round(100 * float(precision[k]), 2)} for k in keep]
+        marks.append({"method": method, "recall": round(100 * point[0], 2), "precision": round(100 * point[1], 2)})
+    return curve, marks
+
+
+def accuracy_ms(floor: Floor) -> list[dict]:
+    """% correct (on-map, full crops) against the median ms per locate, a row per method and crop, each
+    marked whether it lies on its method's Pareto front."""
+    out = []
+    for method in floor.methods:
+        mine = [(crop, on_map(floor.cell(method, crop))) for crop in floor.crops]
+        mine = [(crop, c) for crop, c in mine if len(c)]
+        if not mine:
+            continue
+        points = np.array([[float(c["locate_ms"].median()), pct(c["correct"])] for _, c in mine])
+        front = set(pareto_front(points).tolist())
+        out += [{"method": method, "crop": crop, "ms": round(points[k, 0], 3), "correct": points[k, 1],
+                 "front": k in front} for k, (crop, _) in enumerate(mine)]
+    return out
+
+
+def set_correct(rows: pd.DataFrame, set_key: str) -> float | None:
+    """% correct of one on-map set of one cell (the suite's tables in the form of Table 5.1)."""
+    return pct(rows.loc[(rows["set"] == set_key) & (rows["part"] == FULL), "correct"])
+
+
+def cell_outcomes(rows: pd.DataFrame) -> dict | None:
+    """Search and decision apart (:func:`bench.outcomes.outcomes`) of one cell's on-map queries."""
+    rows = on_map(rows)
+    return outcomes(rows) if len(rows) else None
+
+
+def cost(rows: pd.DataFrame) -> dict:
+    """Locate ms (median, p95) of one cell's on-map queries and its map's build seconds."""
+    ms = on_map(rows)["locate_ms"].dropna()
+    build = rows["build_s"].dropna()
+    return {"locate_ms_median": round(float(ms.median()), 3) if len(ms) else None,
+            "locate_ms_p95": round(float(ms.quantile(0.95)), 3) if len(ms) else None,
+            "build_s": round(float(build.median()), 3) if len(build) else None}
