@@ -25,6 +25,7 @@ first time (survey.mcap, queries.mcap, hard.mcap, offmap.mcap).
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -34,12 +35,14 @@ import numpy as np
 import pandas as pd
 
 from groundmap.datasets.errors import UserError
+from groundmap.methods.core.threads import process_pool, usable_cores
 
 from . import worker
 from .crops import FULL, parse_crop
-from .matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, files_folder, parse_matrix, read_toml, relative_to
+from .matrix import (HARD_SET, OFFMAP_SET, QUERIES, Matrix, check_runnable, files_folder, parse_matrix, read_toml,
+                     relative_to)
 from .provenance import provenance
-from .runner import run_matrix
+from .runner import ensure_recorded, find_copies, make_scratch_folder, output_folder, prepare, run_matrix
 from .suite_tables import write_suite_tables
 
 _KEYS = {"tolerance_mm", "crops", "leaderboard_crop", "methods", "data", "floors"}
@@ -108,6 +111,37 @@ def with_suite_overrides(suite: Suite, matrix: Matrix) -> Suite:
     return replace(suite, matrix=matrix)
 
 
+def _ready_floor(spec, folder: Path, matrix: Matrix) -> str:
+    """Record one floor when its files are missing and find its off-map copies (kept in
+    ``<floor>/groups/``, where the runner reads them back): a floor's serial work, for one process."""
+    ensure_recorded(spec, progress=False)
+    run = prepare(spec, folder, matrix)
+    make_scratch_folder(folder / "groups")
+    find_copies(run)
+    return spec.name
+
+
+def ready_floors(suite: Suite, out: Path, workers: int | None = None, progress: bool = True) -> None:
+    """Record the missing floors and find every floor's off-map copies, a floor per worker process.
+
+    The runner does both floor by floor with one core busy (recording before
+    its pool starts, the copies after it ends); done here first, the floors
+    share the cores. A floor that is ready reads its cache and costs a second.
+    """
+    check_runnable(suite.matrix)
+    specs = suite.matrix.datasets
+    count = min(workers or usable_cores(), len(specs))
+    if count < 2:
+        return
+    if progress:
+        print(f"groundmap: recording missing floors and finding off-map copies, {count} floors at a time",
+              file=sys.stderr)
+    with process_pool(count) as pool:
+        for future in [pool.submit(_ready_floor, spec, output_folder(out, spec, suite.matrix), suite.matrix)
+                       for spec in specs]:
+            future.result()
+
+
 def _floor_frames(run) -> dict[str, np.ndarray]:
     """A survey frame and the first frame of each query set, by the names the suite shows."""
     survey = worker.load_session(run.spec.survey, run.spec.mm_per_px)
@@ -150,6 +184,8 @@ def run_suite(suite: Suite, out, *, workers: int | None = None, scheduler: str |
         The suite's summary (``summary.json``).
     """
     out = Path(out)
+    if scheduler is None:
+        ready_floors(suite, out, workers, progress)
     results = run_matrix(suite.matrix, out, workers=workers, scheduler=scheduler, force=force,
                          progress=progress, keep_going=True)
     floors = {run.spec.name: trials for run, trials in results}

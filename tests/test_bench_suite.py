@@ -89,3 +89,21 @@ def test_a_users_suite_records_beside_itself_and_the_shipped_one_in_the_working_
     (spec,) = load_suite("study/s.toml").matrix.datasets
     assert spec.survey == str(folder / "recordings" / "asphalt" / "survey.mcap")
     assert all(d.survey.startswith("data/suite/") for d in load_suite().matrix.datasets)
+
+
+def test_floors_are_readied_a_floor_per_process_and_their_copies_equal_those_found_here(tmp_path, monkeypatch):
+    from groundmap.bench.runner import find_copies, prepare
+    from groundmap.bench.suite import ready_floors
+
+    use_plugin(monkeypatch, tmp_path)
+    register_test_methods()
+    suite = load_suite(_suite_file(tmp_path))
+    out = tmp_path / "out"
+    ready_floors(suite, out, workers=2, progress=False)
+    for spec in suite.matrix.datasets:
+        here = prepare(spec, tmp_path / "here" / spec.name, suite.matrix)
+        (here.folder / "groups").mkdir(parents=True)
+        find_copies(here)
+        readied = pd.read_csv(out / spec.name / "groups" / "copies.csv", dtype={"set": str, "crop": str})
+        pd.testing.assert_frame_equal(readied, here.copies)
+        assert len(readied) == 3 * 2          # every off-map view at both crops judged
