@@ -38,6 +38,7 @@ from .peaks import Peak
 from .pyramid import MIN_COARSE_SIDE, auto_levels, phase_robustness, reduce, shift_robustness
 from .refine import block_peak, climb_seeds, climb_template, refine_boxes
 from .scores import check_template
+from .stopwatch import deciding
 from .seeds import SEEDS_PER_CANDIDATE, level_seeds, ranks_its_crops, verified_seeds
 
 __all__ = ["MapSearcher"]
@@ -272,8 +273,9 @@ class MapSearcher:
         peak, query = self._search(template, window=window, coarse=coarse, candidates=candidates, decide=True)
         valid = self._full.valid(query.shape)
         _, (rows, cols) = self._window(window, query.shape)
-        return peak, surface_evidence(query, peak, rows=rows, cols=cols, valid=valid, margin=margin,
-                                      full=self._full, rivals=rivals)
+        with deciding():
+            return peak, surface_evidence(query, peak, rows=rows, cols=cols, valid=valid, margin=margin,
+                                          full=self._full, rivals=rivals)
 
     def _search(self, template, *, window, coarse: bool, candidates: int, exclusion_px: float | None = None,
                 exclude=None, decide: bool = False) -> tuple[Peak, Query]:

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from groundmap.datasets.errors import UserError
 from groundmap.methods.core.evidence import chance_scale, chance_z
 
 #: Extras a map keeps for its chance model.
@@ -150,6 +151,8 @@ class ChanceModel:
         """The model a map's extras hold, or None when they hold none (a map built without one)."""
         if not all(k in extras for k in EXTRAS):
             return None
+        if np.ndim(extras["chance_tails"]) != 3 or np.shape(extras["chance_tails"])[2] != len(TAIL_COLUMNS):
+            raise UserError("the map's chance model is of an older form; rebuild the map with `groundmap map build`")
         return cls(np.asarray(extras["chance_sizes"]), np.asarray(extras["chance_tails"]),
                    np.asarray(extras["true_z"]), np.asarray(extras["chance_power"]))
 

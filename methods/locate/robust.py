@@ -22,6 +22,7 @@ import numpy as np
 
 from groundmap.methods.core.climb import climb
 from groundmap.methods.core.peaks import Peak
+from groundmap.methods.core.stopwatch import deciding
 from .rules import ChanceRule, Decision, ThresholdRule
 from .yaw import SAMPLE_STRIDE, rotation_search, tensor_yaw, turn_features, upright_view, warp_view
 
@@ -228,19 +229,24 @@ class Locator:
             peak, evidence = self.searcher.locate_with_evidence(template, window=window, coarse=self.coarse,
                                                                 candidates=self.candidates,
                                                                 margin=self.rule.margin(template.shape))
-            decision = self.rule.decide(evidence)
-            earlier = self.earlier
-            if earlier is None or evidence.best > earlier.best:
-                self.earlier = evidence
-            if earlier is None:
-                return peak, decision
-            h, w = self.gray.shape
-            places = [evidence.place, *[c[:2] for c in decision.copies]]
-            apart = all(abs(x - earlier.place[0]) >= w or abs(y - earlier.place[1]) >= h for x, y in places)
-            return peak, self.rule.beside_earlier(decision, evidence, earlier, apart=apart)
+            with deciding():
+                return peak, self.decided(evidence)
         exclude = None if self.away_from is None else overlapping_placements(self.away_from, template.shape)
         return self.searcher.locate(template, window=window, coarse=self.coarse, candidates=self.candidates,
                                     exclude=exclude), None
+
+    def decided(self, evidence) -> Decision:
+        """The rule's verdict on one search's ``evidence``, beside the best of the earlier searches."""
+        decision = self.rule.decide(evidence)
+        earlier = self.earlier
+        if earlier is None or evidence.best > earlier.best:
+            self.earlier = evidence
+        if earlier is None:
+            return decision
+        h, w = self.gray.shape
+        places = [evidence.place, *[c[:2] for c in decision.copies]]
+        apart = all(abs(x - earlier.place[0]) >= w or abs(y - earlier.place[1]) >= h for x, y in places)
+        return self.rule.beside_earlier(decision, evidence, earlier, apart=apart)
 
     def polished(self, template: np.ndarray, first: Peak, turn: float, match: TurnedMatch,
                  window) -> TurnedMatch:
