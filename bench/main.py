@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import importlib
 import os
 import re
 import sys
+import warnings
 
 import cv2
 
@@ -139,6 +141,18 @@ def quiet_opencv() -> None:
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
 
 
+@contextlib.contextmanager
+def one_line_warnings():
+    """Every warning a command gives as one ``groundmap: warning: ...`` line, each text once."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"groundmap: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = show
+        yield
+
+
 def main(argv: list[str] | None = None) -> int:
     quiet_opencv()
     allow_worker_processes()   # a map build spreads its calibration over the cores
@@ -149,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
         return stop.code if isinstance(stop.code, int) else 2
     progress_only_on_a_terminal(args)
     try:
-        return int(args.func(args) or 0)
+        with one_line_warnings():
+            return int(args.func(args) or 0)
     except UserError as exc:
         print(f"groundmap: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

@@ -298,26 +298,57 @@ def _locate_handler(args) -> int:
             raise UserError(f"--set {building[0]}: a build-time option of {gmap.method} (the map depends on it); "
                             f"rebuild the map with `groundmap map build --set {building[0]}=...`")
         method = get(gmap.method, **{**gmap.config, **overrides})
-    images = [(path, read_image(path)) for path in args.images]
-    results = []
-    for path, image in images:
-        start = time.perf_counter()
-        with one_opencv_thread():
-            est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px, candidates=args.candidates)
-        seconds = time.perf_counter() - start
-        floor = _floor(gmap, est.x_px, est.y_px) if est.score > 0 else None   # a score 0 answer has no place
-        results.append({"image": str(path), **est.to_dict(),
-                        "x_m": floor[0] if floor else None, "y_m": floor[1] if floor else None,
-                        "seconds": round(seconds, 4)})
+    results = [_locate_one(method, gmap, path, args) for path in args.images]
+    failed = [r for r in results if "error" in r]
     if args.json:
         print(json.dumps({"map": str(args.map_file), "method": gmap.method, "results": results}, indent=1))
-        return 0
+        return 2 if failed else 0
     for r in results:
+        if "error" in r:   # one line on stderr; the other pictures are still answered
+            print(f"groundmap: error: {r['error']}", file=sys.stderr)
+            continue
         print(_answer_line(r))
         for k, c in enumerate(r["candidates"], 1):
             print(f"  candidate {k}: x_px={c['x_px']:.2f} y_px={c['y_px']:.2f} yaw_deg={math.degrees(c['yaw']):.2f} "
                   f"score={c['score']:.4f}" + (" stands out" if c["located"] else ""))
-    return 0
+    return 2 if failed else 0
+
+
+def _locate_one(method, gmap, path: Path, args) -> dict:
+    """One picture's answer as a dict, or ``{"image", "error"}`` when the picture cannot be searched."""
+    try:
+        image = searchable_image(path, gmap)
+    except UserError as exc:
+        return {"image": str(path), "error": " ".join(str(exc).split())}
+    start = time.perf_counter()
+    with one_opencv_thread():
+        est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px, candidates=args.candidates)
+    seconds = time.perf_counter() - start
+    floor = _floor(gmap, est.x_px, est.y_px) if est.score > 0 else None   # a score 0 answer has no place
+    return {"image": str(path), **est.to_dict(), "x_m": floor[0] if floor else None,
+            "y_m": floor[1] if floor else None, "seconds": round(seconds, 4)}
+
+
+#: The smallest picture side a search can place (a few feature cells).
+MIN_QUERY_SIDE_PX = 16
+
+
+def searchable_image(path: Path, gmap) -> np.ndarray:
+    """The picture at ``path`` when a search can place it in ``gmap``: not tiny, not larger than the map,
+    not one flat grey; else a UserError saying what is wrong with it."""
+    image = read_image(path)
+    height, width = image.shape[:2]
+    frame_h, frame_w = gmap.frame_size
+    if min(height, width) < MIN_QUERY_SIDE_PX:
+        raise UserError(f"{path}: is {width}×{height} px, too small to search (at least {MIN_QUERY_SIDE_PX} px a "
+                        f"side; the map's frames are {frame_w}×{frame_h} px)")
+    if height > gmap.shape[0] or width > gmap.shape[1]:
+        raise UserError(f"{path}: is {width}×{height} px, larger than the map ({gmap.shape[1]}×{gmap.shape[0]} px); "
+                        f"give a picture of the floor at the map's scale (its frames are {frame_w}×{frame_h} px)")
+    if float(image.max()) - float(image.min()) < 2:
+        raise UserError(f"{path}: is one flat grey value ({int(image.min())}), no texture to match; check the "
+                        "camera's exposure, light and lens cap")
+    return image
 
 
 def _answer_line(r: dict) -> str:

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from groundmap.datasets.cli_args import SESSION_HELP, count, fraction, non_negative, non_negative_int, port, positive
-from groundmap.datasets.errors import UserError
+from groundmap.datasets.errors import UserError, cut_short
 from groundmap.datasets.outputs import check_output, same_file
 from groundmap.datasets.session import Frame
 
@@ -169,7 +169,12 @@ def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic
         warn_about(bag, report)
         odometry = topic_poses(bag, odometry_topic) if odometry_topic else None
     frames = session.frames
-    if "true_poses" in session.meta and pose_topic is None:
+    truth = session.meta.get("true_poses")
+    if truth is not None and pose_topic is None and len(truth) != len(frames):
+        print(f"groundmap: warning: {cut_short(str(path), len(frames), len(truth))}; tracking it without "
+              "the true poses (no errors reported)", file=sys.stderr)
+        frames = [Frame(f.index, f.stamp_ns, f.image, None) for f in frames]
+    elif truth is not None and pose_topic is None:
         from groundmap.datasets.synthetic.drive_sessions import true_pose_session
 
         frames = true_pose_session(session).frames   # a simulated drive: its frames' poses are odometry

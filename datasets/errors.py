@@ -13,3 +13,14 @@ standard way catch it too.
 
 class UserError(ValueError):
     """Bad input from the user: printed as one line, exit status 2."""
+
+
+def cut_short(what: str, frames: int, expected: int) -> str:
+    """The message for a session with fewer frames than its recording meant to write.
+
+    Names the two commands that help: ``recover`` to keep the intact frames
+    with a plan that fits them, ``doctor`` to see what is left.
+    """
+    return (f"{what} has {frames} frames where its recording meant {expected}: it was cut short; "
+            "`groundmap recover SESSION --out fixed.mcap` keeps its intact frames (a grid's plan cut to the "
+            "whole columns recorded), `groundmap doctor SESSION` shows what is left")

@@ -10,6 +10,7 @@ fit together) and the earlier fuzz of the readers, in one place.
 from __future__ import annotations
 
 import hashlib
+import json
 import shutil
 import subprocess
 import sys
@@ -204,6 +205,12 @@ CASES = [
     ("export {d}/survey.mcap --out {d}/notes.txt/frames", "a folder on its path is a file"),
     ("record images {d}/shots --mm-per-px 1 --out {d}/notes.txt/s.mcap", "a folder on its path is a file"),
     ("record synthetic --out {d}/notes.txt/set", "a folder on its path is a file"),
+    # pictures a search cannot place, and sessions cut short: say what is wrong, in the user's words
+    ("locate --map {d}/floor.gmap {d}/flat.png", "flat.png: is one flat grey value (128), no texture"),
+    ("locate --map {d}/floor.gmap {d}/tiny.png", "tiny.png: is 2×2 px, too small to search"),
+    ("locate --map {d}/floor.gmap {d}/huge.png", "huge.png: is 8000×6000 px, larger than the map"),
+    ("map build --method i20_ratio --survey {d}/cut.mcap --out {d}/new.gmap", "groundmap recover"),
+    ("bench --survey {d}/cut.mcap --queries {d}/queries.mcap --methods i20_ratio --out {d}/run", "groundmap recover"),
     *NUMBER_CASES,
 ]
 
@@ -243,6 +250,11 @@ def folder(tmp_path_factory) -> Path:
     _pose_lists(d, frames)
     (d / "notes.txt").write_text("not a session, a picture, a video or a CSV\n")
     _matrices(d)
+    cv2.imwrite(str(d / "flat.png"), np.full((240, 320), 128, np.uint8))
+    cv2.imwrite(str(d / "tiny.png"), np.zeros((2, 2), np.uint8))
+    cv2.imwrite(str(d / "huge.png"), np.zeros((6000, 8000), np.uint8))
+    survey = (d / "survey.mcap").read_bytes()
+    (d / "cut.mcap").write_bytes(survey[:int(len(survey) * 0.75)])   # a recording killed half-way
     (d / "empty.mcap").write_bytes(b"")
     (d / "junk.mcap").write_bytes(np.random.default_rng(0).bytes(4000))
     return d
@@ -283,10 +295,21 @@ def test_bad_input_is_one_line_exit_2_and_touches_nothing(folder, capfd, argv, m
     status = main(argv.format(d=folder).split())
     out, err = capfd.readouterr()
     lines = [line for line in err.splitlines() if line.strip()]
+    if "cut.mcap" in argv:   # a damaged file is also named in one warning
+        lines = [line for line in lines if not line.startswith("groundmap: warning: ")]
     assert status == 2, f"exit {status}; stderr: {err}"
     assert len(lines) == 1, f"want one line on stderr, got:\n{err}"
     assert message.format(d=folder) in lines[0] and "Traceback" not in err
     assert _files(folder) == before, "a file was changed, removed or left behind"
+
+
+def test_one_bad_picture_leaves_the_json_of_the_good_ones(folder, capfd):
+    status = main(["locate", "--map", str(folder / "floor.gmap"), str(folder / "query.png"), str(folder / "tiny.png"),
+                   "--json"])
+    out, _ = capfd.readouterr()
+    good, bad = json.loads(out)["results"]
+    assert status == 2 and good["image"].endswith("query.png") and good["score"] > 0.5
+    assert bad == {"image": str(folder / "tiny.png"), "error": bad["error"]} and "too small" in bad["error"]
 
 
 def test_the_table_is_long_enough():

@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 
 from groundmap.datasets.atomic import atomic_path
-from groundmap.datasets.errors import UserError
+from groundmap.datasets.errors import UserError, cut_short
 from groundmap.datasets.plan import SurveyPlan, grid_plan
 from groundmap.datasets.session import Session
 
@@ -88,6 +88,8 @@ def _true_centres(survey: Session) -> np.ndarray | None:
         poses = np.asarray(json.loads(raw) if isinstance(raw, str) else raw, float)
     except (ValueError, TypeError) as exc:
         raise UserError(f"survey metadata true_poses: not a list of [x, y, yaw] ({exc})") from exc
+    if poses.ndim == 2 and len(poses) > len(survey):
+        raise UserError(cut_short("the survey", len(survey), len(poses)))
     if poses.ndim != 2 or poses.shape[1] < 2 or len(poses) != len(survey):
         raise UserError(f"survey metadata true_poses: expected {len(survey)} rows of [x, y, yaw], "
                         f"got shape {poses.shape}")

@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from groundmap.datasets.errors import UserError
+from groundmap.datasets.errors import UserError, cut_short
 from groundmap.datasets.plan import SurveyPlan, grid_plan
 from groundmap.datasets.session import Session
 
@@ -179,6 +179,8 @@ def survey_layout(survey: Session, plan: SurveyPlan | None, every_other: bool
         plan = grid_plan(survey)
         if plan is None:
             raise UserError(free_path_refusal())
+    if len(plan) > len(survey):
+        raise UserError(cut_short(f"the survey (a {plan.columns} × {plan.stops} grid)", len(survey), len(plan)))
     if len(plan) != len(survey):
         raise UserError(f"survey has {len(survey)} frames but its plan is {plan.columns} columns × "
                         f"{plan.stops} stops = {len(plan)}; fix the plan or the survey")
