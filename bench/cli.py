@@ -68,6 +68,7 @@ def suite_command(args) -> int:
     """``groundmap bench --suite FILE``: the suite's runs, leaderboard, tables and figures."""
     from .matrix import with_overrides
     from .suite import load_suite, run_suite, with_suite_overrides
+    from .tables import error_warnings
 
     clashing = [f"--{name.replace('_', '-')}" for name in ("matrix", "survey", "queries", "offmap", "parts")
                 if getattr(args, name) is not None]
@@ -80,6 +81,9 @@ def suite_command(args) -> int:
     out = args.out or Path("results/suite")
     summary = run_suite(suite, out, workers=args.workers, scheduler=args.scheduler, force=args.force,
                         progress=not args.quiet, figures=not args.no_figures)
+    for floor, errors in summary["trial_errors"].items():
+        for line in error_warnings(errors, floor):
+            print(line, file=sys.stderr)
     failed = f", {len(summary['failures'])} failed group(s)" if summary["failures"] else ""
     print(f"suite: {len(summary['floors'])} floors x {len(summary['methods'])} methods{failed} -> "
           f"{out}/leaderboard.md, summary.json, <floor>/tables.md", file=sys.stderr)
@@ -172,7 +176,7 @@ def bench_command(args) -> int:
     from .plots import write_figures
     from .provenance import provenance
     from .runner import run_matrix
-    from .tables import write_tables
+    from .tables import error_warnings, write_tables
 
     if args.suite is not None:
         return suite_command(args)
@@ -195,6 +199,8 @@ def bench_command(args) -> int:
         if not args.no_figures:
             write_figures(run.folder, trials, summary, {g.method.label: run.map_file(g) for g in matrix.groups()
                                                         if g.dataset.name == run.spec.name})
+        for line in error_warnings(summary["trial_errors"], run.spec.name):
+            print(line, file=sys.stderr)
         print(f"{run.spec.name}: {len(trials)} trials -> {run.folder}/tables.md, trials.csv, summary.json"
               f"{'' if args.no_figures else ', figures/'}", file=sys.stderr)
     return 0

@@ -24,7 +24,7 @@ from groundmap.methods.registry import DEFAULT_METHOD
 from .fair_recall import fair_recall, fair_recall_table
 from .matrix import HARD_SET, OFFMAP_SET, QUERIES
 from .outcomes import OUTCOME_HEADERS, OUTCOMES, offmap_outcomes, outcomes, precision
-from .tables import MISSING, fmt, markdown_table
+from .tables import MISSING, error_notes, fmt, markdown_table, trial_errors
 
 ON_MAP_SETS = {QUERIES: "normal", HARD_SET: "hard"}
 
@@ -207,7 +207,8 @@ def render_floor_tables(floor: str, trials: pd.DataFrame, methods: list[str], cr
     for key in ON_MAP_SETS:
         lines += _set_table(trials, methods, crops, key, failed)
     lines += _offmap_table(trials, methods, crops, failed)
-    return "\n".join(lines + _notes({k: v for k, v in failures.items() if k[0] == floor}))
+    return "\n".join(lines + _notes({k: v for k, v in failures.items() if k[0] == floor})
+                     + error_notes(trial_errors(trials)))
 
 
 def set_counts(trials: pd.DataFrame) -> dict:
@@ -230,12 +231,14 @@ def write_suite_tables(out: Path, floors: dict[str, pd.DataFrame], methods: list
             tmp.write_text(render_floor_tables(floor, trials, methods, crops, tolerance_mm, failures))
     decided = decisions(floors, methods, crop, failures)
     fair = fair_recall(floors, methods, crop, DEFAULT_METHOD)
-    extra = render_decisions(decided, crop) + fair_recall_table(fair, DEFAULT_METHOD, crop)
+    errors = {floor: per for floor, trials in floors.items() if (per := trial_errors(trials))}
+    extra = render_decisions(decided, crop) + fair_recall_table(fair, DEFAULT_METHOD, crop) + error_notes(errors)
     with atomic_path(out / "leaderboard.md") as tmp:
         tmp.write_text(render_leaderboard(board, list(floors), crop, tolerance_mm, counts, failures, extra))
     summary = {"crop": crop, "tolerance_mm": tolerance_mm, "methods": methods, "floors": list(floors),
                "counts": counts, "leaderboard": board, "decisions": decided, "fair_recall": fair,
                "extremes": extremes(board),
+               "trial_errors": errors,
                "failures": [{"floor": f, "method": m, "reason": r} for (f, m), r in sorted(failures.items())]}
     if provenance is not None:
         summary["provenance"] = provenance

@@ -36,6 +36,7 @@ from . import thesis
 from .crops import FULL, PART_NAMES
 from .matrix import OFFMAP_SET, QUERIES
 from .outcomes import OUTCOME_HEADERS, OUTCOMES, offmap_outcomes, outcomes, precision
+from .trials import ERROR
 from .truth import BETWEEN, WITHIN
 
 TABLE_TITLES = {
@@ -120,7 +121,32 @@ def summarize(trials: pd.DataFrame, tolerance_mm: float, *, failures: dict | Non
                    OFFMAP_SET: int(off["query"].nunique())},
         "tables": tables, "details": details, "outcomes": decided, "offmap": offmap,
         "failures": failures, "split_words": SPLIT_WORDS[bool(free_path)], "thesis": thesis.as_dict(),
+        "trial_errors": trial_errors(trials),
     }
+
+
+def trial_errors(trials: pd.DataFrame) -> dict:
+    """``{method: [errors, trials]}`` of the methods whose locate raised or gave no number on some trials."""
+    errors = (trials["verdict"] == ERROR).groupby(trials["method"], sort=False).agg(["sum", "count"])
+    return {m: [int(n), int(total)] for m, (n, total) in errors.iterrows() if n}
+
+
+def error_notes(errors: dict) -> list[str]:
+    """The lines under the tables that count each method's :func:`trial_errors` (none when there are none);
+    ``errors`` may also be ``{floor: {method: [errors, trials]}}``, a suite's."""
+    if not errors:
+        return []
+    counts = [(f"`{m}`", n) for m, n in errors.items() if not isinstance(n, dict)]
+    counts += [(f"`{m}` on {floor}", n) for floor, per in errors.items() if isinstance(per, dict)
+               for m, n in per.items()]
+    return ["Trials whose locate raised an error or gave no number (counted as not located):", "",
+            *(f"- {name}: {n} of {total}" for name, (n, total) in counts), ""]
+
+
+def error_warnings(errors: dict, dataset: str) -> list[str]:
+    """One warning line per method with :func:`trial_errors` on ``dataset``, for the command to print."""
+    return [f"groundmap: warning: {m} raised an error or gave no number on {n} of its {total} trials on "
+            f"{dataset}; they count as not located (tables.md lists them)" for m, (n, total) in errors.items()]
 
 
 def fmt(value, digits: int = 1) -> str:
@@ -220,7 +246,7 @@ def render_markdown(summary: dict) -> str:
                  str(d.get("copies", 0)), str(d.get("copies_located", 0))]
                 for m, per in summary["offmap"].items() for c, d in per.items()]
         lines += markdown_table(header, rows)
-    return "\n".join(lines + _failure_notes(summary))
+    return "\n".join(lines + _failure_notes(summary) + error_notes(summary.get("trial_errors", {})))
 
 
 def write_tables(folder, trials: pd.DataFrame, tolerance_mm: float, *, failures: dict | None = None,

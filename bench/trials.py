@@ -12,6 +12,7 @@ derived when assembling ``trials.csv`` with the run's tolerance
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +45,16 @@ def estimate_row(index: int, est, locate_ms: float) -> tuple:
     places = ((float(est.x_px), float(est.y_px)),) + tuple((float(c.x_px), float(c.y_px)) for c in est.candidates)
     return (index, float(est.x_px), float(est.y_px), float(est.yaw), float(est.score), float(est.confidence),
             float(est.chance), str(est.verdict), max(len(est.candidates), 1), places, float(locate_ms))
+
+
+#: The verdict of a trial whose locate raised or answered a place or score that is not a number.
+ERROR = "error"
+
+
+def error_row(index: int, locate_ms: float) -> tuple:
+    """The :func:`estimate_row` of a trial the method failed on: no place, not located, verdict ``error``."""
+    nan = math.nan
+    return (index, nan, nan, nan, nan, nan, nan, ERROR, 1, (), float(locate_ms))
 
 
 def _nearest_candidate_px(places: pd.Series, truth_px: np.ndarray) -> np.ndarray:

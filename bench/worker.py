@@ -19,7 +19,7 @@ from groundmap.datasets.errors import UserError
 from groundmap.methods.map import GroundMap
 
 from .matrix import MethodSpec, RunGroup, Trial
-from .trials import estimate_row
+from .trials import error_row, estimate_row
 
 
 def _stamp(path: str) -> tuple[int, int]:
@@ -112,7 +112,8 @@ def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial]
     """Locate every ``(index, trial)`` of a chunk; return the group name and one row per trial.
 
     A row is :func:`bench.trials.estimate_row` of the estimate (its best
-    place whatever the verdict); ``locate_ms`` times ``Method.locate`` alone.
+    place whatever the verdict), or :func:`bench.trials.error_row` when the
+    locate failed; ``locate_ms`` times ``Method.locate`` alone.
     """
     _limit_threads(threads)
     method = _method(group.method)
@@ -121,13 +122,17 @@ def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial]
     rows = []
     for index, trial in trials:
         image = trial.cut.apply(load_session(paths[trial.set], group.dataset.mm_per_px).frames[trial.query].image)
-        start = time.perf_counter()
-        try:
-            est = method.locate(gmap, image)
-        except Exception as exc:
-            exc.add_note(f"while locating {trial.set} query {trial.query} ({trial.cut.crop} {trial.cut.part}) "
-                         f"with {group.method.label} on {group.dataset.name}")
-            raise
-        ms = (time.perf_counter() - start) * 1000.0
-        rows.append(estimate_row(index, est, ms))
+        rows.append(_trial_row(method, gmap, image, index))
     return group.name, rows
+
+
+def _trial_row(method, gmap: GroundMap, image, index: int) -> tuple:
+    """One trial's row; a locate that raises, or answers a place or score that is not a number, is that
+    trial's error (:func:`bench.trials.error_row`): a plugin's bug never stops the run."""
+    start = time.perf_counter()
+    try:
+        est = method.locate(gmap, image)
+        row = estimate_row(index, est, (time.perf_counter() - start) * 1000.0)
+    except Exception:
+        return error_row(index, (time.perf_counter() - start) * 1000.0)
+    return row if all(map(math.isfinite, row[1:5])) else error_row(index, row[-1])

@@ -4,8 +4,12 @@ Built-in methods register themselves with :func:`register` when their module
 is imported (``methods/__init__.py`` imports them all); presets
 (:mod:`methods.presets`) are a base method with other config defaults.
 Third-party packages add classes through the ``groundmap.methods``
-entry-point group, loaded on first use; one that fails to load is skipped
-with a warning naming its entry point, so the others keep working.
+entry-point group, loaded on first use; one that fails to load, names a class
+of another name, or shares its name with another entry point (both are then
+skipped: which one wins would depend on the install order) is skipped with one
+warning naming its entry point, so the others keep working. Only the
+command's own process warns; its worker processes load the same plugins
+silently.
 
 The registry knows a method by its contract (:class:`MethodClass`), not by the
 base class, so that :mod:`methods.base` can look methods up here
@@ -15,6 +19,7 @@ base class, so that :mod:`methods.base` can look methods up here
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 import warnings
 from importlib.metadata import entry_points
 from typing import Protocol, runtime_checkable
@@ -66,6 +71,8 @@ def _load_plugin(ep) -> None:
         raise TypeError("not a groundmap Method class")
     if not cls.name:
         cls.name = ep.name
+    if cls.name != ep.name:
+        raise TypeError(f"its class is named {cls.name!r}; name the entry point as the method")
     register(cls)
 
 
@@ -74,13 +81,23 @@ def _load_plugins() -> None:
     if _plugins_loaded:
         return
     _plugins_loaded = True
+    by_name: dict[str, list] = {}
     for ep in entry_points(group=ENTRY_POINT_GROUP):
+        same = by_name.setdefault(ep.name, [])
+        if all(other.value != ep.value for other in same):   # one entry point installed twice is loaded once
+            same.append(ep)
+    for eps in by_name.values():
         try:
-            _load_plugin(ep)
+            if len(eps) > 1:
+                raise TypeError("they share one name, and which one wins would depend on the install order; "
+                                "uninstall all but one")
+            _load_plugin(eps[0])
         except Exception as exc:  # a broken plugin must not break the built-ins or the other plugins
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            warnings.warn(f"skipping method plugin {ep.name} = {ep.value} ({ENTRY_POINT_GROUP}): {reason}",
-                          PluginWarning, stacklevel=3)
+            named = " and ".join(f"{ep.name} = {ep.value}" for ep in eps)
+            if multiprocessing.parent_process() is None:   # the command said it; its workers need not
+                warnings.warn(f"skipping method plugin{'s' * (len(eps) > 1)} {named} ({ENTRY_POINT_GROUP}): "
+                              f"{reason}", PluginWarning, stacklevel=3)
 
 
 def available() -> dict[str, type]:

@@ -53,3 +53,18 @@ def test_a_config_and_features_make_a_method_that_runs_through_the_bench(tmp_pat
     first_block = DOC.read_text().split("```python\n", 1)[1].split("```", 1)[0]
     assert first_block == source
     _bench_one(tmp_path, "example_gradient")
+
+
+def test_a_broken_plugin_is_one_warning_however_many_workers_load_it(tmp_path, monkeypatch, capfd):
+    entries = use_plugin(monkeypatch, tmp_path)
+    site = Path(entries[1])
+    broken = site / "broken_plugin-0.1.dist-info"
+    broken.mkdir()
+    (broken / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-plugin\nVersion: 0.1\n")
+    (broken / "entry_points.txt").write_text("[groundmap.methods]\nbroken = no_such_module_for_groundmap:M\n")
+    paths = make_dataset(tmp_path / "data")
+    assert groundmap(["bench", *dataset_args(paths), "--crops", "24x32", "--parts", "full", "--methods",
+                      "example_mean", "--workers", "2", "--out", str(tmp_path / "out"), "--quiet",
+                      "--no-figures"]) == 0
+    err = capfd.readouterr().err
+    assert err.count("skipping method plugin broken") == 1 and "Warning" not in err, err

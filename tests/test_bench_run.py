@@ -105,15 +105,24 @@ def test_resume_keeps_finished_groups_and_force_redoes_them(tiny, tmp_path, caps
     assert group.stat().st_mtime_ns != first[0]
 
 
-def test_failing_group_keeps_finished_work_and_the_old_trials_table(tiny, tmp_path):
+def test_a_method_that_raises_or_answers_nan_is_that_trial_s_error_and_the_run_goes_on(tiny, tmp_path, capsys):
     out = tmp_path / "out"
-    assert bench(tiny, out, "--no-figures") == 0
-    before = (out / "trials.csv").read_bytes()
-    with pytest.raises(RuntimeError, match="planted failure"):
-        bench(tiny, out, "--no-figures", "--force", methods="example_mean,example_broken")
-    assert (out / "trials.csv").read_bytes() == before
-    assert (out / "groups" / "data__example_mean.csv").exists()
-    assert not (out / "groups" / "data__example_broken.csv").exists()
+    assert bench(tiny, out, "--no-figures", methods="example_mean,example_broken,example_nan") == 0
+    trials = pd.read_csv(out / "trials.csv")
+    by = {m: rows.set_index(["set", "crop", "part", "query"]).sort_index() for m, rows in trials.groupby("method")}
+    broken, mean, nan = by["example_broken"], by["example_mean"], by["example_nan"]
+    assert len(broken) == len(mean) == len(nan) == N_TRIALS and (broken["verdict"] == "error").all()
+    assert not broken["located"].any() and not broken["correct"].any() and mean["located"].any()
+    errors = nan["verdict"] == "error"
+    assert 0 < errors.sum() < N_TRIALS and not nan.loc[errors, "located"].any()
+    assert nan.loc[errors, "est_x_px"].isna().all()
+    assert (nan.loc[~errors, "correct"] == mean.loc[~errors, "correct"]).all()   # the other answers stand
+    err = capsys.readouterr().err
+    assert err.count("example_broken raised an error or gave no number on") == 1
+    assert f"example_nan raised an error or gave no number on {errors.sum()} of its {N_TRIALS}" in err
+    tables = (out / "tables.md").read_text()
+    assert f"- `example_broken`: {N_TRIALS} of {N_TRIALS}" in tables
+    assert f"- `example_nan`: {errors.sum()} of {N_TRIALS}" in tables and "example_mean`:" not in tables
     assert not list(out.rglob("*.tmp")) and not (out / LOCK_NAME).exists()
 
 

@@ -39,24 +39,27 @@ def test_packaged_suite_names_every_floor_and_its_sets():
     assert suite.leaderboard_crop in suite.matrix.crops and suite.matrix.parts == ("full",)
 
 
-def test_suite_runs_every_set_and_keeps_a_failing_method_as_a_dash(tmp_path, monkeypatch):
+def test_suite_runs_every_set_and_counts_a_raising_method_s_trials_as_errors(tmp_path, monkeypatch):
     use_plugin(monkeypatch, tmp_path)
     register_test_methods()
     out = tmp_path / "out"
     argv = ["bench", "--suite", str(_suite_file(tmp_path)), "--workers", "1", "--out", str(out), "--quiet"]
     assert groundmap(argv) == 0
     trials = pd.read_csv(out / "one" / "trials.csv")
-    assert set(trials["set"]) == {"queries", "hard", "offmap"} and set(trials["method"]) == {"example_mean"}
+    assert set(trials["set"]) == {"queries", "hard", "offmap"}
+    assert set(trials["method"]) == {"example_mean", "example_broken"}   # a raising locate: that trial's error
+    assert (trials.loc[trials["method"] == "example_broken", "verdict"] == "error").all()
+    trials = trials[trials["method"] == "example_mean"]
     # 6 queries and 6 hard queries × 2 crops, 3 off-map × 2 crops; the planted truth is recovered
     assert len(trials) == 6 * 2 * 2 + 3 * 2
     on = trials[trials["set"] != "offmap"]
     assert on.loc[on["split"] == "within", "correct"].all()
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["leaderboard"]["example_broken"]["one/normal"] is None
-    assert {f["method"] for f in summary["failures"]} == {"example_broken"}
-    assert "planted failure" in summary["failures"][0]["reason"]
+    assert summary["leaderboard"]["example_broken"]["one/normal"]["correct"] == 0 and not summary["failures"]
+    assert summary["trial_errors"]["one"] == {"example_broken": [30, 30]}
+    assert "- `example_broken`: 30 of 30" in (out / "one" / "tables.md").read_text()
     board = (out / "leaderboard.md").read_text()
-    assert "| example_broken | — | — | — | — |" in board and "planted failure" in board
+    assert "| example_broken | 0.0 (0.0) |" in board and "- `example_broken` on two: 30 of 30" in board
     assert "**" in board                                     # the best cell of a column is marked
     assert (out / "precision_recall.png").stat().st_size > 0 and (out / "accuracy_vs_ms.png").exists()
     assert (out / "one" / "floor.png").exists() and "Table 5.1" in (out / "two" / "tables.md").read_text()

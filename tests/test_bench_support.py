@@ -134,19 +134,28 @@ def groundmap(argv: list[str]) -> int:
 
 
 def register_test_methods() -> None:
-    """Register ``example_broken`` (fails on every locate) and ``example_slow`` (sleeps
-    ``BENCH_TEST_SLEEP_S`` seconds per locate) beside the example plugin."""
+    """Register ``example_broken`` (fails on every locate), ``example_nan`` (answers a place that is not
+    a number on every other query) and ``example_slow`` (sleeps ``BENCH_TEST_SLEEP_S`` seconds per
+    locate) beside the example plugin."""
     import time
 
     from example_plugin import MeanMosaicNCC
 
-    from groundmap.methods import available, register
+    from groundmap.methods import Estimate, available, register
 
     class Broken(MeanMosaicNCC):
         name = "example_broken"
 
         def locate(self, gmap, image, **kw):
             raise RuntimeError("planted failure")
+
+    class NaNPlace(MeanMosaicNCC):
+        name = "example_nan"
+
+        def locate(self, gmap, image, **kw):
+            if int(image.sum()) % 2:
+                return Estimate(float("nan"), 0.0)
+            return super().locate(gmap, image, **kw)
 
     class Slow(MeanMosaicNCC):
         name = "example_slow"
@@ -155,7 +164,7 @@ def register_test_methods() -> None:
             time.sleep(float(os.environ.get("BENCH_TEST_SLEEP_S", "0")))
             return super().locate(gmap, image, **kw)
 
-    for cls in (Broken, Slow):
+    for cls in (Broken, NaNPlace, Slow):
         if cls.name not in available():
             register(cls)
 

@@ -40,6 +40,29 @@ def test_a_broken_plugin_is_skipped_with_one_line_naming_its_entry_point(monkeyp
     assert methods.get("gray9").name == "gray9"          # the built-ins keep working
 
 
+class Named(type(methods.get("phase_corr"))):
+    """A method class whose own name is not its entry point's."""
+
+    name = "some_other_name"
+
+
+def test_two_entry_points_of_one_name_are_both_refused_in_one_line(monkeypatch):
+    group = registry.ENTRY_POINT_GROUP
+    found = [EntryPoint("example_twice", "example_plugin:MeanMosaicNCC", group),
+             EntryPoint("example_twice", "gradient_plugin:Gradient", group),
+             EntryPoint("example_twice", "gradient_plugin:Gradient", group),   # one installed twice
+             EntryPoint("renamed", f"{__name__}:Named", group)]
+    monkeypatch.setattr(registry, "entry_points", lambda group: found)
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    monkeypatch.setattr(registry, "_plugins_loaded", False)
+    with pytest.warns(registry.PluginWarning) as caught:
+        names = methods.names()
+    lines = [str(w.message) for w in caught]
+    assert len(lines) == 2 and "example_twice" not in names and "renamed" not in names
+    assert lines[0].count("example_twice = ") == 2 and "share one name" in lines[0]
+    assert "renamed = " in lines[1] and "'some_other_name'" in lines[1]
+
+
 def test_user_error_is_a_value_error():
     assert issubclass(UserError, ValueError)
     with pytest.raises(ValueError, match="unknown method 'nope'"):
