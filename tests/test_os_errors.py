@@ -21,6 +21,7 @@ import pytest
 from groundmap.bench.main import main
 from groundmap.datasets import SurveyPlan, read_session
 from groundmap.datasets.synthetic import record_dataset
+from groundmap.datasets.session_decode import read_session as read_any_session
 
 COMMANDS = [
     "record images {d}/shots --mm-per-px 1.25 --out {o}/s.mcap",
@@ -187,4 +188,4 @@ def test_ctrl_c_in_a_recording_keeps_a_whole_file_and_exits_130(floor, tmp_path,
     _interrupt_on_call(monkeypatch, mcap_writer.SessionWriter, "add", 3)
     out = tmp_path / "s.mcap"
     assert main(["record", "images", str(floor / "shots"), "--mm-per-px", "1.25", "--out", str(out)]) == 130
-    assert len(read_session(out)) == 2 and _files(tmp_path) == ["s.mcap"]
+    assert len(read_any_session(out, require_poses=False)) == 2 and _files(tmp_path) == ["s.mcap"]
