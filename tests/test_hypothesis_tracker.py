@@ -11,10 +11,10 @@ from mcap_support import STEP, T0, PlantedFloor
 
 from groundmap import methods
 from groundmap.datasets.session import Frame, Pose, Session
-from groundmap.methods.tracking.hypotheses import MATCH_SIGMA_PX
+from groundmap.methods.tracking.hypotheses import MATCH_SIGMA_PX, Hypothesis
 from groundmap.methods.tracking.bank import CONFIRM_RATIO, MIN_SUPPORT, HypothesisTracker, crop_shape
 from groundmap.methods.tracking.budget import WARN_AFTER_S, SearchBudget
-from groundmap.methods.tracking.motion import OdometryMotion, VisualMotion, relative_motion
+from groundmap.methods.tracking.motion import Motion, OdometryMotion, VisualMotion, relative_motion
 from groundmap.methods.tracking.run import run_track
 from groundmap.methods.tracking.tracker import LOST, TRACK
 
@@ -315,3 +315,30 @@ def test_the_search_budget_follows_the_camera_clock():
         stamp += 33_333_333
         budget.tick(stamp)
     assert budget.credit == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("match_sigma_px", [0.1, 0.5, 1.5])
+def test_the_published_covariance_follows_how_precise_the_matches_are(match_sigma_px):
+    """Matches more (or less) precise than the filter assumes: its own covariance is too cautious (or
+    too bold), the published one, scaled by its innovations' consistency, holds the truth in its 95 %
+    ellipse in about 95 % of the frames either way (no truth used to scale it)."""
+    rng = np.random.default_rng(4)
+    h = Hypothesis(100.0, 100.0, 0.0)
+    motion, noise, px_per_m = Motion(0.002, 0.0, 0.0), OdometryMotion.noise, 800.0
+    truth = np.array([100.0, 100.0])
+    var_t, _ = noise.variances(motion)
+    raw, published = [], []
+    for k in range(600):
+        step = motion.du_m * px_per_m + rng.normal(0.0, math.sqrt(var_t) * px_per_m)
+        truth = truth + (step, rng.normal(0.0, math.sqrt(var_t) * px_per_m))
+        h.predict(motion, noise, px_per_m)
+        measured = truth + rng.normal(0.0, match_sigma_px, 2)
+        h.correct(*measured, 0.0, 0.99, k)
+        if k >= 30:
+            error = truth - (h.x, h.y)
+            raw.append(error @ np.linalg.solve(h.cov[:2, :2], error) <= 5.991)
+            cov = h.published_covariance()[:2, :2]
+            published.append(error @ np.linalg.solve(cov, error) <= 5.991)
+    assert 0.88 <= np.mean(published) <= 0.99
+    if match_sigma_px < MATCH_SIGMA_PX:
+        assert np.mean(raw) > 0.99

@@ -173,6 +173,8 @@ class HypothesisTracker:
         self._sweep_yaw = 0.0      # the yaw the sweep is centred on
         self._turn_rate = 0.0      # rad per frame, carried on when the motion measures no turn
         self._last_global = 0      # frame of the last global search
+        consistency = (gmap.meta.get("mosaic") or {}).get("consistency") or {}
+        self.mosaic_var_px = float(consistency.get("rms_residual_px") or 0.0) ** 2 / 2.0
         self.budget = SearchBudget()   # global searches within the camera's time
         self.watch = MismatchWatch()   # one warning when nothing is ever located
 
@@ -319,6 +321,14 @@ class HypothesisTracker:
                 same.anchored, same.family = True, -1
         return kept[:MAX_HYPOTHESES]
 
+    def _published(self, h: Hypothesis) -> np.ndarray:
+        """The covariance published for ``h``: its filter's scaled by how its matches behaved
+        (:meth:`Hypothesis.published_covariance`), plus the mosaic's own error between frames (the RMS
+        residual of its pair offsets, per axis), which no match can see."""
+        cov = h.published_covariance()
+        cov[:2, :2] += np.eye(2) * self.mosaic_var_px
+        return cov
+
     def _answer(self, confirmed, born, windows, spent, searches, prior) -> Step:
         listed = tuple((h.x, h.y, h.yaw, h.support) for h in self.hypotheses)
         if not self.hypotheses:
@@ -341,4 +351,4 @@ class HypothesisTracker:
         estimate = Estimate(best.x, best.y, best.yaw, best.score, 1.0 / (len(rivals) + 1), verdict=verdict,
                             reason=reason, chance=0.0 if confident else 1.0, candidates=candidates)
         return Step(estimate, mode, searches > 0 and bool(windows), prior, spent, windows.get(id(best)),
-                    covariance=best.cov.copy(), confident=confident, hypotheses=listed)
+                    covariance=self._published(best), confident=confident, hypotheses=listed)

@@ -9,6 +9,7 @@ windowed map match as a direct measurement of all three.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,6 +20,14 @@ from .motion import Motion, MotionNoise
 #: fraction of a degree; these are the measurement's standard deviations.
 MATCH_SIGMA_PX = 0.5
 MATCH_SIGMA_YAW = math.radians(0.5)
+#: The published covariance is scaled by the consistency of the last this many matches' innovations...
+CONSISTENCY_MATCHES = 90
+#: ... once at least this many were seen, ...
+MIN_CONSISTENCY_MATCHES = 10
+#: ... within these bounds.
+CONSISTENCY_RANGE = (0.05, 20.0)
+#: Median of a χ² variable with 2 degrees of freedom (2·ln 2).
+CHI2_2_MEDIAN = 2.0 * math.log(2.0)
 
 
 @dataclass
@@ -71,6 +80,26 @@ class Hypothesis:
     family: int = -1
     last_confirmed: int = -1
     coasted: int = 0
+    innovations: deque = field(default_factory=lambda: deque(maxlen=CONSISTENCY_MATCHES))
+
+    @property
+    def consistency(self) -> float:
+        """How the position's innovations compare with what the filter predicts for them: their median
+        normalized square over the recent matches divided by its expected value (χ² with 2 degrees of
+        freedom); 1 until :data:`MIN_CONSISTENCY_MATCHES` matches have been seen."""
+        if len(self.innovations) < MIN_CONSISTENCY_MATCHES:
+            return 1.0
+        return float(np.clip(np.median(self.innovations) / CHI2_2_MEDIAN, *CONSISTENCY_RANGE))
+
+    def published_covariance(self) -> np.ndarray:
+        """The covariance to publish: the filter's, its position scaled by :attr:`consistency`.
+
+        The filter's own noises are set cautious (its windows must never be too small); what the
+        matches then do tells how far off they are. The windows keep the cautious covariance.
+        """
+        k = math.sqrt(self.consistency)
+        scale = np.array([k, k, 1.0])
+        return self.cov * np.outer(scale, scale)
 
     @property
     def sigma_px(self) -> float:
@@ -89,10 +118,13 @@ class Hypothesis:
         self.cov = jac @ self.cov @ jac.T + np.diag([var_t * px_per_m ** 2] * 2 + [var_r])
 
     def correct(self, x: float, y: float, yaw: float, score: float, frame: int) -> None:
-        """Fuse a map match at ``(x, y, yaw)`` (Kalman update, measurement of the whole state)."""
+        """Fuse a map match at ``(x, y, yaw)`` (Kalman update, measurement of the whole state); the
+        position's normalized innovation goes to :attr:`innovations`."""
         meas = np.diag([MATCH_SIGMA_PX ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
-        gain = self.cov @ np.linalg.inv(self.cov + meas)
+        spread = self.cov + meas
+        gain = self.cov @ np.linalg.inv(spread)
         innovation = np.array([x - self.x, y - self.y, math.remainder(yaw - self.yaw, math.tau)])
+        self.innovations.append(float(innovation[:2] @ np.linalg.solve(spread[:2, :2], innovation[:2])))
         self.x, self.y, self.yaw = np.array([self.x, self.y, self.yaw]) + gain @ innovation
         self.cov = (np.eye(3) - gain) @ self.cov
         self.cov = 0.5 * (self.cov + self.cov.T)
