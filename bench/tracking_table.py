@@ -51,9 +51,10 @@ TOLERANCE_MM = 10.0
 TRACKING_SECONDS = 60
 #: The longest drive the table records (seconds).
 MAX_SECONDS = 3600
-RECOVERY_TARGET, REPEATING_RECOVERY_TARGET = 15, 60
-#: Floors whose texture repeats (prints, cloned patches): their recovery target is 2 s.
-REPEATING_FLOORS = ("laminate", "wood_planks", "asphalt", "warehouse_concrete")
+RECOVERY_TARGET = 15
+#: The share (%) of confident frames whose truth the published 95 % ellipse should hold: near 95, neither
+#: too cautious nor too bold.
+ELLIPSE_TARGET = (90, 98)
 DEFAULT_DATA = Path("data") / "tracking"
 DEFAULT_OUT = Path("results") / "tracking"
 
@@ -299,7 +300,8 @@ def format_table(rows: list[dict]) -> str:
     lines += ["", f"Targets: ≥ 99 % within {TOLERANCE_MM:g} mm after the first fix (frames with more than "
                   f"{edge:g} % of the view past the map's edge not counted; the edge run's, up to {edge:g} %, counted "
                   f"and also shown apart), no confident error, back to a confident right pose ≤ {RECOVERY_TARGET} frames after "
-                  f"a kidnap (≤ {REPEATING_RECOVERY_TARGET} on the repeating {', '.join(REPEATING_FLOORS)}), ≥ 200 "
+                  f"a kidnap (floors with repeated prints included), the truth inside the 95 % ellipse in "
+                  f"{ELLIPSE_TARGET[0]}–{ELLIPSE_TARGET[1]} % of the confident frames, ≥ 200 "
                   "frames/s and p99 ≤ 5 ms per frame. The ms and frames/s are valid only from a run on an otherwise "
                   "idle machine.", "", "Spans of scored frames not within the tolerance (frame numbers; events "
                   "within a second of them; what the tracker answered):", ""]

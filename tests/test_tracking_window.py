@@ -12,7 +12,8 @@ from mcap_support import PlantedFloor
 from groundmap import methods
 from groundmap.methods.core.features import to_gray
 from groundmap.methods.tracking.bank import crop_shape, turned_crop
-from groundmap.methods.tracking.window import MIN_ON_MAP_SHARE, Part, enough_on_map, on_map_part, window_match
+from groundmap.methods.tracking.window import (MIN_ON_MAP_SHARE, Part, enough_on_map, mapped_part, on_map_part,
+                                              window_match)
 
 
 @pytest.fixture(scope="module")
@@ -98,4 +99,27 @@ def test_the_on_map_part_of_a_crop_at_the_edge_is_found_where_the_crop_is(floor,
     crop[:, :40] = 0.0   # what the map does not hold
     found = window_match(method, gmap, crop, (truth[0] + 2.0, truth[1] - 1.0), 6.0, Part(0, shape[0], 40, shape[1]))
     whole = window_match(method, gmap, turned_crop(to_gray(floor.cut(centre)), 0.0, shape), truth, 6.0)
+    assert found.score > 0.9 and math.hypot(found.x_px - whole.x_px, found.y_px - whole.y_px) < 0.3
+
+
+def test_the_mosaics_empty_border_is_cut_from_the_part_searched(floor, method, gmap):
+    """A map whose left band no survey frame covered (features 0 inside its rectangle): the part searched
+    leaves the band and the window's reach out, and still puts the crop's centre where the whole map does."""
+    import copy
+
+    shape = crop_shape(floor.FRAME)
+    h, w = shape
+    centre = (floor.x_range[0] + 40.5, floor.y_range[0] + 30.5)
+    truth = floor.to_map(gmap, centre)
+    band = int(truth[0] - (w - 1) / 2.0) + 40   # map columns 0..band-1 unmapped: the crop's first 40 or so
+    ragged = copy.copy(gmap)
+    ragged.features, ragged.cache = gmap.features.copy(), {}
+    ragged.features[:, :band] = 0
+    assert on_map_part(ragged.shape, shape, truth, 6.0) == Part(0, h, 0, w)
+    part = mapped_part(ragged, shape, truth, 6.0)
+    assert (part.r0, part.r1, part.c1) == (0, h, w) and 40 + 6 <= part.c0 <= 40 + 9
+    assert mapped_part(gmap, shape, truth, 6.0) == Part(0, h, 0, w)   # a whole mosaic: all of it
+    crop = turned_crop(to_gray(floor.cut(centre)), 0.0, shape)
+    found = window_match(method, ragged, crop, (truth[0] + 2.0, truth[1] - 1.0), 6.0, part)
+    whole = window_match(method, gmap, crop, truth, 6.0)
     assert found.score > 0.9 and math.hypot(found.x_px - whole.x_px, found.y_px - whole.y_px) < 0.3

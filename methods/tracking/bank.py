@@ -67,7 +67,7 @@ from .hypotheses import MATCH_SIGMA_YAW, Hypothesis
 from .motion import Motion, OdometryMotion, VisualMotion
 from .tracker import GLOBAL, LOST, PREDICTED, TRACK, Step
 from .budget import MismatchWatch, SearchBudget
-from .window import Part, enough_on_map, on_map_part, window_match
+from .window import Part, enough_on_map, mapped_part, unmapped_table, window_match
 
 #: A windowed match scoring at least this share of the hypothesis's best match confirms it: a
 #: window that misses the true place still has a best peak, but far below a true match (on the
@@ -183,6 +183,8 @@ class HypothesisTracker:
         first frame that needs them is not held up by minutes of one-off work."""
         h, w = crop_shape(self.gmap.frame_size)
         self.method.locate(self.gmap, np.ascontiguousarray(self.gmap.gray[:h, :w]))
+        if not self.gmap.is_tiled():
+            unmapped_table(self.gmap)
         if isinstance(self.method, SchwartzMethod) and self.method.config.any_heading and not self.gmap.is_tiled():
             map_keypoints(self.gmap)
 
@@ -253,7 +255,7 @@ class HypothesisTracker:
     def _on_map(self, h: Hypothesis, shape, radius: float) -> Part | None:
         """The part of the crop of ``h`` on the map at every placement of its window, or None when too
         little is left to confirm or refute it (:func:`methods.tracking.window.enough_on_map`)."""
-        part = on_map_part(self.gmap.shape, shape, (h.x, h.y), radius)
+        part = mapped_part(self.gmap, shape, (h.x, h.y), radius)
         return part if enough_on_map(part, shape) else None
 
     def _relocalise(self, crops: "TurnedCrops", *, sweep: bool) -> tuple[list[Hypothesis], list[Estimate], float]:

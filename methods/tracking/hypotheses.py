@@ -9,6 +9,7 @@ windowed map match as a direct measurement of all three.
 from __future__ import annotations
 
 import math
+import statistics
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -65,6 +66,12 @@ class Hypothesis:
         Frame of its last confirming match.
     coasted : int
         Frames in a row it was carried off the map.
+    innovations : deque of float
+        Normalized squared position innovations of its last matches.
+    consistency : float
+        How those innovations compare with what the filter predicts for them: their median over
+        its expected value (χ² with 2 degrees of freedom); 1 until :data:`MIN_CONSISTENCY_MATCHES`
+        matches have been seen. Updated by :meth:`correct` (not each frame it is published).
     """
 
     x: float
@@ -81,15 +88,7 @@ class Hypothesis:
     last_confirmed: int = -1
     coasted: int = 0
     innovations: deque = field(default_factory=lambda: deque(maxlen=CONSISTENCY_MATCHES))
-
-    @property
-    def consistency(self) -> float:
-        """How the position's innovations compare with what the filter predicts for them: their median
-        normalized square over the recent matches divided by its expected value (χ² with 2 degrees of
-        freedom); 1 until :data:`MIN_CONSISTENCY_MATCHES` matches have been seen."""
-        if len(self.innovations) < MIN_CONSISTENCY_MATCHES:
-            return 1.0
-        return float(np.clip(np.median(self.innovations) / CHI2_2_MEDIAN, *CONSISTENCY_RANGE))
+    consistency: float = 1.0
 
     def published_covariance(self) -> np.ndarray:
         """The covariance to publish: the filter's, its position scaled by :attr:`consistency`.
@@ -125,6 +124,9 @@ class Hypothesis:
         gain = self.cov @ np.linalg.inv(spread)
         innovation = np.array([x - self.x, y - self.y, math.remainder(yaw - self.yaw, math.tau)])
         self.innovations.append(float(innovation[:2] @ np.linalg.solve(spread[:2, :2], innovation[:2])))
+        if len(self.innovations) >= MIN_CONSISTENCY_MATCHES:
+            ratio = statistics.median(self.innovations) / CHI2_2_MEDIAN   # 90 floats: no array needed
+            self.consistency = min(max(ratio, CONSISTENCY_RANGE[0]), CONSISTENCY_RANGE[1])
         self.x, self.y, self.yaw = np.array([self.x, self.y, self.yaw]) + gain @ innovation
         self.cov = (np.eye(3) - gain) @ self.cov
         self.cov = 0.5 * (self.cov + self.cov.T)

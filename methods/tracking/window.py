@@ -7,14 +7,15 @@ therefore small: the best placement among the few hundred around the
 prediction, its residual turn, and its score. For a method whose features'
 phase is the orientation (``i20_ratio``) that is one exhaustive correlation
 in the window (:meth:`MapSearcher.locate`), the yaw from the phase of the
-match (:func:`methods.locate.yaw.tensor_yaw`) and a climb of the features
-turned back by it; no turned fallback searches (the yaw is known), no
+match (:func:`methods.locate.yaw.tensor_yaw`) and, when that turn is more
+than :data:`MIN_CLIMB_TURN`, a climb of the features turned back by it; no turned fallback searches (the yaw is known), no
 whole-map decision (a window is not a uniqueness test: the bank's own
 confirmation decides, :meth:`HypothesisTracker._confirms`). Other methods
 go through their own ``locate(near=…, radius_px=…)``.
 
 Near the map's edge the crop is cut to the rectangle of it that lies on the
-map at every placement of the window (:func:`on_map_part`), and searched
+mapped floor at every placement of the window (:func:`mapped_part`: inside the
+map and off the mosaic's empty border), and searched
 alone: the part of the picture past the edge shows floor the map does not
 hold and would only lower (or, where the floor repeats, fake) the score.
 When less than :data:`MIN_ON_MAP_SHARE` of the crop is left, the window is
@@ -26,6 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from groundmap.methods import Estimate, GroundMap, Method
@@ -41,6 +43,10 @@ MIN_ON_MAP_SIDE_PX = 48
 #: The residual turn read from the phase is clipped to this (the crop is turned by the prediction,
 #: good to a degree or two; more is a wrong place's phase).
 MAX_RESIDUAL_TURN = math.radians(5.0)
+#: Below this residual turn the correlation's sub-pixel peak is the place: the climb at the turn moves
+#: it by less than its own scatter (0.27-0.29 px median either way at 0.1-0.25 degrees on the default
+#: drive; 0.26 against 0.29 px at 0.5 degrees), and a tracked hypothesis's turn is mostly this small.
+MIN_CLIMB_TURN = math.radians(0.3)
 
 
 @dataclass(frozen=True)
@@ -82,6 +88,49 @@ def on_map_part(map_shape: tuple[int, int], crop_shape: tuple[int, int], near: t
     left, top = near[0] - (w - 1) / 2.0, near[1] - (h - 1) / 2.0
     c0, c1 = _span(left, w, radius + 1.0, big_w)
     r0, r1 = _span(top, h, radius + 1.0, big_h)
+    return Part(r0, r1, c0, c1)
+
+
+def unmapped_table(gmap: GroundMap) -> np.ndarray:
+    """Summed-area table (``cv2.integral``, cached on the map) of the map's unmapped pixels: those no
+    survey frame covered, whose mosaiced features are exactly 0 (the band along a mosaic's ragged border,
+    inside its bounding rectangle)."""
+    key = "unmapped_table"
+    if key not in gmap.cache:
+        gmap.cache[key] = cv2.integral(np.ascontiguousarray(gmap.features == 0, dtype=np.uint8))
+    return gmap.cache[key]
+
+
+def mapped_part(gmap: GroundMap, crop_shape: tuple[int, int], near: tuple[float, float], radius: float) -> Part:
+    """:func:`on_map_part`, cut further until no placement of it within ``radius`` covers an unmapped
+    pixel (:func:`unmapped_table`): the side whose outermost line covers the most of them goes first.
+
+    Matching floor the map does not hold against the mosaic's empty border would only lower the true
+    place's score and pull the best placement towards the mapped floor (4-7 px on a laminate drive
+    leaving the map, then misses instead of coasting).
+    """
+    part = on_map_part(gmap.shape, crop_shape, near, radius)
+    if gmap.is_tiled():
+        return part
+    table = unmapped_table(gmap)
+    (h, w), reach = crop_shape, radius + 1.0
+    x0, y0 = near[0] - (w - 1) / 2.0, near[1] - (h - 1) / 2.0
+
+    def unmapped(r0: int, r1: int, c0: int, c1: int) -> int:
+        """Unmapped pixels under rows r0:r1, columns c0:c1 of the crop at any placement."""
+        ya, yb = max(0, math.floor(y0 + r0 - reach)), min(gmap.shape[0], math.ceil(y0 + r1 - 1 + reach) + 1)
+        xa, xb = max(0, math.floor(x0 + c0 - reach)), min(gmap.shape[1], math.ceil(x0 + c1 - 1 + reach) + 1)
+        if yb <= ya or xb <= xa:
+            return 0
+        return int(table[yb, xb] - table[ya, xb] - table[yb, xa] + table[ya, xa])
+
+    r0, r1, c0, c1 = part.r0, part.r1, part.c0, part.c1
+    while r1 > r0 and c1 > c0 and unmapped(r0, r1, c0, c1) > 0 and enough_on_map(Part(r0, r1, c0, c1), crop_shape):
+        sides = (unmapped(r0, r0 + 1, c0, c1), unmapped(r1 - 1, r1, c0, c1),
+                 unmapped(r0, r1, c0, c0 + 1), unmapped(r0, r1, c1 - 1, c1))
+        side = int(np.argmax(sides))
+        r0, r1 = r0 + (side == 0), r1 - (side == 1)
+        c0, c1 = c0 + (side == 2), c1 - (side == 3)
     return Part(r0, r1, c0, c1)
 
 
@@ -147,12 +196,19 @@ def _phase_window(method: SchwartzMethod, gmap: GroundMap, gray: np.ndarray, nea
                         verdict="window_edge", reason="the best placement lies on the window's edge", chance=1.0)
     turn = min(max(tensor_yaw(template, searcher.image, peak, stride=SAMPLE_STRIDE), -MAX_RESIDUAL_TURN),
                MAX_RESIDUAL_TURN)
-    margin = max(0, min(int(math.ceil(0.5 * max(h, w) * abs(turn))) + 1, (min(h, w) - 8) // 2))
-    turned = turn_features(template, turn, margin=margin, stride=SAMPLE_STRIDE)
-    inner = tuple(v + margin for v in window)
-    climbed = searcher.climb(turned, peak.shifted(margin, margin), window=inner, stride=SAMPLE_STRIDE)
-    x, y = (climbed.x - margin, climbed.y - margin) if climbed.score > 0.0 else (peak.x, peak.y)
+    x, y = (peak.x, peak.y) if abs(turn) < MIN_CLIMB_TURN else _climbed(searcher, template, peak, window, turn)
     confidence = float(np.clip(1.0 - peak.second / peak.score, 0.0, 1.0))
     return Estimate(x + (w - 1) / 2.0, y + (h - 1) / 2.0, turn, float(peak.score), confidence,
                     verdict="not_found", reason="a tracking window: confirmed by the tracker, not the located rule",
                     chance=1.0)
+
+
+def _climbed(searcher, template: np.ndarray, peak, window, turn: float) -> tuple[float, float]:
+    """The placement of ``template`` turned back by ``turn``, climbed from ``peak`` (the peak's own
+    when the climb finds nothing)."""
+    h, w = template.shape
+    margin = max(0, min(int(math.ceil(0.5 * max(h, w) * abs(turn))) + 1, (min(h, w) - 8) // 2))
+    turned = turn_features(template, turn, margin=margin, stride=SAMPLE_STRIDE)
+    inner = tuple(v + margin for v in window)
+    climbed = searcher.climb(turned, peak.shifted(margin, margin), window=inner, stride=SAMPLE_STRIDE)
+    return (climbed.x - margin, climbed.y - margin) if climbed.score > 0.0 else (peak.x, peak.y)
