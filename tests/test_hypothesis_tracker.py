@@ -342,3 +342,32 @@ def test_the_published_covariance_follows_how_precise_the_matches_are(match_sigm
     assert 0.88 <= np.mean(published) <= 0.99
     if match_sigma_px < MATCH_SIGMA_PX:
         assert np.mean(raw) > 0.99
+
+
+def _first_refuted(matches, frames: int = 300, seed: int = 5):
+    """Drive a hypothesis born at the truth for ``frames`` frames of odometry (its noise at the model's
+    level), correcting it by ``matches(k, truth, predicted, rng)`` each frame; the frames it was refuted in."""
+    rng = np.random.default_rng(seed)
+    motion, noise, px_per_m = Motion(0.01, 0.0, 0.0), OdometryMotion.noise, 800.0   # 0.3 m/s at 30 Hz
+    var_t, _ = noise.variances(motion)
+    h = Hypothesis(100.0, 100.0, 0.0).born_at(1.0)
+    truth, refuted = np.array([100.0, 100.0]), []
+    for k in range(frames):
+        truth = truth + (motion.du_m * px_per_m, 0.0) + rng.normal(0.0, math.sqrt(var_t) * px_per_m, 2) / 2
+        h.predict(motion, noise, px_per_m)
+        h.correct(*matches(k, truth, np.array([h.x, h.y]), rng), 0.0, 0.99, k)
+        if h.refuted:
+            refuted.append(k)
+    return refuted
+
+
+def test_matches_that_wander_off_the_odometry_refute_a_hypothesis():
+    """The true place's matches (0.3 px scatter) agree with the odometry: refuted in under 1 % of 300
+    frames; peaks of chance anywhere within 3 px of the prediction, or a likeness sliding 0.5 px a frame
+    off the odometry (a partial copy), are refuted within the odometry's second."""
+    right = _first_refuted(lambda k, truth, predicted, rng: truth + rng.normal(0.0, 0.3, 2))
+    assert len(right) < 3
+    chance = _first_refuted(lambda k, truth, predicted, rng: predicted + rng.uniform(-3.0, 3.0, 2))
+    assert chance and chance[0] < 15
+    sliding = _first_refuted(lambda k, truth, predicted, rng: truth + (0.5 * k, 0.0) + rng.normal(0.0, 0.3, 2))
+    assert sliding and sliding[0] < 30

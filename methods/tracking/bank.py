@@ -19,7 +19,10 @@ Each frame (:meth:`HypothesisTracker.step`):
    :data:`CONFIRM_RATIO` of the hypothesis's best match so far, or that the
    located rule calls ``located`` and scores at least :data:`LOCATED_RATIO`
    of it, confirms and corrects it, otherwise it misses (a window holds a
-   few hundred placements, not the whole map's);
+   few hundred placements, not the whole map's); a hypothesis whose
+   matches over the last second moved it off its odometry by more than the
+   odometry's noise (:attr:`Hypothesis.disagreement`: a partial copy, a
+   peak of chance) misses too, however well they score;
    the window is one small correlation (:mod:`.window`), of the part of the
    crop that lies on the map; a hypothesis with too little of its view on
    the map is carried by the motion alone,
@@ -63,7 +66,7 @@ from groundmap.methods.core.features import to_gray
 from groundmap.methods.locate.any_heading import map_keypoints
 from groundmap.methods.plugins.schwartz import SchwartzMethod
 
-from .hypotheses import MATCH_SIGMA_YAW, Hypothesis
+from .hypotheses import Hypothesis
 from .motion import Motion, OdometryMotion, VisualMotion
 from .tracker import GLOBAL, LOST, PREDICTED, TRACK, Step
 from .budget import MismatchWatch, SearchBudget
@@ -222,8 +225,9 @@ class HypothesisTracker:
                 if motion is not None and not motion.measured_yaw and h is self.hypotheses[0]:
                     self._turn_rate += found.yaw   # the turn the carried rate missed
                 h.correct(found.x_px, found.y_px, h.yaw + found.yaw, found.score, self.frame)
+            if h.last_confirmed == self.frame and not h.refuted:
                 confirmed.append(h)
-            else:
+            else:   # no match, or matches that wander off the odometry: a place that only resembles the view
                 h.miss()
         born, searches, answers = [], 0, []
         unanchored = not any(h.anchored for h in self.hypotheses)
@@ -295,10 +299,9 @@ class HypothesisTracker:
         family = self.frame if not anchored else -1
         born = []
         for c in places:
-            h = Hypothesis(c.x_px, c.y_px, yaw + c.yaw, born=self.frame, score=c.score, best_score=c.score,
-                           support=1, anchored=anchored, family=family, last_confirmed=self.frame)
-            h.cov = np.diag([BORN_SIGMA_PX ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
-            born.append(h)
+            born.append(Hypothesis(c.x_px, c.y_px, yaw + c.yaw, born=self.frame, score=c.score, best_score=c.score,
+                                   support=1, anchored=anchored, family=family,
+                                   last_confirmed=self.frame).born_at(BORN_SIGMA_PX))
         return born
 
     def _anchor_survivors(self) -> None:

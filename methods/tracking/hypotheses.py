@@ -29,6 +29,13 @@ MIN_CONSISTENCY_MATCHES = 10
 CONSISTENCY_RANGE = (0.05, 20.0)
 #: Median of a χ² variable with 2 degrees of freedom (2·ln 2).
 CHI2_2_MEDIAN = 2.0 * math.log(2.0)
+#: The matches of a hypothesis are held against its odometry over this many frames (1 s at 30 Hz:
+#: long enough for a place that only resembles the true one to drift off it, short enough that the
+#: odometer's own bias, 1 % of 0.3 m, stays within its noise)...
+ODOMETRY_FRAMES = 30
+#: ... and refute it when their corrections there exceed the odometry's noise this far (χ² with 2
+#: degrees of freedom, 99.9 %).
+REFUTE_CHI2 = 13.8
 
 
 @dataclass
@@ -72,6 +79,9 @@ class Hypothesis:
         How those innovations compare with what the filter predicts for them: their median over
         its expected value (χ² with 2 degrees of freedom); 1 until :data:`MIN_CONSISTENCY_MATCHES`
         matches have been seen. Updated by :meth:`correct` (not each frame it is published).
+    corrections : deque of (dx, dy, var)
+        The last :data:`ODOMETRY_FRAMES` frames: the position each frame's match moved it by (px)
+        and the variance per axis (px²) the odometry's noise added (see :attr:`disagreement`).
     """
 
     x: float
@@ -89,6 +99,7 @@ class Hypothesis:
     coasted: int = 0
     innovations: deque = field(default_factory=lambda: deque(maxlen=CONSISTENCY_MATCHES))
     consistency: float = 1.0
+    corrections: deque = field(default_factory=lambda: deque(maxlen=ODOMETRY_FRAMES))
 
     def published_covariance(self) -> np.ndarray:
         """The covariance to publish: the filter's, its position scaled by :attr:`consistency`.
@@ -99,6 +110,35 @@ class Hypothesis:
         k = math.sqrt(self.consistency)
         scale = np.array([k, k, 1.0])
         return self.cov * np.outer(scale, scale)
+
+    def born_at(self, sigma_px: float) -> "Hypothesis":
+        """Give a new hypothesis its position's uncertainty (``sigma_px`` per axis): the start of what
+        its matches are held to against the odometry."""
+        self.cov = np.diag([sigma_px ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
+        self.corrections.append((0.0, 0.0, sigma_px ** 2))
+        return self
+
+    @property
+    def disagreement(self) -> float:
+        """How far the matches of the last :data:`ODOMETRY_FRAMES` frames moved the hypothesis off its
+        odometry, in the odometry's noise: ``|Σ correction|² / (Σ variance + 2 σ_match²)``, χ² with 2
+        degrees of freedom when the matches and the odometry agree.
+
+        The true place's matches correct only the odometry's error; a place that merely resembles it
+        (a partial copy, a peak of chance on a floor the map does not hold) has matches that wander
+        about the prediction, and their sum grows faster than the odometry's noise.
+        """
+        if not self.corrections:
+            return 0.0
+        dx = sum(c[0] for c in self.corrections)
+        dy = sum(c[1] for c in self.corrections)
+        var = sum(c[2] for c in self.corrections) + 2.0 * MATCH_SIGMA_PX ** 2
+        return (dx * dx + dy * dy) / var
+
+    @property
+    def refuted(self) -> bool:
+        """Its matches disagree with the odometry (:attr:`disagreement` above :data:`REFUTE_CHI2`)."""
+        return self.disagreement > REFUTE_CHI2
 
     @property
     def sigma_px(self) -> float:
@@ -114,7 +154,9 @@ class Hypothesis:
         self.yaw += motion.dyaw
         jac = np.array([[1.0, 0.0, -s * du - c * dv], [0.0, 1.0, c * du - s * dv], [0.0, 0.0, 1.0]])
         var_t, var_r = noise.variances(motion)
-        self.cov = jac @ self.cov @ jac.T + np.diag([var_t * px_per_m ** 2] * 2 + [var_r])
+        grown = jac @ self.cov @ jac.T + np.diag([var_t * px_per_m ** 2] * 2 + [var_r])
+        self.corrections.append((0.0, 0.0, 0.5 * float(grown[0, 0] + grown[1, 1] - self.cov[0, 0] - self.cov[1, 1])))
+        self.cov = grown
 
     def correct(self, x: float, y: float, yaw: float, score: float, frame: int) -> None:
         """Fuse a map match at ``(x, y, yaw)`` (Kalman update, measurement of the whole state); the
@@ -127,7 +169,11 @@ class Hypothesis:
         if len(self.innovations) >= MIN_CONSISTENCY_MATCHES:
             ratio = statistics.median(self.innovations) / CHI2_2_MEDIAN   # 90 floats: no array needed
             self.consistency = min(max(ratio, CONSISTENCY_RANGE[0]), CONSISTENCY_RANGE[1])
-        self.x, self.y, self.yaw = np.array([self.x, self.y, self.yaw]) + gain @ innovation
+        step = gain @ innovation
+        if self.corrections:   # this frame's entry (its prediction's noise) gains the match's move
+            cx, cy, var = self.corrections[-1]
+            self.corrections[-1] = (cx + float(step[0]), cy + float(step[1]), var)
+        self.x, self.y, self.yaw = np.array([self.x, self.y, self.yaw]) + step
         self.cov = (np.eye(3) - gain) @ self.cov
         self.cov = 0.5 * (self.cov + self.cov.T)
         self.support += 1
