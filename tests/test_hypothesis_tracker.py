@@ -371,3 +371,17 @@ def test_matches_that_wander_off_the_odometry_refute_a_hypothesis():
     assert chance and chance[0] < 15
     sliding = _first_refuted(lambda k, truth, predicted, rng: truth + (0.5 * k, 0.0) + rng.normal(0.0, 0.3, 2))
     assert sliding and sliding[0] < 30
+
+
+@pytest.mark.parametrize("score, anchored", [(0.96, True), (0.87, False)])
+def test_the_last_place_of_an_ambiguous_answer_is_anchored_only_while_it_matches_as_at_its_birth(
+        floor, gmap, score, anchored):
+    """The true place, its siblings refuted, still explains the view as when it was found: anchored. A
+    look-alike left over when the true place was not among the answer's (a blurred picture of another
+    floor matched the grain everywhere at 0.97, its window since at 0.87) is not, and never confident."""
+    tracker = HypothesisTracker(robust_method(), gmap)
+    tracker.frame = 20
+    tracker.hypotheses = [Hypothesis(200.0, 150.0, 0.0, support=MIN_SUPPORT + 2, score=score, best_score=0.967,
+                                     family=10, last_confirmed=19)]
+    tracker._anchor_survivors()
+    assert tracker.hypotheses[0].anchored is anchored

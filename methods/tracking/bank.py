@@ -83,6 +83,11 @@ MAX_MISSES = 3
 MAX_COAST = 150
 #: A windowed match the located rule calls located confirms from this share of the hypothesis's best.
 LOCATED_RATIO = 0.75
+#: The last of the places an ambiguous answer gave is anchored only while its matches score at least
+#: this share of its birth's: the true place explains the view as well as when it was found (0.95-1.0
+#: on the laminate and default drives), a look-alike left over when the true place was not among them
+#: less well (0.90 for a blurred picture of another floor, whose grain matched the laminate's everywhere).
+SURVIVOR_RATIO = 0.95
 #: Frames in a row a hypothesis must be confirmed before its pose is called confident.
 MIN_SUPPORT = 3
 #: The window is this many standard deviations of the hypothesis's position...
@@ -305,10 +310,11 @@ class HypothesisTracker:
         return born
 
     def _anchor_survivors(self) -> None:
-        """A place born ambiguous whose every sibling driving has refuted, while it kept matching, is
-        the one place left that explains the frames: anchored."""
+        """A place born ambiguous whose every sibling driving has refuted, while it kept matching as well
+        as at its birth (:data:`SURVIVOR_RATIO`), is the one place left that explains the frames: anchored."""
         for h in self.hypotheses:
             if (not h.anchored and h.family >= 0 and h.support >= MIN_SUPPORT
+                    and h.score >= SURVIVOR_RATIO * h.best_score
                     and not any(o is not h and o.family == h.family for o in self.hypotheses)
                     and self.frame - h.family >= MIN_SUPPORT):
                 h.anchored = True
