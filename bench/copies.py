@@ -1,8 +1,9 @@
 """Off-map views whose floor texture the map also holds: copies, not off-map.
 
-The photographed textures hold cloned patches and laminate repeats its
-prints, so an "off-map" view can show texture that also lies inside the
-surveyed area; a method that locates it there finds a real copy, not a false
+The photographed textures hold cloned patches, so an "off-map" view can
+show texture that also lies inside the surveyed area (the procedural
+floors that repeat, laminate and stone, hold a second photograph beyond
+the survey instead: ``datasets.synthetic.held_out``); a method that locates it there finds a real copy, not a false
 place. Such views are found against the floor's truth, never against what a
 method built: the floor under the off-map cut (cut from the rendered truth,
 at the camera's scale, axis-aligned at the nearest quarter turn of the

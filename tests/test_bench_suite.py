@@ -32,7 +32,7 @@ def test_packaged_suite_names_every_floor_and_its_sets():
     suite = load_suite()
     names = [d.name for d in suite.matrix.datasets]
     assert {"parquet", "laminate", "terrazzo", "asphalt", "wood_planks", "glazed_tiles", "brushed_concrete",
-            "ring_concrete", "warehouse_concrete"} <= set(names)
+            "ring_concrete", "warehouse_concrete", "plank_deck", "stone"} <= set(names)
     for spec in suite.matrix.datasets:
         assert spec.hard.endswith(f"{spec.name}/hard.mcap") and spec.offmap.endswith("offmap.mcap")
         assert spec.recipe()["hard"] is True

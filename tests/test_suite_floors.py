@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
 from groundmap.datasets import read_session
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Pose
-from groundmap.datasets.synthetic import Camera, DayLight, Floor, render_view
+from groundmap.datasets.synthetic import Camera, DayLight, Floor, render_floor, render_view
 from groundmap.datasets.synthetic.dataset import fitted_floor, record_dataset
 from groundmap.datasets.synthetic.geometry import fitted_plan, survey_footprint, view_corners
 from groundmap.datasets.synthetic.hard import HardConditions, frame_optics
@@ -152,3 +153,144 @@ def test_record_texture_dataset_with_hard_set(tmp_path):
     assert len(read_session(written["survey"])) == 12       # 3 columns x 4 stops fit 1.2 m
     with pytest.raises(UserError, match="fixed size"):
         record_dataset(tmp_path / "x", floor="ring_concrete", plan=fitted_plan(2406, 2406, Camera())[0])
+
+
+# ------------------------------------------------ the plank deck, the stone, held-out off-map floors
+
+def _gray(image: np.ndarray, mm_per_px: float, to_mm_per_px: float = 1.25) -> np.ndarray:
+    """The floor's gray at the camera's pixel size (area average)."""
+    g = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    factor = mm_per_px / to_mm_per_px
+    return cv2.resize(g, None, fx=factor, fy=factor, interpolation=cv2.INTER_AREA)
+
+
+def _another_day(view: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The same floor seen again: a light gradient, a little blur, sensor noise."""
+    ramp = np.linspace(0.85, 1.1, view.shape[1], dtype=np.float32)[None, :]
+    return (cv2.GaussianBlur(view * ramp, (0, 0), 0.8) + rng.normal(0, 4, view.shape)).astype(np.float32)
+
+
+def _ncc(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.corrcoef(a.ravel(), b.ravel())[0, 1])
+
+
+def test_plank_deck_has_gaps_and_butt_joints_where_its_layout_says():
+    deck = render_floor("plank_deck", width_mm=2600, height_mm=700, seed=3)
+    layout, g = deck.layout, cv2.cvtColor(deck.image, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    assert layout.length == 1200.0 and layout.width == 140.0 and np.allclose(layout.angle, 0.0)
+    rows, cols = g.shape
+
+    def at(x_mm, y_mm):
+        return float(g[int(round(y_mm / deck.mm_per_px)), int(round(x_mm / deck.mm_per_px))])
+
+    gaps, butts, inside = [], [], []
+    for i in range(len(layout)):
+        x0, x1 = layout.cx[i] - 600.0, layout.cx[i] + 600.0
+        y0 = layout.cy[i] - 70.0
+        if x0 < 20 or x1 > cols * deck.mm_per_px - 20 or y0 < 20 or y0 + 140 > rows * deck.mm_per_px - 20:
+            continue
+        for x in np.linspace(x0 + 100, x1 - 100, 9):         # the long edge: the gap to the next row
+            gaps.append(at(x, y0) / at(x, y0 + 20))
+            inside.append(at(x, y0 + 20) / at(x, y0 + 50))
+        for y in np.linspace(y0 + 30, y0 + 110, 5):          # the board's end: a butt joint
+            butts.append(at(x0, y) / at(x0 + 20, y))
+    assert len(gaps) >= 18 and len(butts) >= 10
+    assert np.median(gaps) < 0.5 and np.median(butts) < 0.5     # a 5 mm dark gap where the layout has one
+    assert 0.85 < np.median(inside) < 1.15                       # and none inside the board
+    # boards of one length in rows, the butt joints of neighbouring rows apart
+    ends = {round(y): sorted(np.mod(layout.cx[layout.cy == y] - 600.0, 1200.0)) for y in np.unique(layout.cy)}
+    starts = [ends[k][0] for k in sorted(ends)]
+    offsets = np.abs((np.diff(starts) + 600.0) % 1200.0 - 600.0)
+    assert offsets.min() >= 300.0 - 1e-6
+
+
+def test_plank_deck_looks_alike_under_a_half_turn_at_a_views_scale():
+    """A half-turned view scores with the thesis's orientation features nearly as a true match somewhere on the
+    deck (the grain runs along every board, the gaps are evenly spaced); not so on terrazzo."""
+    from groundmap.methods.core.features import i20_ratio
+    from groundmap.methods.core.scores import schwartz_scores
+
+    rng = np.random.default_rng(0)
+    for kind, alike in (("plank_deck", True), ("terrazzo", False)):
+        floor = render_floor(kind, width_mm=1000, height_mm=800, seed=3)
+        g = _gray(floor.image, floor.mm_per_px)
+        features = i20_ratio(g)
+        for _ in range(3):
+            y, x = int(rng.integers(0, g.shape[0] - 120)), int(rng.integers(0, g.shape[1] - 160))
+            view = _another_day(g[y:y + 120, x:x + 160], rng)
+            true = schwartz_scores(features, i20_ratio(view))[y, x]
+            turned = schwartz_scores(features, i20_ratio(np.ascontiguousarray(view[::-1, ::-1]))).max()
+            assert true > 0.85
+            if alike:
+                assert turned > 0.9 * true             # within a tenth of the true match (terrazzo: 0.2)
+            else:
+                assert turned < 0.3 * true
+
+
+def test_stone_repeats_in_part_where_it_was_stamped_and_holds_no_copy():
+    """A clone-brush stroke's target shows its source: above chance, below the place seen again."""
+    from groundmap.datasets.synthetic.stone import render_stone
+
+    mm_per_px, h, w = 0.625, 120, 160
+    image, stamps = render_stone((1600, 1600), mm_per_px, np.random.default_rng([5, 4]))
+    other, _ = render_stone((1600, 1600), mm_per_px, np.random.default_rng([6, 4]))
+    g, unrelated = _gray(image, mm_per_px), _gray(other, mm_per_px)
+    rng = np.random.default_rng(1)
+
+    def patch(corner, radius_px):
+        cy, cx = ((c + radius_px) * mm_per_px / 1.25 for c in corner)      # the disc's centre, camera pixels
+        y0, x0 = int(round(cy - h / 2)), int(round(cx - w / 2))
+        inside = 0 <= y0 and 0 <= x0 and y0 + h <= g.shape[0] and x0 + w <= g.shape[1]
+        return g[y0:y0 + h, x0:x0 + w] if inside else None
+
+    strong = 0
+    for stamp in stamps:
+        target, source = patch(stamp.target, stamp.radius_px), patch(stamp.source, stamp.radius_px)
+        if target is None or source is None:
+            continue
+        repeat = _ncc(target, source)
+        true = _ncc(target, _another_day(target, rng))
+        chance = float(cv2.matchTemplate(unrelated, target, cv2.TM_CCOEFF_NORMED).max())
+        assert repeat < 0.8 * true                         # never a copy of the view
+        if stamp.radius_px * mm_per_px >= 80 and stamp.opacity >= 0.6:
+            strong += 1
+            assert repeat > chance + 0.1                   # but more than chance
+    assert strong >= 3
+
+
+def test_offmap_views_of_a_held_out_floor_score_against_the_map_like_chance():
+    """The stone's clone stamps carry its texture across the survey's edge: in one rendering, some views off
+    the map find part of themselves in it. The second photograph beyond the survey holds none of the map:
+    its views score against the map as views of an unrelated slab do."""
+    import dataclasses
+
+    from groundmap.bench.copies import TruthFloor, best_copy_ncc
+    from groundmap.datasets.synthetic.held_out import second_photograph
+
+    camera, side_mm, mm_per_px = Camera(), 1300.0, 1.25     # coarser than a recording: judged at 2.5 mm/px
+
+    def rendered(seed):
+        return render_floor("stone", width_mm=side_mm, height_mm=side_mm, mm_per_px=mm_per_px, seed=seed)
+
+    plan, (edge_x, edge_y) = fitted_plan(side_mm, side_mm, camera)      # placed as a recording places it
+    first = dataclasses.replace(rendered(0), x0_m=edge_x + mm_per_px / 2000, y0_m=edge_y + mm_per_px / 2000)
+    truth = second_photograph(first, plan, camera)
+    x0, y0, x1, y1 = survey_footprint(plan, camera)
+    poses, _ = offmap_poses(truth.extent_m(), plan, seed=0, count=30, camera=camera)
+    beyond = (np.arange(truth.image.shape[0]) * mm_per_px / 1000 + truth.y0_m > y1 + 0.012)[:, None, None]
+
+    def scores(image):
+        """Best detail correlation of each off-map view with the mapped area (the survey's footprint)."""
+        floor = TruthFloor(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), mm_per_px, truth.x0_m, truth.y0_m)
+        floor = floor.at_scale(2.5)
+        mask = np.zeros(floor.gray.shape, np.uint8)
+        (c0, r0), (c1, r1) = np.round(floor.to_pixel(np.array([[x0, y0], [x1, y1]]))).astype(int)
+        mask[r0:r1, c0:c1] = 1
+        return np.array([best_copy_ncc(floor, mask, np.array([p.x_m, p.y_m]), (60, 80)) for p in poses])
+
+    held_out = scores(truth.image)
+    one_rendering = scores(first.image)
+    chance = scores(np.where(beyond, rendered(99).image, truth.image))
+    assert np.isfinite(held_out).all() and chance.max() < 0.2
+    assert (one_rendering > chance.max() + 0.1).any()      # partial repeats across the edge of one rendering
+    assert held_out.max() <= chance.max() + 0.03 and np.median(held_out) <= np.median(chance) + 0.01

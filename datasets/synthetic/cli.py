@@ -41,8 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "and floor.png")
     parser.add_argument("--floor", choices=FLOORS, default="parquet",
                         help="a procedural floor (herringbone oak parquet, the default; low-contrast, repeating "
-                             "laminate; terrazzo) or a photographed texture (datasets/textures/SOURCES.md), "
-                             "whose survey plan is fitted to its size")
+                             "laminate; terrazzo; a plank deck, alike under a half turn; coarse stone with partial "
+                             "repeats) or a photographed texture (datasets/textures/SOURCES.md), whose survey "
+                             "plan is fitted to its size")
     parser.add_argument("--floor-size-m", type=positive, default=None, metavar="M",
                         help="render a procedural floor M x M metres and fit the survey plan to it "
                              "(default: the thesis's 9 x 17 stops on a floor around them)")

@@ -22,6 +22,7 @@ from .camera import Camera
 from .floors import FLOOR_KINDS, Floor, render_floor
 from .geometry import fitted_plan, floor_extent
 from .hard import make_hard_queries
+from .held_out import second_photograph
 from .lighting import LightingModel
 from .picture import floor_picture
 from .survey import make_offmap_queries, make_queries, make_survey
@@ -86,13 +87,15 @@ def fitted_floor(floor: str, camera: Camera, *, seed: int = 0,
     else:
         truth = render_floor(floor, width_mm=width_mm, height_mm=height_mm, seed=seed)
     half = truth.mm_per_px / 2000.0                           # origin_m names a pixel's centre, not its edge
-    return dataclasses.replace(truth, x0_m=edge_x + half, y0_m=edge_y + half), plan
+    truth = dataclasses.replace(truth, x0_m=edge_x + half, y0_m=edge_y + half)
+    return second_photograph(truth, plan, camera), plan
 
 
 def dataset_floor(plan: SurveyPlan, camera: Camera, *, floor: str = "parquet", seed: int = 0) -> Floor:
     """The floor of a dataset: the survey footprint, a margin and the off-map band."""
     origin, width_mm, height_mm = floor_extent(plan, camera)
-    return render_floor(floor, width_mm=width_mm, height_mm=height_mm, seed=seed, origin_m=origin)
+    truth = render_floor(floor, width_mm=width_mm, height_mm=height_mm, seed=seed, origin_m=origin)
+    return second_photograph(truth, plan, camera)
 
 
 def dataset_truth(floor: str, camera: Camera, *, seed: int = 0, floor_size_mm: float | None = None,

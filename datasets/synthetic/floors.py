@@ -1,4 +1,4 @@
-"""Procedural floors: herringbone oak parquet, printed laminate and terrazzo, from a seed.
+"""Procedural floors: herringbone oak parquet, printed laminate, terrazzo, a plank deck and coarse stone, from a seed.
 
 A floor is rendered at 0.625 mm/px, twice as fine as the simulated camera
 (1.25 mm/px), so the camera can anti-alias when it samples it. Floor kinds:
@@ -15,6 +15,14 @@ A floor is rendered at 0.625 mm/px, twice as fine as the simulated camera
 ``terrazzo``
     Marble and limestone chips of 2–20 mm in cement, ground flat
     (:mod:`.terrazzo`): rich, unique and without a grain direction.
+``plank_deck``
+    Weathered outdoor decking: 1200 × 140 mm boards of one length in rows,
+    butt joints staggered, 5 mm dark gaps between the boards, strong grain
+    along the board and few knots. A board turned by half a turn looks like
+    a board (the floor is symmetric under a half turn at a view's scale).
+``stone``
+    Coarse granite-like rock of crystals of four minerals, retouched with a
+    soft clone brush (:mod:`.stone`): partial repeats, no exact copy.
 """
 
 from __future__ import annotations
@@ -28,10 +36,11 @@ import numpy as np
 from ..errors import UserError
 from .layouts import PlankLayout, herringbone, local_coordinates, rasterize, strips
 from .noise import smooth_noise
+from .stone import render_stone
 from .terrazzo import render_terrazzo
 from .wood import JointStyle, WoodStyle, render_atlas
 
-FLOOR_KINDS = ("parquet", "laminate", "terrazzo")
+FLOOR_KINDS = ("parquet", "laminate", "terrazzo", "plank_deck", "stone")
 _TERRAZZO_WEAR = 0.03      # dirt in the pores of the cement, uneven polish
 
 #: Floor rows rendered at a time: a 10 m × 10 m floor (16 000 px wide) then needs ~0.6 GB of
@@ -64,6 +73,15 @@ KINDS: dict[str, FloorKind] = {
         JointStyle(gap_half_width_mm=0.3, gap_density=0.5, bevel_width_mm=1.6, bevel_density=0.35,
                    edge_density=0.0),
         prints=8, wear_density=0.03),
+    "plank_deck": FloorKind(
+        "strips", 1200.0, 140.0,
+        WoodStyle(base_bgr=(112.0, 128.0, 142.0), absorb_bgr=(1.2, 1.05, 0.9), tone_sigma=0.08,
+                  warmth_sigma=0.03, ring_spacing_mm=(3.0, 8.0), ring_contrast=(0.15, 0.35),
+                  quarter_sawn=0.6, ring_wobble_mm=3.0, fibre_contrast=0.12, streak_contrast=0.10,
+                  pore_contrast=0.10, pore_fraction=0.03, knots_per_board=0.15, knot_radius_mm=(3.0, 8.0),
+                  knot_contrast=0.6, grain_tilt=0.01),
+        JointStyle(gap_half_width_mm=2.5, gap_density=1.6, edge_width_mm=3.0, edge_density=0.15),
+        wear_density=0.05),
 }
 
 
@@ -144,6 +162,8 @@ def render_floor(kind: str = "parquet", *, width_mm: float, height_mm: float, mm
     if kind == "terrazzo":
         image, layout = render_terrazzo(shape, mm_per_px, rng), None
         _wear(image, _TERRAZZO_WEAR, mm_per_px, rng)
+    elif kind == "stone":
+        image, layout = render_stone(shape, mm_per_px, rng)[0], None
     else:
         image, layout = _wood_floor(KINDS[kind], shape, width_mm, height_mm, mm_per_px, rng)
     return Floor(image, float(mm_per_px), float(origin_m[0]), float(origin_m[1]), kind, int(seed), layout)
