@@ -132,6 +132,24 @@ def progress_only_on_a_terminal(args: argparse.Namespace, stream=None) -> None:
             args.quiet = True
 
 
+class BarStream:
+    """``sys.stderr`` as progress bars see it: a terminal exactly when the command's bars are wanted.
+
+    The bars inside a map build (``tqdm(disable=None)``) draw only on a
+    terminal; under this stream they follow ``--quiet`` and ``--progress``
+    as the command's own bars do. Everything else passes through.
+    """
+
+    def __init__(self, stream, bars: bool):
+        self._stream, self._bars = stream, bars
+
+    def isatty(self) -> bool:
+        return self._bars
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def quiet_opencv() -> None:
     """Keep OpenCV's own ``[ WARN ]`` lines (a camera that does not open) off the terminal.
 
@@ -163,8 +181,10 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as stop:   # --help, --version, or an argument mistake already printed
         return stop.code if isinstance(stop.code, int) else 2
     progress_only_on_a_terminal(args)
+    bars = contextlib.redirect_stderr(BarStream(sys.stderr, not args.quiet)) if hasattr(args, "quiet") \
+        else contextlib.nullcontext()
     try:
-        with one_line_warnings():
+        with one_line_warnings(), bars:
             return int(args.func(args) or 0)
     except UserError as exc:
         print(f"groundmap: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -50,6 +50,7 @@ def register(subparsers) -> None:
                        help="override a config field of the method (repeatable), e.g. --set stop_search_px=24")
     build.add_argument("--out", required=True, type=Path, help="map file to write, e.g. floor.gmap")
     build.add_argument("--force", action="store_true", help="overwrite --out and its preview if they exist")
+    build.add_argument("--quiet", action="store_true", help="no progress bars")
     build.add_argument("--scheduler", metavar="ADDRESS", default=None,
                        help="register the mosaic's survey pairs on the Dask cluster of this scheduler, "
                             "e.g. tcp://10.0.0.5:8786 (default: threads of this process; same answers)")

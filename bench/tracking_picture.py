@@ -7,6 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from groundmap.datasets.atomic import atomic_path
+
 _TRUTH = (255, 255, 255)
 _RIGHT = (60, 200, 60)
 _MISSED = (40, 40, 230)
@@ -46,8 +48,8 @@ def write_tracking_picture(path: Path, gmap, summary, truth: list, right: np.nda
     ok, encoded = cv2.imencode(".png", np.vstack([image, legend]))
     if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
         raise RuntimeError("OpenCV could not encode the tracking picture")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(encoded.tobytes())
+    with atomic_path(path) as tmp:   # a Ctrl-C or a full disk leaves the old picture or none
+        tmp.write_bytes(encoded.tobytes())
     return path
 
 

@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from groundmap.datasets.atomic import atomic_path, output_set
 from groundmap.datasets.cli_args import positive
 from groundmap.datasets.errors import UserError
 
@@ -106,10 +107,13 @@ def prepare_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quie
     record = ["record", "synthetic", "--floor", recipe["floor"], "--queries", "1", "--offmap", "0",
               "--out", str(grid), *(["--floor-size-m", f"{size / 1000:g}"] if size else []),
               *(["--quiet"] if quiet else [])]
-    for made, command in ((grid / "survey.mcap", record),
-                          (map_file, ["map", "build", "--survey", str(grid / "survey.mcap"), "--out", str(map_file)])):
+    build = ["map", "build", "--survey", str(grid / "survey.mcap"), "--out", str(map_file),
+             *(["--quiet"] if quiet else [])]
+    for made, command in ((grid / "survey.mcap", record), (map_file, build)):
         if not made.exists():
             status = main(command)
+            if status == 130:   # Ctrl-C: the step said so and left nothing half-made
+                raise KeyboardInterrupt
             if status != 0:
                 raise UserError(f"`groundmap {' '.join(command)}` failed (exit status {status})")
     if not drive.exists():
@@ -351,10 +355,13 @@ def _merge_rows(out: Path, rows: list[dict], seconds: float, order: list[str]) -
         ours = {r["floor"] for r in rows}
         merged = [r for r in kept if r["floor"] not in ours] + rows
         merged.sort(key=lambda r: order.index(r["floor"]) if r["floor"] in order else len(order))
-        path.write_text(json.dumps({"rows": merged, "tolerance_mm": TOLERANCE_MM, "seconds": seconds,
-                                    "provenance": provenance()}, indent=1) + "\n")
         table = format_table(merged)
         floors = ",".join(r["floor"] for r in merged)
-        (out / "tracking.md").write_text(f"# Tracking on simulated drives\n\n`groundmap tracking-table --floors "
-                                         f"{floors} --seconds {seconds:g} --out {out}`\n\n{table}\n")
+        with output_set():   # the JSON and the table, both of this run or neither
+            with atomic_path(path) as tmp:
+                tmp.write_text(json.dumps({"rows": merged, "tolerance_mm": TOLERANCE_MM, "seconds": seconds,
+                                           "provenance": provenance()}, indent=1) + "\n")
+            with atomic_path(out / "tracking.md") as tmp:
+                tmp.write_text(f"# Tracking on simulated drives\n\n`groundmap tracking-table --floors {floors} "
+                               f"--seconds {seconds:g} --out {out}`\n\n{table}\n")
     return table

@@ -153,3 +153,41 @@ def test_every_writer_is_refused_while_another_holds_its_output(floor, tmp_path,
         holder.wait(timeout=30)
         holder.stdout.close()
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+SLOWED = ("import functools, sys, time, importlib\n"
+          "owner = importlib.import_module({module!r})\n"
+          "for name in {path!r}.split('.')[:-1]:\n"
+          "    owner = getattr(owner, name)\n"
+          "real = getattr(owner, {path!r}.split('.')[-1])\n"
+          "setattr(owner, {path!r}.split('.')[-1], lambda *a, **k: (time.sleep(0.3), real(*a, **k))[1])\n"
+          "from groundmap.bench.main import main\n"
+          "sys.exit(main({argv!r}))\n")
+
+
+@pytest.mark.parametrize("argv, module, path", [
+    ("export {d}/queries.mcap --out {o}", "groundmap.datasets.export", "cv2.imencode"),
+    ("record synthetic --columns 2 --stops 2 --queries 2 --offmap 0 --quiet --out {o}",
+     "groundmap.datasets.synthetic.dataset", "write_session"),
+], ids=["export", "record synthetic"])
+def test_a_second_set_writer_is_refused_and_the_first_set_is_whole(floor, tmp_path, capfd, argv, module, path):
+    out = tmp_path / "out"
+    command = argv.format(d=floor, o=out).split()
+    first = subprocess.Popen([sys.executable, "-c", SLOWED.format(module=module, path=path, argv=command)],
+                             env=ENV, cwd=REPO, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL)
+    try:
+        _wait_for(lock_path(out), first)
+        _refused([*command, "--force"], first.pid, capfd)
+        assert first.wait(timeout=300) == 0, first.stderr.read().decode()
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.wait()
+        first.stderr.close()
+    names = sorted(p.name for p in out.iterdir())
+    if "export" in argv:
+        assert names == [f"frame_{k:06d}.png" for k in range(len(read_session(floor / "queries.mcap")))] \
+            + ["poses.csv"]
+    else:
+        assert names == ["floor.png", "queries.mcap", "survey.mcap"] and len(read_session(out / "survey.mcap")) == 4
+    assert not lock_path(out).exists()

@@ -110,3 +110,11 @@ def test_bench_set_runs_a_labelled_config_variant(tiny, tmp_path):
     assert set(pd.read_csv(out / "trials.csv")["method"]) == {"i20_ratio[sigma1=1.5]", "log"}
     configs = {GroundMap.load(path).method: GroundMap.load(path).config for path in (out / "maps").glob("*.gmap")}
     assert configs["i20_ratio"]["sigma1"] == 1.5 and "sigma1" not in configs["log"]
+
+
+def test_map_build_draws_its_bars_with_progress_and_none_with_quiet(tiny, tmp_path, capsys):
+    _, survey = tiny
+    assert _build(survey, tmp_path / "a.gmap", "--method", "i20_ratio", "--progress") == 0
+    assert "features" in capsys.readouterr().err              # the mosaic's own bar, though stderr is a file
+    assert _build(survey, tmp_path / "b.gmap", "--method", "i20_ratio", "--quiet") == 0
+    assert capsys.readouterr().err == ""

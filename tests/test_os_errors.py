@@ -20,8 +20,8 @@ import pytest
 
 from groundmap.bench.main import main
 from groundmap.datasets import SurveyPlan, read_session
-from groundmap.datasets.synthetic import record_dataset
 from groundmap.datasets.session_decode import read_session as read_any_session
+from groundmap.datasets.synthetic import record_dataset
 
 COMMANDS = [
     "record images {d}/shots --mm-per-px 1.25 --out {o}/s.mcap",
@@ -189,3 +189,12 @@ def test_ctrl_c_in_a_recording_keeps_a_whole_file_and_exits_130(floor, tmp_path,
     out = tmp_path / "s.mcap"
     assert main(["record", "images", str(floor / "shots"), "--mm-per-px", "1.25", "--out", str(out)]) == 130
     assert len(read_any_session(out, require_poses=False)) == 2 and _files(tmp_path) == ["s.mcap"]
+
+
+@pytest.mark.parametrize("where", ["_definitions", "records"], ids=["at-the-start", "while-copying"])
+def test_ctrl_c_in_a_recovery_leaves_no_copy_and_exits_130(floor, tmp_path, monkeypatch, capfd, where):
+    from groundmap.datasets import recover
+
+    _interrupt_on_call(monkeypatch, recover if where == "_definitions" else recover.McapScan, where, 1)
+    assert main(["recover", str(floor / "survey.mcap"), "--out", str(tmp_path / "r.mcap")]) == 130
+    assert _files(tmp_path) == [] and "Traceback" not in capfd.readouterr().err

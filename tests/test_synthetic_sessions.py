@@ -196,3 +196,16 @@ def test_cli_records_and_reports(tmp_path, capsys):
     before = (out / "survey.mcap").read_bytes()
     assert main(["record", "synthetic", "--out", str(out), "--columns", "2", "--stops", "2"]) == 2
     assert "survey.mcap" in capsys.readouterr().err and (out / "survey.mcap").read_bytes() == before
+
+
+def test_a_set_recorded_again_with_force_leaves_no_file_of_the_earlier_set(tmp_path, capsys):
+    out = tmp_path / "set"
+    small = ["record", "synthetic", "--columns", "2", "--stops", "2", "--queries", "2", "--out", str(out), "--quiet"]
+    assert main([*small, "--offmap", "2"]) == 0 and (out / "offmap.mcap").exists()
+    (out / "survey.mcap").unlink()
+    (out / "queries.mcap").unlink()
+    assert main([*small, "--offmap", "0"]) == 2                  # the earlier off-map set alone still needs --force
+    assert "already holds offmap.mcap" in capsys.readouterr().err
+    assert main([*small, "--offmap", "0", "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["floor.png", "queries.mcap", "survey.mcap"]
+    assert "removed the earlier recording's offmap.mcap" in capsys.readouterr().err

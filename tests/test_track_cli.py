@@ -84,6 +84,12 @@ def test_track_fuses_the_sessions_odometry_and_writes_tum_and_covariances(drive,
     info = json.loads(capsys.readouterr().out)
     assert info["role"] == "track" and info["pose_topic"] == POSE_TOPIC
     assert {t["topic"]: t["count"] for t in info["topics"]}[POSE_TOPIC] == len(vouched)
+    assert info["poses"] == len(vouched) and "frames" not in info          # poses over time, not the map picture
+    assert info["seconds"] == (vouched[-1].stamp_ns - vouched[0].stamp_ns) / 1e9
+    xs = [x for _, x, _ in poses]
+    assert (info["pose_extent"]["x_min_m"], info["pose_extent"]["x_max_m"]) == (min(xs), max(xs))
+    assert main(["info", str(out)]) == 0
+    assert f"track:   {len(vouched)} poses on {POSE_TOPIC} over" in capsys.readouterr().out
 
 
 def test_live_view_serves_the_pose_to_a_websocket_client(drive):

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
+from groundmap.bench import main as cli
+from groundmap.bench import tracking_table
 from groundmap.bench.tracking_table import kidnap_frame, score_run
 from groundmap.datasets.session import Pose
 from groundmap.methods import Estimate, GroundMap
@@ -18,7 +22,8 @@ def planted_map() -> GroundMap:
                      frame_poses=placements * [0.001, 0.001, 1.0], frame_size=(4, 4), mm_per_px=1.0, method="x")
 
 
-def test_the_figures_count_what_the_tracker_reported():
+def planted_run():
+    """A 100-frame run with a kidnap at 60 and frames 30-39 off the map: summary, truth, map, meta."""
     n, fix, kidnap, off = 100, 5, 60, (30, 39)
     truth = [Pose(0.001 * k, 0.0, 0.0) for k in range(n)]
     summary = TrackSummary()
@@ -31,7 +36,12 @@ def test_the_figures_count_what_the_tracker_reported():
                     Estimate(k + off_by, 0.0, 0.0, 0.99, 0.5, verdict="located" if confident else "not_found"))
         summary.add(Step(estimate, LOST if lost else TRACK, False, None, 0.002, confident=confident), None)
     meta = {"events": [{"kind": "kidnap", "frame": kidnap}], "off_map_frames": [list(off)]}
-    row = score_run(summary, truth, planted_map(), meta)
+    return summary, truth, planted_map(), meta
+
+
+def test_the_figures_count_what_the_tracker_reported():
+    n, fix, kidnap, off = 100, 5, 60, (30, 39)
+    row = score_run(*planted_run())
     scored = n - fix - (off[1] - off[0] + 1)                  # from the first fix, off-map frames not counted
     missed = 2 + 6                                            # two frames back on the map, six after the kidnap
     assert row["frames"] == n and row["first_fix"] == fix and row["off_map_frames"] == 10
@@ -47,3 +57,27 @@ def test_the_kidnap_frame_comes_from_the_drive_events():
     assert kidnap_frame({"events": [{"kind": "stop", "first_frame": 3, "last_frame": 9},
                                     {"kind": "kidnap", "frame": 812}]}) == 812
     assert kidnap_frame({}) is None
+
+
+def test_ctrl_c_on_the_second_floor_keeps_the_first_floor_s_table_whole_and_exits_130(tmp_path, monkeypatch, capsys):
+    def track(name, recipe, folder, **kw):
+        if name == "terrazzo":
+            raise KeyboardInterrupt
+        return {"floor": name, "method": "x", **score_run(*planted_run())}
+
+    monkeypatch.setattr(tracking_table, "track_floor", track)
+    out = tmp_path / "tt"
+    assert cli.main(["tracking-table", "--floors", "parquet,terrazzo", "--seconds", "40", "--out", str(out)]) == 130
+    assert [r["floor"] for r in json.loads((out / "tracking.json").read_text())["rows"]] == ["parquet"]
+    assert "| parquet | 100 |" in (out / "tracking.md").read_text()
+    assert sorted(p.name for p in out.iterdir()) == [".tracking.lock", "tracking.json", "tracking.md"]
+    assert capsys.readouterr().err.splitlines()[-1] == "groundmap: interrupted"
+
+
+def test_ctrl_c_while_a_floor_is_prepared_exits_130_and_writes_no_table(tmp_path, monkeypatch, capsys):
+    main = cli.main
+    monkeypatch.setattr(cli, "main", lambda argv: 130)   # the floor's recording, stopped by Ctrl-C
+    out = tmp_path / "tt"
+    assert main(["tracking-table", "--floors", "parquet", "--seconds", "40", "--out", str(out),
+                 "--data", str(tmp_path / "data")]) == 130
+    assert not out.exists() and "Traceback" not in capsys.readouterr().err

@@ -95,6 +95,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+#: Every file a synthetic set may hold: a new recording into the folder replaces the whole set.
+SET_FILES = ("survey.mcap", "queries.mcap", "offmap.mcap", "hard.mcap", "tracking.mcap", "floor.png")
+
+
 def output_names(args: argparse.Namespace) -> list[str]:
     """The files ``record synthetic`` writes into ``--out`` with these options."""
     return (["survey.mcap", "queries.mcap"] + (["offmap.mcap"] if args.offmap else [])
@@ -160,6 +164,17 @@ def _checked_plan(args: argparse.Namespace, given: SurveyPlan | None, floor_size
     return plan
 
 
+def _remove_stale(args: argparse.Namespace) -> None:
+    """Remove the files of an earlier set (``--force``) this recording did not write, so that no off-map,
+    hard or tracking file of another floor or plan stays beside the new survey; one line names them."""
+    stale = [args.out / name for name in SET_FILES if name not in output_names(args) and (args.out / name).exists()]
+    for path in stale:
+        path.unlink()
+    if stale:
+        print(f"groundmap: removed the earlier recording's {', '.join(p.name for p in stale)} from {args.out} "
+              "(not part of this set)", file=sys.stderr)
+
+
 def _say(args: argparse.Namespace, line: str) -> None:
     """A progress line on stderr, which ``--quiet`` silences with the bar."""
     if not args.quiet:
@@ -174,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
         given = SurveyPlan(columns=args.columns or defaults.columns, stops=args.stops or defaults.stops)
     floor_size_mm = args.floor_size_m * 1000.0 if args.floor_size_m else None
     plan = _checked_plan(args, given, floor_size_mm)
-    check_output_folder(args.out, output_names(args), force=args.force)
+    check_output_folder(args.out, SET_FILES, force=args.force)
     if args.path != "grid":
         return _run_drive(args, given, floor_size_mm)
     total = planned_frames(plan, offmap=args.offmap, queries=args.queries, hard=args.hard)
@@ -188,6 +203,7 @@ def run(args: argparse.Namespace) -> int:
                                  image_format=args.image_format, jpeg_quality=args.jpeg_quality, plan=given,
                                  sittings=args.sittings, progress=bar.update, floor_size_mm=floor_size_mm,
                                  queries=args.queries, hard=args.hard)
+    _remove_stale(args)
     for name, path in written.items():
         print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
     _say(args, f"recorded in {time.perf_counter() - started:.1f} s")
@@ -206,6 +222,7 @@ def _run_drive(args: argparse.Namespace, given: SurveyPlan | None, floor_size_mm
             queries=DRIVE_QUERIES if args.queries is None else args.queries, offmap=args.offmap,
             scale_pct=args.query_scale_pct, tracking_seconds=args.tracking_seconds, image_format=args.image_format,
             jpeg_quality=args.jpeg_quality, progress=not args.quiet)
+    _remove_stale(args)
     for name, path in written.items():
         print(f"{name:8s} {path}  ({path.stat().st_size / 1e6:.1f} MB)")
     _say(args, f"{len(drive.frames)} survey frames, odometry drift up to {drive.meta['odometry_drift_mm']:.0f} mm; "
