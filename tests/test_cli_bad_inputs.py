@@ -312,8 +312,10 @@ def test_one_bad_picture_leaves_the_json_of_the_good_ones(folder, capfd):
     assert bad == {"image": str(folder / "tiny.png"), "error": bad["error"]} and "too small" in bad["error"]
 
 
-def test_the_table_is_long_enough():
+def test_the_table_is_long_enough_and_the_readme_says_how_long():
     assert len(CASES) >= 250
+    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    assert f"walks {len(CASES)} bad inputs" in " ".join(readme.split())
 
 
 def test_the_installed_command_prints_one_line_and_its_version(folder):

@@ -1,14 +1,20 @@
-"""Every example in README.md and docs/*.md runs as written.
+"""Every docs page works when a reader follows it in order.
 
-Fenced ``sh``/``bash``/``console``/``python`` blocks are run in a fresh copy of
-a small workspace (a tiny synthetic dataset in ``data/default`` and beside it,
-three query pictures, ``shots/`` with ``poses.csv``, a short ``drive.mp4``,
-``.venv`` pointing at this interpreter's environment),
-unless the line before the fence is ``<!-- not-run: reason -->``. ``toml``
-blocks are parsed, and the ones that are benchmark matrices are checked the
-way ``groundmap bench`` checks them before it works. A fence without a
-language is refused, so an example cannot escape by leaving the language out
-(``text`` is the language of output and layouts).
+Each page (README.md, docs/*.md) is one test: in one fresh folder holding
+what a clone holds, the README's set-up blocks run first (the ones after a
+``<!-- set-up -->`` line: ``make setup`` and activating ``.venv``), then the
+page's fenced ``sh``/``bash``/``console``/``python`` blocks in order, all in
+one bash session as a reader's shell would (a ``cd`` or an activated venv
+carries on to the next block), unless the line before the fence is
+``<!-- not-run: reason -->``. Nothing is prepared for a page: what it reads,
+it records or makes first. The folder's ``.venv`` stands for a ``make setup``
+already done (its ``bin`` is this interpreter's, its stamp newer than
+``pyproject.toml``), and this environment is taken off ``PATH``, so a page
+that forgets the set-up fails. ``toml`` blocks are parsed, and the ones that
+are benchmark matrices are checked the way ``groundmap bench`` checks them
+before it works. A fence without a language is refused, so an example cannot
+escape by leaving the language out (``text`` is the language of output and
+layouts).
 """
 
 from __future__ import annotations
@@ -22,29 +28,30 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import pytest
 
 from groundmap.bench.matrix import check_runnable, parse_matrix
-from groundmap.datasets import read_session
 
 REPO = Path(__file__).resolve().parents[1]
 DOCUMENTS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 RUN = {"sh", "bash", "console", "python"}
 NOT_RUN = re.compile(r"^<!--\s*not-run:\s*(?P<reason>.*?)\s*-->$")
+SET_UP = "<!-- set-up -->"
 FENCE = re.compile(r"^(?P<indent>\s*)(?P<fence>```+)(?P<lang>[\w+-]*)\s*$")
-TIMEOUT_S = 240
+TIMEOUT_S = 900   # a whole page, under load
 
 
 @dataclass(frozen=True)
 class Block:
-    """One fenced block: where it is, its language, its text and why it is not run (if so)."""
+    """One fenced block: where it is, its language, its text, why it is not run (if so) and whether it is
+    a set-up block (run before every page)."""
 
     file: Path
     line: int
     lang: str
     code: str
     not_run: str | None
+    setup: bool = False
 
     @property
     def name(self) -> str:
@@ -67,7 +74,8 @@ def fenced_blocks(path: Path) -> list[Block]:
         marker = NOT_RUN.match(before)
         indent = len(opening["indent"])
         code = "\n".join(line[indent:] for line in lines[k + 1:end]) + "\n"
-        blocks.append(Block(path, k + 1, opening["lang"], code, marker["reason"] if marker else None))
+        blocks.append(Block(path, k + 1, opening["lang"], code, marker["reason"] if marker else None,
+                            before == SET_UP))
         k = end + 1
     return blocks
 
@@ -91,54 +99,62 @@ def test_toml_examples_parse_and_matrices_are_runnable(block):
         check_runnable(parse_matrix(data, block.name))
 
 
-@pytest.fixture(scope="session")
-def workspace(tmp_path_factory) -> Path:
-    """A folder like a user's checkout after a small recording, shared (read-only) by every example."""
-    from groundmap.datasets import SurveyPlan
-    from groundmap.datasets.synthetic import record_dataset
-
-    base = tmp_path_factory.mktemp("docs-workspace")
-    written = record_dataset(base / "data" / "default", plan=SurveyPlan(columns=2, stops=3), offmap=5,
-                             sittings=1)
-    for name in ("survey", "queries", "offmap"):
-        shutil.copy(written[name], base / f"{name}.mcap")
-    queries = read_session(written["queries"])
-    for name, frame in zip(("query.png", "query1.png", "query2.png"), queries.frames):
-        cv2.imwrite(str(base / name), frame.image)
-    (base / "shots").mkdir()
-    rows = ["file,x_m,y_m,yaw"]
-    for k, frame in enumerate(queries.frames[:4]):
-        cv2.imwrite(str(base / "shots" / f"shot_{k}.png"), frame.image)
-        rows.append(f"shot_{k}.png,{frame.pose.x_m},{frame.pose.y_m},{frame.pose.yaw}")
-    (base / "poses.csv").write_text("\n".join(rows) + "\n")
-    height, width = queries.frames[0].image.shape[:2]
-    video = cv2.VideoWriter(str(base / "drive.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), 2, (width, height))
-    for frame in queries.frames[:6]:   # three seconds at 2 frames/s
-        video.write(frame.image)
-    video.release()
-    (base / ".venv").symlink_to(sys.prefix, target_is_directory=True)
-    return base
+def _clone(folder: Path) -> Path:
+    """``folder`` as a fresh clone after ``make setup``: the tracked files but the committed results (no
+    example reads them), and a ``.venv`` whose ``bin`` is this environment's."""
+    tracked = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, check=True).stdout
+    for name in tracked.decode().split("\0"):
+        source = REPO / name
+        if name and not name.startswith("results/") and source.is_file():
+            (folder / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, folder / name)
+    venv = folder / ".venv"
+    venv.mkdir()
+    (venv / "bin").symlink_to(Path(sys.prefix) / "bin", target_is_directory=True)
+    (venv / ".installed").touch()   # newer than pyproject.toml: make setup has nothing left to do
+    return folder
 
 
-def _script(block: Block) -> list[str]:
-    """The command that runs ``block`` (its text in a file beside it)."""
+def _shell(block: Block, scripts: Path) -> str:
+    """The lines a reader types for ``block`` (a python block: its text saved as a file, then run)."""
     if block.lang == "python":
-        return [sys.executable, "example.py"]
-    code = block.code
+        script = scripts / f"{block.file.stem}-{block.line}.py"
+        script.write_text(block.code)
+        return f"python {script}\n"
     if block.lang == "console":
-        commands = [line[2:] for line in code.splitlines() if line.startswith("$ ")]
-        code = "\n".join(commands) + "\n"
-    return ["bash", "-euo", "pipefail", "-c", code]
+        return "\n".join(line[2:] for line in block.code.splitlines() if line.startswith("$ ")) + "\n"
+    return block.code
 
 
-@pytest.mark.parametrize("block", RUNNABLE, ids=lambda b: b.name)
-def test_example_runs(block, workspace, tmp_path):
-    folder = tmp_path / "ws"
-    shutil.copytree(workspace, folder, symlinks=True)
-    (folder / "example.py").write_text(block.code)
-    env = {**os.environ, "PATH": f"{Path(sys.prefix) / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}",
-           "MPLBACKEND": "Agg"}
-    done = subprocess.run(_script(block), cwd=folder, env=env, capture_output=True, text=True,
-                          timeout=TIMEOUT_S)
-    assert done.returncode == 0, (f"{block.name} ({block.lang}) exited {done.returncode}\n--- example\n"
-                                  f"{block.code}--- stdout\n{done.stdout[-3000:]}--- stderr\n{done.stderr[-1500:]}")
+def _reader_env() -> dict:
+    """The environment of a new shell: this interpreter's ``bin`` off ``PATH``, no venv active."""
+    own = str(Path(sys.prefix) / "bin")
+    path = os.pathsep.join(p for p in os.environ.get("PATH", "").split(os.pathsep) if p and p != own)
+    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONHOME")}
+    return {**env, "PATH": path, "MPLBACKEND": "Agg"}
+
+
+SETUP = [b for b in RUNNABLE if b.file.name == "README.md" and b.setup]
+PAGES = [path for path in DOCUMENTS if any(b.file == path for b in RUNNABLE if not b.setup)]
+MARK = "@@ docs block "
+
+
+def test_the_readme_has_a_set_up_that_puts_groundmap_on_path():
+    assert SETUP, "README.md needs its set-up block (a <!-- set-up --> line before the fence)"
+    assert any("activate" in b.code for b in SETUP) and any("make setup" in b.code for b in SETUP)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(REPO)))
+def test_page_runs_in_order_after_the_readme_set_up(page, tmp_path):
+    folder = _clone(tmp_path / "clone")
+    scripts = tmp_path / "scripts"
+    scripts.mkdir()
+    blocks = SETUP + [b for b in RUNNABLE if b.file == page and not b.setup]
+    script = "".join(f"echo '{MARK}{b.name}' >&2\n{_shell(b, scripts)}" for b in blocks)
+    done = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=folder, env=_reader_env(),
+                          capture_output=True, text=True, timeout=TIMEOUT_S)
+    failed = done.stderr.rsplit(MARK, 1)[-1].split("\n", 1)[0] if MARK in done.stderr else "before any block"
+    block = next((b for b in blocks if b.name == failed), None)
+    assert done.returncode == 0, (f"{page.name}: {failed} ({block.lang if block else '?'}) exited {done.returncode}"
+                                  f"\n--- example\n{block.code if block else ''}--- stdout\n{done.stdout[-3000:]}"
+                                  f"--- stderr\n{done.stderr.rsplit(MARK, 1)[-1][-2500:]}")
