@@ -78,6 +78,9 @@ CASES = [
     ("import tum {d}/tumds --mm-per-px 0.1 --out {d}/tumds/times.txt --force", "is the input"),
     ("import tum {d}/tumds --mm-per-px 0.1 --out {d}/tumds/rgb/0.png --force", "is the input"),
     ("import microgps {d}/hd --mm-per-px 0.2 --out {d}/hd/database.txt --force", "is the input"),
+    ("import microgps {d}/mg --out {d}/mg/robot_camera_calibration.txt --force", "is the input"),   # read by itself
+    ("import microgps {d}/hd --calibration {d}/mg/robot_camera_calibration.txt --out "
+     "{d}/mg/robot_camera_calibration.txt --force", "is the input"),
     ("export {d}/survey.mcap --out {d} --force", "holds the input"),
     ("export {d}/survey.mcap --out {d}/notes.txt", "notes.txt: is a file"),
     ("record synthetic --out {d}/notes.txt", "notes.txt: is a file"),
@@ -280,6 +283,8 @@ def _pose_lists(d: Path, frames) -> None:
         cv2.imwrite(str(d / "hd" / "imgs" / f"{name}.png"), image)
     (d / "hd" / "database.txt").write_text("imgs/a.png\n1 0 0 0 1 0 0 0 1\nimgs/b.png\n1 0 40 0 1 0 0 0 1\n")
     (d / "hd" / "query.test").write_text("imgs/b.png\n")
+    shutil.copytree(d / "hd", d / "mg")   # Micro-GPS's folder with its calibration beside the poses
+    (d / "mg" / "robot_camera_calibration.txt").write_text("1 0 0\n0 1 0\n0.2\n")
     (d / "tumds" / "rgb").mkdir(parents=True)
     for k, image in enumerate(frames[:2]):
         cv2.imwrite(str(d / "tumds" / "rgb" / f"{k}.png"), image)

@@ -12,7 +12,7 @@ from ..cli_args import jpeg_quality, positive
 from ..errors import UserError
 from ..outputs import check_output
 from ..path_kind import add_grid_option, check_grid_count, free_path_meta
-from .pose_lists import microgps_scale, pose_from_transform, read_pose_list
+from .pose_lists import MICROGPS_CALIBRATION, microgps_scale, pose_from_transform, read_pose_list
 from .session_file import write_imported
 from .tum_images import DEFAULT_TRAJECTORY, read_timed_images
 
@@ -133,7 +133,8 @@ def _microgps(args) -> int:
                         + ("; leave it out, --mm-per-px gives the scale" if args.mm_per_px else ""))
     calibrated = microgps_scale(pose_file.parent, args.calibration)
     scale = args.mm_per_px or calibrated
-    calibration = [args.calibration] if args.calibration else []
+    read = args.calibration or pose_file.parent / MICROGPS_CALIBRATION   # the one read by itself is an input too
+    calibration = [read] if read.is_file() else []
     return _pose_list_import(args, dataset="microgps", pose_file=pose_file, mm_per_px=scale, unverified_ok=False,
                              extra_inputs=tuple(calibration))
 
