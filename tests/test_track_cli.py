@@ -164,3 +164,22 @@ def test_ctrl_c_at_the_start_leaves_a_finished_file_or_none(drive, monkeypatch, 
     with open(folder / "first.mcap", "rb") as f:
         assert make_reader(f).get_summary() is not None   # the summary the footer points to
     assert MAP_TOPIC in load_bag(folder / "first.mcap").topics
+
+
+def test_a_simulated_drive_cut_short_is_tracked_without_its_truth_and_one_warning(drive, tmp_path, capsys):
+    folder, frames = drive
+    whole, cut = tmp_path / "whole.mcap", tmp_path / "cut.mcap"
+    truth = [[f.pose.x_m, f.pose.y_m, f.pose.yaw] for f in frames]
+    with SessionWriter(whole, role="queries", mm_per_px=PlantedFloor.MM_PER_PX, image_format="png",
+                       meta={"true_poses": truth}) as writer:
+        for frame, (stamp, pose) in zip(frames, drifting_odometry([f.pose for f in frames])):
+            writer.add_odometry(ODOMETRY_TOPIC, stamp, pose)
+            writer.add(frame)
+    cut.write_bytes(whole.read_bytes()[:int(whole.stat().st_size * 0.6)])   # a recording killed part-way
+    assert main(["track", "--map", str(folder / "floor.gmap"), str(cut), "--out", str(tmp_path / "t.mcap"),
+                 "--json", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    report = json.loads(captured.out)
+    assert 0 < report["frames"] < len(frames) and report["median_error_mm"] is None
+    warned = [line for line in captured.err.splitlines() if "tracking it without the true poses" in line]
+    assert len(warned) == 1 and "groundmap recover" in warned[0] and "true_poses" not in warned[0]
