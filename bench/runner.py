@@ -39,11 +39,13 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.outputs import same_file
 from groundmap.datasets.plan import grid_plan
 from groundmap.datasets.session import Session
+from groundmap.methods.map import GroundMap
 
 from . import worker
 from .copies import cached_copies, offmap_copies, truth_floor
 from .crops import Cut, cuts_for
 from .lock import run_lock
+from .map_costs import map_row, write_map_costs
 from .matrix import HARD_SET, OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup, check_runnable
 from .pool import task_pool
 from .trials import RAW_COLUMNS, read_table, trial_table, with_correct, write_table
@@ -211,7 +213,9 @@ def is_finished(run: DatasetRun, group: RunGroup) -> bool:
 
 
 def _finish_group(run: DatasetRun, group: RunGroup, trials, rows: list[tuple], build_s: float) -> None:
-    gmap = worker.load_map(str(run.map_file(group)))
+    # The truth needs the map's placements and scale, not its features: those stay on disk (the
+    # parent would otherwise read every map while the workers use the cores).
+    gmap = GroundMap.load(run.map_file(group), lazy_bytes=0)
     table = trial_table(trials, rows, dataset=run.spec.name, method=group.method.label, sets=run.sets,
                         splits=run.splits, survey_poses=run.survey_poses, gmap=gmap, build_s=build_s)
     write_table(table, run.group_file(group))
@@ -311,12 +315,25 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
 
 
 def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:
-    """Re-assemble ``trials.csv`` of one dataset from its group files, atomically."""
+    """Re-assemble ``trials.csv`` of one dataset from its group files, atomically, and write what
+    each group's map cost beside it (``maps.csv``, :mod:`bench.map_costs`)."""
     tables = [read_table(run.group_file(g)) for g in groups]
     rows = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=RAW_COLUMNS)
     table = with_correct(rows, tolerance_mm, run.copies)
     write_table(table, run.trials_file())
+    write_map_costs(run.folder, [map_row(run.map_file(g), run.spec.name, g.method.label) for g in groups])
     return table
+
+
+def check_out(matrix: Matrix, out: Path) -> None:
+    """Refuse an output folder that is one of the sessions, and a matrix that cannot run (unknown
+    names, config keys and recipes), before any work."""
+    for spec in matrix.datasets:
+        for session in spec.paths():
+            if same_file(out, session):
+                raise UserError(f"--out {out}: is the session {session}; write the run into another folder "
+                                "(even --force never replaces an input)")
+    check_runnable(matrix)
 
 
 def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: str | None = None,
@@ -343,12 +360,7 @@ def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: st
         ``run.failures``) instead of stopping the run.
     """
     out = Path(out)
-    for spec in matrix.datasets:
-        for session in spec.paths():
-            if same_file(out, session):
-                raise UserError(f"--out {out}: is the session {session}; write the run into another folder "
-                                "(even --force never replaces an input)")
-    check_runnable(matrix)  # unknown names, config keys and recipes fail before any work
+    check_out(matrix, out)
     with run_lock(out):
         for spec in matrix.datasets:
             ensure_recorded(spec, progress=progress)

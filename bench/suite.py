@@ -39,10 +39,10 @@ from groundmap.methods.core.threads import process_pool, usable_cores
 
 from . import worker
 from .crops import FULL, parse_crop
-from .matrix import (HARD_SET, OFFMAP_SET, QUERIES, Matrix, check_runnable, files_folder, parse_matrix, read_toml,
-                     relative_to)
+from .matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, files_folder, parse_matrix, read_toml, relative_to
+from .lock import run_lock
 from .provenance import provenance
-from .runner import ensure_recorded, find_copies, make_scratch_folder, output_folder, prepare, run_matrix
+from .runner import check_out, ensure_recorded, find_copies, make_scratch_folder, output_folder, prepare, run_matrix
 from .suite_tables import write_suite_tables
 
 _KEYS = {"tolerance_mm", "crops", "leaderboard_crop", "methods", "data", "floors"}
@@ -111,35 +111,41 @@ def with_suite_overrides(suite: Suite, matrix: Matrix) -> Suite:
     return replace(suite, matrix=matrix)
 
 
-def _ready_floor(spec, folder: Path, matrix: Matrix) -> str:
-    """Record one floor when its files are missing and find its off-map copies (kept in
-    ``<floor>/groups/``, where the runner reads them back): a floor's serial work, for one process."""
+def _ready_floor(spec, folder: Path, matrix: Matrix, picture: bool) -> str:
+    """Record one floor when its files are missing, find its off-map copies (kept in
+    ``<floor>/groups/``, where the runner reads them back) and, with ``picture``, draw its
+    ``floor.png`` (it needs the recordings only): a floor's serial work, for one process."""
     ensure_recorded(spec, progress=False)
     run = prepare(spec, folder, matrix)
     make_scratch_folder(folder / "groups")
     find_copies(run)
+    if picture:
+        _floor_picture(run)
     return spec.name
 
 
-def ready_floors(suite: Suite, out: Path, workers: int | None = None, progress: bool = True) -> None:
-    """Record the missing floors and find every floor's off-map copies, a floor per worker process.
+def ready_floors(suite: Suite, out: Path, workers: int | None = None, progress: bool = True,
+                 pictures: bool = False) -> bool:
+    """Record the missing floors, find every floor's off-map copies and (``pictures``) draw each
+    floor's picture, a floor per worker process; False when there are fewer than two to share.
 
-    The runner does both floor by floor with one core busy (recording before
-    its pool starts, the copies after it ends); done here first, the floors
+    The runner does the first two floor by floor with one core busy
+    (recording before its pool starts, the copies after it ends), and the
+    suite draws the floors after the runner; done here first, the floors
     share the cores. A floor that is ready reads its cache and costs a second.
     """
-    check_runnable(suite.matrix)
     specs = suite.matrix.datasets
     count = min(workers or usable_cores(), len(specs))
     if count < 2:
-        return
+        return False
     if progress:
         print(f"groundmap: recording missing floors and finding off-map copies, {count} floors at a time",
               file=sys.stderr)
     with process_pool(count) as pool:
-        for future in [pool.submit(_ready_floor, spec, output_folder(out, spec, suite.matrix), suite.matrix)
-                       for spec in specs]:
+        for future in [pool.submit(_ready_floor, spec, output_folder(out, spec, suite.matrix), suite.matrix,
+                                   pictures) for spec in specs]:
             future.result()
+    return True
 
 
 def _floor_frames(run) -> dict[str, np.ndarray]:
@@ -151,15 +157,45 @@ def _floor_frames(run) -> dict[str, np.ndarray]:
     return frames
 
 
-def _write_figures(out: Path, suite: Suite, runs: list, floors: dict) -> None:
-    from .suite_plots import plot_accuracy_vs_ms, plot_floor, plot_precision_recall
+def _floor_picture(run) -> None:
+    """``<floor>/floor.png``: the recording's picture of the floor above a frame of each session."""
+    from .suite_plots import plot_floor
+
+    picture = cv2.imread(str(Path(run.spec.survey).parent / "floor.png"))
+    plot_floor(run.spec.name, picture, _floor_frames(run), run.folder / "floor.png")
+
+
+def _map_picture(suite: Suite, run, trials: pd.DataFrame) -> None:
+    """``<floor>/figures/map_<method>.png``: the default method's map (else the first method's) with
+    the true and best places of its normal and hard queries at the leaderboard crop."""
+    from groundmap.methods import DEFAULT_METHOD
+    from groundmap.methods.map import GroundMap
+
+    from .plots import plot_map
+
+    groups = {g.method.label: g for g in suite.matrix.groups() if g.dataset.name == run.spec.name
+              and g.method.label not in run.failures}
+    label = DEFAULT_METHOD if DEFAULT_METHOD in groups else next(iter(groups), None)
+    if label is None or not run.map_file(groups[label]).exists():
+        return
+    (run.folder / "figures").mkdir(exist_ok=True)
+    rows = trials[(trials["method"] == label) & (trials["set"] != OFFMAP_SET) & (trials["part"] == FULL)
+                  & (trials["crop"] == suite.leaderboard_crop)]
+    plot_map(GroundMap.load(run.map_file(groups[label])).gray, rows,
+             f"{run.spec.name}, {label}: normal and hard queries at {suite.leaderboard_crop}",
+             run.folder / "figures" / f"map_{label}.png")
+
+
+def _write_figures(out: Path, suite: Suite, runs: list, floors: dict, floor_pictures: bool = True) -> None:
+    from .suite_plots import plot_accuracy_vs_ms, plot_precision_recall
 
     everything = pd.concat(list(floors.values()), ignore_index=True)
     plot_precision_recall(everything, suite.leaderboard_crop, out / "precision_recall.png")
     plot_accuracy_vs_ms(everything, out / "accuracy_vs_ms.png")
     for run in runs:
-        picture = cv2.imread(str(Path(run.spec.survey).parent / "floor.png"))
-        plot_floor(run.spec.name, picture, _floor_frames(run), run.folder / "floor.png")
+        if floor_pictures:
+            _floor_picture(run)
+        _map_picture(suite, run, floors[run.spec.name])
 
 
 def run_suite(suite: Suite, out, *, workers: int | None = None, scheduler: str | None = None,
@@ -184,15 +220,21 @@ def run_suite(suite: Suite, out, *, workers: int | None = None, scheduler: str |
         The suite's summary (``summary.json``).
     """
     out = Path(out)
-    if scheduler is None:
-        ready_floors(suite, out, workers, progress)
-    results = run_matrix(suite.matrix, out, workers=workers, scheduler=scheduler, force=force,
-                         progress=progress, keep_going=True)
+    check_out(suite.matrix, out)
+    with run_lock(out):
+        drawn = scheduler is None and ready_floors(suite, out, workers, progress, pictures=figures)
+        results = run_matrix(suite.matrix, out, workers=workers, scheduler=scheduler, force=force,
+                             progress=progress, keep_going=True)
+        return _write_reports(out, suite, results, figures, floor_pictures=not drawn)
+
+
+def _write_reports(out: Path, suite: Suite, results: list, figures: bool, floor_pictures: bool) -> dict:
+    """The leaderboard, the tables and (``figures``) the plots of a finished matrix."""
     floors = {run.spec.name: trials for run, trials in results}
     failures = {(run.spec.name, label): reason for run, _ in results for label, reason in run.failures.items()}
     summary = write_suite_tables(out, floors, [m.label for m in suite.matrix.methods], list(suite.matrix.crops),
                                  suite.leaderboard_crop, suite.matrix.tolerance_mm, failures,
                                  provenance(suite.matrix))
     if figures:
-        _write_figures(out, suite, [run for run, _ in results], floors)
+        _write_figures(out, suite, [run for run, _ in results], floors, floor_pictures)
     return summary

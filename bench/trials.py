@@ -22,10 +22,10 @@ from groundmap.datasets.atomic import atomic_path
 from groundmap.datasets.errors import UserError
 
 from .matrix import OFFMAP_SET, Trial
-from .truth import OFFMAP, cut_centres_floor, map_relative_truth
+from .truth import OFFMAP, cut_centres_floor, map_relative_truth, map_relative_yaw
 
 COLUMNS = ["dataset", "method", "set", "crop", "part", "split", "query",
-           "true_x_px", "true_y_px", "est_x_px", "est_y_px", "est_yaw", "error_px", "error_mm",
+           "true_x_px", "true_y_px", "est_x_px", "est_y_px", "est_yaw", "true_yaw", "error_px", "error_mm",
            "true_x_m", "true_y_m", "est_x_m", "est_y_m", "floor_error_mm",
            "score", "confidence", "chance", "located", "verdict", "candidates", "candidate_error_mm",
            "search_right", "correct", "truth_in_candidates", "copy", "copy_ncc", "locate_ms", "build_s"]
@@ -33,6 +33,8 @@ JUDGED = ("search_right", "correct", "truth_in_candidates", "copy", "copy_ncc")
 RAW_COLUMNS = [c for c in COLUMNS if c not in JUDGED]
 # Columns a trials file written before verdicts were stored lacks; read_table fills them in.
 LATER_COLUMNS = ("chance", "verdict", "candidates", "candidate_error_mm")
+# Written later still: a file without it reads it as unknown (NaN).
+TRUE_YAW = "true_yaw"
 ESTIMATE_FIELDS = ["index", "est_x_px", "est_y_px", "est_yaw", "score", "confidence", "chance", "verdict",
                    "candidates", "places", "locate_ms"]
 LOCATED = "located"
@@ -67,8 +69,8 @@ def _nearest_candidate_px(places: pd.Series, truth_px: np.ndarray) -> np.ndarray
 
 
 def _truth_points(picked: list[Trial], sets: dict) -> np.ndarray:
-    """Floor position (m) of each on-map trial's cut centre; NaN for off-map trials."""
-    points = np.full((len(picked), 2), np.nan)
+    """Floor position (m) of each on-map trial's cut centre and the picture's yaw; NaN for off-map trials."""
+    points = np.full((len(picked), 3), np.nan)
     for set_name, session in sets.items():
         rows = [i for i, t in enumerate(picked) if t.set == set_name]
         if not rows or set_name == OFFMAP_SET:
@@ -76,7 +78,8 @@ def _truth_points(picked: list[Trial], sets: dict) -> np.ndarray:
         image_size = session.frames[0].image.shape[:2]
         poses = session.poses_array()[[picked[i].query for i in rows]]
         offsets = np.array([picked[i].cut.centre_offset(image_size) for i in rows])
-        points[rows] = cut_centres_floor(poses, offsets, session.mm_per_px)
+        points[rows, :2] = cut_centres_floor(poses, offsets, session.mm_per_px)
+        points[rows, 2] = poses[:, 2]
     return points
 
 
@@ -106,8 +109,11 @@ def trial_table(trials: tuple[Trial, ...], estimates: list[tuple], *, dataset: s
     est = pd.DataFrame(estimates, columns=ESTIMATE_FIELDS).sort_values("index")
     picked = [trials[i] for i in est["index"]]
     on_map = np.array([t.set != OFFMAP_SET for t in picked], bool)
-    points = _truth_points(picked, sets)
+    truth = _truth_points(picked, sets)
+    points = truth[:, :2]
     true_px = map_relative_truth(points, survey_poses, gmap.placements, gmap.frame_size, gmap.mm_per_px)
+    true_yaw = map_relative_yaw(points, truth[:, 2], survey_poses, gmap.placements, gmap.frame_size,
+                                gmap.mm_per_px)
     est_px = est[["est_x_px", "est_y_px"]].to_numpy(float)
     to_floor = gmap.floor_transform()
     est_m = est_px @ to_floor[:, :2].T + to_floor[:, 2]
@@ -121,7 +127,7 @@ def trial_table(trials: tuple[Trial, ...], estimates: list[tuple], *, dataset: s
         "query": [t.query for t in picked],
         "true_x_px": true_px[:, 0], "true_y_px": true_px[:, 1],
         "est_x_px": est_px[:, 0], "est_y_px": est_px[:, 1], "est_yaw": est["est_yaw"].to_numpy(float),
-        "error_px": error_px, "error_mm": error_px * gmap.mm_per_px,
+        "true_yaw": true_yaw, "error_px": error_px, "error_mm": error_px * gmap.mm_per_px,
         "true_x_m": points[:, 0], "true_y_m": points[:, 1],
         "est_x_m": est_m[:, 0], "est_y_m": est_m[:, 1],
         "floor_error_mm": np.hypot(*(est_m - points).T) * 1000.0,
@@ -195,6 +201,8 @@ def read_table(path: Path) -> pd.DataFrame:
         raise UserError(f"{path}: not a readable trials table ({exc}); rerun with --force") from exc
     if {"located", "error_mm"} <= set(table.columns):
         table["located"] = table["located"].astype(bool)
+        if TRUE_YAW not in table.columns and "est_yaw" in table.columns:
+            table.insert(table.columns.get_loc("est_yaw") + 1, TRUE_YAW, np.nan)
         table = migrate(table)
     missing = [c for c in RAW_COLUMNS if c not in table.columns]
     if missing:

@@ -86,6 +86,28 @@ def survey_true_poses(survey: Session) -> tuple[np.ndarray, str]:
     return poses, "true_poses"
 
 
+def _frame_weights(points: np.ndarray, survey_poses: np.ndarray, placements: np.ndarray,
+                   frame_size: tuple[int, int], mm_per_px: float):
+    """How much each usable survey frame speaks for each finite point: its depth inside the frame
+    (the nearest frame's centre for a point none saw). Returns the finite-point mask, the points
+    in floor pixels from each frame's centre, the weights, the frames' poses and placements."""
+    usable = np.isfinite(placements).all(axis=1) & np.isfinite(survey_poses).all(axis=1)
+    if not usable.any():
+        raise UserError("map has no survey frame with both a placement and a pose; "
+                        "cannot carry query truth into the map")
+    poses, places = np.asarray(survey_poses, float)[usable], np.asarray(placements, float)[usable]
+    ok = np.isfinite(points).all(axis=1)
+    rel = (points[ok, None, :] - poses[None, :, :2]) / (mm_per_px / 1000.0)      # (n, m, 2) floor px
+    in_frame = rotate(rel, -poses[:, 2])                                        # frame axes (u, v)
+    height, width = frame_size
+    depth = np.minimum((width - 1) / 2 - np.abs(in_frame[..., 0]), (height - 1) / 2 - np.abs(in_frame[..., 1]))
+    weights = np.clip(depth, 0.0, None)
+    unseen = weights.sum(axis=1) == 0
+    nearest = np.hypot(rel[unseen, :, 0], rel[unseen, :, 1]).argmin(axis=1)
+    weights[np.flatnonzero(unseen), nearest] = 1.0
+    return ok, rel, weights / weights.sum(axis=1, keepdims=True), poses, places
+
+
 def map_relative_truth(points_m: np.ndarray, survey_poses: np.ndarray, placements: np.ndarray,
                        frame_size: tuple[int, int], mm_per_px: float) -> np.ndarray:
     """Map pixels where the map shows the floor points ``points_m``.
@@ -117,23 +139,24 @@ def map_relative_truth(points_m: np.ndarray, survey_poses: np.ndarray, placement
         ``(x_px, y_px)``; NaN for rows of ``points_m`` that are NaN.
     """
     points = np.asarray(points_m, float).reshape(-1, 2)
-    usable = np.isfinite(placements).all(axis=1) & np.isfinite(survey_poses).all(axis=1)
-    if not usable.any():
-        raise UserError("map has no survey frame with both a placement and a pose; "
-                        "cannot carry query truth into the map")
-    poses, places = np.asarray(survey_poses, float)[usable], np.asarray(placements, float)[usable]
     out = np.full_like(points, np.nan)
-    ok = np.isfinite(points).all(axis=1)
-    rel = (points[ok, None, :] - poses[None, :, :2]) / (mm_per_px / 1000.0)      # (n, m, 2) floor px
-    in_frame = rotate(rel, -poses[:, 2])                                        # frame axes (u, v)
-    height, width = frame_size
-    depth = np.minimum((width - 1) / 2 - np.abs(in_frame[..., 0]), (height - 1) / 2 - np.abs(in_frame[..., 1]))
-    weights = np.clip(depth, 0.0, None)
-    unseen = weights.sum(axis=1) == 0
-    nearest = np.hypot(rel[unseen, :, 0], rel[unseen, :, 1]).argmin(axis=1)
-    weights[np.flatnonzero(unseen), nearest] = 1.0
+    ok, rel, weights, poses, places = _frame_weights(points, survey_poses, placements, frame_size, mm_per_px)
     local = places[None, :, :2] + rotate(rel, places[:, 2] - poses[:, 2])
-    out[ok] = (local * weights[..., None]).sum(axis=1) / weights.sum(axis=1, keepdims=True)
+    out[ok] = (local * weights[..., None]).sum(axis=1)
+    return out
+
+
+def map_relative_yaw(points_m: np.ndarray, yaws: np.ndarray, survey_poses: np.ndarray, placements: np.ndarray,
+                     frame_size: tuple[int, int], mm_per_px: float) -> np.ndarray:
+    """The heading (rad, in (−π, π]) the map shows for a picture at ``points_m`` turned ``yaws`` on the
+    floor: each survey frame that saw the point turns it by its own ``yaw_map_j − yaw_j``, weighted as
+    :func:`map_relative_truth` weights them (a circular mean). NaN where the point or yaw is NaN."""
+    points = np.asarray(points_m, float).reshape(-1, 2)
+    out = np.full(len(points), np.nan)
+    ok, _, weights, poses, places = _frame_weights(points, survey_poses, placements, frame_size, mm_per_px)
+    turn = places[:, 2] - poses[:, 2]
+    mean_turn = np.arctan2((weights * np.sin(turn)).sum(axis=1), (weights * np.cos(turn)).sum(axis=1))
+    out[ok] = np.angle(np.exp(1j * (np.asarray(yaws, float).reshape(-1)[ok] + mean_turn)))
     return out
 
 

@@ -61,6 +61,10 @@ def test_suite_runs_every_set_and_counts_a_raising_method_s_trials_as_errors(tmp
     board = (out / "leaderboard.md").read_text()
     assert "| example_broken | 0.0 (0.0) |" in board and "- `example_broken` on two: 30 of 30" in board
     assert "**" in board                                     # the best cell of a column is marked
+    import cv2
+
+    picture = cv2.imread(str(out / "one" / "figures" / "map_example_mean.png"))  # the map, its answers drawn
+    assert picture is not None and picture.std() > 5
     assert (out / "precision_recall.png").stat().st_size > 0 and (out / "accuracy_vs_ms.png").exists()
     assert (out / "one" / "floor.png").exists() and "Table 5.1" in (out / "two" / "tables.md").read_text()
 

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from groundmap.bench.truth import map_relative_truth, query_splits, rotate, split_of, survey_true_poses
+from groundmap.bench.truth import (map_relative_truth, map_relative_yaw, query_splits, rotate, split_of,
+                                  survey_true_poses)
 from groundmap.datasets import Frame, Pose, Session, SurveyPlan, UserError
 
 MM = 1.25
@@ -50,6 +51,20 @@ def test_map_yaw_relative_to_pose_yaw_rotates_the_offset():
     point = np.array([[30 * S, 0.0]])
     got = map_relative_truth(point, poses, places, FRAME, MM)[0]
     np.testing.assert_allclose(got, [500 + 30 * math.cos(0.1), 400 + 30 * math.sin(0.1)], atol=1e-9)
+
+
+def test_a_query_s_heading_in_the_map_is_turned_by_the_frames_that_saw_it():
+    poses, places = grid()
+    turned = places.copy()
+    turned[:, 2] = 0.03                          # the whole mosaic turned 0.03 rad
+    turned[8, 2] = 0.03 + 0.02                   # frame 8 a further 0.02 rad
+    poses[8, 2] = 0.01                           # ... while it really stood turned 0.01 rad
+    alone = poses[8, :2] + np.array([150, 110]) * S      # inside frame 8 only
+    middle = poses[4, :2]          # frame 4 and its neighbours, none turned apart; past pi it wraps
+    got = map_relative_yaw(np.array([alone, middle, [np.nan, np.nan]]), np.array([0.5, 3.13, 0.1]),
+                           poses, turned, FRAME, MM)
+    np.testing.assert_allclose(got[:2], [0.5 + 0.03 + 0.01, 3.13 + 0.03 - 2 * math.pi], atol=1e-9)
+    assert np.isnan(got[2])
 
 
 def test_frames_left_out_of_the_mosaic_are_ignored_and_nan_points_stay_nan():

@@ -21,7 +21,7 @@ SITE = RESULTS / "site"
 @pytest.fixture(scope="module")
 def planted(tmp_path_factory):
     """A small run whose gray9 errors are planted: a third at 0.5 mm, a third at 3 mm, a third at 7 mm,
-    all located; then its site."""
+    all located, their headings off by 0.5°, 2° and 5° in turn (a wrap past 180° among them); then its site."""
     root = tmp_path_factory.mktemp("report")
     matrix = with_overrides(load_matrix(None), methods=["gray9", "i20_ratio"])
     trials = small_run(root / "run", provenance=provenance(matrix))
@@ -29,6 +29,10 @@ def planted(tmp_path_factory):
     planted = np.resize([0.5, 3.0, 7.0], int(gray.sum()))
     trials.loc[gray, "error_mm"] = planted
     trials.loc[gray, ["located", "search_right", "correct"]] = True
+    turned = np.resize(np.radians([0.5, -2.0, 5.0]), int(gray.sum()))
+    trials["true_yaw"] = np.where(trials["set"] != "offmap", 0.0, np.nan)
+    trials.loc[gray, "true_yaw"] = np.resize([3.14, 0.2, -1.0], int(gray.sum()))
+    trials.loc[gray, "est_yaw"] = np.angle(np.exp(1j * (trials.loc[gray, "true_yaw"] + turned)))
     trials.to_csv(root / "run" / "trials.csv", index=False)
     build_site([root / "run"], root / "site")
     return root, trials
@@ -47,6 +51,13 @@ def test_the_threshold_table_recovers_planted_errors(planted):
         assert float(row["within 1 mm %"]) == pytest.approx(100 / 3, abs=1)   # the planted thirds
         assert float(row["within 5 mm %"]) == pytest.approx(200 / 3, abs=1)
         assert row["within 10 mm %"] == "100.0"
+        assert float(row["within 10 mm and 1° %"]) == pytest.approx(100 / 3, abs=1)
+        assert float(row["within 10 mm and 3° %"]) == pytest.approx(200 / 3, abs=1)
+    i20 = [r for r in rows if r["method"] == "i20_ratio"]
+    for row in i20:   # its headings are right (0), so the pose counts wherever the place is within 10 mm
+        assert row["within 10 mm and 3° %"] == row["within 10 mm %"]
+    page = (root / "site" / "floor-run-default.html").read_text()
+    assert "within 1° and 3°" not in page            # recorded, so no 'not recorded' note
 
 
 def test_every_page_kind_is_written_with_its_tables_as_csv_and_latex(planted):

@@ -22,7 +22,8 @@ from .pages import Page, floor_page, method_page
 from .runs import BenchRun, Floor
 from .tables import Cell, Table
 
-ANGLE_WHY = "trials.csv holds each estimate's yaw, not the query's true yaw relative to the map"
+ANGLE_WHY = "this run's trials.csv predates the true_yaw column (the query's heading in the map); runs of " \
+            "groundmap bench write it"
 
 
 def headline_crop(floor: Floor, preferred: str | None) -> str:
@@ -88,9 +89,14 @@ def _threshold_table(floor: Floor) -> Table:
             mine = metrics.on_map(floor.cell(m, c))
             if len(mine):
                 rows.append([_method(m), c, len(mine), *metrics.threshold_row(mine).values()])
+    angles = ([f"within {max(metrics.THRESHOLDS_MM):g} mm and {deg:g}° %" for deg in metrics.THRESHOLDS_DEG]
+              if metrics.has_yaw_truth(floor.trials) else [])
     return Table("thresholds", "Share of on-map queries located within fixed thresholds",
-                 ["method", "crop", "queries", *(f"within {mm:g} mm %" for mm in metrics.THRESHOLDS_MM)], rows,
-                 "A declined query is never within; computed from trials.csv (full crops, both on-map sets).")
+                 ["method", "crop", "queries", *(f"within {mm:g} mm %" for mm in metrics.THRESHOLDS_MM), *angles],
+                 rows, "A declined query is never within; the heading's error is the answer's yaw against the "
+                       "query's true heading in the map (a method that reads no yaw answers 0), counted only "
+                       "where the place is within 10 mm too. Computed from trials.csv (full crops, both "
+                       "on-map sets).")
 
 
 def _offmap_row(floor: Floor, m: str, c: str) -> list | None:
@@ -166,7 +172,8 @@ def build(run: BenchRun, floor: Floor, out: Path, preferred_crop: str | None) ->
     page.table(_outcome_table(floor))
     page.heading("Accuracy at fixed thresholds")
     page.table(_threshold_table(floor))
-    page.add(missing("% within 1° and 3°", ANGLE_WHY))
+    if not metrics.has_yaw_truth(floor.trials):
+        page.add(missing("% within 1° and 3°", ANGLE_WHY))
     page.plot("error-curve", charts.error_curve(metrics.error_curve(floor), floor.crops),
               "Cumulative error: % of on-map queries located within e mm",
               "Pick the crop from the menu; click a method in the legend to pick it (shift-click: several).")

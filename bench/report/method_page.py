@@ -2,12 +2,14 @@
 
 The configuration (the registered method or preset and every option) is the
 run's own record (``provenance.config.methods``); a run that did not record
-it says so. Build time is the map's whole build (the runs time no stages
-apart); locate time the median and 95th percentile of one locate call;
-memory is not measured by a benchmark run.
+it says so. Build time by stage and the map's size in memory are the run's
+``maps.csv`` (:mod:`bench.map_costs`); locate time the median and 95th
+percentile of one locate call (a locate is timed whole, not by stage).
 """
 
 from __future__ import annotations
+
+import pandas as pd
 
 from . import charts, metrics
 from .floor_page import headline_crop
@@ -15,6 +17,11 @@ from .html import missing
 from .pages import Page, floor_page, method_page
 from .runs import BenchRun
 from .tables import Cell, Table
+
+#: The columns of ``maps.csv`` the stage table shows, with their headings.
+STAGES = {"mosaic_s": "mosaic s (features, registration, composition)",
+          "chance_model_s": "chance model s (robust methods)", "build_s": "whole build s",
+          "map_mb": "map in memory MB"}
 
 
 def _config_table(run: BenchRun, label: str) -> Table | None:
@@ -40,6 +47,22 @@ def _floor_rows(run: BenchRun, label: str) -> tuple[list, list[dict]]:
                          d["false"], d["declined"], cost["build_s"], cost["locate_ms_median"], cost["locate_ms_p95"]])
             bars.append({"floor": floor.key, "crop": c, "correct": d["located_right"], "href": href})
     return rows, bars
+
+
+def _stage_rows(run: BenchRun, label: str) -> list[list] | None:
+    """Each floor's map of ``label``: build seconds by stage and MB in memory; None when the run has
+    no ``maps.csv``."""
+    rows, recorded = [], False
+    for floor in run.floors:
+        maps = floor.maps
+        if maps is None or label not in floor.methods:
+            continue
+        recorded = True
+        for r in maps[maps["method"] == label].to_dict("records"):
+            rows.append([run.name, Cell(floor.name, floor_page(floor.key)),
+                         *(None if pd.isna(r[k]) else r[k] for k in STAGES)])
+    return rows if recorded else None
+
 
 
 def build(benches: list[BenchRun], label: str, preferred_crop: str | None) -> Page:
@@ -68,9 +91,21 @@ def build(benches: list[BenchRun], label: str, preferred_crop: str | None) -> Pa
     page.table(table)
     if bars:
         page.plot("floors", charts.method_floors(bars), f"{label}: located right % on every floor and crop")
-    page.add(missing("build and locate time per stage", "a benchmark run times the whole build and each locate "
-                                                        "call, not their stages"))
-    page.add(missing("memory", "a benchmark run does not measure memory; groundmap speed does"))
+    page.heading("Build stages and memory")
+    stages = Table("stages", "The map's build time by stage, and its size in memory",
+                   ["run", "floor", *STAGES.values()],
+                   note="From the map's own record (the run's maps.csv). A stage the method does not have is a "
+                        "dash. In memory: the feature and gray mosaics and the map's extra arrays. A locate is "
+                        "timed whole (above), not by stage.")
+    for run in mine:
+        rows = _stage_rows(run, label)
+        if rows is None:
+            page.add(missing(f"build stages and memory in {run.name}", "this run has no maps.csv; runs of "
+                                                                       "groundmap bench write it"))
+        else:
+            stages.rows += rows
+    if stages.rows:
+        page.table(stages)
     crops = {headline_crop(f, preferred_crop) for r in mine for f in r.floors}
     page.add(f'<p class="note">The index shows this method at crop {", ".join(sorted(crops))}.</p>')
     return page

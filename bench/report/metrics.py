@@ -18,8 +18,9 @@ from ..outcomes import outcomes
 from ..suite_plots import pareto_front, precision_recall
 from .runs import Floor
 
-#: The thresholds of the threshold table, mm.
+#: The thresholds of the threshold table, mm and degrees.
 THRESHOLDS_MM = (1.0, 5.0, 10.0)
+THRESHOLDS_DEG = (1.0, 3.0)
 #: The cumulative error curve's abscissae: 0.1 to 100 mm, evenly on a log axis.
 CURVE_MM = np.round(np.logspace(-1, 2, 61), 4)
 #: The on-map sets as the suite names them.
@@ -42,9 +43,27 @@ def within(rows: pd.DataFrame, mm: float) -> np.ndarray:
     return rows["located"].astype(bool).to_numpy() & (rows["error_mm"].to_numpy(float) <= mm)
 
 
+def has_yaw_truth(rows: pd.DataFrame) -> bool:
+    """Whether the trials hold each query's true heading in the map (runs before it was recorded do not)."""
+    return "true_yaw" in rows.columns and bool(rows["true_yaw"].notna().any())
+
+
+def yaw_error_deg(rows: pd.DataFrame) -> np.ndarray:
+    """|estimated − true heading in the map| of each row, degrees in [0, 180]."""
+    turn = rows["est_yaw"].to_numpy(float) - rows["true_yaw"].to_numpy(float)
+    return np.degrees(np.abs(np.angle(np.exp(1j * turn))))
+
+
 def threshold_row(rows: pd.DataFrame) -> dict:
-    """% of on-map ``rows`` within each of :data:`THRESHOLDS_MM`."""
-    return {f"{mm:g} mm": pct(within(rows, mm)) for mm in THRESHOLDS_MM}
+    """% of on-map ``rows`` within each of :data:`THRESHOLDS_MM` and, where the trials hold the true
+    heading, within the largest of them and each of :data:`THRESHOLDS_DEG` together (a right place
+    with a wrong heading is not a right pose; a declined query is within nothing)."""
+    out = {f"{mm:g} mm": pct(within(rows, mm)) for mm in THRESHOLDS_MM}
+    if has_yaw_truth(rows):
+        placed = within(rows, max(THRESHOLDS_MM))
+        out |= {f"{max(THRESHOLDS_MM):g} mm and {deg:g}°": pct(placed & (yaw_error_deg(rows) <= deg))
+                for deg in THRESHOLDS_DEG}
+    return out
 
 
 def error_curve(floor: Floor) -> list[dict]:

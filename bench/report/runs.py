@@ -50,6 +50,13 @@ class Floor:
             self._trials = pd.read_csv(path, keep_default_na=True)
         return self._trials
 
+    @property
+    def maps(self) -> pd.DataFrame | None:
+        """``maps.csv`` (each method's map: build time by stage, size in memory), None for a run
+        written before it was recorded."""
+        path = self.folder / "maps.csv"
+        return pd.read_csv(path) if path.exists() else None
+
     def cell(self, method: str, crop: str) -> pd.DataFrame:
         """The trials of one method at one crop (grouped once: a page asks for each cell many times)."""
         if self._cells is None:
