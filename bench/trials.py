@@ -28,25 +28,27 @@ COLUMNS = ["dataset", "method", "set", "crop", "part", "split", "query",
            "true_x_px", "true_y_px", "est_x_px", "est_y_px", "est_yaw", "true_yaw", "error_px", "error_mm",
            "true_x_m", "true_y_m", "est_x_m", "est_y_m", "floor_error_mm",
            "score", "confidence", "chance", "located", "verdict", "candidates", "candidate_error_mm",
-           "search_right", "correct", "truth_in_candidates", "copy", "copy_ncc", "locate_ms", "build_s"]
+           "search_right", "correct", "truth_in_candidates", "copy", "copy_ncc", "locate_ms", "decide_ms", "build_s"]
 JUDGED = ("search_right", "correct", "truth_in_candidates", "copy", "copy_ncc")
 RAW_COLUMNS = [c for c in COLUMNS if c not in JUDGED]
 # Columns a trials file written before verdicts were stored lacks; read_table fills them in.
 LATER_COLUMNS = ("chance", "verdict", "candidates", "candidate_error_mm")
-# Written later still: a file without it reads it as unknown (NaN).
-TRUE_YAW = "true_yaw"
+# Written later still, each after the column named: a file without them reads them as unknown (NaN).
+NEWER_COLUMNS = {"true_yaw": "est_yaw", "decide_ms": "locate_ms"}
 ESTIMATE_FIELDS = ["index", "est_x_px", "est_y_px", "est_yaw", "score", "confidence", "chance", "verdict",
-                   "candidates", "places", "locate_ms"]
+                   "candidates", "places", "decide_ms", "locate_ms"]
 LOCATED = "located"
 FLOAT_FORMAT = "%.6g"
 
 
-def estimate_row(index: int, est, locate_ms: float) -> tuple:
+def estimate_row(index: int, est, locate_ms: float, decide_ms: float = math.nan) -> tuple:
     """The row :func:`trial_table` reads from one ``Estimate``: its best place whatever the verdict,
-    how many candidates it names (the best place alone when it lists none) and their map-pixel places."""
+    how many candidates it names (the best place alone when it lists none) and their map-pixel places;
+    ``decide_ms`` is the part of ``locate_ms`` its located decision took (:mod:`methods.core.stopwatch`)."""
     places = ((float(est.x_px), float(est.y_px)),) + tuple((float(c.x_px), float(c.y_px)) for c in est.candidates)
     return (index, float(est.x_px), float(est.y_px), float(est.yaw), float(est.score), float(est.confidence),
-            float(est.chance), str(est.verdict), max(len(est.candidates), 1), places, float(locate_ms))
+            float(est.chance), str(est.verdict), max(len(est.candidates), 1), places, float(decide_ms),
+            float(locate_ms))
 
 
 #: The verdict of a trial whose locate raised or answered a place or score that is not a number.
@@ -56,7 +58,7 @@ ERROR = "error"
 def error_row(index: int, locate_ms: float) -> tuple:
     """The :func:`estimate_row` of a trial the method failed on: no place, not located, verdict ``error``."""
     nan = math.nan
-    return (index, nan, nan, nan, nan, nan, nan, ERROR, 1, (), float(locate_ms))
+    return (index, nan, nan, nan, nan, nan, nan, ERROR, 1, (), nan, float(locate_ms))
 
 
 def _nearest_candidate_px(places: pd.Series, truth_px: np.ndarray) -> np.ndarray:
@@ -135,7 +137,8 @@ def trial_table(trials: tuple[Trial, ...], estimates: list[tuple], *, dataset: s
         "chance": est["chance"].to_numpy(float), "located": verdict == LOCATED, "verdict": verdict,
         "candidates": est["candidates"].to_numpy(int),
         "candidate_error_mm": _nearest_candidate_px(est["places"], true_px) * gmap.mm_per_px,
-        "locate_ms": est["locate_ms"].to_numpy(float), "build_s": float(build_s),
+        "locate_ms": est["locate_ms"].to_numpy(float), "decide_ms": est["decide_ms"].to_numpy(float),
+        "build_s": float(build_s),
     })
     return table[RAW_COLUMNS]
 
@@ -201,8 +204,9 @@ def read_table(path: Path) -> pd.DataFrame:
         raise UserError(f"{path}: not a readable trials table ({exc}); rerun with --force") from exc
     if {"located", "error_mm"} <= set(table.columns):
         table["located"] = table["located"].astype(bool)
-        if TRUE_YAW not in table.columns and "est_yaw" in table.columns:
-            table.insert(table.columns.get_loc("est_yaw") + 1, TRUE_YAW, np.nan)
+        for column, after in NEWER_COLUMNS.items():
+            if column not in table.columns and after in table.columns:
+                table.insert(table.columns.get_loc(after) + 1, column, np.nan)
         table = migrate(table)
     missing = [c for c in RAW_COLUMNS if c not in table.columns]
     if missing:

@@ -16,6 +16,7 @@ import os
 import time
 
 from groundmap.datasets.errors import UserError
+from groundmap.methods.core.stopwatch import decision_seconds
 from groundmap.methods.map import GroundMap
 
 from .matrix import MethodSpec, RunGroup, Trial
@@ -113,7 +114,8 @@ def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial]
 
     A row is :func:`bench.trials.estimate_row` of the estimate (its best
     place whatever the verdict), or :func:`bench.trials.error_row` when the
-    locate failed; ``locate_ms`` times ``Method.locate`` alone.
+    locate failed; ``locate_ms`` times ``Method.locate`` alone, ``decide_ms`` the part of it
+    the located decision took (:mod:`methods.core.stopwatch`; 0 for a method that times none).
     """
     _limit_threads(threads)
     method = _method(group.method)
@@ -129,10 +131,11 @@ def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial]
 def _trial_row(method, gmap: GroundMap, image, index: int) -> tuple:
     """One trial's row; a locate that raises, or answers a place or score that is not a number, is that
     trial's error (:func:`bench.trials.error_row`): a plugin's bug never stops the run."""
-    start = time.perf_counter()
+    decided, start = decision_seconds(), time.perf_counter()
     try:
         est = method.locate(gmap, image)
-        row = estimate_row(index, est, (time.perf_counter() - start) * 1000.0)
+        row = estimate_row(index, est, (time.perf_counter() - start) * 1000.0,
+                           (decision_seconds() - decided) * 1000.0)
     except Exception:
         return error_row(index, (time.perf_counter() - start) * 1000.0)
     return row if all(map(math.isfinite, row[1:5])) else error_row(index, row[-1])

@@ -50,3 +50,33 @@ def test_the_true_heading_is_the_query_s_turn_in_the_map_and_unknown_off_it(run)
     # the tiny survey and its queries are all square to the floor, and so is the mosaic
     np.testing.assert_allclose(trials.loc[on, "true_yaw"], 0.0, atol=1e-9)
     assert trials.loc[~on, "true_yaw"].isna().all()
+
+
+def test_a_locate_s_decision_is_timed_apart_from_its_search(tmp_path, monkeypatch):
+    import time
+
+    from example_plugin import MeanMosaicNCC
+
+    from groundmap.methods import register
+    from groundmap.methods.core.stopwatch import deciding
+
+    use_plugin(monkeypatch, tmp_path)
+
+    class Deciding(MeanMosaicNCC):     # a planted 30 ms decision after its search
+        name = "example_deciding"
+
+        def locate(self, gmap, image, **kw):
+            est = super().locate(gmap, image, **kw)
+            with deciding():
+                time.sleep(0.03)
+            return est
+
+    register(Deciding)
+    paths = make_dataset(tmp_path / "data")
+    out = tmp_path / "out"
+    assert groundmap(["bench", *dataset_args(paths), *TINY_ARGS, "--methods", "example_deciding,example_mean",
+                      "--workers", "1", "--out", str(out), "--quiet"]) == 0
+    trials = pd.read_csv(out / "trials.csv")
+    planted = trials[trials["method"] == "example_deciding"]
+    assert (planted["decide_ms"] >= 30).all() and (planted["decide_ms"] <= planted["locate_ms"]).all()
+    assert (trials.loc[trials["method"] == "example_mean", "decide_ms"] == 0).all()   # it times no decision

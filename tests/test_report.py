@@ -58,6 +58,10 @@ def test_the_threshold_table_recovers_planted_errors(planted):
         assert row["within 10 mm and 3° %"] == row["within 10 mm %"]
     page = (root / "site" / "floor-run-default.html").read_text()
     assert "within 1° and 3°" not in page            # recorded, so no 'not recorded' note
+    index = json.loads((root / "site" / "data" / "index.json").read_text())["plots"]["error-curves"]["curve"]
+    at = {(r["method"], r["mm"]): r["pct"] for r in index if r["floor"] == "run-default"}
+    headline = next(r for r in gray if r["crop"] == "200x300")        # the index shows a bench at its first crop
+    assert at[("gray9", 1.0)] == float(headline["within 1 mm %"]) and at[("gray9", 10.0)] == 100.0
 
 
 def test_every_page_kind_is_written_with_its_tables_as_csv_and_latex(planted):
@@ -93,6 +97,19 @@ def test_a_folder_that_is_no_run_is_one_line_and_exit_2(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "not a run folder" in err and "Traceback" not in err
     assert main(["report", str(tmp_path / "missing"), "--out", str(tmp_path / "site")]) == 2
     assert "no such run folder" in capsys.readouterr().err
+
+
+def test_a_site_written_again_keeps_no_page_of_a_floor_the_runs_no_longer_hold(planted, tmp_path):
+    root, _ = planted
+    site = tmp_path / "site"
+    build_site([root / "run"], site)
+    for stale in ("floor-run-gone.html", "tables/floor-run-gone-thresholds.csv", "data/floor-run-gone.json"):
+        (site / stale).write_text("from an older run")
+    (site / "notes.txt").write_text("the user's own")
+    build_site([root / "run"], site)
+    assert not any((site / stale).exists() for stale in ("floor-run-gone.html", "tables/floor-run-gone-"
+                                                         "thresholds.csv", "data/floor-run-gone.json"))
+    assert (site / "notes.txt").exists() and (site / "floor-run-default.html").exists()
 
 
 def test_latex_escapes_its_special_characters():

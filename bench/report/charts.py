@@ -46,15 +46,16 @@ def heatmap(rows: list[dict]) -> dict:
     return _spec(chart + text, {"cells": rows}, height=max(120, 26 * len({r["floor"] for r in rows})))
 
 
-def error_curve(rows: list[dict], crops: list[str]) -> dict:
-    """Share of queries within e mm against e (0.1–100 mm, log axis), a line per method; menu: crop."""
-    picked, crop = _picked_methods(), _menu("crop", crops)
+def error_curve(rows: list[dict], crops: list[str], field: str = "crop") -> dict:
+    """Share of queries within e mm against e (0.1–100 mm, log axis), a line per method; menu: the
+    rows' ``field`` (the crop on a floor's page, the floor on the index), among ``crops``."""
+    picked, crop = _picked_methods(), _menu(field, crops)
     chart = alt.Chart(_named("curve")).mark_line(interpolate="step-after").encode(
         x=alt.X("mm:Q", scale=alt.Scale(type="log", domain=[0.1, 100]), title="error e (mm, log)"),
         y=alt.Y("pct:Q", scale=alt.Scale(domain=[0, 100]), title="% of on-map queries located within e"),
         color=alt.Color("method:N", sort=None), opacity=alt.condition(picked, alt.value(1), alt.value(0.12)),
-        tooltip=["method:N", "crop:N", alt.Tooltip("mm:Q", title="e mm"), alt.Tooltip("pct:Q", title="% within")],
-    ).add_params(picked, crop).transform_filter(alt.datum.crop == crop)
+        tooltip=["method:N", f"{field}:N", alt.Tooltip("mm:Q", title="e mm"), alt.Tooltip("pct:Q", title="% within")],
+    ).add_params(picked, crop).transform_filter(alt.datum[field] == crop)
     return _spec(chart, {"curve": rows})
 
 

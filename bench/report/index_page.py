@@ -9,7 +9,7 @@ crop when it has it (else its first crop).
 from __future__ import annotations
 
 from ..outcomes import OUTCOME_HEADERS, OUTCOMES
-from . import charts
+from . import charts, metrics
 from .floor_page import headline_crop
 from .html import esc
 from .pages import Page, floor_page, method_page, tracking_page
@@ -93,6 +93,12 @@ def build(benches: list[BenchRun], trackings: list[TrackingRun], methods: list[s
         page.table(grid)
         page.plot("floors-methods", charts.heatmap(heat), "Located right % (click a cell for its floor)")
         page.table(split)
+        curves = [dict(row, floor=floor.key) for run in benches for floor in run.floors
+                  for row in metrics.error_curve(floor, [headline_crop(floor, crop)])]
+        page.plot("error-curves", charts.error_curve(curves, [f.key for r in benches for f in r.floors], "floor"),
+                  "Cumulative error on each floor: % of on-map queries located within e mm",
+                  "Pick the floor from the menu (each at the crop of the table above); click a method in the "
+                  "legend to pick it (shift-click: several).")
         for run in suites:
             fair = _fair_table(run)
             if fair:

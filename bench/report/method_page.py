@@ -4,7 +4,8 @@ The configuration (the registered method or preset and every option) is the
 run's own record (``provenance.config.methods``); a run that did not record
 it says so. Build time by stage and the map's size in memory are the run's
 ``maps.csv`` (:mod:`bench.map_costs`); locate time the median and 95th
-percentile of one locate call (a locate is timed whole, not by stage).
+percentile of one locate call, and the medians of its search and its located decision
+(``decide_ms`` of the trials).
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ def _floor_rows(run: BenchRun, label: str) -> tuple[list, list[dict]]:
                 continue
             cost = metrics.cost(floor.cell(label, c))
             rows.append([run.name, Cell(floor.name, href), c, d["queries"], d["search_right"], d["located_right"],
-                         d["false"], d["declined"], cost["build_s"], cost["locate_ms_median"], cost["locate_ms_p95"]])
+                         d["false"], d["declined"], cost["build_s"], cost["locate_ms_median"], cost["locate_ms_p95"],
+                         cost["search_ms_median"], cost["decide_ms_median"]])
             bars.append({"floor": floor.key, "crop": c, "correct": d["located_right"], "href": href})
     return rows, bars
 
@@ -79,9 +81,11 @@ def build(benches: list[BenchRun], label: str, preferred_crop: str | None) -> Pa
             page.table(table)
     table = Table("floors", "Every floor: search and decision, and cost",
                   ["run", "floor", "crop", "queries", "search right %", "located right %", "false %", "declined %",
-                   "build s", "ms/locate median", "ms/locate p95"],
-                  note="On-map queries, full crops. build s: the whole map build (the run times no stages apart); "
-                       "ms/locate: one locate call. Timings are from whatever else the machine was doing then.")
+                   "build s", "ms/locate median", "ms/locate p95", "search ms median", "decision ms median"],
+                  note="On-map queries, full crops. build s: the whole map build (its stages below); ms/locate: "
+                       "one locate call, split into its search and its located decision (the evidence read off "
+                       "the search's surface, rivals re-read, the located rule; a dash for a run that did not "
+                       "time them). Timings are from whatever else the machine was doing then.")
     bars = []
     for run in mine:
         rows, more = _floor_rows(run, label)
@@ -95,8 +99,8 @@ def build(benches: list[BenchRun], label: str, preferred_crop: str | None) -> Pa
     stages = Table("stages", "The map's build time by stage, and its size in memory",
                    ["run", "floor", *STAGES.values()],
                    note="From the map's own record (the run's maps.csv). A stage the method does not have is a "
-                        "dash. In memory: the feature and gray mosaics and the map's extra arrays. A locate is "
-                        "timed whole (above), not by stage.")
+                        "dash. In memory: the feature and gray mosaics and the map's extra arrays. A locate's "
+                        "stages, search and decision, are in the table above.")
     for run in mine:
         rows = _stage_rows(run, label)
         if rows is None:

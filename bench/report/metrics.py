@@ -66,11 +66,12 @@ def threshold_row(rows: pd.DataFrame) -> dict:
     return out
 
 
-def error_curve(floor: Floor) -> list[dict]:
-    """The cumulative error curve of every method and crop: ``{method, crop, mm, pct}`` rows."""
+def error_curve(floor: Floor, crops: list[str] | None = None) -> list[dict]:
+    """The cumulative error curve of every method and crop (or of ``crops``): ``{method, crop, mm, pct}``
+    rows."""
     out = []
     for method in floor.methods:
-        for crop in floor.crops:
+        for crop in crops or floor.crops:
             mine = on_map(floor.cell(method, crop))
             if len(mine):
                 out += [{"method": method, "crop": crop, "mm": float(mm), "pct": pct(within(mine, mm))}
@@ -122,10 +123,18 @@ def cell_outcomes(rows: pd.DataFrame) -> dict | None:
     return outcomes(rows) if len(rows) else None
 
 
+def _median(values: pd.Series) -> float | None:
+    values = values.dropna()
+    return round(float(values.median()), 3) if len(values) else None
+
+
 def cost(rows: pd.DataFrame) -> dict:
-    """Locate ms (median, p95) of one cell's on-map queries and its map's build seconds."""
-    ms = on_map(rows)["locate_ms"].dropna()
-    build = rows["build_s"].dropna()
-    return {"locate_ms_median": round(float(ms.median()), 3) if len(ms) else None,
+    """Locate ms (median, p95) of one cell's on-map queries, the medians of its two stages (search and
+    the located decision; None for a run that did not time them) and its map's build seconds."""
+    mine = on_map(rows)
+    ms = mine["locate_ms"].dropna()
+    decide = mine["decide_ms"] if "decide_ms" in mine.columns else pd.Series(dtype=float)
+    return {"locate_ms_median": _median(ms),
             "locate_ms_p95": round(float(ms.quantile(0.95)), 3) if len(ms) else None,
-            "build_s": round(float(build.median()), 3) if len(build) else None}
+            "search_ms_median": _median(mine["locate_ms"] - decide) if len(decide) else None,
+            "decide_ms_median": _median(decide), "build_s": _median(rows["build_s"])}

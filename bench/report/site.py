@@ -15,6 +15,11 @@ from .pages import write_page
 from .runs import BenchRun, TrackingRun, load_runs
 
 
+#: What a site writes besides its assets (removed before a site is written again).
+SITE_FILES = ("index.html", "floor-*.html", "method-*.html", "tracking-*.html", "tables/*.csv", "tables/*.tex",
+              "data/*.json")
+
+
 def build_site(folders: list[Path], out: Path, progress=None) -> list[Path]:
     """Write the site of the run ``folders`` into ``out``; return the pages written.
 
@@ -23,7 +28,9 @@ def build_site(folders: list[Path], out: Path, progress=None) -> list[Path]:
     folders : list of Path
         Run folders (see :func:`bench.report.runs.load_run`).
     out : Path
-        The site's folder (made if missing; its pages are replaced).
+        The site's folder (made if missing). The pages, tables and data files of a site
+        written there before are removed first, so a floor or drive the runs no longer hold
+        leaves no page behind; other files are left alone.
     progress : callable, optional
         Called with a line per page, for a long site.
     """
@@ -34,6 +41,8 @@ def build_site(folders: list[Path], out: Path, progress=None) -> list[Path]:
     suites = [r for r in benches if r.kind == "suite"]
     crop = suites[0].summary["crop"] if suites else None
     out.mkdir(parents=True, exist_ok=True)
+    for old in [p for pattern in SITE_FILES for p in out.glob(pattern)]:
+        old.unlink()
     write_assets(out)
     pages = [index_page.build(benches, trackings, methods)]
     pages += [floor_page.build(run, floor, out, crop) for run in benches for floor in run.floors]
