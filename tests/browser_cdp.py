@@ -81,8 +81,10 @@ class Browser:
             if events is not None and "method" in reply:
                 events.append(reply)
 
-    async def visit(self, page: Path, *, screenshot: Path | None = None, timeout_s: float = 60) -> dict:
-        """Load ``page`` in a new tab; return ``{"errors", "links", "images", "plots"}``."""
+    async def visit(self, page: Path, *, screenshot: Path | None = None, script: str | None = None,
+                    timeout_s: float = 60) -> dict:
+        """Load ``page`` in a new tab; return ``{"errors", "links", "images", "plots"}`` and, with
+        ``script`` (a JavaScript expression run once the page is drawn), its value as ``"script"``."""
         events = []
         target = (await self.call("Target.createTarget", {"url": "about:blank"}))["targetId"]
         session = (await self.call("Target.attachToTarget", {"targetId": target, "flatten": True}))["sessionId"]
@@ -98,13 +100,17 @@ class Browser:
             await asyncio.sleep(0.25)
         await asyncio.sleep(0.5)   # a last redraw, and any late error
         probe = await self.call("Runtime.evaluate", {"expression": PROBE, "returnByValue": True}, session, events)
+        ran = None
+        if script is not None:
+            ran = (await self.call("Runtime.evaluate", {"expression": script, "returnByValue": True}, session,
+                                   events))["result"].get("value")
         if screenshot is not None:
             shot = await self.call("Page.captureScreenshot", {"format": "png"}, session, events)
             import base64
 
             screenshot.write_bytes(base64.b64decode(shot["data"]))
         await self.call("Target.closeTarget", {"targetId": target}, events=events)
-        return {"errors": page_errors(events), **json.loads(probe["result"]["value"])}
+        return {"errors": page_errors(events), "script": ran, **json.loads(probe["result"]["value"])}
 
 
 def page_errors(events: list[dict]) -> list[str]:
@@ -122,10 +128,13 @@ def page_errors(events: list[dict]) -> list[str]:
     return errors
 
 
-def visit_pages(pages: list[Path], screenshot: Path | None = None) -> dict[Path, dict]:
-    """Visit each page in one browser (the first one's screenshot to ``screenshot``)."""
+def visit_pages(pages: list[Path], screenshot: Path | None = None,
+                scripts: dict[Path, str] | None = None) -> dict[Path, dict]:
+    """Visit each page in one browser (the first one's screenshot to ``screenshot``; ``scripts``: a
+    JavaScript expression to run on a page once it is drawn)."""
     async def run():
         async with Browser() as browser:
-            return {page: await browser.visit(page, screenshot=screenshot if k == 0 else None)
+            return {page: await browser.visit(page, screenshot=screenshot if k == 0 else None,
+                                              script=(scripts or {}).get(page))
                     for k, page in enumerate(pages)}
     return asyncio.run(run())

@@ -18,6 +18,15 @@ from report_support import RESULTS
 from groundmap.bench.report.chromium import find_chromium
 
 SITE = RESULTS / "site"
+#: Clicks a column's header of the index's floors x methods table twice; the column's sort keys after each.
+SORT = """(() => {
+  const table = document.getElementById('floors-methods');
+  const heads = Array.from(table.tHead.rows[0].cells);
+  const keys = column => Array.from(table.tBodies[0].rows, row => row.cells[column].dataset.sort);
+  const order = name => { const k = heads.findIndex(h => h.textContent === name); heads[k].click();
+                          const up = keys(k); heads[k].click(); return [up, keys(k)]; };
+  return JSON.stringify({method: order('i20_ratio_global'), floor: order('floor')});
+})()"""
 PAGES = ["index.html", "floor-default-default.html", "floor-suite-laminate.html", "method-i20_ratio_global.html",
          "tracking-tracking-asphalt.html"]
 
@@ -31,7 +40,7 @@ def visited(tmp_path_factory):
     from browser_cdp import visit_pages
 
     shot = tmp_path_factory.mktemp("browser") / "index.png"
-    return visit_pages([SITE / p for p in PAGES], screenshot=shot), shot
+    return visit_pages([SITE / p for p in PAGES], screenshot=shot, scripts={SITE / "index.html": SORT}), shot
 
 
 def _target(link: str) -> tuple[Path, str]:
@@ -68,6 +77,18 @@ def test_every_link_and_picture_resolves(visited, name):
         if fragment and path.suffix == ".html":
             assert f'id="{fragment}"' in path.read_text(), f"{name}: {link} has no #{fragment}"
     assert all(image["ok"] for image in seen["images"]), [i["src"] for i in seen["images"] if not i["ok"]]
+
+
+def test_a_click_on_a_header_sorts_the_index_by_that_column_and_again_the_other_way(visited):
+    import json
+
+    sorted_by = json.loads(visited[0][SITE / "index.html"]["script"])
+    up, down = sorted_by["method"]
+    numbers = [float(v) for v in up if v]
+    assert len(numbers) >= 2 and numbers == sorted(numbers) and len(set(numbers)) > 1
+    assert [float(v) for v in down if v] == sorted(numbers, reverse=True)
+    up, down = sorted_by["floor"]
+    assert up == sorted(up) and down == sorted(up, reverse=True)
 
 
 def test_the_screenshot_of_the_index_is_a_picture_of_the_page(visited):
