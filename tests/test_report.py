@@ -33,6 +33,7 @@ def planted(tmp_path_factory):
     trials["true_yaw"] = np.where(trials["set"] != "offmap", 0.0, np.nan)
     trials.loc[gray, "true_yaw"] = np.resize([3.14, 0.2, -1.0], int(gray.sum()))
     trials.loc[gray, "est_yaw"] = np.angle(np.exp(1j * (trials.loc[gray, "true_yaw"] + turned)))
+    trials["decide_ms"] = 0.25 * trials["locate_ms"]          # a planted quarter of each locate decides
     trials.to_csv(root / "run" / "trials.csv", index=False)
     build_site([root / "run"], root / "site")
     return root, trials
@@ -62,6 +63,16 @@ def test_the_threshold_table_recovers_planted_errors(planted):
     at = {(r["method"], r["mm"]): r["pct"] for r in index if r["floor"] == "run-default"}
     headline = next(r for r in gray if r["crop"] == "200x300")        # the index shows a bench at its first crop
     assert at[("gray9", 1.0)] == float(headline["within 1 mm %"]) and at[("gray9", 10.0)] == 100.0
+
+
+def test_the_method_page_splits_each_locate_into_its_search_and_its_decision(planted):
+    root, trials = planted
+    rows = as_dicts(page_tables(root / "site" / "method-gray9.html")["floors"])
+    on = trials[(trials["method"] == "gray9") & (trials["set"] != "offmap") & (trials["part"] == "full")]
+    for row in rows:
+        cell = on[on["crop"] == row["crop"]]
+        assert float(row["decision ms median"]) == pytest.approx(0.25 * cell["locate_ms"].median(), abs=1e-3)
+        assert float(row["search ms median"]) == pytest.approx(0.75 * cell["locate_ms"].median(), abs=1e-3)
 
 
 def test_every_page_kind_is_written_with_its_tables_as_csv_and_latex(planted):
