@@ -385,3 +385,28 @@ def test_the_last_place_of_an_ambiguous_answer_is_anchored_only_while_it_matches
                                      family=10, last_confirmed=19)]
     tracker._anchor_survivors()
     assert tracker.hypotheses[0].anchored is anchored
+
+
+def test_a_copy_laid_the_other_way_round_is_not_taken_for_the_place():
+    """A print repeated half a turn round (a laminate board laid the other way): the robot on the
+    original, heading half a turn from the map's axes. The first search, at the map's heading, sees
+    only the turned copy, which it calls located; the same view half a turn away stands out at the true
+    place, so both are kept, neither trusted, until driving off the print refutes the copy."""
+    source, copy = (95.5, 120.5), (215.5, 120.5)
+    floor = PlantedFloor(seed=5)
+    (x0, y0), (x1, y1), (hx, hy) = map(int, source), map(int, copy), COPY_HALF
+    floor.texture[y1 - hy:y1 + hy, x1 - hx:x1 + hx] = floor.texture[y0 - hy:y0 + hy, x0 - hx:x0 + hx][::-1, ::-1]
+    floor.survey = Session([Frame(f.index, f.stamp_ns, floor.cut(_centre(floor, f.pose)), f.pose)
+                            for f in floor.survey.frames], floor.MM_PER_PX, "survey", floor.survey.meta)
+    method = robust_method()
+    gmap = method.build_map(floor.survey)
+    centres = [(source[0], source[1] + 2 * k) for k in range(30)]
+    frames = [Frame(f.index, f.stamp_ns, np.ascontiguousarray(f.image[::-1, ::-1]), replace(f.pose, yaw=math.pi))
+              for f in floor.path(centres)]
+    tracker = HypothesisTracker(method, gmap, motion=OdometryMotion([(f.stamp_ns, f.pose) for f in frames]))
+    summary = run_track(frames, tracker, progress=False)
+    errors = errors_px(floor, gmap, summary, centres)
+    confident = np.array([s.confident for s in summary.steps])
+    assert summary.steps[0].estimate.verdict == "ambiguous" and len(summary.steps[0].hypotheses) == 2
+    assert not confident[errors > 1.0].any()
+    assert confident[-5:].all() and (errors[-5:] < 1.0).all()

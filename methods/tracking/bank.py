@@ -282,6 +282,8 @@ class HypothesisTracker:
                 self._sweep = 0 if (k + 2) // 2 * YAW_STEP > math.pi else k + 1
             start = time.perf_counter()
             found = self.method.locate(self.gmap, crops.get(yaw), candidates=self.candidates)
+            if found.verdict == "located":
+                found = self._half_turned(crops, yaw, found)
             took = time.perf_counter() - start
             spent += took
             self.budget.spend(took)
@@ -290,6 +292,33 @@ class HypothesisTracker:
         if born and sweep:
             self._sweep = 0
         return born, answers, spent
+
+    def _half_turned(self, crops: "TurnedCrops", yaw: float, found: Estimate) -> Estimate:
+        """A located answer at ``yaw``, held against the same view searched half a turn away.
+
+        A floor of prints (laminate boards, tiles) holds copies laid the other way round: searched at a
+        heading half a turn from the robot's, the view matches such a copy as well as its own place at
+        the right heading, and its own place not at all, so the search calls the copy located. When the
+        view turned by π stands out too, elsewhere, scoring like the answer (:data:`CONFIRM_RATIO` of
+        it), both headings' places are the answer: ambiguous (driving tells them apart,
+        :meth:`_anchor_survivors`).
+        """
+        turned = self.method.locate(self.gmap, crops.get(yaw + math.pi), candidates=self.candidates)
+        if turned.verdict == "located":
+            others = [Candidate(turned.x_px, turned.y_px, turned.yaw, turned.score, True, turned.chance)]
+        elif turned.verdict == "ambiguous":
+            others = list(turned.candidates)
+        else:
+            return found
+        others = [Candidate(c.x_px, c.y_px, c.yaw + math.pi, c.score, True, c.chance) for c in others
+                  if math.hypot(c.x_px - found.x_px, c.y_px - found.y_px) > MERGE_PX
+                  and c.score >= CONFIRM_RATIO * found.score]   # a copy explains the view as well
+        if not others:
+            return found
+        first = Candidate(found.x_px, found.y_px, found.yaw, found.score, True, found.chance)
+        return Estimate(found.x_px, found.y_px, found.yaw, found.score, found.confidence, verdict="ambiguous",
+                        reason=f"{found.reason}; half a turn away the view stands out too, elsewhere",
+                        chance=found.chance, candidates=(first, *others))
 
     def _born(self, found: Estimate, yaw: float) -> list[Hypothesis]:
         """The hypotheses a global answer gives: its place when located (anchored), the places that
