@@ -7,15 +7,20 @@ The server is the ``foxglove-sdk`` package's (its subprotocol is
 schema, ``cdr`` encoding) carrying the very bytes that go into the track
 MCAP, so a live run and the file played back afterwards look the same.
 
-The last message of every channel is kept and sent again when a client
-subscribes to it: a viewer that connects late (or reconnects) gets the map,
-which is sent once, the current pose and the clock at once, as ROS 2's
-``transient_local`` durability would give it. The SDK's Python binding does
-not say which sink a client is (its ``Client`` carries only a client id), so
-a message cannot be addressed to one client: the last message is sent again
-only while the new subscriber is the channel's only one (nobody else sees it
-twice); a viewer that joins a channel others already watch gets its next
-message.
+Every channel a run will use is advertised before the server accepts a
+client (a viewer that subscribes to a channel not yet advertised gets
+``Unknown channel ID``). The last message of every channel is kept and sent
+again when a client subscribes to it: a viewer that connects late (or
+reconnects, or connected before the run began) gets the map, ``/tf_static``,
+the current pose and the clock at once, as ROS 2's ``transient_local``
+durability would give it. The SDK's Python binding does not say which sink
+a client is (its ``Client`` carries only a client id), so a message cannot
+be addressed to one client: a latched channel's last message (the map, the
+grid, ``/tf_static``) is sent again on every subscription (the others see it
+twice, which changes nothing), any other channel's only while the new
+subscriber is its only one. The server speaks only the ``foxglove.sdk.v1``
+subprotocol: a client asking for the older ``foxglove.websocket.v1`` is
+refused (HTTP 400) by the SDK.
 """
 
 from __future__ import annotations
@@ -47,6 +52,9 @@ class LiveView:
         TCP port; 0 picks a free one (see :attr:`port`).
     name : str
         Server name shown by Foxglove.
+    channels : iterable of (str, str, bool)
+        ``(topic, type_name, latched)`` of every channel the run will use, advertised before the server
+        accepts a client (e.g. :data:`methods.tracking.writer.CHANNELS`).
 
     Raises
     ------
@@ -54,7 +62,8 @@ class LiveView:
         The port cannot be bound (in use, or not allowed).
     """
 
-    def __init__(self, *, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "groundmap track"):
+    def __init__(self, *, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, name: str = "groundmap track",
+                 channels=()):
         import foxglove
         from foxglove.websocket import Capability
 
@@ -65,6 +74,11 @@ class LiveView:
         self._subscribers: dict[int, set[int]] = {}             # channel id -> client ids
         self._time_ns: int | None = None                        # the last time broadcast
         self._lock = threading.Lock()
+        self._latched: set[str] = set()
+        for topic, type_name, latched in channels:
+            self._channel(topic, type_name)
+            if latched:
+                self._latched.add(topic)
         try:
             self._server = foxglove.start_server(name=name, host=host, port=int(port), context=self._context,
                                                  capabilities=[Capability.Time],
@@ -104,18 +118,19 @@ class LiveView:
         self._server.broadcast_time(int(stamp_ns))
 
     def subscribed(self, client_id: int, channel_id: int) -> None:
-        """A client has subscribed to a channel: give it the clock, and the channel's last message
-        when no other client watches the channel (the others have it already)."""
+        """A client has subscribed to a channel: give it the clock, and the channel's last message when
+        the channel is latched or no other client watches it (the others have it already)."""
         with self._lock:
             watchers = self._subscribers.setdefault(channel_id, set())
             watchers.add(client_id)
             alone = watchers == {client_id}
             latest = self._latest.get(channel_id)
-            channel = next((c for c in self._channels.values() if c.id() == channel_id), None)
+            topic = next((t for t, c in self._channels.items() if c.id() == channel_id), None)
+            channel = self._channels.get(topic)
             time_ns = self._time_ns
         if time_ns is not None:
             self._server.broadcast_time(time_ns)   # the same time again changes no one's clock
-        if alone and latest is not None and channel is not None:
+        if (alone or topic in self._latched) and latest is not None and channel is not None:
             channel.log(latest[0], log_time=latest[1])
 
     def watchers(self, topic: str) -> int:

@@ -7,7 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from groundmap.datasets.cli_args import SESSION_HELP, count, fraction, non_negative, non_negative_int, port, positive
+from groundmap.datasets.cli_args import (SESSION_HELP, add_frame_options, count, fraction, non_negative,
+                                         non_negative_int, port, positive)
 from groundmap.datasets.errors import UserError, cut_short
 from groundmap.datasets.outputs import check_output, same_file
 from groundmap.datasets.session import Frame
@@ -21,8 +22,8 @@ def register(subparsers) -> None:
     """Add the ``track`` sub-command."""
     from groundmap.methods.tracking.tracker import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
                                                     DEFAULT_WIDE_RADIUS_PX)
-    from groundmap.methods.tracking.writer import (ANNOTATIONS_TOPIC, HYPOTHESES_TOPIC, MAP_TOPIC, POSE_COV_TOPIC,
-                                                   POSE_PX_TOPIC, POSE_TOPIC)
+    from groundmap.methods.tracking.writer import (ANNOTATIONS_TOPIC, CAMERA_POSE_TOPIC, GRID_TOPIC, HYPOTHESES_TOPIC,
+                                                   MAP_TOPIC, POSE_COV_TOPIC, POSE_PX_TOPIC, POSE_TOPIC)
 
     from .live_view import DEFAULT_HOST, DEFAULT_PORT
 
@@ -36,13 +37,16 @@ def register(subparsers) -> None:
                     "one that passes the method's located threshold (copies on a repeated floor) until "
                     "driving tells them apart, and reports a pose as confident only when no copy is left. "
                     "--tracker window is the older single-answer tracker (constant-velocity prediction, "
-                    "tracking window, wide window, whole map). Writes --out as frames come: "
-                    f"{POSE_TOPIC} (geometry_msgs/msg/PoseStamped, frame 'floor', metres), {POSE_COV_TOPIC} "
-                    f"(geometry_msgs/msg/PoseWithCovarianceStamped), {HYPOTHESES_TOPIC} "
-                    f"(geometry_msgs/msg/PoseArray), {POSE_PX_TOPIC} (the pose in map pixels, frame 'map'), "
-                    f"{MAP_TOPIC} (the map's gray mosaic, once) and {ANNOTATIONS_TOPIC} "
-                    "(foxglove_msgs/msg/ImageAnnotations over the map), stamped like the input frames; "
-                    "--live-view serves the same messages over the Foxglove WebSocket protocol.")
+                    "tracking window, wide window, whole map). Writes --out as frames come, as a localizer "
+                    f"publishes (REP 105): {POSE_TOPIC} (geometry_msgs/msg/PoseStamped, base_link in frame "
+                    f"'map', metres, z up), {CAMERA_POSE_TOPIC} (the camera_optical_frame's pose in 'map'), "
+                    f"{POSE_COV_TOPIC} (geometry_msgs/msg/PoseWithCovarianceStamped), {HYPOTHESES_TOPIC} "
+                    "(geometry_msgs/msg/PoseArray), /tf (map -> odom at each confident pose; map -> base_link "
+                    "without odometry), /tf_static (base_link -> camera_optical_frame), "
+                    f"{GRID_TOPIC} (nav_msgs/msg/OccupancyGrid in 'map', latched), {POSE_PX_TOPIC} (the pose "
+                    f"in map pixels, frame 'map_px'), {MAP_TOPIC} (the map's gray mosaic, latched) and "
+                    f"{ANNOTATIONS_TOPIC} (foxglove_msgs/msg/ImageAnnotations over the map), stamped like the "
+                    "input frames; --live-view serves the same messages over the Foxglove WebSocket protocol.")
     t.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `groundmap map build`")
     t.add_argument("--method", default=None,
                    help="method to locate with (default: the one that built the map; another is refused)")
@@ -51,8 +55,9 @@ def register(subparsers) -> None:
                         "camera (camera:0, camera:/dev/video2); Ctrl-C ends a live run and finishes --out")
     t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
     t.add_argument("--tum", type=Path, default=None,
-                   help="also write the reported poses (floor metres) as a TUM trajectory, "
-                        "`timestamp tx ty tz qx qy qz qw` a line, for evo and SLAM evaluation scripts")
+                   help="also write the reported poses (base_link in frame 'map', metres, z up) as a TUM "
+                        "trajectory, `timestamp tx ty tz qx qy qz qw` a line, for evo and SLAM evaluation scripts "
+                        "(`groundmap export --tum` writes a session's truth in the same frame)")
     t.add_argument("--force", action="store_true", help="overwrite --out (and --tum) if it exists")
     t.add_argument("--tracker", choices=(HYPOTHESES, WINDOW), default=HYPOTHESES,
                    help=f"{HYPOTHESES}: odometry and map matches under several hypotheses (default); "
@@ -85,6 +90,7 @@ def register(subparsers) -> None:
                              "on such a session with 2 cores; each takes 1.5-2 s to start, so it pays on long "
                              "sessions only; not for a live camera (default: 0, all in this process)")
     t.add_argument("--image-topic", default=None, help="image topic when the session has several")
+    add_frame_options(t)
     t.add_argument("--pose-topic", default=None,
                    help="pose topic (the truth for the error) when there are several besides the odometry")
     live = t.add_argument_group("live view")
@@ -117,17 +123,19 @@ def _camera_frames(args):
     if not device:
         raise UserError("SESSION camera: needs a device, e.g. camera:0 or camera:/dev/video2")
     camera = CameraSource(parse_device(device), api=args.camera_api, width=args.width, height=args.height)
-    return source_frames(camera), None, camera.description, camera.close, None
+    return source_frames(camera), None, camera.description, camera.close, None, args.camera_extrinsics
 
 
 def _session_frames(args):
-    frames, odometry, described, _ = read_track_source(args.source, image_topic=args.image_topic,
-                                                    pose_topic=args.pose_topic, odometry_topic=args.odometry_topic,
-                                                    use_odometry=not args.no_odometry)
-    return frames, len(frames), described, lambda: None, odometry
+    frames, odometry, described, meta = read_track_source(
+        args.source, image_topic=args.image_topic, pose_topic=args.pose_topic, odometry_topic=args.odometry_topic,
+        use_odometry=not args.no_odometry, camera_extrinsics=args.camera_extrinsics,
+        max_pose_gap_ms=args.max_pose_gap_ms)
+    return frames, len(frames), described, lambda: None, odometry, meta.get("mount")
 
 
-def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic=None, use_odometry=True):
+def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic=None, use_odometry=True,
+                      camera_extrinsics=None, max_pose_gap_ms=None):
     """Frames of a recorded session with their true poses (if any), its odometry and a description.
 
     Parameters
@@ -147,9 +155,11 @@ def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic
         Poses: the truth — ``pose_topic``, the only pose topic besides the
         odometry, or a simulated drive's ``meta["true_poses"]`` — or None.
     odometry : list of (int, Pose) or None
+        As the camera's image-floor poses (:func:`datasets.mcap_io.topic_poses`).
     description : str
     meta : dict
-        The session's ``groundmap`` metadata (a simulated drive's events).
+        The session's ``groundmap`` metadata (a simulated drive's events), and ``mount``: the camera's
+        mount the poses were read with (``camera_extrinsics``, ``/tf_static``'s or the default).
     """
     from groundmap.datasets.cli import plain_warnings
     from groundmap.datasets.mcap_io import load_bag, session_from_bag, topic_poses, warn_about
@@ -165,9 +175,12 @@ def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic
                                 f"({', '.join(others)}); pass --pose-topic to choose the truth")
             truth_topic = others[0] if others else odometry_topic   # no truth: the odometry pairs, then is dropped
         session, report = session_from_bag(bag, image_topic=image_topic, pose_topic=truth_topic,
-                                           require_poses=False)
+                                           require_poses=False, camera_extrinsics=camera_extrinsics,
+                                           max_pose_gap_ms=max_pose_gap_ms)
         warn_about(bag, report)
-        odometry = topic_poses(bag, odometry_topic) if odometry_topic else None
+        odometry, read = (topic_poses(bag, odometry_topic, camera_extrinsics=camera_extrinsics,
+                                      camera_frame=_camera_frame(bag, report.image_topic))
+                          if odometry_topic else (None, report))
     frames = session.frames
     truth = session.meta.get("true_poses")
     if truth is not None and pose_topic is None and len(truth) != len(frames):
@@ -183,9 +196,24 @@ def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic
     if odometry is not None and len(odometry) < 2:
         raise UserError(f"{path}: odometry topic {odometry_topic} holds {len(odometry)} readable pose(s); "
                         "need at least two, or pass --no-odometry")
-    described = f"session {path} ({len(session)} frames" + (f", odometry {odometry_topic})"
-                                                            if odometry_topic else ")")
-    return frames, odometry, described, session.meta
+    mount = read.mount or report.mount or camera_extrinsics
+    described = f"session {path} ({len(session)} frames" + (f", odometry {odometry_topic}" if odometry_topic else "")
+    described += f"; {read.describe_reading()})" if read.pose_topic else ")"
+    return frames, odometry, described, {**session.meta, "mount": mount}
+
+
+def _camera_frame(bag, image_topic: str | None) -> str:
+    """The frame id of the pictures (the camera the mount on ``/tf_static`` leads to)."""
+    from groundmap.datasets.message_decoding import decoder_for
+
+    info = bag.topics.get(image_topic) if image_topic else None
+    first = next((m for m in bag.messages if m.topic == image_topic), None)
+    if info is None or first is None:
+        return ""
+    try:
+        return decoder_for(info.schema_name, info.message_encoding)(first.data).frame_id
+    except ValueError:
+        return ""
 
 
 def _odometry_topic(bag, wanted: str | None) -> str | None:
@@ -220,9 +248,9 @@ def track_command(args) -> int:
     from groundmap.methods.tracking.pool import GlobalSearches
     from groundmap.methods.tracking.run import run_track
     from groundmap.datasets.recorder import written_as_it_comes
-    from groundmap.methods.tracking.writer import TrackWriter
+    from groundmap.methods.tracking.writer import CHANNELS, TrackWriter
 
-    from .live_view import LiveView, paced
+    from .live_view import SUBPROTOCOL, LiveView, paced
 
     camera = args.source.startswith(CAMERA_PREFIX)
     inputs = [args.map_file, *([] if camera else [args.source])]
@@ -242,7 +270,7 @@ def track_command(args) -> int:
         raise UserError(f"--method {args.method}: {args.map_file} was built by {gmap.method!r}; track with "
                         f"--method {gmap.method} or build a {args.method} map")
     method = methods.get(gmap.method, **gmap.config)
-    frames, total, description, close, odometry = _camera_frames(args) if camera else _session_frames(args)
+    frames, total, description, close, odometry, mount = _camera_frames(args) if camera else _session_frames(args)
     tracker = _tracker(args, method, gmap, odometry)
     meta = {"source": description, "map": str(args.map_file), "tracker": args.tracker,
             "odometry": odometry is not None}
@@ -252,18 +280,20 @@ def track_command(args) -> int:
                     predict=not args.no_predict)
     workers = args.workers
     try:
-        with (LiveView(host=args.host, port=args.port) if args.live_view else contextlib.nullcontext()) as view:
+        with (LiveView(host=args.host, port=args.port, channels=CHANNELS) if args.live_view
+              else contextlib.nullcontext()) as view:
             if not args.json:
                 print(f"groundmap: tracking {description} in {args.map_file} ({gmap.method}, {args.tracker} "
                       f"tracker) into {args.out}" + (f", {workers} search workers" if workers else ""),
                       file=sys.stderr)
             if view is not None:
-                print(f"groundmap: live view at {view.url} (Foxglove: Open connection, Foxglove WebSocket)",
+                print(f"groundmap: live view at {view.url} (Foxglove: Open connection, Foxglove WebSocket; "
+                      f"subprotocol {SUBPROTOCOL}, older foxglove.websocket.v1 clients are refused)",
                       file=sys.stderr, flush=True)
                 if not camera:
                     frames = paced(frames, args.playback_speed)
             with written_as_it_comes(args.out, camera) as target, \
-                    TrackWriter(target, gmap, meta=meta, live_view=view) as writer, \
+                    TrackWriter(target, gmap, meta=meta, live_view=view, mount=mount, odometry=odometry) as writer, \
                     (GlobalSearches(method, gmap, workers, map_path=args.map_file) if workers
                      else contextlib.nullcontext()) as searches, plain_warnings():
                 summary = run_track(frames, tracker, writer=writer, total=total, progress=not args.quiet,
@@ -273,7 +303,7 @@ def track_command(args) -> int:
     finally:
         close()
     if args.tum is not None:
-        _write_tum(args, gmap, summary)
+        _write_tum(args, gmap, summary, writer.mount)
     report = {"source": args.source, "map": str(args.map_file), "method": gmap.method, "tracker": args.tracker,
               "odometry": odometry is not None, "out": str(args.out), "poses_written": writer.poses_written,
               "search_workers": workers, **summary.to_dict()}
@@ -298,15 +328,16 @@ def _check_writable(path: Path) -> None:
         path.unlink()
 
 
-def _write_tum(args, gmap, summary) -> None:
-    """The reported poses of the run (located frames, floor metres) as a TUM trajectory."""
+def _write_tum(args, gmap, summary, mount) -> None:
+    """The reported poses of the run (located frames; base_link in ``map``) as a TUM trajectory."""
+    from groundmap.datasets.frames import floor_to_base
     from groundmap.datasets.tum import write_tum
     from groundmap.methods.tracking.writer import floor_pose
 
-    poses = [(stamp, floor_pose(gmap, step.estimate)) for stamp, step in zip(summary.stamps, summary.steps)
-             if step.estimate.located]
+    poses = [(stamp, floor_to_base(floor_pose(gmap, step.estimate), mount))
+             for stamp, step in zip(summary.stamps, summary.steps) if step.estimate.located]
     write_tum(args.tum, poses, comment=f"groundmap track {args.source} in {args.map_file} ({gmap.method}, "
-                                       f"{args.tracker} tracker): reported poses, floor metres")
+                                       f"{args.tracker} tracker): reported poses, base_link in frame map (z up)")
 
 
 def format_track(report: dict) -> str:

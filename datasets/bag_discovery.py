@@ -19,6 +19,8 @@ from .mcap_scan import Damage, McapScan
 from .mcap_writer import METADATA_NAME
 from .message_decoding import kind_of
 
+#: Static transforms (the camera's mount) are kept with the image and pose messages.
+TF_STATIC_TOPIC, TF_SCHEMA = "/tf_static", "tf2_msgs/msg/TFMessage"
 #: The file that makes a folder a rosbag2 bag.
 ROSBAG2_METADATA = "metadata.yaml"
 
@@ -61,7 +63,7 @@ class Bag:
     metadata : dict of str to dict
         Metadata records by name.
     messages : list of RawMessage
-        Messages of the image and pose topics, in file order.
+        Messages of the image and pose topics, and of ``/tf_static`` (the camera's mount), in file order.
     damage : list of (Path, Damage)
         Unreadable stretches.
     complete : bool
@@ -141,7 +143,7 @@ def load_bag(path) -> Bag:
 def _walk_file(bag: Bag, file: Path) -> None:
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    kinds: dict[int, str | None] = {}
+    kinds: dict[int, object] = {}
     # Messages met before their channel (whose chunk was damaged) wait for the summary's copy of it.
     waiting: list[Message] = []
 
@@ -166,7 +168,7 @@ def _walk_file(bag: Bag, file: Path) -> None:
                 schema = schemas.get(record.schema_id)
                 name = schema.name if schema is not None else ""
                 channels[record.id] = record
-                kinds[record.id] = kind_of(name)
+                kinds[record.id] = kind_of(name) or (record.topic == TF_STATIC_TOPIC and name == TF_SCHEMA)
                 bag.topics.setdefault(record.topic, TopicInfo(record.topic, name, record.message_encoding,
                                                               kind=kind_of(name)))
             elif isinstance(record, Metadata):

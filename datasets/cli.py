@@ -10,7 +10,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .cli_args import SESSION_HELP, count, jpeg_quality, positive
+from .cli_args import SESSION_HELP, add_frame_options, count, jpeg_quality, positive
 from .errors import UserError
 from .outputs import check_output
 from .path_kind import check_grid_count, grid_size
@@ -44,6 +44,7 @@ def _add_topic_options(parser: argparse.ArgumentParser) -> None:
                         help="image topic to use when the bag has several")
     parser.add_argument("--pose-topic", default=None,
                         help="pose topic to use when the bag has several")
+    add_frame_options(parser)
 
 
 def register(subparsers) -> None:
@@ -260,6 +261,8 @@ def session_summary(bag, session, report) -> dict:
         "channels": 1 if first.ndim == 2 else int(first.shape[2]),
         "mm_per_px": session.mm_per_px, "mm_per_px_source": report.mm_per_px_source,
         "role": session.role, "pose_extent": _extent(posed),
+        "pose_reading": report.reading if report.pose_topic else None,
+        "pose_reading_detail": report.describe_reading() if report.pose_topic else None,
         "meta": session.meta,
     }
 
@@ -335,6 +338,8 @@ def _print_summary(s: dict) -> None:
     print(f"  scale:   {scale}")
     print(f"  role:    {s['role'] or 'unknown'}")
     _print_extent(s["pose_extent"])
+    if s.get("pose_reading_detail"):
+        print(f"  frames:  {s['pose_reading_detail']}")
     for key in ("floor", "seed", "plan"):
         if key in s["meta"]:
             print(f"  {key}:{' ' * (7 - len(key))}{s['meta'][key]}")
@@ -372,7 +377,8 @@ def _info_handler(args) -> int:
             return 0
         session, report = session_from_bag(bag, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
                                            pose_topic=args.pose_topic or _named_pose_topic(bag),
-                                           require_poses=False)
+                                           require_poses=False, camera_extrinsics=args.camera_extrinsics,
+                                           max_pose_gap_ms=args.max_pose_gap_ms)
         warn_about(bag, report)
     summary = session_summary(bag, session, report)
     if args.json:
@@ -400,7 +406,8 @@ def _doctor_handler(args) -> int:
     from .doctor import diagnose
 
     report = diagnose(args.path, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
-                      pose_topic=args.pose_topic)
+                      pose_topic=args.pose_topic, camera_extrinsics=args.camera_extrinsics,
+                      max_pose_gap_ms=args.max_pose_gap_ms)
     print(json.dumps(report.to_dict()) if args.json else report.render())
     return 0 if report.sound else 1
 

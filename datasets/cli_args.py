@@ -89,3 +89,27 @@ def names(text: str) -> list[str]:
     if not items:
         raise argparse.ArgumentTypeError("expected a comma-separated list")
     return items
+
+
+def camera_extrinsics(text: str):
+    """``--camera-extrinsics "x y z qx qy qz qw"``: base_link -> the camera's optical frame."""
+    from .errors import UserError
+    from .frames import parse_mount
+
+    try:
+        return parse_mount(text)
+    except UserError as exc:
+        raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[-1]) from None
+
+
+def add_frame_options(parser) -> None:
+    """``--camera-extrinsics`` and ``--max-pose-gap-ms``, for every command that reads a robot's poses."""
+    from .session_poses import DEFAULT_MAX_POSE_GAP_MS
+
+    parser.add_argument("--camera-extrinsics", type=camera_extrinsics, default=None, metavar="'X Y Z QX QY QZ QW'",
+                        help="base_link -> the camera's optical frame (metres, quaternion), for a robot's bag "
+                             "without it on /tf_static (default: /tf_static's, else the camera straight over "
+                             "base_link with the image top forward)")
+    parser.add_argument("--max-pose-gap-ms", type=positive, default=None,
+                        help="pictures between two pose samples further apart than this get no pose; poses are "
+                             f"interpolated in SE(2) at each picture's stamp (default: {DEFAULT_MAX_POSE_GAP_MS:g})")

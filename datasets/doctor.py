@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .mcap_io import PAIR_TOLERANCE_NS, load_bag, mixed_roles, session_from_bag
+from .mcap_io import load_bag, mixed_roles, session_from_bag
 
 
 @dataclass
@@ -58,13 +58,13 @@ def _increasing(stamps: list[int]) -> tuple[bool, str]:
 
 
 def diagnose(path, *, mm_per_px: float | None = None, image_topic: str | None = None,
-             pose_topic: str | None = None) -> DoctorReport:
+             pose_topic: str | None = None, camera_extrinsics=None, max_pose_gap_ms: float | None = None) -> DoctorReport:
     """Check a session file or rosbag2 folder.
 
     Parameters
     ----------
     path : path-like
-    mm_per_px, image_topic, pose_topic
+    mm_per_px, image_topic, pose_topic, camera_extrinsics, max_pose_gap_ms
         As for :func:`datasets.mcap_io.read_session`.
 
     Returns
@@ -79,7 +79,8 @@ def diagnose(path, *, mm_per_px: float | None = None, image_topic: str | None = 
     """
     bag = load_bag(path)
     session, read = session_from_bag(bag, mm_per_px=mm_per_px, image_topic=image_topic,
-                                     pose_topic=pose_topic, require_poses=False)
+                                     pose_topic=pose_topic, require_poses=False, camera_extrinsics=camera_extrinsics,
+                                     max_pose_gap_ms=max_pose_gap_ms)
     report = DoctorReport(str(Path(path)))
 
     if bag.damage:
@@ -112,8 +113,8 @@ def diagnose(path, *, mm_per_px: float | None = None, image_topic: str | None = 
                    f"{read.poses} of {pose_info.count} decode"
                    + (f"; first failure: {read.bad_poses[0]}" if read.bad_poses else ""))
         report.add("pairing", read.unpaired == 0,
-                   f"{len(session) - read.unpaired} of {len(session)} images have a pose within "
-                   f"{PAIR_TOLERANCE_NS / 1e6:g} ms")
+                   f"{len(session) - read.unpaired} of {len(session)} images have a pose at their stamp "
+                   f"(interpolated; gaps up to {read.max_gap_ns / 1e6:g} ms); {read.describe_reading()}")
         ok, detail = _increasing(read.pose_stamps)
         report.add("pose stamps", ok, detail)
     ok, detail = _increasing([f.stamp_ns for f in session.frames])

@@ -14,11 +14,11 @@ from .mcap_writer import (ATTACHMENT_NAME, COMPRESSIONS, DEFAULT_CHUNK_SIZE, IMA
                           METADATA_NAME, ODOMETRY_CHILD_FRAME_ID, ODOMETRY_FRAME_ID, ODOMETRY_TOPIC,
                           PIXEL_FRAME_ID, POSE_FRAME_ID, POSE_TOPIC, ROLES, TF_STATIC_TOPIC, Ros2Writer,
                           SessionWriter, qos_profile_yaml, write_session)
-from .session_decode import (PAIR_TOLERANCE_NS, ReadReport, SessionWarning, read_session, session_from_bag,
+from .session_decode import (ReadReport, SessionWarning, read_session, session_from_bag,
                              topic_poses, warn_about)
 
 __all__ = ["ATTACHMENT_NAME", "Bag", "COMPRESSIONS", "DEFAULT_CHUNK_SIZE", "IMAGE_FRAME_ID", "IMAGE_TOPIC",
-           "METADATA_NAME", "ODOMETRY_CHILD_FRAME_ID", "ODOMETRY_FRAME_ID", "ODOMETRY_TOPIC", "PAIR_TOLERANCE_NS",
+           "METADATA_NAME", "ODOMETRY_CHILD_FRAME_ID", "ODOMETRY_FRAME_ID", "ODOMETRY_TOPIC",
            "PIXEL_FRAME_ID", "POSE_FRAME_ID", "POSE_TOPIC", "ROLES", "ROSBAG2_METADATA", "RawMessage",
            "ReadReport", "Ros2Writer", "SessionWarning", "SessionWriter", "TF_STATIC_TOPIC", "TopicInfo",
            "bag_files", "load_bag", "mixed_roles", "qos_profile_yaml", "read_session", "session_from_bag",

@@ -46,6 +46,8 @@ DEFAULT_CHUNK_SIZE = 64 * 1024
 PIXEL_FRAME_ID = "map_px"
 #: Where static transforms go, as tf2's static broadcaster publishes them.
 TF_STATIC_TOPIC = "/tf_static"
+#: Where moving transforms go (a localizer's ``map → odom``).
+TF_TOPIC = "/tf"
 #: Chunk compression by name: ``none`` for files of already-compressed images, ``zstd`` for the rest.
 COMPRESSIONS = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD}
 
@@ -220,10 +222,11 @@ class Ros2Writer:
         if self._mirror is not None:
             self._mirror(topic, type_name, stamp_ns, data)
 
-    def add_pose(self, topic: str, stamp_ns: int, pose: Pose, *, frame_id: str = POSE_FRAME_ID) -> None:
+    def add_pose(self, topic: str, stamp_ns: int, pose: Pose, *, frame_id: str = POSE_FRAME_ID,
+                 rotation: tuple | None = None) -> None:
         """Write ``pose`` as a ``geometry_msgs/msg/PoseStamped`` (yaw as a quaternion about +z)."""
         stamp = int(stamp_ns)
-        self._write(topic, ros_messages.POSE_STAMPED, stamp, self._codec.pose_stamped(stamp, pose, frame_id))
+        self._write(topic, ros_messages.POSE_STAMPED, stamp, self._codec.pose_stamped(stamp, pose, frame_id, rotation))
 
     def add_odometry(self, topic: str, stamp_ns: int, pose: Pose, *, speed_m_s: float = 0.0,
                      yaw_rate: float = 0.0, frame_id: str = ODOMETRY_FRAME_ID,
@@ -243,10 +246,15 @@ class Ros2Writer:
 
     def add_static_transforms(self, stamp_ns: int, transforms) -> None:
         """Write ``(parent, child, (x, y, z), (qx, qy, qz, qw))`` transforms as one latched
-        ``tf2_msgs/msg/TFMessage`` on :data:`TF_STATIC_TOPIC` (:func:`datasets.frames.camera_tf_chain`)."""
+        ``tf2_msgs/msg/TFMessage`` on :data:`TF_STATIC_TOPIC` (:func:`datasets.frames.mount_transforms`)."""
         stamp = int(stamp_ns)
         self.channel(TF_STATIC_TOPIC, ros_messages.TF_MESSAGE, latched=True)
         self._write(TF_STATIC_TOPIC, ros_messages.TF_MESSAGE, stamp, self._codec.tf_message(stamp, transforms))
+
+    def add_transforms(self, stamp_ns: int, transforms) -> None:
+        """Write moving transforms (as :meth:`add_static_transforms` takes them) on :data:`TF_TOPIC`."""
+        stamp = int(stamp_ns)
+        self._write(TF_TOPIC, ros_messages.TF_MESSAGE, stamp, self._codec.tf_message(stamp, transforms))
 
     def add_serialized(self, topic: str, type_name: str, stamp_ns: int, data: bytes) -> None:
         """Write a message already serialised (CDR) by :attr:`encoder`."""

@@ -37,12 +37,19 @@ class MessageError(ValueError):
 class DecodedImage:
     stamp_ns: int
     image: np.ndarray
+    frame_id: str = ""
 
 
 @dataclass(frozen=True)
 class DecodedPose:
+    """A pose message: ``pose`` is its position and yaw as written; ``position`` and ``orientation`` the
+    whole 3D pose, which :mod:`datasets.frames` reads by the session's convention."""
+
     stamp_ns: int
     pose: Pose
+    frame_id: str = ""
+    position: tuple = (0.0, 0.0, 0.0)
+    orientation: tuple = (0.0, 0.0, 0.0, 1.0)
 
 
 def kind_of(schema_name: str) -> str | None:
@@ -211,22 +218,24 @@ def _json_stamp(obj: dict) -> int:
     return int(stamp.get("sec", 0)) * 1_000_000_000 + int(stamp.get("nsec", 0))
 
 
-def _pose_from(position_xyz, quaternion_xyzw) -> Pose:
-    x, y = float(position_xyz[0]), float(position_xyz[1])
-    yaw = quaternion_to_yaw(*(float(q) for q in quaternion_xyzw))
-    if not all(np.isfinite((x, y, yaw))):
-        raise MessageError(f"pose is not finite ({x}, {y}, yaw {yaw})")
-    return Pose(x, y, yaw)
+def _pose_from(stamp_ns: int, frame_id: str, position_xyz, quaternion_xyzw) -> DecodedPose:
+    position = tuple(float(v) for v in position_xyz)
+    orientation = tuple(float(q) for q in quaternion_xyzw)
+    yaw = quaternion_to_yaw(*orientation)
+    if not all(np.isfinite((*position, *orientation, yaw))):
+        raise MessageError(f"pose is not finite ({position}, {orientation})")
+    return DecodedPose(stamp_ns, Pose(position[0], position[1], yaw), str(frame_id), position, orientation)
 
 
-def _ros_pose(pose) -> Pose:
+def _ros_pose(header, pose) -> DecodedPose:
     p, q = pose.position, pose.orientation
-    return _pose_from((p.x, p.y), (q.x, q.y, q.z, q.w))
+    return _pose_from(_ros_stamp(header), header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
 
 
-def _json_pose(pose: dict) -> Pose:
+def _json_pose(obj: dict) -> DecodedPose:
+    pose = obj.get("pose", {})
     p, q = pose.get("position", {}), pose.get("orientation", {})
-    return _pose_from((p.get("x", 0.0), p.get("y", 0.0)),
+    return _pose_from(_json_stamp(obj), obj.get("frame_id", ""), (p.get("x", 0.0), p.get("y", 0.0), p.get("z", 0.0)),
                       (q.get("x", 0.0), q.get("y", 0.0), q.get("z", 0.0), q.get("w", 1.0)))
 
 
@@ -235,18 +244,22 @@ def _b64(obj: dict) -> bytes:
 
 
 _CDR_PARSERS: dict[str, Callable[[Any], DecodedImage | DecodedPose]] = {
-    "sensor_msgs/msg/CompressedImage": lambda m: DecodedImage(_ros_stamp(m.header), decode_compressed(m.data)),
+    "sensor_msgs/msg/CompressedImage": lambda m: DecodedImage(_ros_stamp(m.header), decode_compressed(m.data),
+                                                              m.header.frame_id),
     "sensor_msgs/msg/Image": lambda m: DecodedImage(
         _ros_stamp(m.header),
-        decode_raw(m.data, int(m.width), int(m.height), m.encoding, int(m.step), bool(m.is_bigendian))),
-    "geometry_msgs/msg/PoseStamped": lambda m: DecodedPose(_ros_stamp(m.header), _ros_pose(m.pose)),
-    "nav_msgs/msg/Odometry": lambda m: DecodedPose(_ros_stamp(m.header), _ros_pose(m.pose.pose)),
+        decode_raw(m.data, int(m.width), int(m.height), m.encoding, int(m.step), bool(m.is_bigendian)),
+        m.header.frame_id),
+    "geometry_msgs/msg/PoseStamped": lambda m: _ros_pose(m.header, m.pose),
+    "nav_msgs/msg/Odometry": lambda m: _ros_pose(m.header, m.pose.pose),
 }
 
 _JSON_PARSERS: dict[str, Callable[[dict], DecodedImage | DecodedPose]] = {
-    "foxglove.CompressedImage": lambda o: DecodedImage(_json_stamp(o), decode_compressed(_b64(o))),
+    "foxglove.CompressedImage": lambda o: DecodedImage(_json_stamp(o), decode_compressed(_b64(o)),
+                                                       str(o.get("frame_id", ""))),
     "foxglove.RawImage": lambda o: DecodedImage(
         _json_stamp(o),
-        decode_raw(_b64(o), int(o["width"]), int(o["height"]), str(o["encoding"]), int(o.get("step", 0)))),
-    "foxglove.PoseInFrame": lambda o: DecodedPose(_json_stamp(o), _json_pose(o.get("pose", {}))),
+        decode_raw(_b64(o), int(o["width"]), int(o["height"]), str(o["encoding"]), int(o.get("step", 0))),
+        str(o.get("frame_id", ""))),
+    "foxglove.PoseInFrame": _json_pose,
 }

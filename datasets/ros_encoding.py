@@ -58,9 +58,9 @@ class Ros2Encoder:
         sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
         return self._Header(stamp=self._Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
 
-    def pose(self, pose: Pose):
-        """A ``geometry_msgs/msg/Pose`` on the floor (z = 0, yaw as a quaternion about +z)."""
-        qx, qy, qz, qw = yaw_to_quaternion(pose.yaw)
+    def pose(self, pose: Pose, rotation: tuple | None = None):
+        """A ``geometry_msgs/msg/Pose`` on the floor (z = 0, yaw as a quaternion about +z, or ``rotation``)."""
+        qx, qy, qz, qw = yaw_to_quaternion(pose.yaw) if rotation is None else (float(v) for v in rotation)
         return self._PoseMsg(position=self._Point(x=float(pose.x_m), y=float(pose.y_m), z=0.0),
                              orientation=self._Quaternion(x=qx, y=qy, z=qz, w=qw))
 
@@ -69,8 +69,8 @@ class Ros2Encoder:
                                     data=np.ascontiguousarray(encoded.reshape(-1), dtype=np.uint8))
         return self.serialize(msg, ros_messages.COMPRESSED_IMAGE)
 
-    def pose_stamped(self, stamp_ns: int, pose: Pose, frame_id: str) -> bytes:
-        msg = self._PoseStamped(header=self.header(stamp_ns, frame_id), pose=self.pose(pose))
+    def pose_stamped(self, stamp_ns: int, pose: Pose, frame_id: str, rotation: tuple | None = None) -> bytes:
+        msg = self._PoseStamped(header=self.header(stamp_ns, frame_id), pose=self.pose(pose, rotation))
         return self.serialize(msg, ros_messages.POSE_STAMPED)
 
     def odometry(self, stamp_ns: int, pose: Pose, speed_m_s: float, yaw_rate: float, frame_id: str,
@@ -87,16 +87,14 @@ class Ros2Encoder:
         return self.serialize(msg, ros_messages.ODOMETRY)
 
     def pose_with_covariance(self, stamp_ns: int, pose: Pose, covariance: np.ndarray, frame_id: str) -> bytes:
-        """A ``PoseWithCovarianceStamped`` from a 3×3 covariance of (x, y, yaw).
-
-        Height, roll and pitch are fixed by the floor (the camera looks straight
-        down at a plane): their rows and columns are zero, as AMCL writes them.
-        """
-        planar = np.asarray(covariance, dtype=np.float64)
-        if planar.shape != (3, 3) or not np.all(np.isfinite(planar)):
-            raise ValueError(f"covariance must be a finite 3×3 matrix of (x, y, yaw), got {planar!r}")
-        full = np.zeros((6, 6))
-        full[np.ix_(PLANAR_AXES, PLANAR_AXES)] = planar
+        """A ``PoseWithCovarianceStamped`` from a 6×6 covariance (ROS order x, y, z, roll, pitch, yaw), or a
+        3×3 one of (x, y, yaw) whose height, roll and pitch rows stay zero."""
+        given = np.asarray(covariance, dtype=np.float64)
+        if given.shape not in ((3, 3), (6, 6)) or not np.all(np.isfinite(given)):
+            raise ValueError(f"covariance must be a finite 3×3 matrix of (x, y, yaw) or a 6×6 one, got {given!r}")
+        full = given.copy() if given.shape == (6, 6) else np.zeros((6, 6))
+        if given.shape == (3, 3):
+            full[np.ix_(PLANAR_AXES, PLANAR_AXES)] = given
         msg = self._PoseWithCovarianceStamped(
             header=self.header(stamp_ns, frame_id),
             pose=self._PoseWithCovariance(pose=self.pose(pose), covariance=full.reshape(-1)))
@@ -113,6 +111,18 @@ class Ros2Encoder:
                                                                        z=float(q[2]), w=float(q[3]))))
                  for parent, child, t, q in transforms]
         return self.serialize(types[ros_messages.TF_MESSAGE](transforms=items), ros_messages.TF_MESSAGE)
+
+    def occupancy_grid(self, stamp_ns: int, frame_id: str, resolution: float, origin: Pose,
+                       cells: np.ndarray) -> bytes:
+        """A ``nav_msgs/msg/OccupancyGrid`` of ``cells`` (int8 0..100, row 0 at the origin, rows towards +y)."""
+        types = self._store.types
+        rows, cols = cells.shape
+        info = types["nav_msgs/msg/MapMetaData"](
+            map_load_time=self.header(stamp_ns, frame_id).stamp, resolution=float(resolution), width=int(cols),
+            height=int(rows), origin=self.pose(origin))
+        msg = types[ros_messages.OCCUPANCY_GRID](header=self.header(stamp_ns, frame_id), info=info,
+                                                 data=np.ascontiguousarray(cells.reshape(-1), dtype=np.int8))
+        return self.serialize(msg, ros_messages.OCCUPANCY_GRID)
 
     def pose_array(self, stamp_ns: int, poses: list[Pose], frame_id: str) -> bytes:
         msg = self._PoseArray(header=self.header(stamp_ns, frame_id), poses=[self.pose(p) for p in poses])

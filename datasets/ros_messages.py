@@ -35,6 +35,8 @@ _DEPENDENCIES = {
     "geometry_msgs/Transform": "geometry_msgs/Vector3 translation\ngeometry_msgs/Quaternion rotation\n",
     "geometry_msgs/TransformStamped": ("std_msgs/Header header\nstring child_frame_id\n"
                                        "geometry_msgs/Transform transform\n"),
+    "nav_msgs/MapMetaData": ("builtin_interfaces/Time map_load_time\nfloat32 resolution\nuint32 width\n"
+                             "uint32 height\ngeometry_msgs/Pose origin\n"),
     "foxglove_msgs/Point2": "float64 x\nfloat64 y\n",
     "foxglove_msgs/Color": "float64 r\nfloat64 g\nfloat64 b\nfloat64 a\n",
     "foxglove_msgs/CircleAnnotation": (
@@ -66,6 +68,8 @@ POSE_WITH_COVARIANCE_STAMPED = "geometry_msgs/msg/PoseWithCovarianceStamped"
 #: Several poses in one frame (a tracker's hypotheses); Foxglove's 3D panel draws them as arrows.
 POSE_ARRAY = "geometry_msgs/msg/PoseArray"
 ODOMETRY = "nav_msgs/msg/Odometry"
+#: A metric map (cells of 0..100, row 0 at the origin's y): a ROS map, drawn under poses in 3D panels.
+OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
 #: Transforms between frames; on ``/tf_static`` (latched) the frames that do not move.
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 #: Foxglove's drawing on an image (its Image panel overlays it): circles, lines and labels in
@@ -101,6 +105,10 @@ DEFINITIONS: dict[str, str] = {
         ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/PoseWithCovariance",
          "geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion",
          "geometry_msgs/TwistWithCovariance", "geometry_msgs/Twist", "geometry_msgs/Vector3"]),
+    OCCUPANCY_GRID: _definition(
+        "std_msgs/Header header\nnav_msgs/MapMetaData info\nint8[] data\n",
+        ["std_msgs/Header", "builtin_interfaces/Time", "nav_msgs/MapMetaData", "geometry_msgs/Pose",
+         "geometry_msgs/Point", "geometry_msgs/Quaternion"]),
     TF_MESSAGE: _definition(
         "geometry_msgs/TransformStamped[] transforms\n",
         ["geometry_msgs/TransformStamped", "std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Transform",

@@ -1,14 +1,15 @@
-"""Decoding a walked bag into a :class:`Session`: topics chosen, messages decoded, images paired with poses.
+"""Decoding a walked bag into a :class:`Session`: topics chosen, messages decoded, images given poses.
 
 The image and pose topics are picked by schema name (or as asked), decoded
-(:mod:`datasets.message_decoding`), and each image takes the pose nearest in
-header stamp within :data:`PAIR_TOLERANCE_NS`. What was skipped is reported,
+(:mod:`datasets.message_decoding`), read as the camera's image-floor poses
+by the bag's convention (:mod:`datasets.session_poses`: groundmap's own
+``floor`` or a robot's REP 103 frames with the camera's mount), and
+interpolated at each image's header stamp. What was skipped is reported,
 and :func:`read_session` warns about it.
 """
 
 from __future__ import annotations
 
-import bisect
 import json
 import math
 import warnings
@@ -18,12 +19,11 @@ import numpy as np
 
 from .bag_discovery import Bag, load_bag, mixed_roles
 from .errors import UserError
+from .frames import READING_FLOOR, Mount
 from .mcap_writer import METADATA_NAME
-from .message_decoding import DecodedImage, MessageError, decoder_for, unsupported_encoding
+from .message_decoding import MessageError, decoder_for, unsupported_encoding
 from .session import Frame, Pose, Session
-
-#: Images and poses whose header stamps differ by more than this are not paired.
-PAIR_TOLERANCE_NS = 20_000_000
+from .session_poses import Misses, PoseTrack, max_gap_ns, mount_from_bag, reading_of, standing, to_floor
 
 
 class SessionWarning(UserWarning):
@@ -73,6 +73,16 @@ class ReadReport:
     unpaired: int = 0
     pose_stamps: list[int] = field(default_factory=list)  # in log-time order
     mm_per_px_source: str = "none"  # "argument", "metadata" or "none"
+    reading: str = READING_FLOOR    # how the poses are read (datasets.session_poses.reading_of)
+    reading_why: str = ""
+    mount: Mount | None = None      # the camera's mount, when the poses are base_link's
+    misses: Misses = field(default_factory=Misses)
+    max_gap_ns: int = 0
+
+    def describe_reading(self) -> str:
+        """One line: which reading the poses get, why, and the mount used."""
+        line = f"poses read as {self.reading} ({self.reading_why})"
+        return line + (f"; {self.mount.describe()}" if self.mount is not None else "")
 
 
 def _choose_topic(bag: Bag, kind: str, wanted: str | None, option: str) -> str | None:
@@ -106,7 +116,8 @@ def _describe_topics(bag: Bag) -> str:
 
 
 def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: str | None = None,
-                     pose_topic: str | None = None, require_poses: bool = True) -> tuple[Session, ReadReport]:
+                     pose_topic: str | None = None, require_poses: bool = True, camera_extrinsics: Mount | None = None,
+                     max_pose_gap_ms: float | None = None) -> tuple[Session, ReadReport]:
     """Decode a walked bag into a :class:`Session` and a report of what was skipped.
 
     See :func:`read_session` for the parameters. Nothing is warned here; the
@@ -140,7 +151,9 @@ def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: s
         mm_per_px, report.mm_per_px_source = meta_scale, "metadata"
 
     images = _decode_topic(bag, report.image_topic, report.bad_images)
-    poses = _decode_topic(bag, report.pose_topic, report.bad_poses) if report.pose_topic else []
+    report.max_gap_ns = max_gap_ns(max_pose_gap_ms)
+    poses = (floor_poses(bag, report.pose_topic, report, camera_extrinsics, camera_frame=images[0][1].frame_id
+                         if images else "") if report.pose_topic else [])
     report.images, report.poses = len(images), len(poses)
     report.pose_stamps = [stamp for stamp, _ in poses]
     if not images:
@@ -152,22 +165,25 @@ def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: s
                            "; this needs a session with poses (record pictures with --poses, or the robot's "
                            "odometry on a pose topic)"))
 
-    pair = _pairing(poses)
+    track = PoseTrack(poses, report.max_gap_ns)
     frames = []
     for index, (stamp, image) in enumerate(images):
-        pose = pair(stamp)
+        pose = track.at(stamp) if poses else None
         report.unpaired += pose is None
-        frames.append(Frame(index=index, stamp_ns=stamp, image=image, pose=pose))
+        frames.append(Frame(index=index, stamp_ns=stamp, image=image.image, pose=pose))
+    report.misses = track.misses
     if require_poses and report.unpaired == len(frames):
-        raise UserError(f"{bag.path}: no image on {report.image_topic} has a pose on {report.pose_topic} "
-                        f"within {PAIR_TOLERANCE_NS / 1e6:g} ms of its header stamp; "
-                        "check the stamps or pass other topics")
+        raise UserError(f"{bag.path}: no image on {report.image_topic} has a pose on {report.pose_topic}: "
+                        f"{track.misses.describe(report.pose_topic, report.max_gap_ns)}; check the stamps, "
+                        "pass other topics or a larger --max-pose-gap-ms")
     return Session(frames=frames, mm_per_px=mm_per_px, role=role, meta=meta), report
 
 
-def topic_poses(bag: Bag, topic: str) -> list[tuple[int, Pose]]:
-    """``(stamp_ns, pose)`` of every readable message of a pose topic (e.g. the robot's odometry),
-    in log-time order; undecodable messages are skipped with a warning.
+def topic_poses(bag: Bag, topic: str, *, camera_extrinsics: Mount | None = None,
+                camera_frame: str = "") -> tuple[list[tuple[int, Pose]], ReadReport]:
+    """``(stamp_ns, camera pose)`` of every readable message of a pose topic (e.g. the robot's odometry),
+    in log-time order, read as :func:`floor_poses` reads them, with the report of that reading;
+    undecodable messages are skipped with a warning.
 
     Raises
     ------
@@ -176,19 +192,41 @@ def topic_poses(bag: Bag, topic: str) -> list[tuple[int, Pose]]:
     """
     _choose_topic(bag, "pose", topic, "--odometry-topic")
     _check_encoding(bag, topic)
-    bad: list[str] = []
-    poses = _decode_topic(bag, topic, bad)
-    if bad:
-        warnings.warn(f"{bag.path}: skipped {len(bad)} undecodable message(s) of {topic}; first: {bad[0]}",
-                      SessionWarning, stacklevel=2)
-    return poses
+    report = ReadReport(pose_topic=topic)
+    poses = floor_poses(bag, topic, report, camera_extrinsics, camera_frame=camera_frame)
+    if report.bad_poses:
+        warnings.warn(f"{bag.path}: skipped {len(report.bad_poses)} undecodable message(s) of {topic}; "
+                      f"first: {report.bad_poses[0]}", SessionWarning, stacklevel=2)
+    return poses, report
+
+
+def floor_poses(bag: Bag, topic: str, report: ReadReport, camera_extrinsics: Mount | None = None, *,
+                camera_frame: str = "") -> list[tuple[int, Pose]]:
+    """A pose topic's messages as the camera's image-floor poses, by the bag's reading (noted in ``report``).
+
+    The mount is ``camera_extrinsics`` when given, else ``/tf_static``'s
+    ``base_link → camera_frame``, else the default one (a camera straight
+    over ``base_link``); it is used only for poses of ``base_link``.
+    """
+    decoded = _decode_topic(bag, topic, report.bad_poses)
+    report.reading, report.reading_why = reading_of(bag.metadata.get(METADATA_NAME), decoded[0][1] if decoded else None)
+    mount = camera_extrinsics or mount_from_bag(bag, camera_frame) or Mount()
+    out = []
+    for position, (stamp, message) in enumerate(decoded):
+        try:
+            out.append((stamp, to_floor(message, report.reading, mount)))
+        except MessageError as exc:
+            report.bad_poses.append(f"{topic} message {position} (stamp {stamp} ns): {exc}")
+    if report.reading != READING_FLOOR and any(standing(m) for _, m in decoded):
+        report.mount = mount
+    return out
 
 
 def _decode_topic(bag: Bag, topic: str, bad: list[str]) -> list[tuple[int, object]]:
     """Decode one topic's messages in log-time order (stable: file order breaks ties).
 
-    Returns ``(stamp_ns, image or Pose)`` pairs; the stamp is the header
-    stamp, or the log time where a writer left the header stamp at zero.
+    Returns ``(stamp_ns, DecodedImage or DecodedPose)`` pairs; the stamp is the
+    header stamp, or the log time where a writer left the header stamp at zero.
     """
     info = bag.topics[topic]
     decode = decoder_for(info.schema_name, info.message_encoding)
@@ -200,26 +238,8 @@ def _decode_topic(bag: Bag, topic: str, bad: list[str]) -> list[tuple[int, objec
         except MessageError as exc:
             bad.append(f"{topic} message {position} (log time {message.log_time} ns): {exc}")
             continue
-        stamp = decoded.stamp_ns or message.log_time
-        out.append((stamp, decoded.image if isinstance(decoded, DecodedImage) else decoded.pose))
+        out.append((decoded.stamp_ns or message.log_time, decoded))
     return out
-
-
-def _pairing(poses: list[tuple[int, Pose]]):
-    """A function mapping an image stamp to the pose nearest in stamp, or None beyond the tolerance."""
-    ordered = sorted(poses, key=lambda sp: sp[0])
-    stamps = [s for s, _ in ordered]
-
-    def pose_at(stamp: int) -> Pose | None:
-        i = bisect.bisect_left(stamps, stamp)
-        best = None
-        for j in (i - 1, i):
-            if 0 <= j < len(stamps) and abs(stamps[j] - stamp) <= PAIR_TOLERANCE_NS:
-                if best is None or abs(stamps[j] - stamp) < abs(stamps[best] - stamp):
-                    best = j
-        return ordered[best][1] if best is not None else None
-
-    return pose_at
 
 
 def warn_about(bag: Bag, report: ReadReport) -> None:
@@ -244,13 +264,15 @@ def warn_about(bag: Bag, report: ReadReport) -> None:
         if bad:
             warnings.warn(f"{bag.path}: skipped {len(bad)} undecodable {what} message(s); first: {bad[0]}",
                           SessionWarning, stacklevel=3)
-    if report.pose_topic and report.unpaired:
-        warnings.warn(f"{bag.path}: {report.unpaired} image(s) have no pose on {report.pose_topic} within "
-                      f"{PAIR_TOLERANCE_NS / 1e6:g} ms; their pose is None", SessionWarning, stacklevel=3)
+    if report.pose_topic and report.misses:
+        warnings.warn(f"{bag.path}: {report.misses.describe(report.pose_topic, report.max_gap_ns)}; "
+                      "their pose is None",
+                      SessionWarning, stacklevel=3)
 
 
 def read_session(path, *, mm_per_px: float | None = None, image_topic: str | None = None,
-                 pose_topic: str | None = None, require_poses: bool = True) -> Session:
+                 pose_topic: str | None = None, require_poses: bool = True, camera_extrinsics: Mount | None = None,
+                 max_pose_gap_ms: float | None = None) -> Session:
     """Read a session from an MCAP file or a rosbag2 folder, whoever wrote it.
 
     Parameters
@@ -265,12 +287,18 @@ def read_session(path, *, mm_per_px: float | None = None, image_topic: str | Non
         topic of a supported type.
     require_poses : bool
         When True (the default) a bag without any usable pose is an error.
+    camera_extrinsics : Mount, optional
+        ``base_link → camera`` for a robot's bag; default ``/tf_static``'s.
+    max_pose_gap_ms : float, optional
+        Pose samples further apart give the pictures between them no pose
+        (default :data:`datasets.session_poses.DEFAULT_MAX_POSE_GAP_MS`).
 
     Returns
     -------
     Session
-        Frames in log-time (file) order with ``index`` = position; images that
-        have no pose within :data:`PAIR_TOLERANCE_NS` get ``pose=None``.
+        Frames in log-time (file) order with ``index`` = position, each with
+        the camera's image-floor pose interpolated at its stamp (None outside
+        the poses' span or in a gap).
 
     Raises
     ------
@@ -286,6 +314,7 @@ def read_session(path, *, mm_per_px: float | None = None, image_topic: str | Non
     """
     bag = load_bag(path)
     session, report = session_from_bag(bag, mm_per_px=mm_per_px, image_topic=image_topic,
-                                       pose_topic=pose_topic, require_poses=require_poses)
+                                       pose_topic=pose_topic, require_poses=require_poses,
+                                       camera_extrinsics=camera_extrinsics, max_pose_gap_ms=max_pose_gap_ms)
     warn_about(bag, report)
     return session

@@ -41,11 +41,12 @@ def planted_session(n: int = 6, *, seed: int = 0, gray: bool = False, height: in
 
 # ---------------------------------------------------------------- arbitrary bags
 
-def _t(stamp_ns: int):
+def _t(stamp_ns: int, frame_id: str = "floor"):
+    """A header; frame ``floor``: these bags' poses are camera poses in the image floor (docs/sessions.md)."""
     types = typestore().types
     sec, nsec = divmod(stamp_ns, 1_000_000_000)
     return types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
-                                        frame_id="x")
+                                        frame_id=frame_id)
 
 
 def cdr(type_name: str, msg) -> bytes:
@@ -96,7 +97,7 @@ def ros_odometry(stamp_ns: int, pose: Pose):
 
 def foxglove_json(schema: str, stamp_ns: int, **fields) -> bytes:
     sec, nsec = divmod(stamp_ns, 1_000_000_000)
-    obj = {"timestamp": {"sec": sec, "nsec": nsec}, "frame_id": "x", **fields}
+    obj = {"timestamp": {"sec": sec, "nsec": nsec}, "frame_id": "floor", **fields}
     if "data" in obj:
         obj["data"] = base64.b64encode(obj["data"]).decode()
     return json.dumps(obj).encode()

@@ -202,9 +202,9 @@ def test_rosbag2_folder_written_by_rosbags(tmp_path, pose_type):
         cam = writer.add_connection("/cam/compressed", "sensor_msgs/msg/CompressedImage", typestore=store)
         odo = writer.add_connection("/odom", pose_type, typestore=store)
         for f in session.frames:
-            # The pose arrives 3 ms after the image, as odometry would.
+            # The pose arrives 3 ms after the image (its header stamp is the image's).
             writer.write(odo, f.stamp_ns + 3_000_000,
-                         store.serialize_cdr(make(f.stamp_ns + 3_000_000, f.pose), pose_type))
+                         store.serialize_cdr(make(f.stamp_ns, f.pose), pose_type))
             writer.write(cam, f.stamp_ns + 1_000_000,
                          store.serialize_cdr(ros_compressed_image(f.stamp_ns, jpeg(f.image)),
                                              "sensor_msgs/msg/CompressedImage"))
@@ -258,7 +258,7 @@ def test_foxglove_json_messages(tmp_path, image_schema):
                                  data=np.ascontiguousarray(image[:, :, ::-1]).tobytes())
         messages.append(("/cam", stamp, data))
         messages.append(("/pose", stamp + 2_000_000,
-                         foxglove_json("foxglove.PoseInFrame", stamp + 2_000_000,
+                         foxglove_json("foxglove.PoseInFrame", stamp,
                                        pose=foxglove_pose(Pose(0.1 * k, 0.2, 0.3)))))
     write_bag(tmp_path / "fox.mcap", {"/cam": image_schema, "/pose": "foxglove.PoseInFrame"},
               messages, profile="")
@@ -300,25 +300,6 @@ def test_several_image_topics_need_a_choice(tmp_path):
         read_session(tmp_path / "two.mcap", image_topic="/side")
     with pytest.raises(UserError, match="not a supported pose type"):
         read_session(tmp_path / "two.mcap", image_topic="/down", pose_topic="/front")
-
-
-def test_images_pair_with_the_nearest_pose_within_tolerance(tmp_path):
-    rng = np.random.default_rng(5)
-    messages = []
-    for k in range(4):
-        stamp = T0 + k * STEP
-        messages.append(("/cam", stamp, cdr("sensor_msgs/msg/CompressedImage",
-                                            ros_compressed_image(stamp, jpeg(texture(rng, 24, 32))))))
-    # Poses 8 ms late for frames 0-2, and a decoy 30 ms early; frame 3's pose is 45 ms away.
-    for k, offset in ((0, 8), (1, 8), (1, -30), (2, 8), (3, 45)):
-        stamp = T0 + k * STEP + offset * 1_000_000
-        messages.append(("/pose", stamp, cdr("geometry_msgs/msg/PoseStamped",
-                                             ros_pose_stamped(stamp, Pose(k + offset / 1000, 0)))))
-    write_bag(tmp_path / "p.mcap", {"/cam": "sensor_msgs/msg/CompressedImage",
-                                    "/pose": "geometry_msgs/msg/PoseStamped"}, messages)
-    with pytest.warns(SessionWarning, match="1 image"):
-        got = read_session(tmp_path / "p.mcap")
-    assert [f.pose.x_m if f.pose else None for f in got.frames] == [0.008, 1.008, 2.008, None]
 
 
 def test_scale_comes_from_argument_then_metadata_then_nothing(tmp_path):
@@ -458,21 +439,19 @@ def test_static_transforms_are_a_latched_tf_message_of_a_camera_looking_down(tmp
     from rosbags.highlevel import AnyReader
     from rosbags.rosbag2.metadata import parse_qos
 
-    from groundmap.datasets.frames import camera_tf_chain
+    from groundmap.datasets.frames import Mount, mount_transforms
 
     with Ros2Writer(tmp_path / "t.mcap", role="track", mm_per_px=1.25) as writer:
-        writer.add_static_transforms(T0, camera_tf_chain(height_m=0.33, start=Pose(0.5, 0.2, 0.3)))
+        writer.add_static_transforms(T0, mount_transforms(Mount((0.12, 0.0, 0.33))))
     with AnyReader([tmp_path / "t.mcap"]) as reader:
         (connection,) = [c for c in reader.connections if c.topic == "/tf_static"]
         assert connection.msgtype == ros_messages.TF_MESSAGE
         (_, _, raw), = list(reader.messages([connection]))
         msg = reader.deserialize(raw, connection.msgtype)
     chain = [(t.header.frame_id, t.child_frame_id) for t in msg.transforms]
-    assert chain == [("floor", "odom"), ("odom", "base_link"), ("base_link", "camera")]
-    base = msg.transforms[1].transform
-    assert (base.translation.x, base.translation.y) == pytest.approx((0.5, 0.2))
-    assert 2 * math.atan2(base.rotation.z, base.rotation.w) == pytest.approx(0.3)
-    camera = msg.transforms[2].transform
+    assert chain == [("base_link", "camera_optical_frame")]
+    camera = msg.transforms[0].transform
+    assert camera.translation.x == pytest.approx(0.12)
     q = camera.rotation
     optical_z = 1 - 2 * (q.x * q.x + q.y * q.y)      # the camera's view axis in base_link: straight down
     assert camera.translation.z == pytest.approx(0.33) and optical_z == pytest.approx(-1.0)

@@ -174,18 +174,19 @@ def test_the_track_file_reads_back_with_rosbags_and_with_groundmap(tmp_path, flo
     assert len(topics[ANNOTATIONS_TOPIC]) == len(frames)
     assert {t for _, _, t in topics[ANNOTATIONS_TOPIC]} == {"foxglove_msgs/msg/ImageAnnotations"}
     for (_, msg, _), frame, step in zip(topics[POSE_TOPIC], frames, summary.steps):
-        assert msg.header.frame_id == "floor"
+        # base_link in REP 105's map (z up): the image floor's (x, -y); image columns along +x = heading 90°
+        assert msg.header.frame_id == "map"
         p = msg.pose.position
-        assert math.hypot(p.x - frame.pose.x_m, p.y - frame.pose.y_m) * 1000 < floor.MM_PER_PX
+        assert math.hypot(p.x - frame.pose.x_m, p.y + frame.pose.y_m) * 1000 < floor.MM_PER_PX
         q = msg.pose.orientation
-        assert abs(quaternion_to_yaw(q.x, q.y, q.z, q.w)) < 0.01
+        assert abs(quaternion_to_yaw(q.x, q.y, q.z, q.w) - math.pi / 2) < 0.01
     for (_, msg, _), step in zip(topics[POSE_PX_TOPIC], summary.steps):
         assert msg.header.frame_id == "map_px"        # pixels, not REP 105's metric map frame
         assert (msg.pose.position.x, msg.pose.position.y) == pytest.approx(
             (step.estimate.x_px, step.estimate.y_px))
     (_, tf, _), = topics["/tf_static"]
-    assert [(t.header.frame_id, t.child_frame_id) for t in tf.transforms] == [
-        ("floor", "odom"), ("odom", "base_link"), ("base_link", "camera")]
+    assert [(t.header.frame_id, t.child_frame_id) for t in tf.transforms] == [("base_link", "camera_optical_frame")]
+    assert {msg.transforms[0].child_frame_id for _, msg, _ in topics["/tf"]} == {"base_link"}   # no odometry
     assert topics[MAP_TOPIC][0][1].header.frame_id == "map_px"
     with open(path, "rb") as f:
         channels = {c.topic: c for c in make_reader(f).get_summary().channels.values()}
@@ -207,6 +208,7 @@ def test_the_track_file_reads_back_with_rosbags_and_with_groundmap(tmp_path, flo
     assert [d.stamp_ns for d in decoded] == stamps
     session = read_session(path, pose_topic=POSE_TOPIC)
     assert session.role == "track" and session.mm_per_px == gmap.mm_per_px
+    assert session.frames[0].pose.x_m == pytest.approx(frames[0].pose.x_m, abs=floor.MM_PER_PX / 1000)
     assert session.meta["method"] == gmap.method and session.meta["source"] == "planted"
     assert np.array_equal(session.frames[0].image, gmap.gray)
 

@@ -71,7 +71,7 @@ def test_track_fuses_the_sessions_odometry_and_writes_tum_and_covariances(drive,
     covariances = messages[POSE_COV_TOPIC]
     assert [s for s, _ in covariances] == [s for s, _, _ in poses]
     for _, m in covariances:
-        assert m.header.frame_id == "floor"
+        assert m.header.frame_id == "map"
         assert 0 < np.sqrt(m.pose.covariance.reshape(6, 6)[0, 0]) < PlantedFloor.MM_PER_PX / 1000
     # the hypotheses are listed every frame, vouched for or not
     assert [s for s, _ in messages[HYPOTHESES_TOPIC]] == [f.stamp_ns for f in frames]

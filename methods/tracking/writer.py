@@ -1,9 +1,13 @@
-"""The MCAP file of ``groundmap track``: what Foxglove and ROS 2 tools show of a tracking run.
+"""The MCAP file of ``groundmap track``: a localizer's outputs, as Foxglove and ROS 2 tools show them.
 
-The pose in floor metres on :data:`POSE_TOPIC`, with its covariance on
-:data:`POSE_COV_TOPIC` (when the tracker keeps one), the hypotheses still in
-the running on :data:`HYPOTHESES_TOPIC`, the pose in map pixels on
-:data:`POSE_PX_TOPIC`, the map's gray mosaic once on :data:`MAP_TOPIC` and,
+In REP 105's frames (:mod:`datasets.frames`): ``base_link``'s pose in ``map``
+on :data:`POSE_TOPIC` and the camera's on :data:`CAMERA_POSE_TOPIC`, the
+covariance on :data:`POSE_COV_TOPIC` (when the tracker keeps one), the
+hypotheses still in the running on :data:`HYPOTHESES_TOPIC`, ``map → odom``
+on ``/tf`` at each confident pose (``map → base_link`` without odometry),
+``base_link → camera_optical_frame`` on ``/tf_static``; the map latched as a
+metric grid on :data:`GRID_TOPIC` and as the gray mosaic on
+:data:`MAP_TOPIC`, with the pose in map pixels on :data:`POSE_PX_TOPIC` and,
 for Foxglove's Image panel, the camera footprint, trail and hypotheses drawn
 over that mosaic on :data:`ANNOTATIONS_TOPIC`. A live view
 (:class:`bench.live_view.LiveView`) given to the writer gets every message
@@ -19,21 +23,34 @@ import cv2
 import numpy as np
 
 from groundmap.datasets import ros_messages
-from groundmap.datasets.frames import camera_tf_chain
-from groundmap.datasets.mcap_io import PIXEL_FRAME_ID, Ros2Writer
+from groundmap.datasets.frames import (BASE_FRAME, MAP_FRAME, ODOM_FRAME, PIXEL_FRAME, READING_REP103,
+                                       Mount, base_covariance, camera_rotation, floor_to_base, floor_to_map,
+                                       grid_placement, map_to_odom, mount_transforms)
+from groundmap.datasets.mcap_io import Ros2Writer
 from groundmap.datasets.session import Pose
+from groundmap.datasets.session_poses import PoseTrack
 from groundmap.methods import Estimate, GroundMap
 
 from .tracker import GLOBAL, LOST, PREDICTED, TRACK, WIDE, Step
 
 POSE_TOPIC = "/groundmap/pose"
+CAMERA_POSE_TOPIC = "/groundmap/camera_pose"
 POSE_COV_TOPIC = "/groundmap/pose_cov"
 HYPOTHESES_TOPIC = "/groundmap/hypotheses"
 POSE_PX_TOPIC = "/groundmap/pose_px"
 MAP_TOPIC = "/groundmap/map"
+GRID_TOPIC = "/groundmap/map_grid"
 ANNOTATIONS_TOPIC = "/groundmap/annotations"
-FLOOR_FRAME_ID = "floor"
-MAP_FRAME_ID = PIXEL_FRAME_ID
+TF_TOPIC = "/tf"
+MAP_FRAME_ID = PIXEL_FRAME
+#: Every channel of a track output with its type and whether it is latched: a live view advertises
+#: them all before it accepts a client.
+CHANNELS = ((POSE_TOPIC, ros_messages.POSE_STAMPED, False), (CAMERA_POSE_TOPIC, ros_messages.POSE_STAMPED, False),
+            (POSE_COV_TOPIC, ros_messages.POSE_WITH_COVARIANCE_STAMPED, False),
+            (HYPOTHESES_TOPIC, ros_messages.POSE_ARRAY, False), (POSE_PX_TOPIC, ros_messages.POSE_STAMPED, False),
+            (MAP_TOPIC, ros_messages.COMPRESSED_IMAGE, True), (GRID_TOPIC, ros_messages.OCCUPANCY_GRID, True),
+            (ANNOTATIONS_TOPIC, ros_messages.IMAGE_ANNOTATIONS, False), (TF_TOPIC, ros_messages.TF_MESSAGE, False),
+            ("/tf_static", ros_messages.TF_MESSAGE, True))
 #: How many past positions the drawn trail keeps.
 TRAIL_LENGTH = 300
 
@@ -91,6 +108,14 @@ def map_frame_variance(gmap: GroundMap, at: tuple[float, float]) -> float:
     return sigma2 * (1.0 / n + (d2 / spread if spread > 0 else 0.0))
 
 
+def map_grid(gmap: GroundMap) -> tuple[float, Pose, np.ndarray]:
+    """The map as an occupancy grid in ``map``: resolution (m/cell), origin and int8 cells (dark = 100)."""
+    resolution, origin = grid_placement(gmap.floor_transform(), gmap.gray.shape[0])
+    gray = np.asarray(gmap.gray, np.uint16)
+    cells = ((255 - gray[::-1]) * 100 // 255).astype(np.int8)
+    return resolution, origin, cells
+
+
 def map_png(gmap: GroundMap) -> np.ndarray:
     """The map's gray mosaic as PNG bytes."""
     ok, encoded = cv2.imencode(".png", np.ascontiguousarray(gmap.gray))
@@ -114,17 +139,26 @@ class TrackWriter(Ros2Writer):
     live_view : LiveView, optional
         Gets every message as it is written (``publish``) and each frame's
         stamp (``broadcast_time``).
+    mount : Mount, optional
+        ``base_link → camera_optical_frame`` (default: the camera straight over ``base_link``).
+    odometry : list of (int, Pose), optional
+        The robot's odometry as camera image-floor poses (as sessions read it); gives ``map → odom``.
     """
 
-    def __init__(self, path, gmap: GroundMap, *, meta: dict | None = None, live_view=None):
+    def __init__(self, path, gmap: GroundMap, *, meta: dict | None = None, live_view=None,
+                 mount: Mount | None = None, odometry=None):
         gmap.floor_transform()   # a map without floor poses fails here, before the file is begun
         # encoded before the file is begun (a 2000×2000 PNG takes ~0.1 s; a Ctrl-C meanwhile leaves no
         # file without its footer), written with the first frame's stamp
         self._map_png = map_png(gmap)
+        self._grid = map_grid(gmap)
         super().__init__(path, role="track", mm_per_px=gmap.mm_per_px,
-                         meta={"method": gmap.method, "pose_topic": POSE_TOPIC, **(meta or {})}, image_format="png",
+                         meta={"method": gmap.method, "pose_topic": POSE_TOPIC, "frames": READING_REP103,
+                               **(meta or {})}, image_format="png",
                          mirror=live_view.publish if live_view is not None else None)
         self.gmap = gmap
+        self.mount = mount or Mount()
+        self._odometry = PoseTrack(odometry, 1 << 62) if odometry else None
         self.live_view = live_view
         self.poses_written = 0
         self._map_written = False
@@ -148,30 +182,52 @@ class TrackWriter(Ros2Writer):
         estimate = step.estimate
         if estimate.located:
             pose = floor_pose(self.gmap, estimate)
-            self.add_pose(POSE_TOPIC, stamp_ns, pose, frame_id=FLOOR_FRAME_ID)
+            base = floor_to_base(pose, self.mount)
+            self.add_pose(POSE_TOPIC, stamp_ns, base, frame_id=MAP_FRAME)
+            camera = floor_to_map(pose)
+            self.add_pose(CAMERA_POSE_TOPIC, stamp_ns, camera, frame_id=MAP_FRAME, rotation=camera_rotation(camera.yaw))
             if step.covariance is not None:
-                self.add_pose_with_covariance(POSE_COV_TOPIC, stamp_ns, pose,
-                                              floor_covariance(self.gmap, step.covariance,
-                                                               at=(estimate.x_px, estimate.y_px)),
-                                              frame_id=FLOOR_FRAME_ID)
+                cov = floor_covariance(self.gmap, step.covariance, at=(estimate.x_px, estimate.y_px))
+                self.add_pose_with_covariance(POSE_COV_TOPIC, stamp_ns, base, base_covariance(cov, pose, self.mount),
+                                              frame_id=MAP_FRAME)
+            if step.confident:
+                self._localise(stamp_ns, base)
             self.add_pose(POSE_PX_TOPIC, stamp_ns, Pose(estimate.x_px, estimate.y_px, estimate.yaw),
                           frame_id=MAP_FRAME_ID)
             self._trail.append((estimate.x_px, estimate.y_px))
             self._trail_points.append(self._point(estimate.x_px, estimate.y_px))
             self.poses_written += 1
         if step.covariance is not None or step.hypotheses:
-            poses = [map_to_floor(self.gmap, x, y, yaw) for x, y, yaw, _ in step.hypotheses]
+            poses = [floor_to_base(map_to_floor(self.gmap, x, y, yaw), self.mount) for x, y, yaw, _ in step.hypotheses]
             self.add_serialized(HYPOTHESES_TOPIC, ros_messages.POSE_ARRAY, stamp_ns,
-                                self.encoder.pose_array(stamp_ns, poses, FLOOR_FRAME_ID))
+                                self.encoder.pose_array(stamp_ns, poses, MAP_FRAME))
         self.add_message(ANNOTATIONS_TOPIC, ros_messages.IMAGE_ANNOTATIONS, stamp_ns,
                          self._drawing(stamp_ns, step, image_size))
 
+    def _localise(self, stamp_ns: int, base: Pose) -> None:
+        """``map → odom`` on ``/tf`` (REP 105) from a confident pose and the odometry at its stamp;
+        ``map → base_link`` when there is no odometry to hang it on."""
+        if self._odometry is None:
+            child, where = BASE_FRAME, base
+        else:
+            at = self._odometry.at(stamp_ns)
+            if at is None:
+                return
+            child, where = ODOM_FRAME, map_to_odom(base, floor_to_base(at, self.mount))
+        q = (0.0, 0.0, math.sin(where.yaw / 2), math.cos(where.yaw / 2))
+        self.add_transforms(stamp_ns, [(MAP_FRAME, child, (where.x_m, where.y_m, 0.0), q)])
+
     def write_map(self, stamp_ns: int) -> None:
-        """Write the map's gray mosaic on :data:`MAP_TOPIC`, latched, and the static frames
-        ``floor → odom → base_link → camera`` on ``/tf_static`` (done by the first :meth:`add`)."""
+        """Write the map, latched, as the gray mosaic on :data:`MAP_TOPIC` and the metric grid on
+        :data:`GRID_TOPIC`, and ``base_link → camera_optical_frame`` on ``/tf_static`` (done by the first
+        :meth:`add`)."""
         self.channel(MAP_TOPIC, ros_messages.COMPRESSED_IMAGE, latched=True)
-        self.add_static_transforms(stamp_ns, camera_tf_chain())
+        self.channel(GRID_TOPIC, ros_messages.OCCUPANCY_GRID, latched=True)
+        self.add_static_transforms(stamp_ns, mount_transforms(self.mount))
         self.add_encoded_image(MAP_TOPIC, stamp_ns, "png", self._map_png, frame_id=MAP_FRAME_ID)
+        resolution, origin, cells = self._grid
+        self.add_serialized(GRID_TOPIC, ros_messages.OCCUPANCY_GRID, stamp_ns,
+                            self.encoder.occupancy_grid(stamp_ns, MAP_FRAME, resolution, origin, cells))
         self._map_written = True
 
     def close(self) -> None:
