@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from groundmap.datasets.cli_args import SESSION_HELP, count, finite, positive
+from groundmap.datasets.cli_args import SESSION_HELP, add_frame_options, count, finite, positive
 from groundmap.datasets.errors import UserError
 from groundmap.datasets.atomic import output_set
 from groundmap.datasets.outputs import check_output
@@ -46,6 +46,7 @@ def register(subparsers) -> None:
                        help="scale of the survey images (overrides the file's metadata)")
     build.add_argument("--image-topic", default=None, help="image topic when the bag has several")
     build.add_argument("--pose-topic", default=None, help="pose topic when the bag has several")
+    add_frame_options(build)
     build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
                        help="override a config field of the method (repeatable), e.g. --set stop_search_px=24")
     build.add_argument("--out", required=True, type=Path, help="map file to write, e.g. floor.gmap")
@@ -76,13 +77,19 @@ def register(subparsers) -> None:
 
     locate = subparsers.add_parser(
         "locate", help="locate images in a map",
-        description="Where does each image's centre lie in the map? Prints map pixels, floor metres, "
+        description="Where does each image's centre lie in the map? Prints map pixels, metres in frame 'map' (z up), "
                     "yaw, score, confidence and whether the method claims a place.")
     locate.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `map build`")
     locate.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="picture(s) of the floor")
-    locate.add_argument("--near", nargs=2, type=finite, default=None, metavar=("X_PX", "Y_PX"),
-                        help="search only near this map position (tracking); needs --radius-px")
-    locate.add_argument("--radius-px", type=positive, default=None, help="radius of the --near window (> 0)")
+    near = locate.add_mutually_exclusive_group()
+    near.add_argument("--near", nargs=2, type=finite, default=None, metavar=("X_M", "Y_M"),
+                      help="search only near this place of frame 'map' (metres, z up, as the robot's own guess and "
+                           "groundmap track's /groundmap/pose give it); needs --radius-m or --radius-px")
+    near.add_argument("--near-px", nargs=2, type=finite, default=None, metavar=("X_PX", "Y_PX"),
+                      help="search only near this map-image pixel (frame 'map_px'); needs --radius-px or --radius-m")
+    radius = locate.add_mutually_exclusive_group()
+    radius.add_argument("--radius-m", type=positive, default=None, help="radius of the search window in metres (> 0)")
+    radius.add_argument("--radius-px", type=positive, default=None, help="radius of the search window in map pixels (> 0)")
     locate.add_argument("--candidates", type=count, default=1, metavar="K",
                         help="also list the K best distinct places (score, located) to see a floor's copies "
                              "(default: 1, the answer alone)")
@@ -191,7 +198,8 @@ def _build_handler(args) -> int:
     check_output(preview_path(args.out), force=args.force, inputs=[args.survey], label="preview")
     with plain_warnings():
         survey = read_session(args.survey, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
-                              pose_topic=args.pose_topic)
+                              pose_topic=args.pose_topic, camera_extrinsics=args.camera_extrinsics,
+                              max_pose_gap_ms=args.max_pose_gap_ms)
     check_survey(survey, str(args.survey))
     start = time.perf_counter()
     with pair_scheduler(args.scheduler):
@@ -282,16 +290,34 @@ def read_image(path: Path) -> np.ndarray:
 
 
 def _floor(gmap, x_px: float, y_px: float):
+    """A map pixel's place in frame ``map`` (metres, z up: the image floor's (x, -y)), or None without floor poses."""
+    from groundmap.datasets.frames import floor_to_map
+    from groundmap.datasets.session import Pose
+
     try:
-        return gmap.to_floor(x_px, y_px)
+        place = floor_to_map(Pose(*gmap.to_floor(x_px, y_px)))
     except UserError:
         return None
+    return place.x_m, place.y_m
+
+
+def _window(args, gmap) -> tuple[tuple[float, float] | None, float | None]:
+    """The search window (map pixels) of ``--near``/``--near-px`` and ``--radius-m``/``--radius-px``."""
+    from groundmap.datasets.frames import map_to_pixel, metres_per_pixel
+
+    where, radius = args.near or args.near_px, args.radius_m or args.radius_px
+    if (where is None) != (radius is None):
+        raise UserError("--near (or --near-px) and --radius-m (or --radius-px) go together; give both or neither")
+    if where is None:
+        return None, None
+    m = gmap.floor_transform() if (args.near or args.radius_m) else None
+    near = map_to_pixel(m, *args.near) if args.near else tuple(args.near_px)
+    return near, (args.radius_m / metres_per_pixel(m) if args.radius_m else args.radius_px)
 
 
 def _locate_handler(args) -> int:
-    if (args.near is None) != (args.radius_px is None):
-        raise UserError("--near and --radius-px go together; give both or neither")
     method, gmap = Method.from_map(args.map_file)
+    near, radius_px = _window(args, gmap)
     if args.settings:
         overrides = parse_settings(gmap.method, args.settings)
         building = sorted(set(overrides) - set(locate_values(method.config)))
@@ -299,7 +325,7 @@ def _locate_handler(args) -> int:
             raise UserError(f"--set {building[0]}: a build-time option of {gmap.method} (the map depends on it); "
                             f"rebuild the map with `groundmap map build --set {building[0]}=...`")
         method = get(gmap.method, **{**gmap.config, **overrides})
-    results = [_locate_one(method, gmap, path, args) for path in args.images]
+    results = [_locate_one(method, gmap, path, args, near, radius_px) for path in args.images]
     failed = [r for r in results if "error" in r]
     if args.json:
         print(json.dumps({"map": str(args.map_file), "method": gmap.method, "results": results}, indent=1))
@@ -315,15 +341,16 @@ def _locate_handler(args) -> int:
     return 2 if failed else 0
 
 
-def _locate_one(method, gmap, path: Path, args) -> dict:
-    """One picture's answer as a dict, or ``{"image", "error"}`` when the picture cannot be searched."""
+def _locate_one(method, gmap, path: Path, args, near, radius_px) -> dict:
+    """One picture's answer as a dict (searched within ``near``/``radius_px``, map pixels, when given), or
+    ``{"image", "error"}`` when the picture cannot be searched."""
     try:
         image = searchable_image(path, gmap)
     except UserError as exc:
         return {"image": str(path), "error": " ".join(str(exc).split())}
     start = time.perf_counter()
     with one_opencv_thread():
-        est = method.locate(gmap, image, near=args.near, radius_px=args.radius_px, candidates=args.candidates)
+        est = method.locate(gmap, image, near=near, radius_px=radius_px, candidates=args.candidates)
     seconds = time.perf_counter() - start
     floor = _floor(gmap, est.x_px, est.y_px) if est.score > 0 else None   # a score 0 answer has no place
     return {"image": str(path), **est.to_dict(), "x_m": floor[0] if floor else None,

@@ -8,11 +8,12 @@ __all__ = ["Frame", "Pose", "Session", "SurveyPlan", "UserError", "pixel_to_floo
            "read_session", "write_session"]
 
 
-def read_session(path, *, mm_per_px=None, image_topic=None, pose_topic=None):
-    """Read a session from an MCAP file or rosbag2 folder (see :mod:`datasets.mcap_io`)."""
+def read_session(path, *, mm_per_px=None, image_topic=None, pose_topic=None, **reading):
+    """Read a session from an MCAP file or rosbag2 folder (see :mod:`datasets.mcap_io`; ``reading``:
+    ``camera_extrinsics``, ``max_pose_gap_ms``, ``require_poses``)."""
     from .mcap_io import read_session as _read
 
-    return _read(path, mm_per_px=mm_per_px, image_topic=image_topic, pose_topic=pose_topic)
+    return _read(path, mm_per_px=mm_per_px, image_topic=image_topic, pose_topic=pose_topic, **reading)
 
 
 def write_session(session, path, **options):

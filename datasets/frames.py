@@ -211,6 +211,19 @@ def mount_transforms(mount: Mount) -> list[tuple[str, str, tuple, tuple]]:
     return [(BASE_FRAME, CAMERA_FRAME, tuple(mount.translation), tuple(mount.rotation))]
 
 
+def map_to_pixel(floor_transform, x_m: float, y_m: float) -> tuple[float, float]:
+    """The map-image pixel of a point of ``map`` (metres, z up), through the map's pixel → image-floor similarity."""
+    m = np.asarray(floor_transform, float)
+    u, v = np.linalg.solve(m[:, :2], np.array([x_m, -y_m]) - m[:, 2])
+    return float(u), float(v)
+
+
+def metres_per_pixel(floor_transform) -> float:
+    """The scale of the map's pixel → image-floor similarity (m/px)."""
+    m = np.asarray(floor_transform, float)
+    return float(math.sqrt(abs(np.linalg.det(m[:, :2]))))
+
+
 def grid_placement(floor_transform, height: int) -> tuple[float, Pose]:
     """Resolution (m/cell) and origin (the outer corner of cell (0, 0), in ``map``) of a map image as a
     ``nav_msgs/OccupancyGrid``, whose rows run towards +y: grid row j is image row ``height − 1 − j``.

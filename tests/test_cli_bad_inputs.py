@@ -163,7 +163,7 @@ CASES = [
     ("map build --survey {d}/survey.mcap --mm-per-px -1 --out {d}/new.gmap", "'-1' must be a positive number"),
     ("map build --survey {d}/missing.mcap --out {d}/new.gmap", "missing.mcap: no such file"),
     ("locate --map {d}/floor.gmap {d}/query.png --near 10 10 --radius-px 0", "'0' must be a positive number"),
-    ("locate --map {d}/floor.gmap {d}/query.png --near 10 10", "--near and --radius-px go together"),
+    ("locate --map {d}/floor.gmap {d}/query.png --near 10 10", "--near (or --near-px) and --radius-m (or --radius-px) go together"),
     ("locate --map {d}/floor.gmap {d}/query.png --near nan 10 --radius-px 5", "'nan' is not a finite number"),
     ("locate --map {d}/floor.gmap {d}/missing.png", "missing.png: no such image file"),
     ("locate --map {d}/floor.gmap {d}/notes.txt", "notes.txt: not a picture"),

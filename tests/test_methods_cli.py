@@ -73,9 +73,17 @@ def test_locate_finds_crops_at_their_floor_position(survey, built_map, tmp_path,
         assert r["located"] and r["verdict"] == "located" and r["reason"] and 0 <= r["confidence"] <= 1
         truth_m = survey.floor_of(x + (w - 1) / 2, y + (h - 1) / 2)
         # Survey poses are nominal and frames a few px off, so the floor fit is good to a few mm.
-        assert np.hypot(r["x_m"] - truth_m[0], r["y_m"] - truth_m[1]) < 0.008
+        # x_m, y_m are in frame map (z up): the image floor's (x, -y)
+        assert np.hypot(r["x_m"] - truth_m[0], r["y_m"] + truth_m[1]) < 0.008
     assert main(["locate", "--map", str(built_map), str(paths[0])]) == 0
     assert "located=yes" in capsys.readouterr().out
+    # --near in metres of frame map finds the crop in a window; far from it, not
+    first = report["results"][0]
+    near = ["locate", "--map", str(built_map), str(paths[0]), "--json", "--radius-m", "0.03", "--near"]
+    assert main([*near, str(first["x_m"] + 0.01), str(first["y_m"] - 0.01)]) == 0
+    assert json.loads(capsys.readouterr().out)["results"][0]["located"]
+    assert main([*near[:-1], "--near-px", str(first["x_px"] + 6), str(first["y_px"] + 6)]) == 0
+    assert json.loads(capsys.readouterr().out)["results"][0]["located"]
     # The k best distinct places, the answer first, in the JSON too.
     assert main(["locate", "--map", str(built_map), str(paths[0]), "--candidates", "3", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)["results"][0]

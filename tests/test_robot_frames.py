@@ -184,3 +184,35 @@ def test_odometry_at_10_hz_leaves_no_picture_without_a_pose_and_a_gap_is_said(tm
     with pytest.raises(UserError, match=r"30 image\(s\) have no pose on /odom \(30 in gaps over 50 ms"):
         read_session(tmp_path / "r.mcap", mm_per_px=1.0, max_pose_gap_ms=50)
 
+
+
+def _ape_rmse(a, b) -> float:
+    """Unaligned absolute position error (RMSE, metres) of two TUM trajectories matched by stamp, as
+    ``evo_ape tum A B`` without ``-a``/``-s`` computes it."""
+    by_stamp = dict(a)
+    pairs = [(by_stamp[s], p) for s, p in b if s in by_stamp]
+    assert pairs
+    return math.sqrt(sum((p.x_m - q.x_m) ** 2 + (p.y_m - q.y_m) ** 2 for p, q in pairs) / len(pairs))
+
+
+def test_export_tum_writes_base_link_in_map_as_the_robot_drove(tmp_path, capsys):
+    from groundmap.bench.main import main
+    from groundmap.datasets.tum import read_tum
+
+    robot_bag(tmp_path / "r.mcap", mount=AHEAD)
+    out = tmp_path / "odom.tum"
+    assert main(["export", str(tmp_path / "r.mcap"), "--tum", str(out), "--poses", "odometry"]) == 0
+    written = read_tum(out)
+    planted = [(T0 + int(k / 20 * 1e9), arc(k / 20, 0.6, 0.2)) for k in range(21)]
+    assert [s for s, _ in written] == [s for s, _ in planted]
+    assert _ape_rmse(planted, written) < 1e-9               # no mirror, no lever arm left in
+    for (_, want), (_, got) in zip(planted, written):
+        assert math.remainder(got.yaw - want.yaw, math.tau) == pytest.approx(0.0, abs=1e-9)
+    # the frames' poses (the truth of a recorded session) in the same frame: base_link, not the camera
+    truth = tmp_path / "truth.tum"
+    assert main(["export", str(tmp_path / "r.mcap"), "--tum", str(truth)]) == 0
+    frames = read_tum(truth)
+    assert len(frames) == 30
+    for stamp, pose in frames:
+        want = arc((stamp - T0) / 1e9, 0.6, 0.2)
+        assert (pose.x_m, pose.y_m) == pytest.approx((want.x_m, want.y_m), abs=1e-6)
