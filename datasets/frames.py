@@ -156,6 +156,11 @@ def floor_to_map(pose: Pose) -> Pose:
     return Pose(pose.x_m, -pose.y_m, math.remainder(math.pi / 2 - pose.yaw, math.tau))
 
 
+def floor_turn_to_map(rate: float) -> float:
+    """A turn rate of the image floor's yaw as REP 103's (counter-clockwise seen from above): the mirror's sign."""
+    return -rate
+
+
 def floor_to_base(pose: Pose, mount: Mount) -> Pose:
     """The camera's image-floor pose back to ``base_link``'s pose in ``map`` (x, y, yaw), by the mount."""
     camera = floor_to_map(pose)

@@ -30,8 +30,9 @@ DEFAULT_MAX_POSE_GAP_MS = 250.0
 
 def reading_of(metadata: dict[str, str] | None, first: DecodedPose | None) -> tuple[str, str]:
     """The reading of a bag's poses and why, from its ``groundmap`` record and its first pose message."""
-    if metadata is not None and metadata.get("frames") in (READING_FLOOR, READING_REP103):
-        return metadata["frames"], "as its groundmap record says"
+    stated = (metadata or {}).get("frames", "").strip('"')      # the record keeps strings as JSON text
+    if stated in (READING_FLOOR, READING_REP103):
+        return stated, "as its groundmap record says"
     if metadata is not None:
         return READING_FLOOR, "recorded by groundmap before the REP 103 reading"
     if first is not None and first.frame_id == FLOOR_FRAME:
