@@ -149,6 +149,8 @@ def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: s
         report.mm_per_px_source = "argument"
     elif meta_scale is not None:
         mm_per_px, report.mm_per_px_source = meta_scale, "metadata"
+    if role == "queries" and report.pose_topic and bag.topics[report.pose_topic].count == 0:
+        require_poses = False     # a query list recorded without poses: locating it needs none
 
     images = _decode_topic(bag, report.image_topic, report.bad_images)
     report.max_gap_ns = max_gap_ns(max_pose_gap_ms)

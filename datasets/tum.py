@@ -15,8 +15,12 @@ same camera rolled 180°: its optical axis is the world's -z, and the image
 seen from above is mirrored; its floor pose is ``(tx, -ty)`` and the
 heading of its column axis mirrored the same way. That is detected from the
 quaternion (not assumed), must hold for the whole file, and a camera tilted
-more than :data:`MAX_TILT_DEG` from either is refused by line. Timestamps are
-read digit by digit, so nanoseconds survive.
+more than :data:`MAX_TILT_DEG` from either is refused by line. A robot *body*
+in a z-up world (REP 103's ``base_link``: z up) has the same quaternion as a
+camera looking along +z; read with ``body_frame=True`` its poses are
+``base_link``'s, carried to the camera by a mount (:mod:`datasets.frames`),
+and a pose not standing up is refused by line. Timestamps are read digit by
+digit, so nanoseconds survive.
 """
 
 from __future__ import annotations
@@ -78,8 +82,11 @@ def _axes(qx: float, qy: float, qz: float, qw: float) -> tuple[tuple[float, floa
     return column, optical_z
 
 
-def read_tum_trajectory(path) -> TumTrajectory:
+def read_tum_trajectory(path, *, body_frame: bool = False, mount=None) -> TumTrajectory:
     """Read a TUM trajectory with the way its camera looks (see the module's docstring).
+
+    ``body_frame`` reads the poses as a robot body's in a z-up world, the camera on ``mount``
+    (a :class:`datasets.frames.Mount`; default: straight over the body, image top forward).
 
     Raises
     ------
@@ -115,6 +122,9 @@ def read_tum_trajectory(path) -> TumTrajectory:
         if qx * qx + qy * qy + qz * qz + qw * qw < 1e-12:
             raise UserError(f"{where}: the quaternion is zero; a TUM orientation is a unit quaternion")
         (cx, cy), optical_z = _axes(qx, qy, qz, qw)
+        if body_frame:
+            out.append((stamp, _body_pose(where, tx, ty, (qx, qy, qz, qw), optical_z, mount)))
+            continue
         if abs(optical_z) < limit:
             tilt = math.degrees(math.acos(min(1.0, abs(optical_z))))
             raise UserError(f"{where}: the camera is tilted {tilt:.0f}° from the floor's normal; groundmap "
@@ -129,6 +139,18 @@ def read_tum_trajectory(path) -> TumTrajectory:
             ty, cy = -ty, -cy
         out.append((stamp, Pose(tx, ty, math.atan2(cy, cx))))
     return TumTrajectory(out, bool(mirrored))
+
+
+def _body_pose(where: str, tx: float, ty: float, q, up: float, mount) -> Pose:
+    """A z-up body's TUM pose as the camera's image-floor pose (:func:`datasets.frames.base_to_floor`)."""
+    from .frames import Mount, base_to_floor
+    from .session import quaternion_to_yaw
+
+    if up < math.cos(math.radians(MAX_TILT_DEG)):
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, up))))
+        raise UserError(f"{where}: the body's z axis is {tilt:.0f}° from up; a robot body in a z-up world "
+                        f"stands within {MAX_TILT_DEG:g}° of it (leave out --body-frame for camera poses)")
+    return base_to_floor(Pose(tx, ty, quaternion_to_yaw(*q)), mount or Mount())
 
 
 def read_tum(path) -> list[tuple[int, Pose]]:

@@ -75,7 +75,9 @@ def test_microgps_folder_imports_with_the_scale_of_its_calibration(tmp_path, flo
     for k, pose in enumerate(PLANTED):
         t = _image_to_map(*pose)
         cv2.imwrite(str(tmp_path / "image" / f"frame{k:06d}.png"), _cut(floor_map, t))
-        lines += [f"image/frame{k:06d}.png", _pose_line(t)]
+        # Micro-GPS's transforms put a pixel's centre at (u + 0.5, v + 0.5), so its image centre at (W/2, H/2)
+        corner = t @ np.array([[1, 0, -0.5], [0, 1, -0.5], [0, 0, 1]])
+        lines += [f"image/frame{k:06d}.png", _pose_line(corner)]
     (tmp_path / "database.txt").write_text("\n".join(lines) + "\n")
     (tmp_path / "robot_camera_calibration.txt").write_text(f"1 0 0\n0 1 0\n{MM_PER_PX}\n")
     out = tmp_path / "mgps.mcap"
@@ -161,3 +163,49 @@ def test_microgps_refuses_hd_grounds_unverified_mark_and_a_missing_scale(tmp_pat
     assert "unverified mark" in capsys.readouterr().err
     assert main(["import", "microgps", str(tmp_path), "--out", str(tmp_path / "x.mcap")]) == 2
     assert "pass --mm-per-px" in capsys.readouterr().err
+
+
+def test_a_folder_given_for_a_pose_file_is_named_as_such(tmp_path, capsys):
+    (tmp_path / "database.txt").write_text("")
+    assert main(["import", "hdground", str(tmp_path), "--mm-per-px", "1", "--out", str(tmp_path / "x.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert "is a folder; give the pose file inside it (database.txt)" in err and "Is a directory" not in err
+
+
+def test_a_query_list_without_poses_reads_as_a_session(tmp_path, floor_map):
+    (tmp_path / "images").mkdir()
+    for k in range(2):
+        cv2.imwrite(str(tmp_path / "images" / f"q{k}.png"), _cut(floor_map, _image_to_map(200 + 20 * k, 200, 0)))
+    (tmp_path / "test.test").write_text("images/q0.png\nimages/q1.png\n")
+    out = tmp_path / "q.mcap"
+    assert main(["import", "microgps", str(tmp_path / "test.test"), "--mm-per-px", "1", "--out", str(out),
+                 "--quiet"]) == 0
+    session = read_session(out)
+    assert len(session) == 2 and session.role == "queries" and all(f.pose is None for f in session.frames)
+
+
+def test_groundslam_image_0_and_a_body_trajectory_in_a_z_up_world(tmp_path, floor_map, capsys):
+    """A robot body in a z-up world (REP 103): its (x, y) is the image floor's (x, -y), and with the camera
+    straight over it, image top forward, a body heading θ is an image-floor yaw of 90° - θ."""
+    (tmp_path / "image_0").mkdir()
+    names, times, lines = [], [], []
+    mm = MM_PER_PX / 1000
+    for k, (x, y, yaw) in enumerate(PLANTED):
+        cv2.imwrite(str(tmp_path / "image_0" / f"{k:05d}.png"), _cut(floor_map, _image_to_map(x, y, yaw)))
+        names.append(f"{k:05d}.png")
+        times.append(f"{10 + k:.6f}")
+        heading = math.pi / 2 - yaw
+        lines.append(f"{10 + k:.6f} {x * mm:.12g} {-y * mm:.12g} 0 0 0 {math.sin(heading / 2):.15g} "
+                     f"{math.cos(heading / 2):.15g}")
+    (tmp_path / "image_names.txt").write_text("\n".join(names) + "\n")
+    (tmp_path / "times.txt").write_text("\n".join(times) + "\n")
+    (tmp_path / "groundtruth.txt").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "body.mcap"
+    assert main(["import", "tum", str(tmp_path), "--mm-per-px", str(MM_PER_PX), "--body-frame", "--out", str(out),
+                 "--quiet"]) == 0
+    assert "--body-frame" in capsys.readouterr().err
+    _check_poses(read_session(out), PLANTED, floor_map)
+    # read as camera poses (no --body-frame), the same file is mirrored: said, and far off
+    assert main(["import", "tum", str(tmp_path), "--mm-per-px", str(MM_PER_PX), "--out", str(tmp_path / "c.mcap"),
+                 "--quiet"]) == 0
+    assert "need --body-frame" in capsys.readouterr().err

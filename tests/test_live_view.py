@@ -162,3 +162,53 @@ def test_a_client_that_disconnects_logs_no_error_and_a_second_viewer_duplicates_
             assert late.next_message(2)[0] == 11
     # (the SDK logs a listener's failures, such as a missing on_unsubscribe, as errors)
     assert [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING] == []
+
+
+def _received(client: FoxgloveClient, until: dict[int, int]) -> dict[int, list[int]]:
+    """Log times per subscription, read until subscription ``k`` has a message stamped ``until[k]``."""
+    got: dict[int, list[int]] = {k: [] for k in until}
+    while any(until[k] not in got[k] for k in until):
+        data = client.early.pop(0) if client.early else client.ws.recv(timeout=10)
+        if isinstance(data, bytes) and data[0] == MESSAGE_DATA:
+            sub, stamp = struct.unpack_from("<IQ", data, 1)
+            got.setdefault(sub, []).append(stamp)
+    return got
+
+
+def test_two_viewers_one_there_before_the_start_both_get_the_map_tf_static_and_every_pose():
+    from groundmap.methods.tracking.writer import CHANNELS, GRID_TOPIC, MAP_TOPIC, POSE_TOPIC
+
+    encoder = Ros2Encoder()
+    latched = (MAP_TOPIC, "/tf_static", GRID_TOPIC)
+    with LiveView(port=0, channels=CHANNELS) as view:
+        with foxglove_client(view.url) as early_ws:
+            early = FoxgloveClient(early_ws)
+            # every channel is advertised before anything is published: no unknown channel to subscribe to
+            early.wait_for_topics(*(topic for topic, _, _ in CHANNELS))
+            for k, topic in enumerate((*latched, POSE_TOPIC), start=1):
+                early.subscribe(topic, k)
+            _wait_for(lambda: view.watchers(POSE_TOPIC) == 1, "the early viewer's subscriptions")
+            view.broadcast_time(5)
+            view.publish(MAP_TOPIC, ros_messages.COMPRESSED_IMAGE, 5,
+                         encoder.compressed_image(5, "png", np.frombuffer(b"\x89PNG", np.uint8), "map_px"))
+            view.publish("/tf_static", ros_messages.TF_MESSAGE, 5,
+                         encoder.tf_message(5, [("base_link", "camera_optical_frame", (0.12, 0, 0.3),
+                                                 (0.7071, -0.7071, 0, 0))]))
+            view.publish(GRID_TOPIC, ros_messages.OCCUPANCY_GRID, 5,
+                         encoder.occupancy_grid(5, "map", 0.00125, Pose(0, 0, 0), np.zeros((2, 3), np.int8)))
+            for stamp in (5, 6):
+                view.publish(POSE_TOPIC, ros_messages.POSE_STAMPED, stamp,
+                             encoder.pose_stamped(stamp, Pose(0.1 * stamp, 0, 0), "map"))
+            with foxglove_client(view.url) as late_ws:
+                late = FoxgloveClient(late_ws)
+                late.wait_for_topics(*latched, POSE_TOPIC)
+                for k, topic in enumerate((*latched, POSE_TOPIC), start=11):
+                    late.subscribe(topic, k)
+                _wait_for(lambda: view.watchers(POSE_TOPIC) == 2, "the late viewer's subscriptions")
+                view.publish(POSE_TOPIC, ros_messages.POSE_STAMPED, 7, encoder.pose_stamped(7, Pose(0.7, 0, 0), "map"))
+                # the map, /tf_static and the grid sent again to the new viewer, and the poses from its start
+                late_got = _received(late, {11: 5, 12: 5, 13: 5, 14: 7})
+            early_got = _received(early, {1: 5, 2: 5, 3: 5, 4: 7})
+    assert all(late_got[k] == [5] for k in (11, 12, 13)) and late_got[14] == [7]
+    assert all(5 in early_got[k] for k in (1, 2, 3))
+    assert early_got[4] == [5, 6, 7]       # every pose, each once

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..cli_args import jpeg_quality, positive
+from ..cli_args import camera_extrinsics, jpeg_quality, positive
 from ..errors import UserError
 from ..outputs import check_output
 from ..path_kind import add_grid_option, check_grid_count, free_path_meta
@@ -43,13 +43,20 @@ def register(subparsers) -> None:
     mgps.set_defaults(func=_microgps)
     tum = formats.add_parser("tum", help="PathTex/GroundSLAM: image_names.txt, times.txt, a TUM trajectory",
                              description="A data root as GroundSLAM reads it (github.com/sair-lab/GroundSLAM): "
-                                         "image_names.txt, times.txt, rgb/ (or images/), and a TUM trajectory "
-                                         "(timestamp tx ty tz qx qy qz qw) of the camera.")
+                                         "image_names.txt, times.txt, rgb/ (or images/, image_0/), and a TUM "
+                                         "trajectory (timestamp tx ty tz qx qy qz qw) of the camera, or with "
+                                         "--body-frame of a robot body in a z-up world.")
     tum.add_argument("source", type=Path, metavar="SOURCE", help="the data root")
     tum.add_argument("--trajectory", type=Path, default=None,
                      help=f"TUM trajectory file (default: SOURCE/{DEFAULT_TRAJECTORY})")
     tum.add_argument("--max-dt-ms", type=positive, default=20.0,
                      help="an image takes the trajectory pose nearest in time within this (default 20)")
+    tum.add_argument("--body-frame", action="store_true",
+                     help="the trajectory is a robot body's (base_link, REP 103: z up) in a z-up world, not the "
+                          "camera's; the camera follows by --camera-extrinsics")
+    tum.add_argument("--camera-extrinsics", type=camera_extrinsics, default=None, metavar="'X Y Z QX QY QZ QW'",
+                     help="with --body-frame: base_link -> the camera's optical frame (default: straight over it, "
+                          "image top forward)")
     _common(tum, scale_help="mm per pixel of the camera (required: the files do not say)")
     tum.set_defaults(func=_tum)
 
@@ -98,6 +105,10 @@ def _role(args, posed: bool, where: Path) -> str:
 
 def _pose_list_import(args, *, dataset: str, pose_file: Path, mm_per_px: float | None, unverified_ok: bool,
                       extra_inputs: tuple = ()) -> int:
+    if pose_file.is_dir():
+        lists = sorted(p.name for p in pose_file.glob("*.txt"))
+        raise UserError(f"{pose_file}: is a folder; give the pose file inside it"
+                        + (f" ({', '.join(lists[:4])})" if lists else " (database.txt or a test sequence's .txt)"))
     if mm_per_px is None:
         raise UserError(f"{pose_file}: the scale is unknown; pass --mm-per-px")
     _check_out(args, pose_file, *extra_inputs, images=[])
@@ -109,7 +120,8 @@ def _pose_list_import(args, *, dataset: str, pose_file: Path, mm_per_px: float |
     def pose_of(transform):
         if transform is None:
             return lambda im: None
-        return lambda im: pose_from_transform(transform, im.shape[1], im.shape[0], mm_per_px)
+        return lambda im: pose_from_transform(transform, im.shape[1], im.shape[0], mm_per_px,
+                                              centre_at_half=dataset == "microgps")
 
     entries = ((image, None, pose_of(t)) for image, t in zip(poses.images, poses.transforms))
     meta = {"source": {"dataset": dataset, "file": str(pose_file), "unverified_skipped": poses.unverified}}
@@ -143,7 +155,10 @@ def _tum(args) -> int:
     if args.mm_per_px is None:
         raise UserError(f"{args.source}: the scale is unknown; pass --mm-per-px")
     _check_out(args, *([args.trajectory] if args.trajectory else []), images=[])
-    timed = read_timed_images(args.source, trajectory=args.trajectory, max_dt_ms=args.max_dt_ms)
+    if args.camera_extrinsics is not None and not args.body_frame:
+        raise UserError("--camera-extrinsics: only with --body-frame (a camera trajectory needs no mount)")
+    timed = read_timed_images(args.source, trajectory=args.trajectory, max_dt_ms=args.max_dt_ms,
+                              body_frame=args.body_frame, mount=args.camera_extrinsics)
     _check_out(args, *timed.files, *timed.images,
                images=[timed.images[k] for k, p in enumerate(timed.poses) if p is not None])
     args.role = _role(args, True, args.source)
@@ -156,13 +171,18 @@ def _tum(args) -> int:
     meta = {"source": {"dataset": "tum", "root": str(args.source),
                        "trajectory": str(args.trajectory or args.source / DEFAULT_TRAJECTORY),
                        "without_pose_skipped": len(timed.images) - len(keep),
-                       "y_mirrored": timed.mirrored}}
+                       "y_mirrored": timed.mirrored, "body_frame": bool(args.body_frame)}}
     meta.update(free_path_meta(args))
     written = _write(args, entries, len(keep), meta, args.mm_per_px)
     skipped = len(timed.images) - len(keep)
     note = f"; skipped {skipped} image(s) without a trajectory pose within {args.max_dt_ms:g} ms" if skipped else ""
-    if timed.mirrored:
+    if args.body_frame:
+        note += "; the trajectory read as a robot body's in a z-up world (--body-frame), the camera on its mount"
+    elif timed.mirrored:
         note += ("; the trajectory's camera looks down a z-up world (rolled 180°, optical frame), "
                  "so floor y is its -y and yaw its -yaw")
+    else:
+        note += ("; the trajectory read as camera poses with z into the floor (a robot body's poses in a z-up "
+                 "world need --body-frame)")
     print(f"groundmap: wrote {written} frames to {args.out}{note}", file=sys.stderr)
     return 0

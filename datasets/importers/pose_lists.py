@@ -154,9 +154,16 @@ def read_pose_list(path, *, allow_unverified_marker: bool) -> PoseList:
     return out
 
 
-def pose_from_transform(transform: np.ndarray, width: int, height: int, mm_per_px: float) -> Pose:
-    """The floor pose (image centre, metres; yaw) of an image whose image-to-map transform is ``transform``."""
-    centre = transform[:2, :2] @ np.array([(width - 1) / 2.0, (height - 1) / 2.0]) + transform[:2, 2]
+def pose_from_transform(transform: np.ndarray, width: int, height: int, mm_per_px: float, *,
+                        centre_at_half: bool = False) -> Pose:
+    """The floor pose (image centre, metres; yaw) of an image whose image-to-map transform is ``transform``.
+
+    The centre is ``((W − 1)/2, (H − 1)/2)`` in OpenCV's pixel coordinates (HD Ground's); Micro-GPS's
+    own code takes it as ``(W/2, H/2)`` (``centre_at_half``), and its poses are read by its convention.
+    """
+    half = np.array([width / 2.0, height / 2.0]) if centre_at_half else np.array([(width - 1) / 2.0,
+                                                                                    (height - 1) / 2.0])
+    centre = transform[:2, :2] @ half + transform[:2, 2]
     scale = mm_per_px / 1000.0
     return Pose(float(centre[0] * scale), float(centre[1] * scale),
                 math.atan2(float(transform[1, 0]), float(transform[0, 0])))

@@ -2,7 +2,7 @@
 
 GroundSLAM (github.com/sair-lab/GroundSLAM, ``src/dataset.cc`` and its
 README) reads a data root holding ``image_names.txt`` (one image name a
-line, in ``rgb/`` — ``images/`` in its code) and ``times.txt`` (one time in
+line, in ``rgb/`` — ``images/`` or ``image_0/`` in its data) and ``times.txt`` (one time in
 seconds a line, the same order); PathTex ships its ground truth as a TUM
 trajectory (``timestamp tx ty tz qx qy qz qw``, :mod:`datasets.tum`). Each
 image takes the trajectory's pose nearest in time, within a tolerance; the
@@ -20,7 +20,7 @@ from ..errors import UserError
 from ..session import Pose
 from ..tum import parse_stamp_ns, read_tum_trajectory
 
-IMAGE_FOLDERS = ("rgb", "images")
+IMAGE_FOLDERS = ("rgb", "images", "image_0")
 DEFAULT_TRAJECTORY = "groundtruth.txt"
 
 
@@ -48,13 +48,14 @@ def _lines(path: Path) -> list[tuple[int, str]]:
             if line.strip() and not line.lstrip().startswith("#")]
 
 
-def read_timed_images(root, *, trajectory=None, max_dt_ms: float = 20.0) -> TimedImages:
+def read_timed_images(root, *, trajectory=None, max_dt_ms: float = 20.0, body_frame: bool = False,
+                      mount=None) -> TimedImages:
     """Read a GroundSLAM-style data root and pair each image with its trajectory pose.
 
     Parameters
     ----------
     root : path-like
-        Holds ``image_names.txt``, ``times.txt`` and ``rgb/`` (or ``images/``).
+        Holds ``image_names.txt``, ``times.txt`` and ``rgb/`` (or ``images/``, ``image_0/``).
     trajectory : path-like, optional
         TUM trajectory; default ``root/groundtruth.txt``.
     max_dt_ms : float
@@ -82,7 +83,7 @@ def read_timed_images(root, *, trajectory=None, max_dt_ms: float = 20.0) -> Time
         except ValueError:
             raise UserError(f"{root / 'times.txt'}:{number}: {text!r} is not a time in seconds") from None
     trajectory = Path(trajectory) if trajectory else root / DEFAULT_TRAJECTORY
-    read = read_tum_trajectory(trajectory)
+    read = read_tum_trajectory(trajectory, body_frame=body_frame, mount=mount)
     track = sorted(read.poses, key=lambda p: p[0])
     track_stamps = [s for s, _ in track]
     tolerance = int(max_dt_ms * 1e6)
