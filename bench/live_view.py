@@ -20,11 +20,13 @@ grid, ``/tf_static``) is sent again on every subscription (the others see it
 twice, which changes nothing), any other channel's only while the new
 subscriber is its only one. The server speaks only the ``foxglove.sdk.v1``
 subprotocol: a client asking for the older ``foxglove.websocket.v1`` is
-refused (HTTP 400) by the SDK.
+refused (HTTP 400) by the SDK, and the run's log line for it names the
+subprotocol the server wants (:class:`_NameTheSubprotocol`).
 """
 
 from __future__ import annotations
 
+import logging
 import sys
 import threading
 import time
@@ -39,6 +41,21 @@ DEFAULT_PORT = 8765
 DEFAULT_HOST = "127.0.0.1"
 #: The WebSocket subprotocol of the foxglove-sdk server (clients must ask for it).
 SUBPROTOCOL = "foxglove.sdk.v1"
+#: The SDK's logger, which reports a refused handshake.
+SERVER_LOGGER = "foxglove.websocket.server"
+
+
+class _NameTheSubprotocol(logging.Filter):
+    """Adds to the SDK's "handshake failed" line why a client is usually refused: it did not ask for
+    :data:`SUBPROTOCOL` (an older Foxglove client asks for ``foxglove.websocket.v1`` alone)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        if "handshake failed" in message and SUBPROTOCOL not in message:
+            record.msg, record.args = (f"{message} (the live view speaks the WebSocket subprotocol {SUBPROTOCOL} "
+                                       "of the Foxglove SDK; a client asking only for the older "
+                                       "foxglove.websocket.v1 is refused: use a current Foxglove app)"), None
+        return True
 
 
 class LiveView:
@@ -86,6 +103,8 @@ class LiveView:
         except RuntimeError as exc:
             raise UserError(f"--port {port}: cannot serve the live view on {host}:{port} ({exc}); choose "
                             "another --port, or 0 for any free one") from None
+        self._refusals = _NameTheSubprotocol()
+        logging.getLogger(SERVER_LOGGER).addFilter(self._refusals)
         self.host = host
         self._closed = False
 
@@ -171,6 +190,7 @@ class LiveView:
         if not self._closed:
             self._closed = True
             self._server.stop()
+            logging.getLogger(SERVER_LOGGER).removeFilter(self._refusals)
 
     def __enter__(self) -> "LiveView":
         return self

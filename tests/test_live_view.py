@@ -5,10 +5,13 @@ from __future__ import annotations
 import json
 import logging
 import struct
+import subprocess
+import sys
 import time
 
 import numpy as np
 import pytest
+from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from groundmap.bench.live_view import SUBPROTOCOL, LiveView
@@ -31,11 +34,14 @@ class FoxgloveClient:
         self.channels: dict[str, dict] = {}
         self.server_info = None
         self.early: list[bytes] = []   # messages received while waiting for the time
+        self.statuses: list[str] = []  # the server's status messages, e.g. "Unknown channel ID"
 
     def wait_for_topics(self, *topics: str) -> None:
         while not set(topics) <= set(self.channels):
             message = json.loads(self.ws.recv(timeout=10))
-            if message["op"] == "serverInfo":
+            if message["op"] == "status":
+                self.statuses.append(message["message"])
+            elif message["op"] == "serverInfo":
                 self.server_info = message
             elif message["op"] == "advertise":
                 self.channels.update({c["topic"]: c for c in message["channels"]})
@@ -172,6 +178,8 @@ def _received(client: FoxgloveClient, until: dict[int, int]) -> dict[int, list[i
         if isinstance(data, bytes) and data[0] == MESSAGE_DATA:
             sub, stamp = struct.unpack_from("<IQ", data, 1)
             got.setdefault(sub, []).append(stamp)
+        elif isinstance(data, str) and json.loads(data)["op"] == "status":
+            client.statuses.append(json.loads(data)["message"])
     return got
 
 
@@ -212,3 +220,48 @@ def test_two_viewers_one_there_before_the_start_both_get_the_map_tf_static_and_e
     assert all(late_got[k] == [5] for k in (11, 12, 13)) and late_got[14] == [7]
     assert all(5 in early_got[k] for k in (1, 2, 3))
     assert early_got[4] == [5, 6, 7]       # every pose, each once
+
+
+def _one_viewer_before_the_start(encoder: Ros2Encoder) -> tuple[dict[int, list[int]], list[str]]:
+    """A run whose viewer connects before it starts and subscribes while the first messages go out."""
+    from groundmap.methods.tracking.writer import CHANNELS, MAP_TOPIC, POSE_TOPIC
+
+    with LiveView(port=0, channels=CHANNELS) as view, foxglove_client(view.url) as ws:
+        client = FoxgloveClient(ws)
+        client.wait_for_topics(MAP_TOPIC, "/tf_static", POSE_TOPIC)
+        view.publish(MAP_TOPIC, ros_messages.COMPRESSED_IMAGE, 5,
+                     encoder.compressed_image(5, "png", np.frombuffer(b"\x89PNG", np.uint8), "map_px"))
+        view.publish("/tf_static", ros_messages.TF_MESSAGE, 5, encoder.tf_message(5, [
+            ("base_link", "camera_optical_frame", (0.12, 0, 0.3), (0.7071, -0.7071, 0, 0))]))
+        for k, topic in enumerate((MAP_TOPIC, "/tf_static", POSE_TOPIC), start=1):
+            client.subscribe(topic, k)        # racing the messages above
+        _wait_for(lambda: view.watchers(POSE_TOPIC) == 1, "the viewer's subscriptions")
+        for stamp in (6, 7, 8):
+            view.publish(POSE_TOPIC, ros_messages.POSE_STAMPED, stamp,
+                         encoder.pose_stamped(stamp, Pose(0.1 * stamp, 0, 0), "map"))
+        return _received(client, {1: 5, 2: 5, 3: 8}), client.statuses
+
+
+def test_a_viewer_there_before_the_start_meets_no_unknown_channel_in_20_tries_under_cpu_load():
+    encoder = Ros2Encoder()
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]   # the planted load
+    try:
+        runs = [_one_viewer_before_the_start(encoder) for _ in range(20)]
+    finally:
+        for process in busy:
+            process.kill()
+            process.wait()
+    assert [status for _, statuses in runs for status in statuses] == []
+    for got, _ in runs:
+        assert got[1] == [5] and got[2] == [5] and got[3] == [6, 7, 8]    # map, /tf_static, every pose
+
+
+def test_an_older_foxglove_websocket_v1_client_is_refused_and_the_log_names_the_sdk_subprotocol(caplog):
+    caplog.set_level(logging.INFO)
+    with LiveView(port=0) as view:
+        with pytest.raises(InvalidStatus, match="400"):
+            with connect(view.url, subprotocols=["foxglove.websocket.v1"], open_timeout=10):
+                pass
+        _wait_for(lambda: any("handshake failed" in r.getMessage() for r in caplog.records), "the refusal")
+    (line,) = [r.getMessage() for r in caplog.records if "handshake failed" in r.getMessage()]
+    assert SUBPROTOCOL in line and "foxglove.websocket.v1" in line
