@@ -26,6 +26,7 @@ from . import ros_messages
 from .ros_messages import qos_profile_yaml
 from .atomic import atomic_path
 from .errors import UserError
+from .frames import READING_FLOOR
 from .plan import SurveyPlan
 from .ros_encoding import Ros2Encoder
 from .session import Frame, Pose, Session
@@ -337,11 +338,14 @@ class SessionWriter(Ros2Writer):
     parameters are those of :class:`Ros2Writer` (``path``, ``role``,
     ``mm_per_px``, ``meta``, ``image_format``, ``jpeg_quality``,
     ``chunk_size``, ``fsync``); see :func:`write_session` for an atomic write
-    of a finished session.
+    of a finished session. Its poses are the camera's in the image floor, and
+    its ``groundmap`` record says so (``frames`` = ``floor``), whatever
+    reading the session it copies had.
     """
 
     def __init__(self, path, **options):
         options.setdefault("compression", "none")   # JPEG/PNG frames: zstd gains nothing on them
+        options["meta"] = {**(options.get("meta") or {}), "frames": READING_FLOOR}
         super().__init__(path, **options)
         self._last_stamp: int | None = None
         self.frames_written = 0

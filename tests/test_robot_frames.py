@@ -216,3 +216,28 @@ def test_export_tum_writes_base_link_in_map_as_the_robot_drove(tmp_path, capsys)
     for stamp, pose in frames:
         want = arc((stamp - T0) / 1e9, 0.6, 0.2)
         assert (pose.x_m, pose.y_m) == pytest.approx((want.x_m, want.y_m), abs=1e-6)
+
+
+def test_a_session_groundmap_writes_says_its_poses_are_the_floors_and_reads_so(tmp_path, capsys):
+    from groundmap.bench.main import main
+    from groundmap.datasets.mcap_io import load_bag, write_session
+    from groundmap.datasets.session import Frame, Session
+
+    image = texture(np.random.default_rng(2), 24, 32)
+    # copied from a session read as a robot's (its metadata says rep103), its poses now the image floor's
+    session = Session([Frame(0, T0, image, Pose(0.5, 0.25, 0.3))], 1.0, "survey", {"frames": "rep103"})
+    write_session(session, tmp_path / "s.mcap")
+    assert load_bag(tmp_path / "s.mcap").metadata["groundmap"]["frames"].strip('"') == "floor"
+    pose = read_session(tmp_path / "s.mcap").frames[0].pose
+    assert (pose.x_m, pose.y_m, pose.yaw) == pytest.approx((0.5, 0.25, 0.3))
+    assert main(["info", str(tmp_path / "s.mcap")]) == 0
+    assert "poses read as floor (as its groundmap record says)" in capsys.readouterr().out
+
+
+def test_export_of_a_bag_without_its_scale_prints_a_record_back_line_that_asks_for_it(tmp_path, capsys):
+    from groundmap.bench.main import main
+
+    robot_bag(tmp_path / "r.mcap", mount=AHEAD)
+    assert main(["export", str(tmp_path / "r.mcap"), "--out", str(tmp_path / "frames")]) == 0
+    out = capsys.readouterr().out
+    assert "record images" in out and "--mm-per-px MM_PER_PX" in out and "put the pictures' millimetres" in out
