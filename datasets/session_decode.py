@@ -48,7 +48,7 @@ def _parse_metadata(strings: dict[str, str], path, *, scale_given: bool) -> tupl
                             f"{strings['mm_per_px']!r}, not a positive number; pass --mm-per-px")
     meta: dict = {}
     for key, text in strings.items():
-        if key in ("role", "mm_per_px"):
+        if key in ("role", "mm_per_px", "frames"):   # frames: how the poses were read, not the session's
             continue
         if key == "floor":
             meta[key] = text
