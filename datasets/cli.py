@@ -289,12 +289,12 @@ def track_summary(bag, pose_topic: str | None) -> dict:
     map picture it also holds."""
     import numpy as np
 
-    from .session_decode import topic_poses
+    from .session_decode import decode_topic
 
     if pose_topic is None:
         raise UserError(f"{bag.path}: a track file without its pose topic; name it with --pose-topic "
                         f"(topics: {', '.join(sorted(bag.topics))})")
-    samples = topic_poses(bag, pose_topic)
+    samples = [(stamp, m.pose) for stamp, m in decode_topic(bag, pose_topic, [])]   # as the file has them
     stamps = [stamp for stamp, _ in samples]
     posed = np.array([(p.x_m, p.y_m, p.yaw) for _, p in samples], float).reshape(-1, 3)
     return {**_file_summary(bag), "role": "track", "image_topic": None, "pose_topic": pose_topic,

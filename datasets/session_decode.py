@@ -152,7 +152,7 @@ def session_from_bag(bag: Bag, *, mm_per_px: float | None = None, image_topic: s
     if role == "queries" and report.pose_topic and bag.topics[report.pose_topic].count == 0:
         require_poses = False     # a query list recorded without poses: locating it needs none
 
-    images = _decode_topic(bag, report.image_topic, report.bad_images)
+    images = decode_topic(bag, report.image_topic, report.bad_images)
     report.max_gap_ns = max_gap_ns(max_pose_gap_ms)
     poses = (floor_poses(bag, report.pose_topic, report, camera_extrinsics, camera_frame=images[0][1].frame_id
                          if images else "") if report.pose_topic else [])
@@ -210,7 +210,7 @@ def floor_poses(bag: Bag, topic: str, report: ReadReport, camera_extrinsics: Mou
     ``base_link → camera_frame``, else the default one (a camera straight
     over ``base_link``); it is used only for poses of ``base_link``.
     """
-    decoded = _decode_topic(bag, topic, report.bad_poses)
+    decoded = decode_topic(bag, topic, report.bad_poses)
     report.reading, report.reading_why = reading_of(bag.metadata.get(METADATA_NAME), decoded[0][1] if decoded else None)
     mount = camera_extrinsics or mount_from_bag(bag, camera_frame) or Mount()
     out = []
@@ -224,7 +224,7 @@ def floor_poses(bag: Bag, topic: str, report: ReadReport, camera_extrinsics: Mou
     return out
 
 
-def _decode_topic(bag: Bag, topic: str, bad: list[str]) -> list[tuple[int, object]]:
+def decode_topic(bag: Bag, topic: str, bad: list[str]) -> list[tuple[int, object]]:
     """Decode one topic's messages in log-time order (stable: file order breaks ties).
 
     Returns ``(stamp_ns, DecodedImage or DecodedPose)`` pairs; the stamp is the
