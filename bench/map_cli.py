@@ -171,21 +171,6 @@ def preview_path(map_path: Path) -> Path:
     return preview if preview != map_path else map_path.with_name(map_path.name + ".png")
 
 
-def few_pairs_warning(report: dict, mm_per_px: float) -> str | None:
-    """The warning for a mosaic that accepted fewer than half its overlapping pairs, else None.
-
-    Frames of the right scale overlap where their poses say; at a wrong scale
-    (a --mm-per-px a tenth off) the pairs disagree with the poses and most are
-    rejected, while the build itself succeeds.
-    """
-    consistency = report.get("consistency") or {}
-    pairs, accepted = consistency.get("pairs", 0), consistency.get("accepted", 0)
-    if not pairs or accepted * 2 >= pairs:
-        return None
-    return (f"only {accepted} of {pairs} overlapping pairs were accepted: the sign of a wrong scale; "
-            f"check --mm-per-px (this build used {mm_per_px:g} mm/px) or the poses")
-
-
 def _build_handler(args) -> int:
     from groundmap.datasets import read_session
     from groundmap.datasets.cli import plain_warnings
@@ -205,9 +190,6 @@ def _build_handler(args) -> int:
     with pair_scheduler(args.scheduler):
         gmap = method.build_map(survey)
     seconds = time.perf_counter() - start
-    scale_warning = few_pairs_warning(gmap.meta.get("mosaic", {}), survey.mm_per_px)
-    if scale_warning:
-        gmap.meta.setdefault("mosaic", {})["warnings"] = [scale_warning]
     with output_set():   # the map and its preview, both from this run or neither
         gmap.save(args.out)
         preview = save_preview(gmap, preview_path(args.out))
@@ -233,8 +215,8 @@ def _build_handler(args) -> int:
         print("located: the best peak of every search must stand out from the map's chance model "
               f"({method.config.false_location_rate:.0%} false locations), learned in "
               f"{gmap.meta.get('chance_model_s', 0):.1f} s (`groundmap map info` says what it holds)")
-    if scale_warning:
-        print(f"warning: {scale_warning}", file=sys.stderr)
+    for warning in report.get("warnings", []):
+        print(f"warning: {warning}", file=sys.stderr)
     if report.get("at_edge"):
         print(f"warning: {report['at_edge']} pair match(es) hit the edge of the search; "
               "consider --set stop_search_px=... / column_search_px=...", file=sys.stderr)

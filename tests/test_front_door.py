@@ -78,7 +78,8 @@ def test_a_wrong_scale_builds_with_a_warning_naming_mm_per_px(tiny, tmp_path, ca
     assert "--mm-per-px" not in capsys.readouterr().err
     assert _build(survey, tmp_path / "wrong.gmap", "--mm-per-px", "1.375") == 0
     err = capsys.readouterr().err
-    assert "overlapping pairs were accepted: the sign of a wrong scale; check --mm-per-px" in err
+    [line] = [line for line in err.splitlines() if line.startswith("warning:")]
+    assert "a wrong scale; the survey suggests --mm-per-px 1.2" in line
     assert GroundMap.load(tmp_path / "wrong.gmap").meta["mosaic"]["warnings"]
 
 

@@ -21,9 +21,7 @@ SKIP = {"tests", "docs", "results", "data", "data-own", "build"}
 
 # Each entry: the modules of one known circle (a strongly connected part of the import graph).
 # Remove an entry when its circle is broken; the list should shrink to empty.
-KNOWN_CIRCLES: list[frozenset[str]] = [
-    frozenset({"groundmap.methods.mosaic.free_path", "groundmap.methods.mosaic.global_mosaic"}),
-]
+KNOWN_CIRCLES: list[frozenset[str]] = []
 
 
 def module_files(root: Path = ROOT) -> dict[str, Path]:

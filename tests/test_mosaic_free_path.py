@@ -9,7 +9,8 @@ from groundmap.datasets.plan import grid_plan
 from groundmap.datasets.synthetic.camera import Camera
 from groundmap.datasets.synthetic.drive_sessions import drive_floor, drive_session
 from groundmap.datasets.synthetic.drives import OdometryErrors, serpentine_drive
-from groundmap.methods.mosaic.free_path import footprint, free_pairs, rigid_placement_error, turned_canvas
+from groundmap.methods.mosaic.free_path import footprint, free_pairs, turned_canvas
+from groundmap.methods.mosaic.report import rigid_placement_error
 
 PLAN = SurveyPlan(columns=4, stops=5)
 # a robot whose odometry is off by 2 % and walks 0.5°/√m: centimetres on this small drive
@@ -47,6 +48,8 @@ def test_free_path_mosaic_places_frames_within_a_pixel_of_the_truth(serpentine):
     assert c["accepted"] >= 0.9 * c["pairs"] and c["rms_residual_px"] < 0.5
     assert c["vs_true_poses_rigid"]["rms_px"] < 1.0
     assert c["vs_survey_poses"]["max_px"] > 5.0
+    # odometry 2 % off in distance is a robot's, not a wrong scale
+    assert report["warnings"] == [] and report["scale"]["ratio"] == pytest.approx(1.0, abs=0.03)
     # the frames keep their heading: lanes at 0° and 180°, corrected by tenths of a degree
     true_yaw = np.array(session.meta["true_poses"])[:, 2]
     turn = np.radians(c["vs_true_poses_rigid"]["turn_deg"])

@@ -10,8 +10,10 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import SurveyPlan
 from groundmap.datasets.session import Frame, Session
 from groundmap.methods.core.features import i20_ratio, to_gray
-from groundmap.methods.mosaic.global_mosaic import mosaic_global, save_pair_graph
+from groundmap.methods.mosaic.options import MosaicOptions
+from groundmap.methods.mosaic.pair_graph import save_pair_graph
 from groundmap.methods.mosaic.pair_registration import register_pair
+from groundmap.methods.mosaic.pipeline import mosaic_global
 from groundmap.methods.mosaic.pose_graph import solve_placements
 
 MM_PER_PX = 1.25
@@ -63,7 +65,7 @@ def built():
             return dataclasses.replace(match, dx=match.dx + BAD_ERROR[0], dy=match.dy + BAD_ERROR[1])
         return match
 
-    result = mosaic_global(survey, i20_ratio, null_samples=150, register=register)
+    result = mosaic_global(survey, i20_ratio, options=MosaicOptions(null_samples=150), register=register)
     return survey, truth, result
 
 
@@ -129,4 +131,4 @@ def test_pair_graph_picture(built, tmp_path):
 def test_too_small_a_survey_cannot_be_calibrated():
     survey, _ = _survey(seed=1)
     with pytest.raises(UserError, match="too small to calibrate"):
-        mosaic_global(survey, i20_ratio, null_samples=20)
+        mosaic_global(survey, i20_ratio, options=MosaicOptions(null_samples=20))

@@ -6,7 +6,8 @@ from distributed import Client, LocalCluster, get_task_stream
 
 from groundmap.datasets.errors import UserError
 from groundmap.methods.core.features import i20_ratio
-from groundmap.methods.mosaic.global_mosaic import mosaic_global
+from groundmap.methods.mosaic.options import MosaicOptions
+from groundmap.methods.mosaic.pipeline import mosaic_global
 from groundmap.methods.mosaic import pair_pool
 from groundmap.methods.mosaic.pair_pool import pair_scheduler
 from test_mosaic_global import _survey
@@ -14,11 +15,11 @@ from test_mosaic_global import _survey
 
 def test_pairs_registered_on_a_loopback_cluster_give_the_same_mosaic():
     survey, _ = _survey(seed=3)
-    local = mosaic_global(survey, i20_ratio, null_samples=150)
+    local = mosaic_global(survey, i20_ratio, options=MosaicOptions(null_samples=150))
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         with get_task_stream(client) as stream, pair_scheduler(cluster.scheduler_address):
-            remote = mosaic_global(survey, i20_ratio, null_samples=150)
+            remote = mosaic_global(survey, i20_ratio, options=MosaicOptions(null_samples=150))
         workers = {task["worker"] for task in stream.data if "register_pair" in str(task["key"])}
         ran = sum("register_pair" in str(task["key"]) for task in stream.data)
     assert ran >= len(local.report["pairs"]) and len(workers) == 2   # on both workers of the cluster
@@ -31,4 +32,4 @@ def test_an_unreachable_scheduler_is_one_clear_error(monkeypatch):
     monkeypatch.setattr(pair_pool, "SCHEDULER_TIMEOUT", "0.5s")     # nothing listens there: no need to wait long
     survey, _ = _survey(seed=3)
     with pair_scheduler("tcp://127.0.0.1:9"), pytest.raises(UserError, match="--scheduler tcp://127.0.0.1:9"):
-        mosaic_global(survey, i20_ratio, null_samples=150)
+        mosaic_global(survey, i20_ratio, options=MosaicOptions(null_samples=150))

@@ -20,7 +20,9 @@ from groundmap.methods.map import GroundMap
 from groundmap.methods.mosaic.compose import compose, feather_weights
 from groundmap.methods.mosaic.compose_tiles import compose_tiles
 from groundmap.methods.mosaic.frame_stream import Prepared, PreparedFrames, register_streamed
-from groundmap.methods.mosaic.free_path import footprint, free_pairs, mosaic_free_path
+from groundmap.methods.mosaic.free_path import footprint, free_pairs
+from groundmap.methods.mosaic.options import MosaicOptions
+from groundmap.methods.mosaic.pipeline import mosaic_global
 from groundmap.methods.mosaic.sequential import frames_in_use
 from groundmap.methods.mosaic.survey_pairs import Pair, _kind, _overlap_fraction, overlapping_pairs
 from groundmap.methods.tiles import TiledArray, map_tiling
@@ -88,10 +90,10 @@ def test_a_map_composed_into_tiles_equals_the_one_composed_whole(tmp_path):
 def test_a_free_path_map_composed_into_tiles_equals_the_one_composed_whole():
     floor, area = drive_floor(plan=type(PLAN)(columns=3, stops=4), seed=3)
     session = drive_session(serpentine_drive(area, seed=3), floor, seed=3)
-    options = {"false_match_rate": 0.05, "null_samples": 40}
-    whole = mosaic_free_path(session, i20_ratio, **options)
+    options = MosaicOptions(false_match_rate=0.05, null_samples=40)
+    whole = mosaic_global(session, i20_ratio, options=options)
     with map_tiling(tile_px=96, lazy_bytes=0):
-        tiled = mosaic_free_path(session, i20_ratio, **options)
+        tiled = mosaic_global(session, i20_ratio, options=options)
     assert isinstance(tiled.features, TiledArray) and len(session) > 10
     np.testing.assert_allclose(np.asarray(tiled.features), whole.features, rtol=0, atol=1e-6)
     assert np.array_equal(np.asarray(tiled.gray), whole.gray)

@@ -70,7 +70,7 @@ def register_streamed(pairs: list, frames: PreparedFrames, register: Callable, o
 
     Parameters
     ----------
-    pairs : list of :class:`.global_mosaic.Pair`
+    pairs : list of :class:`.survey_pairs.Pair`
     frames : PreparedFrames
     register : callable
         As :func:`.pair_registration.register_pair`.

@@ -3,7 +3,7 @@
 A robot surveys by driving: lanes to and fro (heading 0° and 180°), loops,
 whatever path; its poses are wheel odometry, which drifts (adjacent lanes
 can be 5 cm apart in odometry after a 15 m drive). The grid's stages
-(:mod:`.global_mosaic`) carry over, with three changes:
+(:class:`.layout.GridLayout`) carry over, with three changes:
 
 1. every frame is first *turned into floor axes* by its recorded yaw, onto a
    square canvas that holds it at any yaw (texture outside it reflected, so
@@ -28,7 +28,6 @@ known up to where it sits and how it is turned: the odometry's own start).
 from __future__ import annotations
 
 import math
-from typing import Callable
 
 import cv2
 import numpy as np
@@ -37,16 +36,12 @@ from groundmap.datasets.errors import UserError
 from groundmap.datasets.session import Session
 
 from groundmap.methods.core.features import to_gray
-from groundmap.methods.locate.calibration import calibrate
 
-from .compose import MosaicResult, feather_weights, shift_to_canvas
-from .compose_tiles import compose_map
-from .frame_stream import Prepared, PreparedFrames, register_streamed
-from .pair_registration import register_pair
-from .pose_graph import solve_placements
+from .compose import feather_weights
+from .frame_stream import Prepared
+from .layout import FeatureFn, Layout
+from .options import MosaicOptions
 from .survey_pairs import Pair, pairs_within
-
-FeatureFn = Callable[[np.ndarray], np.ndarray]
 
 
 def turned_canvas(gray: np.ndarray, yaw: float, side: int) -> tuple[np.ndarray, np.ndarray]:
@@ -96,7 +91,7 @@ def free_pairs(centres: np.ndarray, yaws: np.ndarray, frame_size: tuple[int, int
 
     Returns
     -------
-    list of :class:`.global_mosaic.Pair`
+    list of :class:`.survey_pairs.Pair`
         ``kind`` ``"path"`` for successive frames, ``"loop"`` for the others.
     """
     area = float(frame_size[0] * frame_size[1])
@@ -136,115 +131,66 @@ def free_null_pairs(centres: np.ndarray, pairs: list, side: int, count: int, *, 
     return out
 
 
-def rigid_placement_error(placements: np.ndarray, reference: np.ndarray, mm_per_px: float) -> dict:
-    """RMS and largest distance (px, mm) after the best rotation and shift of the placements onto
-    the reference (least squares, Kabsch)."""
-    p = placements[:, :2] - placements[:, :2].mean(axis=0)
-    q = reference - reference.mean(axis=0)
-    u, _, vt = np.linalg.svd(p.T @ q)
-    d = np.sign(np.linalg.det(u @ vt))
-    rotation = u @ np.diag([1.0, d]) @ vt
-    dist = np.hypot(*(p @ rotation - q).T)
-    rms = float(np.sqrt(np.mean(dist ** 2)))
-    turn = math.degrees(math.atan2(rotation[0, 1], rotation[0, 0]))
-    return {"rms_px": round(rms, 3), "max_px": round(float(dist.max()), 3), "rms_mm": round(rms * mm_per_px, 3),
-            "max_mm": round(float(dist.max()) * mm_per_px, 3), "turn_deg": round(turn, 4)}
+class FreePathLayout(Layout):
+    """A free path: frames turned into floor axes by their recorded yaws, pairs by turned footprints,
+    searches grown with the odometry's drift along the path.
 
-
-def mosaic_free_path(survey: Session, features: FeatureFn, *, min_overlap: float = 0.5, score: str = "schwartz",
-                     min_pair_overlap: float = 0.1, false_match_rate: float = 0.01, null_samples: int = 200,
-                     max_deviation: float = 0.75, border_px: int = 4, loss: str = "huber",
-                     prior_weight: float = 1e-3, seed: int = 0, base_search_px: int = 16,
-                     odometry_drift_pct: float = 2.0, max_search_px: int = 96,
-                     register: Callable = register_pair) -> MosaicResult:
-    """Mosaic a free-path survey: frames turned into floor axes, every overlapping pair, all placed at once.
-
-    Parameters
-    ----------
-    survey : Session
-        Every frame needs a pose (odometry is fine) and ``mm_per_px``.
-    features : callable
-        ``features(gray) -> ndarray``, as for :func:`.global_mosaic.mosaic_global`.
-    base_search_px : int
-        Search half-width of two frames next to each other on the path.
-    odometry_drift_pct : float
-        How far (percent of the path driven between two frames) their
-        recorded poses may disagree: twice the 1 % a wheeled robot's
-        odometry drifts, so the search holds the true offset.
-    max_search_px : int
-        Largest search half-width (pairs far apart along the path).
-    Other parameters as for :func:`.global_mosaic.mosaic_global`.
-
-    Returns
-    -------
-    MosaicResult
-        Placements ``(x, y, yaw)`` of every frame (the recorded yaw plus the
-        solved correction), the feathered mosaics, the report.
+    Every frame needs a pose (odometry is fine); ``options.stop_search_px`` is
+    the search of two frames next to each other on the path.
     """
-    from .global_mosaic import _report, _true_centres, accept
 
-    if survey.mm_per_px is None or not survey.mm_per_px > 0:
-        raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
-    poses = survey.poses_array()
-    if np.isnan(poses).any():
-        missing = int(np.isnan(poses[:, 0]).sum())
-        raise UserError(f"free-path survey: {missing} of {len(survey)} frames have no pose; the global mosaic "
-                        "needs a pose (odometry will do) for every frame")
-    sizes = {f.image.shape[:2] for f in survey.frames}
-    if len(sizes) != 1:
-        raise UserError(f"survey frames differ in size ({sorted(sizes)}); a map needs frames of one size")
-    frame_size = sizes.pop()
-    scale = 1000.0 / survey.mm_per_px
-    centres, yaws = poses[:, :2] * scale, poses[:, 2]
-    side = int(math.ceil(math.hypot(*frame_size))) + 2 * border_px + 2
-    used = list(range(len(survey)))
+    too_small = "free-path mosaic: survey too small to calibrate the pair threshold ({reason})"
+    rigid = True
 
-    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * border_px + 3, 2 * border_px + 3))
+    def __init__(self, survey: Session, features: FeatureFn, options: MosaicOptions):
+        if survey.mm_per_px is None or not survey.mm_per_px > 0:
+            raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
+        poses = survey.poses_array()
+        if np.isnan(poses).any():
+            missing = int(np.isnan(poses[:, 0]).sum())
+            raise UserError(f"free-path survey: {missing} of {len(survey)} frames have no pose; the global mosaic "
+                            "needs a pose (odometry will do) for every frame")
+        sizes = {f.image.shape[:2] for f in survey.frames}
+        if len(sizes) != 1:
+            raise UserError(f"survey frames differ in size ({sorted(sizes)}); a map needs frames of one size")
+        frame_size = sizes.pop()
+        self.yaws = poses[:, 2]
+        self.side = int(math.ceil(math.hypot(*frame_size))) + 2 * options.border_px + 2
+        super().__init__(survey, features, options, list(range(len(survey))), frame_size,
+                         poses[:, :2] * (1000.0 / survey.mm_per_px), (self.side, self.side))
+        size = 2 * options.border_px + 3
+        self.kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
 
-    def turned(i: int):
-        return turned_canvas(to_gray(survey.frames[i].image), float(yaws[i]), side)
+    def turned(self, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        """The frame's gray values turned into floor axes (:func:`turned_canvas`) and the pixels it shows."""
+        return turned_canvas(to_gray(self.survey.frames[frame].image), float(self.yaws[frame]), self.side)
 
-    def prepared(i: int) -> Prepared:
-        gray, inside = turned(i)
-        return Prepared(features(gray), cv2.erode(inside.astype(np.uint8), kernel).astype(bool))
+    def prepare(self, frame: int) -> Prepared:
+        gray, inside = self.turned(frame)
+        return Prepared(self.features(gray), cv2.erode(inside.astype(np.uint8), self.kernel).astype(bool))
 
-    frames = PreparedFrames(prepared)
-    pairs = free_pairs(centres, yaws, frame_size, min_pair_overlap=min_pair_overlap, base_search_px=base_search_px,
-                       drift=odometry_drift_pct / 100.0, max_search_px=max_search_px)
-    nulls = free_null_pairs(centres, pairs, side, null_samples, seed=seed)
-    options = {"score": score, "min_overlap": min_overlap}
-    null_matches = register_streamed(nulls, frames, register, options, desc="null pairs")
-    try:
-        pair_threshold = calibrate([m.score for m in null_matches], false_match_rate)
-    except UserError as exc:
-        raise UserError(f"free-path mosaic: survey too small to calibrate the pair threshold ({exc})") from exc
-    matches = register_streamed(pairs, frames, register, options, desc="pairs")
-    verdicts = [accept(p, m, pair_threshold.threshold, max_deviation) for p, m in zip(pairs, matches)]
-    rows = [(p.a, p.b, m.dx, m.dy, max(m.overlap_px, 1) / float(np.prod(frame_size)))
-            for p, m, v in zip(pairs, matches, verdicts) if not v]
-    prior = np.column_stack([centres, np.zeros(len(used))])
-    solved = solve_placements(len(used), np.array(rows, float).reshape(-1, 5), prior=prior,
-                              prior_weight=prior_weight, rotation=True, loss=loss)
+    def pairs(self) -> list[Pair]:
+        o = self.options
+        return free_pairs(self.centres, self.yaws, self.frame_size, min_pair_overlap=o.min_pair_overlap,
+                          base_search_px=o.stop_search_px, drift=o.odometry_drift_pct / 100.0,
+                          max_search_px=o.max_search_px)
 
-    placements = solved.placements.copy()
-    placements[:, 2] = np.angle(np.exp(1j * (yaws + solved.placements[:, 2])))
-    placements, shape = shift_to_canvas(placements, frame_size)
-    on_canvas = np.column_stack([placements[:, :2], solved.placements[:, 2]])
+    def nulls(self, pairs: list[Pair]) -> list[Pair]:
+        return free_null_pairs(self.centres, pairs, self.side, self.options.null_samples, seed=self.options.seed)
 
-    def layers(i: int):
-        gray, inside = turned(i)
-        return [features(gray), gray], feather_weights(inside)
+    def prior(self) -> np.ndarray:
+        return np.column_stack([self.centres, np.zeros(len(self.used))])
 
-    feature_mosaic, gray_mosaic = compose_map(used, layers, on_canvas[used], shape, frame_size=(side, side))
+    def heading(self, solved_yaw: np.ndarray) -> np.ndarray:
+        """The recorded yaw plus the small correction solved."""
+        return np.angle(np.exp(1j * (self.yaws + solved_yaw)))
 
-    true_centres = _true_centres(survey)
-    report = _report(pairs, matches, verdicts, solved, placements, used, centres, true_centres, survey.mm_per_px)
-    if true_centres is not None:
-        report["consistency"]["vs_true_poses_rigid"] = rigid_placement_error(placements, true_centres,
-                                                                             survey.mm_per_px)
-    report.update({"strategy": "global", "path": "free", "score": score, "nominal_source": "recorded",
-                   "base_search_px": base_search_px, "odometry_drift_pct": odometry_drift_pct,
-                   "max_search_px": max_search_px, "border_px": border_px,
-                   "pair_kinds": {k: sum(p.kind == k for p in pairs) for k in ("path", "loop")},
-                   "pair_threshold": pair_threshold.to_dict(), "solver": solved.report})
-    return MosaicResult(placements=placements, features=feature_mosaic, gray=gray_mosaic, report=report)
+    def layers(self, frame: int) -> tuple[list, np.ndarray]:
+        gray, inside = self.turned(frame)
+        return [self.features(gray), gray], feather_weights(inside)
+
+    def describe(self, pairs: list[Pair]) -> dict:
+        o = self.options
+        return {"path": "free", "nominal_source": "recorded", "base_search_px": o.stop_search_px,
+                "odometry_drift_pct": o.odometry_drift_pct, "max_search_px": o.max_search_px,
+                "pair_kinds": {k: sum(p.kind == k for p in pairs) for k in ("path", "loop")}}

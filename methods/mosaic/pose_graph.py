@@ -118,64 +118,64 @@ class _Problem:
 
     def solve(self, x0: np.ndarray, pair_weights: np.ndarray) -> np.ndarray:
         """One weighted linear least-squares solve, linearised about ``x0``."""
-        n, m = self.n, len(self.pairs)
-        rows, cols, vals, rhs, sqrt_w = [], [], [], [], []
-        row = 0
+        system = _Rows()
         w = np.sqrt(pair_weights)
+        self._pair_rows(system, x0, w)
+        if self.rotation:
+            self._yaw_rows(system, w)
+        if self.prior is not None:
+            self._prior_rows(system)
+        # Gauge: a connected component that no prior reaches is centred on the origin
+        # (its mean is otherwise undetermined), so the system is always regular.
+        self._gauge_rows(system, pair_weights > 0)
+        a, b = system.matrix(self.unknowns)
+        # Normal equations, solved directly (sparse LU): exact and fast at survey sizes.
+        normal, rhs_n = (a.T @ a).tocsc(), a.T @ b
+        pin = self._yaw_pin()
+        if pin is None:
+            return spsolve(normal, rhs_n)
+        return _solve_with_row(normal, rhs_n, *pin)
+
+    def _pair_rows(self, system: "_Rows", x0: np.ndarray, w: np.ndarray) -> None:
+        """Each pair's offset, one row per axis (with the yaw terms of the rotated offset)."""
+        n, m = self.n, len(self.pairs)
         rd = self.predicted(x0)
+        k = np.arange(m)
         for axis in (0, 1):
-            k = np.arange(m)
-            rows += [row + k, row + k]
-            cols += [axis * n + self.j, axis * n + self.i]
-            vals += [np.ones(m), -np.ones(m)]
+            rows, cols, vals = [k, k], [axis * n + self.j, axis * n + self.i], [np.ones(m), -np.ones(m)]
             target = rd[:, axis].copy()
             if self.rotation:
                 # d/dθ̄ of R(θ̄)d is J·R(θ̄)d with J = [[0, -1], [1, 0]]; θ̄ = (θ_i + θ_j) / 2.
                 drot = -rd[:, 1] if axis == 0 else rd[:, 0]
                 mean_yaw = 0.5 * (x0[2 * n + self.i] + x0[2 * n + self.j])
-                rows += [row + k, row + k]
+                rows += [k, k]
                 cols += [2 * n + self.i, 2 * n + self.j]
                 vals += [-0.5 * drot, -0.5 * drot]
                 target -= drot * mean_yaw
-            rhs.append(target)
-            sqrt_w.append(w)
-            row += m
+            system.add(rows, cols, vals, target, w, m)
+
+    def _yaw_rows(self, system: "_Rows", w: np.ndarray) -> None:
+        """The measured relative yaws, where the pairs give one."""
+        n = self.n
+        has_yaw = np.flatnonzero(np.isfinite(self.pairs[:, 4]))
+        k = np.arange(len(has_yaw))
+        system.add([k, k], [2 * n + self.j[has_yaw], 2 * n + self.i[has_yaw]], [np.ones(len(k)), -np.ones(len(k))],
+                   self.pairs[has_yaw, 4], w[has_yaw] * self.lever, len(k))
+
+    def _prior_rows(self, system: "_Rows") -> None:
+        """Every known prior coordinate, weighted by ``prior_weight`` (yaw at the lever)."""
+        blocks = [(0, self.prior[:, 0], 1.0), (1, self.prior[:, 1], 1.0)]
         if self.rotation:
-            has_yaw = np.flatnonzero(np.isfinite(self.pairs[:, 4]))
-            k = np.arange(len(has_yaw))
-            rows += [row + k, row + k]
-            cols += [2 * n + self.j[has_yaw], 2 * n + self.i[has_yaw]]
-            vals += [np.ones(len(k)), -np.ones(len(k))]
-            rhs.append(self.pairs[has_yaw, 4])
-            sqrt_w.append(w[has_yaw] * self.lever)
-            row += len(k)
-        if self.prior is not None:
-            blocks = [(0, self.prior[:, 0], 1.0), (1, self.prior[:, 1], 1.0)]
-            if self.rotation:
-                blocks.append((2, self.prior[:, 2], self.lever))
-            for axis, values, lever in blocks:
-                known = np.flatnonzero(np.isfinite(values))
-                k = np.arange(len(known))
-                rows.append(row + k)
-                cols.append(axis * n + known)
-                vals.append(np.ones(len(k)))
-                rhs.append(values[known])
-                sqrt_w.append(np.full(len(k), np.sqrt(self.prior_weight) * lever))
-                row += len(k)
-        pin = None
-        if self.rotation and self.prior is not None and np.isfinite(self.prior[:, 2]).any():
-            # Pin the mean yaw to the prior's: a weak prior alone leaves the whole map
-            # free to turn, and Gauss–Newton then creeps along that turn for many steps.
-            # The pin is one row over every yaw; as a row of the matrix it would make the
-            # normal equations' yaw block dense (n² entries: 11 s a solve for 2,520 frames),
-            # so it is added as a rank-one term (:func:`_solve_with_row`).
-            known = np.flatnonzero(np.isfinite(self.prior[:, 2]))
-            pin = np.zeros(self.unknowns)
-            pin[2 * n + known] = self.lever / len(known)
-            pin = (pin, self.lever * self.prior[known, 2].mean())
-        # Gauge: a connected component that no prior reaches is centred on the origin
-        # (its mean is otherwise undetermined), so the system is always regular.
-        linked = pair_weights > 0
+            blocks.append((2, self.prior[:, 2], self.lever))
+        for axis, values, lever in blocks:
+            known = np.flatnonzero(np.isfinite(values))
+            k = np.arange(len(known))
+            system.add([k], [axis * self.n + known], [np.ones(len(k))], values[known],
+                       np.full(len(k), np.sqrt(self.prior_weight) * lever), len(k))
+
+    def _gauge_rows(self, system: "_Rows", linked: np.ndarray) -> None:
+        """One row centring each connected component that no prior reaches, per unknown axis."""
+        n = self.n
         graph = coo_matrix((np.ones(int(linked.sum())), (self.i[linked], self.j[linked])), shape=(n, n))
         labels = connected_components(graph, directed=False)[1]
         for axis in range(self.unknowns // n):
@@ -184,22 +184,49 @@ class _Problem:
                 members = np.flatnonzero(labels == label)
                 if anchored[members].any():
                     continue
-                rows.append(np.full(len(members), row))
-                cols.append(axis * n + members)
-                vals.append(np.full(len(members), 1.0 / len(members)))
-                rhs.append(np.zeros(1))
-                sqrt_w.append(np.ones(1))
-                row += 1
-        sqrt_w = np.concatenate(sqrt_w)
-        r = np.concatenate(rows)
-        a = coo_matrix((np.concatenate(vals) * sqrt_w[r], (r, np.concatenate(cols))),
-                       shape=(row, self.unknowns)).tocsr()
-        b = np.concatenate(rhs) * sqrt_w
-        # Normal equations, solved directly (sparse LU): exact and fast at survey sizes.
-        normal, rhs_n = (a.T @ a).tocsc(), a.T @ b
-        if pin is None:
-            return spsolve(normal, rhs_n)
-        return _solve_with_row(normal, rhs_n, *pin)
+                system.add([np.zeros(len(members), int)], [axis * n + members], [np.full(len(members), 1.0 / len(members))],
+                           np.zeros(1), np.ones(1), 1)
+
+    def _yaw_pin(self) -> tuple[np.ndarray, float] | None:
+        """The row pinning the mean yaw to the prior's, or None without a yaw prior.
+
+        A weak prior alone leaves the whole map free to turn, and Gauss–Newton then
+        creeps along that turn for many steps. The pin is one row over every yaw; as
+        a row of the matrix it would make the normal equations' yaw block dense (n²
+        entries: 11 s a solve for 2,520 frames), so it is added as a rank-one term
+        (:func:`_solve_with_row`).
+        """
+        if not (self.rotation and self.prior is not None and np.isfinite(self.prior[:, 2]).any()):
+            return None
+        known = np.flatnonzero(np.isfinite(self.prior[:, 2]))
+        pin = np.zeros(self.unknowns)
+        pin[2 * self.n + known] = self.lever / len(known)
+        return pin, self.lever * self.prior[known, 2].mean()
+
+
+class _Rows:
+    """The rows of a sparse weighted least-squares system, added block by block."""
+
+    def __init__(self):
+        self.rows, self.cols, self.vals, self.rhs, self.sqrt_w = [], [], [], [], []
+        self.count = 0
+
+    def add(self, rows: list, cols: list, vals: list, rhs: np.ndarray, sqrt_w: np.ndarray, height: int) -> None:
+        """A block of ``height`` rows: entries at block rows ``rows`` (each list item an array), columns and values."""
+        self.rows += [self.count + r for r in rows]
+        self.cols += cols
+        self.vals += vals
+        self.rhs.append(rhs)
+        self.sqrt_w.append(sqrt_w)
+        self.count += height
+
+    def matrix(self, unknowns: int):
+        """The weighted system ``(A, b)``: ``A`` as CSR, every row times its weight's square root."""
+        sqrt_w = np.concatenate(self.sqrt_w)
+        r = np.concatenate(self.rows)
+        a = coo_matrix((np.concatenate(self.vals) * sqrt_w[r], (r, np.concatenate(self.cols))),
+                       shape=(self.count, unknowns)).tocsr()
+        return a, np.concatenate(self.rhs) * sqrt_w
 
 
 def _solve_with_row(normal, rhs: np.ndarray, row: np.ndarray, value: float) -> np.ndarray:
@@ -209,6 +236,53 @@ def _solve_with_row(normal, rhs: np.ndarray, row: np.ndarray, value: float) -> n
     y = lu.solve(rhs + row * value)
     z = lu.solve(row)
     return y - z * (row @ y) / (1.0 + row @ z)
+
+
+def _prior_array(prior, n: int, rotation: bool) -> np.ndarray | None:
+    """The prior as (n, 3) with NaN where nothing is known (every yaw without ``rotation``), or None."""
+    if prior is None:
+        return None
+    prior_arr = np.full((n, 3), np.nan)
+    p = np.asarray(prior, float)
+    if p.shape[0] != n or p.shape[1] not in (2, 3):
+        raise ValueError(f"prior must have shape ({n}, 2) or ({n}, 3), got {p.shape}")
+    prior_arr[:, : p.shape[1]] = p
+    if not rotation:
+        prior_arr[:, 2] = np.nan
+    return prior_arr
+
+
+def _iterate(problem: _Problem, x: np.ndarray, base_w: np.ndarray, weights_of, tol_px: float,
+             iterations: int) -> tuple[np.ndarray, int]:
+    """Re-solve with weights of the current solution until the largest update is below ``tol_px``
+    (yaw updates counted in pixels at the lever); the solution and the solves it took."""
+    n = problem.n
+    for done in range(1, iterations + 1):
+        x_new = problem.solve(x, base_w * weights_of(x))
+        change = np.abs(x_new - x)
+        if problem.rotation:
+            change[2 * n:] *= problem.lever
+        x = x_new
+        if not len(x) or change.max() < tol_px:
+            return x, done
+    return x, iterations
+
+
+def _inlier_report(problem: _Problem, trans: np.ndarray, yaw_res: np.ndarray, inl_used: np.ndarray) -> dict:
+    """What the inlier pairs say of the solution: counts, residuals, components, frames they miss."""
+    n = problem.n
+    graph = coo_matrix((np.ones(int(inl_used.sum())), (problem.i[inl_used], problem.j[inl_used])), shape=(n, n))
+    touched = np.zeros(n, bool)
+    touched[problem.i[inl_used]] = touched[problem.j[inl_used]] = True
+    norms = np.hypot(trans[inl_used, 0], trans[inl_used, 1])
+    report = {"inlier_pairs": int(inl_used.sum()), "outlier_pairs": int(len(inl_used) - inl_used.sum()),
+              "rms_inlier_residual_px": float(np.sqrt(np.mean(norms ** 2))) if len(norms) else None,
+              "max_inlier_residual_px": float(norms.max()) if len(norms) else None,
+              "components": int(connected_components(graph, directed=False)[0]),
+              "frames_without_inlier_pair": [int(k) for k in np.flatnonzero(~touched)]}
+    if problem.rotation and np.isfinite(yaw_res[inl_used]).any():
+        report["rms_inlier_yaw_residual_deg"] = float(np.degrees(np.sqrt(np.nanmean(yaw_res[inl_used] ** 2))))
+    return report
 
 
 def solve_placements(n: int, pairs, *, prior: np.ndarray | None = None, prior_weight: float = 1e-3,
@@ -262,15 +336,7 @@ def solve_placements(n: int, pairs, *, prior: np.ndarray | None = None, prior_we
     all_pairs = _as_pairs(pairs, n)
     usable = np.isfinite(all_pairs[:, 2:4]).all(axis=1) & np.isfinite(all_pairs[:, 5]) & (all_pairs[:, 5] > 0)
     used = all_pairs[usable]
-    prior_arr = None
-    if prior is not None:
-        prior_arr = np.full((n, 3), np.nan)
-        p = np.asarray(prior, float)
-        if p.shape[0] != n or p.shape[1] not in (2, 3):
-            raise ValueError(f"prior must have shape ({n}, 2) or ({n}, 3), got {p.shape}")
-        prior_arr[:, : p.shape[1]] = p
-        if not rotation:
-            prior_arr[:, 2] = np.nan
+    prior_arr = _prior_array(prior, n, rotation)
     problem = _Problem(n, used, prior_arr, prior_weight, rotation, yaw_lever_px)
     x = np.zeros(problem.unknowns)
     if prior_arr is not None:
@@ -283,17 +349,9 @@ def solve_placements(n: int, pairs, *, prior: np.ndarray | None = None, prior_we
         return np.hypot(trans[:, 0], trans[:, 1])
 
     def iterate(weights_of, tol_px: float) -> None:
-        """Re-solve with weights of the current solution until the largest update is below ``tol_px``."""
         nonlocal x, total_iterations
-        for _ in range(iterations):
-            x_new = problem.solve(x, base_w * weights_of(x))
-            change = np.abs(x_new - x)
-            if rotation:
-                change[2 * n:] *= yaw_lever_px  # yaw updates in pixels at the lever
-            x = x_new
-            total_iterations += 1
-            if not len(x) or change.max() < tol_px:
-                break
+        x, done = _iterate(problem, x, base_w, weights_of, tol_px, iterations)
+        total_iterations += done
 
     # IRLS only has to tell inliers from outliers, so a loose tolerance suffices
     # (it converges slowly along weakly determined modes); the refit on the inliers
@@ -313,22 +371,8 @@ def solve_placements(n: int, pairs, *, prior: np.ndarray | None = None, prior_we
     residuals[usable] = trans
     inliers = np.zeros(len(all_pairs), bool)
     inliers[usable] = inl_used
-    graph = coo_matrix((np.ones(int(inl_used.sum())), (problem.i[inl_used], problem.j[inl_used])),
-                       shape=(n, n))
-    n_components = int(connected_components(graph, directed=False)[0])
-    touched = np.zeros(n, bool)
-    touched[problem.i[inl_used]] = touched[problem.j[inl_used]] = True
-    norms = np.hypot(trans[inl_used, 0], trans[inl_used, 1])
-    report = {
-        "loss": loss, "scale_px": scale_px, "inlier_px": inlier_px, "prior_weight": prior_weight,
-        "rotation": rotation, "iterations": total_iterations,
-        "pairs": int(len(all_pairs)), "usable_pairs": int(usable.sum()),
-        "inlier_pairs": int(inliers.sum()), "outlier_pairs": int(usable.sum() - inliers.sum()),
-        "rms_inlier_residual_px": float(np.sqrt(np.mean(norms ** 2))) if len(norms) else None,
-        "max_inlier_residual_px": float(norms.max()) if len(norms) else None,
-        "components": n_components,
-        "frames_without_inlier_pair": [int(k) for k in np.flatnonzero(~touched)],
-    }
-    if rotation and np.isfinite(yaw_res[inl_used]).any():
-        report["rms_inlier_yaw_residual_deg"] = float(np.degrees(np.sqrt(np.nanmean(yaw_res[inl_used] ** 2))))
+    report = {"loss": loss, "scale_px": scale_px, "inlier_px": inlier_px, "prior_weight": prior_weight,
+              "rotation": rotation, "iterations": total_iterations,
+              "pairs": int(len(all_pairs)), "usable_pairs": int(usable.sum()),
+              **_inlier_report(problem, trans, yaw_res, inl_used)}
     return SolveResult(placements, residuals, inliers, report)

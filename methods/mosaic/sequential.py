@@ -32,7 +32,10 @@ from groundmap.datasets.session import Session
 
 from groundmap.methods.core.features import to_gray
 from .compose import MosaicResult, compose, shift_to_canvas
+from .options import MosaicOptions
 from .pair_registration import register_pair
+from .scale_check import scale_check
+from .survey_pairs import nominal_centres
 
 FeatureFn = Callable[[np.ndarray], np.ndarray]
 
@@ -193,8 +196,7 @@ def survey_layout(survey: Session, plan: SurveyPlan | None, every_other: bool
 
 
 def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan | None = None,
-                      every_other: bool = False, stop_search_px: int = 16, column_search_px: int = 24,
-                      min_overlap: float = 0.5, score: str = "schwartz") -> MosaicResult:
+                      options: MosaicOptions | None = None) -> MosaicResult:
     """Mosaic a survey column by column, then merge the columns left to right.
 
     Parameters
@@ -207,28 +209,23 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
         feature mosaic is composed in these features.
     plan : SurveyPlan, optional
         The survey grid; default :func:`datasets.plan.plan_of`.
-    every_other : bool, optional
-        "9 boundaries" (stops 0, 2, …; the others get NaN placements)
-        instead of "17 boundaries" (every stop).
-    stop_search_px, column_search_px : int, optional
-        Half-width (px) of the searches around the nominal stop and column
-        steps.
-    min_overlap : float, optional
-        Smallest common area considered when matching a pair, as a fraction
-        of the nominal one.
-    score : {"schwartz", "phase"}, optional
-        How a pair's offsets are scored.
+    options : MosaicOptions, optional
+        Read here: ``every_other`` ("9 boundaries": stops 0, 2, …, the others
+        get NaN placements), ``stop_search_px`` and ``column_search_px`` (the
+        searches around the nominal stop and column steps), ``min_overlap``,
+        ``score`` and ``scale_tolerance_pct``.
 
     Returns
     -------
     MosaicResult
         Placements in map pixels of every survey frame (NaN rows for unused
         ones), the feature mosaic, the uint8 gray mosaic composed with the
-        same placements, and a report of every pair's offset and score.
+        same placements, and a report of every pair's offset and score and
+        of the scale check (:mod:`.scale_check`) over the chain's seams.
     """
-    plan, columns, used, frame_size = survey_layout(survey, plan, every_other)
-    stride = 2 if every_other else 1
-    stop_step_px = stride * plan.stop_step_mm / survey.mm_per_px
+    o = options or MosaicOptions()
+    plan, columns, used, frame_size = survey_layout(survey, plan, o.every_other)
+    stop_step_px = (2 if o.every_other else 1) * plan.stop_step_mm / survey.mm_per_px
     column_step_px = plan.column_step_mm / survey.mm_per_px
 
     grays, feats = {}, {}
@@ -239,14 +236,14 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
     tops_in_column, stop_matches, composed = [], [], []
     for col in tqdm(columns, desc="columns", unit="column", leave=False, disable=None):
         col_feats = [feats[i] for i in col]
-        tops, matches = chain_column(col_feats, stop_step_px, stop_search_px, score=score,
-                                     min_overlap=min_overlap)
+        tops, matches = chain_column(col_feats, stop_step_px, o.stop_search_px, score=o.score,
+                                     min_overlap=o.min_overlap)
         tops = np.rint(tops)
         tops_in_column.append(tops)
         stop_matches.append(matches)
         composed.append(compose_column(col_feats, tops))
-    offsets, column_matches = merge_columns(composed, column_step_px, column_search_px, score=score,
-                                            min_overlap=min_overlap)
+    offsets, column_matches = merge_columns(composed, column_step_px, o.column_search_px, score=o.score,
+                                            min_overlap=o.min_overlap)
 
     placements = np.full((len(survey), 3), np.nan)
     for col, tops, offset in zip(columns, tops_in_column, offsets):
@@ -255,16 +252,35 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
     feature_mosaic, _ = compose([feats[i] for i in used], placements[used], shape, mode="juxtapose")
     gray_mosaic, _ = compose([grays[i] for i in used], placements[used], shape, mode="juxtapose")
 
-    report = {
-        "strategy": "sequential", "score": score, "every_other": every_other,
-        "stop_search_px": stop_search_px, "column_search_px": column_search_px,
-        "stop_step_px": stop_step_px, "column_step_px": column_step_px,
-        "stops": [{"a": col[j], "b": col[j + 1], **m.to_dict()}
-                  for col, matches in zip(columns, stop_matches) for j, m in enumerate(matches)],
-        "columns": [{"a": k, "b": k + 1, **m.to_dict()} for k, m in enumerate(column_matches)],
-    }
-    all_matches = [m for ms in stop_matches for m in ms] + column_matches
-    report["unmatched"] = sum(m.score <= 0 for m in all_matches)
-    report["at_edge"] = sum(m.at_edge for m in all_matches)
+    report = {"strategy": "sequential", "score": o.score, "every_other": o.every_other,
+              "stop_search_px": o.stop_search_px, "column_search_px": o.column_search_px,
+              "stop_step_px": stop_step_px, "column_step_px": column_step_px,
+              **_chain_report(columns, stop_matches, column_matches),
+              **_chain_scale(survey, plan, columns, placements, [m for ms in stop_matches for m in ms] + column_matches,
+                             o.scale_tolerance_pct)}
     return MosaicResult(placements=placements, features=feature_mosaic,
                         gray=np.clip(np.rint(gray_mosaic), 0, 255).astype(np.uint8), report=report)
+
+
+def _chain_report(columns: list[list[int]], stop_matches: list[list], column_matches: list) -> dict:
+    """Every seam of the chain (stops down each column, then the columns) and how many failed."""
+    all_matches = [m for ms in stop_matches for m in ms] + column_matches
+    return {"stops": [{"a": col[j], "b": col[j + 1], **m.to_dict()}
+                      for col, matches in zip(columns, stop_matches) for j, m in enumerate(matches)],
+            "columns": [{"a": k, "b": k + 1, **m.to_dict()} for k, m in enumerate(column_matches)],
+            "unmatched": sum(m.score <= 0 for m in all_matches), "at_edge": sum(m.at_edge for m in all_matches)}
+
+
+def _chain_scale(survey: Session, plan: SurveyPlan, columns: list[list[int]], placements: np.ndarray,
+                 seams: list, tolerance_pct: float) -> dict:
+    """The scale check (:func:`.scale_check.scale_check`) over the chain's seams that matched inside
+    their search (``seams``: the stop matches of each column, then the column matches): successive
+    stops and the first frames of neighbouring columns, placed against their recorded (or planned) centres."""
+    links = [(a, b) for col in columns for a, b in zip(col, col[1:])]
+    links += [(left[0], right[0]) for left, right in zip(columns, columns[1:])]
+    links = np.array([link for link, m in zip(links, seams) if m.score > 0 and not m.at_edge], int).reshape(-1, 2)
+    centres, _ = nominal_centres(survey, plan)
+    check, warning = scale_check(placements[links[:, 1], :2] - placements[links[:, 0], :2],
+                                 centres[links[:, 1]] - centres[links[:, 0]], survey.mm_per_px,
+                                 tolerance_pct=tolerance_pct)
+    return {"scale": check, "warnings": [warning] if warning else []}

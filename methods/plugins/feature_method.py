@@ -31,12 +31,12 @@ from groundmap.methods.estimate import Estimate
 from groundmap.methods.locate.rules import BestPeakRule
 from groundmap.methods.map import GroundMap
 from groundmap.methods.mosaic.compose import MosaicResult
-from groundmap.methods.mosaic.global_mosaic import mosaic_global
+from groundmap.methods.mosaic.options import MosaicOptions
+from groundmap.methods.mosaic.pipeline import mosaic_global
 from groundmap.methods.mosaic.sequential import free_path_refusal, mosaic_sequential
 
-#: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, every_other,
-#: stop_search_px, column_search_px, min_overlap, score) -> MosaicResult``: the thesis's
-#: column-by-column chain, or every overlapping pair solved at once (:mod:`methods.mosaic.global_mosaic`).
+#: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, options) -> MosaicResult``:
+#: the thesis's column-by-column chain, or every overlapping pair solved at once (:mod:`methods.mosaic.pipeline`).
 MOSAICS = {"sequential": mosaic_sequential, "global": mosaic_global}
 
 
@@ -184,9 +184,9 @@ class MosaicMethod(Method):
     def mosaic(self, survey: Session, plan: SurveyPlan) -> MosaicResult:
         """Mosaic the survey with the configured strategy in this method's features."""
         c = self.config
-        return MOSAICS[c.mosaic](survey, self.features, plan=plan, every_other=self.every_other,
-                                 stop_search_px=c.stop_search_px, column_search_px=c.column_search_px,
-                                 min_overlap=c.min_overlap, score=self.pair_score)
+        options = MosaicOptions(score=self.pair_score, every_other=self.every_other, stop_search_px=c.stop_search_px,
+                                column_search_px=c.column_search_px, min_overlap=c.min_overlap)
+        return MOSAICS[c.mosaic](survey, self.features, plan=plan, options=options)
 
     def map_extras(self, result: MosaicResult, frame_size: tuple[int, int]) -> dict:
         """Method-specific arrays saved with the map (none by default)."""
