@@ -31,7 +31,12 @@ def register(subparsers) -> None:
                     "and its config fields with their defaults.")
     listing.add_argument("--json", action="store_true", help="print one JSON object")
     listing.set_defaults(func=_methods_handler)
+    _register_map(subparsers)
+    _register_locate(subparsers)
 
+
+def _register_map(subparsers) -> None:
+    """``map build``, ``map convert`` and ``map info``."""
     map_parser = subparsers.add_parser("map", help="build ground maps",
                                        description="Build a ground map from a survey session.")
     map_commands = map_parser.add_subparsers(dest="map_command", metavar="COMMAND", required=True)
@@ -75,6 +80,9 @@ def register(subparsers) -> None:
     info.add_argument("--json", action="store_true", help="print one JSON object")
     info.set_defaults(func=_info_handler)
 
+
+def _register_locate(subparsers) -> None:
+    """``locate``."""
     locate = subparsers.add_parser(
         "locate", help="locate images in a map",
         description="Where does each image's centre lie in the map? Prints map pixels, metres in frame 'map' (z up), "

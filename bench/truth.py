@@ -23,11 +23,9 @@ Split
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
-from groundmap.datasets.errors import UserError, cut_short
+from groundmap.datasets.errors import UserError
 from groundmap.datasets.plan import grid_plan
 from groundmap.datasets.session import Session
 
@@ -69,21 +67,8 @@ def survey_true_poses(survey: Session) -> tuple[np.ndarray, str]:
     source : str
         ``"true_poses"`` or ``"recorded"``.
     """
-    raw = survey.meta.get("true_poses")
-    if raw is None or (isinstance(raw, str) and not raw.strip()):
-        return survey.poses_array(), "recorded"
-    try:
-        poses = np.asarray(json.loads(raw) if isinstance(raw, str) else raw, float)
-    except (ValueError, TypeError) as exc:
-        raise UserError(f"survey metadata true_poses: not a list of [x, y, yaw] ({exc})") from exc
-    if poses.ndim == 2 and len(poses) > len(survey):
-        raise UserError(cut_short("the survey", len(survey), len(poses)))
-    if poses.ndim != 2 or poses.shape[1] not in (2, 3) or len(poses) != len(survey):
-        raise UserError(f"survey metadata true_poses: expected {len(survey)} rows of [x, y, yaw], "
-                        f"got shape {poses.shape}")
-    if poses.shape[1] == 2:
-        poses = np.column_stack([poses, np.zeros(len(poses))])
-    return poses, "true_poses"
+    poses = survey.true_poses()
+    return (survey.poses_array(), "recorded") if poses is None else (poses, "true_poses")
 
 
 def _frame_weights(points: np.ndarray, survey_poses: np.ndarray, placements: np.ndarray,

@@ -8,12 +8,13 @@ the image axes.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import UserError
+from .errors import UserError, cut_short
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,23 @@ class Session:
             if frame.pose is not None:
                 out[i] = (frame.pose.x_m, frame.pose.y_m, frame.pose.yaw)
         return out
+
+    def true_poses(self) -> np.ndarray | None:
+        """The (N, 3) ``x_m, y_m, yaw`` where the frames really were, from the metadata ``true_poses`` a
+        synthetic session carries (yaw 0 when only positions are given), or None without them."""
+        raw = self.meta.get("true_poses")
+        if raw is None or (isinstance(raw, str) and not raw.strip()):
+            return None
+        try:
+            poses = np.asarray(json.loads(raw) if isinstance(raw, str) else raw, float)
+        except (ValueError, TypeError) as exc:
+            raise UserError(f"survey metadata true_poses: not a list of [x, y, yaw] ({exc})") from exc
+        if poses.ndim == 2 and len(poses) > len(self):
+            raise UserError(cut_short("the survey", len(self), len(poses)))
+        if poses.ndim != 2 or poses.shape[1] not in (2, 3) or len(poses) != len(self):
+            raise UserError(f"survey metadata true_poses: expected {len(self)} rows of [x, y, yaw], "
+                            f"got shape {poses.shape}")
+        return poses if poses.shape[1] == 3 else np.column_stack([poses, np.zeros(len(poses))])
 
 
 def pixel_to_floor(pose: Pose, u: float, v: float, width: int, height: int,

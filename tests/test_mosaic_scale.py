@@ -63,6 +63,8 @@ def test_the_sequential_mosaic_checks_its_scale_too(grid):
     right, wrong = grid
     assert mosaic_sequential(right, i20_ratio).report["warnings"] == []
     assert _suggested(mosaic_sequential(wrong, i20_ratio).report) == pytest.approx(MM_PER_PX, rel=0.02)
+    small = mosaic_sequential(dataclasses.replace(right, mm_per_px=MM_PER_PX / 1.1), i20_ratio).report
+    assert _suggested(small) == pytest.approx(MM_PER_PX, rel=0.02) and "closer than" in small["warnings"][0]
 
 
 def test_a_free_path_10_percent_off_is_named_with_the_scale_it_suggests():

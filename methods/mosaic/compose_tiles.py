@@ -16,7 +16,7 @@ order, so the result is the same canvas, bit for bit.
 from __future__ import annotations
 
 import concurrent.futures
-from collections import defaultdict
+from collections import Counter, defaultdict
 from typing import Callable
 
 import numpy as np
@@ -90,10 +90,7 @@ def compose_tiles(frames: list[int], prepare: Prepare, placements: np.ndarray, s
     check_mode(mode)
     boxes = frame_boxes(placements, frame_size, shape)
     tiles = tiles_of(boxes, tile_px)
-    left = defaultdict(int)
-    for members in tiles.values():
-        for k in members:
-            left[k] += 1
+    left = Counter(k for members in tiles.values() for k in members)   # tiles each frame has still to meet
     kept: dict[int, WarpedFrame | None] = {}
 
     def warped(k: int) -> WarpedFrame | None:
@@ -110,18 +107,24 @@ def compose_tiles(frames: list[int], prepare: Prepare, placements: np.ndarray, s
             for tx in row:
                 y0, x0 = ty * tile_px, tx * tile_px
                 size = (min(tile_px, shape[0] - y0), min(tile_px, shape[1] - x0))
-                canvases = [np.zeros(size, dtype) for dtype in dtypes]
-                weight_sum = np.zeros(size, np.float32)
-                for k in tiles[(ty, tx)]:
-                    if kept[k] is not None:
-                        add_frame(canvases, weight_sum, kept[k], mode=mode, origin=(y0, x0))
-                    left[k] -= 1
-                    if not left[k]:
-                        del kept[k]
-                if mode == "feather":
-                    finish_feather(canvases, weight_sum)
-                write(y0, x0, canvases)
+                write(y0, x0, _tile(tiles[(ty, tx)], kept, left, (y0, x0), size, dtypes, mode))
                 bar.update(1)
+
+
+def _tile(members: list[int], kept: dict, left: Counter, origin: tuple[int, int], size: tuple[int, int],
+          dtypes: list, mode: str) -> list:
+    """One tile's layers: the sums of its frames in frame order; a frame is dropped after its last tile."""
+    canvases = [np.zeros(size, dtype) for dtype in dtypes]
+    weight_sum = np.zeros(size, np.float32)
+    for k in members:
+        if kept[k] is not None:
+            add_frame(canvases, weight_sum, kept[k], mode=mode, origin=origin)
+        left[k] -= 1
+        if not left[k]:
+            del kept[k]
+    if mode == "feather":
+        finish_feather(canvases, weight_sum)
+    return canvases
 
 
 def compose_map(frames: list[int], prepare: Prepare, placements: np.ndarray, shape: tuple[int, int], *,

@@ -193,14 +193,42 @@ def register_pair(feat_a: np.ndarray, feat_b: np.ndarray, nominal_offset_px: tup
         raise UserError(f"pair score {score!r}: choose one of {', '.join(SCORES)}")
     if not 0.0 < min_overlap <= 1.0:
         raise UserError(f"min_overlap={min_overlap}: need a fraction in (0, 1]")
-    a = as_feature(feat_a, name="picture a")
-    b = as_feature(feat_b, name="picture b")
-    ma = np.ones(a.shape, np.float64) if mask_a is None else np.asarray(mask_a, np.float64)
-    mb = np.ones(b.shape, np.float64) if mask_b is None else np.asarray(mask_b, np.float64)
-    if ma.shape != a.shape or mb.shape != b.shape:
-        raise ValueError("register_pair: each mask must have its picture's shape")
+    a, ma = _picture(feat_a, mask_a, "picture a")
+    b, mb = _picture(feat_b, mask_b, "picture b")
     sx, sy = _two(search_px, "search_px")
     ndx, ndy = (int(round(float(v))) for v in nominal_offset_px)
+    canvas, cmask, template, tmask = _search_window(a, ma, b, mb, (ndx, ndy), (sx, sy))
+    # Grid index (i, j) is the offset (ndx - sx + j, ndy - sy + i).
+    corr = _Correlator(canvas.shape, template.shape)
+    cmask_spectrum, tmask_spectrum = corr.spectrum(cmask), corr.spectrum(tmask)
+    overlap = np.rint(corr(cmask_spectrum, tmask_spectrum, real=True)).astype(np.int64)
+    usable = (overlap > 0) & (overlap >= min_overlap * overlap[sy, sx])
+    grid = (_masked_schwartz(corr, canvas, cmask_spectrum, cmask, template, tmask_spectrum, tmask)
+            if score == "schwartz" else _phase_surface(canvas, cmask, template, tmask))
+    if not usable.any() or not np.isfinite(grid[usable]).any() or grid[usable].max() <= 0:
+        return PairMatch(float(ndx), float(ndy), 0.0, 0.0, int(overlap[sy, sx]), False)
+    floor_value = min(0.0, float(grid[usable].min()))
+    peak = find_peak(np.where(usable & np.isfinite(grid), grid, floor_value).astype(np.float32))
+    at_edge = (sx > 0 and peak.ix in (0, 2 * sx)) or (sy > 0 and peak.iy in (0, 2 * sy))
+    return PairMatch(dx=float(ndx - sx + peak.x), dy=float(ndy - sy + peak.y), score=float(peak.score),
+                     second=float(peak.second), overlap_px=int(overlap[peak.iy, peak.ix]),
+                     at_edge=bool(at_edge))
+
+
+def _picture(feat: np.ndarray, mask: np.ndarray | None, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """A pair's picture as a feature image and its content mask as float64 (all ones without one)."""
+    picture = as_feature(feat, name=name)
+    weights = np.ones(picture.shape, np.float64) if mask is None else np.asarray(mask, np.float64)
+    if weights.shape != picture.shape:
+        raise ValueError("register_pair: each mask must have its picture's shape")
+    return picture, weights
+
+
+def _search_window(a: np.ndarray, ma: np.ndarray, b: np.ndarray, mb: np.ndarray, nominal: tuple[int, int],
+                   search: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The part of b that meets a at some searched offset (template and its mask), and a's pixels under
+    it, zero-padded (canvas and its mask); a one-line error when they do not overlap at the nominal offset."""
+    (ndx, ndy), (sx, sy) = nominal, search
     (ha, wa), (hb, wb) = a.shape, b.shape
     # Common area at the nominal offset, in a's pixels.
     x0, x1 = max(0, ndx), min(wa, ndx + wb)
@@ -208,29 +236,7 @@ def register_pair(feat_a: np.ndarray, feat_b: np.ndarray, nominal_offset_px: tup
     if x1 <= x0 or y1 <= y0:
         raise UserError(f"pictures of {ha}×{wa} and {hb}×{wb} px do not overlap at the nominal offset "
                         f"({ndx}, {ndy}) px; check the survey plan's steps and mm_per_px")
-    # b's pixels that meet a at some searched offset, and a's pixels under them (zero-padded).
     tx0, tx1 = max(0, x0 - sx - ndx), min(wb, x1 + sx - ndx)
     ty0, ty1 = max(0, y0 - sy - ndy), min(hb, y1 + sy - ndy)
-    template, tmask = b[ty0:ty1, tx0:tx1], mb[ty0:ty1, tx0:tx1]
     box = (ndx + tx0 - sx, ndy + ty0 - sy, ndx + tx1 + sx, ndy + ty1 + sy)
-    canvas, cmask = _padded_crop(a, *box), _padded_crop(ma, *box)
-
-    # Grid index (i, j) is the offset (ndx - sx + j, ndy - sy + i).
-    corr = _Correlator(canvas.shape, template.shape)
-    cmask_spectrum, tmask_spectrum = corr.spectrum(cmask), corr.spectrum(tmask)
-    overlap = np.rint(corr(cmask_spectrum, tmask_spectrum, real=True)).astype(np.int64)
-    nominal_overlap = overlap[sy, sx]
-    usable = (overlap > 0) & (overlap >= min_overlap * nominal_overlap)
-    if score == "schwartz":
-        grid = _masked_schwartz(corr, canvas, cmask_spectrum, cmask, template, tmask_spectrum, tmask)
-    else:
-        grid = _phase_surface(canvas, cmask, template, tmask)
-    if not usable.any() or not np.isfinite(grid[usable]).any() or grid[usable].max() <= 0:
-        return PairMatch(float(ndx), float(ndy), 0.0, 0.0, int(nominal_overlap), False)
-    floor_value = min(0.0, float(grid[usable].min()))
-    grid = np.where(usable & np.isfinite(grid), grid, floor_value)
-    peak = find_peak(grid.astype(np.float32))
-    at_edge = (sx > 0 and peak.ix in (0, 2 * sx)) or (sy > 0 and peak.iy in (0, 2 * sy))
-    return PairMatch(dx=float(ndx - sx + peak.x), dy=float(ndy - sy + peak.y), score=float(peak.score),
-                     second=float(peak.second), overlap_px=int(overlap[peak.iy, peak.ix]),
-                     at_edge=bool(at_edge))
+    return _padded_crop(a, *box), _padded_crop(ma, *box), b[ty0:ty1, tx0:tx1], mb[ty0:ty1, tx0:tx1]

@@ -335,44 +335,58 @@ def solve_placements(n: int, pairs, *, prior: np.ndarray | None = None, prior_we
         raise ValueError("n must be >= 1")
     all_pairs = _as_pairs(pairs, n)
     usable = np.isfinite(all_pairs[:, 2:4]).all(axis=1) & np.isfinite(all_pairs[:, 5]) & (all_pairs[:, 5] > 0)
-    used = all_pairs[usable]
     prior_arr = _prior_array(prior, n, rotation)
-    problem = _Problem(n, used, prior_arr, prior_weight, rotation, yaw_lever_px)
+    problem = _Problem(n, all_pairs[usable], prior_arr, prior_weight, rotation, yaw_lever_px)
     x = np.zeros(problem.unknowns)
     if prior_arr is not None:
         x = np.nan_to_num(prior_arr[:, : 3 if rotation else 2].T.ravel())
-    base_w = used[:, 5]
-    total_iterations = 0
+    x, total_iterations = _robust_fit(problem, x, loss, scale_px, inlier_px, iterations)
+    return _result(problem, x, all_pairs, usable, inlier_px,
+                   {"loss": loss, "scale_px": scale_px, "inlier_px": inlier_px, "prior_weight": prior_weight,
+                    "rotation": rotation, "iterations": total_iterations})
 
-    def residual_lengths(x_now: np.ndarray) -> np.ndarray:
-        trans = problem.residuals(x_now)[0]
-        return np.hypot(trans[:, 0], trans[:, 1])
 
-    def iterate(weights_of, tol_px: float) -> None:
-        nonlocal x, total_iterations
-        x, done = _iterate(problem, x, base_w, weights_of, tol_px, iterations)
-        total_iterations += done
+def _residual_lengths(problem: _Problem, x: np.ndarray) -> np.ndarray:
+    """Length of every used pair's offset residual (px) at the solution ``x``."""
+    trans = problem.residuals(x)[0]
+    return np.hypot(trans[:, 0], trans[:, 1])
 
-    # IRLS only has to tell inliers from outliers, so a loose tolerance suffices
-    # (it converges slowly along weakly determined modes); the refit on the inliers
-    # is plain Gauss–Newton and converges fast and exactly.
+
+def _robust_fit(problem: _Problem, x: np.ndarray, loss: str, scale_px: float, inlier_px: float,
+                iterations: int) -> tuple[np.ndarray, int]:
+    """IRLS under the loss (Cauchy starting from Huber), then a refit on the inliers alone; the solution
+    and the solves it took.
+
+    IRLS only has to tell inliers from outliers, so a loose tolerance suffices
+    (it converges slowly along weakly determined modes); the refit on the
+    inliers is plain Gauss–Newton and converges fast and exactly.
+    """
+    base_w = problem.pairs[:, 5]
+    total = 0
     for stage in (("huber", "cauchy") if loss == "cauchy" else ("huber",)):
-        iterate(lambda x_now, stage=stage: _robust_weights(residual_lengths(x_now), stage, scale_px), 0.05)
-    inl_used = residual_lengths(x) <= inlier_px
-    iterate(lambda _x: inl_used.astype(float), 1e-6)
+        x, done = _iterate(problem, x, base_w,
+                           lambda x_now, stage=stage: _robust_weights(_residual_lengths(problem, x_now), stage,
+                                                                      scale_px), 0.05, iterations)
+        total += done
+    inliers = (_residual_lengths(problem, x) <= inlier_px).astype(float)
+    x, done = _iterate(problem, x, base_w, lambda _x: inliers, 1e-6, iterations)
+    return x, total + done
+
+
+def _result(problem: _Problem, x: np.ndarray, all_pairs: np.ndarray, usable: np.ndarray, inlier_px: float,
+            report: dict) -> SolveResult:
+    """The placements, per-pair residuals and inliers of the solution ``x`` over every input pair."""
+    n = problem.n
     trans, yaw_res = problem.residuals(x)
     inl_used = np.hypot(trans[:, 0], trans[:, 1]) <= inlier_px
-
     placements = np.zeros((n, 3))
     placements[:, 0], placements[:, 1] = x[:n], x[n:2 * n]
-    if rotation:
+    if problem.rotation:
         placements[:, 2] = x[2 * n:]
     residuals = np.full((len(all_pairs), 2), np.nan)
     residuals[usable] = trans
     inliers = np.zeros(len(all_pairs), bool)
     inliers[usable] = inl_used
-    report = {"loss": loss, "scale_px": scale_px, "inlier_px": inlier_px, "prior_weight": prior_weight,
-              "rotation": rotation, "iterations": total_iterations,
-              "pairs": int(len(all_pairs)), "usable_pairs": int(usable.sum()),
-              **_inlier_report(problem, trans, yaw_res, inl_used)}
+    report.update({"pairs": int(len(all_pairs)), "usable_pairs": int(usable.sum()),
+                   **_inlier_report(problem, trans, yaw_res, inl_used)})
     return SolveResult(placements, residuals, inliers, report)

@@ -12,12 +12,10 @@ its warning, if any, goes into ``warnings``, which ``groundmap map build`` print
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 
-from groundmap.datasets.errors import UserError, cut_short
 from groundmap.datasets.session import Session
 
 from .acceptance import RegisteredPairs
@@ -27,19 +25,8 @@ from .scale_check import scale_check
 
 def true_centres(survey: Session) -> np.ndarray | None:
     """Map-pixel centres from the survey's ``true_poses`` metadata (synthetic surveys), if any."""
-    raw = survey.meta.get("true_poses")
-    if raw is None or (isinstance(raw, str) and not raw.strip()):
-        return None
-    try:
-        poses = np.asarray(json.loads(raw) if isinstance(raw, str) else raw, float)
-    except (ValueError, TypeError) as exc:
-        raise UserError(f"survey metadata true_poses: not a list of [x, y, yaw] ({exc})") from exc
-    if poses.ndim == 2 and len(poses) > len(survey):
-        raise UserError(cut_short("the survey", len(survey), len(poses)))
-    if poses.ndim != 2 or poses.shape[1] < 2 or len(poses) != len(survey):
-        raise UserError(f"survey metadata true_poses: expected {len(survey)} rows of [x, y, yaw], "
-                        f"got shape {poses.shape}")
-    return poses[:, :2] * (1000.0 / survey.mm_per_px)
+    poses = survey.true_poses()
+    return None if poses is None else poses[:, :2] * (1000.0 / survey.mm_per_px)
 
 
 def _distances(dist: np.ndarray, mm_per_px: float) -> dict:

@@ -232,16 +232,7 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
     for i in tqdm(used, desc="features", unit="frame", leave=False, disable=None):
         grays[i] = to_gray(survey.frames[i].image)
         feats[i] = features(grays[i])
-
-    tops_in_column, stop_matches, composed = [], [], []
-    for col in tqdm(columns, desc="columns", unit="column", leave=False, disable=None):
-        col_feats = [feats[i] for i in col]
-        tops, matches = chain_column(col_feats, stop_step_px, o.stop_search_px, score=o.score,
-                                     min_overlap=o.min_overlap)
-        tops = np.rint(tops)
-        tops_in_column.append(tops)
-        stop_matches.append(matches)
-        composed.append(compose_column(col_feats, tops))
+    tops_in_column, stop_matches, composed = _chain_columns(columns, feats, stop_step_px, o)
     offsets, column_matches = merge_columns(composed, column_step_px, o.column_search_px, score=o.score,
                                             min_overlap=o.min_overlap)
 
@@ -260,6 +251,22 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
                              o.scale_tolerance_pct)}
     return MosaicResult(placements=placements, features=feature_mosaic,
                         gray=np.clip(np.rint(gray_mosaic), 0, 255).astype(np.uint8), report=report)
+
+
+def _chain_columns(columns: list[list[int]], feats: dict, stop_step_px: float, o: MosaicOptions
+                   ) -> tuple[list[np.ndarray], list[list], list[np.ndarray]]:
+    """Chain every column's stops (:func:`chain_column`): each column's whole-pixel tops, its stop matches
+    and its composed feature strip."""
+    tops_in_column, stop_matches, composed = [], [], []
+    for col in tqdm(columns, desc="columns", unit="column", leave=False, disable=None):
+        col_feats = [feats[i] for i in col]
+        tops, matches = chain_column(col_feats, stop_step_px, o.stop_search_px, score=o.score,
+                                     min_overlap=o.min_overlap)
+        tops = np.rint(tops)
+        tops_in_column.append(tops)
+        stop_matches.append(matches)
+        composed.append(compose_column(col_feats, tops))
+    return tops_in_column, stop_matches, composed
 
 
 def _chain_report(columns: list[list[int]], stop_matches: list[list], column_matches: list) -> dict:
