@@ -410,3 +410,24 @@ def test_a_copy_laid_the_other_way_round_is_not_taken_for_the_place():
     assert summary.steps[0].estimate.verdict == "ambiguous" and len(summary.steps[0].hypotheses) == 2
     assert not confident[errors > 1.0].any()
     assert confident[-5:].all() and (errors[-5:] < 1.0).all()
+
+
+def test_matches_that_keep_turning_a_hypothesis_the_odometry_holds_straight_refute_it():
+    """A look-alike whose windows turn it 3° a frame while the odometry says the robot drives straight
+    (a blurred picture of another floor matched on a grain) is refuted within a few frames; matches
+    whose heading scatters by 0.2° about the odometry's are not, in 300 frames."""
+    motion, noise, px_per_m = Motion(0.01, 0.0, 0.0), OdometryMotion.noise, 800.0
+    rng = np.random.default_rng(6)
+    for turn_deg, scatter_deg in ((0.0, 0.2), (3.0, 0.2)):
+        h = Hypothesis(100.0, 100.0, 0.0).born_at(1.0)
+        refuted = []
+        for k in range(300):
+            h.predict(motion, noise, px_per_m)
+            yaw = h.yaw + math.radians(turn_deg + rng.normal(0.0, scatter_deg))
+            h.correct(h.x + rng.normal(0.0, 0.3), h.y + rng.normal(0.0, 0.3), yaw, 0.99, k)
+            if h.refuted:
+                refuted.append(k)
+        if turn_deg:
+            assert refuted and refuted[0] < 5
+        else:
+            assert len(refuted) < 3

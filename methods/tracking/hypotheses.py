@@ -33,9 +33,13 @@ CHI2_2_MEDIAN = 2.0 * math.log(2.0)
 #: long enough for a place that only resembles the true one to drift off it, short enough that the
 #: odometer's own bias, 1 % of 0.3 m, stays within its noise)...
 ODOMETRY_FRAMES = 30
-#: ... and refute it when their corrections there exceed the odometry's noise this far (χ² with 2
-#: degrees of freedom, 99.9 %).
+#: ... and refute it when their corrections there exceed the odometry's noise this far: the position's
+#: (χ² with 2 degrees of freedom, 99.9 %) or the heading's (1 degree of freedom, 99.9 %).
 REFUTE_CHI2 = 13.8
+REFUTE_CHI2_YAW = 10.8
+#: A turn the motion did not measure (carried on from earlier frames) is this uncertain, rad²: no
+#: heading correction is held against it.
+UNMEASURED_TURN_VAR = 1e6
 
 
 @dataclass
@@ -79,9 +83,10 @@ class Hypothesis:
         How those innovations compare with what the filter predicts for them: their median over
         its expected value (χ² with 2 degrees of freedom); 1 until :data:`MIN_CONSISTENCY_MATCHES`
         matches have been seen. Updated by :meth:`correct` (not each frame it is published).
-    corrections : deque of (dx, dy, var)
-        The last :data:`ODOMETRY_FRAMES` frames: the position each frame's match moved it by (px)
-        and the variance per axis (px²) the odometry's noise added (see :attr:`disagreement`).
+    corrections : deque of (dx, dy, var, dyaw, var_yaw)
+        The last :data:`ODOMETRY_FRAMES` frames: the position (px) and heading (rad) each frame's
+        match moved it by, and the variances (px² per axis, rad²) the odometry's noise added (see
+        :attr:`disagreement`).
     """
 
     x: float
@@ -115,7 +120,7 @@ class Hypothesis:
         """Give a new hypothesis its position's uncertainty (``sigma_px`` per axis): the start of what
         its matches are held to against the odometry."""
         self.cov = np.diag([sigma_px ** 2] * 2 + [MATCH_SIGMA_YAW ** 2])
-        self.corrections.append((0.0, 0.0, sigma_px ** 2))
+        self.corrections.append((0.0, 0.0, sigma_px ** 2, 0.0, MATCH_SIGMA_YAW ** 2))
         return self
 
     @property
@@ -128,17 +133,22 @@ class Hypothesis:
         (a partial copy, a peak of chance on a floor the map does not hold) has matches that wander
         about the prediction, and their sum grows faster than the odometry's noise.
         """
-        if not self.corrections:
-            return 0.0
-        dx = sum(c[0] for c in self.corrections)
-        dy = sum(c[1] for c in self.corrections)
-        var = sum(c[2] for c in self.corrections) + 2.0 * MATCH_SIGMA_PX ** 2
-        return (dx * dx + dy * dy) / var
+        dx, dy, var = (sum(c[i] for c in self.corrections) for i in range(3))
+        return (dx * dx + dy * dy) / (var + 2.0 * MATCH_SIGMA_PX ** 2)
+
+    @property
+    def yaw_disagreement(self) -> float:
+        """:attr:`disagreement` of the heading: ``(Σ turn correction)² / (Σ variance + 2 σ_yaw²)``, χ² with
+        1 degree of freedom when they agree (a look-alike the windows must keep turning, as the robot
+        drives straight, does not)."""
+        dyaw, var = (sum(c[i] for c in self.corrections) for i in (3, 4))
+        return dyaw * dyaw / (var + 2.0 * MATCH_SIGMA_YAW ** 2)
 
     @property
     def refuted(self) -> bool:
-        """Its matches disagree with the odometry (:attr:`disagreement` above :data:`REFUTE_CHI2`)."""
-        return self.disagreement > REFUTE_CHI2
+        """Its matches disagree with the odometry: :attr:`disagreement` above :data:`REFUTE_CHI2` or
+        :attr:`yaw_disagreement` above :data:`REFUTE_CHI2_YAW`."""
+        return self.disagreement > REFUTE_CHI2 or self.yaw_disagreement > REFUTE_CHI2_YAW
 
     @property
     def sigma_px(self) -> float:
@@ -155,7 +165,9 @@ class Hypothesis:
         jac = np.array([[1.0, 0.0, -s * du - c * dv], [0.0, 1.0, c * du - s * dv], [0.0, 0.0, 1.0]])
         var_t, var_r = noise.variances(motion)
         grown = jac @ self.cov @ jac.T + np.diag([var_t * px_per_m ** 2] * 2 + [var_r])
-        self.corrections.append((0.0, 0.0, 0.5 * float(grown[0, 0] + grown[1, 1] - self.cov[0, 0] - self.cov[1, 1])))
+        turn_var = float(grown[2, 2] - self.cov[2, 2]) if motion.measured_yaw else UNMEASURED_TURN_VAR
+        self.corrections.append((0.0, 0.0, 0.5 * float(grown[0, 0] + grown[1, 1] - self.cov[0, 0] - self.cov[1, 1]),
+                                 0.0, turn_var))
         self.cov = grown
 
     def correct(self, x: float, y: float, yaw: float, score: float, frame: int) -> None:
@@ -171,8 +183,8 @@ class Hypothesis:
             self.consistency = min(max(ratio, CONSISTENCY_RANGE[0]), CONSISTENCY_RANGE[1])
         step = gain @ innovation
         if self.corrections:   # this frame's entry (its prediction's noise) gains the match's move
-            cx, cy, var = self.corrections[-1]
-            self.corrections[-1] = (cx + float(step[0]), cy + float(step[1]), var)
+            cx, cy, var, cyaw, var_yaw = self.corrections[-1]
+            self.corrections[-1] = (cx + float(step[0]), cy + float(step[1]), var, cyaw + float(step[2]), var_yaw)
         self.x, self.y, self.yaw = np.array([self.x, self.y, self.yaw]) + step
         self.cov = (np.eye(3) - gain) @ self.cov
         self.cov = 0.5 * (self.cov + self.cov.T)
