@@ -18,7 +18,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from groundmap.datasets.errors import UserError
@@ -132,14 +131,3 @@ def cuts_for(crops, parts, image_size: tuple[int, int]) -> tuple[tuple[Cut, ...]
     full = tuple(centred_crop(*parse_crop(c), image_size) for c in crops) if FULL in parts else ()
     partial = tuple(part_cut(p, image_size) for p in PART_NAMES if p in parts)
     return full, partial
-
-
-def turned_crop(frame: np.ndarray, shape: tuple[int, int], degrees: float) -> np.ndarray:
-    """The ``shape`` crop at the centre of ``frame`` turned by ``degrees`` about it (its centre stays the
-    frame's, so the truth of the centred crop holds); the frame must hold the turned crop."""
-    h, w = frame.shape[:2]
-    m = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), degrees, 1.0)
-    turned = cv2.warpAffine(frame, m, (w, h), flags=cv2.INTER_LINEAR)
-    ch, cw = shape
-    y0, x0 = (h - ch) // 2, (w - cw) // 2
-    return turned[y0:y0 + ch, x0:x0 + cw]

@@ -22,14 +22,24 @@ import resource
 import sys
 import time
 
+import cv2
 import numpy as np
-
-from .crops import turned_crop
 
 #: The tracking prior is the true place moved by a whole number of px up to this, per axis.
 PRIOR_JITTER_PX = 3
 #: Half-size of the tracking window (the one ``groundmap speed`` times).
 TRACKING_RADIUS_PX = 10.0
+
+
+def turned_crop(frame: np.ndarray, shape: tuple[int, int], degrees: float) -> np.ndarray:
+    """The ``shape`` crop at the centre of ``frame`` turned by ``degrees`` about it (its centre stays the
+    frame's, so the truth of the centred crop holds); the frame must hold the turned crop."""
+    h, w = frame.shape[:2]
+    m = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), degrees, 1.0)
+    turned = cv2.warpAffine(frame, m, (w, h), flags=cv2.INTER_LINEAR)
+    ch, cw = shape
+    y0, x0 = (h - ch) // 2, (w - cw) // 2
+    return turned[y0:y0 + ch, x0:x0 + cw]
 
 
 def prepare_crops(survey_path, queries_path, map_path, repeat: int, shape: tuple[int, int], tolerance_mm: float,
@@ -59,14 +69,12 @@ def prepare_crops(survey_path, queries_path, map_path, repeat: int, shape: tuple
              tolerance_px=tolerance_mm / gmap.mm_per_px)
 
 
-def _judged(answers: list, truth: np.ndarray, tolerance_px: float, ms: list[float], decision_ms: list[float]) -> dict:
-    """Median ms, of it the search's and the located decision's (:mod:`methods.core.stopwatch`); shares
-    whose best place is within tolerance (``search_right``, whatever the verdict) and that are located
-    there (``right``); count located elsewhere (``false``)."""
+def _judged(answers: list, truth: np.ndarray, tolerance_px: float, ms: list[float]) -> dict:
+    """Median ms; shares whose best place is within tolerance (``search_right``, whatever the verdict) and
+    that are located there (``right``); count located elsewhere (``false``)."""
     located = np.array([a.located for a in answers])
     near = np.hypot(*(np.array([(a.x_px, a.y_px) for a in answers], float) - truth).T) <= tolerance_px
-    return {"ms": round(float(np.median(ms)), 3), "search_ms": round(float(np.median(np.subtract(ms, decision_ms))), 3),
-            "decision_ms": round(float(np.median(decision_ms)), 3), "search_right": round(float(near.mean()), 3),
+    return {"ms": round(float(np.median(ms)), 3), "search_right": round(float(near.mean()), 3),
             "right": round(float((located & near).mean()), 3), "false": int((located & ~near).sum())}
 
 
@@ -85,7 +93,6 @@ def cold_tile_reads(method, gmap, crops, priors) -> float:
 def locate_child(map_path: str, crops_path: str, method_name: str) -> dict:
     """Times and judgements of the global, any-heading and tracking locates (see the module docstring)."""
     from groundmap import methods
-    from groundmap.methods.core.stopwatch import decision_seconds
     from groundmap.methods.core.threads import one_opencv_thread
     from groundmap.methods.map import GroundMap
 
@@ -97,13 +104,12 @@ def locate_child(map_path: str, crops_path: str, method_name: str) -> dict:
     report = {"load_s": round(time.perf_counter() - start, 2)}
 
     def each(call, images):
-        answers, ms, decided = [], [], []
+        answers, ms = [], []
         for k, image in enumerate(images):
-            begin, before = time.perf_counter(), decision_seconds()
+            begin = time.perf_counter()
             answers.append(call(k, image))
             ms.append((time.perf_counter() - begin) * 1e3)
-            decided.append((decision_seconds() - before) * 1e3)
-        return _judged(answers, truth, tolerance, ms, decided)
+        return _judged(answers, truth, tolerance, ms)
 
     with one_opencv_thread():
         begin = time.perf_counter()

@@ -40,7 +40,6 @@ EXAMPLES = {
     "methods": "groundmap methods --json",
     "map build": "groundmap map build --survey data/default/survey.mcap --out floor.gmap",
     "map convert": "groundmap map convert old.gmap floor.gmap",
-    "map info": "groundmap map info floor.gmap",
     "locate": "groundmap locate --map floor.gmap query.png --near 1.02 -0.80 --radius-m 0.05",
     "compare": "groundmap compare results/default results/quick",
     "track": "groundmap track --map floor.gmap drive/tracking.mcap --out track.mcap --tum track.tum --live-view",

@@ -71,15 +71,6 @@ def _register_map(subparsers) -> None:
     convert.add_argument("--force", action="store_true", help="overwrite NEW if it exists")
     convert.set_defaults(func=_convert_handler)
 
-    info = map_commands.add_parser(
-        "info", help="what a map file holds (size, method, frames, located rule's chance model)",
-        description="Print what a map file holds: its size and scale, the method and config that built it, "
-                    "the survey frames placed, and what its located rule learned at build time (the chance "
-                    "model: chance tails per query size, true-match scores from the survey's overlapping frames).")
-    info.add_argument("map_file", type=Path, metavar="MAP", help="map file from `map build`")
-    info.add_argument("--json", action="store_true", help="print one JSON object")
-    info.set_defaults(func=_info_handler)
-
 
 def _register_locate(subparsers) -> None:
     """``locate``."""
@@ -219,40 +210,15 @@ def _build_handler(args) -> int:
         print(f"located thresholds at {rate:.0%} false locations ({gmap.meta['calibrate_s']:.1f} s): "
               + ", ".join(f"{size} {t['threshold']:.4f} ({t['samples']} null samples)"
                           for size, t in thresholds.items()))
-    if getattr(method.config, "robust", False) and getattr(method.config, "located_rule", None) == "chance":
-        print("located: the best peak of every search must stand out from the map's chance model "
-              f"({method.config.false_location_rate:.0%} false locations), learned in "
-              f"{gmap.meta.get('chance_model_s', 0):.1f} s (`groundmap map info` says what it holds)")
+    if getattr(method.config, "robust", False) and getattr(method.config, "located_rule", None) == "null":
+        print("located: the best peak of every search must stand out from the same search with the query "
+              f"turned by 180° ({method.config.false_location_rate:.0%} false locations); nothing to calibrate")
     for warning in report.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
     if report.get("at_edge"):
         print(f"warning: {report['at_edge']} pair match(es) hit the edge of the search; "
               "consider --set stop_search_px=... / column_search_px=...", file=sys.stderr)
     print(f"map: {args.out}\npreview: {preview}")
-    return 0
-
-
-def _info_handler(args) -> int:
-    from groundmap.methods.locate.chance_model import ChanceModel
-
-    method, gmap = Method.from_map(args.map_file)
-    placed = int((~np.isnan(gmap.placements[:, 0])).sum())
-    model = ChanceModel.from_extras(gmap.extras)
-    chance = model.describe() if model is not None else []
-    facts = {"map": str(args.map_file), "method": gmap.method, "width_px": gmap.shape[1], "height_px": gmap.shape[0],
-             "mm_per_px": gmap.mm_per_px, "frames_placed": placed, "frames": len(gmap.placements),
-             "frame_size": list(gmap.frame_size), "config": gmap.config, "chance_model": chance}
-    if args.json:
-        print(json.dumps(facts, indent=2))
-        return 0
-    print(f"{args.map_file}: {gmap.method} map of {gmap.shape[1]}×{gmap.shape[0]} px (width × height) at "
-          f"{gmap.mm_per_px:g} mm/px, {placed}/{len(gmap.placements)} survey frames of "
-          f"{gmap.frame_size[1]}×{gmap.frame_size[0]} px placed")
-    if chance:
-        print(f"chance model (learned at build in {gmap.meta.get('chance_model_s', 0):.1f} s), per query size:")
-        print("\n".join(f"  {line}" for line in chance))
-    else:
-        print("no chance model (the method's located rule does not use one)")
     return 0
 
 

@@ -118,25 +118,6 @@ def _side(value: str) -> float:
     return side
 
 
-def _decision_lines(rows: list[dict]) -> list[str]:
-    """Search and located decision apart, per path (a method without a located rule decides in no time)."""
-    from .speed_crops import ANY_HEADING_DEGREES, TURNED_DEGREES
-
-    paths = (("global", "global"), ("tracking", "tracking window"), ("turned", f"turned {TURNED_DEGREES:g}° (retries)"),
-             ("any_heading", f"any heading ({ANY_HEADING_DEGREES:g}°)"))
-    head = ("| method | crop | path | locate ms | search ms | decision ms | decision share | locate / cv2 | "
-            "decision / cv2 |")
-    lines = ["", head, "|" + " --- |" * (head.count("|") - 1)]
-    for r in rows:
-        for path, label in paths:
-            if f"{path}_search_ms" in r:
-                lines.append(f"| {r['method']} | {r['crop']} | {label} | {r[path + '_ms']:.2f} | "
-                             f"{r[path + '_search_ms']:.2f} | {r[path + '_decision_ms']:.2f} | "
-                             f"{r[path + '_decision_share']:.2f} | {r[path + '_vs_cv2']:.3f} | "
-                             f"{r[path + '_decision_vs_cv2']:.4f} |")
-    return lines if len(lines) > 3 else []
-
-
 def format_speed(report: dict) -> str:
     """The speed report as a markdown table and a few lines, the targets last."""
     from .machine import MEMORY_SAMPLE_S
@@ -151,7 +132,6 @@ def format_speed(report: dict) -> str:
                      f"{r['first_global_ms']:.1f} | {r['tracking_ms']:.2f} | {r['baseline_ms']:.2f} | "
                      f"{r['ratio']:.3f} | {r['global_correct']:.2f} | {r['tracking_correct']:.2f} | "
                      f"{r['baseline_correct']:.2f} | {agreement} |")
-    lines += _decision_lines(report["results"])
     m = report["machine"]
     lines += ["", f"{report['repeat']} query crops per row (medians); tracking window ±{report['tracking_radius_px']:g} px; "
                   f"correct = within {report['tolerance_mm']:g} mm of the map-relative truth; "

@@ -2,12 +2,7 @@
 
 Each kind is timed in its own loop over the same crops, as a program doing
 that job runs it, and every answer is judged against the map-relative truth
-(and, for the first method, against its exhaustive search). Each path —
-global, tracking window, crops turned by :data:`TURNED_DEGREES` (the ±3°
-retries when the upright search does not pass) and by
-:data:`ANY_HEADING_DEGREES` (the any-heading stage) — reports its search and
-its located decision apart (:mod:`methods.core.stopwatch`), also as ratios
-to ``cv2.matchTemplate`` timed in the same process.
+(and, for the first method, against its exhaustive search).
 """
 
 from __future__ import annotations
@@ -20,11 +15,10 @@ import numpy as np
 from groundmap import methods
 from groundmap.datasets.session import Session
 from groundmap.methods.core.features import to_gray
-from groundmap.methods.core.stopwatch import decision_seconds
 from groundmap.methods.core.threads import one_opencv_thread
 from groundmap.methods.tracking.tracker import Tracker
 
-from .crops import centred_crop, parse_crop, turned_crop
+from .crops import centred_crop, parse_crop
 
 #: The tracking prior is the true place moved by a whole number of px up to this, per axis
 #: (a constant-velocity prediction at 30 Hz of a robot that brakes or turns gently).
@@ -33,10 +27,6 @@ PRIOR_JITTER_PX = 3
 TRACKING_RADIUS_PX = Tracker.radius_for(PRIOR_JITTER_PX)
 #: An answer within this distance (px) of the exhaustive search's agrees with it.
 AGREEMENT_PX = 0.5
-#: Crops turned by this much (degrees) take the turned retries' path when the upright search does not pass.
-TURNED_DEGREES = 3.0
-#: Crops turned by this much (degrees) take the any-heading path.
-ANY_HEADING_DEGREES = 90.0
 
 
 def sample_indices(count: int, repeat: int) -> np.ndarray:
@@ -68,30 +58,14 @@ def timed(call):
     return result, (time.perf_counter() - start) * 1e3
 
 
-def timed_each(call, images, priors, decisions: list | None = None) -> tuple[list, list[float]]:
-    """``call(image, prior)`` for every crop: the answers and the ms each took (and, into
-    ``decisions``, the ms of each that the located decision took, :mod:`methods.core.stopwatch`)."""
+def _each(call, images, priors) -> tuple[list, list[float]]:
+    """``call(image, prior)`` for every crop: the answers and the ms each took."""
     answers, times = [], []
     for image, prior in zip(images, priors):
-        before = decision_seconds()
         answer, ms = timed(lambda: call(image, prior))
-        if decisions is not None:
-            decisions.append((decision_seconds() - before) * 1e3)
         answers.append(answer)
         times.append(ms)
     return answers, times
-
-
-def decision_columns(name: str, times: list[float], decisions: list[float], baseline_ms: float) -> dict:
-    """``{name}_ms`` (the whole locate), ``{name}_search_ms`` (all but the decision) and
-    ``{name}_decision_ms`` (medians over the crops), the decision's median share of a locate, and
-    the locate's and the decision's ratios to ``cv2.matchTemplate`` in the same process."""
-    decision, total = _median(decisions), _median(times)
-    return {f"{name}_ms": total, f"{name}_search_ms": _median(np.subtract(times, decisions)),
-            f"{name}_decision_ms": decision,
-            f"{name}_decision_share": round(float(np.median(np.divide(decisions, np.maximum(times, 1e-9)))), 3),
-            f"{name}_decision_vs_cv2": round(decision / baseline_ms, 4) if baseline_ms > 0 else None,
-            f"{name}_vs_cv2": round(total / baseline_ms, 4) if baseline_ms > 0 else None}
 
 
 def _place(estimate) -> tuple[float, float]:
@@ -131,28 +105,16 @@ def measure_crop(method, gmap, queries: Session, truth_px: np.ndarray, indices: 
     # Each kind in its own loop over the crops, as a program doing that job runs it: one kind's
     # memory traffic (the baseline's map-sized score surface) does not slow the next. Each at its
     # best: locates with OpenCV single-threaded (small images), the baseline with all its threads.
-    paths = {"global": [], "tracking": [], "turned": [], "any_heading": []}
-    shape = parse_crop(crop)
     with one_opencv_thread():
         _, first_ms = timed(lambda: method.locate(gmap, images[0]))
         method.locate(gmap, images[0], near=tuple(priors[0]), radius_px=radius_px)   # warm the window caches
-        found, global_times = timed_each(lambda image, _: _place(method.locate(gmap, image)), images, priors,
-                                    paths["global"])
-        track_found, track_times = timed_each(
+        found, global_times = _each(lambda image, _: _place(method.locate(gmap, image)), images, priors)
+        track_found, track_times = _each(
             lambda image, prior: _place(method.locate(gmap, image, near=tuple(prior), radius_px=radius_px)),
-            images, priors, paths["tracking"])
-        turned = {name: [turned_crop(queries.frames[i].image, shape, degrees) for i in indices]
-                  for name, degrees in (("turned", TURNED_DEGREES), ("any_heading", ANY_HEADING_DEGREES))}
-        turned_times = {name: timed_each(lambda image, _: _place(method.locate(gmap, image)), views, priors, paths[name])
-                        for name, views in turned.items()}
+            images, priors)
     baseline_locate(gray_map, images[0])
-    base_found, base_times = timed_each(lambda image, _: baseline_locate(gray_map, image), images, priors)
+    base_found, base_times = _each(lambda image, _: baseline_locate(gray_map, image), images, priors)
     global_ms, baseline_ms = _median(global_times), _median(base_times)
-    decisions = {}
-    for name, times in (("global", global_times), ("tracking", track_times),
-                        *((n, turned_times[n][1]) for n in turned_times)):
-        decisions.update(decision_columns(name, times, paths[name], baseline_ms))
-    decisions.update({f"{name}_correct": _share_within(turned_times[name][0], truth, tolerance_px) for name in turned})
     agreement = None
     if exhaustive is not None:
         full = np.array([_place(exhaustive.locate(gmap, image)) for image in images])
@@ -162,5 +124,4 @@ def measure_crop(method, gmap, queries: Session, truth_px: np.ndarray, indices: 
             "ratio": round(global_ms / baseline_ms, 4) if baseline_ms > 0 else None,
             "global_correct": _share_within(found, truth, tolerance_px),
             "tracking_correct": _share_within(track_found, truth, tolerance_px),
-            "baseline_correct": _share_within(base_found, truth, tolerance_px), "exhaustive_agreement": agreement,
-            **decisions}
+            "baseline_correct": _share_within(base_found, truth, tolerance_px), "exhaustive_agreement": agreement}

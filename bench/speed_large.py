@@ -175,16 +175,6 @@ def _tile_reads(row: dict) -> str:
     return "-" if reads is None else f"{reads:g} ({row['tiles']})"
 
 
-def _decision_lines(rows: list[dict]) -> list[str]:
-    """Search and located decision apart, per floor and path (the 10 m floor's map is read in tiles)."""
-    lines = ["", "| floor | path | locate ms | search ms | decision ms |", "|" + " --- |" * 5]
-    for r in rows:
-        for kind, label in (("global", "global"), ("any_heading", "any heading"), ("tracking", "tracking window")):
-            k = r[kind]
-            lines.append(f"| {r['floor']} | {label} | {k['ms']:.2f} | {k['search_ms']:.2f} | {k['decision_ms']:.2f} |")
-    return lines
-
-
 def format_large(report: dict) -> str:
     """The report as a markdown table, a line on the run, and the targets."""
     head = ("| floor | m² | build s | build peak GB | map MB | locate peak GB | first global s | global ms | "
@@ -198,7 +188,6 @@ def format_large(report: dict) -> str:
                      f"{g['ms']:.2f} | {a['ms']:.2f} | {k['ms']:.2f} | {g['right']:.3f} | {a['right']:.3f} | "
                      f"{k['right']:.3f} | {g['search_right']:.3f} | {a['search_right']:.3f} | "
                      f"{g['false'] + a['false'] + k['false']} | {_tile_reads(r)} |")
-    lines += _decision_lines(report["rows"])
     m = report["machine"]
     lines += ["", f"{report['method']}, {report['repeat']} crops of {report['crop']} per floor (medians); any "
                   f"heading: the same crops turned to seeded headings; tracking window "

@@ -41,10 +41,10 @@ _ROBUST = {"mosaic": "global", "robust": True}
 PRESETS: dict[str, Preset] = {p.name: p for p in (
     Preset("i20_ratio_global", "i20_ratio", {**_ROBUST, "yaw_search": "phase", "any_heading": True},
            "I20/I11 on the global pair-graph mosaic; yaw-refined, sub-pixel, any heading, located when the "
-           "peak stands out from the map's chance model learned at build (1% false locations)"),
+           "peak stands out from the search of the query turned by 180° (1% false locations)"),
     Preset("log_global", "log", dict(_ROBUST),
-           "LoG map on the global pair-graph mosaic; yaw/scale-refined, located by the map's chance model"),
+           "LoG map on the global pair-graph mosaic; yaw/scale-refined, located by the turned-query null"),
     Preset("gray17_global", "gray17", dict(_ROBUST),
            "gray-normalized map on the global pair-graph mosaic; yaw/scale-refined, located by the "
-           "map's chance model"),
+           "turned-query null"),
 )}

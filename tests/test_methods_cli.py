@@ -192,5 +192,5 @@ def test_map_build_of_the_default_says_how_located_is_decided(survey_file, tmp_p
     printed = capsys.readouterr().out
     from groundmap.methods import GroundMap
     assert "located_thresholds" not in GroundMap.load(out).meta
-    assert "located: the best peak of every search must stand out from the map's chance model " \
-           "(1% false locations)" in printed
+    assert "located: the best peak of every search must stand out from the same search with the query " \
+           "turned by 180° (1% false locations); nothing to calibrate" in printed

@@ -11,10 +11,8 @@ from groundmap.methods.core.features import i20_ratio
 from groundmap.methods.core.protocol import Searcher
 from groundmap.methods.core.search import MapSearcher
 from groundmap.methods.core.tiled_search import TiledSearcher
-from groundmap.methods.locate.rules import ChanceRule
-from groundmap.methods.locate.chance_learn import learn_model
+from groundmap.methods.locate.rules import NullRule
 from groundmap.methods.map import GroundMap
-from test_rules import survey_of
 from test_mosaic_survey import make_survey, make_texture
 
 
@@ -28,9 +26,7 @@ def test_both_searchers_are_searchers_and_give_the_same_window_evidence():
     (a, ea), (b, eb) = whole.locate_with_evidence(template, window=window), tiled.locate_with_evidence(template, window=window)
     assert (a.ix, a.iy) == (b.ix, b.iy) == (200, 150)
     assert ea.best == pytest.approx(eb.best, abs=1e-4) and ea.place == pytest.approx(eb.place)
-    assert ea.placements == eb.placements == 71 * 71 and np.allclose(ea.power, eb.power)
-    model = learn_model(features, *survey_of(texture), i20_ratio, patches=16)
-    assert ChanceRule(model, 0.01).decide(ea).verdict == ChanceRule(model, 0.01).decide(eb).verdict == "located"
+    assert NullRule(0.01).decide(ea).verdict == NullRule(0.01).decide(eb).verdict == "located"
 
 
 @pytest.fixture(scope="module")

@@ -13,21 +13,16 @@ from mcap_support import PlantedFloor, texture
 
 from groundmap.bench.main import main
 from groundmap.bench.machine import PeakMemory, cpu_model
-from groundmap.bench.speed_crops import (TRACKING_RADIUS_PX, baseline_locate, decision_columns, measure_crop,
-                                        sample_indices, timed_each)
+from groundmap.bench.speed_crops import TRACKING_RADIUS_PX, baseline_locate, sample_indices
 from groundmap.bench.speed_replay import serpentine_order
 from groundmap.bench.speed_targets import TARGET_CROP, check_targets
-from groundmap.methods.core.stopwatch import decision_seconds, deciding
 from groundmap.methods.tracking.tracker import Tracker
 from groundmap.datasets import write_session
 from groundmap.datasets.session import Session
 
-PATHS = ("global", "tracking", "turned", "any_heading")
 ROW_KEYS = {"method", "crop", "queries", "map_build_s", "first_global_ms", "global_ms", "tracking_ms",
             "baseline_ms", "ratio", "global_correct", "tracking_correct", "baseline_correct", "exhaustive_agreement",
-            "peak_rss_mb", "calibrate_s", "turned_correct", "any_heading_correct",
-            *(f"{path}_{key}" for path in PATHS
-              for key in ("ms", "search_ms", "decision_ms", "decision_share", "decision_vs_cv2", "vs_cv2"))}
+            "peak_rss_mb", "calibrate_s"}
 TRACK_KEYS = {"method", "radius_px", "wide_radius_px", "min_confidence", "min_score_ratio", "frames", "located",
               "tracked", "widened", "global_searches", "fallbacks", "confident", "lost", "seconds", "fps", "track_locate_ms",
               "track_radius_px", "wide_locate_ms", "global_locate_ms", "median_error_mm", "poses_with_truth",
@@ -68,8 +63,6 @@ def test_speed_json_prints_the_documented_keys(dataset, capsys):
     assert row["global_correct"] == row["tracking_correct"] == row["baseline_correct"] == 1.0
     assert row["exhaustive_agreement"] == 1.0 and other["exhaustive_agreement"] is None
     assert row["ratio"] == pytest.approx(row["global_ms"] / row["baseline_ms"], rel=1e-3)
-    # The thesis methods have no located rule: every path is all search.
-    assert all(r[f"{path}_decision_ms"] == 0.0 for r in (row, other) for path in PATHS)
     assert set(report["track"]) == TRACK_KEYS
     assert report["track"]["frames"] == report["track"]["located"] == 8
     assert report["track"]["median_error_mm"] < PlantedFloor.MM_PER_PX
@@ -105,55 +98,6 @@ def test_speed_text_report_and_refusals(dataset, capsys):
     assert "no query session" in capsys.readouterr().err
     assert main(["speed", "--survey", str(dataset / "survey.mcap"), "--crops", "60by80", "--quiet"]) == 2
     assert "expected HxW" in capsys.readouterr().err
-
-
-def test_the_stopwatch_counts_the_decision_once_and_nothing_else():
-    before, start = decision_seconds(), time.perf_counter()
-    with deciding():
-        with deciding():   # a decision inside a decision counts once
-            time.sleep(0.03)
-        time.sleep(0.02)
-    inside = time.perf_counter() - start
-    time.sleep(0.05)       # the search's share: not counted
-    decided = decision_seconds() - before
-    assert 0.05 <= decided <= inside
-
-
-def test_speed_reports_search_and_decision_apart_summing_to_the_locate(dataset):
-    from groundmap import methods
-    from groundmap.datasets import read_session
-    from groundmap.bench.truth import cut_centres_floor, map_relative_truth, survey_true_poses
-    from groundmap.bench.crops import centred_crop
-
-    survey, queries = read_session(dataset / "survey.mcap"), read_session(dataset / "queries.mcap")
-    # the default's locate (the planted survey is too small for its global mosaic)
-    method = methods.get("i20_ratio", robust=True, yaw_search="phase", any_heading=True)
-    gmap = method.build_map(survey)
-    shape = queries.frames[0].image.shape[:2]
-    centres = cut_centres_floor(queries.poses_array(), centred_crop(60, 80, shape).centre_offset(shape),
-                                queries.mm_per_px)
-    truth = map_relative_truth(centres, survey_true_poses(survey)[0], gmap.placements, gmap.frame_size,
-                               gmap.mm_per_px)
-    row = measure_crop(method, gmap, queries, truth, np.arange(3), "60x80", tolerance_px=4.0,
-                       radius_px=TRACKING_RADIUS_PX, rng=np.random.default_rng(0))
-    assert row["global_correct"] == row["turned_correct"] == row["any_heading_correct"] == 1.0
-    for path in PATHS:   # every path's locate decides, inside its own time
-        total, search, decision = (row[f"{path}_{key}"] for key in ("ms", "search_ms", "decision_ms"))
-        assert 0.0 < decision < total and search > 0.0 and 0.0 < row[f"{path}_decision_share"] < 1.0
-
-
-def test_a_planted_split_of_search_and_decision_sums_to_the_locate():
-    def locate(image, prior):
-        time.sleep(0.02)          # the search
-        with deciding():
-            time.sleep(0.01)      # the decision
-
-    decisions = []
-    _, times = timed_each(locate, range(5), range(5), decisions)
-    row = decision_columns("global", times, decisions, baseline_ms=10.0)
-    assert row["global_search_ms"] >= 20.0 and row["global_decision_ms"] >= 10.0
-    assert row["global_search_ms"] + row["global_decision_ms"] == pytest.approx(row["global_ms"], rel=0.2)
-    assert row["global_vs_cv2"] == pytest.approx(row["global_ms"] / 10.0, rel=1e-3)
 
 
 @pytest.mark.parametrize("size", [(60, 80), (31, 47)])

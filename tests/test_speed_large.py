@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from groundmap.bench.crops import turned_crop
+from groundmap.bench.large_locate import turned_crop
 from groundmap.bench.speed_large import format_large, large_targets, plan_for_side, surveyed_m2
 from groundmap.datasets.errors import UserError
 
@@ -24,8 +24,7 @@ def test_a_turned_crop_keeps_the_centre_of_the_frame():
 
 
 def _row(name, area, global_ms, **over):
-    kind = {"ms": global_ms, "search_ms": 0.8 * global_ms, "decision_ms": 0.2 * global_ms, "right": 1.0,
-            "search_right": 1.0, "false": 0}
+    kind = {"ms": global_ms, "right": 1.0, "search_right": 1.0, "false": 0}
     row = {"floor": name, "area_m2": area, "tiles": 256, "build_s": 100.0, "build_peak_mb": 1500.0, "locate_peak_mb": 700.0,
            "map_mb": 500.0, "first_global_s": 2.0, "global": dict(kind), "any_heading": {**kind, "ms": 40.0},
            "tracking": {**kind, "ms": 1.0, "tile_reads": 12}}
@@ -48,4 +47,3 @@ def test_the_targets_are_read_on_the_largest_floor_and_the_growth_per_doubled_si
                          "tracking_radius_px": 10.0, "tolerance_mm": 10.0, "load_average_end": 1.0, "seconds": 5.0,
                          "machine": {"cpu_model": "cpu", "cpus": 2, "load_average": 1.0}})
     assert "| 10 m | 100 |" in text and "| 12 (256) |" in text and "NOT met" in text
-    assert "| 10 m | global | 30.00 | 15.20 | 3.80 |" in text   # search and decision apart, as measured

@@ -5,6 +5,7 @@ import pytest
 from test_mosaic_global import _survey
 
 from groundmap import methods
+from groundmap.methods.core.evidence import NULL_MIN_SIDE
 from groundmap.methods.map import GroundMap
 from groundmap.methods.tiles import map_tiling
 
@@ -55,10 +56,10 @@ def test_a_tracking_locate_on_a_tiled_map_reads_only_the_tiles_under_its_window(
         before = gmap.features.cache.reads
         estimate = method.locate(gmap, crop, near=tuple(near), radius_px=radius)
         assert np.hypot(estimate.x_px - truth[0], estimate.y_px - truth[1]) < 1.0
-        # the placements searched (the located rule searches nothing more), with the crop and a
-        # margin of a few pixels for sub-pixel refinement
-        half_y = (2 * radius + 1 + crop.shape[0]) / 2 + 8
-        half_x = (2 * radius + 1 + crop.shape[1]) / 2 + 8
+        # the placements searched (a small window's null widened to NULL_MIN_SIDE by the located
+        # rule), with the crop and a margin of a few pixels for sub-pixel refinement
+        half_y = (max(2 * radius + 1, NULL_MIN_SIDE) + crop.shape[0]) / 2 + 8
+        half_x = (max(2 * radius + 1, NULL_MIN_SIDE) + crop.shape[1]) / 2 + 8
         y0, y1 = max(near[1] - half_y, 0), min(near[1] + half_y, gmap.shape[0] - 1)
         x0, x1 = max(near[0] - half_x, 0), min(near[0] + half_x, gmap.shape[1] - 1)
         under = (int(y1 // TILE) - int(y0 // TILE) + 1) * (int(x1 // TILE) - int(x0 // TILE) + 1)

@@ -1,33 +1,33 @@
-"""What a search offers the located rule: its best, the places that could be copies, and its size.
+"""What a search offers the located rule: the best, its rivals and a null surface on one level.
 
 :func:`surface_evidence` reads it from the surface a search ranked its places
-on (:class:`methods.core.levels.Query` keeps it), at no extra search: the
-best's full-resolution score, how many placements the search covered, the
-query's power spectrum (:func:`power_grid`: what its chance scale is read
-from, :func:`chance_scale`), and the
-distinct rivals that score within a true match's spread of the best (the
-rule says how far, from the map's model of a true match). On a coarse
-surface only those few rivals are read again at full resolution. Chance
-itself is not read from the search: the map's chance model
-(:mod:`methods.locate.chance_model`) was learned when the map was built.
+on (:class:`methods.core.levels.Query` keeps it) and scores the same
+placements once more with the query's features turned by 180°: the null
+surface of :mod:`methods.locate.rules`. On a coarse level that costs one
+FFT of the map reduced ``levels`` times; in a window, one block.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from .levels import Level, Query
-from .peaks import Peak, distinct_rivals
+from .peaks import Peak, distinct_peaks, distinct_rivals
 
-#: Rivals of the best looked at (the copies an ``ambiguous`` answer can list come from them).
+#: Rivals of the best handed to the rule (the copies an ``ambiguous`` answer can list come from them).
 RIVALS = 16
-#: Rivals read again at full resolution, at most (those within the true-match spread of the best).
-REREAD = 8
-#: Side of the frequency grid a template's power spectrum is compared on (:func:`power_grid`).
-POWER_SIDE = 32
+#: Null peaks are local maxima this far apart (px at full resolution; at least 2 of the level's
+#: pixels): about the features' correlation length, so that they are nearly independent.
+NULL_SPACING_PX = 8
+#: Null peaks taken from the surface (the rule uses the upper tail of them).
+NULL_COUNT = 64
+#: Null peaks read again at full resolution (:func:`surface_evidence`): more than the rule's upper
+#: tail (its ``TRIM + NULL_PEAKS``), for the order the finer reading changes.
+NULL_REFINED = 24
+#: A window's null covers at least this many placements a side (a window of radius 64 px).
+NULL_MIN_SIDE = 129
 
 
 @dataclass(frozen=True)
@@ -37,113 +37,102 @@ class Evidence:
     Attributes
     ----------
     best : float
-        Score of the best place (full resolution: the search's refined answer).
+        Score of the best place on the ranking surface.
     place : (float, float)
         Map-pixel centre of the best place (the search's answer).
     rivals : ndarray
-        Full-resolution scores of the distinct rivals that score within the
-        rule's copy margin of the best, best first.
+        Scores of the best distinct rivals on the same surface, best first.
     rival_places : ndarray
         Their map-pixel centres, (K, 2) as (x, y).
+    null : ndarray
+        Peak scores of the null surface (the query turned by 180°), best first.
     at_edge : bool
         The best lies on an edge of the search window that the map's border does not set.
-    placements : int
-        Placements the search covered (its chance grows with them).
-    power : ndarray
-        The template's power spectrum on a common grid (:func:`power_grid`),
-        from which the map's model reads its chance scale.
-    shape : (int, int)
-        The template's size.
+    null_share : float
+        Placements of the query's surface over those of the null's (below 1
+        when a small window's null was widened, :func:`null_surface`).
     """
 
     best: float
     place: tuple[float, float]
     rivals: np.ndarray = field(default_factory=lambda: np.zeros(0))
     rival_places: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    null: np.ndarray = field(default_factory=lambda: np.zeros(0))
     at_edge: bool = False
-    placements: int = 1
-    power: np.ndarray | None = None
-    shape: tuple[int, int] = (1, 1)
+    null_share: float = 1.0
 
 
-def chance_z(scores) -> np.ndarray:
-    """``−log(1 − s²)`` of Schwartz scores: exponentially distributed for chance matches."""
-    s = np.clip(np.asarray(scores, np.float64), 0.0, 1.0 - 1e-12)
-    return -np.log1p(-s * s)
+def null_view(template: np.ndarray) -> np.ndarray:
+    """The template turned by 180°: a rigid motion, so the same texture statistics, anisotropy and
+    feature values (orientation features: an orientation turned by 180° is the same orientation), at a
+    heading the floor does not show at the query's place."""
+    return np.ascontiguousarray(template[::-1, ::-1])
 
 
-def power_grid(template: np.ndarray, side: int = POWER_SIDE) -> np.ndarray:
-    """The template's power spectrum on a ``side × side`` grid of frequencies (cycles per pixel from
-    −½ to ½, zero in the middle), each cell the mean power of the frequencies in it, so that
-    templates of any size compare (:func:`chance_scale`)."""
-    t = np.asarray(template)
-    power = np.abs(np.fft.fft2(t.astype(np.complex64 if t.dtype.kind == "c" else np.float32))) ** 2
-    shifted = np.fft.fftshift(power).astype(np.float32)
-    return cv2.resize(shifted, (side, side), interpolation=cv2.INTER_AREA).astype(np.float64)
-
-
-def chance_scale(power: np.ndarray, floor: np.ndarray, pixels: int) -> float:
-    """The scale of ``z = −log(1 − s²)`` of chance matches of a template of ``pixels`` pixels with
-    power grid ``power`` (:func:`power_grid`) on a floor whose patches have the mean power grid ``floor``.
-
-    The normalized correlation of a template (power ``P`` per frequency) with
-    unrelated texture (power ``S``) has ``E s² = ΣPS/(ΣP·ΣS)`` over the
-    template's own ``pixels`` frequencies (on the common grid of ``G²`` cells:
-    ``G²/pixels`` times the grid's sums), and ``s²`` is about Beta(1, n − 1) with
-    ``n = 1/E s²``, so ``z`` is exponential of scale ``1/(n − 1)``: a smooth
-    template, or one whose power lies where the floor's does, scores high by
-    chance; noise in the query, where the floor has no power, does not.
-    """
-    total = float(power.sum()) * float(floor.sum())
-    if total <= 0.0:
-        return 0.0
-    mean_s2 = power.size / max(pixels, 1) * float((power * floor).sum()) / total
-    return 1.0 / max(1.0 / max(mean_s2, 1e-12) - 1.0, 1.0)
+def null_peaks(surface: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """The best local maxima of a null surface, :data:`NULL_SPACING_PX` apart, best first: their
+    placements in ``surface`` (K, 2) and scores."""
+    radius = max(2, -(-NULL_SPACING_PX // factor))
+    return distinct_peaks(surface, NULL_COUNT, radius)
 
 
 def full_scores(full: Level, query: Query, places: np.ndarray, factor: int, rows, cols):
     """The best full-resolution score within one coarse pixel of each coarse placement (rows, columns
     of a level ``factor`` times coarser), inside the searched ``rows × cols``: a peak read at the
-    resolution the best's score is read at. Returns the maxima's rows, columns (full resolution) and
-    scores."""
+    resolution the best's score is read at (a coarse surface blurs a true match's peak down to
+    the chance peaks' level, more on a fine texture). Returns the maxima's rows, columns (full
+    resolution) and scores."""
     return full.boxes(query, factor * np.asarray(places), factor, rows, cols).maxima()
 
 
-def surface_evidence(query: Query, peak: Peak, *, rows, cols, valid: tuple[int, int], margin=None,
-                     full: Level | None = None, rivals: int = RIVALS) -> Evidence:
+def full_null_peaks(full: Level, query: Query, places: np.ndarray, factor: int, rows, cols) -> np.ndarray:
+    """The null's coarse peaks read at full resolution (:func:`full_scores`), best first, kept
+    :data:`NULL_SPACING_PX` apart: two coarse peaks whose boxes meet may climb to one maximum,
+    which counted twice would shrink the tail's spacings (and the chance it gives)."""
+    ys, xs, scores = full_scores(full, query, places, factor, rows, cols)
+    order = np.argsort(scores, kind="stable")[::-1]
+    kept: list[int] = []
+    for i in order:
+        if all(max(abs(ys[i] - ys[j]), abs(xs[i] - xs[j])) > NULL_SPACING_PX for j in kept):
+            kept.append(int(i))
+    return scores[kept].astype(np.float64)
+
+
+def surface_evidence(query: Query, peak: Peak, null: tuple[np.ndarray, float], *, rows, cols,
+                     valid: tuple[int, int], rivals: int = RIVALS, full: Level | None = None) -> Evidence:
     """The evidence of a search that kept its ranking surface (``query.surface``).
 
-    ``best`` is the search's full-resolution score (0 when nothing matched);
-    ``rows × cols`` (half-open, full resolution) are the placements searched,
-    the map's whole range when no window was given, ``valid`` the map's
-    placement rows and columns. Rivals are the surface's distinct peaks whose
-    ``z`` lies within ``margin(levels)`` of the best's on that surface (a true
-    match's spread at the surface's level: only those could be a copy; every
-    rival when ``margin`` is None); on a coarse surface, with
-    the map's ``full`` level, the best :data:`REREAD` of them are read again at
-    full resolution (:func:`full_scores`), where the best's score is read.
+    ``best`` is the surface's score within one of its pixels of the answer (0
+    when nothing matched); ``rows × cols`` (half-open, full resolution) are the
+    placements searched, the map's whole range when no window was given,
+    ``valid`` the map's placement rows and columns, and ``null`` the null
+    surface and its share (:func:`null_surface`). With the map's ``full``
+    resolution level and a coarse surface, the best, the rivals and the
+    null's upper tail are each read at full resolution (:func:`full_scores`),
+    the best's score being the search's refined one.
     """
     fh, fw = query.shape
     centre = (peak.x + (fw - 1) / 2.0, peak.y + (fh - 1) / 2.0)
-    placements = max(1, (rows[1] - rows[0]) * (cols[1] - cols[0]))
     if peak.score <= 0.0 or query.surface is None:
-        return Evidence(0.0, centre, placements=placements, shape=(fh, fw))
+        return Evidence(0.0, centre)
     surface, factor, (row0, col0) = query.surface
     iy = min(max(int(round(peak.iy / factor)) - row0, 0), surface.shape[0] - 1)
     ix = min(max(int(round(peak.ix / factor)) - col0, 0), surface.shape[1] - 1)
-    ranked = float(surface[max(iy - 1, 0):iy + 2, max(ix - 1, 0):ix + 2].max()) if factor > 1 else float(peak.score)
+    best = float(surface[max(iy - 1, 0):iy + 2, max(ix - 1, 0):ix + 2].max())
     h, w = query.reduced(_levels(factor)).shape
     scores, places = distinct_rivals(surface, (iy, ix), (h, w), int(rivals), places=True)
-    spread = np.inf if margin is None else float(margin(_levels(factor)))
-    near = chance_z(scores) >= chance_z([ranked])[0] - spread
-    scores, places = scores[near][:REREAD], places[near][:REREAD] + np.array([row0, col0])
-    if full is not None and factor > 1 and len(places):
-        ys, xs, scores = full_scores(full, query, places, factor, rows, cols)
-        order = np.argsort(scores, kind="stable")[::-1]
-        scores, places, factor = scores[order], np.column_stack([ys, xs])[order], 1
+    null_places, null_scores = null_peaks(null[0], factor)
+    places = places + np.array([row0, col0])
+    if full is not None and factor > 1:
+        best = float(peak.score)
+        if len(places):
+            scores = full_scores(full, query, places, factor, rows, cols)[2]
+            order = np.argsort(scores, kind="stable")[::-1]
+            scores, places = scores[order], places[order]
+        tail = null_places[:NULL_REFINED] + np.array([row0, col0])
+        null_scores = full_null_peaks(full, Query(null_view(query.template)), tail, factor, rows, cols)
     centres = np.column_stack([factor * places[:, 1] + (fw - 1) / 2.0, factor * places[:, 0] + (fh - 1) / 2.0])
-    return Evidence(float(peak.score), centre, scores.astype(np.float64), centres.reshape(-1, 2),
-                    on_edge(peak, rows, cols, valid), placements, power_grid(query.template), (fh, fw))
+    return Evidence(best, centre, scores, centres, null_scores, on_edge(peak, rows, cols, valid), null[1])
 
 
 def on_edge(peak: Peak, rows, cols, valid: tuple[int, int]) -> bool:
@@ -153,6 +142,35 @@ def on_edge(peak: Peak, rows, cols, valid: tuple[int, int]) -> bool:
     (y0, y1), (x0, x1) = rows, cols
     return bool((peak.ix <= x0 and x0 > 0) or (peak.iy <= y0 and y0 > 0)
                 or (peak.ix >= x1 - 1 and x1 < valid[1]) or (peak.iy >= y1 - 1 and y1 < valid[0]))
+
+
+def null_surface(query: Query, level: Level, levels: int) -> tuple[np.ndarray, float]:
+    """The query turned by 180° (:func:`null_view`), scored on the placements of the surface ``query``
+    kept, at ``level``: the null of :mod:`methods.locate.rules`; and the share of the null's placements
+    that surface has.
+
+    A full-resolution block (a window) narrower than :data:`NULL_MIN_SIDE`
+    placements is widened to it for the null, inside the map: chance is the
+    same around the window, and a tracking window of a few pixels holds too
+    few null peaks to read it from.
+    """
+    surface, _, (row0, col0) = query.surface
+    null = Query(null_view(query.template)).reduced(levels)
+    rows, cols = (row0, row0 + surface.shape[0]), (col0, col0 + surface.shape[1])
+    if levels == 0:
+        valid = level.valid(null.shape)
+        rows, cols = widened(rows, valid[0]), widened(cols, valid[1])
+    scores = level.window_scores(null, rows, cols)
+    return scores, surface.size / max(scores.size, 1)
+
+
+def widened(bounds: tuple[int, int], limit: int) -> tuple[int, int]:
+    """Half-open ``bounds`` grown about their middle to :data:`NULL_MIN_SIDE`, inside ``[0, limit)``."""
+    lo, hi = bounds
+    grow = max(0, NULL_MIN_SIDE - (hi - lo))
+    lo, hi = lo - grow // 2, hi + grow - grow // 2
+    shift = max(0, -lo) - max(0, hi - limit)
+    return max(0, lo + shift), min(limit, hi + shift)
 
 
 def _levels(factor: int) -> int:

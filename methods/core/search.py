@@ -31,14 +31,14 @@ import numpy as np
 from groundmap.datasets.errors import UserError
 from groundmap.methods.config import whole_number
 
-from .evidence import RIVALS, Evidence, surface_evidence
+from .evidence import RIVALS, Evidence, null_surface, surface_evidence
+from .stopwatch import deciding
 from .features import as_feature
 from .levels import Level, Query
 from .peaks import Peak
 from .pyramid import MIN_COARSE_SIDE, auto_levels, phase_robustness, reduce, shift_robustness
 from .refine import block_peak, climb_seeds, climb_template, refine_boxes
 from .scores import check_template
-from .stopwatch import deciding
 from .seeds import SEEDS_PER_CANDIDATE, level_seeds, ranks_its_crops, verified_seeds
 
 __all__ = ["MapSearcher"]
@@ -241,41 +241,40 @@ class MapSearcher:
                             exclusion_px=exclusion_px, exclude=exclude)[0]
 
     def locate_with_evidence(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
-                             rivals: int = RIVALS, margin=None) -> tuple[Peak, Evidence]:
+                             rivals: int = RIVALS) -> tuple[Peak, Evidence]:
         """:meth:`locate`, with what the located rule (:mod:`methods.locate.rules`) decides on.
 
         The evidence is read from the surface the search ranks every place on:
         the map reduced ``levels`` times (the candidate level's shortcut is not
         taken: its coarser surface tells places apart less well), or the
-        full-resolution block of an exhaustive search (a window). Nothing more
-        is searched: only the few rivals within ``margin`` of the best are read
-        again at full resolution (:func:`methods.core.evidence.surface_evidence`).
+        full-resolution block of an exhaustive search (a window); the same
+        placements are scored once more with the query turned by 180°, the null
+        (:func:`methods.core.evidence.null_surface`).
 
         Parameters
         ----------
         template, window, coarse, candidates
             As :meth:`locate`.
         rivals : int
-            Most rivals looked at (:func:`methods.core.peaks.distinct_rivals`).
-        margin : callable, optional
-            ``margin(levels)``: how far (in ``z = −log(1 − s²)``) below the best a
-            rival on a surface of that level may lie and still be a copy (the
-            rule's true-match spread); None: every rival.
+            Most rivals (:func:`methods.core.peaks.distinct_rivals`).
 
         Returns
         -------
         peak : Peak
             As :meth:`locate`.
         evidence : Evidence
-            Best, near rivals, placements searched, the query's chance scale
-            and whether the best lies on the window's edge.
+            Best, rivals, null peaks and whether the best lies on the window's edge.
         """
         peak, query = self._search(template, window=window, coarse=coarse, candidates=candidates, decide=True)
-        valid = self._full.valid(query.shape)
+        (h, w), valid = query.shape, self._full.valid(query.shape)
+        if peak.score <= 0.0 or query.surface is None:
+            return peak, Evidence(0.0, (peak.x + (w - 1) / 2.0, peak.y + (h - 1) / 2.0))
         _, (rows, cols) = self._window(window, query.shape)
-        with deciding():
-            return peak, surface_evidence(query, peak, rows=rows, cols=cols, valid=valid, margin=margin,
-                                          full=self._full, rivals=rivals)
+        factor = query.surface[1]
+        with deciding():   # the null search and the evidence are the decision's cost, not the search's
+            null = null_surface(query, self._full if factor == 1 else self._coarse, 0 if factor == 1 else self.levels)
+            return peak, surface_evidence(query, peak, null, rows=rows, cols=cols, valid=valid, rivals=rivals,
+                                          full=self._full)
 
     def _search(self, template, *, window, coarse: bool, candidates: int, exclusion_px: float | None = None,
                 exclude=None, decide: bool = False) -> tuple[Peak, Query]:

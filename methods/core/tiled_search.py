@@ -29,7 +29,7 @@ import numpy as np
 
 from groundmap.datasets.errors import UserError
 
-from .evidence import RIVALS, Evidence
+from .evidence import RIVALS, Evidence, widened
 from .peaks import Peak
 from .search import MapSearcher
 
@@ -101,17 +101,19 @@ class TiledSearcher:
         return peak.shifted(x0, y0) if peak.score > 0 else peak
 
     def locate_with_evidence(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
-                             rivals: int = RIVALS, margin=None) -> tuple[Peak, Evidence]:
+                             rivals: int = RIVALS) -> tuple[Peak, Evidence]:
         """:meth:`MapSearcher.locate_with_evidence` in ``window`` (required), on the region it covers."""
         size = np.shape(template)
         rows, cols = self._rows_cols(window, size)
+        valid = (self.shape[0] - size[0] + 1, self.shape[1] - size[1] + 1)
+        # the region holds the widened null of a small window too (methods.core.evidence.null_surface)
         searcher, y0, x0 = ((None, 0, 0) if rows[1] <= rows[0] or cols[1] <= cols[0]
-                            else self._region(rows, cols, size))
+                            else self._region(widened(rows, valid[0]), widened(cols, valid[1]), size))
         if searcher is None:
-            return Peak.none(), Evidence(0.0, ((size[1] - 1) / 2.0, (size[0] - 1) / 2.0), shape=tuple(size))
+            return Peak.none(), Evidence(0.0, ((size[1] - 1) / 2.0, (size[0] - 1) / 2.0))
         local = (cols[0] - x0, rows[0] - y0, cols[1] - 1 - x0, rows[1] - 1 - y0)
         peak, evidence = searcher.locate_with_evidence(template, window=local, coarse=False, candidates=candidates,
-                                                       rivals=rivals, margin=margin)
+                                                       rivals=rivals)
         if peak.score <= 0:
             return peak, evidence
         return peak.shifted(x0, y0), replace(evidence, place=(evidence.place[0] + x0, evidence.place[1] + y0),

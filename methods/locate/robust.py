@@ -23,7 +23,7 @@ import numpy as np
 from groundmap.methods.core.climb import climb
 from groundmap.methods.core.peaks import Peak
 from groundmap.methods.core.stopwatch import deciding
-from .rules import ChanceRule, Decision, ThresholdRule
+from .rules import Decision, NullRule, ThresholdRule
 from .yaw import SAMPLE_STRIDE, rotation_search, tensor_yaw, turn_features, upright_view, warp_view
 
 #: Turns (radians) above which a turned search's template is the query's upright view
@@ -93,9 +93,9 @@ class Locator:
        place is polished by the features turned back by that yaw
        (:meth:`polished`; not for null samples, whose place does not
        matter), and the answer is final when it passes: its score beats a
-       :class:`ThresholdRule`, or a :class:`ChanceRule` finds the search's
+       :class:`ThresholdRule`, or a :class:`NullRule` finds the search's
        best located or ambiguous (:mod:`methods.locate.rules`);
-    2. with a threshold (not with the chance rule: a window search raises the
+    2. with a threshold (not with the null rule: a window search raises the
        score, not how far the global search's peak stood out), around it
        (± ``radius_px``) the query is turned back and searched in
        that tiny window (each well under a millisecond; with ``analytic_yaw``
@@ -145,10 +145,10 @@ class Locator:
         Half-width of the window searched around a first place.
     fallback_yaws : sequence of float
         Yaws (radians) of the extra global searches.
-    rule : ChanceRule or ThresholdRule, optional
+    rule : NullRule or ThresholdRule, optional
         The located rule (:mod:`methods.locate.rules`): a search whose
         verdict is located (or ambiguous) ends the stages. Each global search
-        is one test of a :class:`ChanceRule`: the caller divides its rate among
+        is one test of a :class:`NullRule`: the caller divides its rate among
         them. None: nothing passes and every stage runs (a null sample).
     away_from : (float, float), optional
         True map position of the query's centre: every placement
@@ -162,13 +162,13 @@ class Locator:
                  yaws: Sequence[float] = tuple(np.radians((-2.0, 0.0, 2.0))),
                  scales: Sequence[float] = (0.98, 1.0, 1.02), radius_px: int = 6,
                  fallback_yaws: Sequence[float] = tuple(np.radians((-3.0, 3.0))),
-                 rule: ChanceRule | ThresholdRule | None = None,
+                 rule: NullRule | ThresholdRule | None = None,
                  away_from: tuple[float, float] | None = None, analytic_yaw: bool = False):
         self.searcher, self.features, self.gray = searcher, features, gray
         self.window, self.coarse, self.candidates = window, coarse, candidates
         self.yaws, self.scales, self.radius_px, self.fallback_yaws = yaws, scales, radius_px, fallback_yaws
         self.rule, self.away_from, self.analytic_yaw = rule, away_from, analytic_yaw
-        self.by_chance = isinstance(rule, ChanceRule)
+        self.by_null = isinstance(rule, NullRule)
         self.spread = max(abs(float(v)) for v in yaws) + max(abs(float(s) - 1.0) for s in scales)
         self.step = 0.5 * (float(yaws[1]) - float(yaws[0])) if len(yaws) > 1 else 0.0
         self.max_turn = max(abs(float(v)) for v in yaws) + 3.0 * self.step
@@ -219,34 +219,30 @@ class Locator:
                                         float(first.score), float(first.second), decision))
         if self.away_from is None:   # the place only (a null sample needs only the score)
             self.offered[-1] = self.polished(template, first, turn, self.offered[-1], window)
-        if not self.passed() and not self.by_chance:
+        if not self.passed() and not self.by_null:
             self.refine_by_phase(first, first_w, first_h, yaw, decision)
 
     def best_place(self, template: np.ndarray, window) -> tuple[Peak, Decision | None]:
         """Best top-left place of ``template`` in ``window`` (or away from ``away_from``: a null sample),
-        and the chance rule's decision on that search (None without one)."""
-        if self.by_chance:
+        and the null rule's decision on that search (None without one)."""
+        if self.by_null:
             peak, evidence = self.searcher.locate_with_evidence(template, window=window, coarse=self.coarse,
-                                                                candidates=self.candidates,
-                                                                margin=self.rule.margin(template.shape))
+                                                                candidates=self.candidates)
             with deciding():
-                return peak, self.decided(evidence)
+                decision = self.rule.decide(evidence)
+            earlier = self.earlier
+            if earlier is None or evidence.best > earlier.best:
+                self.earlier = evidence
+            if earlier is None:
+                return peak, decision
+            h, w = self.gray.shape
+            places = [evidence.place, *[c[:2] for c in decision.copies]]
+            apart = all(abs(x - earlier.place[0]) >= w or abs(y - earlier.place[1]) >= h for x, y in places)
+            with deciding():
+                return peak, self.rule.beside_earlier(decision, evidence, earlier, apart=apart)
         exclude = None if self.away_from is None else overlapping_placements(self.away_from, template.shape)
         return self.searcher.locate(template, window=window, coarse=self.coarse, candidates=self.candidates,
                                     exclude=exclude), None
-
-    def decided(self, evidence) -> Decision:
-        """The rule's verdict on one search's ``evidence``, beside the best of the earlier searches."""
-        decision = self.rule.decide(evidence)
-        earlier = self.earlier
-        if earlier is None or evidence.best > earlier.best:
-            self.earlier = evidence
-        if earlier is None:
-            return decision
-        h, w = self.gray.shape
-        places = [evidence.place, *[c[:2] for c in decision.copies]]
-        apart = all(abs(x - earlier.place[0]) >= w or abs(y - earlier.place[1]) >= h for x, y in places)
-        return self.rule.beside_earlier(decision, evidence, earlier, apart=apart)
 
     def polished(self, template: np.ndarray, first: Peak, turn: float, match: TurnedMatch,
                  window) -> TurnedMatch:

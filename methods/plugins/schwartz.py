@@ -17,10 +17,9 @@ Beyond the thesis (``docs/beyond-the-thesis.md``), the presets
 (:mod:`methods.presets`) are the same features with the global pair-graph
 mosaic and the robust locate (``robust=True``): a small yaw/scale refinement
 around the first place, a sub-pixel answer with its yaw, and the verdict of
-the chance rule (:mod:`methods.locate.rules`) at ``false_location_rate``:
-whether the best peak stands out from the map's chance model (learned when
-the map is built, :mod:`methods.locate.chance_learn`), and whether another
-place scores like a true match with it (``ambiguous``).
+the null rule (:mod:`methods.locate.rules`) at ``false_location_rate``:
+whether the best peak stands out from the same search with the query
+turned by 180°, and whether other places stand out with it (``ambiguous``).
 Configs: :mod:`methods.plugins.schwartz_config`; the calibrated threshold
 rule: :mod:`methods.plugins.schwartz_threshold`.
 """
@@ -40,8 +39,7 @@ from groundmap.methods.core.tiled_search import TiledSearcher
 from groundmap.methods.estimate import Candidate, Estimate
 from groundmap.methods.locate.any_heading import locate_any_heading
 from groundmap.methods.locate.robust import Locator, TurnedMatch, overlapping_placements
-from groundmap.methods.locate.chance_model import ChanceModel
-from groundmap.methods.locate.rules import ChanceRule, ThresholdRule
+from groundmap.methods.locate.rules import NullRule, ThresholdRule
 from groundmap.methods.map import LAZY_BYTES, GroundMap
 from groundmap.methods.registry import register
 
@@ -110,26 +108,24 @@ class SchwartzMethod(ThresholdCalibration):
         return replace(estimate, candidates=self._candidates(gmap, gray, window, estimate, candidates))
 
     def _locate_in(self, gmap: GroundMap, gray: np.ndarray, window, *, tracked: bool = False,
-                   placements: int | None = None) -> Estimate:
+                   share: int = 1) -> Estimate:
         """The method's search in ``window`` (a tracking window when ``tracked``), decided by the
-        method's located rule as a search of ``placements`` (default: the window's)."""
+        method's located rule at ``1/share`` of its rate per search."""
         if self.config.robust:
-            rule = self.rule(gmap, gray.shape, placements=placements)
+            rule = self.rule(gmap, gray.shape, share=share)
             return estimate_from_match(self.match(gmap, gray, window=window, rule=rule), rule)
         peak = self.searcher(gmap).locate(self.features(gray), window=window,
                                           coarse=self.config.coarse_levels > 0,
                                           candidates=self.config.candidates)
         return estimate_from_peak(peak, gray.shape, window=window if tracked else None, map_shape=gmap.shape)
 
-    def rule(self, gmap: GroundMap, shape: tuple[int, int], *,
-             placements: int | None = None) -> ChanceRule | ThresholdRule:
-        """The robust located rule (``located_rule``): the chance rule tests each search of a locate
-        (unturned, each fallback turn, the any-heading one) at its share of ``false_location_rate``,
-        each as a search of ``placements`` when given (a place index's windows: the whole map's)."""
+    def rule(self, gmap: GroundMap, shape: tuple[int, int], *, share: int = 1) -> NullRule | ThresholdRule:
+        """The robust located rule (``located_rule``): the null rule tests each search of a locate
+        (unturned, each fallback turn, the any-heading one) at its share of ``false_location_rate``."""
         if self.config.located_rule == "threshold":
             return ThresholdRule(self.located_threshold(gmap, shape))
         searches = 1 + len(self.config.fallback_degrees) + int(self.config.any_heading)
-        return ChanceRule(chance_model(gmap), self.config.false_location_rate / searches, placements)
+        return NullRule(self.config.false_location_rate / (searches * share))
 
     def _candidates(self, gmap: GroundMap, gray: np.ndarray, window, answer: Estimate, count: int
                     ) -> tuple[Candidate, ...]:
@@ -160,8 +156,7 @@ class SchwartzMethod(ThresholdCalibration):
 
     def _locate_by_index(self, gmap: GroundMap, gray: np.ndarray) -> Estimate:
         """The first located answer in the windows the place index proposes, most votes first, each
-        decided as a search of the whole map (the index stands for one: the best of any window is at
-        most the map's best); else the most settled, best-scoring answer."""
+        window one search of the rule's share; else the most settled, best-scoring answer."""
         (big_h, big_w), (h, w) = gmap.shape, gray.shape
         windows = []
         for x0, y0, x1, y1 in self.place_index(gmap).windows(gray):
@@ -170,15 +165,14 @@ class SchwartzMethod(ThresholdCalibration):
             if window[0] <= window[2] and window[1] <= window[3]:
                 windows.append(window)
         best = Estimate.not_located(reason="the map's place index proposes no place for the query")
-        whole = (big_h - h + 1) * (big_w - w + 1)
         for window in windows:
-            found = self._locate_in(gmap, gray, window, placements=whole)
+            found = self._locate_in(gmap, gray, window, share=len(windows))
             if found.located:
                 return found
             best = max(best, found, key=lambda e: (e.verdict == "ambiguous", e.score))
         return best
 
-    def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, rule: ChanceRule | ThresholdRule | None = None,
+    def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, rule: NullRule | ThresholdRule | None = None,
               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
         """The robust procedure (:class:`methods.locate.robust.Locator`) with this config's grids, then
         (``any_heading``, whole map) a global search at the heading keypoints propose."""
@@ -202,18 +196,7 @@ class SchwartzMethod(ThresholdCalibration):
         return locator.answer()
 
 
-def chance_model(gmap: GroundMap) -> ChanceModel:
-    """The chance model ``gmap`` holds (kept in ``gmap.cache``); a UserError for a map built without one."""
-    if "chance_model" not in gmap.cache:
-        model = ChanceModel.from_extras(gmap.extras)
-        if model is None:
-            raise UserError(f"the {gmap.method} map holds no chance model (built before the chance rule "
-                            "or with located_rule=threshold); rebuild it with `groundmap map build`")
-        gmap.cache["chance_model"] = model
-    return gmap.cache["chance_model"]
-
-
-def estimate_from_match(found: TurnedMatch | None, rule: ChanceRule | ThresholdRule) -> Estimate:
+def estimate_from_match(found: TurnedMatch | None, rule: NullRule | ThresholdRule) -> Estimate:
     """The Estimate of the robust procedure's answer, with its search's verdict (an ambiguous one
     lists the places that stand out as its candidates)."""
     if found is None:

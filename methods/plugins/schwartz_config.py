@@ -18,7 +18,7 @@ CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
 GLOBAL_SEARCHES = ("auto", "whole", "index")
 
 #: Values of ``SchwartzConfig.located_rule``.
-LOCATED_RULES = ("chance", "threshold")
+LOCATED_RULES = ("null", "threshold")
 
 
 @dataclass(frozen=True)
@@ -39,28 +39,22 @@ class SchwartzConfig(MosaicConfig):
         refine yaw and scale around the first place, try turned global
         searches when the answer does not pass the located decision, and
         set ``located`` from it. False: the thesis's locate.
-    located_rule : {"chance", "threshold"}
+    located_rule : {"null", "threshold"}
         Robust only: the located rule (:mod:`methods.locate.rules`).
-        ``"chance"``: every search's best peak must stand out from the map's
-        chance model, learned when the map is built from the map itself and
-        the survey's overlapping frames
-        (:class:`methods.locate.rules.ChanceRule`): nothing searched for the
-        decision, any query size and map or window size; a second place
-        that scores like a true match makes the answer ``ambiguous``
-        (docs/beyond-the-thesis.md, section 8).
+        ``"null"``: every search's best peak must stand out from chance,
+        read from the same search with the query turned by 180°
+        (:class:`methods.locate.rules.NullRule`): nothing to calibrate, any
+        query size and map or window size; two places that stand out make
+        the answer ``ambiguous`` (docs/beyond-the-thesis.md, section 8).
         ``"threshold"``: the score passes a threshold set at build from a
         null distribution of survey-frame crops located away from their
         true place (the fields ``null_*`` and ``calibrate_shapes``;
-        :class:`methods.locate.rules.ThresholdRule`). The retired rules
-        ``"distinct"`` and ``"null"`` read as ``"chance"`` (their maps hold
-        no chance model: rebuild them).
-    chance_patches : int
-        Robust ``"chance"`` only: map patches per query size the chance
-        model is learned from at build time (:mod:`methods.locate.chance_learn`).
+        :class:`methods.locate.rules.ThresholdRule`). Maps saved with the
+        retired ``"distinct"`` rule locate with ``"null"``.
     false_location_rate : float
         Robust only: accepted fraction of false locations; the located
         threshold is set at it (``"threshold"``), or it is shared among the
-        searches of a locate, each tested at its share (``"chance"``).
+        searches of a locate, each tested at its share (``"null"``).
     null_queries : int
         Robust only: null samples per query shape. At least ⌈1/rate⌉ (100
         at 1 %); with exactly that many the threshold is the null's maximum,
@@ -111,8 +105,7 @@ class SchwartzConfig(MosaicConfig):
     coarse_levels: int = locate_field(2)
     candidates: int = locate_field(4)
     robust: bool = False
-    located_rule: str = "chance"
-    chance_patches: int = 40
+    located_rule: str = "null"
     false_location_rate: float = locate_field(0.01)
     null_queries: int = locate_field(200)
     null_confidence: float = locate_field(0.9)
@@ -131,11 +124,10 @@ class SchwartzConfig(MosaicConfig):
         if self.global_search not in GLOBAL_SEARCHES:
             raise UserError(f"global_search={self.global_search!r}: choose one of {', '.join(GLOBAL_SEARCHES)}")
         for name, low, high in (("coarse_levels", 0, 4), ("candidates", 1, 1000), ("null_frame_step", 1, 1000),
-                                ("chance_patches", 8, 1000),
                                 ("refine_radius_px", 0, 64)):
             whole_number(name, getattr(self, name), low, high)
-        if self.located_rule in ("distinct", "null"):   # a map saved before the chance rule replaced them
-            object.__setattr__(self, "located_rule", "chance")
+        if self.located_rule == "distinct":   # a map saved before the null rule replaced it
+            object.__setattr__(self, "located_rule", "null")
         if self.located_rule not in LOCATED_RULES:
             raise UserError(f"located_rule={self.located_rule!r}: choose one of {', '.join(LOCATED_RULES)}")
         if self.yaw_search not in ("grid", "phase"):

@@ -19,7 +19,6 @@ from groundmap.datasets.session import Session
 from groundmap.methods.config import locate_identity
 from groundmap.methods.core.features import to_gray
 from groundmap.methods.core.threads import core_budget, one_opencv_thread, process_pool, set_fft_threads
-from groundmap.methods.locate.chance_learn import learn_model
 from groundmap.methods.locate.calibration import (Calibration, calibrate as calibrate_scores, min_null_samples,
                                                   null_crop_scores)
 from groundmap.methods.map import GroundMap
@@ -38,13 +37,6 @@ class ThresholdCalibration(MosaicMethod):
     def build_map(self, survey: Session) -> GroundMap:
         """The mosaic map; a robust method deciding by threshold also keeps null frames and the thresholds."""
         gmap = super().build_map(survey)
-        if self.config.robust and self.config.located_rule == "chance":
-            start = time.perf_counter()
-            grays = [to_gray(frame.image) for frame in survey.frames]
-            model = learn_model(gmap.features, grays, gmap.placements, self.features,
-                                patches=self.config.chance_patches)
-            gmap.extras.update(model.to_extras())
-            gmap.meta["chance_model_s"] = round(time.perf_counter() - start, 3)
         if self.config.robust and self.config.located_rule == "threshold":
             start = time.perf_counter()
             kept = [k for k in range(0, len(survey), self.config.null_frame_step)

@@ -26,8 +26,7 @@ from groundmap.bench.speed_crops import TRACKING_RADIUS_PX
 from groundmap.methods.core.features import i20_ratio, log_enhance, orientation_tensor
 from groundmap.methods.mosaic.pair_registration import register_pair
 from groundmap.methods.locate.robust import Locator
-from groundmap.methods.locate.chance_learn import learn_model
-from groundmap.methods.locate.rules import ChanceRule
+from groundmap.methods.locate.rules import NullRule
 from groundmap.methods.locate.yaw import SAMPLE_STRIDE, tensor_yaw, turn_features, warp_view
 from groundmap.methods.core.search import MapSearcher
 from groundmap.methods.core.peaks import find_peak
@@ -62,16 +61,6 @@ def frame(floor):
 @pytest.fixture(scope="module")
 def searcher(floor):
     return MapSearcher(floor[1])
-
-
-@pytest.fixture(scope="module")
-def chance(floor):
-    """The map's chance model, from views of its gray map (their noise: another day's)."""
-    gray, rng = floor[0], np.random.default_rng(4)
-    tops = [(y, x) for y in range(0, gray.shape[0] - FRAME[0] + 1, 150) for x in range(0, gray.shape[1] - FRAME[1] + 1, 200)]
-    views = [gray[y:y + FRAME[0], x:x + FRAME[1]] + rng.normal(0, 2, FRAME).astype(np.float32) for y, x in tops]
-    centres = np.array([(x + (FRAME[1] - 1) / 2, y + (FRAME[0] - 1) / 2, 0.0) for y, x in tops])
-    return learn_model(floor[1], views, centres, i20_ratio, patches=16)
 
 
 def test_orientation_tensor_frame(benchmark):
@@ -157,7 +146,7 @@ def test_polish(benchmark, searcher, turned):
 
 
 @pytest.mark.parametrize("threads", ["opencv-1-thread", "opencv-all-threads"])
-def test_robust_tracking_locate(benchmark, searcher, turned, chance, threads):
+def test_robust_tracking_locate(benchmark, searcher, turned, threads):
     """``i20_ratio_global``'s tracking locate, features included: the window search, the yaw, the
     polish; with OpenCV single-threaded (as ``groundmap speed`` and ``track`` run it) or not."""
     x, y = TRUTH[0] + 3, TRUTH[1] - 3
@@ -165,7 +154,7 @@ def test_robust_tracking_locate(benchmark, searcher, turned, chance, threads):
     pool = one_opencv_thread() if threads == "opencv-1-thread" else contextlib.nullcontext()
     with pool:
         found = benchmark(lambda: Locator(searcher, i20_ratio, turned[0], window=(x - r, y - r, x + r, y + r),
-                                          rule=ChanceRule(chance, 0.01 / 4), analytic_yaw=True).locate())
+                                          rule=NullRule(0.01 / 4), analytic_yaw=True).locate())
     assert np.hypot(found.x_px - TRUTH[0] - (CROP[1] - 1) / 2, found.y_px - TRUTH[1] - (CROP[0] - 1) / 2) < 0.5
 
 
