@@ -64,7 +64,10 @@ class SurveyPlan:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict) -> "SurveyPlan":
+    def from_dict(cls, data) -> "SurveyPlan":
+        if not isinstance(data, dict):
+            raise UserError(f"survey plan: {str(data)[:60]!r} is not a table of fields; record the survey again "
+                            "or give its grid (--grid COLUMNSxSTOPS)")
         known = set(cls.__dataclass_fields__)
         unknown = set(data) - known
         if unknown:
@@ -83,7 +86,7 @@ def plan_of(session: Session) -> SurveyPlan:
     column.
     """
     if "plan" in session.meta and session.meta["plan"]:
-        return SurveyPlan.from_dict(dict(session.meta["plan"]))
+        return SurveyPlan.from_dict(session.meta["plan"])
     poses = session.poses_array()
     if len(poses) == 0 or np.isnan(poses[:, :2]).any():
         raise UserError("survey has no plan in its metadata and not every frame has a pose; "
@@ -134,7 +137,7 @@ def grid_plan(session: Session) -> SurveyPlan | None:
     than ``grid`` (the synthetic drives) is a free path.
     """
     if session.meta.get("plan"):
-        return SurveyPlan.from_dict(dict(session.meta["plan"]))
+        return SurveyPlan.from_dict(session.meta["plan"])
     if session.meta.get("path") not in (None, "", "grid"):
         return None
     try:
