@@ -3,9 +3,8 @@
 Written as ``maps.csv`` beside ``trials.csv`` (the map files themselves are
 scratch, not committed): one row per method label, read from the map's own
 record. Stages are those a map records: ``mosaic_s`` (the method's
-``build_map`` up to the mosaic: features, registration, composition),
-``chance_model_s`` (learning the located rule's chance model, robust methods
-only) and ``build_s`` (the bench's clock around the whole build, the map's
+``build_map`` up to the mosaic: features, registration, composition) and
+``build_s`` (the bench's clock around the whole build, the map's
 save excluded). ``map_mb`` is what a loaded map holds: its feature and gray
 mosaics and its extra arrays.
 """
@@ -22,7 +21,7 @@ from groundmap.datasets.errors import UserError
 from groundmap.methods.map import GroundMap
 
 MAPS_FILE = "maps.csv"
-COLUMNS = ["dataset", "method", "build_s", "mosaic_s", "chance_model_s", "map_mb"]
+COLUMNS = ["dataset", "method", "build_s", "mosaic_s", "map_mb"]
 
 
 def _mb(gmap: GroundMap) -> float:
@@ -39,8 +38,7 @@ def map_row(path: Path, dataset: str, method: str) -> dict:
         return row
     meta = gmap.meta or {}
     return row | {"build_s": (meta.get("bench") or {}).get("build_s", np.nan),
-                  "mosaic_s": meta.get("build_s", np.nan), "chance_model_s": meta.get("chance_model_s", np.nan),
-                  "map_mb": round(_mb(gmap), 3)}
+                  "mosaic_s": meta.get("build_s", np.nan), "map_mb": round(_mb(gmap), 3)}
 
 
 def write_map_costs(folder: Path, rows: list[dict]) -> pd.DataFrame:

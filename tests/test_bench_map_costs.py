@@ -29,17 +29,17 @@ def test_maps_csv_holds_each_map_s_build_time_and_size_as_the_map_records_them(r
     whole = GroundMap.load(path, lazy_bytes=float("inf"))
     row = maps.iloc[0]
     assert row["build_s"] == pytest.approx(trials["build_s"].iloc[0], rel=1e-5)
-    assert np.isnan(row["mosaic_s"]) and np.isnan(row["chance_model_s"])   # this method records no stages
+    assert np.isnan(row["mosaic_s"])   # this method records no stages
     assert row["map_mb"] == pytest.approx((whole.features.nbytes + whole.gray.nbytes) / 1e6, abs=1e-3)
 
 
 def test_a_map_s_recorded_stages_are_read_back_and_a_missing_map_is_unknown(run, tmp_path):
     (path,) = (run / "maps").glob("example_mean-*.gmap")
     whole = GroundMap.load(path, lazy_bytes=float("inf"))
-    whole.meta = {**whole.meta, "build_s": 1.5, "chance_model_s": 0.25, "bench": {"build_s": 2.0}}
+    whole.meta = {**whole.meta, "build_s": 1.5, "bench": {"build_s": 2.0}}
     whole.save(tmp_path / "staged.gmap")
     row = map_row(tmp_path / "staged.gmap", "d", "m")
-    assert (row["mosaic_s"], row["chance_model_s"], row["build_s"]) == (1.5, 0.25, 2.0)
+    assert (row["mosaic_s"], row["build_s"]) == (1.5, 2.0)
     gone = map_row(tmp_path / "gone.gmap", "d", "m")
     assert np.isnan(gone["map_mb"]) and np.isnan(gone["build_s"])
 

@@ -21,7 +21,7 @@ from .tables import Cell, Table
 
 #: The columns of ``maps.csv`` the stage table shows, with their headings.
 STAGES = {"mosaic_s": "mosaic s (features, registration, composition)",
-          "chance_model_s": "chance model s (robust methods)", "build_s": "whole build s",
+          "build_s": "whole build s",
           "map_mb": "map in memory MB"}
 
 
