@@ -172,7 +172,7 @@ def preview_path(map_path: Path) -> Path:
 
 def _build_handler(args) -> int:
     from groundmap.datasets import read_session
-    from groundmap.datasets.cli import plain_warnings
+    from groundmap.datasets.errors import plain_warnings
 
     from groundmap.methods.mosaic.pair_pool import pair_scheduler
     from groundmap.methods.mosaic.preview import save_preview

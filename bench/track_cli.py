@@ -161,7 +161,7 @@ def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic
         The session's ``groundmap`` metadata (a simulated drive's events), and ``mount``: the camera's
         mount the poses were read with (``camera_extrinsics``, ``/tf_static``'s or the default).
     """
-    from groundmap.datasets.cli import plain_warnings
+    from groundmap.datasets.errors import plain_warnings
     from groundmap.datasets.mcap_io import load_bag, session_from_bag, topic_poses, warn_about
 
     with plain_warnings():
@@ -243,7 +243,7 @@ def _tracker(args, method, gmap, odometry):
 
 def track_command(args) -> int:
     from groundmap import methods
-    from groundmap.datasets.cli import plain_warnings
+    from groundmap.datasets.errors import plain_warnings
     from groundmap.methods import GroundMap
     from groundmap.methods.tracking.pool import GlobalSearches
     from groundmap.methods.tracking.run import run_track

@@ -113,3 +113,14 @@ def add_frame_options(parser) -> None:
     parser.add_argument("--max-pose-gap-ms", type=positive, default=None,
                         help="pictures between two pose samples further apart than this get no pose; poses are "
                              f"interpolated in SE(2) at each picture's stamp (default: {DEFAULT_MAX_POSE_GAP_MS:g})")
+
+
+def add_topic_options(parser: argparse.ArgumentParser) -> None:
+    """``--mm-per-px``, the topics and the frame options of a command that reads a session."""
+    parser.add_argument("--mm-per-px", type=positive, default=None,
+                        help="scale of the images (overrides the file's metadata)")
+    parser.add_argument("--image-topic", default=None,
+                        help="image topic to use when the bag has several")
+    parser.add_argument("--pose-topic", default=None,
+                        help="pose topic to use when the bag has several")
+    add_frame_options(parser)

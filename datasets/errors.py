@@ -1,4 +1,4 @@
-"""The one exception type for user mistakes.
+"""How a user hears of a problem: the one exception type for user mistakes, and warnings as lines.
 
 Every package raises :class:`UserError` for bad input (a file that cannot be
 read, a wrong argument, an unknown name). The ``groundmap`` command catches it
@@ -7,8 +7,13 @@ traceback for a mistake of theirs. The message should name the file, field or
 value and say how to fix it.
 
 It is a :class:`ValueError`, so library callers that catch bad values the
-standard way catch it too.
+standard way catch it too. Warnings reach a user as ``groundmap: warning: ...``
+lines (:func:`plain_warnings`), never in Python's file:line form.
 """
+
+import contextlib
+import sys
+import warnings
 
 
 class UserError(ValueError):
@@ -24,3 +29,15 @@ def cut_short(what: str, frames: int, expected: int) -> str:
     return (f"{what} has {frames} frames where its recording meant {expected}: it was cut short; "
             "`groundmap recover SESSION --out fixed.mcap` keeps its intact frames (a grid's plan cut to the "
             "whole columns recorded), `groundmap doctor SESSION` shows what is left")
+
+
+@contextlib.contextmanager
+def plain_warnings():
+    """Print warnings as ``groundmap: warning: ...`` lines instead of Python's file:line form."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"groundmap: warning: {message}", file=file or sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        yield

@@ -86,13 +86,13 @@ def tum_poses(path, which: str, *, pose_topic=None, camera_extrinsics=None) -> t
     ``truth``: the frames' poses (a simulated drive's true ones); ``odometry``: the robot's
     ``nav_msgs/msg/Odometry`` samples; ``track``: a ``groundmap track`` output's pose topic.
     """
-    from .cli import _named_pose_topic
+    from .info_cli import named_pose_topic
     from .frames import Mount, floor_to_base
     from .mcap_io import load_bag, session_from_bag, topic_poses, warn_about
 
     bag = load_bag(path)
     if which == "truth":
-        session, report = session_from_bag(bag, pose_topic=pose_topic or _named_pose_topic(bag), require_poses=True,
+        session, report = session_from_bag(bag, pose_topic=pose_topic or named_pose_topic(bag), require_poses=True,
                                            camera_extrinsics=camera_extrinsics)
         warn_about(bag, report)
         if "true_poses" in session.meta:
@@ -101,7 +101,7 @@ def tum_poses(path, which: str, *, pose_topic=None, camera_extrinsics=None) -> t
             session = true_pose_session(session)
         poses = [(f.stamp_ns, f.pose) for f in session.frames if f.pose is not None]
     else:
-        topic = pose_topic or (_named_pose_topic(bag) if which == "track" else _only_odometry(bag))
+        topic = pose_topic or (named_pose_topic(bag) if which == "track" else _only_odometry(bag))
         if topic is None:
             wanted = "pose topic named by its groundmap record" if which == "track" else "nav_msgs/msg/Odometry topic"
             raise UserError(f"{path}: no {wanted}; pass --pose-topic")

@@ -393,9 +393,8 @@ def write_session(session: Session, path, **options) -> Path:
         The written file.
     """
     path = Path(path)
-    with atomic_path(path) as tmp:
-        with SessionWriter(tmp, role=session.role, mm_per_px=session.mm_per_px, meta=session.meta,
-                           **options) as writer:
-            for frame in session.frames:
-                writer.add(frame)
+    with atomic_path(path) as tmp, SessionWriter(tmp, role=session.role, mm_per_px=session.mm_per_px,
+                                                 meta=session.meta, **options) as writer:
+        for frame in session.frames:
+            writer.add(frame)
     return path
