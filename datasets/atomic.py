@@ -122,8 +122,9 @@ def atomic_path(path: str | os.PathLike):
 
 
 @contextlib.contextmanager
-def _interrupts_held():
-    """Hold Ctrl-C for the few renames that put a set in place; deliver it after."""
+def interrupts_deferred():
+    """Hold Ctrl-C for the block (a frame's record, the renames that put a set in place) and deliver it
+    after, so no output is left half-written; in the main thread only (where signals arrive)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -158,7 +159,7 @@ def output_set():
         raise
     finally:
         _SETS.remove(current)
-    with _interrupts_held():
+    with interrupts_deferred():
         for tmp, path in current.pending:
             os.replace(tmp, path)
         for folder in {path.parent for _, path in current.pending}:

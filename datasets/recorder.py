@@ -11,16 +11,14 @@ keeps what was flushed, and Ctrl-C finishes the file properly.
 from __future__ import annotations
 
 import contextlib
-import signal
 import sys
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
 from tqdm import tqdm
 
-from .atomic import atomic_path
+from .atomic import atomic_path, interrupts_deferred
 from .errors import UserError
 from .mcap_io import SessionWriter
 from .plan import SurveyPlan
@@ -51,22 +49,6 @@ class RecordResult:
     frames: int
     planned: int
     stopped_by: str  # "plan", "source", "input", "interrupt"
-
-
-@contextlib.contextmanager
-def interrupts_deferred():
-    """Hold Ctrl-C while a frame is being written, so it never lands half-way through a record."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    pending: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, _frame: pending.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if pending:
-            raise KeyboardInterrupt
 
 
 def _prompt(plan: SurveyPlan | None, k: int, planned: int) -> str:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
-from groundmap.datasets.recorder import interrupts_deferred
+from groundmap.datasets.atomic import interrupts_deferred
 from groundmap.datasets.session import Frame, Pose
 from groundmap.datasets.sources import FrameSource
 from groundmap.methods import Estimate, GroundMap
