@@ -22,6 +22,7 @@ from ..atomic import atomic_path
 from ..errors import UserError
 from ..mcap_io import IMAGE_TOPIC, ODOMETRY_TOPIC, Ros2Writer
 from ..plan import SurveyPlan
+from ..frames import READING_FLOOR
 from ..session import Frame, Pose, Session
 from .camera import Camera, render_view
 from .drive_picture import drive_picture
@@ -91,8 +92,9 @@ def drive_frames(drive: Drive, floor: Floor, *, camera: Camera, light: DayLight,
 
 
 def drive_meta(drive: Drive, floor: Floor, camera: Camera, seed: int, light: DayLight) -> dict:
-    """The session metadata of a drive: what it is, the truth per frame, the light."""
-    return {"floor": floor.kind, "seed": int(seed), "camera": camera.to_dict(), "pose_source": "odometry",
+    """The session metadata of a drive: what it is, the truth per frame, the light, and that its odometry is
+    the camera's pose in the image floor (``frames``)."""
+    return {"frames": READING_FLOOR, "floor": floor.kind, "seed": int(seed), "camera": camera.to_dict(), "pose_source": "odometry",
             "true_poses": drive.true_poses[drive.frames].tolist(), "lighting": [light.to_dict()],
             **drive.meta}
 
