@@ -18,6 +18,7 @@ from pathlib import Path
 
 import cv2
 import pytest
+from conftest import interruptible
 from mcap.reader import make_reader
 
 from groundmap.bench.main import main
@@ -47,7 +48,8 @@ def floor(tmp_path_factory) -> Path:
 
 
 def _groundmap(*argv: str, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "groundmap.bench.main", *argv], env=ENV, cwd=REPO, **kwargs)
+    return subprocess.Popen([sys.executable, "-m", "groundmap.bench.main", *argv], env=ENV, cwd=REPO,
+                            preexec_fn=interruptible, **kwargs)
 
 
 def _wait_for(path: Path, process: subprocess.Popen, timeout_s: float = 120) -> None:

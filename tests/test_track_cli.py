@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import interruptible
 from mcap_support import PlantedFloor
 from rosbags.highlevel import AnyReader
 from test_hypothesis_tracker import drifting_odometry, loop, robust_method
@@ -98,7 +99,8 @@ def test_live_view_serves_the_pose_to_a_websocket_client(drive):
     command = [sys.executable, "-m", "groundmap.bench.main", "track", "--map", str(folder / "floor.gmap"),
                str(folder / "drive.mcap"), "--out", str(out), "--force", "--quiet", "--live-view", "--port", "0",
                "--playback-speed", "0"]
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                               preexec_fn=interruptible)
     try:
         url, ended = None, False
         for line in process.stderr:   # the address first, then the end of the (unpaced) session
