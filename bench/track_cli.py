@@ -18,55 +18,36 @@ HYPOTHESES, WINDOW = "hypotheses", "window"
 ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 
 
-def register(subparsers) -> None:
-    """Add the ``track`` sub-command."""
-    from groundmap.methods.tracking.tracker import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
-                                                    DEFAULT_WIDE_RADIUS_PX)
+def _description() -> str:
+    """``track --help``'s description: what the trackers do and every topic --out carries."""
     from groundmap.methods.tracking.writer import (ANNOTATIONS_TOPIC, CAMERA_POSE_TOPIC, GRID_TOPIC, HYPOTHESES_TOPIC,
                                                    MAP_TOPIC, POSE_COV_TOPIC, POSE_PX_TOPIC, POSE_TOPIC)
 
-    from .live_view import DEFAULT_HOST, DEFAULT_PORT
+    return ("Follow frame after frame through the map. The default tracker (--tracker hypotheses) "
+            "keeps a small bank of hypotheses, each moved by the robot's odometry (the session's "
+            f"{ODOMETRY_TYPE} topic, or --odometry-topic; without one, the frames' own shift) and "
+            "confirmed by a map match in a window of three standard deviations; when none is "
+            "confirmed it searches the map globally for the best distinct candidates, keeps every "
+            "one that passes the method's located threshold (copies on a repeated floor) until "
+            "driving tells them apart, and reports a pose as confident only when no copy is left. "
+            "--tracker window is the older single-answer tracker (constant-velocity prediction, "
+            "tracking window, wide window, whole map). Writes --out as frames come, as a localizer "
+            f"publishes (REP 105): {POSE_TOPIC} (geometry_msgs/msg/PoseStamped, base_link in frame "
+            f"'map', metres, z up), {CAMERA_POSE_TOPIC} (the camera_optical_frame's pose in 'map'), "
+            f"{POSE_COV_TOPIC} (geometry_msgs/msg/PoseWithCovarianceStamped), {HYPOTHESES_TOPIC} "
+            "(geometry_msgs/msg/PoseArray), /tf (map -> odom at each confident pose; map -> base_link "
+            "without odometry), /tf_static (base_link -> camera_optical_frame), "
+            f"{GRID_TOPIC} (nav_msgs/msg/OccupancyGrid in 'map', latched), {POSE_PX_TOPIC} (the pose "
+            f"in map pixels, frame 'map_px'), {MAP_TOPIC} (the map's gray mosaic, latched) and "
+            f"{ANNOTATIONS_TOPIC} (foxglove_msgs/msg/ImageAnnotations over the map), stamped like the "
+            "input frames; --live-view serves the same messages over the Foxglove WebSocket protocol.")
 
-    t = subparsers.add_parser(
-        "track", help="follow a recorded session or a live camera through a map",
-        description="Follow frame after frame through the map. The default tracker (--tracker hypotheses) "
-                    "keeps a small bank of hypotheses, each moved by the robot's odometry (the session's "
-                    f"{ODOMETRY_TYPE} topic, or --odometry-topic; without one, the frames' own shift) and "
-                    "confirmed by a map match in a window of three standard deviations; when none is "
-                    "confirmed it searches the map globally for the best distinct candidates, keeps every "
-                    "one that passes the method's located threshold (copies on a repeated floor) until "
-                    "driving tells them apart, and reports a pose as confident only when no copy is left. "
-                    "--tracker window is the older single-answer tracker (constant-velocity prediction, "
-                    "tracking window, wide window, whole map). Writes --out as frames come, as a localizer "
-                    f"publishes (REP 105): {POSE_TOPIC} (geometry_msgs/msg/PoseStamped, base_link in frame "
-                    f"'map', metres, z up), {CAMERA_POSE_TOPIC} (the camera_optical_frame's pose in 'map'), "
-                    f"{POSE_COV_TOPIC} (geometry_msgs/msg/PoseWithCovarianceStamped), {HYPOTHESES_TOPIC} "
-                    "(geometry_msgs/msg/PoseArray), /tf (map -> odom at each confident pose; map -> base_link "
-                    "without odometry), /tf_static (base_link -> camera_optical_frame), "
-                    f"{GRID_TOPIC} (nav_msgs/msg/OccupancyGrid in 'map', latched), {POSE_PX_TOPIC} (the pose "
-                    f"in map pixels, frame 'map_px'), {MAP_TOPIC} (the map's gray mosaic, latched) and "
-                    f"{ANNOTATIONS_TOPIC} (foxglove_msgs/msg/ImageAnnotations over the map), stamped like the "
-                    "input frames; --live-view serves the same messages over the Foxglove WebSocket protocol.")
-    t.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `groundmap map build`")
-    t.add_argument("--method", default=None,
-                   help="method to locate with (default: the one that built the map; another is refused)")
-    t.add_argument("source", metavar="SESSION",
-                   help=f"session to follow ({SESSION_HELP}), or camera:DEVICE for a live "
-                        "camera (camera:0, camera:/dev/video2); Ctrl-C ends a live run and finishes --out")
-    t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
-    t.add_argument("--tum", type=Path, default=None,
-                   help="also write the reported poses (base_link in frame 'map', metres, z up) as a TUM "
-                        "trajectory, `timestamp tx ty tz qx qy qz qw` a line, for evo and SLAM evaluation scripts "
-                        "(`groundmap export --tum` writes a session's truth in the same frame)")
-    t.add_argument("--force", action="store_true", help="overwrite --out (and --tum) if it exists")
-    t.add_argument("--tracker", choices=(HYPOTHESES, WINDOW), default=HYPOTHESES,
-                   help=f"{HYPOTHESES}: odometry and map matches under several hypotheses (default); "
-                        f"{WINDOW}: the single-answer tracker of the options below")
-    t.add_argument("--odometry-topic", default=None,
-                   help=f"pose topic (PoseStamped or Odometry) of the robot's odometry (default: the session's "
-                        f"only {ODOMETRY_TYPE} topic, if any)")
-    t.add_argument("--no-odometry", action="store_true",
-                   help="ignore the session's odometry: move the hypotheses by the frames' own shift")
+
+def _add_window_options(t) -> None:
+    """The options of ``--tracker window``, the single-answer tracker."""
+    from groundmap.methods.tracking.tracker import (DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_SCORE_RATIO, DEFAULT_RADIUS_PX,
+                                                    DEFAULT_WIDE_RADIUS_PX)
+
     window = t.add_argument_group("--tracker window")
     window.add_argument("--radius-px", type=positive, default=DEFAULT_RADIUS_PX,
                         help="largest half-size of the tracking window in map pixels; the window is sized from "
@@ -89,10 +70,12 @@ def register(subparsers) -> None:
                              "motion is too erratic for a tracking window: the same answers, ~1.4x the frames/s "
                              "on such a session with 2 cores; each takes 1.5-2 s to start, so it pays on long "
                              "sessions only; not for a live camera (default: 0, all in this process)")
-    t.add_argument("--image-topic", default=None, help="image topic when the session has several")
-    add_frame_options(t)
-    t.add_argument("--pose-topic", default=None,
-                   help="pose topic (the truth for the error) when there are several besides the odometry")
+
+
+def _add_live_options(t) -> None:
+    """The live view's options (Foxglove WebSocket)."""
+    from .live_view import DEFAULT_HOST, DEFAULT_PORT
+
     live = t.add_argument_group("live view")
     live.add_argument("--live-view", action="store_true",
                       help="serve the run over the Foxglove WebSocket protocol (open ws://HOST:PORT in Foxglove); "
@@ -105,6 +88,39 @@ def register(subparsers) -> None:
     live.add_argument("--playback-speed", type=non_negative, default=1.0,
                       help="with --live-view, play a recorded session this many times real time; 0 = as fast "
                            "as it tracks (default: 1)")
+
+
+def register(subparsers) -> None:
+    """Add the ``track`` sub-command."""
+    t = subparsers.add_parser(
+        "track", help="follow a recorded session or a live camera through a map",
+        description=_description())
+    t.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `groundmap map build`")
+    t.add_argument("--method", default=None,
+                   help="method to locate with (default: the one that built the map; another is refused)")
+    t.add_argument("source", metavar="SESSION",
+                   help=f"session to follow ({SESSION_HELP}), or camera:DEVICE for a live "
+                        "camera (camera:0, camera:/dev/video2); Ctrl-C ends a live run and finishes --out")
+    t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
+    t.add_argument("--tum", type=Path, default=None,
+                   help="also write the reported poses (base_link in frame 'map', metres, z up) as a TUM "
+                        "trajectory, `timestamp tx ty tz qx qy qz qw` a line, for evo and SLAM evaluation scripts "
+                        "(`groundmap export --tum` writes a session's truth in the same frame)")
+    t.add_argument("--force", action="store_true", help="overwrite --out (and --tum) if it exists")
+    t.add_argument("--tracker", choices=(HYPOTHESES, WINDOW), default=HYPOTHESES,
+                   help=f"{HYPOTHESES}: odometry and map matches under several hypotheses (default); "
+                        f"{WINDOW}: the single-answer tracker of the options below")
+    t.add_argument("--odometry-topic", default=None,
+                   help=f"pose topic (PoseStamped or Odometry) of the robot's odometry (default: the session's "
+                        f"only {ODOMETRY_TYPE} topic, if any)")
+    t.add_argument("--no-odometry", action="store_true",
+                   help="ignore the session's odometry: move the hypotheses by the frames' own shift")
+    _add_window_options(t)
+    t.add_argument("--image-topic", default=None, help="image topic when the session has several")
+    add_frame_options(t)
+    t.add_argument("--pose-topic", default=None,
+                   help="pose topic (the truth for the error) when there are several besides the odometry")
+    _add_live_options(t)
     t.add_argument("--camera-api", choices=("auto", "v4l2", "any", "images"), default="auto",
                    help="OpenCV capture back end for camera:DEVICE; 'images' reads a pattern such as "
                         "frames_%%04d.png as if it were a camera (default: auto)")
@@ -241,18 +257,8 @@ def _tracker(args, method, gmap, odometry):
     return HypothesisTracker(method, gmap, motion=motion)
 
 
-def track_command(args) -> int:
-    from groundmap import methods
-    from groundmap.datasets.errors import plain_warnings
-    from groundmap.methods import GroundMap
-    from groundmap.methods.tracking.pool import GlobalSearches
-    from groundmap.methods.tracking.run import run_track
-    from groundmap.datasets.recorder import written_as_it_comes
-    from groundmap.methods.tracking.writer import CHANNELS, TrackWriter
-
-    from .live_view import SUBPROTOCOL, LiveView, paced
-
-    camera = args.source.startswith(CAMERA_PREFIX)
+def _check_outputs(args, camera: bool) -> None:
+    """Refuse, before any work, outputs that cannot be written and options a live camera cannot take."""
     inputs = [args.map_file, *([] if camera else [args.source])]
     check_output(args.out, force=args.force, inputs=inputs, example="track.mcap")
     if args.tum is not None:
@@ -264,20 +270,46 @@ def track_command(args) -> int:
     if camera and args.workers:
         raise UserError(f"--workers {args.workers}: a live camera is tracked frame by frame (reading it ahead "
                         "would delay every answer); leave --workers out")
+
+
+def _map_and_method(args):
+    """The map and the method that built it (``--method`` may only name that one)."""
+    from groundmap import methods
+    from groundmap.methods import GroundMap
+
     gmap = GroundMap.load(args.map_file)
     if args.method is not None and args.method != gmap.method:
         methods.get(args.method)   # an unknown name is reported as such
         raise UserError(f"--method {args.method}: {args.map_file} was built by {gmap.method!r}; track with "
                         f"--method {gmap.method} or build a {args.method} map")
-    method = methods.get(gmap.method, **gmap.config)
-    frames, total, description, close, odometry, mount = _camera_frames(args) if camera else _session_frames(args)
-    tracker = _tracker(args, method, gmap, odometry)
-    meta = {"source": description, "map": str(args.map_file), "tracker": args.tracker,
-            "odometry": odometry is not None}
+    return gmap, methods.get(gmap.method, **gmap.config)
+
+
+def _track_meta(args, description: str, odometry: bool) -> dict:
+    """What the track file's record says of its run: source, map, tracker and the window tracker's options."""
+    meta = {"source": description, "map": str(args.map_file), "tracker": args.tracker, "odometry": odometry}
     if args.tracker == WINDOW:
         meta.update(radius_px=args.radius_px, wide_radius_px=args.wide_radius_px,
                     min_confidence=args.min_confidence, min_score_ratio=args.min_score_ratio,
                     predict=not args.no_predict)
+    return meta
+
+
+def track_command(args) -> int:
+    from groundmap.datasets.errors import plain_warnings
+    from groundmap.methods.tracking.pool import GlobalSearches
+    from groundmap.methods.tracking.run import run_track
+    from groundmap.datasets.recorder import written_as_it_comes
+    from groundmap.methods.tracking.writer import CHANNELS, TrackWriter
+
+    from .live_view import SUBPROTOCOL, LiveView, paced
+
+    camera = args.source.startswith(CAMERA_PREFIX)
+    _check_outputs(args, camera)
+    gmap, method = _map_and_method(args)
+    frames, total, description, close, odometry, mount = _camera_frames(args) if camera else _session_frames(args)
+    tracker = _tracker(args, method, gmap, odometry)
+    meta = _track_meta(args, description, odometry is not None)
     workers = args.workers
     try:
         with (LiveView(host=args.host, port=args.port, channels=CHANNELS) if args.live_view

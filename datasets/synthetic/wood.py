@@ -235,8 +235,12 @@ def _draw_band(start: int, stop: int, geometry: tuple, boards: _Boards, style: W
     density += style.knot_contrast * knot_density.reshape(shape4d)
     density += _joint_density(along, across, length_mm, width_mm, joints)
 
-    image = np.empty(shape4d + (3,), np.uint8)
-    warmth = per_slot(boards.warmth)
+    return _colour(density, per_slot(boards.warmth), style).reshape(shape2d + (3,))
+
+
+def _colour(density: np.ndarray, warmth: np.ndarray, style: WoodStyle) -> np.ndarray:
+    """BGR uint8 of optical ``density`` (Beer–Lambert per channel), warmer or cooler per board."""
+    image = np.empty(density.shape + (3,), np.uint8)
     channel_density = np.empty_like(density)
     for channel, (base, absorb, hue) in enumerate(zip(style.base_bgr, style.absorb_bgr, (1, 0, -1))):
         np.multiply(density, -absorb * (1 + hue * warmth), out=channel_density)
@@ -244,7 +248,7 @@ def _draw_band(start: int, stop: int, geometry: tuple, boards: _Boards, style: W
         channel_density *= base
         np.clip(channel_density, 0, 255, out=channel_density)
         image[..., channel] = channel_density
-    return image.reshape(shape2d + (3,))
+    return image
 
 
 def _joint_density(along: np.ndarray, across: np.ndarray, length_mm: float, width_mm: float,
