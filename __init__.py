@@ -15,11 +15,12 @@ mosaicing, locating, the method plugins) and :mod:`groundmap.bench` (the
 benchmark harness and the ``groundmap`` command).
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
-from groundmap.datasets import Frame, Pose, Session, UserError, read_session, write_session
-from groundmap.methods import DEFAULT_METHOD, Estimate, GroundMap, Method, available, register
-from groundmap.methods import get as get_method
+from .datasets import Frame, Pose, Session, UserError, read_session, write_session
+from .methods import DEFAULT_METHOD, Estimate, GroundMap, Method, available, register
+from .methods import get as get_method
 
 try:
     __version__ = _version("groundmap")

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from groundmap.datasets import Pose, SurveyPlan, UserError, pixel_to_floor
-from groundmap.datasets.session import quaternion_to_yaw, yaw_to_quaternion
+from groundmap.datasets._session import quaternion_to_yaw, yaw_to_quaternion
 from groundmap.methods import Estimate, GroundMap
-from groundmap.methods.map import fit_similarity
+from groundmap.methods._map import fit_similarity
 
 
 def test_pixel_to_floor_centre_and_axes():
@@ -111,7 +111,7 @@ def test_unwritable_folder_is_a_user_error(tmp_path):
 
 
 def test_estimate_verdict_and_located_agree():
-    from groundmap.methods.estimate import VERDICTS
+    from groundmap.methods._estimate import VERDICTS
     assert Estimate(1.0, 2.0).verdict == "located" and Estimate(1.0, 2.0, located=False).verdict == "not_found"
     edge = Estimate(3.0, 4.0, 0.1, 0.7, verdict="window_edge", reason="at the edge", chance=0.5)
     assert not edge.located and (edge.x_px, edge.y_px, edge.score) == (3.0, 4.0, 0.7)

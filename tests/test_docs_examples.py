@@ -30,7 +30,7 @@ from pathlib import Path
 
 import pytest
 
-from groundmap.bench.matrix import check_runnable, parse_matrix
+from groundmap.bench._matrix import check_runnable, parse_matrix
 
 REPO = Path(__file__).resolve().parents[1]
 DOCUMENTS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]

@@ -25,7 +25,7 @@ KNOWN_CIRCLES: list[frozenset[str]] = []
 
 
 def module_files(root: Path = ROOT) -> dict[str, Path]:
-    """Every module of the package by dotted name (``groundmap.methods.base``), packages by their ``__init__``."""
+    """Every module of the package by dotted name (``groundmap.methods._base``), packages by their ``__init__``."""
     found = {}
     for path in sorted(root.rglob("*.py")):
         parts = path.relative_to(root).parts

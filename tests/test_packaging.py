@@ -22,7 +22,7 @@ def test_every_package_folder_is_installed_under_groundmap():
 
 
 def test_public_api_builds_loads_and_locates_like_the_method(tmp_path):
-    from test_mosaic_survey import make_survey
+    from support.surveys import make_survey
 
     survey = make_survey(columns=3, stops=5, error_px=3, seed=0)
     method = groundmap.get_method("i20_ratio")

@@ -4,11 +4,11 @@ See ``docs/synthetic-data.md`` for what the floors look like and why each
 nuisance has the magnitude it has.
 """
 
-from .camera import Camera, render_view
-from .dataset import record_dataset
-from .floors import FLOOR_KINDS, Floor, render_floor
-from .lighting import DayLight, LightingModel
-from .survey import StopErrors, make_offmap_queries, make_queries, make_survey
+from ._camera import Camera, render_view
+from ._dataset import record_dataset
+from ._floors import FLOOR_KINDS, Floor, render_floor
+from ._lighting import DayLight, LightingModel
+from ._survey import StopErrors, make_offmap_queries, make_queries, make_survey
 
 __all__ = ["FLOOR_KINDS", "Camera", "DayLight", "Floor", "LightingModel", "StopErrors", "make_offmap_queries",
            "make_queries", "make_survey", "record_dataset", "render_floor", "render_view"]
