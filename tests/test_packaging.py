@@ -17,8 +17,23 @@ def test_groundmap_is_the_only_top_level_name():
 def test_every_package_folder_is_installed_under_groundmap():
     listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     folders = {"groundmap." + ".".join(init.parent.relative_to(ROOT).parts)
-               for top in ("bench", "methods", "datasets") for init in (ROOT / top).rglob("__init__.py")}
+               for top in ("bench", "cli", "methods", "datasets") for init in (ROOT / top).rglob("__init__.py")}
     assert folders <= listed, f"add to pyproject.toml [tool.setuptools] packages: {sorted(folders - listed)}"
+
+
+def test_each_package_exports_a_few_names_and_keeps_its_other_modules_private():
+    import importlib
+
+    for init in sorted(ROOT.glob("*/**/__init__.py")):
+        folder = init.parent.relative_to(ROOT)
+        if folder.parts[0] not in ("bench", "cli", "methods", "datasets"):
+            continue
+        package = importlib.import_module("groundmap." + ".".join(folder.parts))
+        assert 0 < len(package.__all__) <= 20, f"{folder}: export a few public names in __all__"
+        for name in package.__all__:
+            assert getattr(package, name) is not None, f"{folder}: __all__ names {name}, which it does not define"
+        public = [m.name for m in init.parent.glob("*.py") if m.name != "__init__.py" and not m.name.startswith("_")]
+        assert not public, f"{folder}: a module outside __all__ is private: rename {public} with a leading _"
 
 
 def test_public_api_builds_loads_and_locates_like_the_method(tmp_path):

@@ -4,7 +4,7 @@ A view is made as a camera makes it. The floor picture (sRGB, rendered at
 twice the camera's resolution) is turned into linear light, blurred by the
 lens and the pixel aperture, sampled at the pose (docs/sessions.md: the pose is
 the floor position of the image centre; yaw 0 puts image u along floor +x
-and v along floor +y), lit by the sitting's light (:mod:`.lighting`),
+and v along floor +y), lit by the sitting's light (:mod:`._lighting`),
 darkened towards the corners by the lens (vignetting), read out with shot
 and read noise, and encoded with the sRGB-like gamma of a webcam into 8 bits.
 JPEG compression happens when a session is written

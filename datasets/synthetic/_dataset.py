@@ -3,7 +3,7 @@
 Procedural floors default to the thesis's survey (9 × 17 stops) on a floor
 rendered around it; a photographed texture (or a procedural floor of a
 given size) has a fixed size, and the survey plan is fitted to it
-(:func:`.geometry.fitted_plan`).
+(:func:`._geometry.fitted_plan`).
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ def record_dataset(out_dir, *, floor: str = "parquet", seed: int = 0, query_rota
         Default: the thesis's 9 × 17 stops at 280 / 140 mm; for a texture or
         with ``floor_size_mm``, fitted to the floor (then ``plan`` must be None).
     camera, lighting, sittings
-        See :func:`.survey.make_survey`.
+        See :func:`._survey.make_survey`.
     progress : callable, optional
         Called with 1 after each rendered frame.
     floor_size_mm : float, optional
@@ -145,7 +145,7 @@ def record_dataset(out_dir, *, floor: str = "parquet", seed: int = 0, query_rota
         On-map queries per set, shared within : between columns as the
         thesis's 153 : 36 (default: one per survey stop, and 36).
     hard : bool
-        Also record the hard query set (:mod:`.hard`) at the queries' places.
+        Also record the hard query set (:mod:`._hard`) at the queries' places.
 
     Returns
     -------

@@ -56,7 +56,7 @@ def default_area(plan: SurveyPlan = SurveyPlan(), camera: Camera = Camera()) -> 
 def drive_floor(floor: str = "parquet", *, plan: SurveyPlan | None = None, floor_size_mm: float | None = None,
                 seed: int = 0, camera: Camera = Camera()) -> tuple[Floor, Box]:
     """The floor of a drive dataset and the area the drive covers: the grid dataset's floor for the
-    same arguments (:func:`.dataset.record_dataset`), and its survey plan's footprint."""
+    same arguments (:func:`._dataset.record_dataset`), and its survey plan's footprint."""
     plan = dataset_plan(floor, floor_size_mm=floor_size_mm, plan=plan, camera=camera)
     if floor in TEXTURES or floor_size_mm:
         truth, plan = fitted_floor(floor, camera, seed=seed, floor_size_mm=floor_size_mm)
@@ -80,7 +80,7 @@ def drive_frames(drive: Drive, floor: Floor, *, camera: Camera, light: DayLight,
     """``(tick, frame)`` for every picture of the drive, rendered at the true pose; the frame's
     pose is the odometry. A tracking drive's pictures are smeared by the motion during the exposure,
     and those whose view leaves the mapped area show floor the map does not hold
-    (:func:`.tracking_render.off_map_view`)."""
+    (:func:`._tracking_render.off_map_view`)."""
     tracking = drive.meta.get("path") == "tracking"
     off_map = off_map_views(drive, floor, camera) if tracking else {}
     for index, tick in enumerate(drive.frames):
@@ -268,7 +268,7 @@ def record_drive_dataset(out_dir, drive: Drive, floor: Floor, *, camera: Camera 
 def make_tracking_drive(area: Box, *, seed: int = 0, duration_s: float = 130.0, rate_hz: float = 30.0,
                         camera: Camera = Camera(), motion: Motion = Motion(),
                         errors: OdometryErrors = OdometryErrors()) -> Drive:
-    """The tracking drive of a dataset: :func:`.tracking_drive.tracking_drive` on the tracking day."""
+    """The tracking drive of a dataset: :func:`._tracking_drive.tracking_drive` on the tracking day."""
     return tracking_drive(area, camera=camera, duration_s=duration_s, rate_hz=rate_hz, motion=motion,
                           errors=errors, seed=seed, first_stamp_ns=_TRACK_START_NS)
 

@@ -8,7 +8,7 @@ pure-pursuit controller on a list of waypoints, the heading wandering by a
 few degrees), and the odometry is integrated from the true motion with a
 scale error and a heading random walk (:class:`OdometryErrors`; the
 magnitudes and their reasons are in ``docs/synthetic-data.md``); the robot
-itself is :mod:`.robot_motion`.
+itself is :mod:`._robot_motion`.
 
 Three drives:
 
@@ -16,11 +16,11 @@ Three drives:
   alternate lanes, frames at a chosen overlap;
 - :func:`random_walk_drive` — random waypoints over the area: a path that
   crosses itself (loops), frames at any heading;
-- :func:`.tracking_drive.tracking_drive` — a camera at 30 Hz, with a stop,
+- :func:`._tracking_drive.tracking_drive` — a camera at 30 Hz, with a stop,
   a turn on the spot, a fast stretch, an excursion off the mapped area and
   one kidnap (lifted and put down elsewhere).
 
-Rendering and writing them is :mod:`.drive_sessions`.
+Rendering and writing them is :mod:`._drive_sessions`.
 """
 
 from __future__ import annotations

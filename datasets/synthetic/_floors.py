@@ -14,7 +14,7 @@ A floor is rendered at 0.625 mm/px, twice as fine as the simulated camera
     along the long edges. Harder: less texture, and texture that repeats.
 ``terrazzo``
     Marble and limestone chips of 2–20 mm in cement, ground flat
-    (:mod:`.terrazzo`): rich, unique and without a grain direction.
+    (:mod:`._terrazzo`): rich, unique and without a grain direction.
 ``plank_deck``
     Weathered outdoor decking: 1200 × 140 mm boards of one length in rows,
     butt joints staggered, 5 mm dark gaps between the boards, strong grain
@@ -22,7 +22,7 @@ A floor is rendered at 0.625 mm/px, twice as fine as the simulated camera
     a board (the floor is symmetric under a half turn at a view's scale).
 ``stone``
     Coarse granite-like rock of crystals of four minerals, retouched with a
-    soft clone brush (:mod:`.stone`): partial repeats, no exact copy.
+    soft clone brush (:mod:`._stone`): partial repeats, no exact copy.
 """
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ class HardConditions:
         Standard deviations of the queries' yaw and scale (clipped at 3σ).
     sun : (float, float)
         Range of the sunlit floor's extra light over the shade's (see
-        :class:`.lighting.DayLight`).
+        :class:`._lighting.DayLight`).
     defocus_radius_px : (float, float)
         Range of the blur disc's radius per frame.
     motion_blur_px : (float, float)
@@ -96,7 +96,7 @@ def make_hard_queries(floor: Floor, plan: SurveyPlan, *, seed: int, within: int 
     Parameters
     ----------
     floor, plan, seed
-        As for :func:`.survey.make_queries`.
+        As for :func:`._survey.make_queries`.
     within, between : int
         Queries within columns (default: one per survey stop) and between.
     camera, lighting

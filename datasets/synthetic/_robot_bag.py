@@ -1,6 +1,6 @@
 """A simulated drive recorded as a ROS 2 robot records it (REP 103 / 105).
 
-The drives of :mod:`.drives` and :mod:`.tracking_drive` move the camera; the
+The drives of :mod:`._drives` and :mod:`._tracking_drive` move the camera; the
 robot here carries it on a mount (:data:`ROBOT_MOUNT`: 0.12 m ahead of
 ``base_link``, 0.3 m up; the drives move along the image's rows, so the
 image's right faces the robot's front and its top the robot's left). Its bag holds what such a robot
@@ -9,7 +9,7 @@ counter-clockwise) on ``/odom`` at the odometry's own rate, its ticks out of
 step with the camera's; ``base_link → camera_optical_frame`` on
 ``/tf_static``; the pictures at the camera's rate, in frame
 ``camera_optical_frame``. The wheel odometry errs as the drive's does (a
-scale error and a heading walk, :class:`.robot_motion.OdometryErrors`). The
+scale error and a heading walk, :class:`._robot_motion.OdometryErrors`). The
 ``groundmap`` record says ``frames = rep103`` and keeps each picture's true
 camera pose (``true_poses``, image floor) for the evaluation.
 """
@@ -81,7 +81,7 @@ def write_robot_bag(drive: Drive, floor, path, *, role: str = "survey", camera: 
     odometry_hz, camera_hz
         As :func:`robot_ticks`.
     seed, stream, lighting, jpeg_quality
-        As :func:`.drive_sessions.write_drive`.
+        As :func:`._drive_sessions.write_drive`.
 
     Returns
     -------

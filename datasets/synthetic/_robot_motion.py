@@ -4,7 +4,7 @@ The true motion is a pure-pursuit controller on a list of waypoints, the
 heading wandering by a few degrees; the odometry is integrated from it with a
 scale error and a heading random walk (:class:`OdometryErrors`; magnitudes and
 reasons in ``docs/synthetic-data.md``). The drives that steer it are
-:mod:`.drives` and :mod:`.tracking_drive`.
+:mod:`._drives` and :mod:`._tracking_drive`.
 """
 
 from __future__ import annotations

@@ -81,7 +81,7 @@ def make_survey(floor: Floor, plan: SurveyPlan, *, seed: int, camera: Camera = C
     Parameters
     ----------
     floor : Floor
-        Must hold the footprint plus a margin (see :func:`.geometry.floor_extent`).
+        Must hold the footprint plus a margin (see :func:`._geometry.floor_extent`).
     plan : SurveyPlan
     seed : int
     camera : Camera

@@ -11,7 +11,7 @@ the floor's render resolution, twice as fine as the camera, as the
 procedural floors are; that adds no detail, it only lets the camera model
 integrate over its pixels. The floor is the texture's size: a 2048² texture
 is 2.41 m square, a 1024² one 1.20 m; the survey plan is fitted to it
-(:func:`.geometry.fitted_plan`).
+(:func:`._geometry.fitted_plan`).
 """
 
 from __future__ import annotations

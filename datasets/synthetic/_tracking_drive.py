@@ -4,7 +4,7 @@ A robot on its floor stops, turns on the spot, hurries (its pictures
 smeared by the motion), wanders off the mapped area and back, and is now and
 then picked up and put down elsewhere (a kidnap: its wheels see nothing).
 :func:`tracking_drive` simulates one of each on the true motion of
-:mod:`.drives`; rendering it is :mod:`.drive_sessions`.
+:mod:`._drives`; rendering it is :mod:`._drive_sessions`.
 """
 
 from __future__ import annotations

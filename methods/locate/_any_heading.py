@@ -1,6 +1,6 @@
 """Locate a query at any heading: rotation-invariant keypoints propose, the method's own score decides.
 
-The robust locate (:mod:`.robust`) finds a query turned by a few degrees at
+The robust locate (:mod:`._robust`) finds a query turned by a few degrees at
 the price of about one search; a kidnapped robot, or one whose odometry
 heading is lost, may face any way. Searching the full circle that way would
 take some sixty turned global searches. Instead:
@@ -17,7 +17,7 @@ take some sixty turned global searches. Instead:
    query's axes (:func:`map_patch`) and the query is matched there with the
    Schwartz score over a small window (:func:`methods.core.scores.schwartz_scores`, the one score kernel);
    for orientation features the yaw left over is read from the phase of the
-   match, as :func:`.yaw.tensor_yaw` does, and the query matched once more at it.
+   match, as :func:`._yaw.tensor_yaw` does, and the query matched once more at it.
 
 The answer is the best verified match. It only proposes the heading: the
 robust locate then searches the whole map with the query turned back by it

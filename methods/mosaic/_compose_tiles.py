@@ -9,7 +9,7 @@ dropped after the last, so what is held is the frames over one row of tiles
 and one tile per layer. Each finished tile goes to ``write`` (a zarr array's
 chunk, or the slice of an in-memory canvas).
 
-The sums per pixel are those of :func:`.compose.compose` in the same frame
+The sums per pixel are those of :func:`._compose.compose` in the same frame
 order, so the result is the same canvas, bit for bit.
 """
 
@@ -80,7 +80,7 @@ def compose_tiles(frames: list[int], prepare: Prepare, placements: np.ndarray, s
     frame_size : (int, int)
         ``(H, W)`` of every frame's layers.
     mode : {"feather", "juxtapose"}
-        As for :func:`.compose.compose`.
+        As for :func:`._compose.compose`.
     tile_px : int
         Side of a tile.
     desc : str

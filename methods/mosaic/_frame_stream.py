@@ -64,15 +64,15 @@ class PreparedFrames:
 
 def register_streamed(pairs: list, frames: PreparedFrames, register: Callable, options: dict, *,
                       desc: str, chunk: int = CHUNK_PAIRS) -> list:
-    """``register`` of every pair (:func:`.pair_pool.map_pairs`), its frames prepared as needed and
+    """``register`` of every pair (:func:`._pair_pool.map_pairs`), its frames prepared as needed and
     dropped after their last pair; the answers in the order of ``pairs``.
 
     Parameters
     ----------
-    pairs : list of :class:`.survey_pairs.Pair`
+    pairs : list of :class:`._survey_pairs.Pair`
     frames : PreparedFrames
     register : callable
-        As :func:`.pair_registration.register_pair`.
+        As :func:`._pair_registration.register_pair`.
     options : dict
         Keyword options of every registration (``score``, ``min_overlap``).
     desc : str

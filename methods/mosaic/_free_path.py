@@ -3,7 +3,7 @@
 A robot surveys by driving: lanes to and fro (heading 0° and 180°), loops,
 whatever path; its poses are wheel odometry, which drifts (adjacent lanes
 can be 5 cm apart in odometry after a 15 m drive). The grid's stages
-(:class:`.layout.GridLayout`) carry over, with three changes:
+(:class:`._layout.GridLayout`) carry over, with three changes:
 
 1. every frame is first *turned into floor axes* by its recorded yaw, onto a
    square canvas that holds it at any yaw (texture outside it reflected, so
@@ -89,7 +89,7 @@ def free_pairs(centres: np.ndarray, yaws: np.ndarray, frame_size: tuple[int, int
 
     Returns
     -------
-    list of :class:`.survey_pairs.Pair`
+    list of :class:`._survey_pairs.Pair`
         ``kind`` ``"path"`` for successive frames, ``"loop"`` for the others.
     """
     area = float(frame_size[0] * frame_size[1])

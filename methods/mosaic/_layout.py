@@ -1,7 +1,7 @@
 """What the survey's shape decides in a pair-graph mosaic: a ``Layout`` (a grid here, a free path in
-:mod:`.free_path`) supplies the frames, the pairs and their null, the priors and the canvas.
+:mod:`._free_path`) supplies the frames, the pairs and their null, the priors and the canvas.
 
-The pipeline (:mod:`.pipeline`) is the same for every layout: register the
+The pipeline (:mod:`._pipeline`) is the same for every layout: register the
 null and the pairs, accept, solve every placement at once, compose, report.
 """
 

@@ -16,7 +16,7 @@ class MosaicOptions:
     Attributes
     ----------
     score : {"schwartz", "phase"}
-        How a pair's offsets are scored (:func:`.pair_registration.register_pair`).
+        How a pair's offsets are scored (:func:`._pair_registration.register_pair`).
     every_other : bool
         Use stops 0, 2, 4, … of a grid only (the thesis's "9 boundaries").
     stop_search_px : int

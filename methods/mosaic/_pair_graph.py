@@ -19,7 +19,7 @@ def save_pair_graph(report: dict, path) -> None:
     Parameters
     ----------
     report : dict
-        ``MosaicResult.report`` of :func:`.pipeline.mosaic_global` (or a map's
+        ``MosaicResult.report`` of :func:`._pipeline.mosaic_global` (or a map's
         ``meta["mosaic"]``).
     path : path-like
         Output PNG, written atomically.

@@ -5,7 +5,7 @@ the 10 m × 10 m floor), each registered on its own: work to spread over a
 cluster. ``groundmap map build --scheduler tcp://HOST:PORT`` (or a program,
 ``with pair_scheduler(address):``) sends them to the Dask scheduler there:
 each call's frames go to the workers once (``Client.scatter``; the mosaic
-calls it per chunk of pairs, :mod:`.frame_stream`), each pair is one task
+calls it per chunk of pairs, :mod:`._frame_stream`), each pair is one task
 on the two frames' futures, and the answers come back in pair order, the
 same as in this process (a registration is a pure function of
 its two frames and options). Without a scheduler the pairs are shared among

@@ -3,25 +3,25 @@
 The thesis chains each frame to the one before, so seam errors add up along
 a column and between columns. Here, as in ASHLAR's tile aligner, the mosaic
 is built in named stages, the same for a grid and a free path (the
-:class:`.layout.Layout` supplies what differs: frames, pairs, null, prior, canvas):
+:class:`._layout.Layout` supplies what differs: frames, pairs, null, prior, canvas):
 
 1. pairs — every pair of frames whose nominal footprints overlap well
    (:meth:`.layout.Layout.pairs`);
 2. null + threshold — frames known NOT to overlap, registered at a real
    pair's nominal offset, give the score a false match reaches; the pair
-   threshold sits at a chosen false-match rate (:mod:`.acceptance`);
+   threshold sits at a chosen false-match rate (:mod:`._acceptance`);
 3. register + accept — each overlapping pair registered with the method's
    own features and score around its nominal offset; it counts when its
    score passes, its peak is inside the search window and it lies near its
    nominal offset;
 4. :func:`solve` — all placements at once by robust least squares, anchored
-   weakly to the recorded poses (:mod:`.pose_graph`);
+   weakly to the recorded poses (:mod:`._pose_graph`);
 5. :func:`compose_layers` — gray and features feathered (weights falling to 0
    at frame borders, so seams carry no false texture), every frame at its
    sub-pixel placement;
 6. report — every pair (nominal and measured offset, score, verdict,
    residual), the thresholds, the map's consistency and its scale against
-   the recorded poses (:mod:`.report`); :func:`.pair_graph.save_pair_graph` draws it.
+   the recorded poses (:mod:`._report`); :func:`._pair_graph.save_pair_graph` draws it.
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def compose_layers(layout: Layout, on_canvas: np.ndarray, shape: tuple[int, int]
 def mosaic_pairs(layout: Layout, *, register: Callable = register_pair) -> MosaicResult:
     """Mosaic a survey's layout: register and accept its pairs, solve, compose, report.
 
-    ``register`` has the signature of :func:`.pair_registration.register_pair`.
+    ``register`` has the signature of :func:`._pair_registration.register_pair`.
     """
     pairs = layout.pairs()
     registered = register_and_accept(pairs, layout.nulls(pairs), PreparedFrames(layout.prepare), layout.options,

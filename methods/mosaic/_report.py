@@ -4,7 +4,7 @@ Consistency is measured against what the survey says: the placements
 against the recorded poses (and the true ones, when a synthetic survey
 carries them), after the best common shift, and for a free path also after
 the best rigid motion (its map is known up to the odometry's start). The
-scale is checked by :mod:`.scale_check` on every pair the registration
+scale is checked by :mod:`._scale_check` on every pair the registration
 matched (accepted and consistent with the solve, or rejected only for lying
 far from its nominal offset);
 its warning, if any, goes into ``warnings``, which ``groundmap map build`` prints.
@@ -89,7 +89,7 @@ def consistency(rows: list[dict], placements: np.ndarray, used: list[int], centr
 
 def graph_report(registered: RegisteredPairs, solved: SolveResult, placements: np.ndarray, used: list[int],
                  centres: np.ndarray, survey: Session, *, tolerance_pct: float, rigid: bool = False) -> dict:
-    """Pairs, nodes (for :func:`.pair_graph.save_pair_graph`), consistency, the scale check and its warnings.
+    """Pairs, nodes (for :func:`._pair_graph.save_pair_graph`), consistency, the scale check and its warnings.
 
     ``placements`` are every frame's (NaN rows for unused ones), ``centres`` the
     recorded ones in the same pixels; ``rigid`` adds the error against the true

@@ -220,7 +220,7 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
         Placements in map pixels of every survey frame (NaN rows for unused
         ones), the feature mosaic, the uint8 gray mosaic composed with the
         same placements, and a report of every pair's offset and score and
-        of the scale check (:mod:`.scale_check`) over the chain's seams.
+        of the scale check (:mod:`._scale_check`) over the chain's seams.
     """
     o = options or MosaicOptions()
     plan, columns, used, frame_size = survey_layout(survey, plan, o.every_other)
@@ -279,7 +279,7 @@ def _chain_report(columns: list[list[int]], stop_matches: list[list], column_mat
 
 def _chain_scale(survey: Session, plan: SurveyPlan, columns: list[list[int]], placements: np.ndarray,
                  seams: list, tolerance_pct: float) -> dict:
-    """The scale check (:func:`.scale_check.scale_check`) over the chain's seams that matched inside
+    """The scale check (:func:`._scale_check.scale_check`) over the chain's seams that matched inside
     their search (``seams``: the stop matches of each column, then the column matches): successive
     stops and the first frames of neighbouring columns, placed against their recorded (or planned) centres."""
     links = [(a, b) for col in columns for a, b in zip(col, col[1:])]

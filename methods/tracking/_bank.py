@@ -23,7 +23,7 @@ Each frame (:meth:`HypothesisTracker.step`):
    matches over the last second moved it off its odometry by more than the
    odometry's noise (:attr:`Hypothesis.disagreement`: a partial copy, a
    peak of chance) misses too, however well they score;
-   the window is one small correlation (:mod:`.window`), of the part of the
+   the window is one small correlation (:mod:`._window`), of the part of the
    crop that lies on the map; a hypothesis with too little of its view on
    the map is carried by the motion alone,
    neither confirmed nor missed, so that a robot that leaves the map for a

@@ -2,7 +2,7 @@
 
 A small Kalman filter per hypothesis: the state is ``(x_px, y_px, yaw)`` in
 the map (yaw of the image axes relative to the map axes), the prediction
-moves it by the camera's motion (:mod:`.motion`), the correction takes a
+moves it by the camera's motion (:mod:`._motion`), the correction takes a
 windowed map match as a direct measurement of all three.
 """
 
