@@ -248,7 +248,7 @@ def score_run(summary, truth: list, gmap, meta: dict) -> dict:
 def track_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quiet: bool, picture: Path | None) -> dict:
     """One row: prepare the floor, follow its drive, score it (and draw it to ``picture``)."""
     from .. import methods
-    from ..cli._track import read_track_source
+    from ..datasets._track_source import read_track_source
     from ..methods import GroundMap
     from ..methods.tracking._bank import HypothesisTracker
     from ..methods.tracking._motion import OdometryMotion

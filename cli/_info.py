@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..datasets._track_source import metadata_value, named_pose_topic
 from ..errors import UserError, plain_warnings
 from ._options import SESSION_HELP, add_topic_options
 
@@ -73,7 +74,7 @@ def track_summary(bag, pose_topic: str | None) -> dict:
     posed = np.array([(p.x_m, p.y_m, p.yaw) for _, p in samples], float).reshape(-1, 3)
     return {**_file_summary(bag), "role": "track", "image_topic": None, "pose_topic": pose_topic,
             "poses": len(samples), "seconds": (max(stamps) - min(stamps)) / 1e9 if stamps else 0.0,
-            "pose_extent": _extent(posed), "method": _metadata_value(bag, "method")}
+            "pose_extent": _extent(posed), "method": metadata_value(bag, "method")}
 
 def _print_file(s: dict) -> None:
     """The lines of ``groundmap info`` every file has: its name, state and topics."""
@@ -119,30 +120,12 @@ def _print_summary(s: dict) -> None:
             print(f"  {key}:{' ' * (7 - len(key))}{s['meta'][key]}")
 
 
-def _metadata_value(bag, key: str):
-    """A value of the file's own ``groundmap`` metadata record (its strings hold JSON), or None."""
-    from ..datasets._mcap_io import METADATA_NAME
-
-    text = bag.metadata.get(METADATA_NAME, {}).get(key)
-    try:
-        return json.loads(text) if text else None
-    except ValueError:
-        return text
-
-
-def named_pose_topic(bag) -> str | None:
-    """The pose topic the file's own ``groundmap`` metadata names, if the file has it (a track output
-    names its floor poses among its several pose topics)."""
-    topic = _metadata_value(bag, "pose_topic")
-    return topic if isinstance(topic, str) and topic in bag.topics else None
-
-
 def _info_handler(args) -> int:
     from ..datasets._mcap_io import load_bag, session_from_bag, warn_about
 
     with plain_warnings():
         bag = load_bag(args.path)
-        if _metadata_value(bag, "role") == "track" and args.image_topic is None:
+        if metadata_value(bag, "role") == "track" and args.image_topic is None:
             summary = track_summary(bag, args.pose_topic or named_pose_topic(bag))
             if args.json:
                 print(json.dumps(summary, default=str))

@@ -19,7 +19,7 @@ from ..methods.core._threads import allow_worker_processes
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
-CLI_MODULES = ["groundmap.cli._record", "groundmap.cli._import", "groundmap.datasets._export", "groundmap.cli._map",
+CLI_MODULES = ["groundmap.cli._record", "groundmap.cli._import", "groundmap.cli._export", "groundmap.cli._map",
                "groundmap.cli._bench", "groundmap.cli._track", "groundmap.cli._speed",
                "groundmap.bench._tracking_table", "groundmap.cli._report"]
 

@@ -1,4 +1,4 @@
-"""``groundmap export SESSION --out DIR``: a session's frames as image files and a poses CSV.
+"""A session's frames as image files and a poses CSV, its poses as a TUM trajectory (``groundmap export``).
 
 The inverse of ``groundmap record images DIR --poses DIR/poses.csv``: every
 frame becomes ``frame_NNNNNN.png`` (lossless, the decoded pixels) and one row
@@ -14,12 +14,10 @@ from __future__ import annotations
 
 import csv
 import io
-import sys
 from pathlib import Path
 
 import cv2
 
-from ..cli._options import SESSION_HELP, add_frame_options, jpeg_quality
 from ..errors import UserError
 from ._atomic import atomic_path, output_set
 from ._outputs import check_output_folder, same_file
@@ -86,9 +84,9 @@ def tum_poses(path, which: str, *, pose_topic=None, camera_extrinsics=None) -> t
     ``truth``: the frames' poses (a simulated drive's true ones); ``odometry``: the robot's
     ``nav_msgs/msg/Odometry`` samples; ``track``: a ``groundmap track`` output's pose topic.
     """
-    from ..cli._info import named_pose_topic
     from ._frames import Mount, floor_to_base
     from ._mcap_io import load_bag, session_from_bag, topic_poses, warn_about
+    from ._track_source import named_pose_topic
 
     bag = load_bag(path)
     if which == "truth":
@@ -117,64 +115,40 @@ def _only_odometry(bag) -> str | None:
     return found[0] if found else None
 
 
-def register(subparsers) -> None:
-    """Add ``export`` to the ``groundmap`` parser."""
-    parser = subparsers.add_parser(
-        "export", help="write a session's frames as image files with a poses CSV",
-        description="Write every frame of a session as an image (frame_NNNNNN.png) and poses.csv "
-                    "(file,x_m,y_m,yaw,stamp_ns), the inverse of `groundmap record images --poses`; "
-                    "prints the command that records them back.")
-    parser.add_argument("session", type=Path, metavar="SESSION", help=SESSION_HELP)
-    parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="folder to write the files into")
-    parser.add_argument("--tum", type=Path, default=None, metavar="FILE",
-                        help="write the session's poses as a TUM trajectory of base_link in frame map (z up), as "
-                             "`groundmap track --tum` writes them, for evo_ape without alignment")
-    parser.add_argument("--poses", choices=("truth", "odometry", "track"), default="truth",
-                        help="with --tum: the frames' poses (a simulated drive's truth; default), the robot's "
-                             "odometry samples, or a track output's poses")
-    parser.add_argument("--pose-topic", default=None, help="with --tum: the pose topic to write")
-    add_frame_options(parser)
-    parser.add_argument("--format", dest="image_format", choices=("png", "jpeg"), default="png",
-                        help="image files (default: png, the session's decoded pixels exactly)")
-    parser.add_argument("--jpeg-quality", type=jpeg_quality, default=95, help="JPEG quality 1-100 (default: 95)")
-    parser.add_argument("--force", action="store_true", help="overwrite the files of an earlier export in DIR")
-    parser.set_defaults(func=_export_handler)
+def export_frames(session_path, out, *, image_format: str = "png", jpeg_quality: int = 95, force: bool = False,
+                  camera_extrinsics=None, max_pose_gap_ms: float | None = None):
+    """Export the session at ``session_path`` into the folder ``out`` (:func:`export_session`), all or nothing.
 
+    Refuses a folder that holds the input (even with ``force``) and earlier export files without ``force``.
 
-def _export_handler(args) -> int:
+    Returns
+    -------
+    session : Session
+        The session read (``camera_extrinsics`` and ``max_pose_gap_ms`` as :func:`datasets.read_session`'s).
+    written : list of Path
+        The image files, then ``poses.csv``.
+    """
     from ._mcap_io import read_session
 
-    if args.out is None and args.tum is None:
-        raise UserError("export: give --out DIR (images and poses.csv) or --tum FILE (a TUM trajectory), or both")
-    if args.tum is not None:
-        _export_tum(args)
-        if args.out is None:
-            return 0
-    if same_file(args.out, args.session) or args.session.resolve().is_relative_to(args.out.resolve()):
-        raise UserError(f"--out {args.out}: holds the input {args.session}; export into another folder "
+    session_path, out = Path(session_path), Path(out)
+    if same_file(out, session_path) or session_path.resolve().is_relative_to(out.resolve()):
+        raise UserError(f"--out {out}: holds the input {session_path}; export into another folder "
                         "(even --force never writes over an input)")
-    session = read_session(args.session, camera_extrinsics=args.camera_extrinsics,
-                           max_pose_gap_ms=args.max_pose_gap_ms)
-    names = [frame_name(f.index, args.image_format) for f in session.frames] + [POSES_CSV]
-    check_output_folder(args.out, names, force=args.force)
+    session = read_session(session_path, camera_extrinsics=camera_extrinsics, max_pose_gap_ms=max_pose_gap_ms)
+    names = [frame_name(f.index, image_format) for f in session.frames] + [POSES_CSV]
+    check_output_folder(out, names, force=force)
     with output_set():   # every picture and poses.csv, or none of them
-        written = export_session(session, args.out, image_format=args.image_format,
-                                 jpeg_quality=args.jpeg_quality)
-    posed = sum(f.pose is not None for f in session.frames)
-    print(f"groundmap: wrote {len(written) - 1} images and {POSES_CSV} ({posed} with a pose) to {args.out}",
-          file=sys.stderr)
-    print(f"record them back: {record_back_command(session, args.session, args.out, args.image_format)}")
-    if not session.mm_per_px:
-        print("  (the session does not say its scale: put the pictures' millimetres per pixel for MM_PER_PX)")
-    return 0
+        written = export_session(session, out, image_format=image_format, jpeg_quality=jpeg_quality)
+    return session, written
 
 
-def _export_tum(args) -> None:
+def export_tum(session_path, tum, *, which: str = "truth", pose_topic: str | None = None, camera_extrinsics=None,
+               force: bool = False) -> int:
+    """Write the ``which`` poses of a session (:func:`tum_poses`) as the TUM trajectory ``tum``; return how many."""
     from ._outputs import check_output
     from ._tum import write_tum
 
-    check_output(args.tum, force=args.force, inputs=[args.session], option="--tum", example="truth.tum")
-    poses, what = tum_poses(args.session, args.poses, pose_topic=args.pose_topic,
-                            camera_extrinsics=args.camera_extrinsics)
-    write_tum(args.tum, poses, comment=f"groundmap export --tum: {what}, base_link in frame map (z up)")
-    print(f"groundmap: wrote {len(poses)} {args.poses} poses to {args.tum} (base_link in frame map)", file=sys.stderr)
+    check_output(tum, force=force, inputs=[session_path], option="--tum", example="truth.tum")
+    poses, what = tum_poses(session_path, which, pose_topic=pose_topic, camera_extrinsics=camera_extrinsics)
+    write_tum(tum, poses, comment=f"groundmap export --tum: {what}, base_link in frame map (z up)")
+    return len(poses)

@@ -58,7 +58,7 @@ def time_drive(method, gmap, drive) -> dict:
         ``drive``, ``frames``, ``median_ms``, ``p99_ms``, ``frames_per_s``,
         ``confident_pct`` (a check that it tracked).
     """
-    from ...cli._track import read_track_source
+    from ...datasets._track_source import read_track_source
     from ...methods.tracking._bank import HypothesisTracker
     from ...methods.tracking._motion import OdometryMotion
 
