@@ -24,7 +24,9 @@ def test_every_package_folder_is_installed_under_groundmap():
 def test_each_package_exports_a_few_names_and_keeps_its_other_modules_private():
     import importlib
 
-    for init in sorted(ROOT.glob("*/**/__init__.py")):
+    inits = sorted(ROOT.glob("*/**/__init__.py"))
+    assert len(inits) >= 4, "no package folders found"
+    for init in inits:
         folder = init.parent.relative_to(ROOT)
         if folder.parts[0] not in ("bench", "cli", "methods", "datasets"):
             continue

@@ -87,7 +87,8 @@ def test_schwartz_scores_full_map(benchmark, floor):
 
 
 def test_searcher_build(benchmark, floor):
-    benchmark(MapSearcher, floor[1])
+    peak = benchmark(MapSearcher, floor[1]).locate(floor[2])
+    assert (peak.ix, peak.iy) == TRUTH
 
 
 def test_locate_global_coarse_to_fine(benchmark, searcher, floor):

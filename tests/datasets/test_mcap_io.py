@@ -35,7 +35,7 @@ from support.mcap import (
 
 
 def _assert_poses_equal(got: Session, want: Session, tol: float = 1e-9) -> None:
-    for g, w in zip(got.frames, want.frames):
+    for g, w in zip(got.frames, want.frames, strict=True):
         assert g.pose is not None
         assert g.pose.x_m == pytest.approx(w.pose.x_m, abs=tol)
         assert g.pose.y_m == pytest.approx(w.pose.y_m, abs=tol)
@@ -63,7 +63,7 @@ def test_jpeg_round_trip_is_close(tmp_path):
     session = planted_session(5, seed=3)
     write_session(session, tmp_path / "s.mcap", image_format="jpeg", jpeg_quality=95)
     got = read_session(tmp_path / "s.mcap")
-    for g, w in zip(got.frames, session.frames):
+    for g, w in zip(got.frames, session.frames, strict=True):
         assert g.image.shape == w.image.shape and g.image.dtype == np.uint8
         assert np.abs(g.image.astype(int) - w.image).mean() < 4
     _assert_poses_equal(got, session)

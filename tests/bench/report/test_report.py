@@ -68,6 +68,7 @@ def test_the_threshold_table_recovers_planted_errors(planted):
 def test_the_method_page_splits_each_locate_into_its_search_and_its_decision(planted):
     root, trials = planted
     rows = as_dicts(page_tables(root / "site" / "method-gray9.html")["floors"])
+    assert rows, "the method page has no floors rows"
     on = trials[(trials["method"] == "gray9") & (trials["set"] != "offmap") & (trials["part"] == "full")]
     for row in rows:
         cell = on[on["crop"] == row["crop"]]
@@ -148,14 +149,18 @@ def test_the_thesis_tables_and_thresholds_equal_the_summary_and_the_trials():
     default = json.loads((RESULTS / "default" / "summary.json").read_text())
     tables = page_tables(SITE / "floor-default-default.html")
     for key in ("5.1", "5.2", "5.3", "5.4"):
-        for row in as_dicts(tables[f"table-{key.replace('.', '_')}"]):
+        rows = as_dicts(tables[f"table-{key.replace('.', '_')}"])
+        assert {row["method"] for row in rows} == set(default["tables"][key]), key
+        for row in rows:
             for column, value in default["tables"][key][row["method"]].items():
                 assert row[f"{column} %"] == shown(value)
     import pandas as pd
 
     trials = pd.read_csv(RESULTS / "suite" / "asphalt" / "trials.csv")
     on = trials[(trials["set"] != "offmap") & (trials["part"] == "full")]
-    for row in as_dicts(page_tables(SITE / "floor-suite-asphalt.html")["thresholds"]):
+    thresholds = as_dicts(page_tables(SITE / "floor-suite-asphalt.html")["thresholds"])
+    assert thresholds, "the asphalt page has no thresholds rows"
+    for row in thresholds:
         cell = on[(on["method"] == row["method"]) & (on["crop"] == row["crop"])]
         assert row["within 5 mm %"] == shown(round(100 * float((cell["located"] & (cell["error_mm"] <= 5)).mean()), 2))
 
