@@ -18,7 +18,7 @@ Metrics and tables are computed afterwards from ``trials.csv``
 (:mod:`bench.tables`), never here.
 
 Execution: a local process pool, or the same tasks on a Dask cluster
-through a ``distributed.Client`` (:mod:`bench.pool`).
+through a ``distributed.Client`` (:func:`groundmap._parallel.task_pool`).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from .._parallel import task_pool
 from ..datasets._atomic import atomic_path
 from ..datasets._outputs import same_file
 from ..datasets._plan import grid_plan
@@ -46,7 +47,6 @@ from ._crops import Cut, cuts_for
 from ._lock import run_lock
 from ._map_costs import map_row, write_map_costs
 from ._matrix import HARD_SET, OFFMAP_SET, QUERIES, DatasetSpec, Matrix, RunGroup, check_runnable
-from ._pool import task_pool
 from ._trials import RAW_COLUMNS, read_table, trial_table, with_correct, write_table
 from ._truth import query_splits, survey_true_poses
 

@@ -34,8 +34,8 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from .._parallel import process_pool, usable_cores
 from ..errors import UserError
-from ..methods.core._threads import process_pool, usable_cores
 from . import _worker as worker
 from ._crops import FULL, parse_crop
 from ._lock import run_lock

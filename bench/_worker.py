@@ -64,12 +64,9 @@ def map_digest(group: RunGroup) -> str:
 def _limit_threads(threads: int | None) -> None:
     """Give each worker its share of the cores, so parallel workers do not oversubscribe them."""
     if threads is not None:
-        import cv2
+        from .._parallel import limit_threads
 
-        from ..methods.core._threads import set_fft_threads
-
-        cv2.setNumThreads(threads)
-        set_fft_threads(threads)
+        limit_threads(threads)
 
 
 def build_map(group: RunGroup, map_path: str, *, reuse: bool = True,

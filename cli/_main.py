@@ -13,9 +13,9 @@ import warnings
 
 import cv2
 
+from .._parallel import allow_worker_processes
 from ..datasets._lock import release_claims
 from ..errors import UserError
-from ..methods.core._threads import allow_worker_processes
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.

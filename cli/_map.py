@@ -11,13 +11,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .._parallel import one_opencv_thread
 from ..datasets._atomic import output_set
 from ..datasets._outputs import check_output
 from ..datasets._session import check_survey
 from ..errors import UserError
 from ..methods import DEFAULT_METHOD, PRESETS, Method, describe, get, names
 from ..methods._config import locate_values
-from ..methods.core._threads import one_opencv_thread
 from ._options import SESSION_HELP, add_frame_options, count, finite, positive
 
 _TRUE, _FALSE = {"1", "true", "yes", "on"}, {"0", "false", "no", "off"}

@@ -13,9 +13,9 @@ import cv2
 import numpy as np
 
 from ... import methods
+from ..._parallel import one_opencv_thread
 from ...datasets._session import Session
 from ...methods.core._features import to_gray
-from ...methods.core._threads import one_opencv_thread
 from ...methods.tracking._tracker import Tracker
 from .._crops import centred_crop, parse_crop
 

@@ -92,8 +92,8 @@ def cold_tile_reads(method, gmap, crops, priors) -> float:
 def locate_child(map_path: str, crops_path: str, method_name: str) -> dict:
     """Times and judgements of the global, any-heading and tracking locates (see the module docstring)."""
     from ... import methods
+    from ..._parallel import one_opencv_thread
     from ...methods._map import GroundMap
-    from ...methods.core._threads import one_opencv_thread
 
     data = np.load(crops_path)
     truth, priors, tolerance = data["truth"], data["priors"], float(data["tolerance_px"])

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..._parallel import core_budget
 from ...datasets._plan import plan_of
 from ...datasets._session import Frame, Session
 from ...errors import UserError
-from ...methods.core._threads import core_budget
 from ...methods.tracking._pool import GlobalSearches
 from ...methods.tracking._run import TrackSummary, run_track
 from ...methods.tracking._tracker import (

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..._parallel import one_opencv_thread
 from ...datasets._plan import SurveyPlan
 from ...datasets._session import Session
-from ...methods.core._threads import one_opencv_thread
 
 #: Length of the timed drive: a stop, a turn through 360°, a fast stretch, an excursion, a kidnap.
 DRIVE_SECONDS = 40.0

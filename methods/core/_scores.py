@@ -21,9 +21,9 @@ import cv2
 import numpy as np
 import scipy.fft as sfft
 
+from ..._parallel import fft_threads
 from ...errors import UserError
 from ._features import as_feature
-from ._threads import fft_threads
 
 __all__ = ["phase_correlation_surface", "schwartz_scores"]
 
@@ -36,7 +36,7 @@ ENERGY_FLOOR = 1e-4
 
 
 def fft_workers(shape) -> int:
-    """Threads for an FFT of ``shape``: the cap of :func:`~methods.core.threads.set_fft_threads` for
+    """Threads for an FFT of ``shape``: the cap of :func:`~groundmap._parallel.set_fft_threads` for
     large ones, one for small ones (where a thread pool costs more than it brings)."""
     return fft_threads() if shape[0] * shape[1] >= _PARALLEL_FFT_POINTS else 1
 

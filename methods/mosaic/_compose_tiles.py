@@ -22,8 +22,8 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
+from ..._parallel import thread_budget
 from .._tiles import TileCanvas
-from ..core._threads import thread_budget
 from ._compose import WarpedFrame, add_frame, check_mode, finish_feather, frame_roi, frame_transform, warp_frame
 from ._memory import return_freed_memory
 

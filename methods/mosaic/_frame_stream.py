@@ -19,7 +19,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 from tqdm import tqdm
 
-from ..core._threads import thread_budget
+from ..._parallel import thread_budget
 from ._memory import return_freed_memory
 from ._pair_pool import map_pairs
 

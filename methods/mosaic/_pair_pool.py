@@ -22,11 +22,7 @@ from typing import Callable
 
 from tqdm import tqdm
 
-from ...errors import UserError
-from ..core._threads import thread_budget
-
-#: How long to try reaching a Dask scheduler.
-SCHEDULER_TIMEOUT = "10s"
+from ..._parallel import scheduler_client, thread_budget
 
 _SCHEDULER: contextvars.ContextVar[str | None] = contextvars.ContextVar("pair_scheduler", default=None)
 
@@ -72,14 +68,9 @@ def map_pairs(register: Callable, pairs: list[tuple], feats: dict, mask, options
 def _on_cluster(address: str, register: Callable, pairs: list[tuple], feats: dict, mask, options: dict,
                 bar: tqdm) -> list:
     """:func:`map_pairs` on the Dask cluster of the scheduler at ``address``."""
-    from distributed import Client, as_completed
+    from distributed import as_completed
 
-    try:
-        client = Client(address, timeout=SCHEDULER_TIMEOUT)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise UserError(f"--scheduler {address}: cannot connect ({exc}); start the scheduler or check "
-                        "the address (tcp://HOST:PORT)") from exc
-    with client:
+    with scheduler_client(address) as client:
         tag = uuid.uuid4().hex[:12]          # keys of this call's frames: a frame may come again in the next
         used = sorted({frame for a, b, _, _ in pairs for frame in (a, b)})
         remote = client.scatter({f"frame-{tag}-{k}": feats[k] for k in used}, hash=False)

@@ -14,12 +14,12 @@ import time
 
 import numpy as np
 
+from ..._parallel import core_budget, one_opencv_thread, process_pool, set_fft_threads
 from ...datasets._session import Session
 from ...errors import UserError
 from .._config import locate_identity
 from .._map import GroundMap
 from ..core._features import to_gray
-from ..core._threads import core_budget, one_opencv_thread, process_pool, set_fft_threads
 from ..locate._calibration import Calibration, min_null_samples, null_crop_scores
 from ..locate._calibration import calibrate as calibrate_scores
 from ._feature_method import MosaicMethod

@@ -20,12 +20,11 @@ import os
 import queue
 import time
 
-import cv2
 import numpy as np
 
+from ..._parallel import limit_threads, process_pool
 from ...errors import UserError
 from .. import Estimate, GroundMap, Method
-from ..core._threads import process_pool, set_fft_threads
 
 #: How long starting the workers may take (s) before it counts as failed.
 START_TIMEOUT_S = 300.0
@@ -36,8 +35,7 @@ _WORKER: dict = {}   # in a search worker: the method and the map
 def _start_worker(method: Method, gmap: GroundMap | str, started) -> None:
     """Set up a search worker: one thread, the map (read here when given as a path), its caches
     built by a first search, then report."""
-    set_fft_threads(1)
-    cv2.setNumThreads(1)
+    limit_threads(1)
     if not isinstance(gmap, GroundMap):
         gmap = GroundMap.load(gmap)
     _WORKER.update(method=method, gmap=gmap)

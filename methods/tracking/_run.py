@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm import tqdm
 
+from ..._parallel import one_opencv_thread
 from ...datasets._atomic import interrupts_deferred
 from ...datasets._session import Frame, Pose
 from ...datasets._sources import FrameSource
 from .. import Estimate, GroundMap
-from ..core._threads import one_opencv_thread
 from ._tracker import GLOBAL, LOST, TRACK, WIDE, Step, Tracker
 from ._writer import TrackWriter, floor_pose
 

@@ -44,31 +44,6 @@ def test_dask_cluster_gives_the_same_rows(setup):
 
 def test_unreachable_scheduler_is_a_one_line_error(setup, capsys, monkeypatch):
     tmp_path, args = setup
-    monkeypatch.setattr("groundmap.bench._pool.SCHEDULER_TIMEOUT", "0.5s")
+    monkeypatch.setattr("groundmap._parallel.SCHEDULER_TIMEOUT", "0.5s")
     assert groundmap([*args, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "x")]) == 2
     assert "cannot connect" in capsys.readouterr().err
-
-
-def test_pipelined_pool_locates_a_group_only_after_its_map_is_built():
-    """One in-process worker runs the tasks in submission order, one per first_done."""
-    from groundmap.bench._pool import task_pool
-
-    order = []
-    with task_pool(1, None) as pool:
-        first = pool.submit(order.append, "build")
-        second = pool.submit(order.append, "locate")
-        assert order == []                       # nothing runs before it is waited for
-        assert pool.first_done([first, second]) == {first}
-        assert order == ["build"]
-        assert pool.first_done([second]) == {second}
-    assert order == ["build", "locate"]
-
-
-def test_a_failing_task_reports_its_error_from_the_pool():
-    from groundmap.bench._pool import task_pool
-
-    with task_pool(2, None) as pool:
-        future = pool.submit(int, "not a number")
-        (done,) = pool.first_done([future])
-        with pytest.raises(ValueError, match="not a number"):
-            done.result()

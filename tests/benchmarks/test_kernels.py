@@ -22,12 +22,12 @@ import cv2
 import numpy as np
 import pytest
 
+from groundmap._parallel import one_opencv_thread
 from groundmap.bench.speed._crops import TRACKING_RADIUS_PX
 from groundmap.methods.core._features import i20_ratio, log_enhance, orientation_tensor
 from groundmap.methods.core._peaks import find_peak
 from groundmap.methods.core._scores import schwartz_scores
 from groundmap.methods.core._search import MapSearcher
-from groundmap.methods.core._threads import one_opencv_thread
 from groundmap.methods.locate._robust import Locator
 from groundmap.methods.locate._rules import NullRule
 from groundmap.methods.locate._yaw import SAMPLE_STRIDE, tensor_yaw, turn_features, warp_view

@@ -177,13 +177,13 @@ def test_yaw_search_is_checked():
 @pytest.fixture
 def workers_allowed(monkeypatch):
     """As in the groundmap commands: a map build may start worker processes."""
-    from groundmap.methods.core import _threads as threads
+    from groundmap import _parallel
 
-    monkeypatch.setattr(threads, "_workers_allowed", True)
+    monkeypatch.setattr(_parallel, "_workers_allowed", True)
 
 
 def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(calibrated, workers_allowed):
-    from groundmap.methods.core._threads import core_budget
+    from groundmap._parallel import core_budget
 
     if core_budget() < 2:
         pytest.skip("one usable core: calibration runs in process")
@@ -196,13 +196,13 @@ def test_calibrating_in_worker_processes_gives_the_in_process_thresholds(calibra
 def test_no_worker_processes_inside_a_bench_worker_or_unless_allowed(calibrated, monkeypatch, inside_bench_worker):
     """A bench worker (FFT threads capped to its share) and a library caller that did not allow it
     calibrate in process."""
-    from groundmap.methods.core import _threads as threads
-    from groundmap.methods.core._threads import fft_threads, set_fft_threads
+    from groundmap import _parallel
+    from groundmap._parallel import fft_threads, set_fft_threads
     from groundmap.methods.plugins import _schwartz_threshold as schwartz
 
     _, method, gmap = calibrated
     monkeypatch.setattr(schwartz, "process_pool", None)   # would fail if used
-    monkeypatch.setattr(threads, "_workers_allowed", inside_bench_worker)
+    monkeypatch.setattr(_parallel, "_workers_allowed", inside_bench_worker)
     previous = fft_threads()
     set_fft_threads(1 if inside_bench_worker else -1)
     try:

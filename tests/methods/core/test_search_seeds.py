@@ -172,7 +172,7 @@ def test_exhaustive_peak_of_planted_crop_matches_find_peak(ratio_map):
 
 
 def test_one_opencv_thread_restores_the_thread_count():
-    from groundmap.methods.core._threads import one_opencv_thread
+    from groundmap._parallel import one_opencv_thread
 
     before = cv2.getNumThreads()
     with pytest.raises(RuntimeError):

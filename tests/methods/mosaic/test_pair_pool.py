@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from distributed import Client, LocalCluster, get_task_stream
 
+from groundmap import _parallel
 from groundmap.errors import UserError
 from groundmap.methods.core._features import i20_ratio
-from groundmap.methods.mosaic import _pair_pool as pair_pool
 from groundmap.methods.mosaic._options import MosaicOptions
 from groundmap.methods.mosaic._pair_pool import pair_scheduler
 from groundmap.methods.mosaic._pipeline import mosaic_global
@@ -29,7 +29,7 @@ def test_pairs_registered_on_a_loopback_cluster_give_the_same_mosaic():
 
 
 def test_an_unreachable_scheduler_is_one_clear_error(monkeypatch):
-    monkeypatch.setattr(pair_pool, "SCHEDULER_TIMEOUT", "0.5s")     # nothing listens there: no need to wait long
+    monkeypatch.setattr(_parallel, "SCHEDULER_TIMEOUT", "0.5s")     # nothing listens there: no need to wait long
     survey, _ = grid_survey(seed=3)
     with pair_scheduler("tcp://127.0.0.1:9"), pytest.raises(UserError, match="--scheduler tcp://127.0.0.1:9"):
         mosaic_global(survey, i20_ratio, options=MosaicOptions(null_samples=150))
