@@ -39,8 +39,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from ..cli._options import positive
 from ..datasets._atomic import atomic_path, output_set
 from ..errors import UserError
 from ._provenance import provenance
@@ -70,54 +70,38 @@ def suite_floors() -> dict[str, dict]:
     return floors
 
 
-def register(subparsers) -> None:
-    """Add the ``tracking-table`` sub-command."""
-    t = subparsers.add_parser(
-        "tracking-table", help="the hypothesis tracker on simulated drives: a table per floor",
-        description="Record (when missing) a grid survey and a 30 Hz tracking drive per floor (odometry drift, a "
-                    "stop, a turn on the spot, a fast smeared stretch, a run along the map's edge with 30 % of the "
-                    "view past it, an excursion off the map, one kidnap), "
-                    "build each map with the default method, follow the drive with odometry and report per "
-                    f"floor: % of on-map frames after the first fix within {TOLERANCE_MM:g} mm, confident frames "
-                    f"more than {TOLERANCE_MM:g} mm off, frames to recover after the kidnap and the excursion, "
-                    "the spans that miss, the tracker's ms per frame and frames/s, and a picture per drive.")
-    t.add_argument("--floors", default=",".join(suite_floors()),
-                   help=f"comma-separated floors: {DEFAULT_FLOOR} (the default dataset's parquet) and the "
-                        "suite's floors (default: all of them)")
-    t.add_argument("--seconds", type=positive, default=TRACKING_SECONDS,
-                   help=f"length of each drive (default: {TRACKING_SECONDS})")
-    t.add_argument("--data", type=Path, default=DEFAULT_DATA,
-                   help=f"where the recordings and maps are kept, one folder per floor (default: {DEFAULT_DATA})")
-    t.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"results folder (default: {DEFAULT_OUT})")
-    t.add_argument("--force", action="store_true", help="overwrite the results in --out")
-    t.add_argument("--json", action="store_true", help="print the rows as JSON")
-    t.add_argument("--quiet", action="store_true", help="no progress bars")
-    t.set_defaults(func=tracking_table_command)
-
-
-def prepare_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quiet: bool) -> tuple[Path, Path]:
+def prepare_floor(recipe: dict, folder: Path, *, seconds: float, quiet: bool) -> tuple[Path, Path]:
     """The map and the tracking drive of a floor under ``folder``, recorded and built when missing."""
-    from ..cli._main import main
     from ..datasets.synthetic._drive_sessions import record_tracking_drive
 
-    grid, map_file, drive = folder / "grid", folder / "floor.gmap", folder / f"drive-{seconds:g}s-edge.mcap"
-    size = recipe.get("floor_size_mm")
-    record = ["record", "synthetic", "--floor", recipe["floor"], "--queries", "1", "--offmap", "0",
-              "--out", str(grid), *(["--floor-size-m", f"{size / 1000:g}"] if size else []),
-              *(["--quiet"] if quiet else [])]
-    build = ["map", "build", "--survey", str(grid / "survey.mcap"), "--out", str(map_file),
-             *(["--quiet"] if quiet else [])]
-    for made, command in ((grid / "survey.mcap", record), (map_file, build)):
-        if not made.exists():
-            status = main(command)
-            if status == 130:   # Ctrl-C: the step said so and left nothing half-made
-                raise KeyboardInterrupt
-            if status != 0:
-                raise UserError(f"`groundmap {' '.join(command)}` failed (exit status {status})")
+    map_file, drive = prepare_map(recipe, folder, quiet=quiet), folder / f"drive-{seconds:g}s-edge.mcap"
     if not drive.exists():
-        record_tracking_drive(drive, floor=recipe["floor"], floor_size_mm=size, duration_s=seconds,
-                              progress=not quiet)
+        record_tracking_drive(drive, floor=recipe["floor"], floor_size_mm=recipe.get("floor_size_mm"),
+                              duration_s=seconds, progress=not quiet)
     return map_file, drive
+
+
+def prepare_map(recipe: dict, folder: Path, *, quiet: bool, method: str | None = None) -> Path:
+    """``folder/floor.gmap``, built with ``method`` (default: the default method) from the floor's grid survey
+    ``folder/grid/`` (the floor's dataset with one query a set and no off-map set), each made when missing:
+    the files ``groundmap record synthetic`` and ``groundmap map build`` make."""
+    from .. import methods
+    from ..datasets._atomic import output_set
+    from ..datasets.synthetic._dataset import dataset_plan, planned_frames, record_dataset
+    from ._map_build import build_map_file
+
+    grid, map_file = folder / "grid", folder / "floor.gmap"
+    floor, size = recipe["floor"], recipe.get("floor_size_mm")
+    if not (grid / "survey.mcap").exists():
+        print(f"groundmap: recording the {floor} floor's survey into {grid}", file=sys.stderr)
+        total = planned_frames(dataset_plan(floor, floor_size_mm=size), offmap=0, queries=1)
+        with output_set(), tqdm(total=total, unit="frame", desc="synthetic", file=sys.stderr, leave=False,
+                                disable=quiet) as bar:
+            record_dataset(grid, floor=floor, queries=1, offmap=0, floor_size_mm=size, progress=bar.update)
+    if not map_file.exists():
+        print(f"groundmap: building the map {map_file}", file=sys.stderr)
+        build_map_file(methods.get(method or methods.DEFAULT_METHOD), grid / "survey.mcap", map_file)
+    return map_file
 
 
 def _events(meta: dict) -> dict[str, dict]:
@@ -255,7 +239,7 @@ def track_floor(name: str, recipe: dict, folder: Path, *, seconds: float, quiet:
     from ..methods.tracking._run import run_track
     from ._tracking_picture import write_tracking_picture
 
-    map_file, drive = prepare_floor(name, recipe, folder, seconds=seconds, quiet=quiet)
+    map_file, drive = prepare_floor(recipe, folder, seconds=seconds, quiet=quiet)
     gmap = GroundMap.load(map_file)
     method = methods.get(gmap.method, **gmap.config)
     frames, odometry, _, meta = read_track_source(drive)
@@ -314,29 +298,52 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def tracking_table_command(args) -> int:
+def tracking_table(floors: list[str], *, seconds: float = TRACKING_SECONDS, data: Path = DEFAULT_DATA,
+                   out: Path = DEFAULT_OUT, force: bool = False, quiet: bool = False) -> tuple[list[dict], str]:
+    """Track each floor's drive (:func:`track_floor`) and write ``out``'s table after each one.
+
+    Parameters
+    ----------
+    floors : list of str
+        Names among :func:`suite_floors`.
+    seconds : float
+        Length of each drive, 40 to :data:`MAX_SECONDS`.
+    data : Path
+        Where the recordings and maps are kept, one folder per floor.
+    out : Path
+        The results folder: ``tracking.json``, ``tracking.md`` and a picture per floor; the rows of
+        floors not run this time are kept.
+    force : bool
+        Replace the rows of an existing table (without it, an existing table is refused).
+    quiet : bool
+        No progress bars.
+
+    Returns
+    -------
+    rows : list of dict
+        This run's rows.
+    table : str
+        The whole table, in markdown.
+    """
     known = suite_floors()
-    floors = [f.strip() for f in args.floors.split(",") if f.strip()]
     unknown = [f for f in floors if f not in known]
     if not floors or unknown:
-        raise UserError(f"--floors {args.floors}: name floors among {', '.join(known)}")
-    if args.seconds < 40:
-        raise UserError(f"--seconds {args.seconds:g}: a drive needs at least 40 s for its stop, turn, fast "
+        raise UserError(f"--floors {','.join(floors)}: name floors among {', '.join(known)}")
+    if seconds < 40:
+        raise UserError(f"--seconds {seconds:g}: a drive needs at least 40 s for its stop, turn, fast "
                         "stretch, excursion and kidnap")
-    if args.seconds > MAX_SECONDS:
-        raise UserError(f"--seconds {args.seconds:g}: at most {MAX_SECONDS} (an hour of 30 Hz frames is "
+    if seconds > MAX_SECONDS:
+        raise UserError(f"--seconds {seconds:g}: at most {MAX_SECONDS} (an hour of 30 Hz frames is "
                         "108,000 pictures a floor); give 40 to 3600")
-    outputs = [args.out / "tracking.json", args.out / "tracking.md"]
-    if any(p.exists() for p in outputs) and not args.force:
-        raise UserError(f"{args.out}: holds a tracking table; pass --force to replace its rows of {args.floors}")
+    if any(p.exists() for p in (out / "tracking.json", out / "tracking.md")) and not force:
+        raise UserError(f"{out}: holds a tracking table; pass --force to replace its rows of {','.join(floors)}")
     rows = []
     for name in floors:
         print(f"groundmap: tracking the {name} drive", file=sys.stderr)
-        rows.append(track_floor(name, known[name], args.data / name, seconds=args.seconds, quiet=args.quiet,
-                                picture=args.out / f"{name}.png"))
-        table = _merge_rows(args.out, rows, args.seconds, list(known))
-    print(json.dumps(rows, indent=1) if args.json else table)
-    return 0
+        rows.append(track_floor(name, known[name], data / name, seconds=seconds, quiet=quiet,
+                                picture=out / f"{name}.png"))
+        table = _merge_rows(out, rows, seconds, list(known))
+    return rows, table
 
 
 def _merge_rows(out: Path, rows: list[dict], seconds: float, order: list[str]) -> str:

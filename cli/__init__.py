@@ -1,10 +1,14 @@
-"""The ``groundmap`` command: one parser, a module for each group of sub-commands.
+"""The ``groundmap`` command: one parser (:mod:`._main`), a module for each group of sub-commands.
 
-``record``, ``import``, ``info``/``export``/``doctor``/``recover``, ``map``,
-``locate``, ``track``, ``bench``/``compare``, ``speed``, ``tracking-table`` and
-``report``; the option types and option groups they share are in one module
-(:mod:`._options`). Each command module only parses and prints: the work is done
-by the library functions it calls.
+``record`` with ``info``, ``doctor`` and ``recover`` (:mod:`._record`, :mod:`._info`;
+``record synthetic`` in :mod:`._synthetic`), ``import`` (:mod:`._import`),
+``export`` (:mod:`._export`), ``methods``, ``map`` and ``locate`` (:mod:`._map`),
+``bench`` and ``compare`` (:mod:`._bench`), ``track`` (:mod:`._track`), ``speed``
+(:mod:`._speed`), ``tracking-table`` (:mod:`._tracking_table`) and ``report``
+(:mod:`._report`). Every option more than one command takes is defined once, in
+:mod:`._options` (with the option types; ``--grid`` in :mod:`._grid_options`).
+Each command module only parses and prints: the work is a library call with
+typed arguments.
 """
 
 from .._lazy import attach

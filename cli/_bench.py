@@ -7,7 +7,21 @@ from pathlib import Path
 
 from ..datasets._outputs import same_file
 from ..errors import UserError
-from ._options import SESSION_HELP, count, names, positive
+from ._options import (
+    SESSION_HELP,
+    add_force_option,
+    add_methods_and_crops_options,
+    add_mm_per_px_option,
+    add_out_option,
+    add_queries_option,
+    add_quiet_option,
+    add_scheduler_option,
+    add_settings_option,
+    add_survey_option,
+    count,
+    names,
+    positive,
+)
 
 
 def register(subparsers) -> None:
@@ -26,33 +40,31 @@ def register(subparsers) -> None:
     p.add_argument("--matrix", type=Path, metavar="FILE",
                    help="matrix TOML file with the defaults and datasets (default: the packaged "
                         "bench/matrix.toml)")
-    p.add_argument("--survey", type=Path, metavar="SESSION", help=f"survey session, {SESSION_HELP}; with --queries "
-                   "replaces the matrix's datasets (default: data/default/, recorded when missing)")
-    p.add_argument("--queries", type=Path, metavar="SESSION", help="query session with true poses")
+    add_survey_option(p, help=f"survey session, {SESSION_HELP}; with --queries replaces the matrix's "
+                                           "datasets (default: data/default/, recorded when missing)")
+    add_queries_option(p, help="query session with true poses")
     p.add_argument("--offmap", type=Path, metavar="SESSION", help="off-map query session for false-location rates "
                    "(default: the matrix dataset's, data/default/offmap.mcap)")
     p.add_argument("--datasets", type=names, metavar="A,B",
                    help="only these matrix datasets, or with --suite these floors (default: all)")
-    p.add_argument("--methods", type=names, metavar="A,B", help="comma-separated registered methods (default: the matrix's)")
-    p.add_argument("--crops", type=names, metavar="HxW,...",
-                   help="centred test areas (default: the matrix's 200x300,120x160,60x120)")
+    add_methods_and_crops_options(p, methods_help="comma-separated registered methods (default: the matrix's)",
+                                  crops_help="centred test areas (default: the matrix's 200x300,120x160,60x120)")
     p.add_argument("--parts", type=names, metavar="P,...",
                    help="any of full,top,middle,bottom; full runs the crops (default: all four)")
-    p.add_argument("--mm-per-px", type=positive, metavar="X", help="scale of sessions that do not record it")
-    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", dest="settings",
-                   help="a config variant: set FIELD of every method of the run that has it (repeatable; VALUE "
-                        "as in a matrix file: 24, 0.5, true, [1, 2], 'text'); its rows are labelled "
-                        "method[FIELD=VALUE]")
+    add_mm_per_px_option(p, metavar="X", help="scale of sessions that do not record it")
+    add_settings_option(p, metavar="FIELD=VALUE",
+                        help="a config variant: set FIELD of every method of the run that has it (repeatable; VALUE "
+                             "as in a matrix file: 24, 0.5, true, [1, 2], 'text'); its rows are labelled "
+                             "method[FIELD=VALUE]")
     p.add_argument("--tolerance-mm", type=positive, metavar="MM",
                    help="a location is correct within this map-relative distance (default: the matrix's 10)")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+    add_out_option(p, required=False, metavar="DIR",
                    help="output folder (default: results/default, with --suite results/suite)")
     p.add_argument("--workers", type=count, metavar="N", help="local worker processes (default: CPU count)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on a Dask cluster, e.g. tcp://HOST:PORT (workers must see the same paths)")
-    p.add_argument("--force", action="store_true", help="redo finished groups and rebuild their maps")
+    add_scheduler_option(p, help="run on a Dask cluster, e.g. tcp://HOST:PORT (workers must see the same paths)")
+    add_force_option(p, help="redo finished groups and rebuild their maps")
     p.add_argument("--no-figures", action="store_true", help="skip the pictures")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_quiet_option(p)
     p.set_defaults(func=bench_command)
 
     c = subparsers.add_parser(
@@ -142,37 +154,9 @@ def with_settings(matrix, settings: list[str]):
     return replace(matrix, methods=tuple(specs))
 
 
-def check_offmap_set(offmap: Path, surveys: list[Path], mm_per_px: float | None = None) -> None:
-    """Refuse an ``--offmap`` session that is not off the map: it would be scored as false locations.
-
-    A session that says it is on-map (a survey, or queries whose metadata
-    says ``offmap`` false) is refused; so is one whose recorded poses lie
-    mostly among the survey's frame centres.
-    """
-    import numpy as np
-
-    from ..datasets import read_session
-
-    session = read_session(offmap, mm_per_px=mm_per_px)
-    if session.role == "survey" or session.meta.get("offmap") is False:
-        what = "a survey" if session.role == "survey" else "on-map queries (metadata offmap false)"
-        raise UserError(f"--offmap {offmap}: is {what}; give queries of floor the survey did not see, "
-                        "or leave --offmap out")
-    poses = session.poses_array()[:, :2]
-    poses = poses[~np.isnan(poses).any(axis=1)]
-    for survey in surveys:
-        centres = read_session(survey, mm_per_px=mm_per_px).poses_array()[:, :2]
-        centres = centres[~np.isnan(centres).any(axis=1)]
-        if not len(poses) or not len(centres):
-            continue
-        inside = ((poses >= centres.min(axis=0)) & (poses <= centres.max(axis=0))).all(axis=1)
-        if inside.mean() > 0.5:
-            raise UserError(f"--offmap {offmap}: {int(inside.sum())} of its {len(poses)} queries lie among the "
-                            f"survey {survey}'s frames, so they are on the map; give off-map queries")
-
-
 def bench_command(args) -> int:
     from ..bench._matrix import load_matrix, with_overrides
+    from ..bench._offmap_check import check_offmap_set
     from ..bench._plots import write_figures
     from ..bench._provenance import provenance
     from ..bench._runner import run_matrix
@@ -191,7 +175,7 @@ def bench_command(args) -> int:
     matrix = with_settings(matrix, args.settings)
     if args.offmap is not None:
         surveys = [Path(d.survey) for d in matrix.datasets if Path(d.survey).exists()]
-        check_offmap_set(args.offmap, surveys, args.mm_per_px)
+        check_offmap_set(args.offmap, surveys, mm_per_px=args.mm_per_px)
     for run, trials in run_matrix(matrix, args.out, workers=args.workers, scheduler=args.scheduler,
                                   force=args.force, progress=not args.quiet):
         summary = write_tables(run.folder, trials, matrix.tolerance_mm, failures=run.failures,

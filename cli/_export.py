@@ -7,7 +7,15 @@ from pathlib import Path
 
 from ..datasets._export import POSES_CSV, export_frames, export_tum, record_back_command
 from ..errors import UserError
-from ._options import SESSION_HELP, add_frame_options, jpeg_quality
+from ._options import (
+    SESSION_HELP,
+    add_force_option,
+    add_frame_options,
+    add_image_format_options,
+    add_out_option,
+    add_pose_topic_option,
+    add_tum_option,
+)
 
 
 def register(subparsers) -> None:
@@ -18,19 +26,18 @@ def register(subparsers) -> None:
                     "(file,x_m,y_m,yaw,stamp_ns), the inverse of `groundmap record images --poses`; "
                     "prints the command that records them back.")
     parser.add_argument("session", type=Path, metavar="SESSION", help=SESSION_HELP)
-    parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="folder to write the files into")
-    parser.add_argument("--tum", type=Path, default=None, metavar="FILE",
-                        help="write the session's poses as a TUM trajectory of base_link in frame map (z up), as "
-                             "`groundmap track --tum` writes them, for evo_ape without alignment")
+    add_out_option(parser, required=False, metavar="DIR", help="folder to write the files into")
+    add_tum_option(parser, metavar="FILE", help="write the session's poses as a TUM trajectory of base_link in frame "
+                                                "map (z up), as `groundmap track --tum` writes them, for evo_ape "
+                                                "without alignment")
     parser.add_argument("--poses", choices=("truth", "odometry", "track"), default="truth",
                         help="with --tum: the frames' poses (a simulated drive's truth; default), the robot's "
                              "odometry samples, or a track output's poses")
-    parser.add_argument("--pose-topic", default=None, help="with --tum: the pose topic to write")
+    add_pose_topic_option(parser, help="with --tum: the pose topic to write")
     add_frame_options(parser)
-    parser.add_argument("--format", dest="image_format", choices=("png", "jpeg"), default="png",
-                        help="image files (default: png, the session's decoded pixels exactly)")
-    parser.add_argument("--jpeg-quality", type=jpeg_quality, default=95, help="JPEG quality 1-100 (default: 95)")
-    parser.add_argument("--force", action="store_true", help="overwrite the files of an earlier export in DIR")
+    add_image_format_options(parser, default="png", help="image files (default: png, the session's decoded pixels "
+                                                         "exactly)")
+    add_force_option(parser, help="overwrite the files of an earlier export in DIR")
     parser.set_defaults(func=_export_handler)
 
 

@@ -23,18 +23,18 @@ def grid_size(text: str) -> tuple[int, int]:
     return int(match.group(1)), int(match.group(2))
 
 
-def add_grid_option(parser: argparse.ArgumentParser) -> None:
+def add_grid_option(parser: argparse.ArgumentParser, *,
+                    help: str = "the frames are a grid of C columns of S stops, taken column by column "
+                                "(default: a free path; the map is mosaicked from the poses alone)") -> None:
     """``--grid C×S``: the posed frames are a grid of C columns of S stops (default: a free path)."""
-    parser.add_argument("--grid", type=grid_size, default=None, metavar="CxS",
-                        help="the frames are a grid of C columns of S stops, taken column by column "
-                             "(default: a free path; the map is mosaicked from the poses alone)")
+    parser.add_argument("--grid", type=grid_size, default=None, metavar="CxS", help=help)
 
 
-def free_path_meta(args: argparse.Namespace) -> dict:
-    """The session metadata that says grid (with its size) or free path, from ``args.grid``."""
-    if args.grid is None:
+def path_meta(grid: tuple[int, int] | None) -> dict:
+    """The session metadata that says grid (with its ``(columns, stops)``) or, for None, a free path."""
+    if grid is None:
         return {"path": "free"}
-    columns, stops = args.grid
+    columns, stops = grid
     return {"path": "grid", "grid": {"columns": columns, "stops": stops}}
 
 

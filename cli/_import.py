@@ -13,8 +13,17 @@ from ..datasets.importers._pose_lists import MICROGPS_CALIBRATION, microgps_scal
 from ..datasets.importers._session_file import write_imported
 from ..datasets.importers._tum_images import DEFAULT_TRAJECTORY, read_timed_images
 from ..errors import UserError
-from ._grid_options import add_grid_option, check_grid_count, free_path_meta
-from ._options import camera_extrinsics, jpeg_quality, positive
+from ._grid_options import add_grid_option, check_grid_count, path_meta
+from ._options import (
+    add_camera_extrinsics_option,
+    add_force_option,
+    add_image_format_options,
+    add_mm_per_px_option,
+    add_out_option,
+    add_quiet_option,
+    add_role_option,
+    positive,
+)
 
 
 def register(subparsers) -> None:
@@ -54,24 +63,22 @@ def register(subparsers) -> None:
     tum.add_argument("--body-frame", action="store_true",
                      help="the trajectory is a robot body's (base_link, REP 103: z up) in a z-up world, not the "
                           "camera's; the camera follows by --camera-extrinsics")
-    tum.add_argument("--camera-extrinsics", type=camera_extrinsics, default=None, metavar="'X Y Z QX QY QZ QW'",
-                     help="with --body-frame: base_link -> the camera's optical frame (default: straight over it, "
-                          "image top forward)")
+    add_camera_extrinsics_option(tum, help="with --body-frame: base_link -> the camera's optical frame (default: "
+                                           "straight over it, image top forward)")
     _common(tum, scale_help="mm per pixel of the camera (required: the files do not say)")
     tum.set_defaults(func=_tum)
 
 
 def _common(parser: argparse.ArgumentParser, *, scale_help: str) -> None:
-    parser.add_argument("--out", type=Path, required=True, help="MCAP file to write")
-    parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
-    parser.add_argument("--mm-per-px", type=positive, default=None, help=scale_help)
-    parser.add_argument("--role", choices=("survey", "queries"), default=None,
-                        help="what the session is for (default: survey, queries for a list without poses)")
+    add_out_option(parser, help="MCAP file to write")
+    add_force_option(parser)
+    add_mm_per_px_option(parser, help=scale_help)
+    add_role_option(parser, default=None,
+                    help="what the session is for (default: survey, queries for a list without poses)")
     add_grid_option(parser)
-    parser.add_argument("--format", dest="image_format", choices=("png", "jpeg"), default="png",
-                        help="image compression in the file (default: png, the dataset's pixels kept exactly)")
-    parser.add_argument("--jpeg-quality", type=jpeg_quality, default=95, help="JPEG quality 1-100 (default: 95)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_image_format_options(parser, default="png",
+                             help="image compression in the file (default: png, the dataset's pixels kept exactly)")
+    add_quiet_option(parser)
 
 
 def _check_out(args, *inputs: Path, images: list[Path]) -> None:
@@ -125,7 +132,7 @@ def _pose_list_import(args, *, dataset: str, pose_file: Path, mm_per_px: float |
 
     entries = ((image, None, pose_of(t)) for image, t in zip(poses.images, poses.transforms))
     meta = {"source": {"dataset": dataset, "file": str(pose_file), "unverified_skipped": poses.unverified}}
-    meta.update(free_path_meta(args))
+    meta.update(path_meta(args.grid))
     written = _write(args, entries, len(poses.images), meta, mm_per_px)
     skipped = f"; skipped {poses.unverified} unverified pose(s)" if poses.unverified else ""
     kind = "" if poses.posed else " (a query list without poses)"
@@ -172,7 +179,7 @@ def _tum(args) -> int:
                        "trajectory": str(args.trajectory or args.source / DEFAULT_TRAJECTORY),
                        "without_pose_skipped": len(timed.images) - len(keep),
                        "y_mirrored": timed.mirrored, "body_frame": bool(args.body_frame)}}
-    meta.update(free_path_meta(args))
+    meta.update(path_meta(args.grid))
     written = _write(args, entries, len(keep), meta, args.mm_per_px)
     skipped = len(timed.images) - len(keep)
     note = f"; skipped {skipped} image(s) without a trajectory pose within {args.max_dt_ms:g} ms" if skipped else ""

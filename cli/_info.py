@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..datasets._track_source import metadata_value, named_pose_topic
 from ..errors import UserError, plain_warnings
-from ._options import SESSION_HELP, add_topic_options
+from ._options import SESSION_HELP, add_json_option, add_topic_options
 
 
 def register_info(subparsers) -> None:
@@ -16,7 +16,7 @@ def register_info(subparsers) -> None:
         "info", help="describe a session file or rosbag2 folder",
         description="Topics, types, frame count, image size, scale, role and pose extent of a session.")
     parser.add_argument("path", type=Path, metavar="SESSION", help=SESSION_HELP)
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json_option(parser)
     add_topic_options(parser)
     parser.set_defaults(func=_info_handler)
 

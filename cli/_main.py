@@ -1,4 +1,4 @@
-"""The ``groundmap`` command: one parser, sub-commands contributed by each package."""
+"""The ``groundmap`` command: one parser, the sub-commands added by each command module of this package."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from ..errors import UserError
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
 CLI_MODULES = ["groundmap.cli._record", "groundmap.cli._import", "groundmap.cli._export", "groundmap.cli._map",
                "groundmap.cli._bench", "groundmap.cli._track", "groundmap.cli._speed",
-               "groundmap.bench._tracking_table", "groundmap.cli._report"]
+               "groundmap.cli._tracking_table", "groundmap.cli._report"]
 
 EXAMPLE = "example:"
 # One example per command, shown at the end of its --help (a command may set its own epilog instead).

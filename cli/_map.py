@@ -12,13 +12,27 @@ import cv2
 import numpy as np
 
 from .._parallel import one_opencv_thread
-from ..datasets._atomic import output_set
 from ..datasets._outputs import check_output
-from ..datasets._session import check_survey
 from ..errors import UserError
 from ..methods import DEFAULT_METHOD, PRESETS, Method, describe, get, names
 from ..methods._config import locate_values
-from ._options import SESSION_HELP, add_frame_options, count, finite, positive
+from ._options import (
+    SESSION_HELP,
+    add_force_option,
+    add_json_option,
+    add_map_option,
+    add_method_option,
+    add_out_option,
+    add_quiet_option,
+    add_radius_px_option,
+    add_scheduler_option,
+    add_settings_option,
+    add_survey_option,
+    add_topic_options,
+    count,
+    finite,
+    positive,
+)
 
 _TRUE, _FALSE = {"1", "true", "yes", "on"}, {"0", "false", "no", "off"}
 
@@ -29,7 +43,7 @@ def register(subparsers) -> None:
         "methods", help="list the localization methods and their options",
         description="List every registered method (built-in and plugins) with a one-line description "
                     "and its config fields with their defaults.")
-    listing.add_argument("--json", action="store_true", help="print one JSON object")
+    add_json_option(listing)
     listing.set_defaults(func=_methods_handler)
     _register_map(subparsers)
     _register_locate(subparsers)
@@ -44,22 +58,17 @@ def _register_map(subparsers) -> None:
         "build", help="mosaic a survey into a map file (and a preview picture)",
         description="Mosaic a survey session into a ground map with one method, write it to --out and a "
                     "preview picture beside it (--out with the suffix .png).")
-    build.add_argument("--method", default=DEFAULT_METHOD,
-                       help=f"method name, see `groundmap methods` (default: {DEFAULT_METHOD})")
-    build.add_argument("--survey", required=True, type=Path, metavar="SESSION", help=f"survey session, {SESSION_HELP}")
-    build.add_argument("--mm-per-px", type=positive, default=None,
-                       help="scale of the survey images (overrides the file's metadata)")
-    build.add_argument("--image-topic", default=None, help="image topic when the bag has several")
-    build.add_argument("--pose-topic", default=None, help="pose topic when the bag has several")
-    add_frame_options(build)
-    build.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
-                       help="override a config field of the method (repeatable), e.g. --set stop_search_px=24")
-    build.add_argument("--out", required=True, type=Path, help="map file to write, e.g. floor.gmap")
-    build.add_argument("--force", action="store_true", help="overwrite --out and its preview if they exist")
-    build.add_argument("--quiet", action="store_true", help="no progress bars")
-    build.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                       help="register the mosaic's survey pairs on the Dask cluster of this scheduler, "
-                            "e.g. tcp://10.0.0.5:8786 (default: threads of this process; same answers)")
+    add_method_option(build, default=DEFAULT_METHOD,
+                      help=f"method name, see `groundmap methods` (default: {DEFAULT_METHOD})")
+    add_survey_option(build, required=True, help=f"survey session, {SESSION_HELP}")
+    add_topic_options(build, scale_help="scale of the survey images (overrides the file's metadata)")
+    add_settings_option(build, help="override a config field of the method (repeatable), e.g. "
+                                    "--set stop_search_px=24")
+    add_out_option(build, help="map file to write, e.g. floor.gmap")
+    add_force_option(build, help="overwrite --out and its preview if they exist")
+    add_quiet_option(build)
+    add_scheduler_option(build, help="register the mosaic's survey pairs on the Dask cluster of this scheduler, "
+                                     "e.g. tcp://10.0.0.5:8786 (default: threads of this process; same answers)")
     build.set_defaults(func=_build_handler)
 
     convert = map_commands.add_parser(
@@ -68,7 +77,7 @@ def _register_map(subparsers) -> None:
                     "one (version 2: features and gray in zarr tiles, read lazily when large).")
     convert.add_argument("old", type=Path, help="map file to read")
     convert.add_argument("new", type=Path, help="map file to write")
-    convert.add_argument("--force", action="store_true", help="overwrite NEW if it exists")
+    add_force_option(convert, help="overwrite NEW if it exists")
     convert.set_defaults(func=_convert_handler)
 
 
@@ -78,7 +87,7 @@ def _register_locate(subparsers) -> None:
         "locate", help="locate images in a map",
         description="Where does each image's centre lie in the map? Prints map pixels, metres in frame 'map' (z up), "
                     "yaw, score, confidence and whether the method claims a place.")
-    locate.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `map build`")
+    add_map_option(locate, help="map file from `map build`")
     locate.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="picture(s) of the floor")
     near = locate.add_mutually_exclusive_group()
     near.add_argument("--near", nargs=2, type=finite, default=None, metavar=("X_M", "Y_M"),
@@ -88,14 +97,13 @@ def _register_locate(subparsers) -> None:
                       help="search only near this map-image pixel (frame 'map_px'); needs --radius-px or --radius-m")
     radius = locate.add_mutually_exclusive_group()
     radius.add_argument("--radius-m", type=positive, default=None, help="radius of the search window in metres (> 0)")
-    radius.add_argument("--radius-px", type=positive, default=None, help="radius of the search window in map pixels (> 0)")
+    add_radius_px_option(radius, default=None, help="radius of the search window in map pixels (> 0)")
     locate.add_argument("--candidates", type=count, default=1, metavar="K",
                         help="also list the K best distinct places (score, located) to see a floor's copies "
                              "(default: 1, the answer alone)")
-    locate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
-                        help="override a locate-time config field of the map's method (repeatable), "
-                             "e.g. --set coarse_levels=0; build-time fields need a rebuilt map")
-    locate.add_argument("--json", action="store_true", help="print one JSON object")
+    add_settings_option(locate, help="override a locate-time config field of the map's method (repeatable), "
+                                     "e.g. --set coarse_levels=0; build-time fields need a rebuilt map")
+    add_json_option(locate)
     locate.set_defaults(func=_locate_handler)
 
 
@@ -164,37 +172,19 @@ def parse_settings(method: str, settings: list[str]) -> dict:
     return overrides
 
 
-def preview_path(map_path: Path) -> Path:
-    """Where ``map build`` puts the preview picture of ``map_path``."""
-    preview = map_path.with_suffix(".png")
-    return preview if preview != map_path else map_path.with_name(map_path.name + ".png")
-
-
 def _build_handler(args) -> int:
-    from ..datasets import read_session
-    from ..errors import plain_warnings
-    from ..methods.mosaic._pair_pool import pair_scheduler
-    from ..methods.mosaic._preview import save_preview
+    from ..bench._map_build import build_map_file
 
     method = get(args.method, **parse_settings(args.method, args.settings))
-    check_output(args.out, force=args.force, inputs=[args.survey], example="floor.gmap")
-    check_output(preview_path(args.out), force=args.force, inputs=[args.survey], label="preview")
-    with plain_warnings():
-        survey = read_session(args.survey, mm_per_px=args.mm_per_px, image_topic=args.image_topic,
-                              pose_topic=args.pose_topic, camera_extrinsics=args.camera_extrinsics,
-                              max_pose_gap_ms=args.max_pose_gap_ms)
-    check_survey(survey, str(args.survey))
-    start = time.perf_counter()
-    with pair_scheduler(args.scheduler):
-        gmap = method.build_map(survey)
-    seconds = time.perf_counter() - start
-    with output_set():   # the map and its preview, both from this run or neither
-        gmap.save(args.out)
-        preview = save_preview(gmap, preview_path(args.out))
+    built = build_map_file(method, args.survey, args.out, force=args.force, mm_per_px=args.mm_per_px,
+                           image_topic=args.image_topic, pose_topic=args.pose_topic,
+                           camera_extrinsics=args.camera_extrinsics, max_pose_gap_ms=args.max_pose_gap_ms,
+                           scheduler=args.scheduler)
+    gmap = built.gmap
     placed = int((~np.isnan(gmap.placements[:, 0])).sum())
     report = gmap.meta.get("mosaic", {})
     print(f"built {method.name} map of {gmap.shape[1]}×{gmap.shape[0]} px (width × height) "
-          f"from {placed}/{len(survey)} frames in {seconds:.1f} s")
+          f"from {placed}/{built.survey_frames} frames in {built.seconds:.1f} s")
     consistency = report.get("consistency")
     if consistency:
         line = (f"mosaic consistency: {consistency['accepted']}/{consistency['pairs']} pairs accepted, "
@@ -217,7 +207,7 @@ def _build_handler(args) -> int:
     if report.get("at_edge"):
         print(f"warning: {report['at_edge']} pair match(es) hit the edge of the search; "
               "consider --set stop_search_px=... / column_search_px=...", file=sys.stderr)
-    print(f"map: {args.out}\npreview: {preview}")
+    print(f"map: {args.out}\npreview: {built.preview}")
     return 0
 
 

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 #: Sessions are named one way in every command: the positional SESSION where any session will do
 #: (info, doctor, recover, track), an option named by its role where the role matters
 #: (--survey, --queries, --offmap); every one is a file or folder as this says.
 SESSION_HELP = ".mcap file or rosbag2 folder (one with metadata.yaml)"
+#: What ``--mm-per-px`` means where a session is read.
+SCALE_HELP = "scale of the images (overrides the file's metadata)"
 
 
 def _number(text: str, kind=float):
@@ -106,21 +109,135 @@ def add_frame_options(parser) -> None:
     """``--camera-extrinsics`` and ``--max-pose-gap-ms``, for every command that reads a robot's poses."""
     from ..datasets._session_poses import DEFAULT_MAX_POSE_GAP_MS
 
-    parser.add_argument("--camera-extrinsics", type=camera_extrinsics, default=None, metavar="'X Y Z QX QY QZ QW'",
-                        help="base_link -> the camera's optical frame (metres, quaternion), for a robot's bag "
-                             "without it on /tf_static (default: /tf_static's, else the camera straight over "
-                             "base_link with the image top forward)")
+    add_camera_extrinsics_option(
+        parser, help="base_link -> the camera's optical frame (metres, quaternion), for a robot's bag without it on "
+                     "/tf_static (default: /tf_static's, else the camera straight over base_link with the image top "
+                     "forward)")
     parser.add_argument("--max-pose-gap-ms", type=positive, default=None,
                         help="pictures between two pose samples further apart than this get no pose; poses are "
                              f"interpolated in SE(2) at each picture's stamp (default: {DEFAULT_MAX_POSE_GAP_MS:g})")
 
 
-def add_topic_options(parser: argparse.ArgumentParser) -> None:
+def add_topic_options(parser: argparse.ArgumentParser, *, scale_help: str = SCALE_HELP) -> None:
     """``--mm-per-px``, the topics and the frame options of a command that reads a session."""
-    parser.add_argument("--mm-per-px", type=positive, default=None,
-                        help="scale of the images (overrides the file's metadata)")
-    parser.add_argument("--image-topic", default=None,
-                        help="image topic to use when the bag has several")
-    parser.add_argument("--pose-topic", default=None,
-                        help="pose topic to use when the bag has several")
+    add_mm_per_px_option(parser, help=scale_help)
+    add_image_topic_option(parser)
+    add_pose_topic_option(parser)
     add_frame_options(parser)
+
+
+# ---------------------------------------------------------------- options more than one command takes
+# Each is defined here once; a command passes its own ``help`` only where the option means more there.
+
+def add_out_option(parser, *, help: str, required: bool = True, metavar: str | None = None,
+                   default: Path | None = None) -> None:
+    """``--out PATH``: the file or folder a command writes."""
+    parser.add_argument("--out", type=Path, required=required, default=default, metavar=metavar, help=help)
+
+
+def add_force_option(parser, *, help: str = "overwrite --out if it exists") -> None:
+    """``--force``: write over an earlier output (never over an input)."""
+    parser.add_argument("--force", action="store_true", help=help)
+
+
+def add_quiet_option(parser, *, help: str = "no progress bars") -> None:
+    """``--quiet``: no progress bars (``--progress`` is added beside it for every command that has it)."""
+    parser.add_argument("--quiet", action="store_true", help=help)
+
+
+def add_json_option(parser, *, help: str = "print one JSON object") -> None:
+    """``--json``: the command's answer as one JSON object on stdout."""
+    parser.add_argument("--json", action="store_true", help=help)
+
+
+def add_mm_per_px_option(parser, *, help: str = SCALE_HELP, metavar: str | None = None) -> None:
+    """``--mm-per-px``: floor millimetres per image pixel."""
+    parser.add_argument("--mm-per-px", type=positive, default=None, metavar=metavar, help=help)
+
+
+def add_image_topic_option(parser, *, help: str = "image topic to use when the bag has several") -> None:
+    """``--image-topic``: which image topic of a bag to read."""
+    parser.add_argument("--image-topic", default=None, help=help)
+
+
+def add_pose_topic_option(parser, *, help: str = "pose topic to use when the bag has several") -> None:
+    """``--pose-topic``: which pose topic of a bag to read."""
+    parser.add_argument("--pose-topic", default=None, help=help)
+
+
+def add_camera_extrinsics_option(parser, *, help: str) -> None:
+    """``--camera-extrinsics "X Y Z QX QY QZ QW"``: base_link -> the camera's optical frame."""
+    parser.add_argument("--camera-extrinsics", type=camera_extrinsics, default=None, metavar="'X Y Z QX QY QZ QW'",
+                        help=help)
+
+
+def add_image_format_options(parser, *, default: str, help: str, jpeg_default: int = 95,
+                             jpeg_help: str = "JPEG quality 1-100 (default: 95)",
+                             jpeg_metavar: str | None = None) -> None:
+    """``--format`` (``args.image_format``) and ``--jpeg-quality``: how pictures are written."""
+    parser.add_argument("--format", dest="image_format", choices=("png", "jpeg"), default=default, help=help)
+    parser.add_argument("--jpeg-quality", type=jpeg_quality, default=jpeg_default, metavar=jpeg_metavar,
+                        help=jpeg_help)
+
+
+def add_role_option(parser, *, default: str | None, help: str) -> None:
+    """``--role survey|queries``: what a written session is for."""
+    parser.add_argument("--role", choices=("survey", "queries"), default=default, help=help)
+
+
+def add_survey_option(parser, *, help: str, required: bool = False) -> None:
+    """``--survey SESSION``: the survey session a map is built from."""
+    parser.add_argument("--survey", type=Path, required=required, default=None, metavar="SESSION", help=help)
+
+
+def add_queries_option(parser, *, help: str) -> None:
+    """``--queries SESSION``: a query session with true poses."""
+    parser.add_argument("--queries", type=Path, default=None, metavar="SESSION", help=help)
+
+
+def add_method_option(parser, *, default: str | None, help: str) -> None:
+    """``--method NAME``: one registered method."""
+    parser.add_argument("--method", default=default, help=help)
+
+
+def add_map_option(parser, *, help: str) -> None:
+    """``--map FILE`` (``args.map_file``): a map file from ``groundmap map build``."""
+    parser.add_argument("--map", required=True, type=Path, dest="map_file", help=help)
+
+
+def add_methods_and_crops_options(parser, *, methods_help: str, crops_help: str) -> None:
+    """``--methods A,B`` and ``--crops HxW,...``: the methods and query crops of a measured run."""
+    parser.add_argument("--methods", type=names, default=None, metavar="A,B", help=methods_help)
+    parser.add_argument("--crops", type=names, default=None, metavar="HxW,...", help=crops_help)
+
+
+def add_settings_option(parser, *, help: str, metavar: str = "KEY=VALUE") -> None:
+    """``--set KEY=VALUE`` (repeatable, ``args.settings``): config fields of a method."""
+    parser.add_argument("--set", action="append", default=[], metavar=metavar, dest="settings", help=help)
+
+
+def add_scheduler_option(parser, *, help: str) -> None:
+    """``--scheduler ADDRESS``: a Dask scheduler to run the work on."""
+    parser.add_argument("--scheduler", metavar="ADDRESS", default=None, help=help)
+
+
+def add_camera_size_options(parser, *, what: str = "") -> None:
+    """``--width`` and ``--height``: the picture size to ask a camera for."""
+    parser.add_argument("--width", type=count, default=320, help=f"{what}width to ask for (default: 320)")
+    parser.add_argument("--height", type=count, default=240, help=f"{what}height to ask for (default: 240)")
+
+
+def add_radius_px_option(parser, *, default: float | None, help: str) -> None:
+    """``--radius-px``: a search window's radius in map pixels."""
+    parser.add_argument("--radius-px", type=positive, default=default, help=help)
+
+
+def add_tum_option(parser, *, help: str, metavar: str | None = None) -> None:
+    """``--tum FILE``: also write poses as a TUM trajectory (base_link in frame map)."""
+    parser.add_argument("--tum", type=Path, default=None, metavar=metavar, help=help)
+
+
+def add_grid_size_options(parser, *, columns_help: str, stops_help: str) -> None:
+    """``--columns`` and ``--stops``: the size of a survey grid."""
+    parser.add_argument("--columns", type=count, default=None, help=columns_help)
+    parser.add_argument("--stops", type=count, default=None, help=stops_help)

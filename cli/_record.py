@@ -11,9 +11,23 @@ from pathlib import Path
 from ..datasets._outputs import check_output
 from ..datasets._plan import SurveyPlan
 from ..errors import UserError
-from ._grid_options import check_grid_count, grid_size
+from ._grid_options import add_grid_option, check_grid_count, path_meta
 from ._info import register_info
-from ._options import SESSION_HELP, add_topic_options, count, jpeg_quality, positive
+from ._options import (
+    SESSION_HELP,
+    add_camera_size_options,
+    add_force_option,
+    add_grid_size_options,
+    add_image_format_options,
+    add_json_option,
+    add_mm_per_px_option,
+    add_out_option,
+    add_quiet_option,
+    add_role_option,
+    add_topic_options,
+    count,
+    positive,
+)
 
 #: How to find a camera's scale, for the refusal to guess it.
 MEASURE_SCALE = ("photograph a ruler lying on the floor and divide its length in mm by its length in "
@@ -34,26 +48,20 @@ def register(subparsers) -> None:
 
 def _add_recording_options(parser: argparse.ArgumentParser) -> None:
     out = parser.add_argument_group("output")
-    out.add_argument("--out", required=True, type=Path, help="MCAP file to write")
-    out.add_argument("--force", action="store_true", help="overwrite --out if it exists")
-    out.add_argument("--role", choices=("survey", "queries"), default="survey",
-                     help="what the session is for (default: survey)")
-    out.add_argument("--mm-per-px", type=positive, default=None,
-                     help="floor millimetres per image pixel of your camera (required: measure it with a "
-                          "ruler shot, see docs/your-robot.md)")
-    out.add_argument("--format", choices=("jpeg", "png"), default="jpeg", dest="image_format",
-                     help="image compression in the file (default: jpeg)")
-    out.add_argument("--jpeg-quality", type=jpeg_quality, default=95, help="JPEG quality 1-100 (default: 95)")
+    add_out_option(out, help="MCAP file to write")
+    add_force_option(out)
+    add_role_option(out, default="survey", help="what the session is for (default: survey)")
+    add_mm_per_px_option(out, help="floor millimetres per image pixel of your camera (required: measure it with a "
+                                   "ruler shot, see docs/your-robot.md)")
+    add_image_format_options(out, default="jpeg", help="image compression in the file (default: jpeg)")
     out.add_argument("--floor", default=None, help="name of the floor, stored in the metadata")
-    out.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_quiet_option(out)
 
     plan = parser.add_argument_group("survey plan (nominal pose of each stop, taken column by column; "
                                      "not with --poses)")
     defaults = SurveyPlan()
-    plan.add_argument("--columns", type=count, default=None,
-                      help=f"columns of the grid (default: {defaults.columns})")
-    plan.add_argument("--stops", type=count, default=None,
-                      help=f"stops per column (default: {defaults.stops})")
+    add_grid_size_options(plan, columns_help=f"columns of the grid (default: {defaults.columns})",
+                          stops_help=f"stops per column (default: {defaults.stops})")
     plan.add_argument("--column-step-mm", type=positive, default=None,
                       help=f"spacing of columns along x (default: {defaults.column_step_mm:g})")
     plan.add_argument("--stop-step-mm", type=positive, default=None,
@@ -84,8 +92,7 @@ def _register_record(subparsers) -> None:
                              "an image-sequence pattern such as frames_%%04d.png (default: 0)")
     camera.add_argument("--api", choices=("auto", "v4l2", "any", "images"), default="auto",
                         help="OpenCV capture back end (default: auto = V4L2 on Linux)")
-    camera.add_argument("--width", type=count, default=320, help="width to ask for (default: 320)")
-    camera.add_argument("--height", type=count, default=240, help="height to ask for (default: 240)")
+    add_camera_size_options(camera)
     _add_recording_options(camera)
     camera.set_defaults(func=_record_handler)
 
@@ -95,9 +102,8 @@ def _register_record(subparsers) -> None:
     images.add_argument("--poses", type=Path, default=None,
                         help="CSV with columns file,x_m,y_m[,yaw][,stamp_ns] giving each image's pose; the "
                              "images are then a free path unless --grid (default: the plan's nominal poses)")
-    images.add_argument("--grid", type=grid_size, default=None, metavar="CxS",
-                        help="with --poses: the images are a grid of C columns of S stops, taken column by "
-                             "column (default: a free path)")
+    add_grid_option(images, help="with --poses: the images are a grid of C columns of S stops, taken column by "
+                                 "column (default: a free path)")
     _add_recording_options(images)
     images.set_defaults(func=_record_handler, trigger="every-frame")
 
@@ -177,9 +183,7 @@ def _path_meta(args, plan: SurveyPlan | None) -> dict:
                                 "against; give --poses CSV (file,x_m,y_m[,yaw]) or record them as a survey")
             return {"path": "free"}
         return {}
-    if grid is None:
-        return {"path": "free"}
-    return {"path": "grid", "grid": {"columns": grid[0], "stops": grid[1]}}
+    return path_meta(grid)
 
 
 def _record_handler(args) -> int:
@@ -218,7 +222,7 @@ def _register_doctor(subparsers) -> None:
                     "increasing, scale known. Exit 0 when sound, 1 when problems were found, 2 when "
                     "the file cannot be read.")
     parser.add_argument("path", type=Path, metavar="SESSION", help=SESSION_HELP)
-    parser.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    add_json_option(parser, help="print the report as one JSON object")
     add_topic_options(parser)
     parser.set_defaults(func=_doctor_handler)
 
@@ -239,8 +243,8 @@ def _register_recover(subparsers) -> None:
         description="Copy every intact record of a truncated or damaged MCAP file into a sound one. "
                     "Chunks are checked by CRC; a damaged chunk costs only its own messages.")
     parser.add_argument("path", type=Path, metavar="SESSION", help="damaged .mcap file")
-    parser.add_argument("--out", required=True, type=Path, help="sound .mcap file to write")
-    parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    add_out_option(parser, help="sound .mcap file to write")
+    add_force_option(parser)
     parser.set_defaults(func=_recover_handler)
 
 

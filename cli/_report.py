@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ._options import add_out_option, add_quiet_option
+
 
 def register(subparsers) -> None:
     """Add the ``report`` sub-command."""
@@ -16,11 +18,11 @@ def register(subparsers) -> None:
                     "packages and command made its numbers. It opens from the file system (no server).")
     p.add_argument("runs", type=Path, nargs="+", metavar="RESULTS", help="run folders, e.g. results/default "
                    "results/suite results/tracking")
-    p.add_argument("--out", type=Path, required=True, metavar="SITE", help="the site's folder (e.g. results/site)")
+    add_out_option(p, metavar="SITE", help="the site's folder (e.g. results/site)")
     p.add_argument("--screenshot", type=Path, metavar="PNG",
                    help="also save a picture of the index as headless Chromium draws it (needs chromium: "
                         "make browser)")
-    p.add_argument("--quiet", action="store_true", help="no line per page written")
+    add_quiet_option(p, help="no line per page written")
     p.set_defaults(func=report_command)
 
 

@@ -5,11 +5,19 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 
 from ..errors import UserError
-from ._options import SESSION_HELP, count, names
+from ._options import (
+    SESSION_HELP,
+    add_json_option,
+    add_methods_and_crops_options,
+    add_queries_option,
+    add_quiet_option,
+    add_survey_option,
+    count,
+    names,
+)
 
 
 def register(subparsers) -> None:
@@ -29,14 +37,12 @@ def register(subparsers) -> None:
                     "serpentine path; peak memory (ru_maxrss, worker processes included); the machine "
                     "(CPU model, cores, load); and "
                     "the speed targets read against it. See docs/performance.md.")
-    s.add_argument("--survey", type=Path, default=None, metavar="SESSION",
-                   help=f"survey session, {SESSION_HELP} (default: the bench's data/default/, recorded when missing)")
-    s.add_argument("--queries", type=Path, default=None, metavar="SESSION",
-                   help="query session with true poses (default: queries.mcap beside --survey)")
-    s.add_argument("--methods", type=names, default=None,
-                   help="comma-separated methods (default: the default method, then all others)")
-    s.add_argument("--crops", type=names, default=None,
-                   help="comma-separated HxW crops (default: the bench matrix's, 200x300,120x160,60x120)")
+    add_survey_option(s, help=f"survey session, {SESSION_HELP} (default: the bench's data/default/, "
+                                           "recorded when missing)")
+    add_queries_option(s, help="query session with true poses (default: queries.mcap beside --survey)")
+    add_methods_and_crops_options(
+        s, methods_help="comma-separated methods (default: the default method, then all others)",
+        crops_help="comma-separated HxW crops (default: the bench matrix's, 200x300,120x160,60x120)")
     s.add_argument("--repeat", type=count, default=DEFAULT_REPEAT,
                    help=f"query crops timed per method and crop; medians are reported (default: {DEFAULT_REPEAT})")
     s.add_argument("--no-track", action="store_true", help="skip the tracking-throughput run")
@@ -52,8 +58,8 @@ def register(subparsers) -> None:
                    help="sides (m) of the square floors measured with --large (default: 5,10: 25 and 100 m²)")
     s.add_argument("--no-builds", action="store_true",
                    help="skip timing the first method's map build through `groundmap map build` and a plain script")
-    s.add_argument("--json", action="store_true", help="print the report as one JSON object")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_json_option(s, help="print the report as one JSON object")
+    add_quiet_option(s)
     s.set_defaults(func=speed_command)
 
 

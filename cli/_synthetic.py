@@ -1,6 +1,6 @@
 """``groundmap record synthetic``: the simulated robot's options and handler.
 
-``datasets.cli`` adds the sub-command and calls :func:`add_arguments` and
+:mod:`._record` adds the sub-command and calls :func:`add_arguments` and
 :func:`run`.
 """
 
@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 from tqdm import tqdm
 
@@ -23,7 +22,18 @@ from ..datasets.synthetic._geometry import floor_extent, survey_footprint
 from ..datasets.synthetic._textured import TEXTURES, texture_size_mm
 from ..datasets.synthetic._tracking_drive import shortest_duration_s
 from ..errors import UserError
-from ._options import count, fraction, jpeg_quality, non_negative, non_negative_int, positive
+from ._options import (
+    add_force_option,
+    add_grid_size_options,
+    add_image_format_options,
+    add_out_option,
+    add_quiet_option,
+    count,
+    fraction,
+    non_negative,
+    non_negative_int,
+    positive,
+)
 
 #: Floor render resolution (mm per pixel) and its peak bytes per pixel while rendering (measured on the
 #: default parquet floor: image, plank labels and coordinates, wear field).
@@ -36,9 +46,8 @@ from ..datasets.synthetic._drive_sessions import DRIVE_QUERIES, PATHS, record_dr
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``record synthetic`` to ``parser``."""
-    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
-                        help="folder for survey.mcap, queries.mcap, offmap.mcap (hard.mcap with --hard) "
-                             "and floor.png")
+    add_out_option(parser, metavar="DIR", help="folder for survey.mcap, queries.mcap, offmap.mcap (hard.mcap with "
+                                               "--hard) and floor.png")
     parser.add_argument("--floor", choices=FLOORS, default="parquet",
                         help="a procedural floor (herringbone oak parquet, the default; low-contrast, repeating "
                              "laminate; terrazzo; a plank deck, alike under a half turn; coarse stone with partial "
@@ -63,13 +72,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--offmap", type=non_negative_int, default=100, metavar="N",
                         help="number of off-map queries, on floor the survey did not see (default 100; "
                              "0 writes no offmap.mcap)")
-    parser.add_argument("--format", dest="image_format", choices=("jpeg", "png"), default="jpeg",
-                        help="image encoding in the MCAP files (default jpeg)")
-    parser.add_argument("--jpeg-quality", type=jpeg_quality, default=90, metavar="Q",
-                        help="JPEG quality 1-100 (default 90, about a webcam's MJPEG stream)")
-    parser.add_argument("--columns", type=count, default=None,
-                        help="survey columns (default 9, the thesis's); a free path covers this grid's footprint")
-    parser.add_argument("--stops", type=count, default=None, help="stops per column (default 17, the thesis's)")
+    add_image_format_options(parser, default="jpeg", help="image encoding in the MCAP files (default jpeg)",
+                             jpeg_default=90, jpeg_metavar="Q",
+                             jpeg_help="JPEG quality 1-100 (default 90, about a webcam's MJPEG stream)")
+    add_grid_size_options(parser, columns_help="survey columns (default 9, the thesis's); a free path covers this "
+                                               "grid's footprint",
+                          stops_help="stops per column (default 17, the thesis's)")
     parser.add_argument("--sittings", type=count, default=3,
                         help="the survey is taken in this many sittings, each with its own light (default 3)")
     drive = parser.add_argument_group(
@@ -91,8 +99,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     drive.add_argument("--tracking-seconds", type=non_negative, default=0.0, metavar="S",
                        help="also write tracking.mcap: a 30 Hz camera wandering for S seconds with a stop, a "
                             "turn on the spot and one kidnap (default 0: none; 130 is the usual)")
-    parser.add_argument("--force", action="store_true", help="overwrite the files of an earlier run in --out")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_force_option(parser, help="overwrite the files of an earlier run in --out")
+    add_quiet_option(parser)
 
 
 #: Every file a synthetic set may hold: a new recording into the folder replaces the whole set.

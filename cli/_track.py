@@ -10,7 +10,25 @@ from pathlib import Path
 from ..datasets._outputs import check_output, same_file
 from ..datasets._track_source import ODOMETRY_TYPE, read_track_source
 from ..errors import UserError
-from ._options import SESSION_HELP, add_frame_options, count, fraction, non_negative, non_negative_int, port, positive
+from ._options import (
+    SESSION_HELP,
+    add_camera_size_options,
+    add_force_option,
+    add_frame_options,
+    add_image_topic_option,
+    add_json_option,
+    add_map_option,
+    add_method_option,
+    add_out_option,
+    add_pose_topic_option,
+    add_quiet_option,
+    add_radius_px_option,
+    add_tum_option,
+    fraction,
+    non_negative,
+    non_negative_int,
+    port,
+)
 
 CAMERA_PREFIX = "camera:"
 HYPOTHESES, WINDOW = "hypotheses", "window"
@@ -59,9 +77,9 @@ def _add_window_options(t) -> None:
     )
 
     window = t.add_argument_group("--tracker window")
-    window.add_argument("--radius-px", type=positive, default=DEFAULT_RADIUS_PX,
-                        help="largest half-size of the tracking window in map pixels; the window is sized from "
-                             f"the motion below that (default: {DEFAULT_RADIUS_PX:g})")
+    add_radius_px_option(window, default=DEFAULT_RADIUS_PX,
+                         help="largest half-size of the tracking window in map pixels; the window is sized from "
+                              f"the motion below that (default: {DEFAULT_RADIUS_PX:g})")
     window.add_argument("--wide-radius-px", type=non_negative, default=DEFAULT_WIDE_RADIUS_PX,
                         help="half-size of the wide window searched after a jump out of the tracking window, "
                              f"before the whole map; 0 = none (default: {DEFAULT_WIDE_RADIUS_PX:g})")
@@ -105,18 +123,17 @@ def register(subparsers) -> None:
     t = subparsers.add_parser(
         "track", help="follow a recorded session or a live camera through a map",
         description=_description())
-    t.add_argument("--map", required=True, type=Path, dest="map_file", help="map file from `groundmap map build`")
-    t.add_argument("--method", default=None,
-                   help="method to locate with (default: the one that built the map; another is refused)")
+    add_map_option(t, help="map file from `groundmap map build`")
+    add_method_option(t, default=None,
+                      help="method to locate with (default: the one that built the map; another is refused)")
     t.add_argument("source", metavar="SESSION",
                    help=f"session to follow ({SESSION_HELP}), or camera:DEVICE for a live "
                         "camera (camera:0, camera:/dev/video2); Ctrl-C ends a live run and finishes --out")
-    t.add_argument("--out", required=True, type=Path, help="MCAP file to write the poses to")
-    t.add_argument("--tum", type=Path, default=None,
-                   help="also write the reported poses (base_link in frame 'map', metres, z up) as a TUM "
-                        "trajectory, `timestamp tx ty tz qx qy qz qw` a line, for evo and SLAM evaluation scripts "
-                        "(`groundmap export --tum` writes a session's truth in the same frame)")
-    t.add_argument("--force", action="store_true", help="overwrite --out (and --tum) if it exists")
+    add_out_option(t, help="MCAP file to write the poses to")
+    add_tum_option(t, help="also write the reported poses (base_link in frame 'map', metres, z up) as a TUM "
+                           "trajectory, `timestamp tx ty tz qx qy qz qw` a line, for evo and SLAM evaluation scripts "
+                           "(`groundmap export --tum` writes a session's truth in the same frame)")
+    add_force_option(t, help="overwrite --out (and --tum) if it exists")
     t.add_argument("--tracker", choices=(HYPOTHESES, WINDOW), default=HYPOTHESES,
                    help=f"{HYPOTHESES}: odometry and map matches under several hypotheses (default); "
                         f"{WINDOW}: the single-answer tracker of the options below")
@@ -126,18 +143,16 @@ def register(subparsers) -> None:
     t.add_argument("--no-odometry", action="store_true",
                    help="ignore the session's odometry: move the hypotheses by the frames' own shift")
     _add_window_options(t)
-    t.add_argument("--image-topic", default=None, help="image topic when the session has several")
+    add_image_topic_option(t)
     add_frame_options(t)
-    t.add_argument("--pose-topic", default=None,
-                   help="pose topic (the truth for the error) when there are several besides the odometry")
+    add_pose_topic_option(t, help="pose topic (the truth for the error) when there are several besides the odometry")
     _add_live_options(t)
     t.add_argument("--camera-api", choices=("auto", "v4l2", "any", "images"), default="auto",
                    help="OpenCV capture back end for camera:DEVICE; 'images' reads a pattern such as "
                         "frames_%%04d.png as if it were a camera (default: auto)")
-    t.add_argument("--width", type=count, default=320, help="camera width to ask for (default: 320)")
-    t.add_argument("--height", type=count, default=240, help="camera height to ask for (default: 240)")
-    t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_camera_size_options(t, what="camera ")
+    add_json_option(t, help="print the summary as one JSON object")
+    add_quiet_option(t)
     t.set_defaults(func=track_command)
 
 

@@ -144,7 +144,22 @@ def export_frames(session_path, out, *, image_format: str = "png", jpeg_quality:
 
 def export_tum(session_path, tum, *, which: str = "truth", pose_topic: str | None = None, camera_extrinsics=None,
                force: bool = False) -> int:
-    """Write the ``which`` poses of a session (:func:`tum_poses`) as the TUM trajectory ``tum``; return how many."""
+    """Write the ``which`` poses of a session as the TUM trajectory ``tum`` (base_link in frame ``map``).
+
+    Parameters
+    ----------
+    session_path : path-like
+        The session.
+    tum : path-like
+        The file to write; an existing one only with ``force``, never an input.
+    which, pose_topic, camera_extrinsics
+        As :func:`tum_poses` takes them.
+
+    Returns
+    -------
+    int
+        How many poses were written.
+    """
     from ._outputs import check_output
     from ._tum import write_tum
 

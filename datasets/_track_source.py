@@ -68,13 +68,7 @@ def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic
     with plain_warnings():
         bag = load_bag(path)
         odometry_topic = _odometry_topic(bag, odometry_topic) if use_odometry else None
-        truth_topic = pose_topic
-        if truth_topic is None and odometry_topic is not None:
-            others = sorted(t for t, info in bag.topics.items() if info.kind == "pose" and t != odometry_topic)
-            if len(others) > 1:
-                raise UserError(f"{path}: several pose topics besides the odometry {odometry_topic} "
-                                f"({', '.join(others)}); pass --pose-topic to choose the truth")
-            truth_topic = others[0] if others else odometry_topic   # no truth: the odometry pairs, then is dropped
+        truth_topic = _truth_topic(bag, path, pose_topic, odometry_topic)
         session, report = session_from_bag(bag, image_topic=image_topic, pose_topic=truth_topic,
                                            require_poses=False, camera_extrinsics=camera_extrinsics,
                                            max_pose_gap_ms=max_pose_gap_ms)
@@ -101,6 +95,18 @@ def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic
     described = f"session {path} ({len(session)} frames" + (f", odometry {odometry_topic}" if odometry_topic else "")
     described += f"; {read.describe_reading()})" if read.pose_topic else ")"
     return frames, odometry, described, {**session.meta, "mount": mount}
+
+
+def _truth_topic(bag, path, pose_topic: str | None, odometry_topic: str | None) -> str | None:
+    """The pose topic read as the truth: the one asked for, else the only one besides the odometry (with none
+    besides it, the odometry itself, which pairs the frames and is then dropped as no truth)."""
+    if pose_topic is not None or odometry_topic is None:
+        return pose_topic
+    others = sorted(t for t, info in bag.topics.items() if info.kind == "pose" and t != odometry_topic)
+    if len(others) > 1:
+        raise UserError(f"{path}: several pose topics besides the odometry {odometry_topic} "
+                        f"({', '.join(others)}); pass --pose-topic to choose the truth")
+    return others[0] if others else odometry_topic
 
 
 def _camera_frame(bag, image_topic: str | None) -> str:

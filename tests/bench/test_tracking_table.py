@@ -10,6 +10,7 @@ from groundmap.bench import _tracking_table as tracking_table
 from groundmap.bench._tracking_table import kidnap_frame, score_run
 from groundmap.cli import _main as cli
 from groundmap.datasets._session import Pose
+from groundmap.datasets.synthetic import _dataset as synthetic_dataset
 from groundmap.methods import Estimate, GroundMap
 from groundmap.methods.tracking._run import TrackSummary
 from groundmap.methods.tracking._tracker import LOST, TRACK, Step
@@ -75,9 +76,11 @@ def test_ctrl_c_on_the_second_floor_keeps_the_first_floor_s_table_whole_and_exit
 
 
 def test_ctrl_c_while_a_floor_is_prepared_exits_130_and_writes_no_table(tmp_path, monkeypatch, capsys):
-    main = cli.main
-    monkeypatch.setattr(cli, "main", lambda argv: 130)   # the floor's recording, stopped by Ctrl-C
+    def stopped(*args, **kwargs):   # the floor's recording, stopped by Ctrl-C
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(synthetic_dataset, "record_dataset", stopped)
     out = tmp_path / "tt"
-    assert main(["tracking-table", "--floors", "parquet", "--seconds", "40", "--out", str(out),
+    assert cli.main(["tracking-table", "--floors", "parquet", "--seconds", "40", "--out", str(out),
                  "--data", str(tmp_path / "data")]) == 130
     assert not out.exists() and "Traceback" not in capsys.readouterr().err
