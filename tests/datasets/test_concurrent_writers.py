@@ -34,9 +34,10 @@ ENV = {**os.environ, "OPENCV_LOG_LEVEL": "ERROR"}
 
 @pytest.fixture(scope="module")
 def floor(tmp_path_factory) -> Path:
-    """A tiny survey and queries, a map of them, and four pictures."""
+    """A tiny survey, twelve queries (the slowed export of them outlasts the second writer's refusal by
+    seconds), a map of the survey, and four pictures."""
     d = tmp_path_factory.mktemp("concurrent")
-    written = record_dataset(d / "data", plan=SurveyPlan(columns=2, stops=3), offmap=0, sittings=1)
+    written = record_dataset(d / "data", plan=SurveyPlan(columns=2, stops=3), queries=12, offmap=0, sittings=1)
     for name in ("survey", "queries"):
         shutil.copy(written[name], d / f"{name}.mcap")
     assert main(["map", "build", "--method", "i20_ratio", "--survey", str(d / "survey.mcap"),
