@@ -13,7 +13,9 @@ from support.bench import groundmap, make_dataset, register_test_methods, use_pl
 
 
 def _suite_file(tmp_path, floors=("one", "two"), methods=("example_mean", "example_broken")):
-    """A suite of tiny planted datasets; the 'hard' set is the queries again (the same truth)."""
+    """A suite of tiny planted datasets; the 'hard' set is the queries again (the same truth). Each floor's
+    recipe is a small (1.2 m) parquet floor: the off-map copies are looked for in it (it holds none of the
+    planted texture) in a second instead of the default floor's five."""
     data = tmp_path / "data"
     for k, name in enumerate(floors):
         paths = make_dataset(data / name, seed=k)
@@ -22,7 +24,7 @@ def _suite_file(tmp_path, floors=("one", "two"), methods=("example_mean", "examp
     text = "\n".join([
         "tolerance_mm = 3", 'crops = ["24x32", "12x16"]', 'leaderboard_crop = "12x16"',
         f"methods = {list(methods)!r}".replace("'", '"'), f'data = "{data}"',
-        *[f"[floors.{name}]\nfloor = \"parquet\"" for name in floors]])
+        *[f"[floors.{name}]\nfloor = \"parquet\"\nfloor_size_mm = 1200" for name in floors]])
     path = tmp_path / "suite.toml"
     path.write_text(text + "\n")
     return path
