@@ -196,12 +196,12 @@ methods = ["example_mean"]
 survey = "{folder / 'survey.mcap'}"
 queries = "{folder / 'queries.mcap'}"
 offmap = "{folder / 'offmap.mcap'}"
-synthetic = {{ floor = "laminate", seed = 3 }}
+synthetic = {{ floor = "laminate", seed = 3, floor_size_mm = 1200 }}
 """)
     out = tmp_path / "out"
     argv = ["bench", "--matrix", str(matrix), "--workers", "1", "--out", str(out), "--quiet", "--no-figures"]
     assert groundmap(argv) == 0
-    assert calls == [(folder, {"floor": "laminate", "seed": 3})]
+    assert calls == [(folder, {"floor": "laminate", "seed": 3, "floor_size_mm": 1200})]
     assert "recording the synthetic dataset 'default'" in capsys.readouterr().err
     assert len(pd.read_csv(out / "trials.csv")) == 6 + 3
     assert groundmap(argv) == 0 and len(calls) == 1
