@@ -11,6 +11,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..methods._tiles import Tiling
+
 
 @dataclass(frozen=True)
 class BuiltMap:
@@ -31,7 +33,8 @@ def preview_path(map_path: Path) -> Path:
 
 def build_map_file(method, survey, out, *, force: bool = False, mm_per_px: float | None = None,
                    image_topic: str | None = None, pose_topic: str | None = None, camera_extrinsics=None,
-                   max_pose_gap_ms: float | None = None, scheduler: str | None = None) -> BuiltMap:
+                   max_pose_gap_ms: float | None = None, scheduler: str | None = None,
+                   tiling: Tiling = Tiling()) -> BuiltMap:
     """Mosaic the survey session at ``survey`` with ``method`` and save the map to ``out`` and its preview.
 
     Parameters
@@ -49,6 +52,8 @@ def build_map_file(method, survey, out, *, force: bool = False, mm_per_px: float
     scheduler : str, optional
         A Dask scheduler's address to register the survey's pairs on (default: threads of this process;
         the same answers).
+    tiling : Tiling
+        How the map is tiled (``map build --tile-px``; the same map either way).
 
     Returns
     -------
@@ -59,7 +64,6 @@ def build_map_file(method, survey, out, *, force: bool = False, mm_per_px: float
     from ..datasets._outputs import check_output
     from ..datasets._session import check_survey
     from ..errors import plain_warnings
-    from ..methods.mosaic._pair_pool import pair_scheduler
     from ..methods.mosaic._preview import save_preview
 
     survey, out = Path(survey), Path(out)
@@ -70,8 +74,7 @@ def build_map_file(method, survey, out, *, force: bool = False, mm_per_px: float
                                camera_extrinsics=camera_extrinsics, max_pose_gap_ms=max_pose_gap_ms)
     check_survey(session, str(survey))
     start = time.perf_counter()
-    with pair_scheduler(scheduler):
-        gmap = method.build_map(session)
+    gmap = method.build_map(session, tiling=tiling, scheduler=scheduler)
     seconds = time.perf_counter() - start
     with output_set():   # the map and its preview, both from this run or neither
         gmap.save(out)

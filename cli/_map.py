@@ -16,6 +16,7 @@ from ..datasets._outputs import check_output
 from ..errors import UserError
 from ..methods import DEFAULT_METHOD, PRESETS, Method, describe, get, names
 from ..methods._config import locate_values
+from ..methods._tiles import TILE_PX, Tiling
 from ._options import (
     SESSION_HELP,
     add_force_option,
@@ -69,6 +70,7 @@ def _register_map(subparsers) -> None:
     add_quiet_option(build)
     add_scheduler_option(build, help="register the mosaic's survey pairs on the Dask cluster of this scheduler, "
                                      "e.g. tcp://10.0.0.5:8786 (default: threads of this process; same answers)")
+    build.add_argument("--tile-px", type=count, default=TILE_PX, help=f"side of the map's tiles in px (default: {TILE_PX})")
     build.set_defaults(func=_build_handler)
 
     convert = map_commands.add_parser(
@@ -179,7 +181,7 @@ def _build_handler(args) -> int:
     built = build_map_file(method, args.survey, args.out, force=args.force, mm_per_px=args.mm_per_px,
                            image_topic=args.image_topic, pose_topic=args.pose_topic,
                            camera_extrinsics=args.camera_extrinsics, max_pose_gap_ms=args.max_pose_gap_ms,
-                           scheduler=args.scheduler)
+                           scheduler=args.scheduler, tiling=Tiling(tile_px=args.tile_px))
     gmap = built.gmap
     placed = int((~np.isnan(gmap.placements[:, 0])).sum())
     report = gmap.meta.get("mosaic", {})

@@ -23,6 +23,7 @@ from ._config import build_identity, build_values, typed_value
 from ._estimate import Estimate
 from ._map import GroundMap
 from ._registry import get
+from ._tiles import Tiling
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,8 +93,20 @@ class Method(abc.ABC):
         return method, gmap
 
     @abc.abstractmethod
-    def build_map(self, survey: Session) -> GroundMap:
-        """Mosaic the survey into a ground map in this method's features."""
+    def build_map(self, survey: Session, *, tiling: Tiling = Tiling(), scheduler: str | None = None) -> GroundMap:
+        """Mosaic the survey into a ground map in this method's features.
+
+        Parameters
+        ----------
+        survey : Session
+            The survey frames.
+        tiling : Tiling
+            How the map is tiled (its file's tile side; the size above which it
+            is built into a file). A method that holds its map whole may ignore it.
+        scheduler : str, optional
+            Address of a Dask scheduler to spread the build's work over
+            (``tcp://HOST:PORT``); a method without such work ignores it.
+        """
 
     @abc.abstractmethod
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near: tuple[float, float] | None = None,

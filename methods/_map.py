@@ -21,7 +21,7 @@ import numpy as np
 
 from ..datasets._atomic import atomic_path
 from ..errors import UserError
-from ._tiles import LAZY_BYTES, TiledArray, open_store, tiling, write_store
+from ._tiles import LAZY_BYTES, TILE_PX, TiledArray, open_store, write_store
 
 FORMAT = "groundmap-map"
 FORMAT_VERSION = 2
@@ -84,6 +84,9 @@ class GroundMap:
         Method-specific arrays saved with the map (e.g. ORB keypoints).
     meta : dict
         JSON-serialisable facts (build seconds, survey plan, mosaic report).
+    tile_px : int
+        Side of the tiles :meth:`save` stores the mosaics in: the build's
+        (:class:`methods._tiles.Tiling`), or that of the file it was read from.
     cache : dict
         Per-process precomputations (spectra, energy sums); never saved.
     """
@@ -98,6 +101,7 @@ class GroundMap:
     config: dict = field(default_factory=dict)
     extras: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    tile_px: int = TILE_PX
     cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -129,15 +133,14 @@ class GroundMap:
         whole = {"placements": self.placements, "frame_poses": self.frame_poses,
                  **{f"extra_{k}": v for k, v in self.extras.items()}}
         with atomic_path(path) as tmp:
-            write_store(tmp, json.loads(json.dumps(header)), {"features": self.features, "gray": self.gray}, whole)
+            write_store(tmp, json.loads(json.dumps(header)), {"features": self.features, "gray": self.gray}, whole,
+                        tile_px=self.tile_px)
 
     @classmethod
-    def load(cls, path: str | Path, *, lazy_bytes: float | None = None) -> "GroundMap":
+    def load(cls, path: str | Path, *, lazy_bytes: float = LAZY_BYTES) -> "GroundMap":
         """Read a map written by :meth:`save` (or a version 1 file); a foreign, truncated or newer
-        file is a UserError. Features larger than ``lazy_bytes`` (default: :func:`methods.tiles.tiling`'s,
-        :data:`LAZY_BYTES`) stay on disk, read tile by tile."""
+        file is a UserError. Features larger than ``lazy_bytes`` stay on disk, read tile by tile."""
         path = Path(path)
-        lazy_bytes = tiling().lazy_bytes if lazy_bytes is None else lazy_bytes
         try:
             with zipfile.ZipFile(path) as zf:
                 names = set(zf.namelist())
@@ -168,7 +171,8 @@ class GroundMap:
             gmap = cls(features=features, gray=gray, placements=small["placements"],
                        frame_poses=small["frame_poses"], frame_size=tuple(header["frame_size"]),
                        mm_per_px=float(header["mm_per_px"]), method=header["method"], config=header["config"],
-                       extras={k: small[f"extra_{k}"] for k in header["extras"]}, meta=header["meta"])
+                       extras={k: small[f"extra_{k}"] for k in header["extras"]}, meta=header["meta"],
+                       tile_px=int(arrays["features"].chunks[0]))
         except KeyError as exc:
             raise UserError(f"{path}: map file lacks {exc}; it is damaged, rebuild it") from exc
         return gmap

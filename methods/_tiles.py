@@ -24,15 +24,16 @@ index format.
 from __future__ import annotations
 
 import contextlib
-import contextvars
 import os
 import tempfile
 import threading
 import weakref
 from collections import OrderedDict
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
+
+from ..errors import UserError
 
 #: Side (px) of a tile: 512 × 512 complex64 features are 2 MB, a read of ~1-2 ms; a 120×160 query
 #: window lies in 1-4 of them.
@@ -48,7 +49,11 @@ LAZY_BYTES = 128 * 2 ** 20
 
 @dataclass(frozen=True)
 class Tiling:
-    """How maps are tiled: the tile side, and above what feature size a map lives in tiles.
+    """How a map is tiled: the tile side, and above what feature size a map lives in tiles.
+
+    A map build's option (``groundmap map build --tile-px``): the tiling
+    changes how a map is stored and read, never its values (a mosaic composed
+    in tiles is the one composed whole, bit for bit).
 
     Attributes
     ----------
@@ -56,33 +61,19 @@ class Tiling:
         Side of a tile, in files written and in mosaics composed tile by tile.
     lazy_bytes : float
         Feature mosaics larger than this are composed into a tiled file while
-        built and read lazily when loaded; smaller ones are held whole.
+        built (0: every map, to see a large map's code paths on a small one);
+        smaller ones are held whole.
     """
 
     tile_px: int = TILE_PX
     lazy_bytes: float = LAZY_BYTES
 
-
-_TILING: contextvars.ContextVar[Tiling] = contextvars.ContextVar("tiling", default=Tiling())
-
-
-def tiling() -> Tiling:
-    """The tiling in force (:func:`map_tiling`), else the defaults."""
-    return _TILING.get()
-
-
-@contextlib.contextmanager
-def map_tiling(*, tile_px: int | None = None, lazy_bytes: float | None = None):
-    """Build, save and load maps with another tile side or size bound inside the block (e.g. a small
-    map in tiles of 64 px, ``lazy_bytes=0``, to see a large map's code paths on it)."""
-    changes = {k: v for k, v in (("tile_px", tile_px), ("lazy_bytes", lazy_bytes)) if v is not None}
-    if "tile_px" in changes and not (isinstance(tile_px, int) and tile_px >= 16):
-        raise ValueError(f"tile_px={tile_px!r}: need a whole number of at least 16")
-    token = _TILING.set(replace(_TILING.get(), **changes))
-    try:
-        yield
-    finally:
-        _TILING.reset(token)
+    def __post_init__(self):
+        if isinstance(self.tile_px, bool) or not isinstance(self.tile_px, int) or self.tile_px < 16:
+            raise UserError(f"tile_px {self.tile_px!r} (map build --tile-px): need a whole number of pixels "
+                            f"of at least 16 (default {TILE_PX})")
+        if not self.lazy_bytes >= 0:
+            raise UserError(f"lazy_bytes={self.lazy_bytes!r}: need a number of bytes >= 0")
 
 
 class TileCache:
@@ -246,18 +237,17 @@ class TiledArray:
         return f"TiledArray({self.name!r}, shape={self.shape}, dtype={self.dtype}, tile={self.tile})"
 
 
-def write_store(path, attributes: dict, tiled: dict, whole: dict, *, tile_px: int | None = None) -> None:
+def write_store(path, attributes: dict, tiled: dict, whole: dict, *, tile_px: int = TILE_PX) -> None:
     """Write a zarr v3 group into the zip file ``path``: ``tiled`` 2-D arrays in tiles, ``whole`` in one chunk.
 
     ``attributes`` (JSON) become the group's attributes. The zip is stored
     uncompressed, so that every chunk is read by one seek. A
     :class:`TiledArray` is copied tile by tile (a large map is never held
-    whole); ``tile_px`` defaults to :func:`tiling`'s.
+    whole); the tiled arrays are stored in chunks of ``tile_px`` a side.
     """
     import zarr
     from zarr.storage import ZipStore
 
-    tile_px = tile_px or tiling().tile_px
     store = ZipStore(path, mode="w")
     try:
         group = zarr.open_group(store, mode="w", attributes=attributes)
@@ -290,7 +280,7 @@ class TileCanvas:
 
     The build composes the mosaic one tile at a time (:mod:`methods.mosaic.compose_tiles`) and
     hands each tile to :meth:`write`; :meth:`finish` returns the arrays, whole (ndarray) when the
-    first array's size is at most :func:`tiling`'s ``lazy_bytes``, else :class:`TiledArray` on a
+    first array's size is at most ``tiling.lazy_bytes``, else :class:`TiledArray` on a
     zarr zip in the temporary folder, removed once no array of it is left.
 
     Parameters
@@ -299,12 +289,14 @@ class TileCanvas:
         ``(height, width)`` of every array.
     dtypes : dict of str to dtype
         The arrays' names and dtypes; the first decides where they live.
+    tiling : Tiling
+        The tile side, and the size above which the arrays go to a file.
     """
 
-    def __init__(self, shape: tuple[int, int], dtypes: dict):
-        self.shape, self.tile_px = tuple(int(n) for n in shape), tiling().tile_px
+    def __init__(self, shape: tuple[int, int], dtypes: dict, tiling: Tiling = Tiling()):
+        self.shape, self.tile_px = tuple(int(n) for n in shape), tiling.tile_px
         first = np.dtype(next(iter(dtypes.values())))
-        self.in_memory = self.shape[0] * self.shape[1] * first.itemsize <= tiling().lazy_bytes
+        self.in_memory = self.shape[0] * self.shape[1] * first.itemsize <= tiling.lazy_bytes
         if self.in_memory:
             self._arrays = {name: np.zeros(self.shape, dtype) for name, dtype in dtypes.items()}
             return

@@ -65,11 +65,11 @@ def register_and_accept(pairs: list, nulls: list, frames: PreparedFrames, option
     false-match rate (e.g. ``"global mosaic: survey too small"``).
     """
     kwargs = {"score": options.score, "min_overlap": options.min_overlap}
-    null_matches = register_streamed(nulls, frames, register, kwargs, desc="null pairs")
+    null_matches = register_streamed(nulls, frames, register, kwargs, desc="null pairs", scheduler=options.scheduler)
     try:
         threshold = calibrate([m.score for m in null_matches], options.false_match_rate)
     except UserError as exc:
         raise UserError(too_small.format(reason=exc)) from exc
-    matches = register_streamed(pairs, frames, register, kwargs, desc="pairs")
+    matches = register_streamed(pairs, frames, register, kwargs, desc="pairs", scheduler=options.scheduler)
     verdicts = [accept(p, m, threshold.threshold, options.max_deviation) for p, m in zip(pairs, matches)]
     return RegisteredPairs(pairs, matches, verdicts, threshold)

@@ -23,7 +23,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ..._parallel import thread_budget
-from .._tiles import TileCanvas
+from .._tiles import TileCanvas, Tiling
 from ._compose import WarpedFrame, add_frame, check_mode, finish_feather, frame_roi, frame_transform, warp_frame
 from ._memory import return_freed_memory
 
@@ -127,12 +127,12 @@ def _tile(members: list[int], kept: dict, left: Counter, origin: tuple[int, int]
 
 
 def compose_map(frames: list[int], prepare: Prepare, placements: np.ndarray, shape: tuple[int, int], *,
-                frame_size: tuple[int, int]) -> tuple:
+                frame_size: tuple[int, int], tiling: Tiling = Tiling()) -> tuple:
     """A map's feathered feature and gray mosaics, composed tile by tile (:func:`compose_tiles`).
 
     ``prepare(frame)`` gives ``([features, gray], weight)``. They go to a
-    :class:`methods.tiles.TileCanvas`: whole arrays for a small map, tiles in
-    a file for a large one (then both are :class:`methods.tiles.TiledArray`).
+    :class:`methods._tiles.TileCanvas` of ``tiling``: whole arrays for a small map, tiles in
+    a file for a large one (then both are :class:`methods._tiles.TiledArray`).
 
     Returns
     -------
@@ -143,7 +143,7 @@ def compose_map(frames: list[int], prepare: Prepare, placements: np.ndarray, sha
     """
     sample = prepare(frames[0])[0][0]
     dtype = np.complex64 if np.iscomplexobj(sample) else np.float32
-    canvas = TileCanvas(shape, {"features": dtype, "gray": np.uint8})
+    canvas = TileCanvas(shape, {"features": dtype, "gray": np.uint8}, tiling)
 
     def write(y0: int, x0: int, tiles: list) -> None:
         canvas.write("features", y0, x0, tiles[0])

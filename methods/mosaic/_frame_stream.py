@@ -63,7 +63,7 @@ class PreparedFrames:
 
 
 def register_streamed(pairs: list, frames: PreparedFrames, register: Callable, options: dict, *,
-                      desc: str, chunk: int = CHUNK_PAIRS) -> list:
+                      desc: str, chunk: int = CHUNK_PAIRS, scheduler: str | None = None) -> list:
     """``register`` of every pair (:func:`._pair_pool.map_pairs`), its frames prepared as needed and
     dropped after their last pair; the answers in the order of ``pairs``.
 
@@ -79,6 +79,8 @@ def register_streamed(pairs: list, frames: PreparedFrames, register: Callable, o
         Progress bar label.
     chunk : int
         Pairs per chunk.
+    scheduler : str, optional
+        Address of the Dask scheduler to register on (None: threads of this process).
     """
     order = sorted(range(len(pairs)), key=lambda k: (max(pairs[k].a, pairs[k].b), min(pairs[k].a, pairs[k].b), k))
     left = Counter(frame for p in pairs for frame in (p.a, p.b))
@@ -90,7 +92,7 @@ def register_streamed(pairs: list, frames: PreparedFrames, register: Callable, o
             frames.ensure(needed)
             found = map_pairs(register, [(p.a, p.b, p.nominal, p.search_px) for p in part],
                               {f: frames[f].features for f in needed}, {f: frames[f].mask for f in needed},
-                              options, desc=desc, bar=bar)
+                              options, desc=desc, bar=bar, scheduler=scheduler)
             for k, answer in zip(order[start:start + chunk], found):
                 answers[k] = answer
             for p in part:

@@ -1,10 +1,12 @@
-"""The options of every mosaic, in one place: searches, pair acceptance, the placement solve, the scale check."""
+"""The options of every mosaic, in one place: searches, pair acceptance, the placement solve, the scale check,
+and where its pairs are registered and how its canvas is tiled."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 from ...errors import UserError
+from .._tiles import Tiling
 from ._pair_registration import SCORES
 from ._pose_graph import LOSSES
 
@@ -56,6 +58,12 @@ class MosaicOptions:
         The mosaic warns when its placements and the recorded poses differ in
         scale by more than this (twice the odometry's allowed drift: a
         robot's distances are that good, a wrong ``mm_per_px`` is not).
+    tiling : Tiling
+        The canvas's tiles and the size above which it is composed into a
+        file (the same mosaic either way); the map keeps the tile side.
+    scheduler : str or None
+        Address of a Dask scheduler to register the pairs on (``tcp://HOST:PORT``),
+        or None for this process's threads (the same answers either way).
     """
 
     score: str = "schwartz"
@@ -75,6 +83,8 @@ class MosaicOptions:
     odometry_drift_pct: float = 2.0
     max_search_px: int = 96
     scale_tolerance_pct: float = 4.0
+    tiling: Tiling = Tiling()
+    scheduler: str | None = None
 
     def __post_init__(self):
         if self.score not in SCORES:

@@ -3,7 +3,8 @@
 A survey of thousands of frames has thousands of overlapping pairs (3,800 on
 the 10 m × 10 m floor), each registered on its own: work to spread over a
 cluster. ``groundmap map build --scheduler tcp://HOST:PORT`` (or a program,
-``with pair_scheduler(address):``) sends them to the Dask scheduler there:
+``MosaicOptions(scheduler=address)``, ``method.build_map(survey,
+scheduler=address)``) sends them to the Dask scheduler there:
 each call's frames go to the workers once (``Client.scatter``; the mosaic
 calls it per chunk of pairs, :mod:`._frame_stream`), each pair is one task
 on the two frames' futures, and the answers come back in pair order, the
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
-import contextvars
 import uuid
 from typing import Callable
 
@@ -24,33 +24,21 @@ from tqdm import tqdm
 
 from ..._parallel import scheduler_client, thread_budget
 
-_SCHEDULER: contextvars.ContextVar[str | None] = contextvars.ContextVar("pair_scheduler", default=None)
-
-
-@contextlib.contextmanager
-def pair_scheduler(address: str | None):
-    """Register pairs on the Dask scheduler at ``address`` inside the block (None: in this process)."""
-    token = _SCHEDULER.set(address or None)
-    try:
-        yield
-    finally:
-        _SCHEDULER.reset(token)
-
 
 def map_pairs(register: Callable, pairs: list[tuple], feats: dict, mask, options: dict, *, desc: str,
-              bar: tqdm | None = None) -> list:
+              bar: tqdm | None = None, scheduler: str | None = None) -> list:
     """``register(feats[a], feats[b], nominal, search_px, mask_a=, mask_b=, **options)`` for each
     ``(a, b, nominal, search_px)``; ``mask`` is every frame's mask, or a dict of each frame's.
 
     Returns the answers in the order of ``pairs``. ``bar`` (a progress bar the caller keeps over
-    several calls) counts the pairs; without it the call shows its own, labelled ``desc``.
+    several calls) counts the pairs; without it the call shows its own, labelled ``desc``. With a
+    ``scheduler`` address the pairs are registered on that Dask cluster, else in threads here.
     """
     with contextlib.ExitStack() as stack:
         if bar is None:
             bar = stack.enter_context(tqdm(total=len(pairs), desc=desc, unit="pair", leave=False, disable=None))
-        address = _SCHEDULER.get()
-        if address is not None:
-            return _on_cluster(address, register, pairs, feats, mask, options, bar)
+        if scheduler:
+            return _on_cluster(scheduler, register, pairs, feats, mask, options, bar)
 
         def one(pair):
             a, b, nominal, search = pair

@@ -63,7 +63,8 @@ def solve(layout: Layout, registered: RegisteredPairs) -> SolveResult:
 
 def compose_layers(layout: Layout, on_canvas: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """The feathered feature and gray mosaics of the used frames at their placements."""
-    return compose_map(layout.used, layout.layers, on_canvas[layout.used], shape, frame_size=layout.compose_size)
+    return compose_map(layout.used, layout.layers, on_canvas[layout.used], shape, frame_size=layout.compose_size,
+                       tiling=layout.options.tiling)
 
 
 def mosaic_pairs(layout: Layout, *, register: Callable = register_pair) -> MosaicResult:

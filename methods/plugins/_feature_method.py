@@ -26,6 +26,7 @@ from .._base import Method
 from .._config import whole_number
 from .._estimate import Estimate
 from .._map import GroundMap
+from .._tiles import Tiling
 from ..core._evidence import Evidence
 from ..core._features import to_gray
 from ..core._peaks import Peak
@@ -181,19 +182,23 @@ class MosaicMethod(Method):
     def features(self, gray: np.ndarray) -> np.ndarray:
         """The feature image of one float32 gray frame (map frames and queries alike)."""
 
-    def mosaic(self, survey: Session, plan: SurveyPlan) -> MosaicResult:
-        """Mosaic the survey with the configured strategy in this method's features."""
+    def mosaic(self, survey: Session, plan: SurveyPlan, *, tiling: Tiling = Tiling(),
+               scheduler: str | None = None) -> MosaicResult:
+        """Mosaic the survey with the configured strategy in this method's features (``tiling`` and
+        ``scheduler`` as for :meth:`build_map`)."""
         c = self.config
         options = MosaicOptions(score=self.pair_score, every_other=self.every_other, stop_search_px=c.stop_search_px,
-                                column_search_px=c.column_search_px, min_overlap=c.min_overlap)
+                                column_search_px=c.column_search_px, min_overlap=c.min_overlap, tiling=tiling,
+                                scheduler=scheduler)
         return MOSAICS[c.mosaic](survey, self.features, plan=plan, options=options)
 
     def map_extras(self, result: MosaicResult, frame_size: tuple[int, int]) -> dict:
         """Method-specific arrays saved with the map (none by default)."""
         return {}
 
-    def build_map(self, survey: Session) -> GroundMap:
-        """Mosaic the survey; the map records placements, poses, plan and the mosaic report."""
+    def build_map(self, survey: Session, *, tiling: Tiling = Tiling(), scheduler: str | None = None) -> GroundMap:
+        """Mosaic the survey (pairs on ``scheduler``'s cluster, if given, canvas in ``tiling``'s tiles);
+        the map records placements, poses, plan and the mosaic report."""
         if len(survey) == 0:
             raise UserError("survey has no frames; record or choose a survey with pictures")
         check_survey(survey)
@@ -201,7 +206,7 @@ class MosaicMethod(Method):
         plan = grid_plan(survey)
         if plan is None and self.config.mosaic != "global":
             raise UserError(f"{self.name}: {free_path_refusal()}")
-        result = self.mosaic(survey, plan)
+        result = self.mosaic(survey, plan, tiling=tiling, scheduler=scheduler)
         frame_size = next(tuple(int(v) for v in survey.frames[i].image.shape[:2]) for i in range(len(survey))
                           if not np.isnan(result.placements[i, 0]))
         extras = self.map_extras(result, frame_size)
@@ -210,7 +215,7 @@ class MosaicMethod(Method):
         return GroundMap(features=result.features, gray=result.gray, placements=result.placements,
                          frame_poses=survey.poses_array(), frame_size=frame_size,
                          mm_per_px=float(survey.mm_per_px), method=self.name, config=self.config_dict(),
-                         extras=extras, meta=meta)
+                         extras=extras, meta=meta, tile_px=tiling.tile_px)
 
     def query_gray(self, image: np.ndarray) -> np.ndarray | None:
         """The query's gray values, or None when it has no texture to match (constant)."""

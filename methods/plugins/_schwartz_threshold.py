@@ -19,6 +19,7 @@ from ...datasets._session import Session
 from ...errors import UserError
 from .._config import locate_identity
 from .._map import GroundMap
+from .._tiles import Tiling
 from ..core._features import to_gray
 from ..locate._calibration import Calibration, min_null_samples, null_crop_scores
 from ..locate._calibration import calibrate as calibrate_scores
@@ -33,9 +34,9 @@ def shape_label(shape) -> str:
 class ThresholdCalibration(MosaicMethod):
     """Build-time null frames and thresholds, for a Schwartz method's ``match`` (null samples)."""
 
-    def build_map(self, survey: Session) -> GroundMap:
+    def build_map(self, survey: Session, *, tiling: Tiling = Tiling(), scheduler: str | None = None) -> GroundMap:
         """The mosaic map; a robust method deciding by threshold also keeps null frames and the thresholds."""
-        gmap = super().build_map(survey)
+        gmap = super().build_map(survey, tiling=tiling, scheduler=scheduler)
         if self.config.robust and self.config.located_rule == "threshold":
             start = time.perf_counter()
             kept = [k for k in range(0, len(survey), self.config.null_frame_step)

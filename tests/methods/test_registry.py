@@ -18,7 +18,7 @@ class BuildsOnly:
     name = "builds_only"
     Config = methods.SchwartzConfig
 
-    def build_map(self, survey):
+    def build_map(self, survey, **build):
         return None
 
 

@@ -6,6 +6,7 @@ mosaic, the same pairs, the same registrations.
 """
 
 import math
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -15,7 +16,7 @@ from groundmap import methods
 from groundmap.datasets.synthetic._drive_sessions import drive_floor, drive_session
 from groundmap.datasets.synthetic._drives import serpentine_drive
 from groundmap.methods._map import GroundMap
-from groundmap.methods._tiles import TiledArray, map_tiling
+from groundmap.methods._tiles import TiledArray, Tiling
 from groundmap.methods.core._features import i20_ratio, to_gray
 from groundmap.methods.mosaic._compose import compose, feather_weights
 from groundmap.methods.mosaic._compose_tiles import compose_tiles
@@ -72,12 +73,11 @@ def test_a_map_composed_into_tiles_equals_the_one_composed_whole(tmp_path):
     survey, _ = grid_survey(seed=3)
     method = methods.get("i20_ratio_global")
     whole = method.build_map(survey)
-    with map_tiling(tile_px=64, lazy_bytes=0):
-        tiled = method.build_map(survey)
-        assert tiled.features.tile == (64, 64)
-        scratch = tiled.features.path
-        tiled.save(tmp_path / "tiled.gmap")
-        loaded = GroundMap.load(tmp_path / "tiled.gmap")
+    tiled = method.build_map(survey, tiling=Tiling(tile_px=64, lazy_bytes=0))
+    assert tiled.features.tile == (64, 64)
+    scratch = tiled.features.path
+    tiled.save(tmp_path / "tiled.gmap")
+    loaded = GroundMap.load(tmp_path / "tiled.gmap", lazy_bytes=0)
     _same_maps(whole, tiled)
     _same_maps(whole, loaded)
     assert whole.meta["mosaic"]["pairs"] == tiled.meta["mosaic"]["pairs"]
@@ -93,8 +93,7 @@ def test_a_free_path_map_composed_into_tiles_equals_the_one_composed_whole():
     session = drive_session(serpentine_drive(area, seed=3), floor, seed=3)
     options = MosaicOptions(false_match_rate=0.05, null_samples=40)
     whole = mosaic_global(session, i20_ratio, options=options)
-    with map_tiling(tile_px=96, lazy_bytes=0):
-        tiled = mosaic_global(session, i20_ratio, options=options)
+    tiled = mosaic_global(session, i20_ratio, options=replace(options, tiling=Tiling(tile_px=96, lazy_bytes=0)))
     assert isinstance(tiled.features, TiledArray) and len(session) > 10
     np.testing.assert_allclose(np.asarray(tiled.features), whole.features, rtol=0, atol=1e-6)
     assert np.array_equal(np.asarray(tiled.gray), whole.gray)

@@ -5,11 +5,12 @@ import pytest
 
 from groundmap import methods
 from groundmap.methods._map import GroundMap
-from groundmap.methods._tiles import map_tiling
+from groundmap.methods._tiles import Tiling
 from groundmap.methods.core._evidence import NULL_MIN_SIDE
 from support.surveys import grid_survey
 
 TILE = 64
+IN_TILES = Tiling(tile_px=TILE, lazy_bytes=0)   # a small map built (and read) as a large one is
 
 
 @pytest.fixture(scope="module")
@@ -31,10 +32,9 @@ def _crop_and_truth(survey, gmap, k, shape=(60, 80)):
 @pytest.mark.parametrize("name", methods.names())
 def test_every_preset_builds_a_map_in_tiles_and_finds_a_crop_on_it(name, survey, tmp_path):
     method = methods.get(name)
-    with map_tiling(tile_px=TILE, lazy_bytes=0):
-        gmap = method.build_map(survey)
-        gmap.save(tmp_path / "map.gmap")
-        loaded = GroundMap.load(tmp_path / "map.gmap")
+    gmap = method.build_map(survey, tiling=IN_TILES)
+    gmap.save(tmp_path / "map.gmap")
+    loaded = GroundMap.load(tmp_path / "map.gmap", lazy_bytes=0)
     assert loaded.is_tiled() and loaded.features.tile == (TILE, TILE)
     k = 7                                            # a middle frame: its crop is inside the map
     crop, truth = _crop_and_truth(survey, loaded, k)
@@ -44,9 +44,8 @@ def test_every_preset_builds_a_map_in_tiles_and_finds_a_crop_on_it(name, survey,
 
 def test_a_tracking_locate_on_a_tiled_map_reads_only_the_tiles_under_its_window(survey, tmp_path):
     method = methods.get(methods.DEFAULT_METHOD)
-    with map_tiling(tile_px=TILE, lazy_bytes=0):
-        method.build_map(survey).save(tmp_path / "map.gmap")
-        gmap = GroundMap.load(tmp_path / "map.gmap")
+    method.build_map(survey, tiling=IN_TILES).save(tmp_path / "map.gmap")
+    gmap = GroundMap.load(tmp_path / "map.gmap", lazy_bytes=0)
     rows, cols = gmap.features.tile_grid()
     assert rows * cols >= 30                          # enough tiles that reading all would show
     for k in (4, 7, 11):
@@ -74,12 +73,33 @@ def test_groundmap_locate_answers_on_a_map_read_in_tiles(survey, tmp_path, capsy
     from support.bench import groundmap
 
     method = methods.get(methods.DEFAULT_METHOD)
-    with map_tiling(tile_px=TILE, lazy_bytes=0):
-        method.build_map(survey).save(tmp_path / "map.gmap")
-        gmap = GroundMap.load(tmp_path / "map.gmap")
-        crop, truth = _crop_and_truth(survey, gmap, 8)
-        cv2.imwrite(str(tmp_path / "crop.png"), crop)
-        capsys.readouterr()
-        assert groundmap(["locate", "--map", str(tmp_path / "map.gmap"), str(tmp_path / "crop.png"), "--json"]) == 0
+    method.build_map(survey, tiling=IN_TILES).save(tmp_path / "map.gmap")
+    gmap = GroundMap.load(tmp_path / "map.gmap", lazy_bytes=0)
+    crop, truth = _crop_and_truth(survey, gmap, 8)
+    cv2.imwrite(str(tmp_path / "crop.png"), crop)
+    capsys.readouterr()
+    assert groundmap(["locate", "--map", str(tmp_path / "map.gmap"), str(tmp_path / "crop.png"), "--json"]) == 0
     answer = json.loads(capsys.readouterr().out)["results"][0]
     assert np.hypot(answer["x_px"] - truth[0], answer["y_px"] - truth[1]) < 2.0
+
+
+def test_map_build_tile_px_sets_the_files_tiles_and_nothing_else(survey, tmp_path, capsys):
+    from groundmap.datasets import write_session
+    from groundmap.methods._tiles import TILE_PX
+    from support.bench import groundmap
+
+    write_session(survey, tmp_path / "survey.mcap")
+    build = ["map", "build", "--method", "i20_ratio", "--survey", str(tmp_path / "survey.mcap"), "--quiet"]
+    assert groundmap([*build, "--out", str(tmp_path / "default.gmap")]) == 0
+    assert groundmap([*build, "--tile-px", str(TILE), "--out", str(tmp_path / "small.gmap")]) == 0
+    default = GroundMap.load(tmp_path / "default.gmap", lazy_bytes=0)
+    small = GroundMap.load(tmp_path / "small.gmap", lazy_bytes=0)
+    assert default.features.tile == (TILE_PX, TILE_PX) and small.features.tile == (TILE, TILE)
+    assert np.array_equal(np.asarray(small.features), np.asarray(default.features))
+    assert np.array_equal(np.asarray(small.gray), np.asarray(default.gray))
+    assert np.array_equal(small.placements, default.placements, equal_nan=True)
+    capsys.readouterr()
+    assert groundmap([*build, "--tile-px", "8", "--out", str(tmp_path / "tiny.gmap")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--tile-px" in err and "at least 16" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "tiny.gmap").exists()

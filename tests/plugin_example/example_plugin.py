@@ -43,7 +43,7 @@ class MeanMosaicNCC(Method):
     description = "mean-of-frames mosaic at the recorded poses, zero-mean normalized correlation"
     Config = MeanConfig
 
-    def build_map(self, survey) -> GroundMap:
+    def build_map(self, survey, **build) -> GroundMap:   # one array in memory: no tiles, no cluster work
         h, w = survey.frames[0].image.shape[:2]
         poses = survey.poses_array()
         scale = survey.mm_per_px / 1000.0                     # metres per pixel
