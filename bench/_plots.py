@@ -26,9 +26,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from .._pictures import save_figure  # noqa: E402
 from . import _thesis as thesis  # noqa: E402
 from ._crops import FULL  # noqa: E402
-from ._figure_file import save_figure  # noqa: E402
 from ._matrix import QUERIES  # noqa: E402
 
 MAX_MAP_PX = 800

@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ._figure_file import save_figure  # noqa: E402
+from .._pictures import save_figure  # noqa: E402
 from ._matrix import OFFMAP_SET  # noqa: E402
 
 

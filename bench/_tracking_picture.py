@@ -7,12 +7,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..datasets._atomic import atomic_path
+from .._pictures import GREEN, MAGENTA, RED, WHITE, legend_strip, save_png
 
-_TRUTH = (255, 255, 255)
-_RIGHT = (60, 200, 60)
-_MISSED = (40, 40, 230)
-_WRONG = (255, 0, 255)
+_TRUTH, _RIGHT, _MISSED, _WRONG = WHITE, GREEN, RED, MAGENTA
 
 
 def _to_map(gmap, x_m: float, y_m: float) -> tuple[float, float]:
@@ -40,17 +37,10 @@ def write_tracking_picture(path: Path, gmap, summary, truth: list, right: np.nda
         if step.confident:
             cv2.circle(image, _px((step.estimate.x_px, step.estimate.y_px), scale), 1, _RIGHT if ok else _WRONG,
                        -1, cv2.LINE_AA)
-    legend = np.full((4 * 22 + 12, image.shape[1], 3), 32, np.uint8)
-    for i, (text, colour) in enumerate(((title, _TRUTH), ("true path; red where no right pose was vouched for",
-                                                           _MISSED), ("confident poses within tolerance", _RIGHT),
-                                        ("confident poses off by more", _WRONG))):
-        cv2.putText(legend, text, (10, 24 + 22 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
-    ok, encoded = cv2.imencode(".png", np.vstack([image, legend]))
-    if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
-        raise RuntimeError("OpenCV could not encode the tracking picture")
-    with atomic_path(path) as tmp:   # a Ctrl-C or a full disk leaves the old picture or none
-        tmp.write_bytes(encoded.tobytes())
-    return path
+    lines = [(title, _TRUTH), ("true path; red where no right pose was vouched for", _MISSED),
+             ("confident poses within tolerance", _RIGHT), ("confident poses off by more", _WRONG)]
+    legend = legend_strip(image.shape[1], lines, line_px=22, font_scale=0.5, left_px=10)
+    return save_png(np.vstack([image, legend]), path, "tracking picture")
 
 
 def _px(point, scale: float) -> tuple[int, int]:

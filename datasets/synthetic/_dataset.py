@@ -12,11 +12,9 @@ import dataclasses
 import pathlib
 from collections.abc import Callable
 
-import cv2
-
+from ..._pictures import save_png
 from ...errors import UserError
 from .. import write_session
-from .._atomic import atomic_path
 from .._plan import SurveyPlan
 from ._camera import Camera
 from ._floors import FLOOR_KINDS, Floor, render_floor
@@ -182,10 +180,5 @@ def record_dataset(out_dir, *, floor: str = "parquet", seed: int = 0, query_rota
                                    jpeg_quality=jpeg_quality)
                for name, session in sessions.items()}
     picture = floor_picture(truth, plan, camera, queries=normal, offmap=sessions.get("offmap"))
-    ok, encoded = cv2.imencode(".png", picture)
-    if not ok:
-        raise RuntimeError("OpenCV could not encode the floor picture as PNG")
-    written["floor"] = out / "floor.png"
-    with atomic_path(written["floor"]) as tmp:
-        tmp.write_bytes(encoded.tobytes())
+    written["floor"] = save_png(picture, out / "floor.png", "floor picture")
     return written

@@ -5,17 +5,14 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..._pictures import GREEN, LIGHT_GREY, ORANGE, RED, WHITE, legend_strip
 from .._session import Pose, Session
 from ._camera import Camera
 from ._drives import Drive
 from ._floors import Floor
 from ._geometry import view_corners
 
-_PATH = (255, 255, 255)
-_FRAME = (230, 230, 230)
-_ON_LANE = (60, 200, 60)
-_BETWEEN = (0, 160, 255)
-_OFFMAP = (40, 40, 230)
+_PATH, _FRAME, _ON_LANE, _BETWEEN, _OFFMAP = WHITE, LIGHT_GREY, GREEN, ORANGE, RED
 
 
 def drive_picture(floor: Floor, drive: Drive, camera: Camera, *, queries: Session | None = None,
@@ -43,15 +40,8 @@ def drive_picture(floor: Floor, drive: Drive, camera: Camera, *, queries: Sessio
             dot = colour or (_BETWEEN if i < len(where) and where[i] == "between-lanes" else _ON_LANE)
             centre = to_px(np.array([frame.pose.x_m, frame.pose.y_m]))
             cv2.circle(image, (int(centre[0]), int(centre[1])), 4, dot, -1, cv2.LINE_AA)
-    return np.vstack([image, _legend(image.shape[1], floor, drive)])
-
-
-def _legend(width: int, floor: Floor, drive: Drive) -> np.ndarray:
     lines = [(f"{floor.kind} floor, seed {floor.seed}: {drive.meta['path']} drive, {len(drive.frames)} frames, "
               f"odometry drift up to {drive.meta['odometry_drift_mm']:.0f} mm", _PATH),
              ("the camera's views", _FRAME), ("queries on a lane (or anywhere)", _ON_LANE),
              ("queries between lanes", _BETWEEN), ("off-map queries", _OFFMAP)]
-    strip = np.full((24 * len(lines) + 12, width, 3), 32, np.uint8)
-    for i, (text, colour) in enumerate(lines):
-        cv2.putText(strip, text, (12, 26 + 24 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 1, cv2.LINE_AA)
-    return strip
+    return np.vstack([image, legend_strip(image.shape[1], lines)])

@@ -14,9 +14,9 @@ import pathlib
 import sys
 from collections.abc import Callable, Iterator
 
-import cv2
 import numpy as np
 
+from ..._pictures import save_png
 from ...errors import UserError
 from .. import write_session
 from .._atomic import atomic_path
@@ -256,12 +256,7 @@ def record_drive_dataset(out_dir, drive: Drive, floor: Floor, *, camera: Camera 
                                           seed=seed, stream=_TRACK_DAY, lighting=lighting,
                                           image_format=image_format, jpeg_quality=jpeg_quality, progress=progress)
     picture = drive_picture(floor, drive, camera, queries=sessions.get("queries"), offmap=sessions.get("offmap"))
-    ok, encoded = cv2.imencode(".png", picture)
-    if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
-        raise RuntimeError("OpenCV could not encode the floor picture as PNG")
-    written["floor"] = out / "floor.png"
-    with atomic_path(written["floor"]) as tmp:
-        tmp.write_bytes(encoded.tobytes())
+    written["floor"] = save_png(picture, out / "floor.png", "floor picture")
     return written
 
 

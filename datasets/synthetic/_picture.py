@@ -5,18 +5,14 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..._pictures import GREEN, LIGHT_GREY, ORANGE, RED, WHITE, legend_strip
 from .._plan import SurveyPlan
 from .._session import Session
 from ._camera import Camera
 from ._floors import Floor
 from ._geometry import survey_footprint
 
-# BGR colours of the marks
-_FOOTPRINT = (255, 255, 255)
-_GRID = (230, 230, 230)
-_WITHIN = (60, 200, 60)
-_BETWEEN = (0, 160, 255)
-_OFFMAP = (40, 40, 230)
+_FOOTPRINT, _GRID, _WITHIN, _BETWEEN, _OFFMAP = WHITE, LIGHT_GREY, GREEN, ORANGE, RED
 
 
 def floor_picture(floor: Floor, plan: SurveyPlan, camera: Camera, *, queries: Session | None = None,
@@ -50,16 +46,8 @@ def floor_picture(floor: Floor, plan: SurveyPlan, camera: Camera, *, queries: Se
     if offmap is not None:
         for frame in offmap.frames:
             cv2.circle(image, to_px(frame.pose.x_m, frame.pose.y_m), 4, _OFFMAP, -1, cv2.LINE_AA)
-    return np.vstack([image, _legend(image.shape[1], floor)])
-
-
-def _legend(width: int, floor: Floor) -> np.ndarray:
-    """A dark strip naming the floor and the colours of the marks."""
     lines = [(f"{floor.kind} floor, seed {floor.seed}, {floor.width_mm / 1000:.2f} x "
               f"{floor.height_mm / 1000:.2f} m", _FOOTPRINT),
              ("survey footprint and stop cells", _GRID), ("queries within columns", _WITHIN),
              ("queries between columns", _BETWEEN), ("off-map queries", _OFFMAP)]
-    strip = np.full((24 * len(lines) + 12, width, 3), 32, np.uint8)
-    for i, (text, colour) in enumerate(lines):
-        cv2.putText(strip, text, (12, 26 + 24 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 1, cv2.LINE_AA)
-    return strip
+    return np.vstack([image, legend_strip(image.shape[1], lines)])

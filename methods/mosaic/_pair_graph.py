@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...datasets._atomic import atomic_path
+from ..._pictures import save_figure
 from ...errors import UserError
 
 
@@ -57,6 +57,4 @@ def save_pair_graph(report: dict, path) -> None:
     ax.invert_yaxis()
     ax.set_xlabel("map x (px)")
     ax.set_ylabel("map y (px)")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110, bbox_inches="tight")

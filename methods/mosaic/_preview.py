@@ -13,8 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ...datasets._atomic import atomic_path
-from ...errors import UserError
+from ..._pictures import save_png
 from .._map import GroundMap
 from ._compose import frame_transform, to_uint8
 
@@ -81,10 +80,4 @@ def save_preview(gmap: GroundMap, path_png: str | Path, *, max_side: int = 2400)
     pathlib.Path
         The written file.
     """
-    path = Path(path_png)
-    ok, data = cv2.imencode(".png", preview_image(gmap, max_side=max_side))
-    if not ok:
-        raise UserError(f"{path}: could not encode the preview picture")
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data.tobytes())
-    return path
+    return save_png(preview_image(gmap, max_side=max_side), path_png, "preview picture")

@@ -19,9 +19,9 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import cv2
 import numpy as np
 
+from ..._pictures import png_bytes
 from ...datasets import _ros_messages as ros_messages
 from ...datasets._frames import (
     BASE_FRAME,
@@ -129,10 +129,7 @@ def map_grid(gmap: GroundMap) -> tuple[float, Pose, np.ndarray]:
 
 def map_png(gmap: GroundMap) -> np.ndarray:
     """The map's gray mosaic as PNG bytes."""
-    ok, encoded = cv2.imencode(".png", np.ascontiguousarray(gmap.gray))
-    if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
-        raise RuntimeError("OpenCV could not encode the map mosaic as PNG")
-    return encoded
+    return png_bytes(np.ascontiguousarray(gmap.gray), "map mosaic")
 
 
 class TrackWriter(Ros2Writer):
