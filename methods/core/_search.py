@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 
 from ...errors import UserError
@@ -37,7 +36,7 @@ from ._peaks import Peak
 from ._pyramid import MIN_COARSE_SIDE, auto_levels, phase_robustness, reduce, shift_robustness
 from ._refine import block_peak, climb_seeds, climb_template, refine_boxes
 from ._scores import check_template
-from ._seeds import SEEDS_PER_CANDIDATE, level_seeds, ranks_its_crops, verified_seeds
+from ._seeds import level_seeds, ranks_its_crops, verified_seeds
 from ._stopwatch import deciding
 
 __all__ = ["MapSearcher"]

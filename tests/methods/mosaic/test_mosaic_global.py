@@ -6,8 +6,6 @@ import cv2
 import numpy as np
 import pytest
 
-from groundmap.datasets._plan import SurveyPlan
-from groundmap.datasets._session import Frame, Session
 from groundmap.errors import UserError
 from groundmap.methods.core._features import i20_ratio, to_gray
 from groundmap.methods.mosaic._options import MosaicOptions
@@ -15,7 +13,7 @@ from groundmap.methods.mosaic._pair_graph import save_pair_graph
 from groundmap.methods.mosaic._pair_registration import register_pair
 from groundmap.methods.mosaic._pipeline import mosaic_global
 from groundmap.methods.mosaic._pose_graph import solve_placements
-from support.surveys import GRID_H, GRID_PLAN, GRID_W, MM_PER_PX, grid_survey
+from support.surveys import GRID_H, GRID_PLAN, GRID_W, grid_survey
 
 H, W = GRID_H, GRID_W
 PLAN = GRID_PLAN

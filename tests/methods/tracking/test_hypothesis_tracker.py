@@ -8,15 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from groundmap import methods
 from groundmap.datasets._session import Frame, Pose, Session
-from groundmap.methods.tracking._bank import CONFIRM_RATIO, MIN_SUPPORT, HypothesisTracker, crop_shape
+from groundmap.methods.tracking._bank import CONFIRM_RATIO, MIN_SUPPORT, HypothesisTracker
 from groundmap.methods.tracking._budget import WARN_AFTER_S, SearchBudget
 from groundmap.methods.tracking._hypotheses import MATCH_SIGMA_PX, Hypothesis
 from groundmap.methods.tracking._motion import Motion, OdometryMotion, VisualMotion, relative_motion
 from groundmap.methods.tracking._run import run_track
 from groundmap.methods.tracking._tracker import LOST, TRACK
-from support.mcap import STEP, T0, PlantedFloor
+from support.mcap import STEP, PlantedFloor
 from support.tracking import drifting_odometry, loop, robust_method
 
 #: Half-size (texture px) of the block copied elsewhere on the floor with copies.
