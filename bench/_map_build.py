@@ -74,9 +74,33 @@ def build_map_file(method, survey, out, *, force: bool = False, mm_per_px: float
                                camera_extrinsics=camera_extrinsics, max_pose_gap_ms=max_pose_gap_ms)
     check_survey(session, str(survey))
     start = time.perf_counter()
-    gmap = method.build_map(session, tiling=tiling, scheduler=scheduler)
+    gmap = method.build_map(session, **_build_options(method, tiling=tiling, scheduler=scheduler))
     seconds = time.perf_counter() - start
     with output_set():   # the map and its preview, both from this run or neither
         gmap.save(out)
         preview = save_preview(gmap, preview_path(out))
     return BuiltMap(gmap, len(session), seconds, out, preview)
+
+
+def _build_options(method, *, tiling: Tiling, scheduler: str | None) -> dict:
+    """The build options the user set, for ``method.build_map``.
+
+    The method contract is ``build_map(survey)``: a plugin written to it still builds
+    when neither ``--tile-px`` nor ``--scheduler`` is given; one that cannot take an
+    option the user set is refused with one line rather than a traceback.
+    """
+    import inspect
+
+    from ..errors import UserError
+
+    options = {name: value for name, value, default in (("tiling", tiling, Tiling()), ("scheduler", scheduler, None))
+               if value != default}
+    parameters = inspect.signature(method.build_map).parameters.values()
+    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters)
+    refused = [name for name in options if not takes_any and name not in {p.name for p in parameters}]
+    if refused:
+        flags = {"tiling": "--tile-px", "scheduler": "--scheduler"}
+        raise UserError(f"method {method.name!r} builds its map without {' or '.join(flags[n] for n in refused)}; "
+                        "leave the option out for this method")
+    return options
+

@@ -103,3 +103,32 @@ def test_map_build_tile_px_sets_the_files_tiles_and_nothing_else(survey, tmp_pat
     err = capsys.readouterr().err.strip()
     assert "--tile-px" in err and "at least 16" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "tiny.gmap").exists()
+
+
+
+def test_a_method_written_to_build_map_survey_builds_and_refuses_only_a_tile_size_it_cannot_take(
+        survey, tmp_path, capsys, monkeypatch):
+    """The method contract is ``build_map(survey)``: ``map build`` passes build options only when given."""
+    from groundmap.datasets import write_session
+    from groundmap.methods import _registry as registry
+    from support.bench import groundmap
+
+    base = type(methods.get("i20_ratio"))
+
+    class SurveyOnly(base):
+        name = "survey_only"
+
+        def build_map(self, survey):
+            return super().build_map(survey)
+
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    methods.register(SurveyOnly)
+    write_session(survey, tmp_path / "survey.mcap")
+    build = ["map", "build", "--method", "survey_only", "--survey", str(tmp_path / "survey.mcap"), "--quiet"]
+    assert groundmap([*build, "--out", str(tmp_path / "plain.gmap")]) == 0
+    assert GroundMap.load(tmp_path / "plain.gmap").method == "survey_only"
+    capsys.readouterr()
+    assert groundmap([*build, "--tile-px", str(TILE), "--out", str(tmp_path / "tiled.gmap")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "survey_only" in err and "--tile-px" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "tiled.gmap").exists()
