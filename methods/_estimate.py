@@ -16,6 +16,12 @@ _DEFAULT_REASON = {"located": "the method claims this place", "ambiguous": "more
                    "not_found": "the method claims no place", "window_edge": "best place at the window's edge"}
 
 
+def margin_confidence(best: float, second: float) -> float:
+    """``1 − second/best`` in [0, 1]: how far the best place stands out from the next distinct one
+    (0 when another matches as well, 1 when nothing else matches at all)."""
+    return float(min(max(1.0 - second / best, 0.0), 1.0))
+
+
 @dataclass(frozen=True)
 class Candidate:
     """One of the best distinct places of a search (``Estimate.candidates``).
@@ -68,7 +74,8 @@ class Estimate:
         In [0, 1]; how much the best peak stands out from the next distinct one.
     located : bool
         True exactly when ``verdict == "located"``. Given alone (older callers)
-        it sets the verdict to ``located`` or ``not_found``.
+        it sets the verdict to ``located`` or ``not_found``; with neither
+        given the verdict is ``not_found`` (only a rule says located).
     candidates : tuple of Candidate
         Best distinct places, best first (the answer's place first): for an
         ``ambiguous`` verdict the places that stand out; otherwise up to the
@@ -94,7 +101,7 @@ class Estimate:
     chance: float | None = None
 
     def __post_init__(self):
-        verdict = self.verdict or ("not_found" if self.located is False else "located")
+        verdict = self.verdict or ("located" if self.located else "not_found")
         if verdict not in VERDICTS:
             raise ValueError(f"Estimate.verdict is {verdict!r}; use one of {', '.join(VERDICTS)}")
         if self.located is not None and bool(self.located) != (verdict == "located"):

@@ -112,7 +112,9 @@ def test_unwritable_folder_is_a_user_error(tmp_path):
 
 def test_estimate_verdict_and_located_agree():
     from groundmap.methods._estimate import VERDICTS
-    assert Estimate(1.0, 2.0).verdict == "located" and Estimate(1.0, 2.0, located=False).verdict == "not_found"
+    # only a rule (a verdict) or an explicit claim says located: an answer built without either is not
+    assert Estimate(1.0, 2.0).verdict == "not_found" and Estimate(1.0, 2.0, located=True).verdict == "located"
+    assert Estimate(1.0, 2.0, located=False).verdict == "not_found"
     edge = Estimate(3.0, 4.0, 0.1, 0.7, verdict="window_edge", reason="at the edge", chance=0.5)
     assert not edge.located and (edge.x_px, edge.y_px, edge.score) == (3.0, 4.0, 0.7)
     assert edge.to_dict()["verdict"] == "window_edge" and edge.to_dict()["reason"] == "at the edge"

@@ -5,6 +5,9 @@ from ..._lazy import attach
 __getattr__, __dir__, __all__ = attach(__name__, {
     "MapSearcher": "._search",
     "Searcher": "._protocol",
+    "SurfaceSearcher": "._protocol",
+    "InlierSearcher": "._protocol",
+    "window_edge": "._window",
     "Evidence": "._evidence",
     "to_gray": "._features",
     "normalize_gray": "._features",

@@ -15,6 +15,7 @@ import numpy as np
 
 from ._levels import Level, Query
 from ._peaks import Peak, distinct_peaks, distinct_rivals
+from ._window import window_edge
 
 #: Rivals of the best handed to the rule (the copies an ``ambiguous`` answer can list come from them).
 RIVALS = 16
@@ -60,6 +61,25 @@ class Evidence:
     null: np.ndarray = field(default_factory=lambda: np.zeros(0))
     at_edge: bool = False
     null_share: float = 1.0
+
+
+@dataclass(frozen=True)
+class InlierEvidence:
+    """What a keypoint fit offers the located rule (:class:`methods.locate.rules.InlierRule`).
+
+    Attributes
+    ----------
+    inliers : int
+        RANSAC inliers of the fitted similarity.
+    scale : float
+        Its scale (1 at the map's).
+    inside : bool
+        Whether the fitted place lies inside the search window.
+    """
+
+    inliers: int
+    scale: float
+    inside: bool
 
 
 def null_view(template: np.ndarray) -> np.ndarray:
@@ -132,16 +152,9 @@ def surface_evidence(query: Query, peak: Peak, null: tuple[np.ndarray, float], *
         tail = null_places[:NULL_REFINED] + np.array([row0, col0])
         null_scores = full_null_peaks(full, Query(null_view(query.template)), tail, factor, rows, cols)
     centres = np.column_stack([factor * places[:, 1] + (fw - 1) / 2.0, factor * places[:, 0] + (fh - 1) / 2.0])
-    return Evidence(best, centre, scores, centres, null_scores, on_edge(peak, rows, cols, valid), null[1])
-
-
-def on_edge(peak: Peak, rows, cols, valid: tuple[int, int]) -> bool:
-    """Whether the best placement lies on an edge of the searched ``rows × cols`` (half-open) that the
-    map's border (``valid`` placement rows and columns) does not set: scores rise towards the true
-    place, so when it lies outside the window the best placement inside is the one nearest to it."""
     (y0, y1), (x0, x1) = rows, cols
-    return bool((peak.ix <= x0 and x0 > 0) or (peak.iy <= y0 and y0 > 0)
-                or (peak.ix >= x1 - 1 and x1 < valid[1]) or (peak.iy >= y1 - 1 and y1 < valid[0]))
+    edge = window_edge((peak.ix, peak.iy), (x0, y0, x1 - 1, y1 - 1), limits=(valid[1] - 1, valid[0] - 1))
+    return Evidence(best, centre, scores, centres, null_scores, edge, null[1])
 
 
 def null_surface(query: Query, level: Level, levels: int) -> tuple[np.ndarray, float]:

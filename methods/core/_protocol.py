@@ -1,11 +1,15 @@
-"""The searcher protocol: what every search path asks of a map's searcher.
+"""The searcher protocols: what a locate pipeline asks of a map's searcher.
 
-:class:`methods.core.search.MapSearcher` (a map in memory, coarse-to-fine)
-and :class:`methods.core.tiled_search.TiledSearcher` (a map read in tiles,
-windows only) both implement it, so the robust locate
-(:class:`methods.locate.robust.Locator`), the any-heading stage and the place
-index's window searches run on either; the located rule decides on the
-:class:`methods.core.evidence.Evidence` of :meth:`Searcher.locate_with_evidence`.
+Every searcher answers :meth:`Searcher.locate` (the best placement of a
+query's features); :class:`methods.plugins.phase_corr.PhaseSearcher` does no
+more. :class:`methods.core.search.MapSearcher` (a map in memory,
+coarse-to-fine) and :class:`methods.core.tiled_search.TiledSearcher` (a map
+read in tiles, windows only) are also :class:`SurfaceSearcher`: they gather
+the :class:`methods.core.evidence.Evidence` a rule that needs the search's
+surface decides on, and climb and score single placements for the robust
+locate (:class:`methods.locate.robust.Locator`), the any-heading stage and
+the place index's window searches. A keypoint fit (ORB's) is an
+:class:`InlierSearcher`.
 """
 
 from __future__ import annotations
@@ -20,17 +24,21 @@ from ._peaks import Peak
 
 @runtime_checkable
 class Searcher(Protocol):
-    """Schwartz-score search of one map feature image (see :class:`methods.core.search.MapSearcher`)."""
-
-    image: object
+    """Search of one map for the best placement of a query's features."""
 
     @property
     def shape(self) -> tuple[int, int]:
         """``(H, W)`` of the map."""
 
-    def locate(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
-               exclusion_px: float | None = None, exclude=None) -> Peak:
+    def locate(self, template, *, window=None, coarse: bool = True, candidates: int = 4) -> Peak:
         """Best placement of ``template`` (in a window of placements, or the whole map)."""
+
+
+@runtime_checkable
+class SurfaceSearcher(Searcher, Protocol):
+    """Schwartz-score search of one map feature image (see :class:`methods.core.search.MapSearcher`)."""
+
+    image: object
 
     def locate_with_evidence(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
                              rivals: int = 16) -> tuple[Peak, Evidence]:
@@ -41,3 +49,12 @@ class Searcher(Protocol):
 
     def scores(self, template, *, window=None) -> np.ndarray:
         """Scores of every placement (in a window)."""
+
+
+@runtime_checkable
+class InlierSearcher(Protocol):
+    """A keypoint fit in a window (ORB's): the place, and the inliers a rule decides on."""
+
+    def fit(self, template, window):
+        """The :class:`methods.locate.pipeline.Match` of the query's keypoints ``template`` in ``window``,
+        its evidence a :class:`methods.core.evidence.InlierEvidence`."""

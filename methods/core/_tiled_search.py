@@ -17,7 +17,7 @@ A whole-map search has no window; the method proposes windows first (a
 place index, :mod:`methods.plugins.place_index`), so this searcher refuses
 ``window=None``. Otherwise it answers as :class:`MapSearcher` does, the
 located rule's evidence (:meth:`locate_with_evidence`) included: both are a
-:class:`methods.core.protocol.Searcher`.
+:class:`methods.core.protocol.SurfaceSearcher`.
 """
 
 from __future__ import annotations

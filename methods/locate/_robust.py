@@ -7,7 +7,8 @@ only while nothing passes the located rule, turned global searches
 (:meth:`Locator.fallbacks`), and global searches at given headings
 (:meth:`Locator.turned_searches`, the any-heading stage's). The yaw tools are
 :mod:`methods.locate.yaw`; every search's verdict comes from one located
-rule (:mod:`methods.locate.rules`).
+rule (:mod:`methods.locate.rules`). :class:`RobustRefine` is the whole of
+it as a locate pipeline's refinement (:mod:`methods.locate.pipeline`).
 """
 
 from __future__ import annotations
@@ -20,10 +21,13 @@ from typing import Callable, Sequence
 import cv2
 import numpy as np
 
+from .._estimate import margin_confidence
 from ..core._climb import climb
+from ..core._evidence import Evidence
 from ..core._peaks import Peak
 from ..core._stopwatch import deciding
-from ._rules import Decision, NullRule, ThresholdRule
+from ._pipeline import Match
+from ._rules import SURFACE, Decision, Rule
 from ._yaw import SAMPLE_STRIDE, rotation_search, tensor_yaw, turn_features, upright_view, warp_view
 
 #: Turns (radians) above which a turned search's template is the query's upright view
@@ -145,11 +149,13 @@ class Locator:
         Half-width of the window searched around a first place.
     fallback_yaws : sequence of float
         Yaws (radians) of the extra global searches.
-    rule : NullRule or ThresholdRule, optional
+    rule : Rule, optional
         The located rule (:mod:`methods.locate.rules`): a search whose
-        verdict is located (or ambiguous) ends the stages. Each global search
-        is one test of a :class:`NullRule`: the caller divides its rate among
-        them. None: nothing passes and every stage runs (a null sample).
+        verdict is located (or ambiguous) ends the stages. A rule that needs
+        the search's surface (``needs == SURFACE``, the null rule) decides on
+        each global search, one test each (the caller shares its rate among
+        them); any other decides on a match's score. None: nothing passes and
+        every stage runs (a null sample).
     away_from : (float, float), optional
         True map position of the query's centre: every placement
         overlapping it is ignored (a null sample of a false location).
@@ -162,13 +168,13 @@ class Locator:
                  yaws: Sequence[float] = tuple(np.radians((-2.0, 0.0, 2.0))),
                  scales: Sequence[float] = (0.98, 1.0, 1.02), radius_px: int = 6,
                  fallback_yaws: Sequence[float] = tuple(np.radians((-3.0, 3.0))),
-                 rule: NullRule | ThresholdRule | None = None,
+                 rule: Rule | None = None,
                  away_from: tuple[float, float] | None = None, analytic_yaw: bool = False):
         self.searcher, self.features, self.gray = searcher, features, gray
         self.window, self.coarse, self.candidates = window, coarse, candidates
         self.yaws, self.scales, self.radius_px, self.fallback_yaws = yaws, scales, radius_px, fallback_yaws
         self.rule, self.away_from, self.analytic_yaw = rule, away_from, analytic_yaw
-        self.by_null = isinstance(rule, NullRule)
+        self.by_surface = rule is not None and rule.needs == SURFACE
         self.spread = max(abs(float(v)) for v in yaws) + max(abs(float(s) - 1.0) for s in scales)
         self.step = 0.5 * (float(yaws[1]) - float(yaws[0])) if len(yaws) > 1 else 0.0
         self.max_turn = max(abs(float(v)) for v in yaws) + 3.0 * self.step
@@ -189,8 +195,8 @@ class Locator:
 
     def settled(self, match: TurnedMatch) -> int:
         """2 when ``match`` passes the rule (located), 1 when its search was ambiguous, else 0."""
-        if isinstance(self.rule, ThresholdRule):
-            return 2 if match.score > self.rule.threshold else 0
+        if self.rule is not None and not self.by_surface:
+            return _SETTLED.get(self.rule.decide(Evidence(match.score, (match.x_px, match.y_px))).verdict, 0)
         return 0 if match.decision is None else _SETTLED.get(match.decision.verdict, 0)
 
     def passes(self, match: TurnedMatch) -> bool:
@@ -219,13 +225,13 @@ class Locator:
                                         float(first.score), float(first.second), decision))
         if self.away_from is None:   # the place only (a null sample needs only the score)
             self.offered[-1] = self.polished(template, first, turn, self.offered[-1], window)
-        if not self.passed() and not self.by_null:
+        if not self.passed() and not self.by_surface:
             self.refine_by_phase(first, first_w, first_h, yaw, decision)
 
     def best_place(self, template: np.ndarray, window) -> tuple[Peak, Decision | None]:
         """Best top-left place of ``template`` in ``window`` (or away from ``away_from``: a null sample),
         and the null rule's decision on that search (None without one)."""
-        if self.by_null:
+        if self.by_surface:
             peak, evidence = self.searcher.locate_with_evidence(template, window=window, coarse=self.coarse,
                                                                 candidates=self.candidates)
             with deciding():
@@ -339,3 +345,45 @@ class Locator:
                                float(max(peak.score, 0.0)), float(first.second), decision)
 
         return match_at
+
+
+@dataclass(frozen=True)
+class RobustRefine:
+    """The robust stages as a locate pipeline's refinement (:class:`methods.locate.pipeline.Refine`).
+
+    :class:`Locator` with these grids on the pipeline's searcher and rule,
+    then, while nothing passes, a search at the heading ``heading`` proposes
+    (the any-heading stage, :mod:`methods.locate.any_heading`):
+    ``heading(gray, window, away_from)`` gives a yaw, or None.
+    """
+
+    features: Callable[[np.ndarray], np.ndarray]
+    yaws: tuple
+    scales: tuple
+    radius_px: int
+    fallback_yaws: tuple
+    analytic_yaw: bool = False
+    heading: Callable | None = None
+
+    def match(self, pipeline, query, window, rule: Rule) -> Match:
+        """The best match of the stages, with the verdict of the search that found it."""
+        found = self.turned(pipeline.searcher, query.gray, window, rule, coarse=pipeline.coarse,
+                            candidates=pipeline.candidates)
+        if found is None:
+            return Match.nothing(reason="no placement of the query scores above 0")
+        return Match(found.x_px, found.y_px, found.yaw, found.score, margin_confidence(found.score, found.second),
+                     Evidence(found.score, (found.x_px, found.y_px)), found.decision)
+
+    def turned(self, searcher, gray: np.ndarray, window, rule: Rule | None, *, coarse: bool, candidates: int,
+               away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
+        """The stages' answer (:meth:`Locator.answer`); ``rule`` None and ``away_from`` for a null sample."""
+        locator = Locator(searcher, self.features, gray, window=window, coarse=coarse, candidates=candidates,
+                          yaws=self.yaws, scales=self.scales, radius_px=self.radius_px,
+                          fallback_yaws=self.fallback_yaws, rule=rule, away_from=away_from,
+                          analytic_yaw=self.analytic_yaw)
+        locator.locate()
+        if self.heading is not None and not locator.passed():
+            yaw = self.heading(gray, window, away_from)
+            if yaw is not None:
+                locator.turned_searches([yaw])
+        return locator.answer()

@@ -46,12 +46,13 @@ docs/beyond-the-thesis.md (section 8) says what this assumes and where it breaks
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
 from .._estimate import Candidate
-from ..core._evidence import Evidence
+from ..core._evidence import Evidence, InlierEvidence
 
 #: Null peaks whose spacings give the chance scale (the upper tail of the null surface) ...
 NULL_PEAKS = 16
@@ -66,6 +67,15 @@ MAX_CANDIDATES = 5
 #: floor's cloned patch (normalized correlation 0.8 against 0.98) does, an exact copy (both near the
 #: same score, differing by noise and blending) does not.
 COPY_RATIO = 4.0
+
+
+#: What a rule decides on (``Rule.needs``): the best score and place of a search (:class:`Evidence`
+#: without rivals or null) ...
+PEAK = "peak"
+#: ... the search's whole surface (rivals and the turned-query null, ``locate_with_evidence``) ...
+SURFACE = "surface"
+#: ... or a keypoint fit's inliers (:class:`methods.core.evidence.InlierEvidence`).
+INLIERS = "inliers"
 
 
 @dataclass(frozen=True)
@@ -97,6 +107,25 @@ class Decision:
         """``best`` and the copies that stand out with it (an ambiguous answer's places)."""
         others = [Candidate(x, y, best.yaw, s, True, p) for x, y, s, p in self.copies]
         return (Candidate(best.x_px, best.y_px, best.yaw, best.score, True, self.chance), *others)
+
+
+@runtime_checkable
+class Rule(Protocol):
+    """What a located rule offers a locate pipeline (:mod:`methods.locate.pipeline`).
+
+    ``needs`` says which evidence the rule decides on (:data:`PEAK`,
+    :data:`SURFACE` or :data:`INLIERS`): the pipeline gathers that and asks
+    nothing else of the rule's type. A rule tested on several searches of one
+    locate keeps its rate over them through :meth:`shared`.
+    """
+
+    needs: ClassVar[str]
+
+    def decide(self, evidence) -> Decision:
+        """The verdict on one search's ``evidence``."""
+
+    def shared(self, searches: int) -> "Rule":
+        """This rule for one of ``searches`` searches of a locate (the same rule when it keeps no rate)."""
 
 
 def chance_z(scores) -> np.ndarray:
@@ -159,10 +188,23 @@ class NullRule:
     Parameters
     ----------
     rate : float
-        Accepted probability that chance is located (one test).
+        Accepted probability that chance is located, over all ``searches``.
+    searches : int
+        Searches of one locate the rate is shared among: each is tested at
+        ``rate / searches`` (:attr:`per_search`).
     """
 
     rate: float
+    searches: int = 1
+    needs: ClassVar[str] = SURFACE
+
+    @property
+    def per_search(self) -> float:
+        """The rate one search is tested at."""
+        return self.rate / self.searches
+
+    def shared(self, searches: int) -> "NullRule":
+        return replace(self, searches=self.searches * searches)
 
     def decide(self, evidence: Evidence) -> Decision:
         """The verdict on ``evidence`` (see the module's docstring)."""
@@ -176,12 +218,12 @@ class NullRule:
             return Decision("not_found", f"too few null peaks ({len(evidence.null)}) and rivals "
                                          f"({len(evidence.rivals)}) to read chance from", 1.0)
         best = chance(evidence.best)
-        if best >= self.rate:
+        if best >= self.per_search:
             return Decision("not_found", f"best peak does not stand out from chance (chance {best:.2g})", best)
         copies = []
         for score, (x, y) in zip(evidence.rivals, evidence.rival_places):
             rival = chance(float(score))
-            if rival >= self.rate:
+            if rival >= self.per_search:
                 break   # rivals are best first: the rest stand out less
             copies.append((float(x), float(y), float(score), rival))
         if not copies:
@@ -217,7 +259,7 @@ class NullRule:
         if decision.verdict not in ("located", "ambiguous") or not apart or chance is None or earlier.best <= 0.0:
             return decision
         rival = chance(earlier.best)
-        if rival >= self.rate or unexplained_ratio(evidence.best, earlier.best) >= COPY_RATIO:
+        if rival >= self.per_search or unexplained_ratio(evidence.best, earlier.best) >= COPY_RATIO:
             return decision
         copy = (*map(float, earlier.place), float(earlier.best), rival)
         return _ambiguous(evidence.place, decision.chance, sorted([*decision.copies, copy], key=lambda c: -c[2]))
@@ -236,6 +278,10 @@ class ThresholdRule:
     (:mod:`methods.locate.calibration`; no preset uses it any more)."""
 
     threshold: float
+    needs: ClassVar[str] = PEAK
+
+    def shared(self, searches: int) -> "ThresholdRule":
+        return self   # calibrated on the whole locate's null samples
 
     def decide(self, evidence: Evidence) -> Decision:
         if evidence.at_edge:
@@ -249,6 +295,11 @@ class ThresholdRule:
 @dataclass(frozen=True)
 class BestPeakRule:
     """The thesis's answer: the best peak is the place, except on a tracking window's edge."""
+
+    needs: ClassVar[str] = PEAK
+
+    def shared(self, searches: int) -> "BestPeakRule":
+        return self
 
     def decide(self, evidence: Evidence) -> Decision:
         if evidence.at_edge:
@@ -265,13 +316,18 @@ class InlierRule:
 
     min_inliers: int
     max_scale_change: float
+    needs: ClassVar[str] = INLIERS
 
-    def decide(self, inliers: int, scale: float, inside: bool) -> Decision:
+    def shared(self, searches: int) -> "InlierRule":
+        return self
+
+    def decide(self, evidence: InlierEvidence) -> Decision:
+        inliers, scale = evidence.inliers, evidence.scale
         if inliers < self.min_inliers:
             return Decision("not_found", f"{inliers} inlier matches, fewer than {self.min_inliers}", 1.0)
         if abs(scale - 1.0) > self.max_scale_change:
             return Decision("not_found", f"the fitted scale {scale:.3f} is more than {self.max_scale_change:.0%} "
                                          "off the map's", 1.0)
-        if not inside:
+        if not evidence.inside:
             return Decision("window_edge", "the fitted place lies outside the search window", 1.0)
         return Decision("located", f"{inliers} inlier matches agree on the place", 0.0)

@@ -24,13 +24,9 @@ from ...datasets._session import Session, check_survey
 from ...errors import UserError
 from .._base import Method
 from .._config import whole_number
-from .._estimate import Estimate
 from .._map import GroundMap
 from .._tiles import Tiling
-from ..core._evidence import Evidence
 from ..core._features import to_gray
-from ..core._peaks import Peak
-from ..locate._rules import BestPeakRule
 from ..mosaic._compose import MosaicResult
 from ..mosaic._options import MosaicOptions
 from ..mosaic._pipeline import mosaic_global
@@ -126,39 +122,6 @@ def search_window(map_shape: tuple[int, int], query_shape: tuple[int, int],
     if x0 > x1 or y0 > y1:
         return None
     return x0, y0, x1, y1
-
-
-def on_window_edge(peak: Peak, window: tuple[int, int, int, int], map_shape: tuple[int, int],
-                   query_shape: tuple[int, int]) -> bool:
-    """Whether the best placement lies on an edge of the search window that the map's border does not set.
-
-    Scores rise towards the true place; when it lies outside the window the
-    best placement inside is the one nearest to it, on the edge, and is no match.
-    """
-    x0, y0, x1, y1 = window
-    x_max, y_max = map_shape[1] - query_shape[1], map_shape[0] - query_shape[0]
-    return ((peak.ix <= x0 and x0 > 0) or (peak.ix >= x1 and x1 < x_max)
-            or (peak.iy <= y0 and y0 > 0) or (peak.iy >= y1 and y1 < y_max))
-
-
-def estimate_from_peak(peak: Peak, query_shape: tuple[int, int], *, window=None,
-                       map_shape: tuple[int, int] | None = None) -> Estimate:
-    """The Estimate of a top-left placement: the centre, yaw 0, score and peak margin.
-
-    ``confidence = 1 − second/best`` (clipped to [0, 1]): 0 when another
-    place matches as well, 1 when nothing else matches at all. With a
-    tracking ``window`` (and the ``map_shape``) a peak on the window's edge
-    gets the verdict ``window_edge`` (:func:`on_window_edge`).
-    """
-    h, w = query_shape
-    x, y, score = peak.x + (w - 1) / 2.0, peak.y + (h - 1) / 2.0, float(peak.score)
-    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(score)) or score <= 0.0:
-        return Estimate.not_located(score)
-    confidence = float(np.clip(1.0 - peak.second / score, 0.0, 1.0))
-    edge = window is not None and on_window_edge(peak, window, map_shape, query_shape)
-    decision = BestPeakRule().decide(Evidence(score, (x, y), at_edge=edge))
-    return Estimate(x, y, 0.0, score, confidence, verdict=decision.verdict, reason=decision.reason,
-                    chance=decision.chance)
 
 
 class MosaicMethod(Method):

@@ -41,8 +41,10 @@ from .._config import locate_field, whole_number
 from .._estimate import Estimate
 from .._map import GroundMap
 from .._registry import register
+from ..core._evidence import InlierEvidence
 from ..core._features import normalize_gray
 from ..core._votes import vote_centres, vote_peaks
+from ..locate._pipeline import LocatePipeline, Match, Query
 from ..locate._rules import InlierRule
 from ..mosaic._compose import MosaicResult, frame_transform
 from ._feature_method import MosaicConfig, MosaicMethod, tracking_prior
@@ -290,26 +292,26 @@ class Orb(MosaicMethod):
         return self._locate_one(gmap, image, near, radius_px).answer_as_candidates(candidates)
 
     def _locate_one(self, gmap: GroundMap, image: np.ndarray, near, radius_px) -> Estimate:
+        """The pipeline of a keypoint fit and the inlier rule, in the prior's window or the vote's."""
+        c = self.config
         self.check_map(gmap)
         prior = tracking_prior(near, radius_px)
         index = self.index(gmap)
         gray = self.query_gray(image)
         if gray is None or gray.shape[0] > gmap.shape[0] or gray.shape[1] > gmap.shape[1]:
             return Estimate.not_located()
-        query_image = np.clip(np.rint(gray), 0, 255).astype(np.uint8)
-        query, _ = self._detect(query_image, np.full(query_image.shape, 255, np.uint8), self.config.query_keypoints)
-        if len(query) < self.config.min_inliers:
-            return Estimate.not_located(reason=f"{len(query)} query keypoints, fewer than {self.config.min_inliers}")
-        windows = [prior] if prior is not None else self._vote(index, query, gray.shape)
-        best = Estimate.not_located()
-        for window in windows:
-            est = self._fit_in_window(index, query, gray.shape, window)
-            if est.located:
-                return est
-            best = max(best, est, key=lambda e: e.score)
-        return best
+        query = Query(gray, prior, gmap.shape, self._query_keypoints)
+        if len(query.template) < c.min_inliers:
+            return Estimate.not_located(reason=f"{len(query.template)} query keypoints, fewer than {c.min_inliers}")
+        propose = VoteProposal(self, index) if prior is None else PriorProposal(prior)
+        return LocatePipeline(OrbFit(index, c, gray.shape), InlierRule(c.min_inliers, c.max_scale_change),
+                              propose=propose).locate(query)
 
-    def _vote(self, index: OrbIndex, query: Keypoints, shape) -> list[tuple[float, float, float]]:
+    def _query_keypoints(self, gray: np.ndarray) -> Keypoints:
+        image = np.clip(np.rint(gray), 0, 255).astype(np.uint8)
+        return self._detect(image, np.full(image.shape, 255, np.uint8), self.config.query_keypoints)[0]
+
+    def vote(self, index: OrbIndex, query: Keypoints, shape) -> list[tuple[float, float, float]]:
         """Windows ``(x_px, y_px, radius_px)`` around the best vote peaks for the query centre, best first."""
         c = self.config
         q, m = index.nearest(query, c.ratio)
@@ -320,11 +322,53 @@ class Orb(MosaicMethod):
         bin_px = max(MIN_VOTE_BIN_PX, math.hypot(h, w) / 2.0 * math.sin(math.radians(c.angle_error_deg)))
         return vote_peaks(centres, bin_px, peaks=c.vote_peaks, min_votes=c.min_votes)
 
-    def _fit_in_window(self, index: OrbIndex, query: Keypoints, shape, window) -> Estimate:
-        """Match the query within the map area it covers when centred within ``window``; fit a similarity."""
-        c = self.config
+
+class VoteProposal:
+    """Where to fit without a prior: the vote's windows (:meth:`Orb.vote`), best first."""
+
+    nothing = ""
+
+    def __init__(self, method: Orb, index: OrbIndex):
+        self.method, self.index = method, index
+
+    def windows(self, query) -> list[tuple[float, float, float]]:
+        return self.method.vote(self.index, query.template, query.gray.shape)
+
+
+class PriorProposal:
+    """Where to fit with a tracking prior: its window alone."""
+
+    nothing = ""
+
+    def __init__(self, prior: tuple[float, float, float]):
+        self.prior = prior
+
+    def windows(self, query) -> list[tuple[float, float, float]]:
+        return [self.prior]
+
+
+class OrbFit:
+    """A similarity fitted to the query's keypoints in a window (:class:`methods.core.protocol.InlierSearcher`).
+
+    Parameters
+    ----------
+    index : OrbIndex
+        The map's keypoints.
+    config : OrbConfig
+        Ratio test, RANSAC and seed.
+    shape : (int, int)
+        ``(H, W)`` of the query.
+    """
+
+    def __init__(self, index: OrbIndex, config: OrbConfig, shape: tuple[int, int]):
+        self.index, self.config, self.shape = index, config, shape
+
+    def fit(self, template: Keypoints, window) -> Match:
+        """Match the query within the map area it covers when centred within ``window = (x, y, radius)``;
+        fit a similarity; its inliers, scale and whether the centre falls in the window are the evidence."""
+        c, index, query = self.config, self.index, template
         cx, cy, radius = window
-        h, w = shape
+        h, w = self.shape
         reach = radius + math.hypot(w, h) / 2.0
         area = (cx - reach, cy - reach, cx + reach, cy + reach)
         matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
@@ -339,7 +383,7 @@ class Orb(MosaicMethod):
                 src.append(rows[q])
                 dst.append(candidates[m])
         if len(src) < c.min_inliers:
-            return Estimate.not_located(reason=f"{len(src)} keypoint matches, fewer than {c.min_inliers}")
+            return Match.nothing(reason=f"{len(src)} keypoint matches, fewer than {c.min_inliers}")
         cv2.setRNGSeed(c.seed)
         transform, inliers = cv2.estimateAffinePartial2D(query.xy[src], index.keypoints.xy[dst], method=cv2.RANSAC,
                                                          ransacReprojThreshold=c.ransac_px,
@@ -347,11 +391,9 @@ class Orb(MosaicMethod):
         count = int(inliers.sum()) if inliers is not None else 0
         score = count / len(src)
         if transform is None:
-            return Estimate.not_located(score, reason="no similarity fits the keypoint matches")
+            return Match.nothing(score, reason="no similarity fits the keypoint matches")
         scale = math.hypot(transform[0, 0], transform[1, 0])
         x, y = transform @ np.array([(w - 1) / 2.0, (h - 1) / 2.0, 1.0])
-        decision = InlierRule(c.min_inliers, c.max_scale_change).decide(
-            count, scale, max(abs(x - cx), abs(y - cy)) <= radius)
+        evidence = InlierEvidence(count, scale, max(abs(x - cx), abs(y - cy)) <= radius)
         yaw = math.atan2(transform[1, 0], transform[0, 0])
-        return Estimate(float(x), float(y), yaw, score, count / (count + c.min_inliers), verdict=decision.verdict,
-                        reason=decision.reason, chance=decision.chance)
+        return Match(float(x), float(y), yaw, score, count / (count + c.min_inliers), evidence)

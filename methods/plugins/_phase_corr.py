@@ -34,7 +34,9 @@ from ..core._peaks import Peak, candidate_places, find_peak
 from ..core._pyramid import MIN_COARSE_SIDE, reduce
 from ..core._scores import fft_shape, fft_workers, hann_window, phase_correlation_surface, spectrum, whiten
 from ..core._search import EXHAUSTIVE_PLACEMENTS
-from ._feature_method import MosaicMethod, estimate_from_peak
+from ..locate._pipeline import LocatePipeline, Query
+from ..locate._rules import BestPeakRule
+from ._feature_method import MosaicMethod
 from ._schwartz import SchwartzConfig
 
 #: Radius (px, Chebyshev) that separates distinct peaks, as in ``find_peak``.
@@ -114,19 +116,27 @@ class PhaseSearcher:
         surface = phase_correlation_surface(self.image[y0:y1 + h, x0:x1 + w], template)
         return find_peak(surface, exclusion_px=EXCLUSION_PX).shifted(x0, y0)
 
-    def locate(self, template: np.ndarray, window, *, candidates: int) -> Peak:
-        """Best top-left placement of ``template`` among ``window = (x0, y0, x1, y1)`` (inclusive).
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(H, W)`` of the map."""
+        return self.image.shape
 
-        Coarse-to-fine unless the window has at most
+    def locate(self, template: np.ndarray, *, window=None, coarse: bool = True, candidates: int = 4) -> Peak:
+        """Best top-left placement of ``template`` among ``window = (x0, y0, x1, y1)`` (inclusive;
+        default every placement in the map), as :class:`methods.core.protocol.Searcher` asks.
+
+        Coarse-to-fine (``coarse`` and ``levels`` > 0) unless the window has at most
         :data:`methods.core.search.EXHAUSTIVE_PLACEMENTS` placements or the
         reduced template would be smaller than
         :data:`methods.core.search.MIN_COARSE_SIDE`; then the window is
         correlated at full resolution at once. Coarse-to-fine, ``second`` is
         the best other refined candidate more than :data:`EXCLUSION_PX` away.
         """
+        if window is None:
+            window = (0, 0, self.image.shape[1] - template.shape[1], self.image.shape[0] - template.shape[0])
         x0, y0, x1, y1 = window
         factor = 2 ** self.levels
-        if (self._coarse is None or min(template.shape) < MIN_COARSE_SIDE * factor
+        if (not coarse or self._coarse is None or min(template.shape) < MIN_COARSE_SIDE * factor
                 or (x1 - x0 + 1) * (y1 - y0 + 1) <= EXHAUSTIVE_PLACEMENTS):
             return self.window_peak(template, window)
         # Coarse placements whose full-resolution equivalent lies in the window.
@@ -168,10 +178,10 @@ class PhaseCorr(MosaicMethod):
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None,
                candidates: int = 1) -> Estimate:
-        query = self.query_and_window(gmap, image, near, radius_px)
-        if query is None:
+        """The best phase-correlation peak, the thesis's best-peak rule (a tracking window's edge excepted)."""
+        found = self.query_and_window(gmap, image, near, radius_px)
+        if found is None:
             return Estimate.not_located()
-        gray, window = query
-        peak = self.searcher(gmap).locate(self.features(gray), window, candidates=self.config.candidates)
-        return estimate_from_peak(peak, gray.shape, window=window if near is not None else None,
-                                  map_shape=gmap.shape).answer_as_candidates(candidates)
+        query = Query(found[0], found[1], gmap.shape, self.features, tracked=near is not None)
+        pipeline = LocatePipeline(self.searcher(gmap), BestPeakRule(), candidates=self.config.candidates)
+        return pipeline.locate(query).answer_as_candidates(candidates)

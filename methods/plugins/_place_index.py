@@ -231,3 +231,23 @@ class PlaceIndex:
         found = vote_peaks(centres, bin_px, peaks=peaks or c.vote_peaks, min_votes=c.min_votes)
         return [(x - (w - 1) / 2.0 - r, y - (h - 1) / 2.0 - r, x - (w - 1) / 2.0 + r, y - (h - 1) / 2.0 + r)
                 for x, y, r in found]
+
+
+class IndexProposal:
+    """The place index as a locate pipeline's proposal (:class:`methods.locate.pipeline.Propose`): the
+    windows of top-left placements around its vote peaks, inside the map, most votes first."""
+
+    nothing = "the map's place index proposes no place for the query"
+
+    def __init__(self, index: PlaceIndex):
+        self.index = index
+
+    def windows(self, query) -> list[tuple[int, int, int, int]]:
+        (big_h, big_w), (h, w) = query.map_shape, query.gray.shape
+        windows = []
+        for x0, y0, x1, y1 in self.index.windows(query.gray):
+            window = (max(0, math.floor(x0)), max(0, math.floor(y0)),
+                      min(big_w - w, math.ceil(x1)), min(big_h - h, math.ceil(y1)))
+            if window[0] <= window[2] and window[1] <= window[3]:
+                windows.append(window)
+        return windows

@@ -21,7 +21,10 @@ the null rule (:mod:`methods.locate.rules`) at ``false_location_rate``:
 whether the best peak stands out from the same search with the query
 turned by 180°, and whether other places stand out with it (``ambiguous``).
 Configs: :mod:`methods.plugins.schwartz_config`; the calibrated threshold
-rule: :mod:`methods.plugins.schwartz_threshold`.
+rule: :mod:`methods.plugins.schwartz_threshold`. A locate is a composition
+(:meth:`SchwartzMethod.pipeline`, :mod:`methods.locate.pipeline`): the map's
+searcher, the config's rule, the robust stages as its refinement, and on a
+large map the place index's windows as its proposal.
 """
 
 from __future__ import annotations
@@ -40,9 +43,10 @@ from ..core._features import i20_angle, i20_ratio, log_enhance, normalize_gray
 from ..core._search import MapSearcher
 from ..core._tiled_search import TiledSearcher
 from ..locate._any_heading import locate_any_heading
-from ..locate._robust import Locator, TurnedMatch, overlapping_placements
-from ..locate._rules import NullRule, ThresholdRule
-from ._feature_method import estimate_from_peak, search_window, tracking_prior
+from ..locate._pipeline import LocatePipeline, Query, peak_match
+from ..locate._robust import RobustRefine, TurnedMatch, overlapping_placements
+from ..locate._rules import PEAK, BestPeakRule, NullRule, Rule, ThresholdRule
+from ._feature_method import search_window, tracking_prior
 from ._schwartz_config import GrayConfig, LogConfig, OrientationConfig, RatioConfig, SchwartzConfig
 from ._schwartz_threshold import ThresholdCalibration
 
@@ -95,120 +99,93 @@ class SchwartzMethod(ThresholdCalibration):
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None,
                candidates: int = 1) -> Estimate:
-        query = self.query_and_window(gmap, image, near, radius_px)
-        if query is None:
+        found = self.query_and_window(gmap, image, near, radius_px)
+        if found is None:
             return Estimate.not_located(reason="the search window holds no placement of the query")
-        gray, window = query
-        tracking = tracking_prior(near, radius_px) is not None
-        if not tracking and self.uses_index(gmap):
-            return self._locate_by_index(gmap, gray).answer_as_candidates(candidates)
-        estimate = self._locate_in(gmap, gray, window, tracked=tracking)
+        tracked = tracking_prior(near, radius_px) is not None
+        query = Query(found[0], found[1], gmap.shape, self.features, tracked=tracked)
+        indexed = not tracked and self.uses_index(gmap)
+        estimate = self.pipeline(gmap, query.gray.shape, indexed=indexed).locate(query)
+        if indexed:
+            return estimate.answer_as_candidates(candidates)
         if candidates <= len(estimate.candidates) or candidates <= 1 or estimate.score <= 0.0:
             return estimate
-        return replace(estimate, candidates=self._candidates(gmap, gray, window, estimate, candidates))
+        return replace(estimate, candidates=self._candidates(gmap, query, estimate, candidates))
 
-    def _locate_in(self, gmap: GroundMap, gray: np.ndarray, window, *, tracked: bool = False,
-                   share: int = 1) -> Estimate:
-        """The method's search in ``window`` (a tracking window when ``tracked``), decided by the
-        method's located rule at ``1/share`` of its rate per search."""
-        if self.config.robust:
-            rule = self.rule(gmap, gray.shape, share=share)
-            return estimate_from_match(self.match(gmap, gray, window=window, rule=rule), rule)
-        peak = self.searcher(gmap).locate(self.features(gray), window=window,
-                                          coarse=self.config.coarse_levels > 0,
-                                          candidates=self.config.candidates)
-        return estimate_from_peak(peak, gray.shape, window=window if tracked else None, map_shape=gmap.shape)
+    def pipeline(self, gmap: GroundMap, shape: tuple[int, int], *, indexed: bool = False) -> LocatePipeline:
+        """This config's locate: the map's searcher and the located rule; ``robust``: refined by the
+        robust stages; ``indexed``: in the windows the map's place index proposes."""
+        from ._place_index import IndexProposal
 
-    def rule(self, gmap: GroundMap, shape: tuple[int, int], *, share: int = 1) -> NullRule | ThresholdRule:
-        """The robust located rule (``located_rule``): the null rule tests each search of a locate
-        (unturned, each fallback turn, the any-heading one) at its share of ``false_location_rate``."""
-        if self.config.located_rule == "threshold":
+        c = self.config
+        return LocatePipeline(self.searcher(gmap), self.rule(gmap, shape), self.refiner(gmap) if c.robust else None,
+                              IndexProposal(self.place_index(gmap)) if indexed else None,
+                              coarse=c.coarse_levels > 0, candidates=c.candidates)
+
+    def rule(self, gmap: GroundMap, shape: tuple[int, int]) -> Rule:
+        """The located rule: the thesis's best peak, or (``robust``) ``located_rule``: the null rule tests
+        each search of a locate (unturned, each fallback turn, the any-heading one) at its share of
+        ``false_location_rate``."""
+        c = self.config
+        if not c.robust:
+            return BestPeakRule()
+        if c.located_rule == "threshold":
             return ThresholdRule(self.located_threshold(gmap, shape))
-        searches = 1 + len(self.config.fallback_degrees) + int(self.config.any_heading)
-        return NullRule(self.config.false_location_rate / (searches * share))
+        return NullRule(c.false_location_rate, searches=1 + len(c.fallback_degrees) + int(c.any_heading))
 
-    def _candidates(self, gmap: GroundMap, gray: np.ndarray, window, answer: Estimate, count: int
-                    ) -> tuple[Candidate, ...]:
+    def refiner(self, gmap: GroundMap) -> RobustRefine:
+        """The robust stages with this config's grids (and, ``any_heading``, the any-heading proposal)."""
+        c = self.config
+        if c.yaw_search == "phase" and not self.phase_is_orientation:
+            raise UserError(f"{self.name}: yaw_search='phase' needs orientation-tensor features "
+                            "(i20_ratio); use yaw_search='grid'")
+        return RobustRefine(self.features, tuple(math.radians(v) for v in c.turn_degrees), c.scales,
+                            c.refine_radius_px, tuple(math.radians(v) for v in c.fallback_degrees),
+                            analytic_yaw=c.yaw_search == "phase",
+                            heading=self._heading(gmap) if c.any_heading and not gmap.is_tiled() else None)
+
+    def _heading(self, gmap: GroundMap):
+        """``heading(gray, window, away_from)``: the yaw keypoints propose for a whole-map search, else None."""
+        def heading(gray, window, away_from):
+            if window is not None and tuple(window) != search_window(gmap.shape, gray.shape, None, None):
+                return None
+            turned = locate_any_heading(self.features, gmap.features, gmap, gray,
+                                        phase_yaw=self.phase_is_orientation, away_from=away_from)
+            return None if turned is None else turned.yaw
+        return heading
+
+    def match(self, gmap: GroundMap, gray: np.ndarray, *, away_from: tuple[float, float] | None = None
+              ) -> TurnedMatch | None:
+        """The robust stages on the whole map without a rule, ignoring the placements around
+        ``away_from``: a null sample of the calibrated threshold."""
+        return self.refiner(gmap).turned(self.searcher(gmap), gray, None, None, coarse=self.config.coarse_levels > 0,
+                                         candidates=self.config.candidates, away_from=away_from)
+
+    def _candidates(self, gmap: GroundMap, query: Query, answer: Estimate, count: int) -> tuple[Candidate, ...]:
         """The answer's candidates (an ambiguous answer's copies first), then the best places away
         from them: each further one found by a search (unturned) that bans every placement
         overlapping those found so far, as a null sample bans its true place.
 
         A runner-up is marked as standing out only when the located rule
-        said so (an ambiguous answer's copies), or, with the threshold rule,
-        when its score passes the threshold (it is at most what the whole
-        robust procedure would give there).
+        said so (an ambiguous answer's copies), or, for a rule that decides on
+        a peak alone (the threshold, the best peak), when it decides so on the
+        runner-up's score (with the threshold, at most what the whole robust
+        procedure would give there).
         """
-        by_threshold = self.config.robust and self.config.located_rule == "threshold"
-        threshold = self.located_threshold(gmap, gray.shape) if by_threshold else math.inf
+        rule, shape = self.rule(gmap, query.gray.shape), query.gray.shape
         found = list(answer.answer_as_candidates(2).candidates)
-        template = self.features(gray)
         searcher = self.searcher(gmap)
         while len(found) < count:
-            peak = searcher.locate(template, window=window, coarse=self.config.coarse_levels > 0,
+            peak = searcher.locate(query.template, window=query.window, coarse=self.config.coarse_levels > 0,
                                    candidates=self.config.candidates,
-                                   exclude=[overlapping_placements((c.x_px, c.y_px), gray.shape) for c in found])
-            other = estimate_from_peak(peak, gray.shape)
+                                   exclude=[overlapping_placements((c.x_px, c.y_px), shape) for c in found])
+            other = LocatePipeline.decide(peak_match(peak, shape), BestPeakRule())
             if other.score <= 0.0:
                 break
-            stands_out = other.score > threshold if self.config.robust else other.located
+            stands_out = (rule.needs == PEAK and other.located
+                          and rule.decide(Evidence(other.score, (other.x_px, other.y_px))).located)
             found.append(Candidate(other.x_px, other.y_px, 0.0, other.score, stands_out))
         return tuple(found)
-
-    def _locate_by_index(self, gmap: GroundMap, gray: np.ndarray) -> Estimate:
-        """The first located answer in the windows the place index proposes, most votes first, each
-        window one search of the rule's share; else the most settled, best-scoring answer."""
-        (big_h, big_w), (h, w) = gmap.shape, gray.shape
-        windows = []
-        for x0, y0, x1, y1 in self.place_index(gmap).windows(gray):
-            window = (max(0, math.floor(x0)), max(0, math.floor(y0)),
-                      min(big_w - w, math.ceil(x1)), min(big_h - h, math.ceil(y1)))
-            if window[0] <= window[2] and window[1] <= window[3]:
-                windows.append(window)
-        best = Estimate.not_located(reason="the map's place index proposes no place for the query")
-        for window in windows:
-            found = self._locate_in(gmap, gray, window, share=len(windows))
-            if found.located:
-                return found
-            best = max(best, found, key=lambda e: (e.verdict == "ambiguous", e.score))
-        return best
-
-    def match(self, gmap: GroundMap, gray: np.ndarray, *, window=None, rule: NullRule | ThresholdRule | None = None,
-              away_from: tuple[float, float] | None = None) -> TurnedMatch | None:
-        """The robust procedure (:class:`methods.locate.robust.Locator`) with this config's grids, then
-        (``any_heading``, whole map) a global search at the heading keypoints propose."""
-        c = self.config
-        if c.yaw_search == "phase" and not self.phase_is_orientation:
-            raise UserError(f"{self.name}: yaw_search='phase' needs orientation-tensor features "
-                            "(i20_ratio); use yaw_search='grid'")
-        locator = Locator(self.searcher(gmap), self.features, gray, window=window,
-                          coarse=c.coarse_levels > 0, candidates=c.candidates,
-                          yaws=[math.radians(v) for v in c.turn_degrees], scales=c.scales,
-                          radius_px=c.refine_radius_px,
-                          fallback_yaws=[math.radians(v) for v in c.fallback_degrees], rule=rule,
-                          away_from=away_from, analytic_yaw=c.yaw_search == "phase")
-        locator.locate()
-        whole_map = window is None or tuple(window) == search_window(gmap.shape, gray.shape, None, None)
-        if c.any_heading and whole_map and not gmap.is_tiled() and not locator.passed():
-            turned = locate_any_heading(self.features, gmap.features, gmap, gray,
-                                        phase_yaw=self.phase_is_orientation, away_from=away_from)
-            if turned is not None:
-                locator.turned_searches([turned.yaw])
-        return locator.answer()
-
-
-def estimate_from_match(found: TurnedMatch | None, rule: NullRule | ThresholdRule) -> Estimate:
-    """The Estimate of the robust procedure's answer, with its search's verdict (an ambiguous one
-    lists the places that stand out as its candidates)."""
-    if found is None:
-        return Estimate.not_located(reason="no placement of the query scores above 0")
-    confidence = min(max(1.0 - found.second / found.score, 0.0), 1.0)
-    decision = found.decision or rule.decide(Evidence(found.score, (found.x_px, found.y_px)))
-    estimate = Estimate(found.x_px, found.y_px, found.yaw, found.score, confidence, verdict=decision.verdict,
-                        reason=decision.reason, chance=decision.chance)
-    if decision.verdict != "ambiguous":
-        return estimate
-    return replace(estimate, candidates=decision.candidates(Candidate(found.x_px, found.y_px, found.yaw,
-                                                                      found.score, True)))
 
 
 class _GrayMethod(SchwartzMethod):

@@ -70,6 +70,7 @@ from ._budget import MismatchWatch, SearchBudget
 from ._hypotheses import Hypothesis
 from ._motion import Motion, OdometryMotion, VisualMotion
 from ._tracker import GLOBAL, LOST, PREDICTED, TRACK, Step
+from ._trust import WindowTrust
 from ._window import Part, enough_on_map, mapped_part, unmapped_table, window_match
 
 #: A windowed match scoring at least this share of the hypothesis's best match confirms it: a
@@ -88,6 +89,8 @@ LOCATED_RATIO = 0.75
 #: on the laminate and default drives), a look-alike left over when the true place was not among them
 #: less well (0.90 for a blurred picture of another floor, whose grain matched the laminate's everywhere).
 SURVIVOR_RATIO = 0.95
+#: When a windowed match confirms a hypothesis (:class:`methods.tracking.trust.WindowTrust`).
+CONFIRMS = WindowTrust(CONFIRM_RATIO, located_ratio=LOCATED_RATIO)
 #: Frames in a row a hypothesis must be confirmed before its pose is called confident.
 MIN_SUPPORT = 3
 #: The window is this many standard deviations of the hypothesis's position...
@@ -96,8 +99,6 @@ WINDOW_SIGMAS = 3.0
 WINDOW_MARGIN_PX = 2.0
 MIN_WINDOW_PX = 3.0
 MAX_WINDOW_PX = 64.0
-#: An answer this close (px) to the window's edge is taken for a match beyond it.
-EDGE_PX = 1.0
 #: Two hypotheses closer than this (px) are one.
 MERGE_PX = 6.0
 #: The bank holds at most this many hypotheses (the best-confirmed are kept).
@@ -254,12 +255,7 @@ class HypothesisTracker:
         """Whether a windowed match bears the hypothesis out: not on the window's edge, scoring as well as
         its earlier matches, or located by the rule and not far below them (a window holds a few hundred
         placements: a place that stands out among them is no proof on its own, as after a kidnap)."""
-        if found.verdict == "window_edge" or max(abs(found.x_px - h.x), abs(found.y_px - h.y)) >= radius - EDGE_PX:
-            return False
-        if found.score <= 0:
-            return False
-        return found.score >= CONFIRM_RATIO * h.best_score or (found.located and
-                                                                found.score >= LOCATED_RATIO * h.best_score)
+        return CONFIRMS.trusts(found, (h.x, h.y), radius, h.best_score)
 
     def _on_map(self, h: Hypothesis, shape, radius: float) -> Part | None:
         """The part of the crop of ``h`` on the map at every placement of its window, or None when too

@@ -35,6 +35,7 @@ import numpy as np
 
 from ...errors import UserError
 from .. import Estimate, GroundMap, Method
+from ._trust import EDGE_PX, WindowTrust
 
 #: The largest tracking window (half-size, map px); larger motion goes to the wide window.
 DEFAULT_RADIUS_PX = 48.0
@@ -56,9 +57,6 @@ DEFAULT_MIN_CONFIDENCE = 0.1
 #: default dataset true matches of the default method score ~0.95, the best of a window
 #: missing the true place ~0.55 (0.70 at the 95th percentile).
 DEFAULT_MIN_SCORE_RATIO = 0.8
-#: An answer this close (px) to the window's edge is taken for a match that lies beyond it.
-EDGE_PX = 1.0
-
 TRACK, WIDE, GLOBAL = "track", "wide", "global"
 #: Modes of :class:`methods.tracking.bank.HypothesisTracker` only: the answer's hypothesis was
 #: carried by the motion alone this frame, or no hypothesis is left (no pose reported).
@@ -150,6 +148,7 @@ class Tracker:
         self.method, self.gmap = method, gmap
         self.radius_px, self.wide_radius_px, self.predict = float(radius_px), float(wide_radius_px), predict
         self.min_confidence, self.min_score_ratio = float(min_confidence), float(min_score_ratio)
+        self.trust = WindowTrust(self.min_score_ratio, min_confidence=self.min_confidence, located=True)
         self._history: deque[tuple[int, float, float]] = deque(maxlen=2)   # (stamp_ns, x_px, y_px)
         self._errors: deque[float] = deque(maxlen=MOTION_MEMORY)           # recent prediction errors, px
         self._last_score: float | None = None
@@ -186,19 +185,11 @@ class Tracker:
         return self.radius_for(max(self._errors)) if self._errors else self.radius_px
 
     def trusted(self, estimate: Estimate, prior: tuple[float, float], radius_px: float | None = None) -> bool:
-        """Whether a windowed answer stands: located, confident, scoring like the last, not on the edge.
-
-        Where the map's border clips the window the answer may lie on that
-        border; it is then inside ``radius_px − EDGE_PX`` of the prior and
-        stands. ``radius_px`` is the window's (default: the largest tracking window).
-        """
+        """Whether a windowed answer stands: located, confident, scoring like the last, not on the edge
+        (:class:`methods.tracking.trust.WindowTrust`). ``radius_px`` is the window's (default: the
+        largest tracking window)."""
         radius = self.radius_px if radius_px is None else radius_px
-        if not estimate.located or estimate.confidence < self.min_confidence:
-            return False
-        if self._last_score is not None and estimate.score < self.min_score_ratio * self._last_score:
-            return False
-        reach = max(abs(estimate.x_px - prior[0]), abs(estimate.y_px - prior[1]))
-        return reach < radius - EDGE_PX
+        return self.trust.trusts(estimate, prior, radius, self._last_score)
 
     def windows(self) -> list[tuple[str, float]]:
         """The windows to try before the whole map, ``(mode, radius_px)`` in order.

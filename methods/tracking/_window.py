@@ -31,8 +31,10 @@ import cv2
 import numpy as np
 
 from .. import Estimate, GroundMap, Method
+from .._estimate import margin_confidence
+from ..core._window import window_edge
 from ..locate._yaw import SAMPLE_STRIDE, tensor_yaw, turn_features
-from ..plugins._feature_method import on_window_edge, search_window
+from ..plugins._feature_method import search_window
 from ..plugins._schwartz import SchwartzMethod
 
 #: A window is searched only when at least this share of the crop lies on the map at every placement
@@ -191,14 +193,14 @@ def _phase_window(method: SchwartzMethod, gmap: GroundMap, gray: np.ndarray, nea
     if peak.score <= 0.0:
         return Estimate.not_located(reason="no placement of the query scores above 0")
     h, w = gray.shape
-    if on_window_edge(peak, window, gmap.shape, gray.shape):
+    if window_edge((peak.ix, peak.iy), window, limits=(gmap.shape[1] - w, gmap.shape[0] - h)):
         return Estimate(peak.x + (w - 1) / 2.0, peak.y + (h - 1) / 2.0, 0.0, float(peak.score), 0.0,
                         verdict="window_edge", reason="the best placement lies on the window's edge", chance=1.0)
     turn = min(max(tensor_yaw(template, searcher.image, peak, stride=SAMPLE_STRIDE), -MAX_RESIDUAL_TURN),
                MAX_RESIDUAL_TURN)
     x, y = (peak.x, peak.y) if abs(turn) < MIN_CLIMB_TURN else _climbed(searcher, template, peak, window, turn)
-    confidence = float(np.clip(1.0 - peak.second / peak.score, 0.0, 1.0))
-    return Estimate(x + (w - 1) / 2.0, y + (h - 1) / 2.0, turn, float(peak.score), confidence,
+    return Estimate(x + (w - 1) / 2.0, y + (h - 1) / 2.0, turn, float(peak.score),
+                    margin_confidence(peak.score, peak.second),
                     verdict="not_found", reason="a tracking window: confirmed by the tracker, not the located rule",
                     chance=1.0)
 

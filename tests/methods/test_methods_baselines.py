@@ -49,9 +49,9 @@ def test_coarse_to_fine_finds_planted_crops_as_the_full_search_does(texture_map,
     window = (0, 0, texture_map.shape[1] - w, texture_map.shape[0] - h)
     for k, (x, y) in enumerate(PLACES):
         template = _noisy(texture_map[y:y + h, x:x + w], k)
-        peak = fast.locate(template, window, candidates=8)
+        peak = fast.locate(template, window=window, candidates=8)
         assert abs(peak.x - x) <= 0.5 and abs(peak.y - y) <= 0.5, (size, (x, y), peak)
-        reference = full.locate(template, window, candidates=8)
+        reference = full.locate(template, window=window, candidates=8)
         assert (peak.ix, peak.iy) == (reference.ix, reference.iy)
         assert 0.0 <= peak.second < peak.score
 
@@ -61,7 +61,7 @@ def test_searcher_survives_pickling(texture_map):
     back = pickle.loads(pickle.dumps(searcher))
     template = _noisy(texture_map[100:220, 500:660], 1)
     window = (0, 0, texture_map.shape[1] - 160, texture_map.shape[0] - 120)
-    assert back.locate(template, window, candidates=8) == searcher.locate(template, window, candidates=8)
+    assert back.locate(template, window=window, candidates=8) == searcher.locate(template, window=window, candidates=8)
 
 
 def test_large_tracking_window_searches_coarse_to_fine_inside_it(texture_map):
@@ -69,10 +69,10 @@ def test_large_tracking_window_searches_coarse_to_fine_inside_it(texture_map):
     searcher = PhaseSearcher(texture_map, levels=1)
     x, y, h, w = 402, 311, 120, 160
     template = _noisy(texture_map[y:y + h, x:x + w], 2)
-    peak = searcher.locate(template, (x - 170, y - 120, x + 130, y + 180), candidates=8)
+    peak = searcher.locate(template, window=(x - 170, y - 120, x + 130, y + 180), candidates=8)
     assert abs(peak.x - x) <= 0.5 and abs(peak.y - y) <= 0.5
     elsewhere = (x + 40, 0, x + 340, 300)  # excludes the truth
-    peak = searcher.locate(template, elsewhere, candidates=8)
+    peak = searcher.locate(template, window=elsewhere, candidates=8)
     assert elsewhere[0] <= peak.x <= elsewhere[2] and elsewhere[1] <= peak.y <= elsewhere[3]
 
 
@@ -195,5 +195,5 @@ def test_thin_long_window_is_still_searched():
     x, y, h, w = 700, 9, 200, 300
     template = _noisy(wide[y:y + h, x:x + w], 3)
     window = (0, 1, wide.shape[1] - w, 15)  # 1301 × 15 placements, no coarse row (every 16 px) inside
-    peak = searcher.locate(template, window, candidates=8)
+    peak = searcher.locate(template, window=window, candidates=8)
     assert abs(peak.x - x) <= 0.5 and abs(peak.y - y) <= 0.5
