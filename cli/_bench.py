@@ -125,19 +125,18 @@ def with_settings(matrix, settings: list[str]):
     UserError
         A FIELD no method of the run has, or a VALUE of the wrong type.
     """
-    import dataclasses
     import json
     from dataclasses import replace
 
     from .. import methods
-    from ..methods._config import typed_value
+    from ..methods._config import flat_fields, typed_value
 
     if not settings:
         return matrix
     pairs = [_setting(item) for item in settings]
     specs, used = [], set()
     for spec in matrix.methods:
-        fields = {f.name: f for f in dataclasses.fields(methods.get(spec.method).Config)}
+        fields = {name: field for name, (_, field, _) in flat_fields(methods.get(spec.method).Config).items()}
         try:
             mine = {key: typed_value(fields[key], value) for key, value in pairs if key in fields}
         except UserError as exc:

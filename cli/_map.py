@@ -201,9 +201,10 @@ def _build_handler(args) -> int:
         print(f"located thresholds at {rate:.0%} false locations ({gmap.meta['calibrate_s']:.1f} s): "
               + ", ".join(f"{size} {t['threshold']:.4f} ({t['samples']} null samples)"
                           for size, t in thresholds.items()))
-    if getattr(method.config, "robust", False) and getattr(method.config, "located_rule", None) == "null":
+    options = method.config_dict()
+    if options.get("robust") and options.get("located_rule") == "null":
         print("located: the best peak of every search must stand out from the same search with the query "
-              f"turned by 180° ({method.config.false_location_rate:.0%} false locations); nothing to calibrate")
+              f"turned by 180° ({options['false_location_rate']:.0%} false locations); nothing to calibrate")
     for warning in report.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
     if report.get("at_edge"):

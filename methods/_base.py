@@ -1,25 +1,25 @@
 """The method contract: build a map once from a survey, then locate many images in it.
 
 A method subclasses :class:`Method`, names itself, describes itself in one
-line and declares a dataclass ``Config``. The base class merges the caller's
-overrides into the config defaults and rejects unknown keys (a typo must fail
-loudly), as hloc's ``default_conf`` does but typed. Config fields are
-build-time unless declared with :func:`methods.config.locate_field`; a map
-is identified by the build-time ones (:meth:`Method.map_identity`).
+line and declares a dataclass ``Config`` (its options in groups by concern,
+:mod:`methods.options`, and its own fields). The base class merges the
+caller's flat overrides into the config defaults and refuses an option the
+method does not read (a typo, or another method's option, must fail loudly),
+as hloc's ``default_conf`` does but typed. A map is identified by the
+build-time options (:meth:`Method.map_identity`).
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
-import json
 from typing import ClassVar
 
 import numpy as np
 
 from ..datasets._session import Session
 from ..errors import UserError
-from ._config import build_identity, build_values, typed_value
+from ._config import build_identity, build_values, configured, flat_values
 from ._estimate import Estimate
 from ._map import GroundMap
 from ._registry import get
@@ -47,25 +47,16 @@ class Method(abc.ABC):
         if isinstance(base, dict):
             overrides = {**base, **overrides}
             base = self.Config()
-        fields = {f.name: f for f in dataclasses.fields(self.Config)}
-        unknown = sorted(set(overrides) - set(fields))
-        if unknown:
-            raise UserError(f"method {self.name!r}: unknown config key(s) {unknown}; "
-                            f"known: {sorted(fields) or 'none'}")
         try:
-            overrides = {key: typed_value(fields[key], value) for key, value in overrides.items()}
-        except UserError as exc:
-            raise UserError(f"method {self.name!r}: {exc}") from None
-        try:
-            self.config = dataclasses.replace(base, **overrides)
-        except UserError:   # a config's own check: its message already names the field
+            self.config = configured(base, overrides, self.name)
+        except UserError:   # an unread option, a type or a config's own check: its message names the option
             raise
         except (TypeError, ValueError) as exc:
             raise UserError(f"method {self.name!r}: bad config ({exc})") from exc
 
     def config_dict(self) -> dict:
-        """The config as plain JSON values (tuples become lists), as stored in and read from a map."""
-        return json.loads(json.dumps(dataclasses.asdict(self.config)))
+        """The options by flat name as plain JSON values (tuples become lists), as stored in and read from a map."""
+        return flat_values(self.config)
 
     def map_identity(self) -> str:
         """Digest of this method's name and build-time config: methods with the same one build the same

@@ -1,14 +1,24 @@
-"""Method configs: which fields a map depends on, which only a locate does, and their checks.
+"""Method configs: options nested by concern, which a map depends on, which only a locate does, their checks.
 
-A config field is *build-time* (the map depends on it: features, mosaicing,
-what the map keeps) or *locate-time* (only how a picture is located in a
-built map: search breadth, yaw grids, the false-location rate). A field is
-build-time unless declared with :func:`locate_field`, so a forgotten tag
-costs a rebuild, never a map answered with the wrong options. A map is
-identified by its method and build fields (:func:`build_identity`): the
-bench builds one map for every locate variant of a method, and anything
-computed at locate time from a map (located thresholds) is keyed on the
-locate fields it depends on (:func:`locate_values`).
+A config holds its options in *groups*, one concern each
+(:mod:`methods.options`: the mosaic, the search, the robust refinement, the
+located rule, what the map keeps to calibrate it), declared with
+:func:`options`, beside a method's own fields (its features). A method's
+config holds only the groups it reads. Each group is tagged *build-time*
+(the map depends on it) or *locate-time* (only how a picture is located in
+a built map: search breadth, yaw grids, the false-location rate); a field
+of the config's own is build-time unless declared with :func:`locate_field`,
+so a forgotten tag costs a rebuild, never a map answered with the wrong
+options. A map is identified by its method and build fields
+(:func:`build_identity`): the bench builds one map for every locate variant
+of a method, and anything computed at locate time from a map (located
+thresholds) is keyed on the locate fields it depends on (:func:`locate_values`).
+
+Users write options flat (``--set coarse_levels=1``, ``methods.get(name,
+coarse_levels=1)``, a map file's saved config): every option's name is
+unique across a config's groups, so :func:`flat_fields` maps it to its group
+and :func:`configured` applies flat overrides, refusing a name the method
+does not read.
 
 >>> from dataclasses import dataclass
 >>> @dataclass(frozen=True)
@@ -22,6 +32,7 @@ locate fields it depends on (:func:`locate_values`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -46,26 +57,92 @@ def locate_field(default, **options):
     return dataclasses.field(default=default, metadata={"stage": LOCATE}, **options)
 
 
+def options(group: type, **defaults):
+    """A config field holding the option group ``group`` (a frozen dataclass with a ``stage``).
+
+    Parameters
+    ----------
+    group : type
+        The group's class; its ``stage`` (:data:`BUILD` or :data:`LOCATE`)
+        tags every option in it.
+    **defaults
+        This config's own defaults for some of the group's options (as
+        ``phase_corr`` halves its map once).
+    """
+    return dataclasses.field(default_factory=functools.partial(group, **defaults), metadata={"group": group})
+
+
 def stage_of(field: dataclasses.Field) -> str:
-    """:data:`BUILD` or :data:`LOCATE`: when ``field`` matters."""
+    """:data:`BUILD` or :data:`LOCATE`: when a config's own ``field`` matters."""
     return field.metadata.get("stage", BUILD)
 
 
-def _values(config, stage: str) -> dict:
+def groups(config_type: type) -> dict[str, type]:
+    """The option groups of a config class: attribute name → group class."""
+    return {f.name: f.metadata["group"] for f in dataclasses.fields(config_type) if "group" in f.metadata}
+
+
+def flat_fields(config_type: type) -> dict[str, tuple[str | None, dataclasses.Field, str]]:
+    """Every option of a config class by its flat name: ``(group attribute or None, field, stage)``."""
+    found = {}
+    for f in dataclasses.fields(config_type):
+        group = f.metadata.get("group")
+        members = [(f.name, g, group.stage) for g in dataclasses.fields(group)] if group else [(None, f, stage_of(f))]
+        for member in members:
+            if member[1].name in found:
+                raise TypeError(f"{config_type.__name__}: option {member[1].name!r} is in two groups")
+            found[member[1].name] = member
+    return found
+
+
+def option_values(config, stage: str | None = None) -> dict:
+    """The options of ``config`` by flat name (those of ``stage`` only, if given)."""
     if config is None or not dataclasses.is_dataclass(config):
         return {}
-    values = {f.name: getattr(config, f.name) for f in dataclasses.fields(config) if stage_of(f) == stage}
-    return json.loads(json.dumps(values))   # plain JSON values: tuples become lists, as in a saved map
+    return {name: getattr(config if owner is None else getattr(config, owner), name)
+            for name, (owner, _, when) in flat_fields(type(config)).items() if stage in (None, when)}
+
+
+def flat_values(config, stage: str | None = None) -> dict:
+    """:func:`option_values` as plain JSON values: tuples become lists, as in a saved map."""
+    return json.loads(json.dumps(option_values(config, stage)))
+
+
+def configured(config, overrides: dict, method: str):
+    """``config`` with flat ``overrides`` (each typed as its field, :func:`typed_value`) put in their groups;
+    a group may also be given whole (``search=SearchOptions(...)``).
+
+    Raises
+    ------
+    UserError
+        One line naming the first option ``method`` does not read, and the options it does.
+    """
+    table, nested = flat_fields(type(config)), groups(type(config))
+    unread = sorted(set(overrides) - set(table) - set(nested))
+    if unread:
+        raise UserError(f"method {method!r} does not read option {unread[0]!r}; its options: "
+                        f"{', '.join(sorted(table)) or 'none'}")
+    try:
+        typed = {key: typed_value(table[key][1], value) for key, value in overrides.items() if key in table}
+    except UserError as exc:
+        raise UserError(f"method {method!r}: {exc}") from None
+    top = {key: value for key, value in typed.items() if table[key][0] is None}
+    for name in nested:
+        group = overrides.get(name, getattr(config, name))
+        mine = {key: value for key, value in typed.items() if table[key][0] == name}
+        if mine or name in overrides:
+            top[name] = dataclasses.replace(group, **mine)
+    return dataclasses.replace(config, **top)
 
 
 def build_values(config) -> dict:
     """The build-time fields of ``config`` (a dataclass instance) as plain JSON values."""
-    return _values(config, BUILD)
+    return flat_values(config, BUILD)
 
 
 def locate_values(config) -> dict:
     """The locate-time fields of ``config`` as plain JSON values."""
-    return _values(config, LOCATE)
+    return flat_values(config, LOCATE)
 
 
 def build_identity(method: str, config) -> str:

@@ -159,6 +159,7 @@ class GroundMap:
         except (ValueError, OSError, KeyError) as exc:
             raise UserError(f"{path}: not a readable groundmap map file ({exc}); rebuild it") from exc
         _check_header(path, header)
+        _read_options(header)
         try:
             features = arrays["features"]
             if features.nbytes > lazy_bytes:
@@ -182,6 +183,7 @@ class GroundMap:
         """A version 1 file: ``header.json`` and ``.npy`` arrays, read whole."""
         header = json.loads(zf.read("header.json"))
         _check_header(path, header)
+        _read_options(header)
         arrays = {n[:-4]: np.load(io.BytesIO(zf.read(n)), allow_pickle=False)
                   for n in zf.namelist() if n.endswith(".npy")}
         try:
@@ -193,6 +195,14 @@ class GroundMap:
                        meta=header["meta"])
         except KeyError as exc:
             raise UserError(f"{path}: map file lacks {exc}; it is damaged, rebuild it") from exc
+
+
+def _read_options(header: dict) -> None:
+    """Keep of the saved options those the map's method reads (:func:`methods.registry.saved_options`)."""
+    from ._registry import saved_options
+
+    if isinstance(header.get("config"), dict):
+        header["config"] = saved_options(header["method"], header["config"])
 
 
 def _check_header(path: Path, header: dict) -> None:

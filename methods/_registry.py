@@ -25,6 +25,7 @@ from importlib.metadata import entry_points
 from typing import Protocol, runtime_checkable
 
 from ..errors import UserError
+from ._config import option_values
 from ._presets import PRESETS
 
 ENTRY_POINT_GROUP = "groundmap.methods"
@@ -131,10 +132,21 @@ def get(name: str, **config):
     return method
 
 
+def saved_options(name: str, config: dict) -> dict:
+    """The options of a map file's saved ``config`` that method ``name`` reads (all of them, if it is
+    not installed): files saved before options were grouped also record options their method did not
+    read (``phase_corr`` those of the whole Schwartz family), which never mattered."""
+    try:
+        known = describe(name)[1]
+    except UserError:
+        return config
+    return {key: value for key, value in config.items() if key in known}
+
+
 def describe(name: str) -> tuple[str, dict]:
     """The one-line description and the config defaults (with a preset's overrides) of ``name``."""
     cls = _method_class(name)
-    defaults = {f.name: getattr(cls.Config(), f.name) for f in dataclasses.fields(cls.Config)}
+    defaults = option_values(cls.Config())
     if name not in PRESETS:
         return cls.description, defaults
     preset = PRESETS[name]

@@ -23,53 +23,32 @@ from ...datasets._plan import SurveyPlan, grid_plan
 from ...datasets._session import Session, check_survey
 from ...errors import UserError
 from .._base import Method
-from .._config import whole_number
+from .._config import options
 from .._map import GroundMap
+from .._options import MOSAIC_STRATEGIES, MosaicOptions
 from .._tiles import Tiling
 from ..core._features import to_gray
 from ..mosaic._compose import MosaicResult
-from ..mosaic._options import MosaicOptions
+from ..mosaic._options import MosaicOptions as PairMosaicOptions
 from ..mosaic._pipeline import mosaic_global
 from ..mosaic._sequential import free_path_refusal, mosaic_sequential
 
-#: Mosaicing strategies a config may name, each ``fn(survey, features, *, plan, options) -> MosaicResult``:
-#: the thesis's column-by-column chain, or every overlapping pair solved at once (:mod:`methods.mosaic.pipeline`).
-MOSAICS = {"sequential": mosaic_sequential, "global": mosaic_global}
+#: The mosaicing strategies a config may name (:data:`methods.options.MOSAIC_STRATEGIES`), each
+#: ``fn(survey, features, *, plan, options) -> MosaicResult``.
+MOSAICS = dict(zip(MOSAIC_STRATEGIES, (mosaic_sequential, mosaic_global)))
 
 
 @dataclass(frozen=True)
 class MosaicConfig:
-    """Options shared by every mosaic-based method.
+    """Options of a mosaic-based method: how its survey is mosaiced (a method's config adds its own).
 
     Attributes
     ----------
-    mosaic : str
-        Mosaicing strategy: ``"sequential"`` (the thesis's column by column) or
-        ``"global"`` (every overlapping pair registered, all placements solved at once).
-    stop_search_px : int
-        Half-width (px) of the search around the nominal stop step when
-        matching successive stops of a column.
-    column_search_px : int
-        Half-width (px) of the search around the nominal column step when
-        merging neighbouring columns.
-    min_overlap : float
-        Smallest common area a pair match may use, as a fraction of the
-        nominal overlap (a tiny common area scores high by chance).
+    mosaicing : MosaicOptions
+        The mosaic's options (:class:`methods.options.MosaicOptions`).
     """
 
-    mosaic: str = "sequential"
-    stop_search_px: int = 16
-    column_search_px: int = 24
-    min_overlap: float = 0.5
-
-    def __post_init__(self):
-        if self.mosaic not in MOSAICS:
-            raise UserError(f"mosaic={self.mosaic!r}: unknown mosaicing strategy; "
-                            f"choose one of {', '.join(MOSAICS)}")
-        for name in ("stop_search_px", "column_search_px"):
-            whole_number(name, getattr(self, name), 0)
-        if not 0.0 < self.min_overlap <= 1.0:
-            raise UserError(f"min_overlap={self.min_overlap!r}: need a fraction in (0, 1]")
+    mosaicing: MosaicOptions = options(MosaicOptions)
 
 
 def tracking_prior(near, radius_px) -> tuple[float, float, float] | None:
@@ -149,11 +128,11 @@ class MosaicMethod(Method):
                scheduler: str | None = None) -> MosaicResult:
         """Mosaic the survey with the configured strategy in this method's features (``tiling`` and
         ``scheduler`` as for :meth:`build_map`)."""
-        c = self.config
-        options = MosaicOptions(score=self.pair_score, every_other=self.every_other, stop_search_px=c.stop_search_px,
+        c = self.config.mosaicing
+        run = PairMosaicOptions(score=self.pair_score, every_other=self.every_other, stop_search_px=c.stop_search_px,
                                 column_search_px=c.column_search_px, min_overlap=c.min_overlap, tiling=tiling,
                                 scheduler=scheduler)
-        return MOSAICS[c.mosaic](survey, self.features, plan=plan, options=options)
+        return MOSAICS[c.mosaic](survey, self.features, plan=plan, options=run)
 
     def map_extras(self, result: MosaicResult, frame_size: tuple[int, int]) -> dict:
         """Method-specific arrays saved with the map (none by default)."""
@@ -167,7 +146,7 @@ class MosaicMethod(Method):
         check_survey(survey)
         start = time.perf_counter()
         plan = grid_plan(survey)
-        if plan is None and self.config.mosaic != "global":
+        if plan is None and self.config.mosaicing.mosaic != "global":
             raise UserError(f"{self.name}: {free_path_refusal()}")
         result = self.mosaic(survey, plan, tiling=tiling, scheduler=scheduler)
         frame_size = next(tuple(int(v) for v in survey.frames[i].image.shape[:2]) for i in range(len(survey))

@@ -124,7 +124,6 @@ class OrbConfig(MosaicConfig):
     seed: int = locate_field(0)
 
     def __post_init__(self):
-        super().__post_init__()
         for name in ("map_keypoints", "query_keypoints", "levels", "patch_size", "min_inliers", "lsh_tables",
                      "vote_peaks", "min_votes"):
             whole_number(name, getattr(self, name), 1)

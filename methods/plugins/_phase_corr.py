@@ -25,9 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 
-from .._config import locate_field
+from .._config import options
 from .._estimate import Estimate
 from .._map import GroundMap
+from .._options import SearchOptions
 from .._registry import register
 from ..core._features import normalize_gray
 from ..core._peaks import Peak, candidate_places, find_peak
@@ -36,16 +37,15 @@ from ..core._scores import fft_shape, fft_workers, hann_window, phase_correlatio
 from ..core._search import EXHAUSTIVE_PLACEMENTS
 from ..locate._pipeline import LocatePipeline, Query
 from ..locate._rules import BestPeakRule
-from ._feature_method import MosaicMethod
-from ._schwartz import SchwartzConfig
+from ._feature_method import MosaicConfig, MosaicMethod
 
 #: Radius (px, Chebyshev) that separates distinct peaks, as in ``find_peak``.
 EXCLUSION_PX = 8
 
 
 @dataclass(frozen=True)
-class PhaseCorrConfig(SchwartzConfig):
-    """The coarse-to-fine search options of :class:`SchwartzConfig`, for phase correlation.
+class PhaseCorrConfig(MosaicConfig):
+    """The mosaic and the coarse-to-fine search (:class:`methods.options.SearchOptions`), for phase correlation.
 
     Whitening gives every frequency the same weight, so each halving of the
     coarse level drops three quarters of the frequencies that vote and
@@ -55,8 +55,7 @@ class PhaseCorrConfig(SchwartzConfig):
     less than the coarse search, so 8 candidates are refined.
     """
 
-    coarse_levels: int = locate_field(1)
-    candidates: int = locate_field(8)
+    search: SearchOptions = options(SearchOptions, coarse_levels=1, candidates=8)
 
 
 class PhaseSearcher:
@@ -171,9 +170,9 @@ class PhaseCorr(MosaicMethod):
 
     def searcher(self, gmap: GroundMap) -> PhaseSearcher:
         """The map's searcher, built on first use and kept in ``gmap.cache``."""
-        key = ("phase_searcher", self.config.coarse_levels)
+        key = ("phase_searcher", self.config.search.coarse_levels)
         if key not in gmap.cache:
-            gmap.cache[key] = PhaseSearcher(gmap.features, levels=self.config.coarse_levels)
+            gmap.cache[key] = PhaseSearcher(gmap.features, levels=self.config.search.coarse_levels)
         return gmap.cache[key]
 
     def locate(self, gmap: GroundMap, image: np.ndarray, *, near=None, radius_px=None,
@@ -183,5 +182,5 @@ class PhaseCorr(MosaicMethod):
         if found is None:
             return Estimate.not_located()
         query = Query(found[0], found[1], gmap.shape, self.features, tracked=near is not None)
-        pipeline = LocatePipeline(self.searcher(gmap), BestPeakRule(), candidates=self.config.candidates)
+        pipeline = LocatePipeline(self.searcher(gmap), BestPeakRule(), candidates=self.config.search.candidates)
         return pipeline.locate(query).answer_as_candidates(candidates)

@@ -66,9 +66,9 @@ class SchwartzMethod(ThresholdCalibration):
             if "tiled_searcher" not in gmap.cache:
                 gmap.cache["tiled_searcher"] = TiledSearcher(gmap.features)
             return gmap.cache["tiled_searcher"]
-        key = ("searcher", self.config.coarse_levels)
+        key = ("searcher", self.config.search.coarse_levels)
         if key not in gmap.cache:
-            gmap.cache[key] = MapSearcher(gmap.features, levels=self.config.coarse_levels)
+            gmap.cache[key] = MapSearcher(gmap.features, levels=self.config.search.coarse_levels)
         return gmap.cache[key]
 
     def uses_index(self, gmap: GroundMap) -> bool:
@@ -120,7 +120,7 @@ class SchwartzMethod(ThresholdCalibration):
         c = self.config
         return LocatePipeline(self.searcher(gmap), self.rule(gmap, shape), self.refiner(gmap) if c.robust else None,
                               IndexProposal(self.place_index(gmap)) if indexed else None,
-                              coarse=c.coarse_levels > 0, candidates=c.candidates)
+                              coarse=c.search.coarse_levels > 0, candidates=c.search.candidates)
 
     def rule(self, gmap: GroundMap, shape: tuple[int, int]) -> Rule:
         """The located rule: the thesis's best peak, or (``robust``) ``located_rule``: the null rule tests
@@ -129,20 +129,20 @@ class SchwartzMethod(ThresholdCalibration):
         c = self.config
         if not c.robust:
             return BestPeakRule()
-        if c.located_rule == "threshold":
+        if c.calibration.located_rule == "threshold":
             return ThresholdRule(self.located_threshold(gmap, shape))
-        return NullRule(c.false_location_rate, searches=1 + len(c.fallback_degrees) + int(c.any_heading))
+        return NullRule(c.rule.false_location_rate, searches=1 + len(c.refine.fallback_degrees) + int(c.refine.any_heading))
 
     def refiner(self, gmap: GroundMap) -> RobustRefine:
         """The robust stages with this config's grids (and, ``any_heading``, the any-heading proposal)."""
         c = self.config
-        if c.yaw_search == "phase" and not self.phase_is_orientation:
+        if c.refine.yaw_search == "phase" and not self.phase_is_orientation:
             raise UserError(f"{self.name}: yaw_search='phase' needs orientation-tensor features "
                             "(i20_ratio); use yaw_search='grid'")
-        return RobustRefine(self.features, tuple(math.radians(v) for v in c.turn_degrees), c.scales,
-                            c.refine_radius_px, tuple(math.radians(v) for v in c.fallback_degrees),
-                            analytic_yaw=c.yaw_search == "phase",
-                            heading=self._heading(gmap) if c.any_heading and not gmap.is_tiled() else None)
+        return RobustRefine(self.features, tuple(math.radians(v) for v in c.refine.turn_degrees), c.refine.scales,
+                            c.refine.refine_radius_px, tuple(math.radians(v) for v in c.refine.fallback_degrees),
+                            analytic_yaw=c.refine.yaw_search == "phase",
+                            heading=self._heading(gmap) if c.refine.any_heading and not gmap.is_tiled() else None)
 
     def _heading(self, gmap: GroundMap):
         """``heading(gray, window, away_from)``: the yaw keypoints propose for a whole-map search, else None."""
@@ -158,8 +158,8 @@ class SchwartzMethod(ThresholdCalibration):
               ) -> TurnedMatch | None:
         """The robust stages on the whole map without a rule, ignoring the placements around
         ``away_from``: a null sample of the calibrated threshold."""
-        return self.refiner(gmap).turned(self.searcher(gmap), gray, None, None, coarse=self.config.coarse_levels > 0,
-                                         candidates=self.config.candidates, away_from=away_from)
+        return self.refiner(gmap).turned(self.searcher(gmap), gray, None, None, coarse=self.config.search.coarse_levels > 0,
+                                         candidates=self.config.search.candidates, away_from=away_from)
 
     def _candidates(self, gmap: GroundMap, query: Query, answer: Estimate, count: int) -> tuple[Candidate, ...]:
         """The answer's candidates (an ambiguous answer's copies first), then the best places away
@@ -176,8 +176,8 @@ class SchwartzMethod(ThresholdCalibration):
         found = list(answer.answer_as_candidates(2).candidates)
         searcher = self.searcher(gmap)
         while len(found) < count:
-            peak = searcher.locate(query.template, window=query.window, coarse=self.config.coarse_levels > 0,
-                                   candidates=self.config.candidates,
+            peak = searcher.locate(query.template, window=query.window, coarse=self.config.search.coarse_levels > 0,
+                                   candidates=self.config.search.candidates,
                                    exclude=[overlapping_placements((c.x_px, c.y_px), shape) for c in found])
             other = LocatePipeline.decide(peak_match(peak, shape), BestPeakRule())
             if other.score <= 0.0:

@@ -37,9 +37,9 @@ class ThresholdCalibration(MosaicMethod):
     def build_map(self, survey: Session, *, tiling: Tiling = Tiling(), scheduler: str | None = None) -> GroundMap:
         """The mosaic map; a robust method deciding by threshold also keeps null frames and the thresholds."""
         gmap = super().build_map(survey, tiling=tiling, scheduler=scheduler)
-        if self.config.robust and self.config.located_rule == "threshold":
+        if self.config.robust and self.config.calibration.located_rule == "threshold":
             start = time.perf_counter()
-            kept = [k for k in range(0, len(survey), self.config.null_frame_step)
+            kept = [k for k in range(0, len(survey), self.config.calibration.null_frame_step)
                     if not np.isnan(gmap.placements[k, 0])]
             gmap.extras["null_frames"] = np.stack([
                 np.clip(np.rint(to_gray(survey.frames[k].image)), 0, 255).astype(np.uint8) for k in kept])
@@ -47,10 +47,10 @@ class ThresholdCalibration(MosaicMethod):
             # whole frames too (what `groundmap track` locates, which would otherwise stall its first
             # frame), when enough frames are kept for distinct whole-frame null samples
             frame = tuple(gmap.frame_size)
-            shapes = dict.fromkeys((*self.config.calibrate_shapes, frame))
+            shapes = dict.fromkeys((*self.config.calibration.calibrate_shapes, frame))
             fits = [s for s in shapes if s[0] <= frame[0] and s[1] <= frame[1]
-                    and (s != frame or len(kept) >= min_null_samples(self.config.false_location_rate, tail=True))]
-            stamp = {"confidence": self.config.null_confidence, "locate": locate_identity(self.config)}
+                    and (s != frame or len(kept) >= min_null_samples(self.config.rule.false_location_rate, tail=True))]
+            stamp = {"confidence": self.config.rule.null_confidence, "locate": locate_identity(self.config)}
             gmap.meta["located_thresholds"] = {shape_label(s): {**c.to_dict(), **stamp}
                                                for s, c in zip(fits, self.calibrate_all(gmap, fits))}
             gmap.meta["calibrate_s"] = round(time.perf_counter() - start, 3)
@@ -85,13 +85,13 @@ class ThresholdCalibration(MosaicMethod):
             raise UserError(f"map built by {gmap.method!r} keeps no survey frames to calibrate `located` "
                             "with; rebuild it with robust=true")
         if tuple(shape) == tuple(gmap.frame_size):
-            kept, fewest = len(gmap.extras["null_frames"]), min_null_samples(self.config.false_location_rate)
+            kept, fewest = len(gmap.extras["null_frames"]), min_null_samples(self.config.rule.false_location_rate)
             if kept < fewest:
                 raise UserError(f"whole-frame queries: the map keeps {kept} survey frames, fewer than the {fewest} "
-                                f"distinct null samples a false-location rate of {self.config.false_location_rate} "
+                                f"distinct null samples a false-location rate of {self.config.rule.false_location_rate} "
                                 "needs; rebuild it with a smaller null_frame_step or raise false_location_rate")
-            return min(self.config.null_queries, kept)
-        return self.config.null_queries
+            return min(self.config.rule.null_queries, kept)
+        return self.config.rule.null_queries
 
     def null_scores(self, gmap: GroundMap, shape: tuple[int, int], part: slice = slice(None)) -> list[float]:
         """Scores of null crops of the kept survey frames (``part`` of :meth:`null_count`), each
@@ -107,7 +107,7 @@ class ThresholdCalibration(MosaicMethod):
                                 tuple(shape), count, seed=0, part=part)
 
     def _calibration(self, scores) -> Calibration:
-        return calibrate_scores(scores, self.config.false_location_rate, tail_confidence=self.config.null_confidence)
+        return calibrate_scores(scores, self.config.rule.false_location_rate, tail_confidence=self.config.rule.null_confidence)
 
     def located_threshold(self, gmap: GroundMap, shape: tuple[int, int]) -> float:
         """The threshold for ``shape``: saved with the map, else calibrated once per process.

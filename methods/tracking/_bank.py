@@ -194,7 +194,7 @@ class HypothesisTracker:
         self.method.locate(self.gmap, np.ascontiguousarray(self.gmap.gray[:h, :w]))
         if not self.gmap.is_tiled():
             unmapped_table(self.gmap)
-        if isinstance(self.method, SchwartzMethod) and self.method.config.any_heading and not self.gmap.is_tiled():
+        if isinstance(self.method, SchwartzMethod) and self.method.config.refine.any_heading and not self.gmap.is_tiled():
             map_keypoints(self.gmap)
 
     def expects_global(self, ahead: int) -> bool:

@@ -74,7 +74,7 @@ def test_presets_are_a_base_method_with_overrides():
     preset = methods.PRESETS["log_global"]
     method = methods.get("log_global", candidates=8)
     assert type(method) is type(methods.get("log")) and method.name == "log_global"
-    assert (method.config.mosaic, method.config.robust, method.config.candidates) == ("global", True, 8)
+    assert (method.config.mosaicing.mosaic, method.config.robust, method.config.search.candidates) == ("global", True, 8)
     assert preset.base == "log" and "log_global" in methods.names()
     description, defaults = methods.describe("log_global")
     assert description == preset.description and defaults["mosaic"] == "global"

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -130,18 +128,18 @@ def test_thesis_methods_are_unchanged_and_default_is_the_robust_variant():
     expected = {"gray9": {"coarse_levels": 2}, "gray17": {"coarse_levels": 2}, "log": {"coarse_levels": 1},
                 "i20_angle": {"coarse_levels": 2}, "i20_ratio": {"coarse_levels": 2}}
     for name, fields in expected.items():
-        c = methods.get(name).config
-        assert (c.mosaic, c.robust, c.candidates, c.stop_search_px, c.column_search_px, c.min_overlap) == \
-            ("sequential", False, 4, 16, 24, 0.5)
-        assert all(getattr(c, k) == v for k, v in fields.items())
+        c = methods.get(name).config_dict()
+        assert (c["mosaic"], c["robust"], c["candidates"], c["stop_search_px"], c["column_search_px"],
+                c["min_overlap"]) == ("sequential", False, 4, 16, 24, 0.5)
+        assert all(c[k] == v for k, v in fields.items())
     assert methods.DEFAULT_METHOD == "i20_ratio_global"
     for name in ("i20_ratio_global", "log_global", "gray17_global"):
         c = methods.get(name).config
-        assert (c.mosaic, c.robust) == ("global", True)
-    base = dataclasses.asdict(methods.get("i20_ratio").config)
+        assert (c.mosaicing.mosaic, c.robust) == ("global", True)
+    base = methods.get("i20_ratio").config_dict()
     variant = methods.get("i20_ratio_global")
     assert type(variant) is type(methods.get("i20_ratio")) and variant.name == "i20_ratio_global"
-    assert {k for k, v in dataclasses.asdict(variant.config).items() if base[k] != v} == {"mosaic", "robust",
+    assert {k for k, v in variant.config_dict().items() if base[k] != v} == {"mosaic", "robust",
                                                                                           "yaw_search", "any_heading"}
 
 
