@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 from tqdm import tqdm
 
-from ..._parallel import thread_budget
+from ..._parallel import one_opencv_thread, thread_budget
 from .._tiles import TileCanvas, Tiling
 from ._compose import WarpedFrame, add_frame, check_mode, finish_feather, frame_roi, frame_transform, warp_frame
 from ._memory import return_freed_memory
@@ -97,7 +97,9 @@ def compose_tiles(frames: list[int], prepare: Prepare, placements: np.ndarray, s
         return warp_frame(layers, placements[k], shape, mode=mode, weight=weight, dtypes=dtypes)
 
     rows = sorted({ty for ty, _ in tiles})
-    with concurrent.futures.ThreadPoolExecutor(thread_budget()) as threads, \
+    # frames are warped on threads of their own, each with OpenCV on one thread: OpenCV splitting a warp
+    # over a pool the frames' threads share rounds a few pixels otherwise from one build to the next
+    with one_opencv_thread(), concurrent.futures.ThreadPoolExecutor(thread_budget()) as threads, \
             tqdm(total=len(tiles), desc=desc, unit="tile", leave=False, disable=None) as bar:
         for ty in rows:
             row = sorted(tx for t, tx in tiles if t == ty)

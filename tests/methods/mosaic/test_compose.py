@@ -125,3 +125,22 @@ def test_to_uint8_stretches_covered_pixels_and_blanks_the_rest():
     assert out.dtype == np.uint8 and not out[0].any()
     assert out[1, 0] == 0 and out[-1, -1] == 255 and np.all(np.diff(out[1:].ravel().astype(int)) >= 0)
     assert not to_uint8(image, np.zeros_like(image)).any()
+
+
+def test_a_map_is_the_same_whatever_threads_opencv_has():
+    """Frames are warped on threads: OpenCV splitting each warp over its own pool as well rounded a few
+    LoG-map pixels differently from one build to the next (3 pixels of this survey, by 3e-5)."""
+    from groundmap import methods
+    from support.surveys import make_survey
+
+    survey = make_survey(columns=3, stops=5, seed=0).session
+    method = methods.get("log_global")
+    previous = cv2.getNumThreads()
+    try:
+        cv2.setNumThreads(2)
+        pooled = np.asarray(method.build_map(survey).features)
+        cv2.setNumThreads(1)
+        single = np.asarray(method.build_map(survey).features)
+    finally:
+        cv2.setNumThreads(previous)
+    assert np.array_equal(pooled, single, equal_nan=True)
