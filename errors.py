@@ -32,12 +32,16 @@ def cut_short(what: str, frames: int, expected: int) -> str:
 
 
 @contextlib.contextmanager
-def plain_warnings():
-    """Print warnings as ``groundmap: warning: ...`` lines instead of Python's file:line form."""
+def plain_warnings(*, each_once: bool = False):
+    """Print warnings as one ``groundmap: warning: ...`` line each instead of Python's file:line form.
+
+    ``each_once``: a text given again at the same place is printed once (a whole command's run);
+    otherwise every warning is printed.
+    """
     def show(message, category, filename, lineno, file=None, line=None):
-        print(f"groundmap: warning: {message}", file=file or sys.stderr)
+        print(f"groundmap: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
 
     with warnings.catch_warnings():
-        warnings.simplefilter("always")
+        warnings.simplefilter("default" if each_once else "always")
         warnings.showwarning = show
         yield

@@ -9,13 +9,12 @@ import importlib
 import os
 import re
 import sys
-import warnings
 
 import cv2
 
 from .._parallel import allow_worker_processes
 from ..datasets._lock import release_claims
-from ..errors import UserError
+from ..errors import UserError, plain_warnings
 
 # Each module has ``register(subparsers)`` adding its sub-commands with
 # ``set_defaults(func=...)``; ``func(args)`` returns the exit status.
@@ -159,18 +158,6 @@ def quiet_opencv() -> None:
     cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
 
 
-@contextlib.contextmanager
-def one_line_warnings():
-    """Every warning a command gives as one ``groundmap: warning: ...`` line, each text once."""
-    def show(message, category, filename, lineno, file=None, line=None):
-        print(f"groundmap: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("default")
-        warnings.showwarning = show
-        yield
-
-
 def main(argv: list[str] | None = None) -> int:
     quiet_opencv()
     allow_worker_processes()   # a map build spreads its calibration over the cores
@@ -183,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     bars = contextlib.redirect_stderr(BarStream(sys.stderr, not args.quiet)) if hasattr(args, "quiet") \
         else contextlib.nullcontext()
     try:
-        with one_line_warnings(), bars:
+        with plain_warnings(each_once=True), bars:
             return int(args.func(args) or 0)
     except UserError as exc:
         print(f"groundmap: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -30,60 +30,27 @@ def finite(text: str) -> float:
     return _number(text)
 
 
-def positive(text: str) -> float:
-    """A number > 0."""
-    value = _number(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
-    return value
+def _bounded(kind, accepts, must: str, doc: str):
+    """An argument type: ``kind`` of the text, refused with ``'TEXT' must ...`` unless ``accepts`` it."""
+    def parse(text: str):
+        value = _number(text, kind)
+        if not accepts(value):
+            raise argparse.ArgumentTypeError(f"{text!r} must {must}")
+        return value
+
+    parse.__doc__ = doc
+    return parse
 
 
-def non_negative(text: str) -> float:
-    """A number >= 0."""
-    value = _number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a number >= 0")
-    return value
-
-
-def non_negative_int(text: str) -> int:
-    """A whole number >= 0."""
-    value = _number(text, int)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number >= 0")
-    return value
-
-
-def fraction(text: str) -> float:
-    """A number in [0, 1]."""
-    value = _number(text)
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{text!r} must lie in [0, 1]")
-    return value
-
-
-def jpeg_quality(text: str) -> int:
-    """A JPEG quality, a whole number 1..100."""
-    value = _number(text, int)
-    if not 1 <= value <= 100:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a whole number from 1 to 100")
-    return value
-
-
-def port(text: str) -> int:
-    """A TCP port, 0 (any free one) to 65535."""
-    value = _number(text, int)
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a TCP port from 0 (any free one) to 65535")
-    return value
-
-
-def count(text: str) -> int:
-    """A whole number >= 1."""
-    value = _number(text, int)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
+positive = _bounded(float, lambda v: v > 0, "be a positive number", "A number > 0.")
+non_negative = _bounded(float, lambda v: v >= 0, "be a number >= 0", "A number >= 0.")
+non_negative_int = _bounded(int, lambda v: v >= 0, "be a whole number >= 0", "A whole number >= 0.")
+fraction = _bounded(float, lambda v: 0.0 <= v <= 1.0, "lie in [0, 1]", "A number in [0, 1].")
+jpeg_quality = _bounded(int, lambda v: 1 <= v <= 100, "be a whole number from 1 to 100",
+                        "A JPEG quality, a whole number 1..100.")
+port = _bounded(int, lambda v: 0 <= v <= 65535, "be a TCP port from 0 (any free one) to 65535",
+                "A TCP port, 0 (any free one) to 65535.")
+count = _bounded(int, lambda v: v >= 1, "be at least 1", "A whole number >= 1.")
 
 
 def names(text: str) -> list[str]:
