@@ -7,7 +7,7 @@ false answers than the default makes with its own decision. Everything comes
 from the trial rows of one crop:
 
 - an answer is every query of the floor's sets (normal, hard, off-map; the
-  off-map copies of :mod:`bench.copies` left out);
+  off-map copies of :mod:`bench._copies` left out);
 - a false answer is a kept answer whose best place is wrong, or any kept
   off-map answer; the false rate = false answers / all answers;
 - recall = kept answers whose best place is right / on-map queries.

@@ -71,7 +71,7 @@ class LiveView:
         Server name shown by Foxglove.
     channels : iterable of (str, str, bool)
         ``(topic, type_name, latched)`` of every channel the run will use, advertised before the server
-        accepts a client (e.g. :data:`methods.tracking.writer.CHANNELS`).
+        accepts a client (e.g. :data:`methods.tracking._writer.CHANNELS`).
 
     Raises
     ------
@@ -123,7 +123,7 @@ class LiveView:
         return self._server.app_url()
 
     def publish(self, topic: str, type_name: str, stamp_ns: int, data: bytes) -> None:
-        """Send one CDR-serialised message of ``type_name`` (:data:`datasets.ros_messages.DEFINITIONS`)
+        """Send one CDR-serialised message of ``type_name`` (:data:`datasets._ros_messages.DEFINITIONS`)
         on ``topic``, stamped ``stamp_ns``; the channel is advertised on first use."""
         channel = self._channel(topic, type_name)
         with self._lock:

@@ -1,6 +1,6 @@
 """One benchmark run per output folder: the lock file ``DIR/.bench.lock`` holding the owner's pid.
 
-The lock itself is :mod:`datasets.lock`'s, the one every writing command takes.
+The lock itself is :mod:`datasets._lock`'s, the one every writing command takes.
 """
 
 from __future__ import annotations

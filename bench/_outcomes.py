@@ -15,7 +15,7 @@ queries of a cell):
   part of ``declined``).
 
 Off-map views whose texture the map also holds are copies
-(:mod:`bench.copies`): they are counted apart and never as false locations.
+(:mod:`bench._copies`): they are counted apart and never as false locations.
 """
 
 from __future__ import annotations

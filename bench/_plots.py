@@ -12,7 +12,7 @@ Written into ``<folder>/figures/``:
   (a down-pointing triangle at 50 for its "lower than 50%").
 - ``precision_recall.png``: at the first crop, every answer swept in the
   order of the method's own probability and score, the located decision
-  marked (:func:`bench.suite_plots.precision_recall`).
+  marked (:func:`bench._suite_plots.precision_recall`).
 """
 
 from __future__ import annotations

@@ -66,7 +66,7 @@ def config_hash(config: dict) -> str:
 
 
 def provenance(matrix=None) -> dict:
-    """The provenance record of a run of ``matrix`` (:class:`bench.matrix.Matrix`; None for a run
+    """The provenance record of a run of ``matrix`` (:class:`bench._matrix.Matrix`; None for a run
     without one, such as the tracking table)."""
     config = {}
     if matrix is not None:

@@ -13,9 +13,9 @@ killed run loses only unfinished groups and never leaves a torn table.
 A method that refuses a survey (a ``UserError`` from its map build: a grid
 method given a free path) leaves its groups out with its one-line reason in
 ``DatasetRun.failures``; the tables show it as a dash. Off-map views whose
-texture the map also holds are found once per dataset (:mod:`bench.copies`).
+texture the map also holds are found once per dataset (:mod:`bench._copies`).
 Metrics and tables are computed afterwards from ``trials.csv``
-(:mod:`bench.tables`), never here.
+(:mod:`bench._tables`), never here.
 
 Execution: a local process pool, or the same tasks on a Dask cluster
 through a ``distributed.Client`` (:func:`groundmap._parallel.task_pool`).
@@ -59,7 +59,7 @@ class DatasetRun:
     (on a lane / between lanes when ``free_path``); ``failures`` the reason of
     each group (by method label) that failed in a run that keeps going, or
     whose method cannot map the survey; ``copies`` the off-map trials whose
-    texture the map also holds (:mod:`bench.copies`), None when unknown.
+    texture the map also holds (:mod:`bench._copies`), None when unknown.
     """
 
     spec: DatasetSpec
@@ -255,7 +255,7 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
     ``keep_going``, a task that raises fails its groups only (a build, every
     group on its map): the reason goes to ``run.failures``, those groups'
     other tasks are dropped, the rest runs on. A build the method refuses
-    (:func:`bench.worker.build_map`) is recorded the same way, always.
+    (:func:`bench._worker.build_map`) is recorded the same way, always.
     """
     on_map: dict[Path, list[tuple[DatasetRun, RunGroup]]] = defaultdict(list)
     for run, group in pending:
@@ -315,7 +315,7 @@ def _execute(pending: list[tuple[DatasetRun, RunGroup]], *, workers, scheduler, 
 
 def assemble(run: DatasetRun, groups: list[RunGroup], tolerance_mm: float) -> pd.DataFrame:
     """Re-assemble ``trials.csv`` of one dataset from its group files, atomically, and write what
-    each group's map cost beside it (``maps.csv``, :mod:`bench.map_costs`)."""
+    each group's map cost beside it (``maps.csv``, :mod:`bench._map_costs`)."""
     tables = [read_table(run.group_file(g)) for g in groups]
     rows = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=RAW_COLUMNS)
     table = with_correct(rows, tolerance_mm, run.copies)
@@ -343,7 +343,7 @@ def run_matrix(matrix: Matrix, out, *, workers: int | None = None, scheduler: st
     Parameters
     ----------
     matrix : Matrix
-        What to run (see :mod:`bench.matrix`).
+        What to run (see :mod:`bench._matrix`).
     out : path-like
         Output folder; one dataset writes into it, several into ``out/<dataset>``.
     workers : int, optional

@@ -1,11 +1,11 @@
 """The benchmark suite: every method over many floors and three query sets, with a leaderboard.
 
 As ann-benchmarks runs many datasets through one runner, the suite is a
-matrix (:mod:`bench.matrix`) whose datasets are floors, each with its
+matrix (:mod:`bench._matrix`) whose datasets are floors, each with its
 ``normal`` queries, ``hard`` queries and ``offmap`` queries, run by the same
-runner (:func:`bench.runner.run_matrix`: one map per (method, floor),
+runner (:func:`bench._runner.run_matrix`: one map per (method, floor),
 resumable, local pool or Dask, progress bars). Only the reports differ
-(:mod:`bench.suite_tables`, :mod:`bench.suite_plots`). The file
+(:mod:`bench._suite_tables`, :mod:`bench._suite_plots`). The file
 (``bench/suite.toml``)::
 
     tolerance_mm = 10
@@ -77,7 +77,7 @@ def _floor_dataset(name: str, table, data: Path, where: str) -> dict:
 
 def parse_suite(data: dict, where: str = "suite", folder: Path | None = None) -> Suite:
     """Build a :class:`Suite` from the parsed TOML ``data``; ``where`` names the source in errors,
-    a relative ``data`` folder starts from ``folder`` (:func:`bench.matrix.files_folder`)."""
+    a relative ``data`` folder starts from ``folder`` (:func:`bench._matrix.files_folder`)."""
     unknown, missing = set(data) - _KEYS, _KEYS - set(data)
     if unknown or missing:
         raise UserError(f"{where}: unknown key(s) {sorted(unknown)} / missing key(s) {sorted(missing)}; "
@@ -207,7 +207,7 @@ def run_suite(suite: Suite, out, *, workers: int | None = None, scheduler: str |
         Output folder: ``leaderboard.md``, ``summary.json``, the two plots, and
         per floor ``<floor>/`` with ``trials.csv``, ``tables.md``, ``floor.png``.
     workers, scheduler, force, progress
-        As for :func:`bench.runner.run_matrix`, which runs it. A method that
+        As for :func:`bench._runner.run_matrix`, which runs it. A method that
         fails on a floor is reported, not fatal.
     figures : bool
         Write the pictures.

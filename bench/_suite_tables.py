@@ -1,12 +1,12 @@
 """The suite's reports in words: the leaderboard, and per floor the tables of Table 5.1's form.
 
 Everything is computed from the trial rows (``<floor>/trials.csv``), as
-:mod:`bench.tables` does for one dataset, and uses its definitions:
+:mod:`bench._tables` does for one dataset, and uses its definitions:
 correct = located within the tolerance of the map-relative truth; the
 false-location rate = share of a floor's off-map queries located, copies
-left out (:mod:`bench.copies`); precision = correct / all located (on- and
+left out (:mod:`bench._copies`); precision = correct / all located (on- and
 off-map); recall = correct / on-map queries; search and decision apart as
-:mod:`bench.outcomes` counts them. A (method, floor) whose map or locates
+:mod:`bench._outcomes` counts them. A (method, floor) whose map or locates
 failed, or whose method cannot map the floor's survey, is shown as "—" with
 the reason beneath the table.
 """
@@ -57,7 +57,7 @@ def leaderboard(floors: dict[str, pd.DataFrame], methods: list[str], crop: str) 
 
 def decisions(floors: dict[str, pd.DataFrame], methods: list[str], crop: str, failures: dict) -> dict:
     """``{method: {floor: outcomes}}`` at ``crop``: search and decision over the floor's normal and hard
-    queries (:func:`bench.outcomes.outcomes`), with the off-map false-location rate and copies; None
+    queries (:func:`bench._outcomes.outcomes`), with the off-map false-location rate and copies; None
     where the method failed."""
     board = {}
     for method in methods:
@@ -219,7 +219,7 @@ def set_counts(trials: pd.DataFrame) -> dict:
 def write_suite_tables(out: Path, floors: dict[str, pd.DataFrame], methods: list[str], crops: list[str],
                        crop: str, tolerance_mm: float, failures: dict, provenance: dict | None = None) -> dict:
     """Write ``leaderboard.md``, ``summary.json`` and every ``<floor>/tables.md``; return the summary
-    (with ``provenance``, :func:`bench.provenance.provenance`, when given)."""
+    (with ``provenance``, :func:`bench._provenance.provenance`, when given)."""
     board = leaderboard(floors, methods, crop)
     for (floor, method) in failures:
         for name in ON_MAP_SETS.values():

@@ -10,10 +10,10 @@ metrics after). Definitions:
   locations, and the median floor-frame error of those same locations (it
   includes mosaic drift).
 - Located rate: share of on-map queries for which the method claimed a place.
-- Search and decision (:mod:`bench.outcomes`): search right, located right,
+- Search and decision (:mod:`bench._outcomes`): search right, located right,
   ambiguous with the truth among the candidates, false, declined.
 - Off-map: false-location rate = share of off-map queries located, copies
-  (:mod:`bench.copies`) left out; precision = correct / all located (on-map
+  (:mod:`bench._copies`) left out; precision = correct / all located (on-map
   and off-map queries); recall = correct / on-map queries.
 - ms per locate: median over the crop's trials; build s: the map's build time.
 
@@ -252,7 +252,7 @@ def write_tables(folder, trials: pd.DataFrame, tolerance_mm: float, *, failures:
                  free_path: bool = False, provenance: dict | None = None) -> dict:
     """Write ``tables.md`` and ``summary.json`` into ``folder``, atomically; return the summary
     (``failures`` and ``free_path`` as for :func:`summarize`; ``provenance``, from
-    :func:`bench.provenance.provenance`, is kept in the summary as it is)."""
+    :func:`bench._provenance.provenance`, is kept in the summary as it is)."""
     summary = summarize(trials, tolerance_mm, failures=failures, free_path=free_path)
     if provenance is not None:
         summary["provenance"] = provenance

@@ -3,7 +3,7 @@
 For each floor (every floor of the suite, and the default dataset's parquet)
 the command records (when missing) the grid survey of the floor's dataset
 (the map is built from it, as a robot's map would be) and a tracking drive
-over the same floor (:func:`datasets.synthetic.drive_sessions.record_tracking_drive`:
+over the same floor (:func:`datasets.synthetic._drive_sessions.record_tracking_drive`:
 odometry with 1 % scale error and a heading walk, a stop, a turn on the spot
 through 360°, a fast stretch at 0.5 m/s whose pictures are smeared, an
 a run along the map's edge with 30 % of the view past it, an excursion off

@@ -43,7 +43,7 @@ FLOAT_FORMAT = "%.6g"
 def estimate_row(index: int, est, locate_ms: float, decide_ms: float = math.nan) -> tuple:
     """The row :func:`trial_table` reads from one ``Estimate``: its best place whatever the verdict,
     how many candidates it names (the best place alone when it lists none) and their map-pixel places;
-    ``decide_ms`` is the part of ``locate_ms`` its located decision took (:mod:`methods.core.stopwatch`)."""
+    ``decide_ms`` is the part of ``locate_ms`` its located decision took (:mod:`methods.core._stopwatch`)."""
     places = ((float(est.x_px), float(est.y_px)),) + tuple((float(c.x_px), float(c.y_px)) for c in est.candidates)
     return (index, float(est.x_px), float(est.y_px), float(est.yaw), float(est.score), float(est.confidence),
             float(est.chance), str(est.verdict), max(len(est.candidates), 1), places, float(decide_ms),
@@ -93,7 +93,7 @@ def trial_table(trials: tuple[Trial, ...], estimates: list[tuple], *, dataset: s
     trials : tuple of Trial
         The group's trials; ``estimates`` refer to them by index.
     estimates : list of tuple
-        Rows of :func:`estimate_row` from :func:`bench.worker.locate_chunk`, in any order.
+        Rows of :func:`estimate_row` from :func:`bench._worker.locate_chunk`, in any order.
     dataset, method : str
         Labels written into every row.
     sets : dict of str to Session
@@ -101,7 +101,7 @@ def trial_table(trials: tuple[Trial, ...], estimates: list[tuple], *, dataset: s
     splits : dict of str to ndarray of str
         ``within``/``between`` of every query of each on-map set.
     survey_poses : ndarray, shape (N, 3)
-        Where the survey frames really were (:func:`bench.truth.survey_true_poses`).
+        Where the survey frames really were (:func:`bench._truth.survey_true_poses`).
     gmap : GroundMap
         The group's map: placements, scale and the map→floor transform.
     build_s : float
@@ -150,7 +150,7 @@ def with_correct(table: pd.DataFrame, tolerance_mm: float, copies: pd.DataFrame 
     - ``correct``: ``located`` and ``search_right``;
     - ``truth_in_candidates``: a candidate place (the best place when the
       method lists none) lies within the tolerance;
-    - ``copy``, ``copy_ncc``: from ``copies`` (:func:`bench.copies.offmap_copies`,
+    - ``copy``, ``copy_ncc``: from ``copies`` (:func:`bench._copies.offmap_copies`,
       rows ``set, query, crop, copy, copy_ncc``): an off-map view whose floor
       texture also lies inside the map. False / NaN where not given.
     """

@@ -163,7 +163,7 @@ def split_of(x_m: np.ndarray, column_centres_m: np.ndarray) -> np.ndarray:
 
 def query_splits(survey: Session, query_poses: np.ndarray) -> np.ndarray:
     """Split of each query (by its image centre): within or between the survey's columns, or, for a
-    free path (:func:`datasets.plan.grid_plan` is None), on a lane or between lanes: nearer the
+    free path (:func:`datasets._plan.grid_plan` is None), on a lane or between lanes: nearer the
     centre line of a lane (``meta["lanes"]``, floor y) than a midline between two. A free path
     without lanes has every query ``within``."""
     poses = np.asarray(query_poses, float)

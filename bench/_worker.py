@@ -108,10 +108,10 @@ def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial]
                  threads: int | None = None) -> tuple[str, list[tuple]]:
     """Locate every ``(index, trial)`` of a chunk; return the group name and one row per trial.
 
-    A row is :func:`bench.trials.estimate_row` of the estimate (its best
-    place whatever the verdict), or :func:`bench.trials.error_row` when the
+    A row is :func:`bench._trials.estimate_row` of the estimate (its best
+    place whatever the verdict), or :func:`bench._trials.error_row` when the
     locate failed; ``locate_ms`` times ``Method.locate`` alone, ``decide_ms`` the part of it
-    the located decision took (:mod:`methods.core.stopwatch`; 0 for a method that times none).
+    the located decision took (:mod:`methods.core._stopwatch`; 0 for a method that times none).
     """
     _limit_threads(threads)
     method = _method(group.method)
@@ -126,7 +126,7 @@ def locate_chunk(group: RunGroup, map_path: str, trials: tuple[tuple[int, Trial]
 
 def _trial_row(method, gmap: GroundMap, image, index: int) -> tuple:
     """One trial's row; a locate that raises, or answers a place or score that is not a number, is that
-    trial's error (:func:`bench.trials.error_row`): a plugin's bug never stops the run."""
+    trial's error (:func:`bench._trials.error_row`): a plugin's bug never stops the run."""
     decided, start = decision_seconds(), time.perf_counter()
     try:
         est = method.locate(gmap, image)

@@ -118,7 +118,7 @@ def _setting(item: str) -> tuple[str, object]:
 
 def with_settings(matrix, settings: list[str]):
     """The matrix with ``--set FIELD=VALUE`` applied to every method that has FIELD, each typed by the
-    field (:func:`methods.config.typed_value`) and labelled ``label[FIELD=VALUE]``.
+    field (:func:`methods._config.typed_value`) and labelled ``label[FIELD=VALUE]``.
 
     Raises
     ------

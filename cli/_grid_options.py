@@ -3,7 +3,7 @@
 A set of posed images is a free path (a drive, a dataset's walk) unless the
 user says it was taken as a grid of stops, column by column: then
 ``--grid C×S`` stores the grid's size and the poses give its steps
-(:func:`datasets.plan.plan_of`). Guessing a grid from poses is what made a
+(:func:`datasets._plan.plan_of`). Guessing a grid from poses is what made a
 free-path drive look like a 1 × 16 "grid" of columns.
 """
 

@@ -1,5 +1,5 @@
 """``groundmap speed``: the speed of map building, locating and tracking, measured (``groundmap track``
-is :mod:`bench.track_cli`)."""
+is :mod:`cli._track`)."""
 
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ __all__ = ["Frame", "Pose", "Session", "SurveyPlan", "UserError", "pixel_to_floo
 
 
 def read_session(path, *, mm_per_px=None, image_topic=None, pose_topic=None, **reading):
-    """Read a session from an MCAP file or rosbag2 folder (see :mod:`datasets.mcap_io`; ``reading``:
+    """Read a session from an MCAP file or rosbag2 folder (see :mod:`datasets._mcap_io`; ``reading``:
     ``camera_extrinsics``, ``max_pose_gap_ms``, ``require_poses``)."""
     from ._mcap_io import read_session as _read
 
@@ -17,7 +17,7 @@ def read_session(path, *, mm_per_px=None, image_topic=None, pose_topic=None, **r
 
 
 def write_session(session, path, **options):
-    """Write a session to an MCAP file (see :mod:`datasets.mcap_io`)."""
+    """Write a session to an MCAP file (see :mod:`datasets._mcap_io`)."""
     from ._mcap_io import write_session as _write
 
     return _write(session, path, **options)

@@ -1,9 +1,9 @@
 """Finding a bag and walking it: which files, topics, metadata and messages it holds.
 
 :func:`load_bag` walks every file of a session (one ``.mcap`` or a rosbag2
-folder's) with the damage-tolerant :class:`datasets.mcap_scan.McapScan` and
+folder's) with the damage-tolerant :class:`datasets._mcap_scan.McapScan` and
 keeps what a session needs, before any message is decoded
-(:mod:`datasets.session_decode` does that).
+(:mod:`datasets._session_decode` does that).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """``groundmap doctor``: is this session fit to build a map from or to benchmark with?
 
 Each check reads the session the way every other command does
-(:func:`datasets.mcap_io.load_bag` and :func:`~datasets.mcap_io.session_from_bag`)
+(:func:`datasets._mcap_io.load_bag` and :func:`~datasets._mcap_io.session_from_bag`)
 and says what it found, so a problem the doctor reports is one a later command
 would have met.
 """
@@ -65,7 +65,7 @@ def diagnose(path, *, mm_per_px: float | None = None, image_topic: str | None = 
     ----------
     path : path-like
     mm_per_px, image_topic, pose_topic, camera_extrinsics, max_pose_gap_ms
-        As for :func:`datasets.mcap_io.read_session`.
+        As for :func:`datasets._mcap_io.read_session`.
 
     Returns
     -------

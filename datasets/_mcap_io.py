@@ -1,10 +1,10 @@
 """Sessions in MCAP, the one front door: write groundmap's ROS 2 files, read anyone's bags.
 
-Writing (:mod:`datasets.mcap_writer`: :class:`SessionWriter`,
+Writing (:mod:`datasets._mcap_writer`: :class:`SessionWriter`,
 :func:`write_session`, the base :class:`Ros2Writer` for any topics) produces
 a ``ros2`` profile file that ROS 2 tools, Foxglove and ``rosbags`` read.
-Reading finds and walks the bag (:mod:`datasets.bag_discovery`:
-:func:`load_bag`) and decodes it into a session (:mod:`datasets.session_decode`:
+Reading finds and walks the bag (:mod:`datasets._bag_discovery`:
+:func:`load_bag`) and decodes it into a session (:mod:`datasets._session_decode`:
 :func:`session_from_bag`, :func:`read_session`). Import from here; the three
 modules are how the work is split, not three places to know.
 """

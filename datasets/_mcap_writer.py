@@ -247,7 +247,7 @@ class Ros2Writer:
 
     def add_static_transforms(self, stamp_ns: int, transforms) -> None:
         """Write ``(parent, child, (x, y, z), (qx, qy, qz, qw))`` transforms as one latched
-        ``tf2_msgs/msg/TFMessage`` on :data:`TF_STATIC_TOPIC` (:func:`datasets.frames.mount_transforms`)."""
+        ``tf2_msgs/msg/TFMessage`` on :data:`TF_STATIC_TOPIC` (:func:`datasets._frames.mount_transforms`)."""
         stamp = int(stamp_ns)
         self.channel(TF_STATIC_TOPIC, ros_messages.TF_MESSAGE, latched=True)
         self._write(TF_STATIC_TOPIC, ros_messages.TF_MESSAGE, stamp, self._codec.tf_message(stamp, transforms))
@@ -300,7 +300,7 @@ class Ros2Writer:
         return self._codec
 
     def message_type(self, type_name: str):
-        """The ``rosbags`` class of a type of :data:`datasets.ros_messages.DEFINITIONS` (or of one of
+        """The ``rosbags`` class of a type of :data:`datasets._ros_messages.DEFINITIONS` (or of one of
         their dependencies, e.g. ``foxglove_msgs/msg/Point2``), to build messages with."""
         return self._codec.message_type(type_name)
 

@@ -43,7 +43,7 @@ class DecodedImage:
 @dataclass(frozen=True)
 class DecodedPose:
     """A pose message: ``pose`` is its position and yaw as written; ``position`` and ``orientation`` the
-    whole 3D pose, which :mod:`datasets.frames` reads by the session's convention."""
+    whole 3D pose, which :mod:`datasets._frames` reads by the session's convention."""
 
     stamp_ns: int
     pose: Pose

@@ -4,7 +4,7 @@ A survey can be an hour of robot time: no command may replace it by accident.
 So an existing output needs ``--force``, and an output that is one of the
 command's own inputs is refused even with ``--force``. Both are checked before
 the work starts, so a mistake costs nothing and a refusal leaves every file
-as it was. A checked output is also claimed (:func:`datasets.lock.claim`):
+as it was. A checked output is also claimed (:func:`datasets._lock.claim`):
 a second command writing it at the same time is refused, naming the first's
 pid, and a folder that cannot be written is found before any work.
 """
@@ -122,7 +122,7 @@ def check_output_folder(folder: str | os.PathLike, names: Iterable[str], *, forc
                         option: str = "--out") -> Path:
     """Refuse an output folder that is a file, or whose files ``names`` exist without ``force``.
 
-    The folder is claimed as a whole (:func:`datasets.lock.claim`): one
+    The folder is claimed as a whole (:func:`datasets._lock.claim`): one
     command at a time writes into it.
 
     Returns

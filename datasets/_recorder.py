@@ -4,7 +4,7 @@ The operator drives the robot stop by stop, column by column, as the thesis
 did (Section 4.1); the survey plan gives the nominal pose of each stop, which
 is what odometry would report. A frame is taken on Enter at each stop, every
 N seconds, or for every frame the source delivers. The file is written as
-frames come (see :class:`datasets.mcap_io.SessionWriter`): a killed recorder
+frames come (see :class:`datasets._mcap_io.SessionWriter`): a killed recorder
 keeps what was flushed, and Ctrl-C finishes the file properly.
 """
 
@@ -85,7 +85,7 @@ def record(source: FrameSource, out: str | Path, *, plan: SurveyPlan | None, tri
         Stop after this many frames; default the plan's size (without a
         plan, the source's).
     image_format, jpeg_quality
-        See :class:`datasets.mcap_io.SessionWriter`.
+        See :class:`datasets._mcap_io.SessionWriter`.
     meta : dict, optional
         Extra metadata (the plan and the source description are added).
     stdin, stderr : file, optional

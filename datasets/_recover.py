@@ -1,6 +1,6 @@
 """``groundmap recover``: copy every intact record of a damaged MCAP into a sound file.
 
-The damage-tolerant walk (:class:`datasets.mcap_scan.McapScan`) yields what is
+The damage-tolerant walk (:class:`datasets._mcap_scan.McapScan`) yields what is
 intact: chunks that pass their CRC, records up to a cut. This module writes
 those records again with a fresh MCAP writer, which regenerates the indexes,
 summary and footer, so every reader (ours, ``rosbags``, Foxglove) opens the

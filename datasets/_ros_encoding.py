@@ -1,7 +1,7 @@
 """CDR bytes of the ROS 2 messages groundmap writes, one encoder for files and live views alike.
 
-:class:`datasets.mcap_io.Ros2Writer` puts these bytes in MCAP files and
-:mod:`bench.live_view` sends the same bytes over the Foxglove WebSocket
+:class:`datasets._mcap_io.Ros2Writer` puts these bytes in MCAP files and
+:mod:`bench._live_view` sends the same bytes over the Foxglove WebSocket
 protocol, so a file played back and a live run show the same messages.
 """
 
@@ -18,7 +18,7 @@ PLANAR_AXES = (0, 1, 5)
 
 
 class Ros2Encoder:
-    """Build and serialise the messages of :data:`datasets.ros_messages.DEFINITIONS` (rosbags type store).
+    """Build and serialise the messages of :data:`datasets._ros_messages.DEFINITIONS` (rosbags type store).
 
     Types the store lacks (Foxglove's annotations) are added to it from their definitions.
     """

@@ -62,7 +62,7 @@ class Session:
         ``"survey"``, ``"queries"`` or ``""`` when unknown.
     meta : dict
         The ``groundmap`` metadata record: ``floor``, ``seed``, ``plan`` (a
-        :class:`datasets.plan.SurveyPlan` as dict) and anything else.
+        :class:`datasets._plan.SurveyPlan` as dict) and anything else.
     """
 
     frames: list[Frame]

@@ -1,8 +1,8 @@
 """Decoding a walked bag into a :class:`Session`: topics chosen, messages decoded, images given poses.
 
 The image and pose topics are picked by schema name (or as asked), decoded
-(:mod:`datasets.message_decoding`), read as the camera's image-floor poses
-by the bag's convention (:mod:`datasets.session_poses`: groundmap's own
+(:mod:`datasets._message_decoding`), read as the camera's image-floor poses
+by the bag's convention (:mod:`datasets._session_poses`: groundmap's own
 ``floor`` or a robot's REP 103 frames with the camera's mount), and
 interpolated at each image's header stamp. What was skipped is reported,
 and :func:`read_session` warns about it.
@@ -293,7 +293,7 @@ def read_session(path, *, mm_per_px: float | None = None, image_topic: str | Non
         ``base_link → camera`` for a robot's bag; default ``/tf_static``'s.
     max_pose_gap_ms : float, optional
         Pose samples further apart give the pictures between them no pose
-        (default :data:`datasets.session_poses.DEFAULT_MAX_POSE_GAP_MS`).
+        (default :data:`datasets._session_poses.DEFAULT_MAX_POSE_GAP_MS`).
 
     Returns
     -------

@@ -56,7 +56,7 @@ def read_track_source(path, *, image_topic=None, pose_topic=None, odometry_topic
         Poses: the truth — ``pose_topic``, the only pose topic besides the
         odometry, or a simulated drive's ``meta["true_poses"]`` — or None.
     odometry : list of (int, Pose) or None
-        As the camera's image-floor poses (:func:`datasets.mcap_io.topic_poses`).
+        As the camera's image-floor poses (:func:`datasets._mcap_io.topic_poses`).
     description : str
     meta : dict
         The session's ``groundmap`` metadata (a simulated drive's events), and ``mount``: the camera's

@@ -18,7 +18,7 @@ quaternion (not assumed), must hold for the whole file, and a camera tilted
 more than :data:`MAX_TILT_DEG` from either is refused by line. A robot *body*
 in a z-up world (REP 103's ``base_link``: z up) has the same quaternion as a
 camera looking along +z; read with ``body_frame=True`` its poses are
-``base_link``'s, carried to the camera by a mount (:mod:`datasets.frames`),
+``base_link``'s, carried to the camera by a mount (:mod:`datasets._frames`),
 and a pose not standing up is refused by line. Timestamps are read digit by
 digit, so nanoseconds survive.
 """
@@ -86,7 +86,7 @@ def read_tum_trajectory(path, *, body_frame: bool = False, mount=None) -> TumTra
     """Read a TUM trajectory with the way its camera looks (see the module's docstring).
 
     ``body_frame`` reads the poses as a robot body's in a z-up world, the camera on ``mount``
-    (a :class:`datasets.frames.Mount`; default: straight over the body, image top forward).
+    (a :class:`datasets._frames.Mount`; default: straight over the body, image top forward).
 
     Raises
     ------
@@ -142,7 +142,7 @@ def read_tum_trajectory(path, *, body_frame: bool = False, mount=None) -> TumTra
 
 
 def _body_pose(where: str, tx: float, ty: float, q, up: float, mount) -> Pose:
-    """A z-up body's TUM pose as the camera's image-floor pose (:func:`datasets.frames.base_to_floor`)."""
+    """A z-up body's TUM pose as the camera's image-floor pose (:func:`datasets._frames.base_to_floor`)."""
     from ._frames import Mount, base_to_floor
     from ._session import quaternion_to_yaw
 

@@ -2,7 +2,7 @@
 
 A method subclasses :class:`Method`, names itself, describes itself in one
 line and declares a dataclass ``Config`` (its options in groups by concern,
-:mod:`methods.options`, and its own fields). The base class merges the
+:mod:`methods._options`, and its own fields). The base class merges the
 caller's flat overrides into the config defaults and refuses an option the
 method does not read (a typo, or another method's option, must fail loudly),
 as hloc's ``default_conf`` does but typed. A map is identified by the

@@ -1,7 +1,7 @@
 """Method configs: options nested by concern, which a map depends on, which only a locate does, their checks.
 
 A config holds its options in *groups*, one concern each
-(:mod:`methods.options`: the mosaic, the search, the robust refinement, the
+(:mod:`methods._options`: the mosaic, the search, the robust refinement, the
 located rule, what the map keeps to calibrate it), declared with
 :func:`options`, beside a method's own fields (its features). A method's
 config holds only the groups it reads. Each group is tagged *build-time*

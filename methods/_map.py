@@ -1,7 +1,7 @@
 """GroundMap: a mosaic of the survey in one method's features, saved as one file.
 
 Format version 2 (this one writes it) is a zip of a zarr v3 group: the
-feature and gray mosaics in tiles (:mod:`methods.tiles`), the placements,
+feature and gray mosaics in tiles (:mod:`methods._tiles`), the placements,
 poses and extras as whole arrays, the header as the group's attributes.
 A map larger than :data:`LAZY_BYTES` is built into tiles and read lazily,
 tile by tile; a smaller one whole, as before. Version 1 files (a zip of ``.npy`` arrays and
@@ -198,7 +198,7 @@ class GroundMap:
 
 
 def _read_options(header: dict) -> None:
-    """Keep of the saved options those the map's method reads (:func:`methods.registry.saved_options`)."""
+    """Keep of the saved options those the map's method reads (:func:`methods._registry.saved_options`)."""
     from ._registry import saved_options
 
     if isinstance(header.get("config"), dict):

@@ -1,10 +1,10 @@
 """A method's options in groups, one concern each, each tagged build-time or locate-time.
 
-A method's config holds the groups it reads (:func:`methods.config.options`)
+A method's config holds the groups it reads (:func:`methods._config.options`)
 beside its own fields (its features): the Schwartz family all of them,
 ``phase_corr`` the mosaic and the search, ``orb`` the mosaic. Options are
 written flat (``coarse_levels=1``): each name is unique, so it finds its group
-(:func:`methods.config.flat_fields`).
+(:func:`methods._config.flat_fields`).
 
 | group                  | stage  | options |
 | ---------------------- | ------ | ------- |
@@ -24,8 +24,8 @@ from ..errors import UserError
 from ._config import BUILD, LOCATE, flag, whole_number
 from .locate._calibration import min_null_samples
 
-#: Mosaicing strategies (:data:`methods.plugins.feature_method.MOSAICS`): the thesis's column-by-column
-#: chain, or every overlapping pair solved at once (:mod:`methods.mosaic.pipeline`).
+#: Mosaicing strategies (:data:`methods.plugins._feature_method.MOSAICS`): the thesis's column-by-column
+#: chain, or every overlapping pair solved at once (:mod:`methods.mosaic._pipeline`).
 MOSAIC_STRATEGIES = ("sequential", "global")
 #: The thesis's crops (Tables 5.1–5.3) and Table 5.4's parts: thresholds precomputed at build.
 CALIBRATE_SHAPES = ((200, 300), (120, 160), (60, 120), (80, 160))
@@ -103,7 +103,7 @@ def _numbers(name: str, values) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class RobustOptions:
-    """The robust refinement (:class:`methods.locate.robust.RobustRefine`; locate-time; with ``robust``).
+    """The robust refinement (:class:`methods.locate._robust.RobustRefine`; locate-time; with ``robust``).
 
     Attributes
     ----------
@@ -119,13 +119,13 @@ class RobustOptions:
         How the yaw is found around the first place. ``"grid"`` searches
         ``turn_degrees`` and climbs (any features); ``"phase"`` reads it from
         the phase of the match (I20/|I11| features only,
-        :func:`methods.locate.robust.tensor_yaw`): no search, so a query that
+        :func:`methods.locate._robust.tensor_yaw`): no search, so a query that
         passes costs one global search, for a less precise yaw
         (docs/beyond-the-thesis.md).
     any_heading : bool
         Without a tracking prior, a query that the search around its axes
         does not pass is looked for at any heading
-        (:mod:`methods.locate.any_heading`: keypoints propose places and
+        (:mod:`methods.locate._any_heading`: keypoints propose places and
         yaws, the Schwartz score verifies them).
     """
 
@@ -172,7 +172,7 @@ class RuleOptions:
         (docs/beyond-the-thesis.md).
     null_confidence : float
         Threshold rule: the threshold also keeps the rate with this
-        confidence in one calibration (:func:`methods.locate.calibration.tail_threshold`).
+        confidence in one calibration (:func:`methods.locate._calibration.tail_threshold`).
     """
 
     stage: ClassVar[str] = LOCATE
@@ -200,12 +200,12 @@ class CalibrationOptions:
     located_rule : {"null", "threshold"}
         ``"null"``: every search's best peak must stand out from chance,
         read from the same search with the query turned by 180°
-        (:class:`methods.locate.rules.NullRule`): nothing to calibrate, any
+        (:class:`methods.locate._rules.NullRule`): nothing to calibrate, any
         query size and map or window size; two places that stand out make
         the answer ``ambiguous`` (docs/beyond-the-thesis.md, section 8).
         ``"threshold"``: the score passes a threshold set at build from a
         null distribution of survey-frame crops located away from their
-        true place (:class:`methods.locate.rules.ThresholdRule`). Maps saved
+        true place (:class:`methods.locate._rules.ThresholdRule`). Maps saved
         with the retired ``"distinct"`` rule locate with ``"null"``.
     calibrate_shapes : tuple of (int, int)
         Query shapes whose threshold ``build_map`` computes and saves with

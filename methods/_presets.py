@@ -2,7 +2,7 @@
 
 A variant such as ``i20_ratio_global`` is the ``i20_ratio`` method with the
 global mosaic and the robust, calibrated locate: no new class, only other
-defaults. :func:`methods.registry.get` makes a preset's method, named after
+defaults. :func:`methods._registry.get` makes a preset's method, named after
 the preset (the name its maps carry); ``groundmap methods`` lists them.
 """
 
@@ -35,7 +35,7 @@ class Preset:
 
 
 #: Beyond the thesis (docs/beyond-the-thesis.md): the same features, globally mosaiced and located
-#: robustly, every search decided by the null rule (:mod:`methods.locate.rules`, section 8);
+#: robustly, every search decided by the null rule (:mod:`methods.locate._rules`, section 8);
 #: ``i20_ratio`` reads the yaw from the phase of its match and also looks at any heading.
 _ROBUST = {"mosaic": "global", "robust": True}
 PRESETS: dict[str, Preset] = {p.name: p for p in (

@@ -2,7 +2,7 @@
 
 Built-in methods register themselves with :func:`register` when their module
 is imported (``methods/__init__.py`` imports them all); presets
-(:mod:`methods.presets`) are a base method with other config defaults.
+(:mod:`methods._presets`) are a base method with other config defaults.
 Third-party packages add classes through the ``groundmap.methods``
 entry-point group, loaded on first use; one that fails to load, names a class
 of another name, or shares its name with another entry point (both are then
@@ -12,7 +12,7 @@ command's own process warns; its worker processes load the same plugins
 silently.
 
 The registry knows a method by its contract (:class:`MethodClass`), not by the
-base class, so that :mod:`methods.base` can look methods up here
+base class, so that :mod:`methods._base` can look methods up here
 (``Method.from_map``) without an import circle.
 """
 

@@ -278,7 +278,7 @@ def write_store(path, attributes: dict, tiled: dict, whole: dict, *, tile_px: in
 class TileCanvas:
     """2-D arrays a map build writes tile by tile: in memory for a small map, else in a scratch file.
 
-    The build composes the mosaic one tile at a time (:mod:`methods.mosaic.compose_tiles`) and
+    The build composes the mosaic one tile at a time (:mod:`methods.mosaic._compose_tiles`) and
     hands each tile to :meth:`write`; :meth:`finish` returns the arrays, whole (ndarray) when the
     first array's size is at most ``tiling.lazy_bytes``, else :class:`TiledArray` on a
     zarr zip in the temporary folder, removed once no array of it is left.

@@ -1,7 +1,7 @@
 """The site's plots as Vega-Lite specifications, made with altair (the site embeds Vega's own JS).
 
 Each function takes the plot's rows (plain dicts, already computed by
-:mod:`bench.report.metrics` or read from a run) and returns the
+:mod:`bench.report._metrics` or read from a run) and returns the
 specification as a dict. Interactive where it helps: a click on a legend
 entry picks methods, a menu picks the crop or method, hovering shows a
 point's numbers (and a query's answer on the map plot).

@@ -3,7 +3,7 @@ precision–recall, accuracy against time, off-map, and the estimates drawn on t
 
 The numbers of a plain bench run's tables are its ``summary.json``'s; a
 suite floor has no summary of its own, so its tables are computed from its
-``trials.csv`` (:mod:`bench.report.metrics`) with the same definitions.
+``trials.csv`` (:mod:`bench.report._metrics`) with the same definitions.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 The configuration (the registered method or preset and every option) is the
 run's own record (``provenance.config.methods``); a run that did not record
 it says so. Build time by stage and the map's size in memory are the run's
-``maps.csv`` (:mod:`bench.map_costs`); locate time the median and 95th
+``maps.csv`` (:mod:`bench._map_costs`); locate time the median and 95th
 percentile of one locate call, and the medians of its search and its located decision
 (``decide_ms`` of the trials).
 """

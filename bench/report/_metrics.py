@@ -1,9 +1,9 @@
 """The report's figures that a run's summary does not hold, computed from its ``trials.csv``.
 
-Definitions as in :mod:`bench.tables`: a query is within e mm when it was
+Definitions as in :mod:`bench._tables`: a query is within e mm when it was
 located and its map-relative error is at most e (a declined query never
 is); shares are % of the cell's on-map queries, full crops. Precision and
-recall are swept as :func:`bench.suite_plots.precision_recall` sweeps them.
+recall are swept as :func:`bench._suite_plots.precision_recall` sweeps them.
 Every share is rounded to two decimals, as the summaries are.
 """
 
@@ -118,7 +118,7 @@ def set_correct(rows: pd.DataFrame, set_key: str) -> float | None:
 
 
 def cell_outcomes(rows: pd.DataFrame) -> dict | None:
-    """Search and decision apart (:func:`bench.outcomes.outcomes`) of one cell's on-map queries."""
+    """Search and decision apart (:func:`bench._outcomes.outcomes`) of one cell's on-map queries."""
     rows = on_map(rows)
     return outcomes(rows) if len(rows) else None
 

@@ -28,7 +28,7 @@ def build_site(folders: list[Path], out: Path, progress=None) -> list[Path]:
     Parameters
     ----------
     folders : list of Path
-        Run folders (see :func:`bench.report.runs.load_run`).
+        Run folders (see :func:`bench.report._runs.load_run`).
     out : Path
         The site's folder (made if missing). The pages, tables and data files of a site
         written there before are removed first, so a floor or drive the runs no longer hold

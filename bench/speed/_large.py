@@ -7,7 +7,7 @@ the thesis's stop steps (:func:`plan_for_side`: 36 × 70 stops, 2,520 survey
 frames at 10 m). For each floor the map is built by ``groundmap map build``
 in a child process (wall time, and the peak resident memory of the process
 and its workers, sampled every :data:`SAMPLE_S`), then located in another
-child (:mod:`bench.large_locate`) that reads the map file as a user's
+child (:mod:`bench.speed._large_locate`) that reads the map file as a user's
 program does: ``repeat`` crops of 120×160 centred on query images spread
 over the queries, each over the whole map at the map's heading, over the
 whole map turned to a seeded heading, and in the ±10 px tracking window,

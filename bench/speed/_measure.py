@@ -3,10 +3,10 @@
 For every method the survey is mosaiced once (timed: ``map_build_s``);
 then, for every crop, the same ``repeat`` query crops are located over the
 whole map, in a tracking window and by ``cv2.matchTemplate``
-(:mod:`bench.speed_crops`); the first method also tracks the query frames
-replayed as a path (:mod:`bench.speed_replay`) and has its map build timed
-as users run it (:mod:`bench.build_timing`). The machine and the peak
-memory come from :mod:`bench.machine`; :func:`bench.speed_targets.check_targets`
+(:mod:`bench.speed._crops`); the first method also tracks the query frames
+replayed as a path (:mod:`bench.speed._replay`) and has its map build timed
+as users run it (:mod:`bench.speed._build_timing`). The machine and the peak
+memory come from :mod:`bench._machine`; :func:`bench.speed._targets.check_targets`
 reads the report against the targets. This module only runs them in order.
 """
 
@@ -78,7 +78,7 @@ def measure_speed(survey_path, queries_path, *, method_names: list[str], crops: 
     builds : bool
         Also time the first method's map build through ``groundmap map build``
         and through a plain script, each a fresh process
-        (:func:`bench.build_timing.build_both_ways`).
+        (:func:`bench.speed._build_timing.build_both_ways`).
     progress : bool
         Progress bar on stderr.
 
@@ -156,7 +156,7 @@ def _read_sessions(survey_path, queries_path):
 
 def _crop_rows(method, gmap, survey, queries, indices, crops, *, bar, tolerance_px: float, radius_px: float,
                exhaustive: bool) -> list[dict]:
-    """One row per crop of one method's map (:func:`bench.speed_crops.measure_crop`), judged on the truth."""
+    """One row per crop of one method's map (:func:`bench.speed._crops.measure_crop`), judged on the truth."""
     survey_poses, _ = survey_true_poses(survey)
     shape = queries.frames[0].image.shape[:2]
     twin = exhaustive_twin(method) if exhaustive else None

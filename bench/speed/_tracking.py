@@ -1,7 +1,7 @@
 """The hypothesis tracker timed on a recorded drive: milliseconds per frame and frames per second.
 
 ``groundmap track``'s default tracker follows a 30 Hz tracking drive of the
-survey's own floor (:func:`datasets.synthetic.drive_sessions.record_tracking_drive`,
+survey's own floor (:func:`datasets.synthetic._drive_sessions.record_tracking_drive`,
 recorded beside the survey when missing) with the drive's odometry, in this
 one process, no file written; every frame's ``step`` is timed. Only a
 synthetic survey names the floor a drive can be recorded on; for another

@@ -4,7 +4,7 @@ GroundSLAM (github.com/sair-lab/GroundSLAM, ``src/dataset.cc`` and its
 README) reads a data root holding ``image_names.txt`` (one image name a
 line, in ``rgb/`` — ``images/`` or ``image_0/`` in its data) and ``times.txt`` (one time in
 seconds a line, the same order); PathTex ships its ground truth as a TUM
-trajectory (``timestamp tx ty tz qx qy qz qw``, :mod:`datasets.tum`). Each
+trajectory (``timestamp tx ty tz qx qy qz qw``, :mod:`datasets._tum`). Each
 image takes the trajectory's pose nearest in time, within a tolerance; the
 pose is read as the image centre's, in metres, and the quaternion's yaw as
 the yaw of the image axes.
@@ -29,7 +29,7 @@ class TimedImages:
     """Images with a stamp and the trajectory's pose at it (None: none near enough).
 
     ``files`` are the lists and the trajectory read; ``mirrored`` says the
-    trajectory's camera looks down a z-up world (:func:`datasets.tum.read_tum`).
+    trajectory's camera looks down a z-up world (:func:`datasets._tum.read_tum`).
     """
 
     images: list[Path]

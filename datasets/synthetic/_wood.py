@@ -2,7 +2,7 @@
 
 Every board is drawn in its own frame (x along the grain, origin at the
 board's centre) into a slot of an atlas; the floor then samples the atlas
-through each plank's placement (see :mod:`datasets.synthetic.floors`). The
+through each plank's placement (see :mod:`datasets.synthetic._floors`). The
 slots are drawn a band at a time with numpy broadcasting, on two threads
 (numpy releases the GIL in its array loops).
 

@@ -1,9 +1,9 @@
 """What a search offers the located rule: the best, its rivals and a null surface on one level.
 
 :func:`surface_evidence` reads it from the surface a search ranked its places
-on (:class:`methods.core.levels.Query` keeps it) and scores the same
+on (:class:`methods.core._levels.Query` keeps it) and scores the same
 placements once more with the query's features turned by 180°: the null
-surface of :mod:`methods.locate.rules`. On a coarse level that costs one
+surface of :mod:`methods.locate._rules`. On a coarse level that costs one
 FFT of the map reduced ``levels`` times; in a window, one block.
 """
 
@@ -65,7 +65,7 @@ class Evidence:
 
 @dataclass(frozen=True)
 class InlierEvidence:
-    """What a keypoint fit offers the located rule (:class:`methods.locate.rules.InlierRule`).
+    """What a keypoint fit offers the located rule (:class:`methods.locate._rules.InlierRule`).
 
     Attributes
     ----------
@@ -159,7 +159,7 @@ def surface_evidence(query: Query, peak: Peak, null: tuple[np.ndarray, float], *
 
 def null_surface(query: Query, level: Level, levels: int) -> tuple[np.ndarray, float]:
     """The query turned by 180° (:func:`null_view`), scored on the placements of the surface ``query``
-    kept, at ``level``: the null of :mod:`methods.locate.rules`; and the share of the null's placements
+    kept, at ``level``: the null of :mod:`methods.locate._rules`; and the share of the null's placements
     that surface has.
 
     A full-resolution block (a window) narrower than :data:`NULL_MIN_SIDE`

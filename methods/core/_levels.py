@@ -3,7 +3,7 @@
 :class:`Level` keeps a map level's spectrum, energy integral and window
 norms; :class:`Query` a template's energy, spectra and reductions;
 :class:`ScoreBoxes` the small score boxes a search refines candidates in.
-All scores are the Schwartz score of :mod:`methods.core.scores`.
+All scores are the Schwartz score of :mod:`methods.core._scores`.
 """
 
 from __future__ import annotations

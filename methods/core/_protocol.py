@@ -1,13 +1,13 @@
 """The searcher protocols: what a locate pipeline asks of a map's searcher.
 
 Every searcher answers :meth:`Searcher.locate` (the best placement of a
-query's features); :class:`methods.plugins.phase_corr.PhaseSearcher` does no
-more. :class:`methods.core.search.MapSearcher` (a map in memory,
-coarse-to-fine) and :class:`methods.core.tiled_search.TiledSearcher` (a map
+query's features); :class:`methods.plugins._phase_corr.PhaseSearcher` does no
+more. :class:`methods.core._search.MapSearcher` (a map in memory,
+coarse-to-fine) and :class:`methods.core._tiled_search.TiledSearcher` (a map
 read in tiles, windows only) are also :class:`SurfaceSearcher`: they gather
-the :class:`methods.core.evidence.Evidence` a rule that needs the search's
+the :class:`methods.core._evidence.Evidence` a rule that needs the search's
 surface decides on, and climb and score single placements for the robust
-locate (:class:`methods.locate.robust.Locator`), the any-heading stage and
+locate (:class:`methods.locate._robust.Locator`), the any-heading stage and
 the place index's window searches. A keypoint fit (ORB's) is an
 :class:`InlierSearcher`.
 """
@@ -36,7 +36,7 @@ class Searcher(Protocol):
 
 @runtime_checkable
 class SurfaceSearcher(Searcher, Protocol):
-    """Schwartz-score search of one map feature image (see :class:`methods.core.search.MapSearcher`)."""
+    """Schwartz-score search of one map feature image (see :class:`methods.core._search.MapSearcher`)."""
 
     image: object
 
@@ -56,5 +56,5 @@ class InlierSearcher(Protocol):
     """A keypoint fit in a window (ORB's): the place, and the inliers a rule decides on."""
 
     def fit(self, template, window):
-        """The :class:`methods.locate.pipeline.Match` of the query's keypoints ``template`` in ``window``,
-        its evidence a :class:`methods.core.evidence.InlierEvidence`."""
+        """The :class:`methods.locate._pipeline.Match` of the query's keypoints ``template`` in ``window``,
+        its evidence a :class:`methods.core._evidence.InlierEvidence`."""

@@ -3,7 +3,7 @@
 A coarse-to-fine search is only as good as its coarse level: smooth features
 (I20, normalized gray) keep a crop's match through a halving or two, sharp
 ones (LoG-enhanced gray) lose it to the sampling phase. These tests run on
-the map itself, so :class:`methods.core.search.MapSearcher` decides per map.
+the map itself, so :class:`methods.core._search.MapSearcher` decides per map.
 """
 
 from __future__ import annotations

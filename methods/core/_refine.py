@@ -1,11 +1,11 @@
 """Full-resolution answers near coarse seeds: climbs on single scores, FFT boxes moved to the peak.
 
-:class:`methods.core.search.MapSearcher` finds seeds on a coarse level and
-refines them here, on the full-resolution :class:`~methods.core.levels.Level`:
+:class:`methods.core._search.MapSearcher` finds seeds on a coarse level and
+refines them here, on the full-resolution :class:`~methods.core._levels.Level`:
 by hill climbing on single scalar products where the features are smooth
 (:func:`climb_seeds`, :func:`climb_template`), else in a batch of FFT boxes
 (:func:`refine_boxes`), a box moving on while its best lies on its edge
-(:func:`box_climb`). Every climb is :func:`methods.core.climb.climb`.
+(:func:`box_climb`). Every climb is :func:`methods.core._climb.climb`.
 """
 
 from __future__ import annotations
@@ -128,7 +128,7 @@ def refine_boxes(full: Level, query: Query, seeds: np.ndarray, factor: int, rows
 
 def climb_template(image: np.ndarray, template: np.ndarray, place: Peak, rows, cols, *, stride: int = 1,
                    steps: int = 4) -> Peak:
-    """:meth:`methods.core.search.MapSearcher.climb` on the map feature ``image``: ``rows × cols``
+    """:meth:`methods.core._search.MapSearcher.climb` on the map feature ``image``: ``rows × cols``
     (half-open) are the placements the answer must stay in, ``template`` is already checked."""
     h, w = (template.shape[0] - 1) * stride + 1, (template.shape[1] - 1) * stride + 1   # the map area it spans
     energy = template_energy(template)

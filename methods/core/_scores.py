@@ -6,12 +6,12 @@ cosine of the angle between the two patches seen as vectors, 1 exactly when
 the window is a (complex) multiple of the template. All placements come from
 one FFT cross-correlation and the running sums of the map's energy, in
 float32/complex64. The phase-correlation surface (Kuglin–Hines) is here too,
-as the classic alternative; the peaks of a surface are :mod:`methods.core.peaks`.
+as the classic alternative; the peaks of a surface are :mod:`methods.core._peaks`.
 
 The building blocks (:func:`fft_shape`, :func:`energy_integral`,
 :func:`window_energy`, :func:`box_energies`, :func:`inverse_norms`,
 :func:`spectrum`, :func:`correlate`, :func:`normalize_scores`) are importable
-so :mod:`methods.core.search` can reuse a map's spectrum and energy across queries
+so :mod:`methods.core._search` can reuse a map's spectrum and energy across queries
 and score stacks of blocks in one call.
 """
 
@@ -278,7 +278,7 @@ def schwartz_scores(image, template) -> np.ndarray:
     Raises
     ------
     UserError
-        Invalid arrays (see :func:`methods.core.features.as_feature`) or a template
+        Invalid arrays (see :func:`methods.core._features.as_feature`) or a template
         larger than the image.
 
     Examples

@@ -5,7 +5,7 @@ reductions, their spectra at fast FFT sizes, the integral images of their
 energy, the window norms per template shape — and answers three kinds of
 question:
 
-* ``scores(t)``: the same surface as :func:`methods.core.scores.schwartz_scores`;
+* ``scores(t)``: the same surface as :func:`methods.core._scores.schwartz_scores`;
 * ``locate(t)``: global search, coarse-to-fine by default. The template and
   the map are reduced (``cv2.pyrDown``, real and imaginary parts as two
   channels); the best peaks of a *candidate level* one halving below
@@ -187,7 +187,7 @@ class MapSearcher:
         ndarray of float32
             Shape (H − h + 1, W − w + 1), or (y1 − y0 + 1, x1 − x0 + 1) for a
             window (placements outside the map score 0). Same values as
-            :func:`methods.core.scores.schwartz_scores`.
+            :func:`methods.core._scores.schwartz_scores`.
         """
         t = self._template(template)
         (wx0, wy0, wx1, wy1), ((y0, y1), (x0, x1)) = self._window(window, t.shape)
@@ -240,21 +240,21 @@ class MapSearcher:
 
     def locate_with_evidence(self, template, *, window=None, coarse: bool = True, candidates: int = 4,
                              rivals: int = RIVALS) -> tuple[Peak, Evidence]:
-        """:meth:`locate`, with what the located rule (:mod:`methods.locate.rules`) decides on.
+        """:meth:`locate`, with what the located rule (:mod:`methods.locate._rules`) decides on.
 
         The evidence is read from the surface the search ranks every place on:
         the map reduced ``levels`` times (the candidate level's shortcut is not
         taken: its coarser surface tells places apart less well), or the
         full-resolution block of an exhaustive search (a window); the same
         placements are scored once more with the query turned by 180°, the null
-        (:func:`methods.core.evidence.null_surface`).
+        (:func:`methods.core._evidence.null_surface`).
 
         Parameters
         ----------
         template, window, coarse, candidates
             As :meth:`locate`.
         rivals : int
-            Most rivals (:func:`methods.core.peaks.distinct_rivals`).
+            Most rivals (:func:`methods.core._peaks.distinct_rivals`).
 
         Returns
         -------

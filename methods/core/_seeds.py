@@ -1,4 +1,4 @@
-"""The coarse stages of :class:`methods.core.search.MapSearcher`'s global search: seeds for the refinement.
+"""The coarse stages of :class:`methods.core._search.MapSearcher`'s global search: seeds for the refinement.
 
 :func:`level_seeds` takes the best peaks of the map reduced ``levels`` times;
 :func:`verified_seeds` takes them from the candidate level one halving

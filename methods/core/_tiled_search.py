@@ -4,7 +4,7 @@
 a floor of 100 m² does not allow (0.5 GB of features, as much again of
 energy sums). :class:`TiledSearcher` answers the same windowed questions
 (``locate`` in a window, ``climb``, slices of ``image``) from the region the
-window covers: it reads that region's tiles (:class:`methods.tiles.TiledArray`,
+window covers: it reads that region's tiles (:class:`methods._tiles.TiledArray`,
 through its bounded cache) and searches it with a :class:`MapSearcher` of the
 region alone, every placement scored (a window of a few hundred pixels is
 cheaper that way than through reduced maps). A placement's Schwartz score
@@ -14,10 +14,10 @@ whole map's exhaustive search in the same window; only the energy floor
 empty canvas) is the region's mean instead of the map's.
 
 A whole-map search has no window; the method proposes windows first (a
-place index, :mod:`methods.plugins.place_index`), so this searcher refuses
+place index, :mod:`methods.plugins._place_index`), so this searcher refuses
 ``window=None``. Otherwise it answers as :class:`MapSearcher` does, the
 located rule's evidence (:meth:`locate_with_evidence`) included: both are a
-:class:`methods.core.protocol.SurfaceSearcher`.
+:class:`methods.core._protocol.SurfaceSearcher`.
 """
 
 from __future__ import annotations

@@ -4,9 +4,9 @@ Scores rise towards the true place, so when it lies outside a search window
 the best place inside is the one nearest to it, on the window's edge, and is
 no match. An edge the map's border sets is no such sign (nothing lies beyond
 it). The map searchers test top-left placements of integer windows
-(:mod:`methods.core.evidence`, :func:`methods.plugins.feature_method.search_window`);
+(:mod:`methods.core._evidence`, :func:`methods.plugins._feature_method.search_window`);
 the trackers test an answer's centre, within a slack of the edge, against the
-window around their prediction (:mod:`methods.tracking.trust`).
+window around their prediction (:mod:`methods.tracking._trust`).
 """
 
 from __future__ import annotations

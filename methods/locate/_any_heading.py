@@ -9,19 +9,19 @@ take some sixty turned global searches. Instead:
    to those of the map's gray mosaic (detected once per map and kept in its
    cache, :func:`map_keypoints`) by Lowe's ratio test, and every match votes
    for the query centre through the turn between the two keypoints (the
-   vote of :mod:`methods.plugins.orb`); the densest vote peaks, each with the
+   vote of :mod:`methods.plugins._orb`); the densest vote peaks, each with the
    circular mean of its votes' turns, are the hypotheses ``(x, y, yaw)``.
    (ORB's keypoints proposed the true place for 96 of 100 queries at a
    uniform heading on the default floor, SIFT's for 100.)
 2. *Verify*: around each hypothesis the map's features are turned into the
    query's axes (:func:`map_patch`) and the query is matched there with the
-   Schwartz score over a small window (:func:`methods.core.scores.schwartz_scores`, the one score kernel);
+   Schwartz score over a small window (:func:`methods.core._scores.schwartz_scores`, the one score kernel);
    for orientation features the yaw left over is read from the phase of the
    match, as :func:`._yaw.tensor_yaw` does, and the query matched once more at it.
 
 The answer is the best verified match. It only proposes the heading: the
 robust locate then searches the whole map with the query turned back by it
-(:meth:`methods.locate.robust.Locator.turned_searches`), and the located rule
+(:meth:`methods.locate._robust.Locator.turned_searches`), and the located rule
 decides on that search as on any other.
 """
 

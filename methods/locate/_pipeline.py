@@ -1,10 +1,10 @@
 """A locate composed of parts: search → (propose) → (refine) → decide.
 
 A method's locate is a :class:`LocatePipeline` of a searcher
-(:mod:`methods.core.protocol`), a located rule (:class:`methods.locate.rules.Rule`),
+(:mod:`methods.core._protocol`), a located rule (:class:`methods.locate._rules.Rule`),
 optionally a *proposal* of the windows to search (a place index's, a
 keypoint vote's) and a *refinement* of each search (the robust stages,
-:class:`methods.locate.robust.RobustRefine`). The pipeline asks the rule
+:class:`methods.locate._robust.RobustRefine`). The pipeline asks the rule
 what evidence it needs (``rule.needs``) and gathers that, so no part knows
 another's type: a new method is a new composition of the parts.
 """
@@ -64,7 +64,7 @@ class Match:
     Attributes
     ----------
     x_px, y_px, yaw, score, confidence
-        As in :class:`methods.estimate.Estimate`; ``x_px`` is NaN when the
+        As in :class:`methods._estimate.Estimate`; ``x_px`` is NaN when the
         search found no place (:meth:`nothing`).
     evidence
         What the rule decides on (of the kind its ``needs`` names).
@@ -98,7 +98,7 @@ def peak_match(peak: Peak, query_shape: tuple[int, int], evidence: Evidence | No
     """The Match of a top-left placement: the query's centre there, yaw 0, confidence ``1 − second/best``.
 
     Without ``evidence`` (a rule that needs the peak only) it is the best
-    score and place, on the edge (:func:`methods.core.window.window_edge`)
+    score and place, on the edge (:func:`methods.core._window.window_edge`)
     of a tracking ``window`` (with the ``map_shape``) if one is given.
     """
     h, w = query_shape
@@ -137,7 +137,7 @@ class LocatePipeline:
     Parameters
     ----------
     searcher
-        A :class:`methods.core.protocol.Searcher` (a rule that needs the
+        A :class:`methods.core._protocol.Searcher` (a rule that needs the
         search's surface: a ``SurfaceSearcher``; one that needs inliers: an
         ``InlierSearcher``).
     rule : Rule

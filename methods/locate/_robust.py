@@ -6,9 +6,9 @@ it (:meth:`Locator.refine_by_phase` or :meth:`Locator.refine_by_grid`) and,
 only while nothing passes the located rule, turned global searches
 (:meth:`Locator.fallbacks`), and global searches at given headings
 (:meth:`Locator.turned_searches`, the any-heading stage's). The yaw tools are
-:mod:`methods.locate.yaw`; every search's verdict comes from one located
-rule (:mod:`methods.locate.rules`). :class:`RobustRefine` is the whole of
-it as a locate pipeline's refinement (:mod:`methods.locate.pipeline`).
+:mod:`methods.locate._yaw`; every search's verdict comes from one located
+rule (:mod:`methods.locate._rules`). :class:`RobustRefine` is the whole of
+it as a locate pipeline's refinement (:mod:`methods.locate._pipeline`).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from ._rules import SURFACE, Decision, Rule
 from ._yaw import SAMPLE_STRIDE, rotation_search, tensor_yaw, turn_features, upright_view, warp_view
 
 #: Turns (radians) above which a turned search's template is the query's upright view
-#: (:func:`methods.locate.yaw.upright_view`) rather than its features moved with a margin.
+#: (:func:`methods.locate._yaw.upright_view`) rather than its features moved with a margin.
 UPRIGHT_TURN = math.radians(10.0)
 
 #: How settled a match's verdict is: a located or ambiguous search ends the stages.
@@ -55,7 +55,7 @@ class TurnedMatch:
         Score of the next distinct place in the first (unturned) search.
     decision : Decision, optional
         The located rule's verdict on the global (or window) search that
-        found this place (:mod:`methods.locate.rules`); None when not tested.
+        found this place (:mod:`methods.locate._rules`); None when not tested.
     """
 
     x_px: float
@@ -98,7 +98,7 @@ class Locator:
        (:meth:`polished`; not for null samples, whose place does not
        matter), and the answer is final when it passes: its score beats a
        :class:`ThresholdRule`, or a :class:`NullRule` finds the search's
-       best located or ambiguous (:mod:`methods.locate.rules`);
+       best located or ambiguous (:mod:`methods.locate._rules`);
     2. with a threshold (not with the null rule: a window search raises the
        score, not how far the global search's peak stood out), around it
        (± ``radius_px``) the query is turned back and searched in
@@ -150,7 +150,7 @@ class Locator:
     fallback_yaws : sequence of float
         Yaws (radians) of the extra global searches.
     rule : Rule, optional
-        The located rule (:mod:`methods.locate.rules`): a search whose
+        The located rule (:mod:`methods.locate._rules`): a search whose
         verdict is located (or ambiguous) ends the stages. A rule that needs
         the search's surface (``needs == SURFACE``, the null rule) decides on
         each global search, one test each (the caller shares its rate among
@@ -349,11 +349,11 @@ class Locator:
 
 @dataclass(frozen=True)
 class RobustRefine:
-    """The robust stages as a locate pipeline's refinement (:class:`methods.locate.pipeline.Refine`).
+    """The robust stages as a locate pipeline's refinement (:class:`methods.locate._pipeline.Refine`).
 
     :class:`Locator` with these grids on the pipeline's searcher and rule,
     then, while nothing passes, a search at the heading ``heading`` proposes
-    (the any-heading stage, :mod:`methods.locate.any_heading`):
+    (the any-heading stage, :mod:`methods.locate._any_heading`):
     ``heading(gray, window, away_from)`` gives a yaw, or None.
     """
 

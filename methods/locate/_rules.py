@@ -2,7 +2,7 @@
 
 A search ranks every placement of a query on one score *surface*. Whether its
 best place is trusted is decided here, and only here, from the
-:class:`methods.core.evidence.Evidence` the searcher gathers: the best score,
+:class:`methods.core._evidence.Evidence` the searcher gathers: the best score,
 the best distinct *rivals* on the same surface (places that share no floor
 with the best) and the peaks of a *null* surface, the same search with the
 query's features turned by 180°. A turned query has the query's texture
@@ -15,7 +15,7 @@ does not depend on how many distinct places the map holds: a map of 12
 frames and a tracking window (its null widened around it) give as many null
 peaks as they have placements, where the rivals run out. On a coarse
 surface the searcher reads the best, the rivals and the null's upper tail
-again at full resolution (:func:`methods.core.evidence.surface_evidence`),
+again at full resolution (:func:`methods.core._evidence.surface_evidence`),
 so that all three are compared at one resolution.
 
 Scores become ``z = −log(1 − s²)`` (:func:`chance_z`): for the normalized
@@ -74,7 +74,7 @@ COPY_RATIO = 4.0
 PEAK = "peak"
 #: ... the search's whole surface (rivals and the turned-query null, ``locate_with_evidence``) ...
 SURFACE = "surface"
-#: ... or a keypoint fit's inliers (:class:`methods.core.evidence.InlierEvidence`).
+#: ... or a keypoint fit's inliers (:class:`methods.core._evidence.InlierEvidence`).
 INLIERS = "inliers"
 
 
@@ -85,7 +85,7 @@ class Decision:
     Attributes
     ----------
     verdict : str
-        One of :data:`methods.estimate.VERDICTS`.
+        One of :data:`methods._estimate.VERDICTS`.
     reason : str
         One line saying why.
     chance : float
@@ -111,7 +111,7 @@ class Decision:
 
 @runtime_checkable
 class Rule(Protocol):
-    """What a located rule offers a locate pipeline (:mod:`methods.locate.pipeline`).
+    """What a located rule offers a locate pipeline (:mod:`methods.locate._pipeline`).
 
     ``needs`` says which evidence the rule decides on (:data:`PEAK`,
     :data:`SURFACE` or :data:`INLIERS`): the pipeline gathers that and asks
@@ -275,7 +275,7 @@ def _ambiguous(place, chance: float, copies: list) -> Decision:
 @dataclass(frozen=True)
 class ThresholdRule:
     """Located when the score passes a threshold calibrated on null searches of survey frames
-    (:mod:`methods.locate.calibration`; no preset uses it any more)."""
+    (:mod:`methods.locate._calibration`; no preset uses it any more)."""
 
     threshold: float
     needs: ClassVar[str] = PEAK

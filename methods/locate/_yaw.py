@@ -55,7 +55,7 @@ def warp_view(image: np.ndarray, yaw: float, scale: float = 1.0, *,
         above 1 the content appears smaller.
     interpolation : int
         OpenCV interpolation flag; bicubic is 4× cheaper and good enough
-        where only a match score is wanted (:class:`methods.locate.robust.Locator`).
+        where only a match score is wanted (:class:`methods.locate._robust.Locator`).
 
     Returns
     -------

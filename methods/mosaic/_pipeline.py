@@ -94,7 +94,7 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
     survey : Session
         Survey frames; needs ``mm_per_px``. A grid's recorded poses (when
         every frame has one) give the nominal offsets and the weak prior, else
-        its plan; a free path (no grid: :func:`datasets.plan.grid_plan` is
+        its plan; a free path (no grid: :func:`datasets._plan.grid_plan` is
         None and no ``plan`` given) needs a pose for every frame.
     features : callable
         ``features(gray) -> ndarray``: the method's feature image of a frame.
@@ -104,7 +104,7 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
         Searches, acceptance, solve and scale check (default ``MosaicOptions()``).
     register : callable
         Pair registration with the signature of
-        :func:`methods.mosaic.pair_registration.register_pair`.
+        :func:`methods.mosaic._pair_registration.register_pair`.
 
     Returns
     -------

@@ -78,7 +78,7 @@ def chain_column(feats: list[np.ndarray], step_px: float, search_px: int, *, sco
     search_px : int
         Half-width of the search around the nominal step, in x and y.
     score, min_overlap
-        See :func:`methods.mosaic.pair_registration.register_pair`.
+        See :func:`methods.mosaic._pair_registration.register_pair`.
 
     Returns
     -------
@@ -166,7 +166,7 @@ def survey_layout(survey: Session, plan: SurveyPlan | None, every_other: bool
     Returns
     -------
     plan : SurveyPlan
-        The given plan, else the survey's (:func:`datasets.plan.grid_plan`; a
+        The given plan, else the survey's (:func:`datasets._plan.grid_plan`; a
         free path is refused with :func:`free_path_refusal`).
     columns : list of list of int
         Frame indices in use per column (:func:`frames_in_use`).
@@ -207,7 +207,7 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
         float32 gray frame (real or complex). Frames are matched and the
         feature mosaic is composed in these features.
     plan : SurveyPlan, optional
-        The survey grid; default :func:`datasets.plan.plan_of`.
+        The survey grid; default :func:`datasets._plan.plan_of`.
     options : MosaicOptions, optional
         Read here: ``every_other`` ("9 boundaries": stops 0, 2, …, the others
         get NaN placements), ``stop_search_px`` and ``column_search_px`` (the

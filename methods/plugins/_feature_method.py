@@ -33,7 +33,7 @@ from ..mosaic._options import MosaicOptions as PairMosaicOptions
 from ..mosaic._pipeline import mosaic_global
 from ..mosaic._sequential import free_path_refusal, mosaic_sequential
 
-#: The mosaicing strategies a config may name (:data:`methods.options.MOSAIC_STRATEGIES`), each
+#: The mosaicing strategies a config may name (:data:`methods._options.MOSAIC_STRATEGIES`), each
 #: ``fn(survey, features, *, plan, options) -> MosaicResult``.
 MOSAICS = dict(zip(MOSAIC_STRATEGIES, (mosaic_sequential, mosaic_global)))
 
@@ -45,7 +45,7 @@ class MosaicConfig:
     Attributes
     ----------
     mosaicing : MosaicOptions
-        The mosaic's options (:class:`methods.options.MosaicOptions`).
+        The mosaic's options (:class:`methods._options.MosaicOptions`).
     """
 
     mosaicing: MosaicOptions = options(MosaicOptions)

@@ -347,7 +347,7 @@ class PriorProposal:
 
 
 class OrbFit:
-    """A similarity fitted to the query's keypoints in a window (:class:`methods.core.protocol.InlierSearcher`).
+    """A similarity fitted to the query's keypoints in a window (:class:`methods.core._protocol.InlierSearcher`).
 
     Parameters
     ----------

@@ -45,7 +45,7 @@ EXCLUSION_PX = 8
 
 @dataclass(frozen=True)
 class PhaseCorrConfig(MosaicConfig):
-    """The mosaic and the coarse-to-fine search (:class:`methods.options.SearchOptions`), for phase correlation.
+    """The mosaic and the coarse-to-fine search (:class:`methods._options.SearchOptions`), for phase correlation.
 
     Whitening gives every frequency the same weight, so each halving of the
     coarse level drops three quarters of the frequencies that vote and
@@ -122,12 +122,12 @@ class PhaseSearcher:
 
     def locate(self, template: np.ndarray, *, window=None, coarse: bool = True, candidates: int = 4) -> Peak:
         """Best top-left placement of ``template`` among ``window = (x0, y0, x1, y1)`` (inclusive;
-        default every placement in the map), as :class:`methods.core.protocol.Searcher` asks.
+        default every placement in the map), as :class:`methods.core._protocol.Searcher` asks.
 
         Coarse-to-fine (``coarse`` and ``levels`` > 0) unless the window has at most
-        :data:`methods.core.search.EXHAUSTIVE_PLACEMENTS` placements or the
+        :data:`methods.core._search.EXHAUSTIVE_PLACEMENTS` placements or the
         reduced template would be smaller than
-        :data:`methods.core.search.MIN_COARSE_SIDE`; then the window is
+        :data:`methods.core._search.MIN_COARSE_SIDE`; then the window is
         correlated at full resolution at once. Coarse-to-fine, ``second`` is
         the best other refined candidate more than :data:`EXCLUSION_PX` away.
         """

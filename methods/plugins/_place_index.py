@@ -5,7 +5,7 @@ time grows with the floor (7 ms at 6 m², 50 ms at 100 m² for the default
 method). On a tiled map the global search is split in two: this index
 proposes a few places, and the exact Schwartz search runs in a window
 around each (reading only the tiles there); the best score wins. The vote
-is the ORB method's first stage (:mod:`methods.plugins.orb`): keypoints of
+is the ORB method's first stage (:mod:`methods.plugins._orb`): keypoints of
 the gray mosaic, Lowe's ratio test against the map's keypoints of the same
 pyramid level, a Hough vote of every match for the query's centre.
 
@@ -234,7 +234,7 @@ class PlaceIndex:
 
 
 class IndexProposal:
-    """The place index as a locate pipeline's proposal (:class:`methods.locate.pipeline.Propose`): the
+    """The place index as a locate pipeline's proposal (:class:`methods.locate._pipeline.Propose`): the
     windows of top-left placements around its vote peaks, inside the map, most votes first."""
 
     nothing = "the map's place index proposes no place for the query"

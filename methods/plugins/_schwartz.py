@@ -14,15 +14,15 @@ of its features over the whole map or over a tracking window.
 
 Beyond the thesis (``docs/beyond-the-thesis.md``), the presets
 ``i20_ratio_global``, ``log_global`` and ``gray17_global``
-(:mod:`methods.presets`) are the same features with the global pair-graph
+(:mod:`methods._presets`) are the same features with the global pair-graph
 mosaic and the robust locate (``robust=True``): a small yaw/scale refinement
 around the first place, a sub-pixel answer with its yaw, and the verdict of
-the null rule (:mod:`methods.locate.rules`) at ``false_location_rate``:
+the null rule (:mod:`methods.locate._rules`) at ``false_location_rate``:
 whether the best peak stands out from the same search with the query
 turned by 180°, and whether other places stand out with it (``ambiguous``).
-Configs: :mod:`methods.plugins.schwartz_config`; the calibrated threshold
-rule: :mod:`methods.plugins.schwartz_threshold`. A locate is a composition
-(:meth:`SchwartzMethod.pipeline`, :mod:`methods.locate.pipeline`): the map's
+Configs: :mod:`methods.plugins._schwartz_config`; the calibrated threshold
+rule: :mod:`methods.plugins._schwartz_threshold`. A locate is a composition
+(:meth:`SchwartzMethod.pipeline`, :mod:`methods.locate._pipeline`): the map's
 searcher, the config's rule, the robust stages as its refinement, and on a
 large map the place index's windows as its proposal.
 """
@@ -56,7 +56,7 @@ class SchwartzMethod(ThresholdCalibration):
 
     Config = SchwartzConfig
     #: Features whose phase is ``arg I20``, so that ``yaw_search="phase"`` can read the yaw from a
-    #: match (:func:`methods.locate.robust.tensor_yaw`).
+    #: match (:func:`methods.locate._robust.tensor_yaw`).
     phase_is_orientation = False
 
     def searcher(self, gmap: GroundMap) -> MapSearcher | TiledSearcher:
@@ -89,7 +89,7 @@ class SchwartzMethod(ThresholdCalibration):
         return gmap.cache["place_index"]
 
     def map_extras(self, result, frame_size: tuple[int, int]) -> dict:
-        """A map read in tiles once saved (:data:`methods.map.LAZY_BYTES`) keeps its place index's keypoints."""
+        """A map read in tiles once saved (:data:`methods._map.LAZY_BYTES`) keeps its place index's keypoints."""
         from ._place_index import map_keypoints
 
         if self.config.global_search == "index" or (self.config.global_search == "auto"

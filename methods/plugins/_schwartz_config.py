@@ -1,6 +1,6 @@
-"""Options of the Schwartz-score methods (:mod:`methods.plugins.schwartz`): one config per feature family.
+"""Options of the Schwartz-score methods (:mod:`methods.plugins._schwartz`): one config per feature family.
 
-Every Schwartz method reads all the option groups of :mod:`methods.options`
+Every Schwartz method reads all the option groups of :mod:`methods._options`
 (the mosaic, the search, and with ``robust`` the refinement, the rule and
 its calibration) and its features' own fields.
 """
@@ -25,7 +25,7 @@ class SchwartzConfig(MosaicConfig):
     Attributes
     ----------
     mosaicing : MosaicOptions
-        How the survey is mosaiced (:class:`methods.plugins.feature_method.MosaicConfig`).
+        How the survey is mosaiced (:class:`methods.plugins._feature_method.MosaicConfig`).
     search : SearchOptions
         The coarse-to-fine search.
     refine : RobustOptions
@@ -35,17 +35,17 @@ class SchwartzConfig(MosaicConfig):
     calibration : CalibrationOptions
         Which located rule, and what the map keeps for the threshold (``robust`` only).
     robust : bool
-        Locate beyond the thesis (:class:`methods.locate.robust.Locator`):
+        Locate beyond the thesis (:class:`methods.locate._robust.Locator`):
         refine yaw and scale around the first place, try turned global
         searches when the answer does not pass the located decision, and
         set ``located`` from it. False: the thesis's locate.
     global_search : {"auto", "whole", "index"}
         How a locate without a tracking prior searches. ``"whole"``: every
         placement of the map (coarse-to-fine); ``"index"``: the map's place
-        index (:mod:`methods.plugins.place_index`) proposes a few places and
+        index (:mod:`methods.plugins._place_index`) proposes a few places and
         each is searched in a window, so the cost does not grow with the
         map; ``"auto"``: the index on a map read in tiles (a large map,
-        :data:`methods.map.LAZY_BYTES`), else the whole map.
+        :data:`methods._map.LAZY_BYTES`), else the whole map.
     """
 
     search: SearchOptions = options(SearchOptions)

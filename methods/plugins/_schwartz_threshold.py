@@ -3,8 +3,8 @@
 A robust method deciding by threshold keeps survey frames with its map and
 sets, per query shape, the score that only ``false_location_rate`` of null
 samples (survey-frame crops located away from their true place) pass
-(:mod:`methods.locate.calibration`, docs/beyond-the-thesis.md section 4). The
-rule object is :class:`methods.locate.rules.ThresholdRule`; no preset uses
+(:mod:`methods.locate._calibration`, docs/beyond-the-thesis.md section 4). The
+rule object is :class:`methods.locate._rules.ThresholdRule`; no preset uses
 it since the null rule needs nothing calibrated.
 """
 
@@ -112,7 +112,7 @@ class ThresholdCalibration(MosaicMethod):
     def located_threshold(self, gmap: GroundMap, shape: tuple[int, int]) -> float:
         """The threshold for ``shape``: saved with the map, else calibrated once per process.
 
-        Either is keyed on the locate-time config (:func:`methods.config.locate_identity`): the null
+        Either is keyed on the locate-time config (:func:`methods._config.locate_identity`): the null
         samples are located with it, so another rate, grid or search breadth calibrates anew.
         """
         identity = locate_identity(self.config)

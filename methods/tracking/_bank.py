@@ -89,7 +89,7 @@ LOCATED_RATIO = 0.75
 #: on the laminate and default drives), a look-alike left over when the true place was not among them
 #: less well (0.90 for a blurred picture of another floor, whose grain matched the laminate's everywhere).
 SURVIVOR_RATIO = 0.95
-#: When a windowed match confirms a hypothesis (:class:`methods.tracking.trust.WindowTrust`).
+#: When a windowed match confirms a hypothesis (:class:`methods.tracking._trust.WindowTrust`).
 CONFIRMS = WindowTrust(CONFIRM_RATIO, located_ratio=LOCATED_RATIO)
 #: Frames in a row a hypothesis must be confirmed before its pose is called confident.
 MIN_SUPPORT = 3
@@ -259,7 +259,7 @@ class HypothesisTracker:
 
     def _on_map(self, h: Hypothesis, shape, radius: float) -> Part | None:
         """The part of the crop of ``h`` on the map at every placement of its window, or None when too
-        little is left to confirm or refute it (:func:`methods.tracking.window.enough_on_map`)."""
+        little is left to confirm or refute it (:func:`methods.tracking._window.enough_on_map`)."""
         part = mapped_part(self.gmap, shape, (h.x, h.y), radius)
         return part if enough_on_map(part, shape) else None
 

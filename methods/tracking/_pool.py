@@ -2,8 +2,8 @@
 
 A whole-map locate depends on its frame alone, and the tracker can tell
 before the frame in front of one is answered that this one will be searched
-in the whole map (:meth:`bench.track.Tracker.expects_global`: the motion was
-too erratic for a tracking window). :func:`methods.tracking.run.run_track` sends such
+in the whole map (:meth:`methods.tracking._tracker.Tracker.expects_global`: the motion was
+too erratic for a tracking window). :func:`methods.tracking._run.run_track` sends such
 frames here as it reads them, so that on a path the tracker cannot predict
 every core searches, while the main process answers the frames in order and
 writes them. The answers are those one process gives: a frame is answered by

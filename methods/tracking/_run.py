@@ -1,4 +1,4 @@
-"""Drive a :class:`~methods.tracking.tracker.Tracker` over frames: read ahead, write, summarise."""
+"""Drive a :class:`~methods.tracking._tracker.Tracker` over frames: read ahead, write, summarise."""
 
 from __future__ import annotations
 
@@ -97,7 +97,7 @@ def run_track(frames: Iterable[Frame], tracker: Tracker, *, writer: TrackWriter 
               total: int | None = None, progress: bool = True, searches=None) -> TrackSummary:
     """Track ``frames`` in order; write each answer with ``writer``; Ctrl-C ends the run cleanly.
 
-    With ``searches`` (a started :class:`methods.tracking.pool.GlobalSearches`),
+    With ``searches`` (a started :class:`methods.tracking._pool.GlobalSearches`),
     up to its ``workers`` frames are read ahead, and those the tracker
     expects to search in the whole map (:meth:`Tracker.expects_global`) are
     located by the workers meanwhile; the steps are the same as without.

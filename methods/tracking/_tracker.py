@@ -19,8 +19,8 @@ true place still has a best peak, and among a few thousand placements that
 peak can stand out from the next one (a fair confidence) while scoring far
 below a true match.
 
-:func:`methods.tracking.run.run_track` drives a tracker over frames;
-:class:`methods.tracking.writer.TrackWriter` writes its answers to MCAP.
+:func:`methods.tracking._run.run_track` drives a tracker over frames;
+:class:`methods.tracking._writer.TrackWriter` writes its answers to MCAP.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ DEFAULT_MIN_CONFIDENCE = 0.1
 #: missing the true place ~0.55 (0.70 at the 95th percentile).
 DEFAULT_MIN_SCORE_RATIO = 0.8
 TRACK, WIDE, GLOBAL = "track", "wide", "global"
-#: Modes of :class:`methods.tracking.bank.HypothesisTracker` only: the answer's hypothesis was
+#: Modes of :class:`methods.tracking._bank.HypothesisTracker` only: the answer's hypothesis was
 #: carried by the motion alone this frame, or no hypothesis is left (no pose reported).
 PREDICTED, LOST = "predicted", "lost"
 
@@ -86,7 +86,7 @@ class Step:
         Of ``(x_px, y_px, yaw)`` (px², px·rad, rad²), when the tracker keeps one.
     confident : bool
         Whether the tracker vouches for the answer: for :class:`Tracker`, that
-        it is located; :class:`methods.tracking.bank.HypothesisTracker` also
+        it is located; :class:`methods.tracking._bank.HypothesisTracker` also
         asks that no copy of the place is still in the running.
     hypotheses : tuple of (x_px, y_px, yaw, support)
         The places still considered (the answer's first), when the tracker keeps several.
@@ -186,7 +186,7 @@ class Tracker:
 
     def trusted(self, estimate: Estimate, prior: tuple[float, float], radius_px: float | None = None) -> bool:
         """Whether a windowed answer stands: located, confident, scoring like the last, not on the edge
-        (:class:`methods.tracking.trust.WindowTrust`). ``radius_px`` is the window's (default: the
+        (:class:`methods.tracking._trust.WindowTrust`). ``radius_px`` is the window's (default: the
         largest tracking window)."""
         radius = self.radius_px if radius_px is None else radius_px
         return self.trust.trusts(estimate, prior, radius, self._last_score)
@@ -226,7 +226,7 @@ class Tracker:
         """Locate one frame: in the windows around the prediction, else (or without one) in the whole map.
 
         ``searched()`` gives the frame's whole-map answer and the seconds it
-        took, found ahead (:mod:`methods.tracking.pool`; it may wait for it). It
+        took, found ahead (:mod:`methods.tracking._pool`; it may wait for it). It
         stands in for the whole-map search only where one is made, so the
         steps are the same without it.
         """

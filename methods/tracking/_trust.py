@@ -4,11 +4,11 @@ A window that misses the true place still has a best peak, and among a few
 hundred or thousand placements that peak can stand out from the next one
 while scoring far below a true match. So a windowed answer is trusted only
 when it lies off the window's edge (the true place most likely lies beyond
-an answer on it, :func:`methods.core.window.window_edge` within
+an answer on it, :func:`methods.core._window.window_edge` within
 :data:`EDGE_PX`), stands out from the next place in the window (its
 confidence, ``1 − second/best``), and scores like the answers trusted before
-it. :class:`methods.tracking.tracker.Tracker` also asks that the located
-rule located it; :class:`methods.tracking.bank.HypothesisTracker` trusts a
+it. :class:`methods.tracking._tracker.Tracker` also asks that the located
+rule located it; :class:`methods.tracking._bank.HypothesisTracker` trusts a
 match that scores as well as its hypothesis's best, or one the rule located
 and not far below it.
 """

@@ -2,12 +2,12 @@
 
 The tracker already knows where a hypothesis is to a few pixels and how it
 is turned (the crop is resampled along the map's axes by its yaw,
-:func:`methods.tracking.bank.turned_crop`). What a window must answer is
+:func:`methods.tracking._bank.turned_crop`). What a window must answer is
 therefore small: the best placement among the few hundred around the
 prediction, its residual turn, and its score. For a method whose features'
 phase is the orientation (``i20_ratio``) that is one exhaustive correlation
 in the window (:meth:`MapSearcher.locate`), the yaw from the phase of the
-match (:func:`methods.locate.yaw.tensor_yaw`) and, when that turn is more
+match (:func:`methods.locate._yaw.tensor_yaw`) and, when that turn is more
 than :data:`MIN_CLIMB_TURN`, a climb of the features turned back by it; no turned fallback searches (the yaw is known), no
 whole-map decision (a window is not a uniqueness test: the bank's own
 confirmation decides, :meth:`HypothesisTracker._confirms`). Other methods

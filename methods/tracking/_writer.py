@@ -1,6 +1,6 @@
 """The MCAP file of ``groundmap track``: a localizer's outputs, as Foxglove and ROS 2 tools show them.
 
-In REP 105's frames (:mod:`datasets.frames`): ``base_link``'s pose in ``map``
+In REP 105's frames (:mod:`datasets._frames`): ``base_link``'s pose in ``map``
 on :data:`POSE_TOPIC` and the camera's on :data:`CAMERA_POSE_TOPIC`, the
 covariance on :data:`POSE_COV_TOPIC` (when the tracker keeps one), the
 hypotheses still in the running on :data:`HYPOTHESES_TOPIC`, ``map → odom``
@@ -10,7 +10,7 @@ metric grid on :data:`GRID_TOPIC` and as the gray mosaic on
 :data:`MAP_TOPIC`, with the pose in map pixels on :data:`POSE_PX_TOPIC` and,
 for Foxglove's Image panel, the camera footprint, trail and hypotheses drawn
 over that mosaic on :data:`ANNOTATIONS_TOPIC`. A live view
-(:class:`bench.live_view.LiveView`) given to the writer gets every message
+(:class:`bench._live_view.LiveView`) given to the writer gets every message
 as it is written.
 """
 
