@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import sys
 from pathlib import Path
@@ -32,8 +31,6 @@ from ._options import (
 #: How to find a camera's scale, for the refusal to guess it.
 MEASURE_SCALE = ("photograph a ruler lying on the floor and divide its length in mm by its length in "
                  "pixels, or use camera height / focal length in pixels (docs/your-robot.md)")
-
-_SYNTHETIC_CLI = "groundmap.cli._synthetic"
 
 
 def register(subparsers) -> None:
@@ -116,13 +113,9 @@ def _register_record(subparsers) -> None:
 
 
 def _register_synthetic(sources) -> None:
-    """``record synthetic``: the simulated robot (datasets.synthetic), if its module is there."""
-    try:
-        synthetic = importlib.import_module(_SYNTHETIC_CLI)
-    except ModuleNotFoundError as exc:
-        if exc.name != _SYNTHETIC_CLI:
-            raise
-        return
+    """``record synthetic``: the simulated robot (datasets.synthetic)."""
+    from . import _synthetic as synthetic
+
     parser = sources.add_parser("synthetic", help="the simulated robot on a synthetic floor",
                                 description="Simulate the thesis's survey and query sessions "
                                             "on a synthetic floor.")
