@@ -121,6 +121,17 @@ class Method(abc.ABC):
             that alone).
         """
 
+    def phase_window_search(self, gmap: GroundMap) -> bool:
+        """Whether a tracker may search a window of ``gmap`` by one correlation of ``searcher(gmap)`` with
+        ``features(gray)``, the yaw read from the match's phase (faster than a windowed :meth:`locate`).
+        No by default: a method that offers it has both and features whose phase is the orientation."""
+        return False
+
+    def any_heading_search(self, gmap: GroundMap) -> bool:
+        """Whether :meth:`locate` in ``gmap`` proposes headings from the map's keypoints
+        (their cache built once per map), so a tracker builds them before its first frame. No by default."""
+        return False
+
     def check_map(self, gmap: GroundMap) -> None:
         """Refuse a map built by another method, or with other build-time config values."""
         if gmap.method != self.name:

@@ -142,7 +142,15 @@ class SchwartzMethod(ThresholdCalibration):
         return RobustRefine(self.features, tuple(math.radians(v) for v in c.refine.turn_degrees), c.refine.scales,
                             c.refine.refine_radius_px, tuple(math.radians(v) for v in c.refine.fallback_degrees),
                             analytic_yaw=c.refine.yaw_search == "phase",
-                            heading=self._heading(gmap) if c.refine.any_heading and not gmap.is_tiled() else None)
+                            heading=self._heading(gmap) if self.any_heading_search(gmap) else None)
+
+    def phase_window_search(self, gmap: GroundMap) -> bool:
+        """Yes for features whose phase is the orientation, in a map held whole."""
+        return self.phase_is_orientation and not gmap.is_tiled()
+
+    def any_heading_search(self, gmap: GroundMap) -> bool:
+        """Yes with ``any_heading``, in a map held whole."""
+        return self.config.refine.any_heading and not gmap.is_tiled()
 
     def _heading(self, gmap: GroundMap):
         """``heading(gray, window, away_from)``: the yaw keypoints propose for a whole-map search, else None."""

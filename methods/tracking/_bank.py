@@ -65,7 +65,6 @@ from .. import Estimate, GroundMap, Method
 from .._estimate import Candidate
 from ..core._features import to_gray
 from ..locate._any_heading import map_keypoints
-from ..plugins._schwartz import SchwartzMethod
 from ._budget import MismatchWatch, SearchBudget
 from ._hypotheses import Hypothesis
 from ._motion import Motion, OdometryMotion, VisualMotion
@@ -194,7 +193,7 @@ class HypothesisTracker:
         self.method.locate(self.gmap, np.ascontiguousarray(self.gmap.gray[:h, :w]))
         if not self.gmap.is_tiled():
             unmapped_table(self.gmap)
-        if isinstance(self.method, SchwartzMethod) and self.method.config.refine.any_heading and not self.gmap.is_tiled():
+        if self.method.any_heading_search(self.gmap):
             map_keypoints(self.gmap)
 
     def expects_global(self, ahead: int) -> bool:

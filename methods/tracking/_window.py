@@ -35,7 +35,6 @@ from .._estimate import margin_confidence
 from ..core._window import window_edge
 from ..locate._yaw import SAMPLE_STRIDE, tensor_yaw, turn_features
 from ..plugins._feature_method import search_window
-from ..plugins._schwartz import SchwartzMethod
 
 #: A window is searched only when at least this share of the crop lies on the map at every placement
 #: of it, and the part left is at least :data:`MIN_ON_MAP_SIDE_PX` a side (below that a part of the
@@ -172,7 +171,7 @@ def window_match(method: Method, gmap: GroundMap, crop: np.ndarray, near: tuple[
     dx, dy = part.centre_offset(crop.shape)
     piece = np.ascontiguousarray(crop[part.r0:part.r1, part.c0:part.c1])
     centre = (near[0] + dx, near[1] + dy)
-    if isinstance(method, SchwartzMethod) and method.phase_is_orientation and not gmap.is_tiled():
+    if method.phase_window_search(gmap):
         found = _phase_window(method, gmap, piece, centre, radius)
     else:
         found = method.locate(gmap, piece, near=centre, radius_px=radius)
@@ -182,7 +181,7 @@ def window_match(method: Method, gmap: GroundMap, crop: np.ndarray, near: tuple[
                     verdict=found.verdict, reason=found.reason, chance=found.chance)
 
 
-def _phase_window(method: SchwartzMethod, gmap: GroundMap, gray: np.ndarray, near, radius) -> Estimate:
+def _phase_window(method: Method, gmap: GroundMap, gray: np.ndarray, near, radius) -> Estimate:
     """One exhaustive correlation in the window, the yaw from the match's phase, a climb at that yaw."""
     window = search_window(gmap.shape, gray.shape, near, radius)
     if window is None:

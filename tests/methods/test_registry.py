@@ -122,3 +122,22 @@ def test_whole_number_refuses_what_is_not_one_in_range(value):
     with pytest.raises(UserError, match=f"levels={value!r}: need a whole number in 0..10"):
         whole_number("levels", value, 0, 10)
     assert whole_number("levels", np.int64(3), 0, 10) == 3
+
+
+class _Map:
+    """A map held whole or in tiles (all the capabilities read of it)."""
+
+    def __init__(self, tiled: bool):
+        self.tiled = tiled
+
+    def is_tiled(self) -> bool:
+        return self.tiled
+
+
+@pytest.mark.parametrize("name, phase, heading", [("i20_ratio_global", True, True), ("i20_ratio", True, False),
+                                                  ("gray9", False, False), ("orb", False, False)])
+def test_a_method_answers_the_trackers_fast_paths_itself(name, phase, heading):
+    method = methods.get(name)
+    assert method.phase_window_search(_Map(False)) is phase
+    assert method.any_heading_search(_Map(False)) is heading
+    assert not method.phase_window_search(_Map(True)) and not method.any_heading_search(_Map(True))
