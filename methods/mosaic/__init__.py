@@ -3,8 +3,8 @@
 from ..._lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
-    "MosaicOptions": "._options",
     "MosaicResult": "._compose",
+    "MosaicRun": "._options",
     "mosaic_global": "._pipeline",
     "mosaic_sequential": "._sequential",
     "save_preview": "._preview",

@@ -17,7 +17,7 @@ import numpy as np
 from ...errors import UserError
 from ..locate._calibration import Calibration, calibrate
 from ._frame_stream import PreparedFrames, register_streamed
-from ._options import MosaicOptions
+from ._options import MosaicRun
 from ._survey_pairs import Pair
 
 
@@ -57,7 +57,7 @@ class RegisteredPairs:
         return [(p, m) for p, m, v in zip(self.pairs, self.matches, self.verdicts) if not v]
 
 
-def register_and_accept(pairs: list, nulls: list, frames: PreparedFrames, options: MosaicOptions, *,
+def register_and_accept(pairs: list, nulls: list, frames: PreparedFrames, options: MosaicRun, *,
                         register: Callable, too_small: str) -> RegisteredPairs:
     """Register the null pairs, set the pair threshold from them, then register and judge ``pairs``.
 

@@ -38,7 +38,7 @@ from ..core._features import to_gray
 from ._compose import feather_weights
 from ._frame_stream import Prepared
 from ._layout import FeatureFn, Layout
-from ._options import MosaicOptions
+from ._options import MosaicRun
 from ._survey_pairs import Pair, pairs_within
 
 
@@ -140,7 +140,7 @@ class FreePathLayout(Layout):
     too_small = "free-path mosaic: survey too small to calibrate the pair threshold ({reason})"
     rigid = True
 
-    def __init__(self, survey: Session, features: FeatureFn, options: MosaicOptions):
+    def __init__(self, survey: Session, features: FeatureFn, options: MosaicRun):
         if survey.mm_per_px is None or not survey.mm_per_px > 0:
             raise UserError("survey has no mm_per_px (ground sampling distance); give it with --mm-per-px")
         poses = survey.poses_array()

@@ -18,7 +18,7 @@ from ...errors import UserError
 from ..core._features import to_gray
 from ._compose import shift_to_canvas
 from ._frame_stream import Prepared
-from ._options import MosaicOptions
+from ._options import MosaicRun
 from ._pose_graph import SolveResult
 from ._sequential import survey_layout
 from ._survey_pairs import Pair, nominal_centres, null_pairs, overlapping_pairs
@@ -34,7 +34,7 @@ class Layout(abc.ABC):
     survey : Session
     features : callable
         ``features(gray) -> ndarray``: the method's feature image of a frame.
-    options : MosaicOptions
+    options : MosaicRun
     used : list of int
         Survey indices that go into the map.
     frame_size : (int, int)
@@ -50,7 +50,7 @@ class Layout(abc.ABC):
     #: Whether the report adds the error against the true poses after the best rigid motion.
     rigid: ClassVar[bool] = False
 
-    def __init__(self, survey: Session, features: FeatureFn, options: MosaicOptions, used: list[int],
+    def __init__(self, survey: Session, features: FeatureFn, options: MosaicRun, used: list[int],
                  frame_size: tuple[int, int], centres: np.ndarray, compose_size: tuple[int, int]):
         self.survey, self.features, self.options = survey, features, options
         self.used, self.frame_size, self.centres, self.compose_size = used, frame_size, centres, compose_size
@@ -120,7 +120,7 @@ class GridLayout(Layout):
     too_small = "global mosaic: survey too small to calibrate the pair threshold ({reason}); " \
                 "use mosaic='sequential' for it"
 
-    def __init__(self, survey: Session, features: FeatureFn, plan: SurveyPlan | None, options: MosaicOptions):
+    def __init__(self, survey: Session, features: FeatureFn, plan: SurveyPlan | None, options: MosaicRun):
         self.plan, self.columns, used, frame_size = survey_layout(survey, plan, options.every_other)
         centres, self.nominal_source = nominal_centres(survey, self.plan)
         super().__init__(survey, features, options, used, frame_size, centres, frame_size)

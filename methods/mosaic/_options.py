@@ -1,5 +1,6 @@
-"""The options of every mosaic, in one place: searches, pair acceptance, the placement solve, the scale check,
-and where its pairs are registered and how its canvas is tiled."""
+"""The settings of one mosaic run, in one place: searches, pair acceptance, the placement solve, the scale
+check, and where its pairs are registered and how its canvas is tiled. A method fills them from its
+build-time config group (:class:`methods._options.MosaicOptions`) and the build's tiling and scheduler."""
 
 from __future__ import annotations
 
@@ -12,8 +13,8 @@ from ._pose_graph import LOSSES
 
 
 @dataclass(frozen=True)
-class MosaicOptions:
-    """How a survey is mosaiced (sequential or over the pair graph, a grid or a free path).
+class MosaicRun:
+    """How one survey is mosaiced, one run's settings (sequential or over the pair graph, a grid or a free path).
 
     Attributes
     ----------

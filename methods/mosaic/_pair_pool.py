@@ -3,7 +3,7 @@
 A survey of thousands of frames has thousands of overlapping pairs (3,800 on
 the 10 m × 10 m floor), each registered on its own: work to spread over a
 cluster. ``groundmap map build --scheduler tcp://HOST:PORT`` (or a program,
-``MosaicOptions(scheduler=address)``, ``method.build_map(survey,
+``MosaicRun(scheduler=address)``, ``method.build_map(survey,
 scheduler=address)``) sends them to the Dask scheduler there:
 each call's frames go to the workers once (``Client.scatter``; the mosaic
 calls it per chunk of pairs, :mod:`._frame_stream`), each pair is one task

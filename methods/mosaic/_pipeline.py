@@ -38,13 +38,13 @@ from ._compose_tiles import compose_map
 from ._frame_stream import PreparedFrames
 from ._free_path import FreePathLayout
 from ._layout import FeatureFn, GridLayout, Layout
-from ._options import MosaicOptions
+from ._options import MosaicRun
 from ._pair_registration import register_pair
 from ._pose_graph import SolveResult, solve_placements
 from ._report import graph_report
 
 
-def layout_of(survey: Session, features: FeatureFn, plan: SurveyPlan | None, options: MosaicOptions) -> Layout:
+def layout_of(survey: Session, features: FeatureFn, plan: SurveyPlan | None, options: MosaicRun) -> Layout:
     """The survey's layout: a grid (the given ``plan``, else the survey's), or a free path when it has none."""
     if plan is None and grid_plan(survey) is None:
         return FreePathLayout(survey, features, options)
@@ -86,7 +86,7 @@ def mosaic_pairs(layout: Layout, *, register: Callable = register_pair) -> Mosai
 
 
 def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | None = None,
-                  options: MosaicOptions | None = None, register: Callable = register_pair) -> MosaicResult:
+                  options: MosaicRun | None = None, register: Callable = register_pair) -> MosaicResult:
     """Mosaic a survey by registering every overlapping pair and solving all placements at once.
 
     Parameters
@@ -100,8 +100,8 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
         ``features(gray) -> ndarray``: the method's feature image of a frame.
     plan : SurveyPlan, optional
         Survey grid; default the survey's own.
-    options : MosaicOptions, optional
-        Searches, acceptance, solve and scale check (default ``MosaicOptions()``).
+    options : MosaicRun, optional
+        Searches, acceptance, solve and scale check (default ``MosaicRun()``).
     register : callable
         Pair registration with the signature of
         :func:`methods.mosaic._pair_registration.register_pair`.
@@ -113,5 +113,5 @@ def mosaic_global(survey: Session, features: FeatureFn, *, plan: SurveyPlan | No
         recorded one plus the solved correction), feathered feature and gray
         mosaics, and the report described in the module docstring.
     """
-    options = options or MosaicOptions()
+    options = options or MosaicRun()
     return mosaic_pairs(layout_of(survey, features, plan, options), register=register)

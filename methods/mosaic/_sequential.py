@@ -31,7 +31,7 @@ from ...datasets._session import Session
 from ...errors import UserError, cut_short
 from ..core._features import to_gray
 from ._compose import MosaicResult, compose, shift_to_canvas
-from ._options import MosaicOptions
+from ._options import MosaicRun
 from ._pair_registration import register_pair
 from ._scale_check import scale_check
 from ._survey_pairs import nominal_centres
@@ -195,7 +195,7 @@ def survey_layout(survey: Session, plan: SurveyPlan | None, every_other: bool
 
 
 def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan | None = None,
-                      options: MosaicOptions | None = None) -> MosaicResult:
+                      options: MosaicRun | None = None) -> MosaicResult:
     """Mosaic a survey column by column, then merge the columns left to right.
 
     Parameters
@@ -208,7 +208,7 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
         feature mosaic is composed in these features.
     plan : SurveyPlan, optional
         The survey grid; default :func:`datasets._plan.plan_of`.
-    options : MosaicOptions, optional
+    options : MosaicRun, optional
         Read here: ``every_other`` ("9 boundaries": stops 0, 2, …, the others
         get NaN placements), ``stop_search_px`` and ``column_search_px`` (the
         searches around the nominal stop and column steps), ``min_overlap``,
@@ -222,7 +222,7 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
         same placements, and a report of every pair's offset and score and
         of the scale check (:mod:`._scale_check`) over the chain's seams.
     """
-    o = options or MosaicOptions()
+    o = options or MosaicRun()
     plan, columns, used, frame_size = survey_layout(survey, plan, o.every_other)
     stop_step_px = (2 if o.every_other else 1) * plan.stop_step_mm / survey.mm_per_px
     column_step_px = plan.column_step_mm / survey.mm_per_px
@@ -252,7 +252,7 @@ def mosaic_sequential(survey: Session, features: FeatureFn, *, plan: SurveyPlan 
                         gray=np.clip(np.rint(gray_mosaic), 0, 255).astype(np.uint8), report=report)
 
 
-def _chain_columns(columns: list[list[int]], feats: dict, stop_step_px: float, o: MosaicOptions
+def _chain_columns(columns: list[list[int]], feats: dict, stop_step_px: float, o: MosaicRun
                    ) -> tuple[list[np.ndarray], list[list], list[np.ndarray]]:
     """Chain every column's stops (:func:`chain_column`): each column's whole-pixel tops, its stop matches
     and its composed feature strip."""

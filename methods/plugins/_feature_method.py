@@ -29,7 +29,7 @@ from .._options import MOSAIC_STRATEGIES, MosaicOptions
 from .._tiles import Tiling
 from ..core._features import to_gray
 from ..mosaic._compose import MosaicResult
-from ..mosaic._options import MosaicOptions as PairMosaicOptions
+from ..mosaic._options import MosaicRun
 from ..mosaic._pipeline import mosaic_global
 from ..mosaic._sequential import free_path_refusal, mosaic_sequential
 
@@ -129,9 +129,9 @@ class MosaicMethod(Method):
         """Mosaic the survey with the configured strategy in this method's features (``tiling`` and
         ``scheduler`` as for :meth:`build_map`)."""
         c = self.config.mosaicing
-        run = PairMosaicOptions(score=self.pair_score, every_other=self.every_other, stop_search_px=c.stop_search_px,
-                                column_search_px=c.column_search_px, min_overlap=c.min_overlap, tiling=tiling,
-                                scheduler=scheduler)
+        run = MosaicRun(score=self.pair_score, every_other=self.every_other, stop_search_px=c.stop_search_px,
+                        column_search_px=c.column_search_px, min_overlap=c.min_overlap, tiling=tiling,
+                        scheduler=scheduler)
         return MOSAICS[c.mosaic](survey, self.features, plan=plan, options=run)
 
     def map_extras(self, result: MosaicResult, frame_size: tuple[int, int]) -> dict:

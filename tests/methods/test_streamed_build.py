@@ -22,7 +22,7 @@ from groundmap.methods.mosaic._compose import compose, feather_weights
 from groundmap.methods.mosaic._compose_tiles import compose_tiles
 from groundmap.methods.mosaic._frame_stream import Prepared, PreparedFrames, register_streamed
 from groundmap.methods.mosaic._free_path import footprint, free_pairs
-from groundmap.methods.mosaic._options import MosaicOptions
+from groundmap.methods.mosaic._options import MosaicRun
 from groundmap.methods.mosaic._pipeline import mosaic_global
 from groundmap.methods.mosaic._sequential import frames_in_use
 from groundmap.methods.mosaic._survey_pairs import Pair, _kind, _overlap_fraction, overlapping_pairs
@@ -91,7 +91,7 @@ def test_a_map_composed_into_tiles_equals_the_one_composed_whole(tmp_path):
 def test_a_free_path_map_composed_into_tiles_equals_the_one_composed_whole():
     floor, area = drive_floor(plan=type(PLAN)(columns=3, stops=4), seed=3)
     session = drive_session(serpentine_drive(area, seed=3), floor, seed=3)
-    options = MosaicOptions(false_match_rate=0.05, null_samples=40)
+    options = MosaicRun(false_match_rate=0.05, null_samples=40)
     whole = mosaic_global(session, i20_ratio, options=options)
     tiled = mosaic_global(session, i20_ratio, options=replace(options, tiling=Tiling(tile_px=96, lazy_bytes=0)))
     assert isinstance(tiled.features, TiledArray) and len(session) > 10

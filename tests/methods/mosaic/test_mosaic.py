@@ -5,7 +5,7 @@ import pytest
 
 from groundmap.datasets import Session, SurveyPlan, UserError
 from groundmap.methods.core._features import i20_ratio, normalize_gray
-from groundmap.methods.mosaic._options import MosaicOptions
+from groundmap.methods.mosaic._options import MosaicRun
 from groundmap.methods.mosaic._pair_registration import register_pair
 from groundmap.methods.mosaic._sequential import frames_in_use, mosaic_sequential
 from support.surveys import make_survey, make_texture
@@ -36,7 +36,7 @@ def _zero_mean(gray):
     (_zero_mean, True, "phase", 2.0),
 ])
 def test_mosaic_places_frames_at_planted_positions(survey, features, every_other, score, tolerance):
-    result = mosaic_sequential(survey.session, features, options=MosaicOptions(every_other=every_other, score=score))
+    result = mosaic_sequential(survey.session, features, options=MosaicRun(every_other=every_other, score=score))
     errors = _relative_errors(result, survey)
     assert np.abs(errors).max() <= tolerance
     assert result.placements.shape == (15, 3)
@@ -44,7 +44,7 @@ def test_mosaic_places_frames_at_planted_positions(survey, features, every_other
 
 
 def test_nine_boundaries_leave_odd_stops_out(survey):
-    result = mosaic_sequential(survey.session, normalize_gray, options=MosaicOptions(every_other=True))
+    result = mosaic_sequential(survey.session, normalize_gray, options=MosaicRun(every_other=True))
     placed = ~np.isnan(result.placements[:, 0])
     assert placed.tolist() == [stop % 2 == 0 for col in range(3) for stop in range(5)]
     assert len(result.report["stops"]) == 3 * 2 and len(result.report["columns"]) == 2

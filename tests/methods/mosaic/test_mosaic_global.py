@@ -8,7 +8,7 @@ import pytest
 
 from groundmap.errors import UserError
 from groundmap.methods.core._features import i20_ratio, to_gray
-from groundmap.methods.mosaic._options import MosaicOptions
+from groundmap.methods.mosaic._options import MosaicRun
 from groundmap.methods.mosaic._pair_graph import save_pair_graph
 from groundmap.methods.mosaic._pair_registration import register_pair
 from groundmap.methods.mosaic._pipeline import mosaic_global
@@ -40,7 +40,7 @@ def built():
             return dataclasses.replace(match, dx=match.dx + BAD_ERROR[0], dy=match.dy + BAD_ERROR[1])
         return match
 
-    result = mosaic_global(survey, i20_ratio, options=MosaicOptions(null_samples=150), register=register)
+    result = mosaic_global(survey, i20_ratio, options=MosaicRun(null_samples=150), register=register)
     return survey, truth, result
 
 
@@ -106,4 +106,4 @@ def test_pair_graph_picture(built, tmp_path):
 def test_too_small_a_survey_cannot_be_calibrated():
     survey, _ = grid_survey(seed=1)
     with pytest.raises(UserError, match="too small to calibrate"):
-        mosaic_global(survey, i20_ratio, options=MosaicOptions(null_samples=20))
+        mosaic_global(survey, i20_ratio, options=MosaicRun(null_samples=20))

@@ -14,7 +14,7 @@ from groundmap.datasets.synthetic._drive_sessions import drive_floor, drive_sess
 from groundmap.datasets.synthetic._drives import serpentine_drive
 from groundmap.datasets.synthetic._survey import make_survey
 from groundmap.methods.core._features import i20_ratio
-from groundmap.methods.mosaic._options import MosaicOptions
+from groundmap.methods.mosaic._options import MosaicRun
 from groundmap.methods.mosaic._pipeline import mosaic_global
 from groundmap.methods.mosaic._scale_check import scale_check, similarity_scale
 from groundmap.methods.mosaic._sequential import mosaic_sequential
@@ -52,7 +52,7 @@ def grid():
 
 def test_a_grid_10_percent_off_is_named_with_the_scale_it_suggests(grid):
     right, wrong = grid
-    options = MosaicOptions(false_match_rate=0.05, null_samples=40)   # a small survey: a small null
+    options = MosaicRun(false_match_rate=0.05, null_samples=40)   # a small survey: a small null
     assert mosaic_global(right, i20_ratio, options=options).report["warnings"] == []
     report = mosaic_global(wrong, i20_ratio, options=options).report
     assert _suggested(report) == pytest.approx(MM_PER_PX, rel=0.02)
@@ -70,7 +70,7 @@ def test_a_free_path_10_percent_off_is_named_with_the_scale_it_suggests():
     floor, area = drive_floor(plan=SurveyPlan(columns=3, stops=4), seed=3)
     drive = serpentine_drive(area, seed=3)            # odometry 1 % off in distance, as a robot's
     right = drive_session(drive, floor, seed=3)
-    options = MosaicOptions(false_match_rate=0.05, null_samples=40)   # (the right scale: test_mosaic_free_path)
+    options = MosaicRun(false_match_rate=0.05, null_samples=40)   # (the right scale: test_mosaic_free_path)
     report = mosaic_global(dataclasses.replace(right, mm_per_px=right.mm_per_px * 1.1), i20_ratio,
                            options=options).report
     assert report["path"] == "free"
