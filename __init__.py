@@ -18,9 +18,12 @@ benchmark harness and the ``groundmap`` command).
 from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as _version
 
-from .datasets import Frame, Pose, Session, UserError, read_session, write_session
-from .methods import DEFAULT_METHOD, Estimate, GroundMap, Method, available, register
-from .methods import get as get_method
+# Absolute, unlike the package's other imports: pytest imports the repository root's __init__.py
+# on its own, under the checkout folder's name (which may be no identifier, as in "groundmap-main"),
+# and these then still find the installed package.
+from groundmap.datasets import Frame, Pose, Session, UserError, read_session, write_session
+from groundmap.methods import DEFAULT_METHOD, Estimate, GroundMap, Method, available, register
+from groundmap.methods import get as get_method
 
 try:
     __version__ = _version("groundmap")

@@ -51,3 +51,13 @@ def test_public_api_builds_loads_and_locates_like_the_method(tmp_path):
     assert via_api.located and (via_api.x_px, via_api.y_px) == (direct.x_px, direct.y_px)
     listed = groundmap.locate(loaded, query, candidates=3).candidates
     assert len(listed) == 3 and (listed[0].x_px, listed[0].y_px) == (direct.x_px, direct.y_px)
+
+
+def test_the_root_init_imports_on_its_own_under_any_folder_name():
+    """pytest imports the repository root's ``__init__.py`` under the checkout folder's name."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("groundmap-main", ROOT / "__init__.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.get_method is groundmap.get_method
