@@ -207,13 +207,17 @@ def _positive_number(value, what: str) -> float:
     return float(value)
 
 
-def _dataset_spec(name: str, table, where: str, folder: Path | None = None) -> DatasetSpec:
+def check_table(table, known: set, where: str, label: str) -> None:
+    """A UserError unless ``table`` (the TOML table ``label`` of ``where``) is a table of ``known`` keys only."""
     if not isinstance(table, dict):
-        raise UserError(f"{where}: [datasets.{name}] must be a table")
-    unknown = set(table) - _DATASET_KEYS
+        raise UserError(f"{where}: {label} must be a table")
+    unknown = set(table) - known
     if unknown:
-        raise UserError(f"{where}: [datasets.{name}] has unknown key(s) {sorted(unknown)}; "
-                        f"known: {sorted(_DATASET_KEYS)}")
+        raise UserError(f"{where}: {label} has unknown key(s) {sorted(unknown)}; known: {sorted(known)}")
+
+
+def _dataset_spec(name: str, table, where: str, folder: Path | None = None) -> DatasetSpec:
+    check_table(table, _DATASET_KEYS, where, f"[datasets.{name}]")
     for key in ("survey", "queries"):
         if key not in table:
             raise UserError(f"{where}: [datasets.{name}] lacks {key!r}")

@@ -39,7 +39,17 @@ from ..errors import UserError
 from . import _worker as worker
 from ._crops import FULL, parse_crop
 from ._lock import run_lock
-from ._matrix import HARD_SET, OFFMAP_SET, QUERIES, Matrix, files_folder, parse_matrix, read_toml, relative_to
+from ._matrix import (
+    HARD_SET,
+    OFFMAP_SET,
+    QUERIES,
+    Matrix,
+    check_table,
+    files_folder,
+    parse_matrix,
+    read_toml,
+    relative_to,
+)
 from ._provenance import provenance
 from ._runner import check_out, ensure_recorded, find_copies, make_scratch_folder, output_folder, prepare, run_matrix
 from ._suite_tables import write_suite_tables
@@ -63,12 +73,7 @@ def default_suite_path():
 
 
 def _floor_dataset(name: str, table, data: Path, where: str) -> dict:
-    if not isinstance(table, dict):
-        raise UserError(f"{where}: [floors.{name}] must be a table")
-    unknown = set(table) - _FLOOR_KEYS
-    if unknown:
-        raise UserError(f"{where}: [floors.{name}] has unknown key(s) {sorted(unknown)}; "
-                        f"known: {sorted(_FLOOR_KEYS)}")
+    check_table(table, _FLOOR_KEYS, where, f"[floors.{name}]")
     recipe = {"floor": name, **table, "hard": True}
     folder = data / name
     return {"survey": str(folder / "survey.mcap"), **{key: str(folder / f) for key, f in SET_FILES.items()},
