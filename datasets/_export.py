@@ -86,7 +86,7 @@ def tum_poses(path, which: str, *, pose_topic=None, camera_extrinsics=None) -> t
     """
     from ._frames import Mount, floor_to_base
     from ._mcap_io import load_bag, session_from_bag, topic_poses, warn_about
-    from ._track_source import named_pose_topic
+    from ._track_source import named_pose_topic, only_odometry_topic
 
     bag = load_bag(path)
     if which == "truth":
@@ -99,20 +99,14 @@ def tum_poses(path, which: str, *, pose_topic=None, camera_extrinsics=None) -> t
             session = true_pose_session(session)
         poses = [(f.stamp_ns, f.pose) for f in session.frames if f.pose is not None]
     else:
-        topic = pose_topic or (named_pose_topic(bag) if which == "track" else _only_odometry(bag))
+        topic = pose_topic or (named_pose_topic(bag) if which == "track"
+                               else only_odometry_topic(bag, flag="--pose-topic"))
         if topic is None:
             wanted = "pose topic named by its groundmap record" if which == "track" else "nav_msgs/msg/Odometry topic"
             raise UserError(f"{path}: no {wanted}; pass --pose-topic")
         poses, report = topic_poses(bag, topic, camera_extrinsics=camera_extrinsics)
     mount = report.mount or camera_extrinsics or Mount()
     return [(stamp, floor_to_base(pose, mount)) for stamp, pose in poses], f"{which} poses of {path}"
-
-
-def _only_odometry(bag) -> str | None:
-    found = sorted(t for t, info in bag.topics.items() if info.schema_name == "nav_msgs/msg/Odometry")
-    if len(found) > 1:
-        raise UserError(f"{bag.path}: several odometry topics ({', '.join(found)}); pass --pose-topic")
-    return found[0] if found else None
 
 
 def export_frames(session_path, out, *, image_format: str = "png", jpeg_quality: int = 95, force: bool = False,

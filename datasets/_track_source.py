@@ -12,9 +12,8 @@ import json
 import sys
 
 from ..errors import UserError, cut_short
+from ._ros_messages import ODOMETRY as ODOMETRY_TYPE
 from ._session import Frame
-
-ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
 
 
 def metadata_value(bag, key: str):
@@ -125,9 +124,12 @@ def _camera_frame(bag, image_topic: str | None) -> str:
 
 def _odometry_topic(bag, wanted: str | None) -> str | None:
     """The odometry topic: the one asked for, else the only ``nav_msgs/msg/Odometry`` topic, else none."""
-    if wanted is not None:
-        return wanted
+    return wanted if wanted is not None else only_odometry_topic(bag, flag="--odometry-topic")
+
+
+def only_odometry_topic(bag, *, flag: str) -> str | None:
+    """The bag's only ``nav_msgs/msg/Odometry`` topic, None without one; with several, a UserError naming ``flag``."""
     found = sorted(t for t, info in bag.topics.items() if info.schema_name == ODOMETRY_TYPE)
     if len(found) > 1:
-        raise UserError(f"{bag.path}: several odometry topics ({', '.join(found)}); pass --odometry-topic")
+        raise UserError(f"{bag.path}: several odometry topics ({', '.join(found)}); pass {flag}")
     return found[0] if found else None

@@ -24,12 +24,11 @@ def test_every_package_folder_is_installed_under_groundmap():
 def test_each_package_exports_a_few_names_and_keeps_its_other_modules_private():
     import importlib
 
-    inits = sorted(ROOT.glob("*/**/__init__.py"))
+    inits = [init for init in sorted(ROOT.glob("*/**/__init__.py"))
+             if init.parent.relative_to(ROOT).parts[0] in ("bench", "cli", "methods", "datasets")]
     assert len(inits) >= 4, "no package folders found"
     for init in inits:
         folder = init.parent.relative_to(ROOT)
-        if folder.parts[0] not in ("bench", "cli", "methods", "datasets"):
-            continue
         package = importlib.import_module("groundmap." + ".".join(folder.parts))
         assert 0 < len(package.__all__) <= 20, f"{folder}: export a few public names in __all__"
         for name in package.__all__:

@@ -39,7 +39,7 @@ from ...datasets._frames import (
     mount_transforms,
 )
 from ...datasets._mcap_io import Ros2Writer
-from ...datasets._session import Pose
+from ...datasets._session import Pose, yaw_to_quaternion
 from ...datasets._session_poses import PoseTrack
 from .. import Estimate, GroundMap
 from ._tracker import GLOBAL, LOST, PREDICTED, TRACK, WIDE, Step
@@ -222,8 +222,7 @@ class TrackWriter(Ros2Writer):
             if at is None:
                 return
             child, where = ODOM_FRAME, map_to_odom(base, floor_to_base(at, self.mount))
-        q = (0.0, 0.0, math.sin(where.yaw / 2), math.cos(where.yaw / 2))
-        self.add_transforms(stamp_ns, [(MAP_FRAME, child, (where.x_m, where.y_m, 0.0), q)])
+        self.add_transforms(stamp_ns, [(MAP_FRAME, child, (where.x_m, where.y_m, 0.0), yaw_to_quaternion(where.yaw))])
 
     def write_map(self, stamp_ns: int) -> None:
         """Write the map, latched, as the gray mosaic on :data:`MAP_TOPIC` and the metric grid on

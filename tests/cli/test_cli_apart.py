@@ -29,13 +29,16 @@ def imported(tree: ast.AST, module: str) -> set[str]:
             names |= {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom):
             base = package[:len(package) - node.level + 1] if node.level else []
-            names.add(".".join([*base, *([node.module] if node.module else [])]))
+            parent = ".".join([*base, *([node.module] if node.module else [])])
+            names |= {parent, *(f"{parent}.{alias.name}" for alias in node.names)}   # `from groundmap import cli`
     return names
 
 
 def test_no_library_module_imports_the_command_line_or_argparse():
     offending = {}
-    for module, tree in library_modules():
+    modules = list(library_modules())
+    assert len(modules) > 100, "the package's modules were not found"
+    for module, tree in modules:
         names = imported(tree, module)
         bad = sorted(n for n in names if n == "argparse" or n == "groundmap.cli" or n.startswith("groundmap.cli."))
         if bad:

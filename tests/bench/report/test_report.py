@@ -55,6 +55,7 @@ def test_the_threshold_table_recovers_planted_errors(planted):
         assert float(row["within 10 mm and 1° %"]) == pytest.approx(100 / 3, abs=1)
         assert float(row["within 10 mm and 3° %"]) == pytest.approx(200 / 3, abs=1)
     i20 = [r for r in rows if r["method"] == "i20_ratio"]
+    assert i20
     for row in i20:   # its headings are right (0), so the pose counts wherever the place is within 10 mm
         assert row["within 10 mm and 3° %"] == row["within 10 mm %"]
     page = (root / "site" / "floor-run-default.html").read_text()
@@ -141,6 +142,7 @@ def test_the_index_cells_are_the_runs_own_outcomes():
                  else suite["decisions"][method][row["floor"]])
             assert row[method] == f"{shown(d['located_right'])} / {shown(d['false'])} / {shown(d['declined'])}"
     fair = as_dicts(page_tables(SITE / "index.html")["fair-recall-suite"])
+    assert fair
     for row in fair:
         assert row["default recall %"] == shown(suite["fair_recall"][row["floor"]]["recall_pct"])
 

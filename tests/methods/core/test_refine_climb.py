@@ -138,6 +138,8 @@ def test_refinement_never_answers_a_banned_place():
     query.banned = ((TRUE_Y - 2, TRUE_Y + 3, TRUE_X - 2, TRUE_X + 3),)
     valid = full.valid(SHAPE)
     seeds = np.array([[TRUE_Y / 2, TRUE_X / 2]])
-    for peak in (*refine_boxes(full, query, seeds, 2, (0, valid[0]), (0, valid[1]), 4.0),
-                 *climb_seeds(full, query, seeds, 2, (0, valid[0]), (0, valid[1]))):
+    peaks = [*refine_boxes(full, query, seeds, 2, (0, valid[0]), (0, valid[1]), 4.0),
+             *climb_seeds(full, query, seeds, 2, (0, valid[0]), (0, valid[1]))]
+    assert peaks, "neither stage answered"
+    for peak in peaks:
         assert peak.score < 0.999 and not (abs(peak.iy - TRUE_Y) <= 2 and abs(peak.ix - TRUE_X) <= 2)
